@@ -1,0 +1,105 @@
+"""Semantic bodies: the vocabulary shared by the mocap side and the robot side.
+
+The mocap side (``retarget.mocap``, ``retarget.mapping``) produces, for every source frame, a world
+pose per semantic body; the robot side (``retarget.robot``) says which robot frame is which body and
+how big the robot is. Neither side imports the other: they meet in the types below.
+
+World frame everywhere: metres, Z up, right-handed, the ground is the plane ``z = 0``, and a person or
+robot standing in its reference pose faces ``+X`` with its left side towards ``+Y``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Final
+
+import numpy as np
+import numpy.typing as npt
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+PELVIS: Final = "pelvis"
+LEFT_FOOT: Final = "left_foot"
+RIGHT_FOOT: Final = "right_foot"
+LEFT_HAND: Final = "left_hand"
+RIGHT_HAND: Final = "right_hand"
+TORSO: Final = "torso"
+HEAD: Final = "head"
+
+#: Bodies that become IK tasks.
+TASK_BODIES: Final = (PELVIS, LEFT_FOOT, RIGHT_FOOT, LEFT_HAND, RIGHT_HAND, TORSO, HEAD)
+FEET: Final = (LEFT_FOOT, RIGHT_FOOT)
+HANDS: Final = (LEFT_HAND, RIGHT_HAND)
+
+#: Landmarks used for calibration only (positions), in addition to the task bodies.
+LEFT_HIP: Final = "left_hip"
+RIGHT_HIP: Final = "right_hip"
+LEFT_SHOULDER: Final = "left_shoulder"
+RIGHT_SHOULDER: Final = "right_shoulder"
+LANDMARKS: Final = (LEFT_HIP, RIGHT_HIP, LEFT_SHOULDER, RIGHT_SHOULDER)
+
+
+@dataclass(frozen=True)
+class RobotBodyDimensions:
+    """What calibration needs to know of a robot, measured on its URDF in its reference pose.
+
+    The reference pose is the robot standing upright, feet flat on the ground (soles at ``z = 0``),
+    facing ``+X``, arms hanging down, with its pelvis above the world origin (x = y = 0).
+
+    Attributes:
+        rest_transforms: semantic body or landmark name -> 4x4 homogeneous pose of the robot frame
+            mapped to that body, in the world, in the reference pose [m]. Contains every body of
+            ``TASK_BODIES`` the robot maps (torso/head may be missing) and every ``LANDMARKS`` entry.
+        leg_length: mean hip-to-ankle distance of the two legs [m] (left_hip -> left_foot frame).
+        arm_length: mean shoulder-to-hand distance of the two arms [m].
+        pelvis_height: height of the pelvis frame above the ground in the reference pose [m].
+        ankle_height: height of each foot frame above its sole when the foot is flat [m]
+            (body name -> height); a locked foot target is placed at this height.
+        foot_length: sole length along the foot's forward axis [m], for contact and display.
+    """
+
+    rest_transforms: dict[str, FloatArray]
+    leg_length: float
+    arm_length: float
+    pelvis_height: float
+    ankle_height: dict[str, float]
+    foot_length: float = 0.2
+
+
+@dataclass(frozen=True)
+class BodyTargets:
+    """Per-frame world poses of the robot frames that the IK must follow (the task targets).
+
+    Produced by ``retarget.mapping`` from a performer's motion and a ``RobotBodyDimensions``:
+    positions are already scaled to the robot, rotations are already the *robot frame's* world
+    orientation (the performer's body orientation composed with the robot frame's rest offset).
+
+    Attributes:
+        frame_period: time between source frames [s].
+        positions: body name -> (N, 3) positions [m].
+        rotations: body name -> (N, 3, 3) rotation matrices (world from robot frame).
+        contacts: foot body name -> (N,) bool, True while the foot is in contact (target locked).
+        leg_scale: robot leg length / performer leg length [-].
+        arm_scale: robot arm length / performer arm length [-].
+        source_positions: joint name -> (N, 3) performer joint positions [m] before scaling, for display
+            (may be empty).
+    """
+
+    frame_period: float
+    positions: dict[str, FloatArray]
+    rotations: dict[str, FloatArray]
+    contacts: dict[str, BoolArray]
+    leg_scale: float
+    arm_scale: float
+    source_positions: dict[str, FloatArray] = field(default_factory=dict)
+
+    @property
+    def frame_count(self) -> int:
+        """Number of source frames N."""
+        return int(next(iter(self.positions.values())).shape[0])
+
+    @property
+    def bodies(self) -> tuple[str, ...]:
+        """Names of the bodies that have targets, in ``TASK_BODIES`` order."""
+        return tuple(b for b in TASK_BODIES if b in self.positions)

@@ -1,0 +1,237 @@
+"""The ``retarget`` command line: a thin click layer over the library.
+
+Every user-caused error is a :class:`retarget.errors.RetargetError`: it is printed on one line
+(``error: ...``) and the command exits with status 2, leaving no partial output. Bugs keep their
+traceback.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+import click
+
+from retarget import __version__
+from retarget.errors import RetargetError
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+#: Exit status for a user error (bad input, bad option).
+EXIT_USAGE = 2
+
+
+def _user_errors(func: F) -> F:
+    """Turn ``RetargetError`` into a one-line message and exit status 2; Ctrl-C into status 130."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return func(*args, **kwargs)
+        except RetargetError as e:
+            click.echo(f"error: {e}", err=True)
+            sys.exit(EXIT_USAGE)
+        except KeyboardInterrupt:
+            click.echo("interrupted: no partial output was left", err=True)
+            sys.exit(130)
+
+    return wrapper  # type: ignore[return-value]
+
+
+def _formats(value: str) -> tuple[str, ...]:
+    from retarget.pipeline import OUTPUT_FORMATS
+
+    chosen = tuple(f.strip().lower() for f in value.split(",") if f.strip())
+    unknown = [f for f in chosen if f not in OUTPUT_FORMATS]
+    if unknown or not chosen:
+        raise click.BadParameter(
+            f"unknown format {', '.join(unknown) or '(none)'}; choose from {', '.join(OUTPUT_FORMATS)}"
+        )
+    return chosen
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="retarget")
+def main() -> None:
+    """Retarget human motion capture (BVH) onto humanoid robots (URDF).
+
+    Time-space decoupled prioritized IK: the robot follows the performer's path exactly and slows
+    down only where its joint limits demand.
+    """
+
+
+def _run_options(func: F) -> F:
+    """Options shared by ``run`` and ``batch``."""
+    decorators = [
+        click.option(
+            "--robot",
+            "robot",
+            default="jvrc1",
+            show_default=True,
+            help="Shipped robot name (see `retarget robots`) or path to a URDF.",
+        ),
+        click.option(
+            "--method",
+            type=click.Choice(["decoupled", "conventional"]),
+            default="decoupled",
+            show_default=True,
+            help="decoupled: eq. (7), T free; conventional: eq. (6), fixed T.",
+        ),
+        click.option("--solver", "qp_solver", default="daqp", show_default=True, help="QP backend."),
+        click.option(
+            "--control-period",
+            type=float,
+            default=None,
+            help="Output grid / control period T_s [s] (default: the robot's).",
+        ),
+        click.option(
+            "--velocity-scale",
+            type=float,
+            default=1.0,
+            show_default=True,
+            help="Derate every velocity limit by this factor (0 < s <= 1).",
+        ),
+        click.option(
+            "--as-fast-as-possible",
+            is_flag=True,
+            help="ε = T_s: move as fast as the limits allow instead of at the performer's pace.",
+        ),
+        click.option(
+            "--deviation-cost",
+            type=float,
+            default=None,
+            help="α/β: cost of leaving the soft tasks' path relative to slowing down "
+            "(default 1e4: slow down rather than deviate).",
+        ),
+        click.option("--units", default=None, help="Override BVH units: m, cm, mm, inch, cmu."),
+        click.option("--up-axis", default=None, help="Override BVH up axis: y or z."),
+        click.option(
+            "--mapping",
+            "mapping_file",
+            type=click.Path(path_type=Path),
+            default=None,
+            help="TOML file: semantic body -> BVH joint name.",
+        ),
+        click.option(
+            "--format",
+            "formats",
+            default="csv,mcap,rrd",
+            show_default=True,
+            help="Comma-separated outputs: csv, mcap, rrd (the report is always written).",
+        ),
+    ]
+    for decorator in reversed(decorators):
+        func = decorator(func)
+    return func
+
+
+@main.command()
+@click.argument("clip", type=click.Path(path_type=Path))
+@_run_options
+@click.option("--start", default=None, help="First frame (e.g. 120) or time (e.g. 4.5s).")
+@click.option("--end", default=None, help="Last frame (exclusive) or time.")
+@click.option(
+    "-o",
+    "--output",
+    "output_dir",
+    type=click.Path(path_type=Path),
+    default=None,
+    help="Output directory (default: ./retarget-out/<clip>/).",
+)
+@click.option("--quiet", is_flag=True, help="No progress bar or summary.")
+@_user_errors
+def run(clip: Path, output_dir: Path | None, quiet: bool, start: str | None, end: str | None,
+        formats: str, **options: Any) -> None:
+    """Retarget one BVH CLIP onto a robot and write CSV, MCAP, rerun recording and report."""
+    from retarget.pipeline import RunOptions, run_clip
+
+    opts = RunOptions.from_cli(start=start, end=end, **options)
+    out = output_dir if output_dir is not None else Path("retarget-out") / clip.stem
+    result = run_clip(clip, out, opts, formats=_formats(formats), verbose=not quiet)
+    if not quiet:
+        click.echo(result.summary)
+
+
+@main.command()
+@click.argument("mocap_dir", type=click.Path(path_type=Path))
+@_run_options
+@click.option(
+    "-o", "--output", "output_dir", type=click.Path(path_type=Path), required=True,
+    help="Output directory (mirrors the input folder layout).",
+)
+@click.option("-j", "--jobs", type=int, default=None, help="Worker processes (default: all cores).")
+@click.option("--engine", type=click.Choice(["local", "ray"]), default="local", show_default=True)
+@click.option("--address", default=None, help="Ray cluster address (with --engine ray).")
+@_user_errors
+def batch(mocap_dir: Path, output_dir: Path, jobs: int | None, engine: str, address: str | None,
+          formats: str, **options: Any) -> None:
+    """Retarget every clip under MOCAP_DIR (resumable; exit 1 if some clips failed)."""
+    from retarget.batch import run_batch
+    from retarget.pipeline import RunOptions
+
+    opts = RunOptions.from_cli(start=None, end=None, **options)
+    summary = run_batch(
+        mocap_dir, output_dir, opts, formats=_formats(formats), jobs=jobs, engine=engine,
+        address=address,
+    )
+    click.echo(summary.text)
+    sys.exit(0 if summary.all_succeeded else 1)
+
+
+@main.command()
+@click.argument("target")
+@click.option("--units", default=None, help="Override BVH units (for a clip).")
+@click.option("--up-axis", default=None, help="Override BVH up axis (for a clip).")
+@click.option("--mapping", "mapping_file", type=click.Path(path_type=Path), default=None)
+@_user_errors
+def inspect(target: str, units: str | None, up_axis: str | None, mapping_file: Path | None) -> None:
+    """Describe a BVH clip (TARGET.bvh) or a robot (a shipped name or a URDF path)."""
+    if target.lower().endswith(".bvh") or Path(target).is_dir():
+        from retarget.mocap.summary import describe_clip
+
+        click.echo(
+            describe_clip(Path(target), units=units, up_axis=up_axis, mapping_file=mapping_file)
+        )
+    else:
+        from retarget.robot import describe_robot
+
+        click.echo(describe_robot(target))
+
+
+@main.command()
+@_user_errors
+def robots() -> None:
+    """List the shipped robots."""
+    from retarget.robot import list_robots
+
+    click.echo(list_robots())
+
+
+@main.command()
+@click.option(
+    "-o", "--output", "output_dir", type=click.Path(path_type=Path), default=Path("paper-out"),
+    show_default=True,
+)
+@_user_errors
+def paper(output_dir: Path) -> None:
+    """Reproduce the paper's Scenarios 1-4 on the planar 4-DoF arm."""
+    from retarget.paper import run_scenarios
+
+    run_scenarios(output_dir, report=click.echo)
+
+
+@main.command()
+@click.argument("recording", type=click.Path(path_type=Path))
+@_user_errors
+def view(recording: Path) -> None:
+    """Open a .rrd RECORDING in the rerun viewer."""
+    from retarget.writers.rerun import view as view_recording
+
+    view_recording(recording)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,195 @@
+"""Inequality constraints ``A Δq ≤ b T`` (SPEC §1), each evaluated at the current configuration.
+
+Joint position and velocity limits are not here: the solver builds them from ``model.limits`` (the
+paper's generalized bounds). This module holds the geometric constraints in velocity-damper form
+(Kanehiro et al. 2008): for a distance ``d`` between two bodies, while ``d < d_i``,
+
+    ḋ ≥ -ξ (d - d_s) / (d_i - d_s)   ⇔   -J_d Δq ≤ ξ (d - d_s) / (d_i - d_s) · T
+
+so the bodies slow down as they approach and never come closer than ``d_s``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import NamedTuple
+
+import numpy as np
+import numpy.typing as npt
+
+from retarget.errors import ConfigurationError
+from retarget.ik.model import KinematicModel
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class Inequality(NamedTuple):
+    """Rows ``A Δq ≤ b T``: ``A`` is (m, nv), ``b`` is (m,) [per second]."""
+
+    A: FloatArray
+    b: FloatArray
+
+
+class InequalityConstraint(ABC):
+    """A constraint that contributes rows ``A Δq ≤ b T`` to a level."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    @abstractmethod
+    def compute(self, model: KinematicModel) -> Inequality:
+        """Rows at the configuration of the last ``model.update`` (may be empty: shape (0, nv))."""
+
+
+class LinearInequality(InequalityConstraint):
+    """Constant rows ``A Δq ≤ b T``.
+
+    Args:
+        name: constraint name.
+        A: (m, nv) matrix.
+        b: (m,) bound per unit of step duration [unit of ``A Δq`` per second].
+    """
+
+    def __init__(self, name: str, A: FloatArray, b: FloatArray) -> None:
+        super().__init__(name)
+        A = np.atleast_2d(np.asarray(A, dtype=float))
+        b = np.atleast_1d(np.asarray(b, dtype=float))
+        if A.shape[0] != b.shape[0]:
+            raise ConfigurationError(f"constraint '{name}': A has {A.shape[0]} rows, b {b.shape[0]}")
+        self._rows = Inequality(A, b)
+
+    def compute(self, model: KinematicModel) -> Inequality:
+        if self._rows.A.shape[1] != model.nv:
+            raise ConfigurationError(
+                f"constraint '{self.name}': A has {self._rows.A.shape[1]} columns, model nv={model.nv}"
+            )
+        return self._rows
+
+
+class SegmentSphereDamper(InequalityConstraint):
+    """Velocity damper between a robot link segment and a fixed sphere (a circle in the plane).
+
+    The link is the segment from the origin of ``frame_start`` to the origin of ``frame_end`` (both on
+    the same rigid body, or consecutive joint frames of one link); the closest point of the segment to
+    the sphere centre is constrained. Its Jacobian interpolates the two end points' linear Jacobians,
+    which is exact for a rigid link.
+
+    Args:
+        name: constraint name.
+        model: robot model.
+        frame_start, frame_end: frames at the segment ends (``frame_end`` may equal ``frame_start`` for
+            a point).
+        centre: (3,) sphere centre in the world [m].
+        radius: sphere radius [m] (plus the link's own half-width, if any).
+        influence_distance: ``d_i`` [m], the damper acts while ``d < d_i``.
+        security_distance: ``d_s`` [m], the distance never crossed, ``0 <= d_s < d_i``.
+        damping: ``ξ`` [m/s], the approach speed allowed at ``d = d_i``.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        model: KinematicModel,
+        frame_start: str,
+        frame_end: str,
+        centre: FloatArray,
+        radius: float,
+        influence_distance: float,
+        security_distance: float,
+        damping: float,
+    ) -> None:
+        super().__init__(name)
+        if not 0.0 <= security_distance < influence_distance:
+            raise ConfigurationError(
+                f"damper '{name}': need 0 <= d_s < d_i, got d_s={security_distance}, "
+                f"d_i={influence_distance}"
+            )
+        if damping <= 0.0:
+            raise ConfigurationError(f"damper '{name}': damping ξ must be > 0, got {damping}")
+        self.start_id = model.frame_id(frame_start)
+        self.end_id = model.frame_id(frame_end)
+        self.centre = np.asarray(centre, dtype=float).reshape(3)
+        self.radius = float(radius)
+        self.influence_distance = float(influence_distance)
+        self.security_distance = float(security_distance)
+        self.damping = float(damping)
+
+    def _closest(self, model: KinematicModel) -> tuple[float, FloatArray, float]:
+        p0 = model.frame_pose(self.start_id).translation
+        p1 = model.frame_pose(self.end_id).translation
+        seg = p1 - p0
+        length2 = float(seg @ seg)
+        t = 0.0 if length2 < 1e-18 else float(np.clip((self.centre - p0) @ seg / length2, 0.0, 1.0))
+        point = p0 + t * seg
+        return t, point, float(np.linalg.norm(point - self.centre))
+
+    def distance(self, model: KinematicModel) -> float:
+        """Clearance ``d`` between segment and sphere surface [m] (after ``model.update``)."""
+        _, _, centre_distance = self._closest(model)
+        return centre_distance - self.radius
+
+    def compute(self, model: KinematicModel) -> Inequality:
+        t, point, centre_distance = self._closest(model)
+        d = centre_distance - self.radius
+        if d >= self.influence_distance:
+            return Inequality(np.zeros((0, model.nv)), np.zeros(0))
+        normal = (point - self.centre) / max(centre_distance, 1e-12)
+        J0 = model.frame_jacobian(self.start_id)[:3]
+        J1 = model.frame_jacobian(self.end_id)[:3]
+        J_point = (1.0 - t) * J0 + t * J1
+        J_d = normal @ J_point
+        bound = self.damping * (d - self.security_distance) / (
+            self.influence_distance - self.security_distance
+        )
+        return Inequality(-J_d[None, :], np.array([bound]))
+
+
+class FrameHeightDamper(InequalityConstraint):
+    """Keeps a frame point above a horizontal plane (e.g. a sole above the ground ``z = 0``).
+
+    Args:
+        name: constraint name.
+        model: robot model.
+        frame: the frame.
+        height_offset: height of the constrained point above the frame origin [m] (negative for a sole
+            below an ankle frame, with the foot flat).
+        plane_height: plane height [m].
+        influence_distance, security_distance, damping: as for :class:`SegmentSphereDamper`.
+    """
+
+    def __init__(
+        self,
+        name: str,
+        model: KinematicModel,
+        frame: str,
+        *,
+        height_offset: float = 0.0,
+        plane_height: float = 0.0,
+        influence_distance: float = 0.02,
+        security_distance: float = 0.0,
+        damping: float = 0.5,
+    ) -> None:
+        super().__init__(name)
+        if not 0.0 <= security_distance < influence_distance:
+            raise ConfigurationError(f"damper '{name}': need 0 <= d_s < d_i")
+        self.frame_id = model.frame_id(frame)
+        self.height_offset = float(height_offset)
+        self.plane_height = float(plane_height)
+        self.influence_distance = float(influence_distance)
+        self.security_distance = float(security_distance)
+        self.damping = float(damping)
+
+    def distance(self, model: KinematicModel) -> float:
+        """Height of the point above the plane [m]."""
+        z = float(model.frame_pose(self.frame_id).translation[2])
+        return z + self.height_offset - self.plane_height
+
+    def compute(self, model: KinematicModel) -> Inequality:
+        d = self.distance(model)
+        if d >= self.influence_distance:
+            return Inequality(np.zeros((0, model.nv)), np.zeros(0))
+        J_z = model.frame_jacobian(self.frame_id)[2]
+        bound = self.damping * (d - self.security_distance) / (
+            self.influence_distance - self.security_distance
+        )
+        return Inequality(-J_z[None, :], np.array([bound]))

@@ -1,0 +1,649 @@
+"""Prioritized IK steps: the paper's time-space decoupled QP (eq. 7) and its two baselines.
+
+One call of :meth:`PrioritizedIK.step` advances the robot by one sample of the desired path. Methods:
+
+``decoupled`` (eq. 7)
+    ``x = [Δq, T]``: level 1 hard (``J₁Δq = Δr₁ + K₁e₁T``, ``A₁Δq ≤ b₁T``), level 2 soft, the step
+    duration ``T`` free with ``ε ≤ T ≤ T_max``; velocity limits scale with ``T``, position limits do not
+    (the generalized bounds). The level-2 equality slack ``w₀ = J₂Δq − Δr₂ − K₂e₂T`` is eliminated
+    analytically into the cost ``α‖w₀‖²`` (same optimum, fewer variables); level-2 inequality slacks
+    ``w₁ ≥ 0`` stay variables. Cost ``ΔqᵀQΔq + βT² + α‖w‖²``. If level 1 is infeasible even with free
+    ``T`` the step is solved again with level 1 as a heavily weighted slack (``level1_slack_weight``);
+    such steps are flagged ``fallback`` (SPEC §1), never raised.
+    Then, unless disabled, a *corrective* solve at the same instant (``Δr = 0``, the full remaining
+    error as right-hand side, no time added) removes the linearisation remainder of level 1.
+``conventional`` (eq. 6)
+    fixed ``T``; slack on every level (``α₁ ≫ α₂``).
+``pseudoinverse`` (eq. 3)
+    fixed ``T``; the classic null-space projection, no inequalities.
+
+Discrete-time control (Section III): with a control period ``T_s`` the QP's ``T`` becomes ``n T_s``
+(eq. 10) and ``Δq`` is modulated by ``n T_s / T`` (eq. 11) unless ``modulation=False``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from retarget.errors import ConfigurationError
+from retarget.ik import qp
+from retarget.ik.constraints import InequalityConstraint
+from retarget.ik.model import KinematicModel
+from retarget.ik.tasks import FrameTask, PostureTask, Task
+from retarget.ik.timing import discretize_step
+
+FloatArray = npt.NDArray[np.float64]
+Method = Literal["decoupled", "conventional", "pseudoinverse"]
+METHODS: tuple[str, ...] = ("decoupled", "conventional", "pseudoinverse")
+_INF = math.inf
+#: Bound excess accepted (then clipped) in the closed-form corrective step [rad].
+_BOUND_TOLERANCE = 1e-10
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Parameters of the prioritized IK.
+
+    Attributes:
+        method: ``"decoupled"`` (eq. 7), ``"conventional"`` (eq. 6) or ``"pseudoinverse"`` (eq. 3).
+        qp_solver: QP backend name (any installed qpsolvers backend; ``daqp`` is the measured fastest).
+        min_step_duration: ``ε`` [s], lower bound of ``T`` (decoupled).
+        max_step_duration: ``T_max`` [s], safety upper bound of ``T`` (decoupled).
+        fixed_step_duration: ``T`` [s] of the fixed-time methods.
+        regularization: diagonal of ``Q`` on the joints [1/rad²].
+        root_regularization: diagonal of ``Q`` on the 6 free-flyer coordinates.
+        time_weight: ``β`` [1/s²].
+        slack_weight: ``α`` of the level-2 slack (and ``α₂`` of the conventional method).
+        level1_slack_weight: ``α₁`` of the conventional method and of the level-1 fallback.
+        position_limit_gain: ``γ`` in ``γ(θ⁻ − θ) ≤ Δθ ≤ γ(θ⁺ − θ)``, ``0 < γ ≤ 1``.
+        root_velocity_limit: bound on the free-flyer tangent per second [m/s, rad/s]; None: unbounded.
+        control_period: ``T_s`` [s]; None: no discretisation (``T`` is used as it is).
+        modulation: scale ``Δq`` by ``n T_s / T`` (eq. 11).
+        carry_rounding: round the *cumulative* QP time to the grid (the remainder carried to the next
+            step) instead of each step alone, so the average time dilation of an unconstrained motion is
+            exactly 1 (eq. 10 applied to cumulative time). Off for the paper's Scenario 3.
+        corrective_solve: run the corrective level-1 solve after each decoupled step.
+        corrective_iterations: corrective solves per step (Newton iterations; one leaves the
+            third-order remainder, ~1e-6 m on a 0.3 rad step, two reach solver precision).
+        corrective_headroom: fraction of every velocity limit kept free by the main step for the
+            corrective solve (the main QP uses ``(1 − h) q̇±``; the whole step stays within ``q̇±``).
+    """
+
+    method: Method = "decoupled"
+    qp_solver: str = qp.DEFAULT_QP_SOLVER
+    min_step_duration: float = 1e-3
+    max_step_duration: float = 10.0
+    fixed_step_duration: float = 1e-2
+    regularization: float = 1e-4
+    root_regularization: float = 1e-4
+    time_weight: float = 1.0
+    slack_weight: float = 1e4
+    level1_slack_weight: float = 1e8
+    position_limit_gain: float = 0.5
+    root_velocity_limit: float | None = None
+    control_period: float | None = None
+    modulation: bool = True
+    carry_rounding: bool = False
+    corrective_solve: bool = True
+    corrective_headroom: float = 0.02
+    corrective_iterations: int = 1
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise ConfigurationError(
+                f"unknown method '{self.method}'; choose one of {', '.join(METHODS)}"
+            )
+        if self.control_period is not None and not self.control_period > 0.0:
+            raise ConfigurationError(f"control period T_s must be > 0 s, got {self.control_period}")
+        if not self.min_step_duration > 0.0:
+            raise ConfigurationError(f"ε (min step duration) must be > 0 s, got {self.min_step_duration}")
+        if not self.max_step_duration >= self.min_step_duration:
+            raise ConfigurationError("max step duration must be >= min step duration")
+        if not self.fixed_step_duration > 0.0:
+            raise ConfigurationError("fixed step duration must be > 0 s")
+        if self.corrective_iterations < 1:
+            raise ConfigurationError("corrective iterations must be >= 1")
+        if not 0.0 <= self.corrective_headroom < 0.5:
+            raise ConfigurationError("corrective headroom must be in [0, 0.5)")
+        if not 0.0 < self.position_limit_gain <= 1.0:
+            raise ConfigurationError("position limit gain γ must be in (0, 1]")
+        for label, value in (
+            ("regularization", self.regularization),
+            ("time weight β", self.time_weight),
+            ("slack weight α", self.slack_weight),
+            ("level-1 slack weight", self.level1_slack_weight),
+        ):
+            if not value > 0.0:
+                raise ConfigurationError(f"{label} must be > 0, got {value}")
+
+    @classmethod
+    def paper(cls, regularization: float = 1.0, **overrides: object) -> SolverSettings:
+        """The paper's weights: ``Q = q I``, ``α = β = 10³ ‖Q‖``, ``α₁ = 10³ α₂``."""
+        alpha = 1e3 * regularization
+        base = cls(
+            regularization=regularization,
+            root_regularization=regularization,
+            time_weight=alpha,
+            slack_weight=alpha,
+            level1_slack_weight=1e3 * alpha,
+        )
+        return replace(base, **overrides)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """What one step did.
+
+    Attributes:
+        increment: applied tangent increment ``Δq`` (modulated, corrected), (nv,).
+        step_duration_qp: ``T`` chosen by the QP (or the fixed ``T``) [s].
+        step_duration: duration actually given to the step, ``n T_s`` (or ``T``) [s].
+        ticks: ``n`` (1 when there is no control period).
+        fallback: level 1 was infeasible and its slack fallback was used.
+        errors: task error norms at the *start* of the step (vs the sample-``k`` targets)
+            [m or rad].
+        solve_time: wall time of the QP solves [s].
+        qp_count: number of QPs solved.
+    """
+
+    increment: FloatArray
+    step_duration_qp: float
+    step_duration: float
+    ticks: int
+    fallback: bool
+    errors: dict[str, float]
+    solve_time: float
+    qp_count: int
+
+
+@dataclass
+class _Level:
+    """Stacked rows of one level at the current configuration."""
+
+    J: FloatArray  # (m, nv)
+    increment: FloatArray  # Δr (m,)
+    feedback: FloatArray  # K e (m,) [per second]
+    weights: FloatArray  # (m,)
+    A: FloatArray  # (p, nv) inequality rows A Δq ≤ b T
+    b: FloatArray  # (p,)
+    error: FloatArray | None = None  # e (m,)
+
+
+@dataclass
+class _Layout:
+    """Constant structure of a level: where each task's rows go, weights, error groups."""
+
+    tasks: list[Task]
+    offsets: list[int]
+    size: int
+    weights: FloatArray
+    gains: FloatArray
+    group_starts: npt.NDArray[np.intp]
+    group_names: tuple[str, ...]
+
+
+class PrioritizedIK:
+    """A two-level prioritized IK over a :class:`KinematicModel`.
+
+    Set every task's targets for samples ``k`` and ``k + 1`` (``task.set_target``), then call
+    :meth:`step` with ``q_k``; integrate the returned increment with ``model.integrate``.
+
+    Args:
+        model: the robot.
+        level1: hard tasks (feet, end effector).
+        level2: soft tasks (hands, pelvis, posture...).
+        inequalities: level-1 (hard) constraints ``A Δq ≤ b T``.
+        soft_inequalities: level-2 constraints ``A Δq ≤ b T + w₁``.
+        settings: solver parameters.
+    """
+
+    def __init__(
+        self,
+        model: KinematicModel,
+        level1: Sequence[Task],
+        level2: Sequence[Task] = (),
+        *,
+        inequalities: Sequence[InequalityConstraint] = (),
+        soft_inequalities: Sequence[InequalityConstraint] = (),
+        settings: SolverSettings | None = None,
+    ) -> None:
+        self.model = model
+        self.level1 = list(level1)
+        self.level2 = list(level2)
+        self.inequalities = list(inequalities)
+        self.soft_inequalities = list(soft_inequalities)
+        self.settings = settings or SolverSettings()
+        qp.check_qp_solver(self.settings.qp_solver)
+        names = [t.name for t in self.level1 + self.level2]
+        if len(set(names)) != len(names):
+            raise ConfigurationError(f"task names must be unique: {names}")
+        nv = model.nv
+        self._Q = np.full(nv, self.settings.regularization)
+        self._Q[: model.root_nv] = self.settings.root_regularization
+        self._v_index = model.joint_v_index
+        self._q_index = model.joint_q_index
+        self._layouts: dict[int, _Layout] = {}
+        self._row_templates: dict[tuple[int, int, int, int], tuple[FloatArray, ...]] = {}
+        self._postures = [t for t in self.tasks if isinstance(t, PostureTask)]
+        self.reset_timing()
+
+    # ------------------------------------------------------------------ bookkeeping
+    def reset_timing(self) -> None:
+        """Forget the carried rounding remainder (start of a new path)."""
+        self._qp_time = 0.0
+        self._grid_ticks = 0
+
+    @property
+    def tasks(self) -> list[Task]:
+        """All tasks, level 1 first."""
+        return self.level1 + self.level2
+
+    def task_levels(self) -> dict[str, int]:
+        """Error name -> level, for reports."""
+        out: dict[str, int] = {}
+        for level, tasks in ((1, self.level1), (2, self.level2)):
+            for t in tasks:
+                for n in t.error_names:
+                    out[n] = level
+        return out
+
+    # ------------------------------------------------------------------ the step
+    def step(self, q: FloatArray) -> StepResult:
+        """Advance one path sample from configuration ``q``."""
+        model = self.model
+        model.update(q)
+        for posture in self._postures:
+            posture.observe(q)
+        errors: dict[str, float] = {}
+        lvl1 = self._stack(self.level1, self.inequalities, errors)
+        lvl2 = self._stack(self.level2, self.soft_inequalities, errors)
+        theta = q[self._q_index]
+        method = self.settings.method
+        start = time.perf_counter()
+        qp_count = 1
+        fallback = False
+        if method == "decoupled":
+            dq, T, fallback, extra = self._solve_decoupled(lvl1, lvl2, theta)
+            qp_count += extra
+        elif method == "conventional":
+            T = self.settings.fixed_step_duration
+            dq = self._solve_conventional(lvl1, lvl2, theta, T)
+        else:
+            T = self.settings.fixed_step_duration
+            dq = self._solve_pseudoinverse(lvl1, lvl2, T)
+        ticks, duration, factor = self._discretize(T)
+        applied = dq * factor
+        if method == "decoupled" and self.settings.corrective_solve and self.level1:
+            for _ in range(self.settings.corrective_iterations):
+                correction = self.correct(q, applied, duration)
+                if correction is None:
+                    break
+                applied = applied + correction
+                qp_count += 1
+        solve_time = time.perf_counter() - start
+        return StepResult(applied, T, duration, ticks, fallback, errors, solve_time, qp_count)
+
+    # ------------------------------------------------------------------ building blocks
+    def _layout(self, tasks: Sequence[Task]) -> _Layout:
+        """Row offsets, constant weights and error-norm groups of a level (computed once)."""
+        key = id(tasks)
+        cached = self._layouts.get(key)
+        if cached is not None and cached.tasks == list(tasks):
+            return cached
+        offsets, weights, group_starts, group_names = [], [], [], []
+        r = 0
+        for task in tasks:
+            offsets.append(r)
+            rw = getattr(task, "row_weights", None)
+            weights.append(task.weight * (np.ones(task.dim) if rw is None else np.asarray(rw)))
+            if isinstance(task, FrameTask):
+                pos = task.rows < 3
+                if task.has_position:
+                    group_starts.append(r)
+                    group_names.append(f"{task.name}.position")
+                if task.has_orientation:
+                    group_starts.append(r + int(pos.sum()))
+                    group_names.append(f"{task.name}.orientation")
+            else:
+                group_starts.append(r)
+                group_names.append(task.name)
+            r += task.dim
+        layout = _Layout(
+            tasks=list(tasks),
+            offsets=offsets,
+            size=r,
+            weights=np.concatenate(weights) if weights else np.zeros(0),
+            gains=np.concatenate([np.full(t.dim, t.gain) for t in tasks]) if tasks else np.zeros(0),
+            group_starts=np.asarray(group_starts, dtype=np.intp),
+            group_names=tuple(group_names),
+        )
+        self._layouts[key] = layout
+        return layout
+
+    def _stack(
+        self,
+        tasks: Sequence[Task],
+        inequalities: Sequence[InequalityConstraint],
+        errors: dict[str, float] | None,
+        *,
+        to_next: bool = False,
+    ) -> _Level:
+        """Stack a level's rows at the current model state.
+
+        With ``to_next`` the error is the whole remaining error to sample ``k + 1`` (corrective solve).
+        """
+        model = self.model
+        nv = model.nv
+        lay = self._layout(tasks)
+        J = np.empty((lay.size, nv))
+        e = np.empty(lay.size)
+        r = np.empty(lay.size)
+        for task, off in zip(lay.tasks, lay.offsets, strict=True):
+            d = task.dim
+            J[off : off + d] = task.compute_jacobian(model)
+            e[off : off + d] = (
+                task.compute_error_to_next(model) if to_next else task.compute_error(model)
+            )
+            r[off : off + d] = task.path_increment()
+        if errors is not None and lay.size:
+            sq = np.add.reduceat(e * e, lay.group_starts) if lay.group_starts.size else []
+            errors.update(zip(lay.group_names, np.sqrt(sq).tolist(), strict=True))
+        As, bs = [], []
+        for c in inequalities:
+            rows = c.compute(model)
+            if rows.A.shape[0]:
+                As.append(rows.A)
+                bs.append(rows.b)
+        return _Level(
+            J=J,
+            increment=r,
+            feedback=lay.gains * e,
+            weights=lay.weights,
+            A=np.vstack(As) if As else np.zeros((0, nv)),
+            b=np.concatenate(bs) if bs else np.zeros(0),
+            error=e,
+        )
+
+    def _position_bounds(self, theta: FloatArray, gain: float) -> tuple[FloatArray, FloatArray]:
+        lim = self.model.limits
+        return gain * (lim.lower - theta), gain * (lim.upper - theta)
+
+    def _discretize(self, T: float) -> tuple[int, float, float]:
+        """(n, n T_s, modulation factor) for a QP step duration ``T`` (eqs. 10-11)."""
+        Ts = self.settings.control_period
+        if Ts is None:
+            return 1, T, 1.0
+        if self.settings.carry_rounding:
+            self._qp_time += T
+            target_ticks = discretize_step(self._qp_time, Ts, minimum=0)
+            ticks = max(1, target_ticks - self._grid_ticks)
+            self._grid_ticks += ticks
+        else:
+            ticks = discretize_step(T, Ts)
+        duration = ticks * Ts
+        factor = duration / T if self.settings.modulation else 1.0
+        return ticks, duration, factor
+
+    # ------------------------------------------------------------------ eq. (7)
+    def _solve_decoupled(
+        self, l1: _Level, l2: _Level, theta: FloatArray
+    ) -> tuple[FloatArray, float, bool, int]:
+        s = self.settings
+        nv = self.model.nv
+        p2 = l2.A.shape[0]
+        n = nv + 1 + p2
+        iT = nv
+        H = np.zeros((n, n))
+        f = np.zeros(n)
+        H[np.arange(nv), np.arange(nv)] = self._Q
+        H[iT, iT] = s.time_weight
+        if l2.J.shape[0]:
+            M = np.hstack([l2.J, -l2.feedback[:, None]])
+            WM = (s.slack_weight * l2.weights)[:, None] * M
+            H[: nv + 1, : nv + 1] += M.T @ WM
+            f[: nv + 1] -= WM.T @ l2.increment
+        if p2:
+            H[nv + 1 :, nv + 1 :] += s.slack_weight * np.eye(p2)
+        rows, lower, upper = self._decoupled_rows(l1, l2, n)
+        x_lower = np.full(n, -_INF)
+        x_upper = np.full(n, _INF)
+        lo, hi = self._position_bounds(theta, s.position_limit_gain)
+        x_lower[self._v_index] = lo
+        x_upper[self._v_index] = hi
+        x_lower[iT] = s.min_step_duration
+        x_upper[iT] = s.max_step_duration
+        x_lower[nv + 1 :] = 0.0
+        problem = qp.QPProblem(H, f, rows, lower, upper, x_lower, x_upper)
+        sol = qp.solve(problem, s.qp_solver)
+        if sol.found and sol.x is not None:
+            return sol.x[:nv], float(sol.x[iT]), False, 0
+        # Level 1 infeasible even with free T: level 1 as a heavily weighted slack.
+        m1 = l1.J.shape[0]
+        if m1:
+            M1 = np.hstack([l1.J, -l1.feedback[:, None]])
+            W1M = (s.level1_slack_weight * l1.weights)[:, None] * M1
+            H[: nv + 1, : nv + 1] += M1.T @ W1M
+            f[: nv + 1] -= W1M.T @ l1.increment
+        soft = _Level(np.zeros((0, nv)), np.zeros(0), np.zeros(0), np.zeros(0), l1.A, l1.b)
+        rows, lower, upper = self._decoupled_rows(soft, l2, n)
+        sol = qp.solve(qp.QPProblem(H, f, rows, lower, upper, x_lower, x_upper), s.qp_solver)
+        if sol.found and sol.x is not None:
+            return sol.x[:nv], float(sol.x[iT]), True, 1
+        # Nothing admissible (inconsistent hard inequalities): stand still, slowest allowed step.
+        return np.zeros(nv), s.min_step_duration, True, 1
+
+    def _decoupled_rows(
+        self, l1: _Level, l2: _Level, n: int
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Rows of eq. 7: level-1 equalities, velocity bounds, inequalities (level 1, level 2).
+
+        The velocity rows ``Δθ − q̇⁺T ≤ 0`` and ``Δθ − q̇⁻T ≥ 0`` never change: they are built once per
+        problem shape and copied.
+        """
+        nv = self.model.nv
+        iT = nv
+        m1 = l1.J.shape[0]
+        p1 = l1.A.shape[0]
+        p2 = l2.A.shape[0]
+        key = (m1, p1, p2, n)
+        template = self._row_templates.get(key)
+        if template is None:
+            template = self._row_template(m1, p1, p2, n)
+            self._row_templates[key] = template
+        C0, lower0, upper0 = template
+        C = C0.copy()
+        lower = lower0.copy()
+        upper = upper0.copy()
+        if m1:
+            C[:m1, :nv] = l1.J
+            C[:m1, iT] = -l1.feedback
+            lower[:m1] = l1.increment
+            upper[:m1] = l1.increment
+        r = C.shape[0] - p1 - p2
+        if p1:
+            C[r : r + p1, :nv] = l1.A
+            C[r : r + p1, iT] = -l1.b
+            r += p1
+        if p2:
+            C[r : r + p2, :nv] = l2.A
+            C[r : r + p2, iT] = -l2.b
+        return C, lower, upper
+
+    def _row_template(
+        self, m1: int, p1: int, p2: int, n: int
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        s = self.settings
+        nv = self.model.nv
+        iT = nv
+        J = self._v_index.size
+        headroom = s.corrective_headroom if (s.corrective_solve and self.level1) else 0.0
+        vel = self.model.limits.velocity * (1.0 - headroom)
+        root = self.model.root_nv if s.root_velocity_limit is not None else 0
+        m = m1 + 2 * (J + root) + p1 + p2
+        C = np.zeros((m, n))
+        lower = np.full(m, -_INF)
+        upper = np.full(m, _INF)
+        r = m1
+        idx = np.arange(J)
+        C[r + idx, self._v_index] = 1.0
+        C[r + idx, iT] = -vel
+        upper[r : r + J] = 0.0
+        r += J
+        C[r + idx, self._v_index] = 1.0
+        C[r + idx, iT] = vel
+        lower[r : r + J] = 0.0
+        r += J
+        if root:
+            ridx = np.arange(root)
+            vr = float(s.root_velocity_limit or 0.0)
+            C[r + ridx, ridx] = 1.0
+            C[r + ridx, iT] = -vr
+            upper[r : r + root] = 0.0
+            r += root
+            C[r + ridx, ridx] = 1.0
+            C[r + ridx, iT] = vr
+            lower[r : r + root] = 0.0
+            r += root
+        upper[r : r + p1 + p2] = 0.0
+        if p2:
+            C[r + p1 : r + p1 + p2, nv + 1 : nv + 1 + p2] = -np.eye(p2)
+        return C, lower, upper
+
+    # ------------------------------------------------------------------ corrective solve
+    def correct(self, q: FloatArray, applied: FloatArray, duration: float) -> FloatArray | None:
+        """Remove the remaining level-1 error at the same instant (``Δr = 0``, no time added).
+
+        Solves ``min δᵀQδ + α‖J₂δ − e₂'‖²  s.t.  J₁δ = e₁'`` (errors to sample ``k + 1``) within bounds
+        that keep the whole step inside the velocity limits over ``duration`` and inside the position
+        limits. The equality-constrained optimum is tried first in closed form (one KKT solve); the
+        QP runs only when that optimum leaves the bounds or the hard inequalities are active.
+        """
+        s = self.settings
+        model = self.model
+        q_next = model.integrate(q, applied)
+        model.update(q_next)
+        nv = model.nv
+        for posture in self._postures:
+            posture.observe(q_next)
+        l1 = self._stack(self.level1, self.inequalities, None, to_next=True)
+        assert l1.error is not None
+        H = np.diag(self._Q)
+        f = np.zeros(nv)
+        if self.level2:
+            l2 = self._stack(self.level2, (), None, to_next=True)
+            assert l2.error is not None
+            WJ = (s.slack_weight * l2.weights)[:, None] * l2.J
+            H += l2.J.T @ WJ
+            f -= WJ.T @ l2.error
+        theta = q_next[self._q_index]
+        lim = model.limits
+        dtheta = applied[self._v_index]
+        budget = lim.velocity * duration
+        x_lower = np.full(nv, -_INF)
+        x_upper = np.full(nv, _INF)
+        x_lower[self._v_index] = np.maximum(lim.lower - theta, -budget - dtheta)
+        x_upper[self._v_index] = np.minimum(lim.upper - theta, budget - dtheta)
+        if np.any(x_lower > x_upper):
+            return None
+        m1 = l1.J.shape[0]
+        ineq_upper = (
+            np.maximum(0.0, l1.b * duration - l1.A @ applied) if l1.A.shape[0] else np.zeros(0)
+        )
+        # closed form: [H J1ᵀ; J1 0] [δ; λ] = [-f; e1]
+        kkt = np.zeros((nv + m1, nv + m1))
+        kkt[:nv, :nv] = H
+        kkt[:nv, nv:] = l1.J.T
+        kkt[nv:, :nv] = l1.J
+        try:
+            delta = np.linalg.solve(kkt, np.concatenate([-f, l1.error]))[:nv]
+            # accept bound excesses at rounding level (clipped away: their effect on J₁δ is nil)
+            slack = _BOUND_TOLERANCE * (1.0 + np.abs(delta))
+            if (
+                np.all(delta >= x_lower - slack)
+                and np.all(delta <= x_upper + slack)
+                and (not l1.A.shape[0] or np.all(l1.A @ delta <= ineq_upper + 1e-12))
+            ):
+                return np.clip(delta, x_lower, x_upper)
+        except np.linalg.LinAlgError:
+            pass
+        C = np.vstack([l1.J, l1.A])
+        lower = np.concatenate([l1.error, np.full(l1.A.shape[0], -_INF)])
+        upper = np.concatenate([l1.error, ineq_upper])
+        sol = qp.solve(qp.QPProblem(H, f, C, lower, upper, x_lower, x_upper), s.qp_solver)
+        return sol.x if sol.found else None
+
+    # ------------------------------------------------------------------ eq. (6)
+    def _solve_conventional(
+        self, l1: _Level, l2: _Level, theta: FloatArray, T: float
+    ) -> FloatArray:
+        s = self.settings
+        nv = self.model.nv
+        p1, p2 = l1.A.shape[0], l2.A.shape[0]
+        n = nv + p1 + p2
+        H = np.zeros((n, n))
+        f = np.zeros(n)
+        H[np.arange(nv), np.arange(nv)] = self._Q
+        for lvl, alpha in ((l1, s.level1_slack_weight), (l2, s.slack_weight)):
+            if lvl.J.shape[0]:
+                WJ = (alpha * lvl.weights)[:, None] * lvl.J
+                H[:nv, :nv] += lvl.J.T @ WJ
+                f[:nv] -= WJ.T @ (lvl.increment + lvl.feedback * T)
+        if p1:
+            H[nv : nv + p1, nv : nv + p1] += s.level1_slack_weight * np.eye(p1)
+        if p2:
+            H[nv + p1 :, nv + p1 :] += s.slack_weight * np.eye(p2)
+        C = np.zeros((p1 + p2, n))
+        C[:p1, :nv] = l1.A
+        C[p1:, :nv] = l2.A
+        C[:, nv:] = -np.eye(p1 + p2)
+        upper = np.concatenate([l1.b, l2.b]) * T
+        lower = np.full(p1 + p2, -_INF)
+        x_lower = np.full(n, -_INF)
+        x_upper = np.full(n, _INF)
+        lo, hi = self._position_bounds(theta, s.position_limit_gain)
+        vel = self.model.limits.velocity * T
+        lo, hi = np.maximum(lo, -vel), np.minimum(hi, vel)
+        lo = np.minimum(lo, hi)
+        x_lower[self._v_index] = lo
+        x_upper[self._v_index] = hi
+        if s.root_velocity_limit is not None:
+            x_lower[: self.model.root_nv] = -s.root_velocity_limit * T
+            x_upper[: self.model.root_nv] = s.root_velocity_limit * T
+        x_lower[nv:] = 0.0
+        sol = qp.solve(qp.QPProblem(H, f, C, lower, upper, x_lower, x_upper), s.qp_solver)
+        if sol.found and sol.x is not None:
+            return sol.x[:nv]
+        return np.zeros(nv)
+
+    # ------------------------------------------------------------------ eq. (3)
+    def _solve_pseudoinverse(self, l1: _Level, l2: _Level, T: float) -> FloatArray:
+        nv = self.model.nv
+        Qinv = 1.0 / self._Q
+        r1 = l1.increment + l1.feedback * T
+        r2 = l2.increment + l2.feedback * T
+        if l1.J.shape[0]:
+            J1p = _weighted_pinv(l1.J, Qinv)
+            dq1 = J1p @ r1
+            N1 = np.eye(nv) - J1p @ l1.J
+        else:
+            dq1 = np.zeros(nv)
+            N1 = np.eye(nv)
+        if not l2.J.shape[0]:
+            return dq1
+        J2h = l2.J @ N1
+        return dq1 + N1 @ (_weighted_pinv(J2h, Qinv) @ (r2 - l2.J @ dq1))
+
+
+def _weighted_pinv(J: FloatArray, Qinv: FloatArray, damping: float = 1e-10) -> FloatArray:
+    """``Q⁻¹Jᵀ(JQ⁻¹Jᵀ)⁻¹`` (eq. 4), lightly damped for rank-deficient ``J``."""
+    JQ = J * Qinv[None, :]
+    G = JQ @ J.T
+    G[np.diag_indices_from(G)] += damping * max(1.0, float(np.trace(G)) / max(G.shape[0], 1))
+    return np.asarray(np.linalg.solve(G, JQ).T)

@@ -1,0 +1,123 @@
+"""Following a sampled path: one IK step per path sample."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from retarget.ik.solver import PrioritizedIK
+
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PathSolution:
+    """Per-step results of :func:`track_path` (S steps).
+
+    Attributes:
+        configurations: (S + 1, nq) ``q`` at every step boundary (``q₀`` first).
+        increments: (S, nv) applied tangent increments.
+        step_durations: (S,) ``n T_s`` (or ``T``) [s].
+        step_durations_qp: (S,) ``T`` from the QP [s].
+        ticks: (S,) ``n``.
+        fallback: (S,) level-1 fallback used.
+        task_errors: error name -> (S,) error at the end of each step (vs sample ``k + 1``) [m, rad].
+        solve_times: (S,) QP wall time per step [s].
+        qp_counts: (S,) QPs per step.
+    """
+
+    configurations: FloatArray
+    increments: FloatArray
+    step_durations: FloatArray
+    step_durations_qp: FloatArray
+    ticks: npt.NDArray[np.int64]
+    fallback: npt.NDArray[np.bool_]
+    task_errors: dict[str, FloatArray]
+    solve_times: FloatArray
+    qp_counts: npt.NDArray[np.int64]
+
+    @property
+    def step_count(self) -> int:
+        """Number of steps S."""
+        return int(self.step_durations.shape[0])
+
+    @property
+    def final_time(self) -> float:
+        """Total duration [s]."""
+        return float(self.step_durations.sum())
+
+
+def track_path(
+    ik: PrioritizedIK,
+    q0: FloatArray,
+    step_count: int,
+    set_targets: Callable[[int], None],
+    *,
+    progress: Callable[[int], None] | None = None,
+) -> PathSolution:
+    """Run ``step_count`` IK steps from ``q0``.
+
+    Args:
+        ik: the solver (its tasks are updated by ``set_targets``).
+        q0: start configuration.
+        step_count: number of steps S (path samples minus one).
+        set_targets: ``set_targets(k)`` sets every task's targets for samples ``k`` and ``k + 1``.
+        progress: called with the number of steps done, every 64 steps and at the end.
+    """
+    model = ik.model
+    ik.reset_timing()
+    S = int(step_count)
+    qs = np.empty((S + 1, model.nq))
+    dqs = np.empty((S, model.nv))
+    durations = np.empty(S)
+    durations_qp = np.empty(S)
+    ticks = np.empty(S, dtype=np.int64)
+    fallback = np.zeros(S, dtype=bool)
+    solve_times = np.empty(S)
+    qp_counts = np.empty(S, dtype=np.int64)
+    names = list(ik.task_levels())
+    errors = {n: np.empty(S) for n in names}
+    q = np.asarray(q0, dtype=float).copy()
+    qs[0] = q
+    for k in range(S):
+        set_targets(k)
+        res = ik.step(q)
+        if k > 0:
+            for n in names:
+                errors[n][k - 1] = res.errors[n]
+        q = model.integrate(q, res.increment)
+        qs[k + 1] = q
+        dqs[k] = res.increment
+        durations[k] = res.step_duration
+        durations_qp[k] = res.step_duration_qp
+        ticks[k] = res.ticks
+        fallback[k] = res.fallback
+        solve_times[k] = res.solve_time
+        qp_counts[k] = res.qp_count
+        if progress is not None and (k + 1) % 64 == 0:
+            progress(k + 1)
+    if S:
+        model.update(q)
+        final: dict[str, float] = {}
+        for task in ik.tasks:
+            if hasattr(task, "observe"):
+                task.observe(q)
+            final.update(task.error_norms(task.compute_error_to_next(model)))
+        for n in names:
+            errors[n][S - 1] = final[n]
+    if progress is not None:
+        progress(S)
+    return PathSolution(
+        configurations=qs,
+        increments=dqs,
+        step_durations=durations,
+        step_durations_qp=durations_qp,
+        ticks=ticks,
+        fallback=fallback,
+        task_errors=errors,
+        solve_times=solve_times,
+        qp_counts=qp_counts,
+    )

@@ -1,0 +1,477 @@
+"""One clip end to end: BVH → Motion → targets → prioritized IK → Trajectory → files.
+
+Data flows one way; the writers see only the finished :class:`~retarget.trajectory.Trajectory`.
+Outputs are written through :class:`~retarget.writers.atomic.OutputSet`: a failed or interrupted run
+leaves no file behind.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from retarget.body import BodyTargets
+from retarget.errors import ConfigurationError
+from retarget.ik.solver import PrioritizedIK, SolverSettings
+from retarget.ik.timing import to_trajectory
+from retarget.ik.tracking import PathSolution, track_path
+from retarget.problem import RetargetingProblem, build_problem
+from retarget.trajectory import Trajectory
+
+OUTPUT_FORMATS: tuple[str, ...] = ("csv", "mcap", "rrd")
+#: Default α/β: leaving a soft task's path costs 10⁴ times more than slowing down (SPEC §1).
+DEFAULT_DEVIATION_COST = 1e4
+#: Newton iterations that bring the robot onto the first frame's targets before the clip starts.
+SETTLE_ITERATIONS = 60
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Options of ``retarget run`` (and ``batch``), validated.
+
+    Attributes:
+        robot: shipped robot name or URDF path.
+        method: ``decoupled`` or ``conventional``.
+        qp_solver: QP backend.
+        control_period: output grid ``T_s`` [s]; None: the robot's.
+        velocity_scale: factor on every velocity limit, ``0 < s ≤ 1``.
+        as_fast_as_possible: ``ε = T_s`` instead of the source frame period.
+        deviation_cost: ``α/β`` (None: ``DEFAULT_DEVIATION_COST``).
+        units, up_axis: BVH overrides (None: detected).
+        mapping_file: user skeleton mapping (TOML).
+        start, end: clip bounds (frame or seconds, see ``retarget.mocap.motion.parse_clip_bound``).
+    """
+
+    robot: str = "jvrc1"
+    method: str = "decoupled"
+    qp_solver: str = "daqp"
+    control_period: float | None = None
+    velocity_scale: float = 1.0
+    as_fast_as_possible: bool = False
+    deviation_cost: float | None = None
+    units: str | None = None
+    up_axis: str | None = None
+    mapping_file: Path | None = None
+    start: Any = None
+    end: Any = None
+
+    def __post_init__(self) -> None:
+        if self.control_period is not None and not (
+            math.isfinite(self.control_period) and self.control_period > 0.0
+        ):
+            raise ConfigurationError(
+                f"--control-period must be a positive number of seconds, got {self.control_period}"
+            )
+        if not (math.isfinite(self.velocity_scale) and 0.0 < self.velocity_scale <= 1.0):
+            raise ConfigurationError(
+                f"--velocity-scale must be in (0, 1], got {self.velocity_scale}"
+            )
+        if self.deviation_cost is not None and not (
+            math.isfinite(self.deviation_cost) and self.deviation_cost > 0.0
+        ):
+            raise ConfigurationError(f"--deviation-cost must be > 0, got {self.deviation_cost}")
+        if self.method not in ("decoupled", "conventional"):
+            raise ConfigurationError(f"--method must be decoupled or conventional, got {self.method}")
+
+    @classmethod
+    def from_cli(cls, *, start: str | None, end: str | None, **options: Any) -> RunOptions:
+        """Build from CLI strings (clip bounds parsed here)."""
+        from retarget.mocap.motion import parse_clip_bound
+
+        return cls(
+            start=parse_clip_bound(start) if start is not None else None,
+            end=parse_clip_bound(end) if end is not None else None,
+            **options,
+        )
+
+    def signature(self) -> dict[str, Any]:
+        """Plain-data form, for reports and batch resume hashes."""
+        return {
+            k: (str(v) if isinstance(v, Path) else v if not hasattr(v, "__dict__") else repr(v))
+            for k, v in self.__dict__.items()
+        }
+
+
+@dataclass
+class RetargetResult:
+    """Everything one retargeting produced (in memory)."""
+
+    trajectory: Trajectory
+    targets: BodyTargets
+    quality: Any
+    report: dict[str, Any]
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def summary(self) -> str:
+        """The one-paragraph summary printed at the end of ``retarget run``."""
+        return format_summary(self.report)
+
+
+def solver_settings(
+    options: RunOptions, *, frame_period: float, control_period: float
+) -> SolverSettings:
+    """Solver parameters for retargeting a clip sampled every ``frame_period`` seconds."""
+    alpha = options.deviation_cost if options.deviation_cost is not None else DEFAULT_DEVIATION_COST
+    epsilon = control_period if options.as_fast_as_possible else frame_period
+    return SolverSettings(
+        method=options.method,  # type: ignore[arg-type]
+        qp_solver=options.qp_solver,
+        min_step_duration=epsilon,
+        max_step_duration=max(2.0, 100.0 * frame_period),
+        fixed_step_duration=frame_period,
+        time_weight=1.0,
+        slack_weight=alpha,
+        level1_slack_weight=1e3 * alpha,
+        control_period=control_period,
+        modulation=True,
+        carry_rounding=True,
+        corrective_solve=True,
+        # the modulation of eq. 11 may stretch a step by up to 1 + T_s / (2ε): keep γ below its
+        # inverse so a modulated step still stops short of a position limit
+        position_limit_gain=min(0.9, 0.98 / (1.0 + control_period / (2.0 * epsilon))),
+    )
+
+
+def settle(ik: PrioritizedIK, q0: np.ndarray, problem: RetargetingProblem) -> np.ndarray:
+    """Bring the robot from its start pose onto frame 0's targets (not part of the output).
+
+    Newton iterations of the corrective solve with the targets held at frame 0 and a generous time
+    budget (1 s per iteration), within the position limits.
+    """
+    model = ik.model
+    problem.set_targets(0)
+    for task in problem.level1 + problem.level2:
+        task.hold()
+    q = q0.copy()
+    zero = np.zeros(model.nv)
+    for _ in range(SETTLE_ITERATIONS):
+        delta = ik.correct(q, zero, 1.0)
+        if delta is None:
+            break
+        q = model.integrate(q, delta)
+        if float(np.abs(delta).max()) < 1e-10:
+            break
+    return q
+
+
+def retarget_motion(
+    motion: Any,
+    robot: Any,
+    options: RunOptions,
+    *,
+    progress: Callable[[int, int], None] | None = None,
+) -> RetargetResult:
+    """Retarget a loaded motion onto a loaded robot (no files).
+
+    Args:
+        motion: a ``retarget.mocap.motion.Motion``.
+        robot: a ``retarget.robot.Robot`` (its limits already derated by ``velocity_scale``).
+        options: run options.
+        progress: ``progress(done, total)`` in solver steps.
+    """
+    from retarget.mapping.targets import compute_targets
+    from retarget.quality import evaluate_trajectory
+    from retarget.robot import body_dimensions
+
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    targets = compute_targets(motion, body_dimensions(robot))
+    timings["targets"] = time.perf_counter() - t0
+    if targets.frame_count < 2:
+        raise ConfigurationError(f"{motion.source}: the clip needs at least 2 frames to retarget")
+    control_period = options.control_period or robot.settings.control_period
+    settings = solver_settings(
+        options, frame_period=targets.frame_period, control_period=control_period
+    )
+    model = robot.model
+    reference = robot.reference_configuration
+    problem = build_problem(
+        model, robot.frames, targets, model.joint_positions(reference), robot.settings.weights
+    )
+    ik = PrioritizedIK(model, problem.level1, problem.level2, settings=settings)
+    t1 = time.perf_counter()
+    q_start = settle(ik, _start_configuration(robot, targets), problem)
+    steps = problem.frame_count - 1
+    solution = track_path(
+        ik,
+        q_start,
+        steps,
+        problem.set_targets,
+        progress=(lambda done: progress(done, steps)) if progress else None,
+    )
+    timings["solve"] = time.perf_counter() - t1
+    t2 = time.perf_counter()
+    trajectory = to_trajectory(
+        model,
+        solution,
+        control_period=control_period,
+        source_frame_period=targets.frame_period,
+        task_levels=ik.task_levels(),
+        robot_name=robot.name,
+        method=options.method,
+        metadata={"clip": str(motion.source), "robot_urdf": str(robot.urdf_path)},
+    )
+    quality = evaluate_trajectory(robot, trajectory, contacts=None)
+    timings["quality"] = time.perf_counter() - t2
+    report = build_report(motion, robot, targets, trajectory, solution, quality, options, timings)
+    return RetargetResult(trajectory, targets, quality, report, timings)
+
+
+def _start_configuration(robot: Any, targets: BodyTargets) -> np.ndarray:
+    """The reference configuration moved under frame 0's pelvis target (position and yaw)."""
+    from retarget.ik.integration import matrix_to_quaternion, quaternion_to_matrix
+
+    q = np.array(robot.reference_configuration, dtype=float)
+    if not robot.model.floating_base:
+        return q
+    pelvis = targets.positions.get("pelvis")
+    if pelvis is None:
+        return q
+    R_target = targets.rotations["pelvis"][0]
+    robot.model.update_placements(q)
+    fid = robot.model.frame_id(robot.frames["pelvis"])
+    pose = robot.model.frame_pose(fid)
+    # yaw of the pelvis target relative to the reference pelvis
+    R_rel = R_target @ pose.rotation.T
+    yaw = math.atan2(R_rel[1, 0], R_rel[0, 0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    R_yaw = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    R_base = quaternion_to_matrix(q[3:7])
+    p_base = q[:3]
+    offset = p_base - pose.translation
+    new_pelvis = np.array([pelvis[0][0], pelvis[0][1], pose.translation[2]])
+    q[:3] = new_pelvis + R_yaw @ offset
+    q[3:7] = matrix_to_quaternion(R_yaw @ R_base)
+    return q
+
+
+def build_report(
+    motion: Any,
+    robot: Any,
+    targets: BodyTargets,
+    trajectory: Trajectory,
+    solution: PathSolution,
+    quality: Any,
+    options: RunOptions,
+    timings: dict[str, float],
+) -> dict[str, Any]:
+    """The report (SPEC §4): frames, durations, dilation, errors, violations, fallbacks, skating."""
+    q = quality.as_dict()
+    frames_in = targets.frame_count
+    duration_in = (frames_in - 1) * targets.frame_period
+    solve_seconds = timings.get("solve", float("nan"))
+    return {
+        "clip": str(motion.source),
+        "robot": robot.name,
+        "method": options.method,
+        "options": options.signature(),
+        "frames_in": frames_in,
+        "frames_out": trajectory.sample_count,
+        "steps": trajectory.step_count,
+        "frame_period_in": targets.frame_period,
+        "control_period": trajectory.control_period,
+        "duration_in": duration_in,
+        "duration_out": trajectory.duration,
+        "time_dilation": trajectory.duration / duration_in if duration_in > 0 else 1.0,
+        "max_step_dilation": float(
+            (trajectory.step_durations_qp / targets.frame_period).max()
+        ),
+        "slowed_steps": int(
+            np.count_nonzero(trajectory.step_durations_qp > targets.frame_period * 1.001)
+        ),
+        "leg_scale": targets.leg_scale,
+        "arm_scale": targets.arm_scale,
+        "convention": getattr(motion, "convention", ""),
+        "quality": q,
+        "level1_fallback_steps": int(solution.fallback.sum()),
+        "solve_time_per_step_mean_s": float(solution.solve_times.mean()),
+        "solve_time_per_step_max_s": float(solution.solve_times.max()),
+        "timings_s": dict(timings),
+        "frames_per_second": (frames_in - 1) / solve_seconds if solve_seconds > 0 else None,
+    }
+
+
+def format_summary(report: dict[str, Any]) -> str:
+    """One paragraph for the terminal."""
+    q = report["quality"]
+    errors = q.get("task_errors", {})
+
+    def worst(level: int, kind: str) -> str:
+        items = [
+            (name, stats["max"])
+            for name, stats in errors.items()
+            if stats["level"] == level and name.endswith(kind)
+        ]
+        if not items:
+            return "n/a"
+        name, value = max(items, key=lambda x: x[1])
+        unit = "mm" if kind == "position" else "mrad"
+        return f"{value * 1e3:.3g} {unit} ({name.split('.')[0]})"
+
+    fps = report.get("frames_per_second")
+    return (
+        f"{report['robot']} <- {Path(report['clip']).name}: {report['frames_in']} frames "
+        f"({report['duration_in']:.2f} s) -> {report['frames_out']} rows at "
+        f"{report['control_period'] * 1e3:g} ms ({report['duration_out']:.2f} s, time dilation "
+        f"{report['time_dilation']:.3f}, {report['slowed_steps']} steps slowed, up to "
+        f"{report['max_step_dilation']:.2f}x). Worst errors: feet {worst(1, 'position')}, "
+        f"soft tasks {worst(2, 'position')}. Limit violations: {q['position_violations']} position, "
+        f"{q['velocity_violations']} velocity (max speed/limit {q['worst_velocity_ratio']:.3f}). "
+        f"Level-1 fallbacks: {report['level1_fallback_steps']}. Foot skating "
+        f"{q['foot_skating_mean']:.2f} mm/s mean, ground penetration "
+        f"{q['ground_penetration'] * 1e3:.2f} mm. "
+        + (f"{fps:,.0f} frames/s." if fps else "")
+    )
+
+
+def run_clip(
+    clip: Path,
+    output_dir: Path,
+    options: RunOptions,
+    *,
+    formats: Sequence[str] = OUTPUT_FORMATS,
+    verbose: bool = True,
+    progress: Callable[[int, int], None] | None = None,
+) -> RetargetResult:
+    """``retarget run``: load, retarget, write ``<clip>.csv``, ``.mcap``, ``.rrd``, ``.report.json``.
+
+    Raises:
+        RetargetError: bad input or options; nothing is written then.
+    """
+    from retarget.mocap.motion import load_motion
+    from retarget.robot import load_robot
+    from retarget.writers.atomic import OutputSet
+
+    notes: list[str] = []
+    robot = load_robot(options.robot, velocity_scale=options.velocity_scale, report=notes.append)
+    if verbose:
+        for note in notes:
+            print(note, file=sys.stderr)
+    motion = load_motion(
+        clip,
+        units=options.units,
+        up_axis=options.up_axis,
+        start=options.start,
+        end=options.end,
+        mapping_file=options.mapping_file,
+    )
+    outputs = OutputSet(output_dir)  # checks the directory can be written before the work
+    bar = None
+    if verbose and progress is None and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=None, unit="frame", desc=clip.stem, leave=False)
+
+        def progress(done: int, total: int) -> None:
+            assert bar is not None
+            bar.total = total
+            bar.n = done
+            bar.refresh()
+
+    try:
+        result = retarget_motion(motion, robot, options, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    write_outputs(result, robot, output_dir, clip.stem, formats, outputs=outputs)
+    return result
+
+
+def write_outputs(
+    result: RetargetResult,
+    robot: Any,
+    output_dir: Path,
+    stem: str,
+    formats: Sequence[str],
+    *,
+    outputs: Any = None,
+) -> dict[str, Path]:
+    """Write the chosen formats and the report, all or nothing."""
+    from retarget.writers.atomic import OutputSet
+
+    written: dict[str, Path] = {}
+    t0 = time.perf_counter()
+    out = outputs if outputs is not None else OutputSet(output_dir)
+    with out:
+        if "csv" in formats:
+            from retarget.writers.csv import write_csv
+
+            write_csv(result.trajectory, out.path(f"{stem}.csv"))
+            written["csv"] = output_dir / f"{stem}.csv"
+        if "mcap" in formats:
+            from retarget.writers.mcap import write_mcap
+
+            write_mcap(
+                result.trajectory,
+                out.path(f"{stem}.mcap"),
+                urdf_text=Path(robot.urdf_path).read_text(encoding="utf-8", errors="replace"),
+                root_link=_root_link(robot),
+            )
+            written["mcap"] = output_dir / f"{stem}.mcap"
+        if "rrd" in formats:
+            from retarget.writers.rerun import write_recording
+
+            write_recording(
+                result.trajectory,
+                out.path(f"{stem}.rrd"),
+                urdf_path=Path(robot.urdf_path),
+                targets=result.targets,
+                application_id="retarget",
+            )
+            written["rrd"] = output_dir / f"{stem}.rrd"
+        result.timings["write"] = time.perf_counter() - t0
+        result.report["timings_s"] = dict(result.timings)
+        report_path = out.path(f"{stem}.report.json")
+        report_path.write_text(json.dumps(_jsonable(result.report), indent=2) + "\n")
+        written["report"] = output_dir / f"{stem}.report.json"
+    return written
+
+
+def _root_link(robot: Any) -> str:
+    model = robot.model.model
+    if robot.model.floating_base and model.njoints > 1:
+        # the first body frame attached to the free-flyer joint
+        for frame in model.frames:
+            if frame.parentJoint == 1 and str(frame.type).endswith("BODY"):
+                return str(frame.name)
+    return "base_link"
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        f = float(value)
+        return f if math.isfinite(f) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+__all__ = [
+    "OUTPUT_FORMATS",
+    "RetargetResult",
+    "RunOptions",
+    "build_report",
+    "format_summary",
+    "replace",
+    "retarget_motion",
+    "run_clip",
+    "solver_settings",
+    "write_outputs",
+]

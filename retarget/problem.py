@@ -1,0 +1,150 @@
+"""The retargeting IK problem: prioritized tasks per semantic body, fed from per-frame targets.
+
+The paper's Scenario 5 set-up (SPEC §2.7): level 1 = both feet (6-D pose); level 2 = pelvis (6-D),
+hands (position, plus orientation where the robot has a real hand), torso and head orientation where
+mapped, and a posture term that keeps the rest of the body near the robot's reference pose.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from retarget.body import FEET, HANDS, HEAD, PELVIS, TORSO, BodyTargets
+from retarget.ik.model import KinematicModel
+from retarget.ik.tasks import FrameTask, OrientationTask, PostureTask, Task
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Scale from the settings' posture weight to the slack weight of one posture row: a settings weight
+#: of 0.01 makes 1 rad of posture error cost like 0.1 mm... of hand error squared times 1e-2 (the
+#: posture only fills the null space of the other tasks).
+POSTURE_WEIGHT_SCALE = 1e-3
+#: Gain of the level-2 tasks' error feedback K [1/s].
+SOFT_GAIN = 10.0
+#: Gain of the level-1 tasks' error feedback K [1/s] (the corrective solve removes the rest).
+HARD_GAIN = 10.0
+#: Gain of the posture's pull towards the reference [1/s].
+POSTURE_GAIN = 1.0
+
+
+def rotation_log_batch(R: FloatArray) -> FloatArray:
+    """(N, 3, 3) rotations -> (N, 3) rotation vectors [rad] (batch SO(3) log)."""
+    R = np.asarray(R, dtype=float)
+    cos = np.clip((np.trace(R, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos)
+    vee = np.stack(
+        [R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1
+    )
+    sin = np.sin(angle)
+    small = angle < 1e-6
+    factor = np.where(small, 0.5 + angle**2 / 12.0, angle / (2.0 * np.where(small, 1.0, sin)))
+    out = factor[:, None] * vee
+    # near π the vee part vanishes: use the diagonal (rare for per-frame increments)
+    near_pi = angle > np.pi - 1e-4
+    if near_pi.any():
+        for i in np.flatnonzero(near_pi):
+            w, v = np.linalg.eigh((R[i] + R[i].T) / 2.0)
+            axis = v[:, int(np.argmax(w))]
+            out[i] = axis * angle[i]
+    return out
+
+
+@dataclass
+class RetargetingProblem:
+    """Tasks of a robot and the function that loads frame ``k``'s targets into them.
+
+    Attributes:
+        level1: hard tasks (feet).
+        level2: soft tasks (pelvis, hands, torso, head, posture).
+        set_targets: ``set_targets(k)`` loads the targets of source frames ``k`` and ``k + 1``.
+        frame_count: number of source frames N (steps = N - 1).
+    """
+
+    level1: list[Task]
+    level2: list[Task]
+    set_targets: Callable[[int], None]
+    frame_count: int
+
+
+def build_problem(
+    model: KinematicModel,
+    frames: dict[str, str],
+    targets: BodyTargets,
+    reference_joint_positions: FloatArray,
+    weights: dict[str, float],
+) -> RetargetingProblem:
+    """Tasks for every body that both the robot and the targets have.
+
+    Args:
+        model: the robot model.
+        frames: semantic body -> robot frame name.
+        targets: per-frame world poses of the robot frames.
+        reference_joint_positions: (J,) posture reference [rad].
+        weights: settings weights (``pelvis``, ``hands``, ``torso``, ``head``, ``posture``,
+            optionally ``hand_orientation``: metres of hand error one radian weighs; 0 = position only).
+    """
+    level1: list[FrameTask] = []
+    level2: list[Task] = []
+    frame_tasks: list[FrameTask] = []
+    for foot in FEET:
+        task = FrameTask(foot, model, frames[foot], gain=HARD_GAIN)
+        level1.append(task)
+        frame_tasks.append(task)
+    if PELVIS in targets.positions and PELVIS in frames:
+        task = FrameTask(PELVIS, model, frames[PELVIS], gain=SOFT_GAIN, weight=weights.get("pelvis", 1.0))
+        level2.append(task)
+        frame_tasks.append(task)
+    hand_orientation = float(weights.get("hand_orientation", 0.1))
+    for hand in HANDS:
+        if hand not in targets.positions or hand not in frames:
+            continue
+        mask = (True,) * 3 + ((True,) * 3 if hand_orientation > 0.0 else (False,) * 3)
+        task = FrameTask(
+            hand,
+            model,
+            frames[hand],
+            mask=mask,
+            gain=SOFT_GAIN,
+            weight=weights.get("hands", 1.0),
+            orientation_weight=max(hand_orientation, 1e-12) ** 2,
+        )
+        level2.append(task)
+        frame_tasks.append(task)
+    for body in (TORSO, HEAD):
+        if body in targets.rotations and body in frames and weights.get(body, 0.0) > 0.0:
+            task = OrientationTask(body, model, frames[body], gain=SOFT_GAIN, weight=weights[body])
+            level2.append(task)
+            frame_tasks.append(task)
+    posture_weight = weights.get("posture", 0.01) * POSTURE_WEIGHT_SCALE
+    if posture_weight > 0.0:
+        level2.append(
+            PostureTask(
+                "posture", model, reference_joint_positions, gain=POSTURE_GAIN, weight=posture_weight
+            )
+        )
+
+    N = targets.frame_count
+    positions = {t.name: np.asarray(targets.positions[t.name], dtype=float) for t in frame_tasks}
+    rotations = {t.name: np.asarray(targets.rotations[t.name], dtype=float) for t in frame_tasks}
+    increments: dict[str, FloatArray] = {}
+    for name in positions:
+        inc = np.zeros((N, 6))
+        if N > 1:
+            inc[:-1, :3] = np.diff(positions[name], axis=0)
+            R = rotations[name]
+            inc[:-1, 3:] = rotation_log_batch(R[1:] @ np.transpose(R[:-1], (0, 2, 1)))
+        increments[name] = inc
+    bound = [
+        (t, positions[t.name], rotations[t.name], increments[t.name]) for t in frame_tasks
+    ]
+
+    def set_targets(k: int) -> None:
+        nxt = min(k + 1, N - 1)
+        for task, p, R, inc in bound:
+            task.set_target_increment(p[k], R[k], p[nxt], R[nxt], inc[k])
+
+    return RetargetingProblem(list(level1), level2, set_targets, N)

@@ -1,0 +1,131 @@
+"""The robot's standing reference configuration and the body dimensions measured on it.
+
+The reference configuration is the settings' ``reference_pose`` (joints not named at 0, clipped into
+their limits) with the free-flyer root placed so that both soles are level and on the ground plane
+``z = 0``, the pelvis frame is above ``x = y = 0`` and the pelvis faces ``+X`` (its x axis,
+projected on the ground). A pose whose joint angles already make the soles level leaves the root
+upright; otherwise the root is tilted by the smallest rotation that levels the mean sole normal.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from retarget.body import (
+    FEET,
+    LEFT_FOOT,
+    LEFT_HAND,
+    LEFT_HIP,
+    LEFT_SHOULDER,
+    PELVIS,
+    RIGHT_FOOT,
+    RIGHT_HAND,
+    RIGHT_HIP,
+    RIGHT_SHOULDER,
+    RobotBodyDimensions,
+)
+from retarget.ik.model import KinematicModel
+from retarget.robot.geometry import Sole
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def joint_configuration(model: KinematicModel, pose: Mapping[str, float]) -> FloatArray:
+    """``q`` with the root at the origin and the named joints at the given angles [rad].
+
+    Joints not named keep the neutral value clipped into their limits; named angles are clipped too.
+
+    Raises:
+        UnknownNameError: a named joint is not an actuated joint of the model.
+    """
+    q = model.neutral_configuration()
+    for name, angle in pose.items():
+        i = model.joint_index(name)
+        q[model.joint_q_index[i]] = np.clip(angle, model.limits.lower[i], model.limits.upper[i])
+    return q
+
+
+def _rotation_between(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Smallest rotation taking unit vector ``a`` to unit vector ``b``."""
+    axis = np.cross(a, b)
+    s, c = float(np.linalg.norm(axis)), float(np.dot(a, b))
+    if s < 1e-12:
+        return np.eye(3) if c > 0 else np.diag([1.0, -1.0, -1.0])
+    return np.asarray(pin.exp3(axis / s * np.arctan2(s, c)))
+
+
+def place_on_ground(
+    model: KinematicModel,
+    q: FloatArray,
+    frames: Mapping[str, str],
+    soles: Mapping[str, Sole],
+) -> FloatArray:
+    """Move the free-flyer root of ``q`` so the robot stands on ``z = 0`` (see module docstring).
+
+    Args:
+        model: the robot model (floating base).
+        q: configuration whose joint angles are kept (its root pose is replaced).
+        frames: semantic body -> frame; needs ``pelvis``, ``left_foot``, ``right_foot``.
+        soles: foot body -> sole.
+
+    Returns:
+        The new configuration.
+    """
+    q = np.array(q, dtype=float)
+    if not model.floating_base:
+        return q
+    q[:7] = [0, 0, 0, 0, 0, 0, 1]
+    model.update_placements(q)
+    feet = [model.frame_pose(model.frame_id(frames[f])) for f in FEET]
+    normal = sum(foot.rotation[:, 2] for foot in feet)
+    tilt = _rotation_between(normal / np.linalg.norm(normal), np.array([0.0, 0.0, 1.0]))
+    heading = tilt @ model.frame_pose(model.frame_id(frames[PELVIS])).rotation[:, 0]
+    yaw = np.arctan2(heading[1], heading[0])
+    rotation = pin.rpy.rpyToMatrix(0.0, 0.0, -yaw) @ tilt
+    sole_centres = [
+        rotation @ foot.act(soles[f].offset) for foot, f in zip(feet, FEET, strict=True)
+    ]
+    pelvis = rotation @ model.frame_pose(model.frame_id(frames[PELVIS])).translation
+    translation = -np.array([pelvis[0], pelvis[1], np.mean([c[2] for c in sole_centres])])
+    q[:3] = translation
+    q[3:7] = pin.Quaternion(rotation).coeffs()
+    return q
+
+
+def measure_body_dimensions(
+    model: KinematicModel,
+    q: FloatArray,
+    frames: Mapping[str, str],
+    soles: Mapping[str, Sole],
+) -> RobotBodyDimensions:
+    """Sizes of the robot by forward kinematics at its reference configuration ``q``.
+
+    Args:
+        model: the robot model.
+        q: the reference configuration (soles on ``z = 0``).
+        frames: semantic body or landmark -> frame (every mapped one becomes a rest transform).
+        soles: foot body -> sole (its length gives ``foot_length``).
+    """
+    model.update_placements(q)
+    rest = {
+        body: np.array(model.frame_pose(model.frame_id(frame)).homogeneous, dtype=float)
+        for body, frame in frames.items()
+    }
+
+    def distance(a: str, b: str) -> float:
+        return float(np.linalg.norm(rest[a][:3, 3] - rest[b][:3, 3]))
+
+    leg = (distance(LEFT_HIP, LEFT_FOOT) + distance(RIGHT_HIP, RIGHT_FOOT)) / 2.0
+    arm = (distance(LEFT_SHOULDER, LEFT_HAND) + distance(RIGHT_SHOULDER, RIGHT_HAND)) / 2.0
+    return RobotBodyDimensions(
+        rest_transforms=rest,
+        leg_length=leg,
+        arm_length=arm,
+        pelvis_height=float(rest[PELVIS][2, 3]),
+        ankle_height={foot: -float(rest[foot][2, :3] @ soles[foot].offset) for foot in FEET},
+        foot_length=float(np.mean([soles[f].length for f in FEET])),
+    )

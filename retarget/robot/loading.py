@@ -1,0 +1,262 @@
+"""Load a robot by shipped name or URDF path: settings, model, frames, soles, reference pose."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final
+
+import numpy as np
+import numpy.typing as npt
+
+from retarget.body import FEET, HANDS, LANDMARKS, PELVIS, RobotBodyDimensions
+from retarget.errors import ConfigurationError, RobotModelError, UnknownNameError, UnknownRobotError
+from retarget.ik.model import JointLimits, KinematicModel
+from retarget.robot.detection import detect_frames, mimic_joints
+from retarget.robot.dimensions import joint_configuration, measure_body_dimensions, place_on_ground
+from retarget.robot.geometry import Sole, measure_sole
+from retarget.robot.settings import SETTINGS_FILE_NAME, RobotSettings, find_key_line, parse_settings
+
+FloatArray = npt.NDArray[np.float64]
+Reporter = Callable[[str], None]
+
+#: Folder of the shipped robots (one sub-folder with a ``retarget.toml`` each).
+ROBOTS_DIR: Final = Path(__file__).resolve().parents[2] / "robots"
+#: Robot used when none is given.
+DEFAULT_ROBOT: Final = "jvrc1"
+#: Frames every robot must map (the rest, torso and head, are optional).
+REQUIRED_FRAMES: Final = (PELVIS, *FEET, *HANDS, *LANDMARKS)
+#: Sole assumed for a foot with no settings and no readable geometry [m].
+FALLBACK_SOLE: Final = Sole(offset=np.zeros(3), length=0.2, width=0.1)
+
+
+@dataclass
+class Robot:
+    """A loaded robot, ready for the IK.
+
+    Attributes:
+        name: robot name.
+        settings: the settings in force, completed by detection and measurement where the file was
+            silent (``settings.source`` is the file, or ``None``).
+        model: the kinematic model (free-flyer root, locked joints removed, operating limits set).
+        urdf_path: the URDF file.
+        frames: semantic body or landmark -> frame name, as used.
+        reference_configuration: (nq,) standing reference: soles flat on ``z = 0``, pelvis above
+            ``x = y = 0``, facing ``+X``.
+    """
+
+    name: str
+    settings: RobotSettings
+    model: KinematicModel
+    urdf_path: Path
+    frames: dict[str, str]
+    reference_configuration: FloatArray
+
+    @property
+    def soles(self) -> dict[str, Sole]:
+        """Foot body -> sole, in the foot frame."""
+        return self.settings.soles
+
+
+def shipped_robots() -> dict[str, Path]:
+    """Shipped robot name -> its settings file, found by scanning ``robots/*/retarget.toml``."""
+    if not ROBOTS_DIR.is_dir():
+        return {}
+    return {p.parent.name: p for p in sorted(ROBOTS_DIR.glob(f"*/{SETTINGS_FILE_NAME}"))}
+
+
+def _settings_for(robot: str | Path) -> RobotSettings:
+    """The settings of a robot name or path (empty ones, to be detected, for a bare URDF)."""
+    text = str(robot)
+    looks_like_path = (
+        isinstance(robot, Path)
+        or text.endswith((".urdf", ".toml", ".xml"))
+        or ("/" in text or "\\" in text)
+    )
+    if not looks_like_path:
+        shipped = shipped_robots()
+        if text in shipped:
+            return parse_settings(shipped[text])
+        names = ", ".join(shipped) or "none"
+        raise UnknownRobotError(
+            f"unknown robot '{text}'; shipped robots: {names} (or give the path to a .urdf file)"
+        )
+    path = Path(robot)
+    if path.suffix == ".toml":
+        if not path.is_file():
+            raise RobotModelError(path, "robot settings file not found")
+        return parse_settings(path)
+    if not path.is_file():
+        raise RobotModelError(path, "URDF file not found (give the path to a .urdf file)")
+    beside = path.parent / SETTINGS_FILE_NAME
+    if beside.is_file():
+        return parse_settings(beside, urdf=path)
+    return RobotSettings(name=path.stem, urdf=path.resolve(), frames={}, soles={})
+
+
+def _in_settings(settings: RobotSettings, key: str, error: UnknownNameError) -> UnknownNameError:
+    """Re-issue ``error`` as naming the settings file (and line) instead of the URDF."""
+    if settings.source is None:
+        return error
+    text = settings.source.read_text(encoding="utf-8")
+    line = find_key_line(text, key)
+    where = f"{settings.source}" + (f":{line}" if line else "")
+    return UnknownNameError(error.kind, error.name, error.available, where=where)
+
+
+def _build_model(settings: RobotSettings, report: Reporter) -> KinematicModel:
+    locked = dict(settings.locked_joints)
+    if settings.source is None:
+        mimics = mimic_joints(settings.urdf)
+        if mimics:
+            full = KinematicModel.from_urdf(settings.urdf)
+            names = sorted(set(mimics) | set(mimics.values()))
+            for name in names:
+                if name in full.joint_names:
+                    i = full.joint_index(name)
+                    locked[name] = float(np.clip(0.0, full.limits.lower[i], full.limits.upper[i]))
+            report(
+                f"locked {len(locked)} mimic joints and the joints they follow: {', '.join(names)}"
+            )
+    try:
+        return KinematicModel.from_urdf(settings.urdf, floating_base=True, locked_joints=locked)
+    except UnknownNameError as e:
+        raise _in_settings(settings, e.name, e) from None
+
+
+def _operating_limits(
+    model: KinematicModel, settings: RobotSettings, velocity_scale: float
+) -> JointLimits:
+    velocity = np.array(model.limits.velocity, dtype=float)
+    for name, limit in settings.velocity_limits.items():
+        try:
+            velocity[model.joint_index(name)] = limit
+        except UnknownNameError as e:
+            raise _in_settings(settings, name, e) from None
+    return JointLimits(
+        lower=model.limits.lower.copy(),
+        upper=model.limits.upper.copy(),
+        velocity=velocity * velocity_scale,
+    )
+
+
+def _complete_frames(
+    model: KinematicModel, settings: RobotSettings, report: Reporter
+) -> dict[str, str]:
+    frames = dict(settings.frames)
+    missing = [b for b in REQUIRED_FRAMES if b not in frames]
+    if missing:
+        try:
+            detection = detect_frames(model)
+        except RobotModelError as e:
+            if settings.source is None:
+                raise
+            raise RobotModelError(
+                settings.source,
+                f"[frames] lacks {', '.join(missing)} and they cannot be detected: {e.message}",
+            ) from e
+        added = {b: f for b, f in detection.frames.items() if b not in frames}
+        frames.update(added)
+        chosen = ", ".join(f"{b}={f}" for b, f in added.items())
+        origin = "no settings file" if settings.source is None else f"not in {settings.source}"
+        report(
+            f"robot '{settings.name}': frames detected from the kinematic tree ({origin}): {chosen}"
+        )
+    for body, frame in frames.items():
+        if not model.model.existFrame(frame):
+            error = UnknownNameError("frame", frame, set(model.frame_names))
+            raise _in_settings(settings, body, error)
+    return frames
+
+
+def _complete_soles(
+    model: KinematicModel, settings: RobotSettings, frames: Mapping[str, str], report: Reporter
+) -> dict[str, Sole]:
+    soles = dict(settings.soles)
+    for foot in FEET:
+        if foot in soles:
+            continue
+        measured = measure_sole(model, frames[foot])
+        if measured is None:
+            soles[foot] = FALLBACK_SOLE
+            report(
+                f"{foot}: no readable foot geometry; assuming a {FALLBACK_SOLE.length:.2f} x "
+                f"{FALLBACK_SOLE.width:.2f} m sole at the foot frame (set [soles.{foot}] in "
+                f"{SETTINGS_FILE_NAME})"
+            )
+        else:
+            soles[foot] = measured.sole
+            s = measured.sole
+            report(
+                f"{foot}: sole {s.length:.3f} x {s.width:.3f} m, {-s.offset[2]:.3f} m below "
+                f"{frames[foot]}, measured from {measured.source}"
+            )
+    return soles
+
+
+def load_robot(
+    robot: str | Path = DEFAULT_ROBOT,
+    *,
+    velocity_scale: float = 1.0,
+    report: Reporter | None = None,
+) -> Robot:
+    """Load a shipped robot by name, or any URDF by path.
+
+    A URDF path uses the ``retarget.toml`` beside it when there is one; otherwise (or for what that
+    file leaves out) feet, hands, pelvis, hips and shoulders are detected from the kinematic tree,
+    soles are measured from the foot geometry and mimic joints are locked — each choice is passed to
+    ``report``.
+
+    Args:
+        robot: a shipped robot name (see :func:`shipped_robots`), a ``.urdf`` path, or a settings
+        file.
+        velocity_scale: factor ``0 < s <= 1`` applied to every velocity limit (after the settings'
+            operating limits replaced the URDF's).
+        report: receives human-readable notes (what detection chose, what was measured).
+
+    Raises:
+        ConfigurationError: ``velocity_scale`` out of range.
+        UnknownRobotError: not a shipped name and not a path.
+        RobotModelError: the URDF or settings file is missing or invalid, or detection is ambiguous.
+        UnknownNameError: the settings name a frame or joint the URDF does not have (the message
+            names
+            the settings file and line).
+    """
+    if not (isinstance(velocity_scale, (int, float)) and math.isfinite(velocity_scale)) or not (
+        0.0 < velocity_scale <= 1.0
+    ):
+        raise ConfigurationError(f"velocity scale must be in (0, 1], got {velocity_scale!r}")
+    notes: Reporter = report or (lambda _message: None)
+    settings = _settings_for(robot)
+    model = _build_model(settings, notes)
+    model.with_limits(_operating_limits(model, settings, float(velocity_scale)))
+    frames = _complete_frames(model, settings, notes)
+    soles = _complete_soles(model, settings, frames, notes)
+    try:
+        q = joint_configuration(model, settings.reference_pose)
+    except UnknownNameError as e:
+        raise _in_settings(settings, e.name, e) from None
+    if not settings.reference_pose:
+        notes(
+            f"robot '{settings.name}': reference pose = neutral configuration (no [reference_pose])"
+        )
+    reference = place_on_ground(model, q, frames, soles)
+    settings = dataclasses.replace(settings, frames=frames, soles=soles)
+    return Robot(
+        name=settings.name,
+        settings=settings,
+        model=model,
+        urdf_path=settings.urdf,
+        frames=frames,
+        reference_configuration=reference,
+    )
+
+
+def body_dimensions(robot: Robot) -> RobotBodyDimensions:
+    """The robot's sizes for calibration, by forward kinematics in its reference configuration."""
+    return measure_body_dimensions(
+        robot.model, robot.reference_configuration, robot.frames, robot.soles
+    )

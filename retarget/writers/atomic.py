@@ -1,0 +1,150 @@
+"""All-or-nothing output: a set of files that appear together, or not at all.
+
+Every writer writes to a temporary file next to its final name (same directory, so the final
+``os.replace`` is an atomic rename on the same file system). When the ``with`` block ends normally the
+temporary files are flushed to disk and renamed into place; when it ends by an exception,
+``KeyboardInterrupt`` or ``SIGTERM`` they are deleted. A failed or interrupted run therefore leaves
+no partial file and never clobbers the previous outputs of the same name.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+from pathlib import Path
+from types import FrameType, TracebackType
+from typing import Any
+
+from retarget.errors import OutputError
+
+
+class TerminatedError(SystemExit):
+    """Raised inside the ``with`` block when the process receives ``SIGTERM`` (exit status 143)."""
+
+
+def _raise_terminated(signum: int, frame: FrameType | None) -> None:
+    raise TerminatedError(128 + signum)
+
+
+class OutputSet:
+    """A context manager that publishes its output files together on success.
+
+    Example::
+
+        with OutputSet(Path("out/clip")) as outputs:
+            write_csv(trajectory, outputs.path("clip.csv"))
+            write_mcap(trajectory, outputs.path("clip.mcap"))
+        # both files exist now, or neither does (and the exception propagates)
+
+    While the block runs, ``SIGTERM`` is turned into a ``TerminatedError`` (a ``SystemExit``) so the
+    temporary files are removed as for ``KeyboardInterrupt`` (only when entered in the main thread).
+
+    Args:
+        directory: directory the outputs go to; created (with its parents) if missing.
+
+    Raises:
+        OutputError: the directory cannot be created or written.
+    """
+
+    def __init__(self, directory: Path) -> None:
+        self.directory = Path(directory)
+        self._temporary: dict[str, Path] = {}
+        self._previous_handler: Any = None
+        self._handler_installed = False
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            reason = error.strerror or type(error).__name__
+            raise OutputError(
+                f"{self.directory}: cannot create the output directory ({reason}); "
+                "choose another one with -o"
+            ) from error
+        if not os.access(self.directory, os.W_OK | os.X_OK):
+            raise OutputError(
+                f"{self.directory}: the output directory is not writable; choose another one with -o"
+            )
+
+    def path(self, final_name: str) -> Path:
+        """Temporary path to write the output called ``final_name`` to.
+
+        The temporary name keeps the final suffix (some writers look at it) and is hidden
+        (leading dot), unique per process and per output.
+
+        Args:
+            final_name: file name (no directory part) the output gets on success.
+
+        Returns:
+            The temporary path, in ``directory``.
+
+        Raises:
+            ValueError: ``final_name`` contains a directory part or was asked for twice.
+        """
+        if Path(final_name).name != final_name or final_name in ("", ".", ".."):
+            raise ValueError(f"output name must be a plain file name, got {final_name!r}")
+        if final_name in self._temporary:
+            raise ValueError(f"output {final_name!r} requested twice")
+        stem, suffix = os.path.splitext(final_name)
+        temporary = self.directory / f".{stem}.partial-{os.getpid()}-{len(self._temporary)}{suffix}"
+        self._temporary[final_name] = temporary
+        return temporary
+
+    def final_path(self, final_name: str) -> Path:
+        """Where ``final_name`` will be once the set is published."""
+        return self.directory / final_name
+
+    def __enter__(self) -> OutputSet:
+        if threading.current_thread() is threading.main_thread():
+            self._previous_handler = signal.signal(signal.SIGTERM, _raise_terminated)
+            self._handler_installed = True
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        traceback: TracebackType | None,
+    ) -> None:
+        try:
+            if exc_type is None:
+                self._publish()
+            else:
+                self._discard()
+        finally:
+            if self._handler_installed:
+                signal.signal(signal.SIGTERM, self._previous_handler)
+                self._handler_installed = False
+
+    def _publish(self) -> None:
+        """Flush every written temporary file to disk, then rename them all into place."""
+        written = {name: tmp for name, tmp in self._temporary.items() if tmp.exists()}
+        try:
+            for temporary in written.values():
+                _fsync(temporary)
+            for name, temporary in written.items():
+                os.replace(temporary, self.directory / name)
+        except OSError as error:
+            self._discard()
+            reason = error.strerror or type(error).__name__
+            raise OutputError(
+                f"{self.directory}: cannot put the outputs in place ({reason}); "
+                "check the directory and free space"
+            ) from error
+
+    def _discard(self) -> None:
+        """Remove every temporary file (ignoring the ones never created)."""
+        for temporary in self._temporary.values():
+            try:
+                temporary.unlink()
+            except FileNotFoundError:
+                pass
+            except IsADirectoryError:  # a writer that made a directory (none does today)
+                pass
+
+
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)

@@ -1,0 +1,107 @@
+"""The CSV trajectory (SPEC section 4): one header row, then one row per control-grid sample.
+
+Columns: ``time, base_x, base_y, base_z, base_qx, base_qy, base_qz, base_qw``, then one column per
+actuated joint named by its URDF joint name, in ``Trajectory.joint_names`` order. Times [s], base
+position in the world [m] (Z up, ground z = 0), base orientation as a unit quaternion (x, y, z, w),
+joint positions [rad] (or [m] for prismatic joints). Values are written with 9 significant digits
+(``%.9g``: 1e-9 relative, far below the 1e-6 rad tolerance of the limit checks).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Final
+
+import numpy as np
+
+from retarget.errors import InputFileError
+from retarget.trajectory import FloatArray, Trajectory
+
+BASE_COLUMNS: Final = (
+    "time",
+    "base_x",
+    "base_y",
+    "base_z",
+    "base_qx",
+    "base_qy",
+    "base_qz",
+    "base_qw",
+)
+VALUE_FORMAT: Final = "%.9g"
+
+
+def csv_header(trajectory: Trajectory) -> list[str]:
+    """Column names of the CSV of ``trajectory``."""
+    return [*BASE_COLUMNS, *trajectory.joint_names]
+
+
+def trajectory_table(trajectory: Trajectory) -> FloatArray:
+    """The (K, 8 + J) array of the CSV rows: time, base position, base quaternion, joints."""
+    return np.column_stack(
+        (
+            np.asarray(trajectory.times, dtype=np.float64),
+            np.asarray(trajectory.base_positions, dtype=np.float64),
+            np.asarray(trajectory.base_quaternions, dtype=np.float64),
+            np.asarray(trajectory.joint_positions, dtype=np.float64),
+        )
+    )
+
+
+def write_csv(trajectory: Trajectory, path: Path) -> None:
+    """Write ``trajectory`` as the CSV of SPEC section 4.
+
+    Args:
+        trajectory: the motion to write (K rows, J joints).
+        path: file to write (overwritten).
+
+    Raises:
+        ValueError: the trajectory's arrays disagree in shape with its joint names.
+    """
+    header = csv_header(trajectory)
+    for name in header:
+        if "," in name or any(ch.isspace() for ch in name):
+            raise ValueError(f"joint name {name!r} cannot be a CSV column name")
+    table = trajectory_table(trajectory)
+    if table.shape[1] != len(header):
+        raise ValueError(
+            f"trajectory has {table.shape[1] - len(BASE_COLUMNS)} joint columns "
+            f"but {len(trajectory.joint_names)} joint names"
+        )
+    row_format = ",".join([VALUE_FORMAT] * table.shape[1])
+    lines = [",".join(header)]
+    lines.extend(row_format % tuple(row) for row in table.tolist())
+    lines.append("")
+    Path(path).write_text("\n".join(lines), encoding="utf-8")
+
+
+def read_csv(path: Path) -> tuple[list[str], FloatArray]:
+    """Read a CSV written by ``write_csv``.
+
+    Args:
+        path: the CSV file.
+
+    Returns:
+        The column names and the (K, C) data.
+
+    Raises:
+        InputFileError: the file is missing, empty or not a numeric table under one header row.
+    """
+    path = Path(path)
+    try:
+        with path.open(encoding="utf-8") as stream:
+            header_line = stream.readline()
+            if not header_line.strip():
+                raise InputFileError(path, "empty file; expected a header row", line=1)
+            header = [name.strip() for name in header_line.strip().split(",")]
+            data = np.loadtxt(stream, delimiter=",", dtype=np.float64, ndmin=2)
+    except OSError as error:
+        raise InputFileError(path, f"cannot read ({error.strerror})") from error
+    except ValueError as error:
+        raise InputFileError(path, f"not a numeric table under the header ({error})") from error
+    if data.size == 0:
+        data = np.zeros((0, len(header)))
+    if data.shape[1] != len(header):
+        raise InputFileError(
+            path, f"{data.shape[1]} values per row but {len(header)} columns in the header", line=2
+        )
+    return header, data

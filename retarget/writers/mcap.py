@@ -1,0 +1,333 @@
+"""The MCAP trajectory (SPEC section 4): ROS 2 messages that Foxglove and ROS 2 tools read as they are.
+
+Topics (log time = publish time = header stamp = trajectory time, in nanoseconds):
+
+- ``/joint_states`` (``sensor_msgs/msg/JointState``), one per grid sample: joint names, positions
+  [rad], velocities [rad/s] (effort empty).
+- ``/tf`` (``tf2_msgs/msg/TFMessage``), one per grid sample: ``world`` -> root link (base pose).
+- ``/robot_description`` (``std_msgs/msg/String``), once at the first sample, when the URDF is given.
+- ``/retarget/step_duration`` and ``/retarget/step_duration_qp`` (``std_msgs/msg/Float64``), one per
+  solver step at its start: the grid duration ``n T_s`` and the QP's ``T`` [s];
+  ``/retarget/time_dilation``: step duration / source time covered by the step [-].
+- ``/retarget/task_error/<task>`` (``std_msgs/msg/Float64``), one per step at its end, with ``.`` in
+  task names made a ``/`` (``left_foot.position`` -> ``/retarget/task_error/left_foot/position``),
+  [m] or [rad].
+
+The schemas are the ROS 2 ``.msg`` definitions, concatenated as ROS 2 bags and ``mcap-ros2-support``
+expect. The messages are CDR-encoded here, vectorised over the whole clip with numpy (the per-message
+pure-Python encoder of ``mcap_ros2.writer.Writer`` takes ~3.7 s for 27000 joint states); the tests
+check that the bytes decode with ``mcap_ros2.decoder.DecoderFactory``.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final
+
+import numpy as np
+import numpy.typing as npt
+from mcap.well_known import MessageEncoding, SchemaEncoding
+from mcap.writer import CompressionType
+from mcap.writer import Writer as McapWriter
+
+from retarget import __version__
+from retarget.trajectory import FloatArray, Trajectory
+
+WORLD_FRAME: Final = "world"
+
+_SEPARATOR: Final = "=" * 80
+_TIME_MSG: Final = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
+_HEADER_MSG: Final = "MSG: std_msgs/Header\nbuiltin_interfaces/Time stamp\nstring frame_id\n"
+
+
+def _concatenate(*definitions: str) -> str:
+    return f"\n{_SEPARATOR}\n".join(d.rstrip("\n") for d in definitions) + "\n"
+
+
+#: ROS 2 message definitions (``.msg`` text with their dependencies), by type name.
+MESSAGE_DEFINITIONS: Final[dict[str, str]] = {
+    "sensor_msgs/msg/JointState": _concatenate(
+        "std_msgs/Header header\n\nstring[] name\nfloat64[] position\nfloat64[] velocity\n"
+        "float64[] effort\n",
+        _HEADER_MSG,
+        _TIME_MSG,
+    ),
+    "tf2_msgs/msg/TFMessage": _concatenate(
+        "geometry_msgs/TransformStamped[] transforms\n",
+        "MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\n"
+        "geometry_msgs/Transform transform\n",
+        _HEADER_MSG,
+        _TIME_MSG,
+        "MSG: geometry_msgs/Transform\ngeometry_msgs/Vector3 translation\n"
+        "geometry_msgs/Quaternion rotation\n",
+        "MSG: geometry_msgs/Vector3\nfloat64 x\nfloat64 y\nfloat64 z\n",
+        "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n",
+    ),
+    "std_msgs/msg/Float64": "float64 data\n",
+    "std_msgs/msg/String": "string data\n",
+}
+
+_CDR_LITTLE_ENDIAN: Final = b"\x00\x01\x00\x00"
+
+
+class _CdrLayout:
+    """Builds one CDR (little endian) message template and records where the variable fields are.
+
+    Offsets are in bytes from the start of the message (encapsulation header included); alignment
+    is relative to the end of the 4-byte encapsulation header, as CDR requires.
+    """
+
+    def __init__(self) -> None:
+        self.buffer = bytearray(_CDR_LITTLE_ENDIAN)
+
+    def _align(self, size: int) -> None:
+        padding = (-(len(self.buffer) - 4)) % size
+        self.buffer.extend(b"\0" * padding)
+
+    def uint32(self, value: int = 0) -> int:
+        self._align(4)
+        offset = len(self.buffer)
+        self.buffer.extend(struct.pack("<I", value))
+        return offset
+
+    def string(self, value: str) -> None:
+        data = value.encode("utf-8")
+        self.uint32(len(data) + 1)
+        self.buffer.extend(data + b"\0")
+
+    def float64s(self, count: int) -> int:
+        """Reserve ``count`` float64 values; returns their offset."""
+        if count:
+            self._align(8)
+        offset = len(self.buffer)
+        self.buffer.extend(b"\0" * (8 * count))
+        return offset
+
+    def stamp(self) -> int:
+        """Reserve a ``builtin_interfaces/Time``; returns its offset (int32 sec, uint32 nanosec)."""
+        offset = self.uint32()
+        self.uint32()
+        return offset
+
+    def template(self, count: int) -> npt.NDArray[np.uint8]:
+        """(count, L) copies of the message bytes built so far."""
+        row = np.frombuffer(bytes(self.buffer), dtype=np.uint8)
+        return np.tile(row, (count, 1))
+
+
+def _put(messages: npt.NDArray[np.uint8], offset: int, values: npt.NDArray[np.generic]) -> None:
+    """Write per-message ``values`` (count, ...) as little-endian bytes at ``offset`` of each row."""
+    raw = np.ascontiguousarray(values).reshape(messages.shape[0], -1)
+    as_bytes = raw.view(np.uint8).reshape(messages.shape[0], -1)
+    messages[:, offset : offset + as_bytes.shape[1]] = as_bytes
+
+
+def _put_stamps(messages: npt.NDArray[np.uint8], offset: int, ns: npt.NDArray[np.int64]) -> None:
+    """Write ``builtin_interfaces/Time`` stamps (int32 sec, uint32 nanosec) of times ``ns``."""
+    stamps = np.empty((ns.shape[0], 2), dtype="<u4")
+    stamps[:, 0] = (ns // 1_000_000_000).astype("<i4").view("<u4")
+    stamps[:, 1] = (ns % 1_000_000_000).astype("<u4")
+    _put(messages, offset, stamps)
+
+
+def encode_joint_states(
+    ns: npt.NDArray[np.int64],
+    names: tuple[str, ...],
+    positions: FloatArray,
+    velocities: FloatArray,
+) -> npt.NDArray[np.uint8]:
+    """CDR-encoded ``sensor_msgs/msg/JointState`` messages, one row each (count, L)."""
+    layout = _CdrLayout()
+    stamp = layout.stamp()
+    layout.string("")
+    layout.uint32(len(names))
+    for name in names:
+        layout.string(name)
+    layout.uint32(len(names))
+    position = layout.float64s(len(names))
+    layout.uint32(len(names))
+    velocity = layout.float64s(len(names))
+    layout.uint32(0)
+    messages = layout.template(len(ns))
+    _put_stamps(messages, stamp, ns)
+    _put(messages, position, np.asarray(positions, dtype="<f8"))
+    _put(messages, velocity, np.asarray(velocities, dtype="<f8"))
+    return messages
+
+
+def encode_transforms(
+    ns: npt.NDArray[np.int64],
+    parent_frame: str,
+    child_frame: str,
+    translations: FloatArray,
+    quaternions_xyzw: FloatArray,
+) -> npt.NDArray[np.uint8]:
+    """CDR-encoded ``tf2_msgs/msg/TFMessage`` messages holding one transform each (count, L)."""
+    layout = _CdrLayout()
+    layout.uint32(1)
+    stamp = layout.stamp()
+    layout.string(parent_frame)
+    layout.string(child_frame)
+    translation = layout.float64s(3)
+    rotation = layout.float64s(4)
+    messages = layout.template(len(ns))
+    _put_stamps(messages, stamp, ns)
+    _put(messages, translation, np.asarray(translations, dtype="<f8"))
+    _put(messages, rotation, np.asarray(quaternions_xyzw, dtype="<f8"))
+    return messages
+
+
+def encode_float64s(values: FloatArray) -> npt.NDArray[np.uint8]:
+    """CDR-encoded ``std_msgs/msg/Float64`` messages (count, 12)."""
+    layout = _CdrLayout()
+    offset = layout.float64s(1)
+    values = np.asarray(values, dtype="<f8").reshape(-1, 1)
+    messages = layout.template(values.shape[0])
+    _put(messages, offset, values)
+    return messages
+
+
+def encode_string(text: str) -> bytes:
+    """CDR-encoded ``std_msgs/msg/String``."""
+    layout = _CdrLayout()
+    layout.string(text)
+    return bytes(layout.buffer)
+
+
+def to_nanoseconds(times: FloatArray) -> npt.NDArray[np.int64]:
+    """Times [s] as integer nanoseconds (rounded)."""
+    return np.rint(np.asarray(times, dtype=np.float64) * 1e9).astype(np.int64)
+
+
+def task_error_topic(task_name: str) -> str:
+    """ROS 2 topic of a task's error: ``left_foot.position`` -> ``/retarget/task_error/left_foot/position``."""
+    parts = [re.sub(r"[^A-Za-z0-9_]", "_", p) or "_" for p in task_name.split(".")]
+    parts = [p if not p[0].isdigit() else f"_{p}" for p in parts]
+    return "/retarget/task_error/" + "/".join(parts)
+
+
+@dataclass
+class _Topics:
+    """Channels registered on a writer, by topic."""
+
+    writer: McapWriter
+    schemas: dict[str, int]
+    channels: dict[str, int]
+
+    def channel(self, topic: str, datatype: str) -> int:
+        if datatype not in self.schemas:
+            self.schemas[datatype] = self.writer.register_schema(
+                name=datatype,
+                encoding=SchemaEncoding.ROS2,
+                data=MESSAGE_DEFINITIONS[datatype].encode(),
+            )
+        if topic not in self.channels:
+            self.channels[topic] = self.writer.register_channel(
+                topic=topic, message_encoding=MessageEncoding.CDR, schema_id=self.schemas[datatype]
+            )
+        return self.channels[topic]
+
+    def write(
+        self, topic: str, datatype: str, ns: npt.NDArray[np.int64], messages: npt.NDArray[np.uint8]
+    ) -> None:
+        channel = self.channel(topic, datatype)
+        add = self.writer.add_message
+        for sequence, (stamp, message) in enumerate(zip(ns.tolist(), messages, strict=True)):
+            add(channel, stamp, message.tobytes(), stamp, sequence)
+
+
+def _step_times(trajectory: Trajectory) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """Start and end of each solver step [ns]."""
+    start = np.asarray(trajectory.step_start_times, dtype=np.float64)
+    end = start + np.asarray(trajectory.step_durations, dtype=np.float64)
+    return to_nanoseconds(start), to_nanoseconds(end)
+
+
+def time_dilation(trajectory: Trajectory) -> FloatArray:
+    """Per step: step duration / source time the step covers (1 = real time, 2 = twice slower) [-]."""
+    frames = np.asarray(trajectory.step_frames, dtype=np.int64)
+    advanced = np.diff(frames, prepend=frames[0] - 1 if frames.size else 0)
+    covered = np.maximum(advanced, 1) * trajectory.source_frame_period
+    return np.asarray(trajectory.step_durations, dtype=np.float64) / covered
+
+
+def write_mcap(
+    trajectory: Trajectory,
+    path: Path,
+    *,
+    urdf_text: str | None = None,
+    root_link: str = "base_link",
+) -> None:
+    """Write ``trajectory`` as an MCAP file of ROS 2 messages (topics in the module docstring).
+
+    Args:
+        trajectory: the motion to write.
+        path: file to write (overwritten).
+        urdf_text: the robot's URDF, published once on ``/robot_description`` (optional).
+        root_link: name of the URDF root link, the child frame of ``world`` on ``/tf``.
+    """
+    ns = to_nanoseconds(trajectory.times)
+    step_start, step_end = _step_times(trajectory)
+    with Path(path).open("wb") as stream:
+        writer = McapWriter(stream, compression=CompressionType.ZSTD)
+        writer.start(profile="ros2", library=f"retarget {__version__}")
+        topics = _Topics(writer, {}, {})
+        if urdf_text is not None and ns.size:
+            message = np.frombuffer(encode_string(urdf_text), dtype=np.uint8)[None, :]
+            topics.write("/robot_description", "std_msgs/msg/String", ns[:1], message)
+        topics.write(
+            "/joint_states",
+            "sensor_msgs/msg/JointState",
+            ns,
+            encode_joint_states(
+                ns, trajectory.joint_names, trajectory.joint_positions, trajectory.joint_velocities
+            ),
+        )
+        topics.write(
+            "/tf",
+            "tf2_msgs/msg/TFMessage",
+            ns,
+            encode_transforms(
+                ns,
+                WORLD_FRAME,
+                root_link,
+                trajectory.base_positions,
+                trajectory.base_quaternions,
+            ),
+        )
+        float64 = "std_msgs/msg/Float64"
+        topics.write(
+            "/retarget/step_duration", float64, step_start, encode_float64s(trajectory.step_durations)
+        )
+        topics.write(
+            "/retarget/step_duration_qp",
+            float64,
+            step_start,
+            encode_float64s(trajectory.step_durations_qp),
+        )
+        topics.write(
+            "/retarget/time_dilation", float64, step_start, encode_float64s(time_dilation(trajectory))
+        )
+        for task, errors in trajectory.task_errors.items():
+            topics.write(task_error_topic(task), float64, step_end, encode_float64s(errors))
+        writer.add_metadata("retarget", _metadata(trajectory, root_link))
+        writer.finish()
+
+
+def _metadata(trajectory: Trajectory, root_link: str) -> dict[str, str]:
+    """The run's scalar facts, as MCAP metadata strings."""
+    return {
+        "robot_name": trajectory.robot_name,
+        "method": trajectory.method,
+        "root_link": root_link,
+        "control_period": repr(float(trajectory.control_period)),
+        "source_frame_period": repr(float(trajectory.source_frame_period)),
+        "fixed_base": str(trajectory.fixed_base).lower(),
+        "task_levels": json.dumps(trajectory.task_levels, sort_keys=True),
+        "fallback_steps": str(int(np.count_nonzero(trajectory.fallback_steps))),
+        "metadata": json.dumps(trajectory.metadata, default=str, sort_keys=True),
+    }

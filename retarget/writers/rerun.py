@@ -1,0 +1,599 @@
+"""The rerun recording (``.rrd``, rerun-sdk 0.41): the robot moving, what it followed, and why.
+
+Layout of the recording (timeline ``time``, a duration in seconds on the output grid):
+
+- ``/robot``: the URDF's visual meshes, logged once (static) by rerun's URDF loader, attached to
+  named transform frames (one per link). ``package://NAME/...`` mesh paths resolve to a folder ``NAME``
+  above the URDF (SPEC section 3) or in ``package_dirs``; collision geometry is left out. Joints move
+  by one ``Transform3D`` column per actuated joint (``/robot_motion/joints/<joint>``) and the root link
+  by ``/robot_motion/base`` (``world`` -> root link). Missing meshes: every link is drawn as lines
+  from its origin to its child joints (one line on stderr says so).
+- ``/performer``: the performer's joints and bones (unscaled, as captured), offset sideways by
+  ``PERFORMER_OFFSET`` (a static transform on ``/performer``, editable in the viewer).
+- ``/targets/<body>``: the task targets (position + orientation axes) and ``/targets/contacts``: the
+  feet, green and large while in contact. Source frame ``f`` is shown from the end of the step that
+  reaches it (``Trajectory.step_frames``), so targets and robot meet where the solver met them.
+- ``/paths/<name>`` (static polylines, e.g. the paper's desired path), ``/obstacles`` (spheres).
+- ``/plots/step_duration/{qp,grid,source_frame_period}`` [s] (the paper's Figs. 6, 8, 10),
+  ``/plots/time_dilation`` [-], ``/plots/joint_velocity`` (joint velocity / its limit, one series per
+  joint, limits at +-1; Fig. 5), ``/plots/task_error/level_<L>/<task>`` [m or rad] (Fig. 3),
+  ``/plots/fallback`` (1 where level 1 needed its slack fallback).
+
+Everything time-varying is sent with ``send_columns`` (one call per entity for the whole clip).
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import tempfile
+import uuid
+import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final
+
+import numpy as np
+import numpy.typing as npt
+import pyarrow as pa
+import rerun as rr
+import rerun.blueprint as rrb
+from rerun.encodings import Vec3DBatch
+from scipy.sparse.csgraph import minimum_spanning_tree
+from scipy.spatial.transform import Rotation
+
+from retarget.body import BodyTargets
+from retarget.errors import InputFileError, OutputError
+from retarget.trajectory import FloatArray, Trajectory
+from retarget.writers.mcap import time_dilation
+
+TIMELINE: Final = "time"
+WORLD_FRAME: Final = "world"
+ROOT_FRAME: Final = "tf#/"
+#: Where the performer is drawn relative to the world [m] (beside the robot, to its left).
+PERFORMER_OFFSET: Final = (0.0, 1.0, 0.0)
+TARGET_AXIS_LENGTH: Final = 0.08  # [m]
+
+_ROBOT: Final = "robot"
+_BLUE: Final = (70, 130, 230)
+_ORANGE: Final = (240, 150, 40)
+_GREEN: Final = (40, 200, 80)
+_GREY: Final = (150, 150, 150)
+_RED: Final = (220, 50, 50)
+
+
+@dataclass(frozen=True)
+class ResolvedUrdf:
+    """A URDF with its visual mesh paths made absolute, ready for rerun's URDF loader.
+
+    Attributes:
+        text: the URDF text (collision elements and visuals with missing meshes removed).
+        mesh_count: number of mesh visuals in the original URDF.
+        missing: mesh file names that could not be found.
+    """
+
+    text: str
+    mesh_count: int
+    missing: tuple[str, ...]
+
+
+def resolve_mesh_path(filename: str, urdf_path: Path, package_dirs: Sequence[Path] = ()) -> Path:
+    """Where a URDF mesh ``filename`` is on disk (the file may not exist).
+
+    ``package://NAME/rest`` is looked up as ``D/NAME/rest`` for ``D`` in ``package_dirs``, then for
+    every folder ``D`` above the URDF (SPEC section 3); ``file://`` and plain paths are taken relative
+    to the URDF's folder.
+    """
+    if filename.startswith("package://"):
+        package, _, rest = filename[len("package://") :].partition("/")
+        candidates = [Path(d) / package for d in package_dirs]
+        candidates += [d / package for d in urdf_path.resolve().parents]
+        for root in candidates:
+            if root.is_dir():
+                return root / rest
+        return Path(package) / rest
+    if filename.startswith("file://"):
+        filename = filename[len("file://") :]
+    return (urdf_path.parent / filename).resolve()
+
+
+def resolve_urdf(urdf_path: Path, package_dirs: Sequence[Path] = ()) -> ResolvedUrdf:
+    """Read ``urdf_path`` and make its visual meshes loadable (see ``ResolvedUrdf``).
+
+    Raises:
+        InputFileError: the URDF cannot be read or parsed.
+    """
+    try:
+        root = ET.parse(urdf_path).getroot()
+    except OSError as error:
+        raise InputFileError(urdf_path, f"cannot read the URDF ({error.strerror})") from error
+    except ET.ParseError as error:
+        raise InputFileError(urdf_path, f"not valid XML ({error})", line=error.position[0]) from error
+    mesh_count = 0
+    missing: list[str] = []
+    for link in root.iter("link"):
+        for collision in link.findall("collision"):
+            link.remove(collision)
+        for visual in link.findall("visual"):
+            mesh = visual.find("geometry/mesh")
+            if mesh is None:
+                continue
+            mesh_count += 1
+            filename = mesh.get("filename", "")
+            resolved = resolve_mesh_path(filename, urdf_path, package_dirs)
+            if resolved.is_file():
+                mesh.set("filename", str(resolved.resolve()))
+            else:
+                missing.append(filename)
+                link.remove(visual)
+    return ResolvedUrdf(ET.tostring(root, encoding="unicode"), mesh_count, tuple(missing))
+
+
+def source_frame_times(trajectory: Trajectory) -> tuple[npt.NDArray[np.int64], FloatArray]:
+    """Source frames shown over the output timeline, and from when [s].
+
+    Frame ``step_frames[s]`` is reached at the end of step ``s``; the frame before the first step is
+    shown from the first sample. Frames reached twice keep their first time.
+
+    Returns:
+        (F,) source frame indices and (F,) strictly increasing times.
+    """
+    frames = np.asarray(trajectory.step_frames, dtype=np.int64)
+    ends = np.asarray(trajectory.step_start_times) + np.asarray(trajectory.step_durations)
+    first_frame = max(int(frames[0]) - 1, 0) if frames.size else 0
+    all_frames = np.concatenate(([first_frame], frames))
+    all_times = np.concatenate(([float(trajectory.times[0])], ends))
+    keep = np.concatenate(([True], np.diff(all_times) > 0))
+    return all_frames[keep], all_times[keep]
+
+
+def infer_bones(joint_positions: FloatArray) -> list[tuple[int, int]]:
+    """Bones of a skeleton from its joints' motion: the joint pairs at constant distance.
+
+    ``BodyTargets.source_positions`` has no hierarchy, so the bones are the minimum spanning tree
+    of the pairwise distances' spread over time (rigid bones keep their length), with the mean
+    distance as a small tie-breaker (a still clip falls back to the nearest joints).
+
+    Args:
+        joint_positions: (F, J, 3) joint positions over frames [m].
+
+    Returns:
+        J - 1 bones as (joint index, joint index) pairs.
+    """
+    count = joint_positions.shape[1]
+    if count < 2:
+        return []
+    sample = joint_positions[:: max(1, joint_positions.shape[0] // 200)]
+    distances = np.linalg.norm(sample[:, :, None, :] - sample[:, None, :, :], axis=-1)
+    spread = distances.std(axis=0) + 1e-2 * distances.mean(axis=0) + 1e-9
+    np.fill_diagonal(spread, 0.0)
+    tree = minimum_spanning_tree(spread).tocoo()
+    return sorted((int(min(i, j)), int(max(i, j))) for i, j in zip(tree.row, tree.col, strict=True))
+
+
+def write_recording(
+    trajectory: Trajectory,
+    path: Path,
+    *,
+    urdf_path: Path | None,
+    targets: BodyTargets | None = None,
+    extra_paths: dict[str, FloatArray] | None = None,
+    obstacles: list[tuple[FloatArray, float]] | None = None,
+    application_id: str = "retarget",
+    package_dirs: Sequence[Path] = (),
+) -> None:
+    """Write the rerun recording of a retargeted motion (layout in the module docstring).
+
+    Args:
+        trajectory: the motion.
+        path: the ``.rrd`` file to write (overwritten).
+        urdf_path: the robot's URDF (meshes drawn from it); None draws the base frame only.
+        targets: task targets and performer joints per source frame (optional).
+        extra_paths: name -> (M, 3) polyline drawn static [m] (e.g. a desired path).
+        obstacles: (centre (3,) [m], radius [m]) spheres drawn static.
+        application_id: rerun application id (groups recordings in the viewer).
+        package_dirs: extra folders holding ``package://`` packages.
+
+    Raises:
+        InputFileError: the URDF cannot be read.
+    """
+    recording = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
+    recording.save(path, default_blueprint=_blueprint(trajectory))
+    recording.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    recording.log(
+        "/world_frame",
+        rr.Transform3D(parent_frame=ROOT_FRAME, child_frame=WORLD_FRAME),
+        static=True,
+    )
+    times = rr.TimeColumn(TIMELINE, duration=np.asarray(trajectory.times, dtype=np.float64))
+    root_link = WORLD_FRAME + "_base"
+    if urdf_path is not None:
+        root_link = _log_robot(recording, trajectory, Path(urdf_path), times, package_dirs)
+    recording.send_columns(
+        "/robot_motion/base",
+        indexes=[times],
+        columns=rr.Transform3D.columns(
+            translation=trajectory.base_positions,
+            quaternion=trajectory.base_quaternions,
+            parent_frame=[WORLD_FRAME] * trajectory.sample_count,
+            child_frame=[root_link] * trajectory.sample_count,
+        ),
+    )
+    if urdf_path is None:
+        recording.log("/robot_motion/base_axes", rr.CoordinateFrame(root_link), static=True)
+        recording.log("/robot_motion/base_axes", rr.TransformAxes3D(0.2), static=True)
+    if targets is not None:
+        _log_targets(recording, trajectory, targets)
+    for name, polyline in (extra_paths or {}).items():
+        recording.log(
+            f"/paths/{name}",
+            rr.LineStrips3D([np.asarray(polyline, dtype=np.float64)], colors=[_ORANGE]),
+            static=True,
+        )
+    if obstacles:
+        recording.log(
+            "/obstacles",
+            rr.Ellipsoids3D(
+                centers=[np.asarray(c, dtype=np.float64) for c, _ in obstacles],
+                half_sizes=[[r, r, r] for _, r in obstacles],
+                colors=[_RED],
+                fill_mode="solid",
+            ),
+            static=True,
+        )
+    _log_plots(recording, trajectory)
+    recording.flush()
+    recording.disconnect()
+
+
+def _log_robot(
+    recording: rr.RecordingStream,
+    trajectory: Trajectory,
+    urdf_path: Path,
+    times: rr.TimeColumn,
+    package_dirs: Sequence[Path],
+) -> str:
+    """Log the URDF (static) and one transform column per moving joint; returns the root link."""
+    resolved = resolve_urdf(urdf_path, package_dirs)
+    with tempfile.TemporaryDirectory(prefix="retarget-urdf-") as folder:
+        resolved_path = Path(folder) / urdf_path.name
+        resolved_path.write_text(resolved.text, encoding="utf-8")
+        tree = rr.urdf.UrdfTree.from_file_path(resolved_path, _ROBOT)
+        # Geometry only: every joint's transform is logged below, on its own entity.
+        recording.send_chunks(tree.stream(include_joint_transforms=False))
+    if resolved.missing:
+        print(
+            f"{urdf_path}: {len(resolved.missing)} of {resolved.mesh_count} meshes not found "
+            f"(e.g. {resolved.missing[0]}); the recording draws the robot's links as lines",
+            file=sys.stderr,
+        )
+        _log_link_sticks(recording, tree)
+    columns = {name: index for index, name in enumerate(trajectory.joint_names)}
+    known = {joint.name for joint in tree.joints()}
+    unknown = [name for name in trajectory.joint_names if name not in known]
+    if unknown:
+        raise InputFileError(urdf_path, f"has no joint '{unknown[0]}' of the trajectory")
+    for joint in tree.joints():
+        entity = f"/robot_motion/joints/{joint.name}"
+        origin = Rotation.from_euler("xyz", joint.origin_rpy)
+        motion = None
+        if joint.name in columns:
+            motion = joint_motion(
+                joint.joint_type,
+                np.asarray(joint.origin_xyz, dtype=np.float64),
+                origin,
+                np.asarray(joint.axis, dtype=np.float64),
+                trajectory.joint_positions[:, columns[joint.name]],
+            )
+        moving = {column.component_descriptor().component for column in motion or []}
+        # Static data shadows temporal data of the same component: log statically only the fixed part.
+        recording.log(
+            entity,
+            rr.Transform3D(
+                translation=None if "Transform3D:translation" in moving else joint.origin_xyz,
+                quaternion=None if "Transform3D:quaternion" in moving else origin.as_quat(),
+                parent_frame=joint.parent_link,
+                child_frame=joint.child_link,
+            ),
+            static=True,
+        )
+        if motion is not None:
+            recording.send_columns(entity, indexes=[times], columns=motion)
+    return tree.root_link().name
+
+
+def joint_motion(
+    joint_type: str,
+    origin_xyz: FloatArray,
+    origin_rotation: Rotation,
+    axis: FloatArray,
+    values: FloatArray,
+) -> rr.ComponentColumnList | None:
+    """The time-varying part of a URDF joint's parent-to-child transform, as one column.
+
+    Revolute/continuous joints rotate by ``values`` [rad] about ``axis`` after the joint origin
+    (quaternion column; the translation stays the origin's); prismatic joints slide by ``values`` [m]
+    along ``axis`` (translation column). Other joint types do not move: None.
+    """
+    norm = float(np.linalg.norm(axis))
+    unit_axis = axis / norm if norm > 0 else np.array([1.0, 0.0, 0.0])
+    values = np.asarray(values, dtype=np.float64)
+    if joint_type in ("revolute", "continuous"):
+        # origin (x) axis-angle(q) = cos(q/2) [v, w] + sin(q/2) [w a + v x a, -v.a] for origin [v, w].
+        vector_part, scalar_part = origin_rotation.as_quat()[:3], origin_rotation.as_quat()[3]
+        cosine_term = np.append(vector_part, scalar_part)
+        sine_term = np.append(
+            scalar_part * unit_axis + np.cross(vector_part, unit_axis),
+            -float(vector_part @ unit_axis),
+        )
+        half = 0.5 * values[:, None]
+        quaternions = np.cos(half) * cosine_term + np.sin(half) * sine_term
+        return rr.Transform3D.columns(quaternion=quaternions.astype(np.float32))
+    if joint_type == "prismatic":
+        offsets = origin_rotation.apply(values[:, None] * unit_axis[None, :])
+        return rr.Transform3D.columns(translation=(origin_xyz + offsets).astype(np.float32))
+    return None
+
+
+def _log_link_sticks(recording: rr.RecordingStream, tree: rr.urdf.UrdfTree) -> None:
+    """Draw every link as lines from its origin to its child joints, in the link's frame (static)."""
+    children: dict[str, list[tuple[float, float, float]]] = {}
+    for joint in tree.joints():
+        children.setdefault(joint.parent_link, []).append(joint.origin_xyz)
+        children.setdefault(joint.child_link, [])
+    for link, offsets in children.items():
+        entity = f"/{_ROBOT}/links/{link}"
+        recording.log(entity, rr.CoordinateFrame(link), static=True)
+        strips = [np.array([(0.0, 0.0, 0.0), xyz]) for xyz in offsets if np.linalg.norm(xyz) > 0]
+        if strips:
+            recording.log(entity, rr.LineStrips3D(strips, radii=0.012, colors=[_BLUE]), static=True)
+        recording.log(entity, rr.Points3D([(0.0, 0.0, 0.0)], radii=0.02, colors=[_BLUE]), static=True)
+
+
+def _log_targets(
+    recording: rr.RecordingStream, trajectory: Trajectory, targets: BodyTargets
+) -> None:
+    """Log the performer, the task targets and the contacts per source frame."""
+    frames, frame_times = source_frame_times(trajectory)
+    frames = np.clip(frames, 0, targets.frame_count - 1)
+    index = [rr.TimeColumn(TIMELINE, duration=frame_times)]
+    shown = len(frames)
+    for body in targets.bodies:
+        positions = targets.positions[body][frames]
+        quaternions = Rotation.from_matrix(targets.rotations[body][frames]).as_quat()
+        entity = f"/targets/{body}"
+        recording.send_columns(
+            entity,
+            indexes=index,
+            columns=rr.Transform3D.columns(translation=positions, quaternion=quaternions),
+        )
+        recording.log(entity, rr.TransformAxes3D(TARGET_AXIS_LENGTH), static=True)
+        recording.log(
+            entity, rr.Points3D([(0.0, 0.0, 0.0)], radii=0.015, colors=[_ORANGE]), static=True
+        )
+    feet = [foot for foot in targets.contacts if foot in targets.positions]
+    if feet:
+        positions = np.stack([targets.positions[foot][frames] for foot in feet], axis=1)
+        touching = np.stack([targets.contacts[foot][frames] for foot in feet], axis=1)
+        colors = np.where(touching[..., None], np.array(_GREEN), np.array(_GREY)).astype(np.uint8)
+        radii = np.where(touching, 0.04, 0.015).astype(np.float32)
+        recording.send_columns(
+            "/targets/contacts",
+            indexes=index,
+            columns=rr.Points3D.columns(
+                positions=positions.reshape(-1, 3),
+                colors=colors.reshape(-1, 3),
+                radii=radii.reshape(-1),
+            ).partition([len(feet)] * shown),
+        )
+    if targets.source_positions:
+        _log_performer(recording, targets, frames, index)
+
+
+def _log_performer(
+    recording: rr.RecordingStream,
+    targets: BodyTargets,
+    frames: npt.NDArray[np.int64],
+    index: list[rr.TimeColumn],
+) -> None:
+    """Log the performer's joints and inferred bones per shown source frame."""
+    names = list(targets.source_positions)
+    joints = np.stack([targets.source_positions[n] for n in names], axis=1)  # (N, J, 3)
+    bones = infer_bones(joints)
+    recording.log("/performer", rr.Transform3D(translation=PERFORMER_OFFSET), static=True)
+    shown = joints[frames]
+    recording.send_columns(
+        "/performer/joints",
+        indexes=index,
+        columns=rr.Points3D.columns(positions=shown.reshape(-1, 3)).partition(
+            [len(names)] * len(frames)
+        ),
+    )
+    recording.log("/performer/joints", rr.Points3D.from_fields(radii=0.015, colors=_GREY), static=True)
+    if bones:
+        pairs = np.array(bones)
+        strips = np.stack((shown[:, pairs[:, 0]], shown[:, pairs[:, 1]]), axis=2)  # (F, B, 2, 3)
+        recording.send_columns(
+            "/performer/bones",
+            indexes=index,
+            columns=rr.LineStrips3D.columns(strips=_segments_array(strips.reshape(-1, 2, 3))).partition(
+                [len(bones)] * len(frames)
+            ),
+        )
+        recording.log(
+            "/performer/bones", rr.LineStrips3D.from_fields(radii=0.008, colors=_GREY), static=True
+        )
+
+
+def _segments_array(segments: FloatArray) -> pa.Array:
+    """(n, 2, 3) segments as rerun's LineStrip3D arrow array, without a Python loop per strip."""
+    offsets = np.arange(0, 2 * segments.shape[0] + 1, 2, dtype=np.int32)
+    points = Vec3DBatch(segments.astype(np.float32).reshape(-1, 3)).as_arrow_array()
+    return pa.ListArray.from_arrays(
+        pa.array(offsets), points, type=rr.components.LineStrip3DBatch._ARROW_DATATYPE
+    )
+
+
+def _send_series(
+    recording: rr.RecordingStream,
+    entity: str,
+    times: FloatArray,
+    values: FloatArray,
+    name: str,
+    *,
+    color: tuple[int, int, int] | None = None,
+    step: bool = False,
+) -> None:
+    """One scalar time series (static style + one column)."""
+    recording.log(
+        entity,
+        rr.SeriesLines(
+            names=name,
+            colors=color,
+            interpolation_mode="StepAfter" if step else None,
+        ),
+        static=True,
+    )
+    recording.send_columns(
+        entity,
+        indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(times, dtype=np.float64))],
+        columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)),
+    )
+
+
+def _log_plots(recording: rr.RecordingStream, trajectory: Trajectory) -> None:
+    """Log the time series: step durations, time dilation, joint velocities, task errors."""
+    starts = np.asarray(trajectory.step_start_times, dtype=np.float64)
+    ends = starts + np.asarray(trajectory.step_durations, dtype=np.float64)
+    _send_series(
+        recording,
+        "/plots/step_duration/qp",
+        starts,
+        trajectory.step_durations_qp,
+        "T (QP) [s]",
+        color=_BLUE,
+        step=True,
+    )
+    _send_series(
+        recording,
+        "/plots/step_duration/grid",
+        starts,
+        trajectory.step_durations,
+        "n T_s (grid) [s]",
+        color=_ORANGE,
+        step=True,
+    )
+    span = np.array([trajectory.times[0], trajectory.times[-1]], dtype=np.float64)
+    _send_series(
+        recording,
+        "/plots/step_duration/source_frame_period",
+        span,
+        np.full(2, trajectory.source_frame_period),
+        "source frame period [s]",
+        color=_GREY,
+    )
+    _send_series(
+        recording,
+        "/plots/time_dilation",
+        starts,
+        time_dilation(trajectory),
+        "time dilation [-]",
+        color=_BLUE,
+        step=True,
+    )
+    _send_series(
+        recording,
+        "/plots/fallback",
+        starts,
+        np.asarray(trajectory.fallback_steps, dtype=np.float64),
+        "level-1 fallback",
+        color=_RED,
+        step=True,
+    )
+    limits = np.asarray(trajectory.joint_velocity_limits, dtype=np.float64)
+    safe_limits = np.where(limits > 0, limits, np.inf)
+    ratio = np.asarray(trajectory.joint_velocities, dtype=np.float64) / safe_limits
+    recording.log(
+        "/plots/joint_velocity/ratio",
+        rr.SeriesLines(names=list(trajectory.joint_names), interpolation_mode="StepAfter"),
+        static=True,
+    )
+    recording.send_columns(
+        "/plots/joint_velocity/ratio",
+        indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(trajectory.times, dtype=np.float64))],
+        columns=rr.Scalars.columns(scalars=ratio),
+    )
+    for sign, label in ((1.0, "upper"), (-1.0, "lower")):
+        _send_series(
+            recording,
+            f"/plots/joint_velocity/{label}_limit",
+            span,
+            np.full(2, sign),
+            f"{label} limit",
+            color=_RED,
+        )
+    for task, errors in trajectory.task_errors.items():
+        level = trajectory.task_levels.get(task, 0)
+        entity_name = task.replace(".", "/")
+        _send_series(
+            recording,
+            f"/plots/task_error/level_{level}/{entity_name}",
+            ends,
+            errors,
+            f"{task} [{'rad' if task.endswith('orientation') else 'm'}]",
+        )
+
+
+def _blueprint(trajectory: Trajectory) -> rrb.Blueprint:
+    """3-D view on the left, the plots stacked on the right."""
+    levels = sorted(set(trajectory.task_levels.get(t, 0) for t in trajectory.task_errors))
+    plots: list[rrb.View] = [
+        rrb.TimeSeriesView(origin="/plots/step_duration", name="step duration T [s]"),
+        rrb.TimeSeriesView(origin="/plots/time_dilation", name="time dilation"),
+        rrb.TimeSeriesView(
+            origin="/plots/joint_velocity",
+            name="joint velocity / limit",
+            axis_y=rrb.ScalarAxis(range=(-1.1, 1.1)),
+        ),
+    ]
+    plots += [
+        rrb.TimeSeriesView(origin=f"/plots/task_error/level_{level}", name=f"level {level} errors")
+        for level in levels
+    ]
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(
+                name="robot",
+                origin="/",
+                contents=["+ /**", "- /plots/**"],
+                spatial_information=rrb.SpatialInformation(target_frame=WORLD_FRAME, show_axes=True),
+            ),
+            rrb.Vertical(*plots),
+            column_shares=[3, 2],
+        ),
+        collapse_panels=True,
+    )
+
+
+def view(path: Path) -> None:
+    """Open ``path`` in the rerun viewer (the ``rerun`` executable of rerun-sdk); waits for it to close.
+
+    Raises:
+        InputFileError: ``path`` does not exist.
+        OutputError: the viewer cannot be started.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputFileError(path, "no such recording; write one with `retarget run --format rrd`")
+    executable = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
+    command = (
+        [executable, str(path)]
+        if Path(executable).is_file()
+        else [sys.executable, "-m", "rerun", str(path)]
+    )
+    try:
+        subprocess.run(command, check=False)
+    except OSError as error:
+        raise OutputError(f"{path}: cannot start the rerun viewer ({error.strerror})") from error
