@@ -20,7 +20,12 @@ from retarget.mocap.bvh import read_bvh
 from retarget.mocap.motion import load_motion
 from retarget.mocap.skeleton import forward_kinematics
 
-CLIP = Path(__file__).resolve().parents[1] / "data" / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
+CLIP = (
+    Path(__file__).resolve().parents[1]
+    / "data"
+    / "lafan1"
+    / "lafan1_clip_3945f__bvhtools_test2.bvh"
+)
 
 
 def benchmark_robot() -> RobotBodyDimensions:
@@ -67,7 +72,10 @@ def main(repeats: int = 10) -> None:
     load = timed(lambda: load_motion(CLIP), repeats)
     targets = timed(lambda: compute_targets(motion, robot), repeats)
     total = timed(lambda: compute_targets(load_motion(CLIP), robot), repeats)
-    print(f"python {sys.version.split()[0]}, numpy {np.__version__}, {platform.processor() or platform.machine()}")
+    print(
+        f"python {sys.version.split()[0]}, numpy {np.__version__}, "
+        f"{platform.processor() or platform.machine()}"
+    )
     print(f"clip: {CLIP.name}, {motion.frame_count} frames, {len(motion.joint_names)} joints")
     print(f"median of {repeats} runs:")
     print(f"  parse (read_bvh)          {parse * 1e3:7.1f} ms")

@@ -131,13 +131,11 @@ def solver_settings(
         time_weight=1.0,
         slack_weight=alpha,
         level1_slack_weight=1e3 * alpha,
-        control_period=control_period,
-        modulation=True,
-        carry_rounding=True,
+        # offline: T stays continuous and the exact motion is sampled on the grid afterwards
+        # (retarget.ik.timing.resample_to_grid), so no eq. 11 stretch can push past a limit
+        control_period=None,
         corrective_solve=True,
-        # the modulation of eq. 11 may stretch a step by up to 1 + T_s / (2ε): keep γ below its
-        # inverse so a modulated step still stops short of a position limit
-        position_limit_gain=min(0.9, 0.98 / (1.0 + control_period / (2.0 * epsilon))),
+        position_limit_gain=0.95,
     )
 
 
@@ -154,7 +152,7 @@ def settle(ik: PrioritizedIK, q0: np.ndarray, problem: RetargetingProblem) -> np
     q = q0.copy()
     zero = np.zeros(model.nv)
     for _ in range(SETTLE_ITERATIONS):
-        delta = ik.correct(q, zero, 1.0)
+        delta = ik.correct(q, zero, 1.0, include_soft=True)
         if delta is None:
             break
         q = model.integrate(q, delta)
@@ -200,12 +198,13 @@ def retarget_motion(
     ik = PrioritizedIK(model, problem.level1, problem.level2, settings=settings)
     t1 = time.perf_counter()
     q_start = settle(ik, _start_configuration(robot, targets), problem)
-    steps = problem.frame_count - 1
+    steps = problem.step_count
     solution = track_path(
         ik,
         q_start,
         steps,
         problem.set_targets,
+        min_step_durations=problem.step_min_durations,
         progress=(lambda done: progress(done, steps)) if progress else None,
     )
     timings["solve"] = time.perf_counter() - t1
@@ -219,6 +218,8 @@ def retarget_motion(
         robot_name=robot.name,
         method=options.method,
         metadata={"clip": str(motion.source), "robot_urdf": str(robot.urdf_path)},
+        step_frames=problem.step_frames,
+        resample=True,
     )
     quality = evaluate_trajectory(robot, trajectory, contacts=None)
     timings["quality"] = time.perf_counter() - t2

@@ -53,21 +53,41 @@ def rotation_log_batch(R: FloatArray) -> FloatArray:
     return out
 
 
+#: Largest path increment of one IK step: a source frame whose targets move further is split into
+#: sub-steps along the same path (the linearisation stays accurate; fast swing feet at 30 fps move
+#: up to 18 cm and 1 rad per frame) [m].
+MAX_STEP_TRANSLATION = 0.04
+#: Same for rotations [rad].
+MAX_STEP_ROTATION = 0.15
+
+
 @dataclass
 class RetargetingProblem:
-    """Tasks of a robot and the function that loads frame ``k``'s targets into them.
+    """Tasks of a robot and the function that loads step ``s``'s targets into them.
+
+    Each source frame interval ``k → k + 1`` is one IK step, or several sub-steps along the same
+    path when its targets move further than ``MAX_STEP_TRANSLATION`` / ``MAX_STEP_ROTATION``.
 
     Attributes:
         level1: hard tasks (feet).
         level2: soft tasks (pelvis, hands, torso, head, posture).
-        set_targets: ``set_targets(k)`` loads the targets of source frames ``k`` and ``k + 1``.
-        frame_count: number of source frames N (steps = N - 1).
+        set_targets: ``set_targets(s)`` loads the targets at the start and end of step ``s``.
+        frame_count: number of source frames N.
+        step_frames: (S,) source frame each step moves towards (``k + 1``).
+        step_min_durations: (S,) ``ε`` of each step: the frame period divided among its sub-steps [s].
     """
 
     level1: list[Task]
     level2: list[Task]
     set_targets: Callable[[int], None]
     frame_count: int
+    step_frames: npt.NDArray[np.int64]
+    step_min_durations: FloatArray
+
+    @property
+    def step_count(self) -> int:
+        """Number of IK steps S (>= N - 1)."""
+        return int(self.step_frames.shape[0])
 
 
 def build_problem(
@@ -130,21 +150,68 @@ def build_problem(
     N = targets.frame_count
     positions = {t.name: np.asarray(targets.positions[t.name], dtype=float) for t in frame_tasks}
     rotations = {t.name: np.asarray(targets.rotations[t.name], dtype=float) for t in frame_tasks}
-    increments: dict[str, FloatArray] = {}
-    for name in positions:
-        inc = np.zeros((N, 6))
-        if N > 1:
-            inc[:-1, :3] = np.diff(positions[name], axis=0)
-            R = rotations[name]
-            inc[:-1, 3:] = rotation_log_batch(R[1:] @ np.transpose(R[:-1], (0, 2, 1)))
-        increments[name] = inc
+    increments = {name: _frame_increments(positions[name], rotations[name]) for name in positions}
+    substeps = _substep_counts(increments, N)
+    step_frame_start = np.repeat(np.arange(N - 1), substeps)
+    first_step = np.concatenate([[0], np.cumsum(substeps)])[:-1]
+    fraction = (np.arange(step_frame_start.size) - first_step[step_frame_start]) / substeps[
+        step_frame_start
+    ]
+    refined = {
+        name: _refine(positions[name], rotations[name], increments[name], step_frame_start, fraction)
+        for name in positions
+    }
+    step_increments = {
+        name: increments[name][step_frame_start] / substeps[step_frame_start][:, None]
+        for name in positions
+    }
     bound = [
-        (t, positions[t.name], rotations[t.name], increments[t.name]) for t in frame_tasks
+        (t, refined[t.name][0], refined[t.name][1], step_increments[t.name]) for t in frame_tasks
     ]
 
-    def set_targets(k: int) -> None:
-        nxt = min(k + 1, N - 1)
+    def set_targets(step: int) -> None:
         for task, p, R, inc in bound:
-            task.set_target_increment(p[k], R[k], p[nxt], R[nxt], inc[k])
+            task.set_target_increment(p[step], R[step], p[step + 1], R[step + 1], inc[step])
 
-    return RetargetingProblem(list(level1), level2, set_targets, N)
+    return RetargetingProblem(
+        list(level1),
+        level2,
+        set_targets,
+        N,
+        step_frames=step_frame_start + 1,
+        step_min_durations=targets.frame_period / substeps[step_frame_start],
+    )
+
+
+def _frame_increments(positions: FloatArray, rotations: FloatArray) -> FloatArray:
+    """(N-1, 6) world-aligned increments ``[Δp, log(R_{k+1} R_kᵀ)]`` between source frames."""
+    inc = np.zeros((max(positions.shape[0] - 1, 0), 6))
+    if inc.shape[0]:
+        inc[:, :3] = np.diff(positions, axis=0)
+        inc[:, 3:] = rotation_log_batch(rotations[1:] @ np.transpose(rotations[:-1], (0, 2, 1)))
+    return inc
+
+
+def _substep_counts(increments: dict[str, FloatArray], N: int) -> npt.NDArray[np.int64]:
+    """Sub-steps per frame interval so that no step moves a target further than the maxima."""
+    need = np.ones(max(N - 1, 0))
+    for inc in increments.values():
+        need = np.maximum(need, np.linalg.norm(inc[:, :3], axis=1) / MAX_STEP_TRANSLATION)
+        need = np.maximum(need, np.linalg.norm(inc[:, 3:], axis=1) / MAX_STEP_ROTATION)
+    return np.ceil(need - 1e-9).astype(np.int64)
+
+
+def _refine(
+    positions: FloatArray,
+    rotations: FloatArray,
+    increments: FloatArray,
+    frame_of_step: npt.NDArray[np.int64],
+    fraction: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Targets at every step boundary (S + 1 of them), interpolated along each frame's increment."""
+    from retarget.ik.integration import so3_exp
+
+    inc = increments[frame_of_step]
+    p = positions[frame_of_step] + fraction[:, None] * inc[:, :3]
+    R = so3_exp(fraction[:, None] * inc[:, 3:]) @ rotations[frame_of_step]
+    return np.vstack([p, positions[-1:]]), np.concatenate([R, rotations[-1:]], axis=0)

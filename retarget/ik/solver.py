@@ -45,6 +45,8 @@ METHODS: tuple[str, ...] = ("decoupled", "conventional", "pseudoinverse")
 _INF = math.inf
 #: Bound excess accepted (then clipped) in the closed-form corrective step [rad].
 _BOUND_TOLERANCE = 1e-10
+#: Level-1 error below which the corrective solve is skipped [m or rad].
+_CORRECTION_THRESHOLD = 1e-9
 
 
 @dataclass(frozen=True)
@@ -255,8 +257,13 @@ class PrioritizedIK:
         return out
 
     # ------------------------------------------------------------------ the step
-    def step(self, q: FloatArray) -> StepResult:
-        """Advance one path sample from configuration ``q``."""
+    def step(self, q: FloatArray, min_step_duration: float | None = None) -> StepResult:
+        """Advance one path sample from configuration ``q``.
+
+        Args:
+            q: configuration at the start of the step.
+            min_step_duration: ``ε`` for this step [s] (None: the settings' value).
+        """
         model = self.model
         model.update(q)
         for posture in self._postures:
@@ -270,7 +277,8 @@ class PrioritizedIK:
         qp_count = 1
         fallback = False
         if method == "decoupled":
-            dq, T, fallback, extra = self._solve_decoupled(lvl1, lvl2, theta)
+            epsilon = self.settings.min_step_duration if min_step_duration is None else min_step_duration
+            dq, T, fallback, extra = self._solve_decoupled(lvl1, lvl2, theta, epsilon)
             qp_count += extra
         elif method == "conventional":
             T = self.settings.fixed_step_duration
@@ -393,7 +401,7 @@ class PrioritizedIK:
 
     # ------------------------------------------------------------------ eq. (7)
     def _solve_decoupled(
-        self, l1: _Level, l2: _Level, theta: FloatArray
+        self, l1: _Level, l2: _Level, theta: FloatArray, epsilon: float
     ) -> tuple[FloatArray, float, bool, int]:
         s = self.settings
         nv = self.model.nv
@@ -417,8 +425,8 @@ class PrioritizedIK:
         lo, hi = self._position_bounds(theta, s.position_limit_gain)
         x_lower[self._v_index] = lo
         x_upper[self._v_index] = hi
-        x_lower[iT] = s.min_step_duration
-        x_upper[iT] = s.max_step_duration
+        x_lower[iT] = epsilon
+        x_upper[iT] = max(s.max_step_duration, epsilon)
         x_lower[nv + 1 :] = 0.0
         problem = qp.QPProblem(H, f, rows, lower, upper, x_lower, x_upper)
         sol = qp.solve(problem, s.qp_solver)
@@ -437,7 +445,7 @@ class PrioritizedIK:
         if sol.found and sol.x is not None:
             return sol.x[:nv], float(sol.x[iT]), True, 1
         # Nothing admissible (inconsistent hard inequalities): stand still, slowest allowed step.
-        return np.zeros(nv), s.min_step_duration, True, 1
+        return np.zeros(nv), epsilon, True, 1
 
     def _decoupled_rows(
         self, l1: _Level, l2: _Level, n: int
@@ -517,26 +525,40 @@ class PrioritizedIK:
         return C, lower, upper
 
     # ------------------------------------------------------------------ corrective solve
-    def correct(self, q: FloatArray, applied: FloatArray, duration: float) -> FloatArray | None:
-        """Remove the remaining level-1 error at the same instant (``Δr = 0``, no time added).
+    def correct(
+        self,
+        q: FloatArray,
+        applied: FloatArray,
+        duration: float,
+        *,
+        include_soft: bool = False,
+    ) -> FloatArray | None:
+        """The corrective solve: remove the remaining level-1 error at the same instant.
 
-        Solves ``min δᵀQδ + α‖J₂δ − e₂'‖²  s.t.  J₁δ = e₁'`` (errors to sample ``k + 1``) within bounds
-        that keep the whole step inside the velocity limits over ``duration`` and inside the position
-        limits. The equality-constrained optimum is tried first in closed form (one KKT solve); the
-        QP runs only when that optimum leaves the bounds or the hard inequalities are active.
+        ``Δr = 0``, the whole remaining error to sample ``k + 1`` as right-hand side, no time added:
+        ``min δᵀQδ (+ α‖J₂δ − e₂'‖² with include_soft)  s.t.  J₁δ = e₁'``, within bounds that keep the
+        whole step ``applied + δ`` inside the velocity limits over ``duration`` and inside the position
+        limits. The equality-constrained optimum is tried first in closed form (the ``Q``-weighted
+        pseudo-inverse, or one KKT solve with the soft tasks); the QP runs only when that optimum
+        leaves the bounds or a hard inequality.
+
+        Returns:
+            ``δ`` to add to ``applied``, or None when nothing is to be corrected or no correction fits.
         """
         s = self.settings
         model = self.model
         q_next = model.integrate(q, applied)
         model.update(q_next)
         nv = model.nv
-        for posture in self._postures:
-            posture.observe(q_next)
         l1 = self._stack(self.level1, self.inequalities, None, to_next=True)
         assert l1.error is not None
+        if not include_soft and float(np.abs(l1.error).max()) < _CORRECTION_THRESHOLD:
+            return None
         H = np.diag(self._Q)
         f = np.zeros(nv)
-        if self.level2:
+        if include_soft and self.level2:
+            for posture in self._postures:
+                posture.observe(q_next)
             l2 = self._stack(self.level2, (), None, to_next=True)
             assert l2.error is not None
             WJ = (s.slack_weight * l2.weights)[:, None] * l2.J
@@ -556,13 +578,18 @@ class PrioritizedIK:
         ineq_upper = (
             np.maximum(0.0, l1.b * duration - l1.A @ applied) if l1.A.shape[0] else np.zeros(0)
         )
-        # closed form: [H J1ᵀ; J1 0] [δ; λ] = [-f; e1]
-        kkt = np.zeros((nv + m1, nv + m1))
-        kkt[:nv, :nv] = H
-        kkt[:nv, nv:] = l1.J.T
-        kkt[nv:, :nv] = l1.J
         try:
-            delta = np.linalg.solve(kkt, np.concatenate([-f, l1.error]))[:nv]
+            if include_soft:
+                # [H J1ᵀ; J1 0] [δ; λ] = [-f; e1]
+                kkt = np.zeros((nv + m1, nv + m1))
+                kkt[:nv, :nv] = H
+                kkt[:nv, nv:] = l1.J.T
+                kkt[nv:, :nv] = l1.J
+                delta = np.linalg.solve(kkt, np.concatenate([-f, l1.error]))[:nv]
+            else:
+                Qinv = 1.0 / self._Q
+                JQ = l1.J * Qinv[None, :]
+                delta = JQ.T @ np.linalg.solve(JQ @ l1.J.T, l1.error)
             # accept bound excesses at rounding level (clipped away: their effect on J₁δ is nil)
             slack = _BOUND_TOLERANCE * (1.0 + np.abs(delta))
             if (

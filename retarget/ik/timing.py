@@ -5,6 +5,11 @@
 * eq. (11): ``Δq`` is modulated by ``n T_s / T`` so the joint velocity ``Δq / T`` is unchanged;
 * the output trajectory: each step of ``n`` ticks is filled in at constant velocity on the grid
   ``k T_s`` (vectorised over all rows at once).
+
+For offline use there is a second way onto the grid, :func:`resample_to_grid`: solve with ``T``
+continuous (no discretisation) and sample the exact piecewise-linear motion at ``k T_s``. Every grid
+speed is then a convex combination of step speeds and every grid position one of step-end positions,
+so limits that hold at the steps hold on the grid, and the path is not stretched by eq. 11's factor.
 """
 
 from __future__ import annotations
@@ -83,6 +88,57 @@ def expand_to_grid(
     return times, base_p, base_q, joints, velocities
 
 
+def resample_to_grid(
+    model: KinematicModel,
+    configurations: FloatArray,
+    step_durations: FloatArray,
+    control_period: float,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Sample the piecewise-linear motion through the step ends at ``k T_s``.
+
+    Args:
+        model: the robot.
+        configurations: (S + 1, nq) configuration at every step boundary.
+        step_durations: (S,) continuous step durations ``T`` [s].
+        control_period: ``T_s`` [s].
+
+    Returns:
+        As :func:`expand_to_grid`; the last row is the final configuration, at the first grid time at
+        or after the end of the motion. Velocities are forward differences between rows.
+    """
+    configurations = np.asarray(configurations, dtype=float)
+    durations = np.asarray(step_durations, dtype=float)
+    S = durations.shape[0]
+    knots = np.concatenate([[0.0], np.cumsum(durations)])
+    total = float(knots[-1])
+    K = int(math.ceil(total / control_period - 1e-9)) + 1
+    times = np.arange(K) * control_period
+    step = np.clip(np.searchsorted(knots, times, side="right") - 1, 0, max(S - 1, 0))
+    frac = np.clip((times - knots[step]) / np.maximum(durations[step], 1e-300), 0.0, 1.0)
+    theta = configurations[:, model.joint_q_index]
+    dtheta = np.diff(theta, axis=0)
+    joints = theta[step] + frac[:, None] * dtheta[step]
+    joints[-1] = theta[-1]
+    velocities = np.zeros_like(joints)
+    if K > 1:
+        velocities[:-1] = np.diff(joints, axis=0) / control_period
+        velocities[-1] = velocities[-2]
+    if model.floating_base and S:
+        p = configurations[:, :3]
+        R = quaternion_to_matrix(configurations[:, 3:7])
+        twists = np.stack(
+            [model.difference(configurations[s], configurations[s + 1])[:6] for s in range(S)]
+        )
+        bp, bR = integrate_base_batch(p[step], R[step], frac[:, None] * twists[step])
+        bp[-1] = p[-1]
+        bR[-1] = R[-1]
+        base_p, base_q = bp, matrix_to_quaternion(bR)
+    else:
+        base_p = np.zeros((K, 3))
+        base_q = np.tile([0.0, 0.0, 0.0, 1.0], (K, 1))
+    return times, base_p, base_q, joints, velocities
+
+
 def to_trajectory(
     model: KinematicModel,
     solution: "PathSolution",  # noqa: F821 - forward reference, avoids an import cycle
@@ -93,22 +149,35 @@ def to_trajectory(
     robot_name: str | None = None,
     method: str = "decoupled",
     metadata: dict[str, object] | None = None,
+    step_frames: npt.NDArray[np.int64] | None = None,
+    resample: bool = False,
 ) -> Trajectory:
     """Turn a solved path into a :class:`Trajectory` on the grid ``k T_s``.
 
     With ``control_period=None`` every step is one row (times = cumulative step durations).
+    ``step_frames`` maps steps to the source frame they move towards (default: step ``s`` -> ``s+1``).
+    With ``resample`` the (continuous-time) solution is sampled on the grid by
+    :func:`resample_to_grid` instead of being filled in tick by tick.
     """
     ticks = solution.ticks
-    if control_period is None:
+    if resample:
+        if control_period is None:
+            raise ValueError("resampling needs a control period")
+        times, base_p, base_q, joints, velocities = resample_to_grid(
+            model, solution.configurations, solution.step_durations, control_period
+        )
+        Ts = control_period
+    elif control_period is None:
         Ts = 1.0
         times_steps = np.concatenate([[0.0], np.cumsum(solution.step_durations)])
         grid_ticks = np.ones_like(ticks)
     else:
         Ts = control_period
         grid_ticks = ticks
-    times, base_p, base_q, joints, velocities = expand_to_grid(
-        model, solution.configurations, grid_ticks, Ts
-    )
+    if not resample:
+        times, base_p, base_q, joints, velocities = expand_to_grid(
+            model, solution.configurations, grid_ticks, Ts
+        )
     if control_period is None:
         times = times_steps
         velocities[:-1] = np.diff(joints, axis=0) / np.diff(times)[:, None]
@@ -129,7 +198,11 @@ def to_trajectory(
         step_start_times=starts,
         step_durations=np.asarray(solution.step_durations, dtype=float),
         step_durations_qp=np.asarray(solution.step_durations_qp, dtype=float),
-        step_frames=np.arange(1, solution.step_count + 1, dtype=np.int64),
+        step_frames=(
+            np.arange(1, solution.step_count + 1, dtype=np.int64)
+            if step_frames is None
+            else np.asarray(step_frames, dtype=np.int64)
+        ),
         task_errors={k: np.asarray(v, dtype=float) for k, v in solution.task_errors.items()},
         task_levels=dict(task_levels),
         fallback_steps=np.asarray(solution.fallback, dtype=bool),

@@ -56,6 +56,7 @@ def track_path(
     step_count: int,
     set_targets: Callable[[int], None],
     *,
+    min_step_durations: FloatArray | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> PathSolution:
     """Run ``step_count`` IK steps from ``q0``.
@@ -65,6 +66,7 @@ def track_path(
         q0: start configuration.
         step_count: number of steps S (path samples minus one).
         set_targets: ``set_targets(k)`` sets every task's targets for samples ``k`` and ``k + 1``.
+        min_step_durations: (S,) ``ε`` per step [s] (None: the solver settings' ``ε``).
         progress: called with the number of steps done, every 64 steps and at the end.
     """
     model = ik.model
@@ -84,7 +86,7 @@ def track_path(
     qs[0] = q
     for k in range(S):
         set_targets(k)
-        res = ik.step(q)
+        res = ik.step(q, None if min_step_durations is None else float(min_step_durations[k]))
         if k > 0:
             for n in names:
                 errors[n][k - 1] = res.errors[n]

@@ -146,7 +146,9 @@ def standing_scores(motion: Motion) -> FloatArray:
     hips = 0.5 * (motion.positions(body.LEFT_HIP) + motion.positions(body.RIGHT_HIP))
     spine = _normalised(motion.positions(body.HEAD) - hips)
     score += spine[:, 2]
-    feet_gap = np.abs(motion.positions(body.LEFT_FOOT)[:, 2] - motion.positions(body.RIGHT_FOOT)[:, 2])
+    feet_gap = np.abs(
+        motion.positions(body.LEFT_FOOT)[:, 2] - motion.positions(body.RIGHT_FOOT)[:, 2]
+    )
     score -= 5.0 * feet_gap / leg
     speed = np.linalg.norm(np.gradient(hips, motion.frame_period, axis=0), axis=1)
     score -= 0.5 * speed
@@ -208,9 +210,7 @@ def calibrate(
     """
     frame = choose_reference_frame(motion) if reference_frame is None else reference_frame
     ideal = reference_body_frames(motion, frame)
-    offsets = {
-        name: motion.rotations(name)[frame].T @ ideal[name] for name in ORIENTED_BODIES
-    }
+    offsets = {name: motion.rotations(name)[frame].T @ ideal[name] for name in ORIENTED_BODIES}
     leg = motion.leg_length()
     arm = motion.arm_length()
     return Calibration(

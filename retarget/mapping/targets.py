@@ -55,7 +55,10 @@ from retarget.mocap.motion import Motion
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 
-_SIDES = {body.LEFT_FOOT: (body.LEFT_HIP, LEFT_TOE, 1.0), body.RIGHT_FOOT: (body.RIGHT_HIP, RIGHT_TOE, -1.0)}
+_SIDES = {
+    body.LEFT_FOOT: (body.LEFT_HIP, LEFT_TOE, 1.0),
+    body.RIGHT_FOOT: (body.RIGHT_HIP, RIGHT_TOE, -1.0),
+}
 _HAND_SHOULDER = {body.LEFT_HAND: body.LEFT_SHOULDER, body.RIGHT_HAND: body.RIGHT_SHOULDER}
 
 
@@ -108,10 +111,14 @@ def _smoothstep(u: FloatArray) -> FloatArray:
     return np.asarray(u * u * (3.0 - 2.0 * u))
 
 
-def _offset_rotations(start: Rotation, stop: Rotation, weight: FloatArray) -> FloatArray:
-    """Rotations along the geodesic from ``start`` (weight 0) to ``stop`` (weight 1)."""
+def _along_geodesic(start: Rotation, stop: Rotation, weight: FloatArray) -> FloatArray:
+    """Rotations from ``start`` (weight 0) to ``stop`` (weight 1), element-wise, as matrices."""
     step = (start.inv() * stop).as_rotvec()
-    return np.asarray((start * Rotation.from_rotvec(weight[:, None] * step[None, :])).as_matrix())
+    return np.asarray((start * Rotation.from_rotvec(weight[:, None] * step)).as_matrix())
+
+
+def _transposed(rotations: FloatArray) -> FloatArray:
+    return np.transpose(rotations, (0, 2, 1))
 
 
 def _lock_foot(
@@ -128,55 +135,60 @@ def _lock_foot(
     first frame of the next one, and interpolated (smoothstep in time, geodesic for rotations)
     over the swing between them, so the target is continuous and the correction is spread over the
     whole swing. Before the first and after the last contact the offset fades out over
-    ``blend_frames``.
+    ``blend_frames``. Vectorised over contacts and frames.
     """
-    count = free_positions.shape[0]
     positions = free_positions.copy()
     rotations = free_rotations.copy()
-    heading = (free_rotations @ rest_rotation.T)[:, :, 0]
-    runs = intervals(contact)
-    locks = []
-    for start, stop in runs:
-        xy = free_positions[start:stop, :2].mean(axis=0)
-        direction = heading[start:stop, :2].sum(axis=0)
-        yaw = float(np.arctan2(direction[1], direction[0]))
-        position = np.array([xy[0], xy[1], ankle_height])
-        rotation = _yaw_rotations(np.array([yaw]))[0] @ rest_rotation
-        positions[start:stop] = position
-        rotations[start:stop] = rotation
-        locks.append((position, rotation))
+    runs = np.array(intervals(contact), dtype=np.int64).reshape(-1, 2)
+    if runs.shape[0] > 0:
+        starts, stops = runs[:, 0], runs[:, 1]
+        in_contact = np.flatnonzero(contact)
+        run_of = np.searchsorted(starts, in_contact, side="right") - 1
+        lengths = (stops - starts).astype(float)
+        heading = (free_rotations[in_contact] @ rest_rotation.T)[:, :, 0]
+        mean_x = np.bincount(run_of, free_positions[in_contact, 0]) / lengths
+        mean_y = np.bincount(run_of, free_positions[in_contact, 1]) / lengths
+        yaw = np.arctan2(np.bincount(run_of, heading[:, 1]), np.bincount(run_of, heading[:, 0]))
+        lock_positions = np.column_stack([mean_x, mean_y, np.full(len(starts), ankle_height)])
+        lock_rotations = _yaw_rotations(yaw) @ rest_rotation
+        positions[in_contact] = lock_positions[run_of]
+        rotations[in_contact] = lock_rotations[run_of]
 
-    def offset_at(frame: int, lock: tuple[FloatArray, FloatArray]) -> tuple[FloatArray, Rotation]:
-        return lock[0] - free_positions[frame], Rotation.from_matrix(
-            lock[1] @ free_rotations[frame].T
-        )
+        last, first = stops - 1, starts
+        shift_end = lock_positions - free_positions[last]
+        shift_start = lock_positions - free_positions[first]
+        turn_end = Rotation.from_matrix(lock_rotations @ _transposed(free_rotations[last]))
+        turn_start = Rotation.from_matrix(lock_rotations @ _transposed(free_rotations[first]))
 
-    for k in range(len(runs) - 1):
-        last, first = runs[k][1] - 1, runs[k + 1][0]
-        frames = np.arange(last + 1, first)
-        if frames.size == 0:
-            continue
-        weight = _smoothstep((frames - last) / float(first - last))
-        shift_a, turn_a = offset_at(last, locks[k])
-        shift_b, turn_b = offset_at(first, locks[k + 1])
-        positions[frames] += (1.0 - weight)[:, None] * shift_a + weight[:, None] * shift_b
-        rotations[frames] = _offset_rotations(turn_a, turn_b, weight) @ free_rotations[frames]
-    if runs:
+        swing = np.flatnonzero(~contact)
+        between = swing[(swing > first[0]) & (swing < last[-1])]
+        if between.size:
+            k = np.searchsorted(stops, between, side="right") - 1
+            weight = _smoothstep((between - last[k]) / (first[k + 1] - last[k]).astype(float))
+            positions[between] += (1.0 - weight)[:, None] * shift_end[k] + (
+                weight[:, None] * shift_start[k + 1]
+            )
+            rotations[between] = (
+                _along_geodesic(turn_end[k], turn_start[k + 1], weight) @ free_rotations[between]
+            )
         identity = Rotation.identity()
-        edges = (
-            (np.arange(0, runs[0][0]), runs[0][0], locks[0]),
-            (np.arange(runs[-1][1], count), runs[-1][1] - 1, locks[-1]),
-        )
-        for frames, boundary, lock in edges:
+        for frames, boundary, shift, turn in (
+            (swing[swing < first[0]], first[0], shift_start[0], turn_start[0]),
+            (swing[swing > last[-1]], last[-1], shift_end[-1], turn_end[-1]),
+        ):
             if frames.size == 0:
                 continue
             distance = np.abs(frames - boundary).astype(float)
             weight = _smoothstep(1.0 - distance / (blend_frames + 1.0))
-            shift, turn = offset_at(boundary, lock)
             positions[frames] += weight[:, None] * shift
-            rotations[frames] = _offset_rotations(identity, turn, weight) @ free_rotations[frames]
-    swing = ~contact
-    positions[swing, 2] = np.maximum(positions[swing, 2], ankle_height)
+            turns = _along_geodesic(
+                Rotation.concatenate([identity] * frames.size),
+                Rotation.concatenate([turn] * frames.size),
+                weight,
+            )
+            rotations[frames] = turns @ free_rotations[frames]
+    swing_mask = ~contact
+    positions[swing_mask, 2] = np.maximum(positions[swing_mask, 2], ankle_height)
     return _FootTrack(positions, rotations, contact.copy())
 
 
@@ -227,7 +239,9 @@ def targets_from_calibration(
 
     rest_hip = {side: _rest(robot, side)[0] for side in (body.LEFT_HIP, body.RIGHT_HIP)}
     rest_centre = 0.5 * (rest_hip[body.LEFT_HIP] + rest_hip[body.RIGHT_HIP])
-    robot_half_width = 0.5 * float(np.linalg.norm((rest_hip[body.LEFT_HIP] - rest_hip[body.RIGHT_HIP])[:2]))
+    robot_half_width = 0.5 * float(
+        np.linalg.norm((rest_hip[body.LEFT_HIP] - rest_hip[body.RIGHT_HIP])[:2])
+    )
     performer_hips = motion.positions(body.LEFT_HIP) - motion.positions(body.RIGHT_HIP)
     performer_half_width = 0.5 * float(
         np.linalg.norm(performer_hips[calibration.reference_frame, :2])
@@ -256,7 +270,12 @@ def targets_from_calibration(
         free += _rotate(pelvis_heading, np.array([0.0, side_sign * lateral_correction, 0.0]))
         free[:, 2] = ankle_height + leg_scale * (ankle[:, 2] - ankle_ground)
         track = _lock_foot(
-            free, rotations[foot] @ rest_rotation, contact, rest_rotation, ankle_height, blend_frames
+            free,
+            rotations[foot] @ rest_rotation,
+            contact,
+            rest_rotation,
+            ankle_height,
+            blend_frames,
         )
         positions[foot] = track.positions
         target_rotations[foot] = track.rotations
@@ -267,7 +286,11 @@ def targets_from_calibration(
         centre, rotations[body.PELVIS], rest_hip, rest_centre, positions, robot, settings
     )
 
-    for name, carrier in ((body.PELVIS, body.PELVIS), (body.TORSO, body.TORSO), (body.HEAD, body.TORSO)):
+    for name, carrier in (
+        (body.PELVIS, body.PELVIS),
+        (body.TORSO, body.TORSO),
+        (body.HEAD, body.TORSO),
+    ):
         if name not in maps:
             continue
         rest_position, rest_rotation = _rest(robot, name)
@@ -302,7 +325,9 @@ def _hip_centre_targets(
 ) -> FloatArray:
     """Scaled hip centre: horizontal ``s * x``, height above the ankle level scaled by ``s``."""
     centre = 0.5 * (motion.positions(body.LEFT_HIP) + motion.positions(body.RIGHT_HIP))
-    ankle_height = float(np.mean([robot.ankle_height[f] for f in body.FEET if f in robot.ankle_height]))
+    ankle_height = float(
+        np.mean([robot.ankle_height[f] for f in body.FEET if f in robot.ankle_height])
+    )
     target = leg_scale * centre
     target[:, 2] = ankle_height + leg_scale * (centre[:, 2] - ankle_ground)
     return target

@@ -344,7 +344,8 @@ def _parse_motion(
         ) from None
     if not math.isfinite(frame_period) or frame_period <= 0.0:
         raise BVHError(
-            path, f"frame time must be a positive number of seconds, found {period_value}",
+            path,
+            f"frame time must be a positive number of seconds, found {period_value}",
             period_line,
         )
     data_first_line = motion_line + index

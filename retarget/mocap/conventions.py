@@ -1,8 +1,8 @@
 """Skeleton naming conventions: which BVH joint is which semantic body.
 
 A convention is recognised from joint names alone. Names may carry a common prefix
-(``mixamorig:Hips``, ``Character1_Hips``): it is stripped before matching. A user mapping file (TOML)
-overrides any entry, or provides all of them for a skeleton no convention matches::
+(``mixamorig:Hips``, ``Character1_Hips``): it is stripped before matching. A user mapping file
+(TOML) overrides any entry, or provides all of them for a skeleton no convention matches::
 
     # retarget skeleton mapping: semantic name = "joint name in the BVH"
     [joints]
@@ -89,10 +89,7 @@ def _sided(
     }
     for key, name in left.items():
         table[f"left_{key}"] = (name,)
-        if right_of is None:
-            right = name.replace("Left", "Right", 1)
-        else:
-            right = right_of[name]
+        right = name.replace("Left", "Right", 1) if right_of is None else right_of[name]
         table[f"right_{key}"] = (right,)
     return table
 

@@ -88,7 +88,8 @@ def parse_clip_bound(text: str) -> ClipBound:
         return ClipBound(number, "s")
     if not number.is_integer():
         raise ConfigurationError(
-            f"clip bound '{text}': a frame number must be whole; write '{text.strip()}s' for seconds"
+            f"clip bound '{text}': a frame number must be whole; "
+            f"write '{text.strip()}s' for seconds"
         )
     return ClipBound(number, "frame")
 
@@ -149,7 +150,7 @@ class Motion:
     @property
     def times(self) -> FloatArray:
         """(N,) frame times from the first selected frame [s]."""
-        return np.arange(self.frame_count) * self.frame_period
+        return np.arange(self.frame_count, dtype=np.float64) * float(self.frame_period)
 
     def joint_index(self, name: str) -> int:
         """Index of a joint by name.
@@ -235,9 +236,7 @@ def _as_bound(bound: ClipBound | int | None) -> ClipBound | None:
     return ClipBound(float(bound), "frame")
 
 
-def _selection(
-    clip: BVHClip, start: ClipBound | None, end: ClipBound | None
-) -> tuple[int, int]:
+def _selection(clip: BVHClip, start: ClipBound | None, end: ClipBound | None) -> tuple[int, int]:
     count = clip.frame_count
     first = 0 if start is None else start.frame_index(clip.frame_period)
     stop = count if end is None else end.frame_index(clip.frame_period)
@@ -268,7 +267,8 @@ def load_motion(
 
     Args:
         path: the BVH file.
-        units: override the detected length unit ("m", "cm", "mm", "inch", "cmu" or metres per unit).
+        units: override the detected length unit ("m", "cm", "mm", "inch", "cmu" or metres
+            per unit).
         up_axis: override the detected up-axis ("x", "y", "z", "-x", "-y", "-z").
         start: first frame to keep (a frame index or a time), inclusive.
         end: frame to stop at (a frame index or a time), exclusive: ``[start, end)``.

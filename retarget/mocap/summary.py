@@ -49,7 +49,8 @@ def describe_motion(motion: Motion) -> str:
         f"clip:        {motion.source}",
         f"frames:      {motion.frame_count} (from frame {motion.start_frame} of "
         f"{motion.file_frame_count})",
-        f"rate:        {1.0 / motion.frame_period:.2f} fps (frame time {motion.frame_period:.6f} s)",
+        f"rate:        {1.0 / motion.frame_period:.2f} fps "
+        f"(frame time {motion.frame_period:.6f} s)",
         f"duration:    {motion.duration:.3f} s",
         f"units:       {motion.units} ({motion.unit_scale:g} m per unit, {units_note})",
         f"up-axis:     {motion.up_axis} ({up_note})",
@@ -60,8 +61,7 @@ def describe_motion(motion: Motion) -> str:
         f"root path:   {path:.2f} m (horizontal)",
         "contacts:    "
         + ", ".join(f"{foot} {100.0 * share:.0f}% of frames" for foot, share in contacts.items()),
-        "mapping:     "
-        + ", ".join(f"{s}={motion.body_joints[s]}" for s in SEMANTIC_JOINTS),
+        "mapping:     " + ", ".join(f"{s}={motion.body_joints[s]}" for s in SEMANTIC_JOINTS),
     ]
     return "\n".join(lines)
 

@@ -15,6 +15,7 @@ import numpy.typing as npt
 from retarget.body import FEET, HANDS, LANDMARKS, PELVIS, RobotBodyDimensions
 from retarget.errors import ConfigurationError, RobotModelError, UnknownNameError, UnknownRobotError
 from retarget.ik.model import JointLimits, KinematicModel
+from retarget.paths import robots_dir
 from retarget.robot.detection import detect_frames, mimic_joints
 from retarget.robot.dimensions import joint_configuration, measure_body_dimensions, place_on_ground
 from retarget.robot.geometry import Sole, measure_sole
@@ -24,7 +25,7 @@ FloatArray = npt.NDArray[np.float64]
 Reporter = Callable[[str], None]
 
 #: Folder of the shipped robots (one sub-folder with a ``retarget.toml`` each).
-ROBOTS_DIR: Final = Path(__file__).resolve().parents[2] / "robots"
+ROBOTS_DIR: Final = robots_dir()
 #: Robot used when none is given.
 DEFAULT_ROBOT: Final = "jvrc1"
 #: Frames every robot must map (the rest, torso and head, are optional).
@@ -97,12 +98,14 @@ def _settings_for(robot: str | Path) -> RobotSettings:
     return RobotSettings(name=path.stem, urdf=path.resolve(), frames={}, soles={})
 
 
-def _in_settings(settings: RobotSettings, key: str, error: UnknownNameError) -> UnknownNameError:
+def _in_settings(
+    settings: RobotSettings, key: str, error: UnknownNameError, table: str | None = None
+) -> UnknownNameError:
     """Re-issue ``error`` as naming the settings file (and line) instead of the URDF."""
     if settings.source is None:
         return error
     text = settings.source.read_text(encoding="utf-8")
-    line = find_key_line(text, key)
+    line = find_key_line(text, key, table)
     where = f"{settings.source}" + (f":{line}" if line else "")
     return UnknownNameError(error.kind, error.name, error.available, where=where)
 
@@ -124,7 +127,7 @@ def _build_model(settings: RobotSettings, report: Reporter) -> KinematicModel:
     try:
         return KinematicModel.from_urdf(settings.urdf, floating_base=True, locked_joints=locked)
     except UnknownNameError as e:
-        raise _in_settings(settings, e.name, e) from None
+        raise _in_settings(settings, e.name, e, "locked_joints") from None
 
 
 def _operating_limits(
@@ -135,7 +138,7 @@ def _operating_limits(
         try:
             velocity[model.joint_index(name)] = limit
         except UnknownNameError as e:
-            raise _in_settings(settings, name, e) from None
+            raise _in_settings(settings, name, e, "velocity_limits") from None
     return JointLimits(
         lower=model.limits.lower.copy(),
         upper=model.limits.upper.copy(),
@@ -168,7 +171,7 @@ def _complete_frames(
     for body, frame in frames.items():
         if not model.model.existFrame(frame):
             error = UnknownNameError("frame", frame, set(model.frame_names))
-            raise _in_settings(settings, body, error)
+            raise _in_settings(settings, body, error, "frames")
     return frames
 
 
@@ -238,7 +241,7 @@ def load_robot(
     try:
         q = joint_configuration(model, settings.reference_pose)
     except UnknownNameError as e:
-        raise _in_settings(settings, e.name, e) from None
+        raise _in_settings(settings, e.name, e, "reference_pose") from None
     if not settings.reference_pose:
         notes(
             f"robot '{settings.name}': reference pose = neutral configuration (no [reference_pose])"

@@ -105,10 +105,20 @@ class RobotSettings:
     source: Path | None = None
 
 
-def find_key_line(text: str, key: str) -> int | None:
-    """1-based line where ``key`` is assigned or opens a table in TOML ``text`` (best effort)."""
-    pattern = re.compile(rf'^\s*(\[+\s*)?("?){re.escape(key)}\2\s*(=|\]|\.)', re.MULTILINE)
-    match = pattern.search(text)
+def find_key_line(text: str, key: str, table: str | None = None) -> int | None:
+    """1-based line where ``key`` is assigned or opens a table in TOML ``text`` (best effort).
+
+    Args:
+        text: the TOML text.
+        key: the key.
+        table: look only after the ``[table]`` header (e.g. ``frames``), when it is there.
+    """
+    start = 0
+    if table is not None:
+        header = re.search(rf"^[ \t]*\[[ \t]*{re.escape(table)}\s*\]", text, re.MULTILINE)
+        start = header.end() if header else 0
+    pattern = re.compile(rf'^[ \t]*(\[+[ \t]*)?("?){re.escape(key)}\2\s*(=|\]|\.)', re.MULTILINE)
+    match = pattern.search(text, start)
     return text.count("\n", 0, match.start()) + 1 if match else None
 
 

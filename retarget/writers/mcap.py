@@ -301,7 +301,10 @@ def write_mcap(
         )
         float64 = "std_msgs/msg/Float64"
         topics.write(
-            "/retarget/step_duration", float64, step_start, encode_float64s(trajectory.step_durations)
+            "/retarget/step_duration",
+            float64,
+            step_start,
+            encode_float64s(trajectory.step_durations),
         )
         topics.write(
             "/retarget/step_duration_qp",
@@ -310,7 +313,10 @@ def write_mcap(
             encode_float64s(trajectory.step_durations_qp),
         )
         topics.write(
-            "/retarget/time_dilation", float64, step_start, encode_float64s(time_dilation(trajectory))
+            "/retarget/time_dilation",
+            float64,
+            step_start,
+            encode_float64s(time_dilation(trajectory)),
         )
         for task, errors in trajectory.task_errors.items():
             topics.write(task_error_topic(task), float64, step_end, encode_float64s(errors))

@@ -110,7 +110,9 @@ def resolve_urdf(urdf_path: Path, package_dirs: Sequence[Path] = ()) -> Resolved
     except OSError as error:
         raise InputFileError(urdf_path, f"cannot read the URDF ({error.strerror})") from error
     except ET.ParseError as error:
-        raise InputFileError(urdf_path, f"not valid XML ({error})", line=error.position[0]) from error
+        raise InputFileError(
+            urdf_path, f"not valid XML ({error})", line=error.position[0]
+        ) from error
     mesh_count = 0
     missing: list[str] = []
     for link in root.iter("link"):
@@ -217,8 +219,8 @@ def write_recording(
         columns=rr.Transform3D.columns(
             translation=trajectory.base_positions,
             quaternion=trajectory.base_quaternions,
-            parent_frame=[WORLD_FRAME] * trajectory.sample_count,
-            child_frame=[root_link] * trajectory.sample_count,
+            parent_frame=_repeat(WORLD_FRAME, trajectory.sample_count),
+            child_frame=_repeat(root_link, trajectory.sample_count),
         ),
     )
     if urdf_path is None:
@@ -275,6 +277,7 @@ def _log_robot(
     unknown = [name for name in trajectory.joint_names if name not in known]
     if unknown:
         raise InputFileError(urdf_path, f"has no joint '{unknown[0]}' of the trajectory")
+    count = trajectory.sample_count
     for joint in tree.joints():
         entity = f"/robot_motion/joints/{joint.name}"
         origin = Rotation.from_euler("xyz", joint.origin_rpy)
@@ -287,20 +290,31 @@ def _log_robot(
                 np.asarray(joint.axis, dtype=np.float64),
                 trajectory.joint_positions[:, columns[joint.name]],
             )
-        moving = {column.component_descriptor().component for column in motion or []}
-        # Static data shadows temporal data of the same component: log statically only the fixed part.
-        recording.log(
+        if motion is None:
+            recording.log(
+                entity,
+                rr.Transform3D(
+                    translation=joint.origin_xyz,
+                    quaternion=origin.as_quat(),
+                    parent_frame=joint.parent_link,
+                    child_frame=joint.child_link,
+                ),
+                static=True,
+            )
+            continue
+        # Every row must be a whole transform (rerun resets the fields a row leaves out), and
+        # static data would shadow it: the frames are repeated on every row.
+        translations, quaternions = motion
+        recording.send_columns(
             entity,
-            rr.Transform3D(
-                translation=None if "Transform3D:translation" in moving else joint.origin_xyz,
-                quaternion=None if "Transform3D:quaternion" in moving else origin.as_quat(),
-                parent_frame=joint.parent_link,
-                child_frame=joint.child_link,
+            indexes=[times],
+            columns=rr.Transform3D.columns(
+                translation=translations,
+                quaternion=quaternions,
+                parent_frame=_repeat(joint.parent_link, count),
+                child_frame=_repeat(joint.child_link, count),
             ),
-            static=True,
         )
-        if motion is not None:
-            recording.send_columns(entity, indexes=[times], columns=motion)
     return tree.root_link().name
 
 
@@ -310,30 +324,35 @@ def joint_motion(
     origin_rotation: Rotation,
     axis: FloatArray,
     values: FloatArray,
-) -> rr.ComponentColumnList | None:
-    """The time-varying part of a URDF joint's parent-to-child transform, as one column.
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]] | None:
+    """Parent-to-child transforms of a URDF joint at each of ``values``.
 
-    Revolute/continuous joints rotate by ``values`` [rad] about ``axis`` after the joint origin
-    (quaternion column; the translation stays the origin's); prismatic joints slide by ``values`` [m]
-    along ``axis`` (translation column). Other joint types do not move: None.
+    Revolute/continuous joints rotate by ``values`` [rad] about ``axis`` after the joint origin;
+    prismatic joints slide by ``values`` [m] along ``axis``. Other joint types do not move: None.
+
+    Returns:
+        (K, 3) translations [m] and (K, 4) quaternions (x, y, z, w), float32, or None.
     """
     norm = float(np.linalg.norm(axis))
     unit_axis = axis / norm if norm > 0 else np.array([1.0, 0.0, 0.0])
     values = np.asarray(values, dtype=np.float64)
+    origin_quaternion = origin_rotation.as_quat()
+    count = values.shape[0]
     if joint_type in ("revolute", "continuous"):
         # origin (x) axis-angle(q) = cos(q/2) [v, w] + sin(q/2) [w a + v x a, -v.a] for origin [v, w].
-        vector_part, scalar_part = origin_rotation.as_quat()[:3], origin_rotation.as_quat()[3]
-        cosine_term = np.append(vector_part, scalar_part)
+        vector_part, scalar_part = origin_quaternion[:3], origin_quaternion[3]
         sine_term = np.append(
             scalar_part * unit_axis + np.cross(vector_part, unit_axis),
             -float(vector_part @ unit_axis),
         )
         half = 0.5 * values[:, None]
-        quaternions = np.cos(half) * cosine_term + np.sin(half) * sine_term
-        return rr.Transform3D.columns(quaternion=quaternions.astype(np.float32))
+        quaternions = np.cos(half) * origin_quaternion + np.sin(half) * sine_term
+        translations = np.broadcast_to(origin_xyz, (count, 3))
+        return translations.astype(np.float32), quaternions.astype(np.float32)
     if joint_type == "prismatic":
         offsets = origin_rotation.apply(values[:, None] * unit_axis[None, :])
-        return rr.Transform3D.columns(translation=(origin_xyz + offsets).astype(np.float32))
+        quaternions = np.broadcast_to(origin_quaternion, (count, 4))
+        return (origin_xyz + offsets).astype(np.float32), quaternions.astype(np.float32)
     return None
 
 
@@ -348,8 +367,10 @@ def _log_link_sticks(recording: rr.RecordingStream, tree: rr.urdf.UrdfTree) -> N
         recording.log(entity, rr.CoordinateFrame(link), static=True)
         strips = [np.array([(0.0, 0.0, 0.0), xyz]) for xyz in offsets if np.linalg.norm(xyz) > 0]
         if strips:
-            recording.log(entity, rr.LineStrips3D(strips, radii=0.012, colors=[_BLUE]), static=True)
-        recording.log(entity, rr.Points3D([(0.0, 0.0, 0.0)], radii=0.02, colors=[_BLUE]), static=True)
+            recording.log(entity, rr.LineStrips3D(strips, radii=0.006, colors=[_BLUE]), static=True)
+        recording.log(
+            entity, rr.Points3D([(0.0, 0.0, 0.0)], radii=0.012, colors=[_BLUE]), static=True
+        )
 
 
 def _log_targets(
@@ -411,20 +432,27 @@ def _log_performer(
             [len(names)] * len(frames)
         ),
     )
-    recording.log("/performer/joints", rr.Points3D.from_fields(radii=0.015, colors=_GREY), static=True)
+    recording.log(
+        "/performer/joints", rr.Points3D.from_fields(radii=0.015, colors=_GREY), static=True
+    )
     if bones:
         pairs = np.array(bones)
         strips = np.stack((shown[:, pairs[:, 0]], shown[:, pairs[:, 1]]), axis=2)  # (F, B, 2, 3)
         recording.send_columns(
             "/performer/bones",
             indexes=index,
-            columns=rr.LineStrips3D.columns(strips=_segments_array(strips.reshape(-1, 2, 3))).partition(
-                [len(bones)] * len(frames)
-            ),
+            columns=rr.LineStrips3D.columns(
+                strips=_segments_array(strips.reshape(-1, 2, 3))
+            ).partition([len(bones)] * len(frames)),
         )
         recording.log(
             "/performer/bones", rr.LineStrips3D.from_fields(radii=0.008, colors=_GREY), static=True
         )
+
+
+def _repeat(text: str, count: int) -> pa.Array:
+    """``count`` copies of ``text`` as an arrow string array (rerun takes it as is)."""
+    return pa.repeat(pa.scalar(text, pa.utf8()), count)
 
 
 def _segments_array(segments: FloatArray) -> pa.Array:
@@ -549,17 +577,25 @@ def _log_plots(recording: rr.RecordingStream, trajectory: Trajectory) -> None:
 def _blueprint(trajectory: Trajectory) -> rrb.Blueprint:
     """3-D view on the left, the plots stacked on the right."""
     levels = sorted(set(trajectory.task_levels.get(t, 0) for t in trajectory.task_errors))
+    legend = rrb.PlotLegend(corner=rrb.Corner2D.LeftTop)
     plots: list[rrb.View] = [
-        rrb.TimeSeriesView(origin="/plots/step_duration", name="step duration T [s]"),
-        rrb.TimeSeriesView(origin="/plots/time_dilation", name="time dilation"),
+        rrb.TimeSeriesView(
+            origin="/plots/step_duration", name="step duration T [s]", plot_legend=legend
+        ),
+        rrb.TimeSeriesView(origin="/plots/time_dilation", name="time dilation", plot_legend=legend),
         rrb.TimeSeriesView(
             origin="/plots/joint_velocity",
             name="joint velocity / limit",
             axis_y=rrb.ScalarAxis(range=(-1.1, 1.1)),
+            plot_legend=rrb.PlotLegend(visible=False),
         ),
     ]
     plots += [
-        rrb.TimeSeriesView(origin=f"/plots/task_error/level_{level}", name=f"level {level} errors")
+        rrb.TimeSeriesView(
+            origin=f"/plots/task_error/level_{level}",
+            name=f"level {level} task errors [m, rad]",
+            plot_legend=legend,
+        )
         for level in levels
     ]
     return rrb.Blueprint(
@@ -568,7 +604,9 @@ def _blueprint(trajectory: Trajectory) -> rrb.Blueprint:
                 name="robot",
                 origin="/",
                 contents=["+ /**", "- /plots/**"],
-                spatial_information=rrb.SpatialInformation(target_frame=WORLD_FRAME, show_axes=True),
+                spatial_information=rrb.SpatialInformation(
+                    target_frame=WORLD_FRAME, show_axes=True
+                ),
             ),
             rrb.Vertical(*plots),
             column_shares=[3, 2],

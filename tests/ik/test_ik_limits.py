@@ -48,6 +48,8 @@ def _hand_circle(model: KinematicModel, velocity_scale: float, control_period: f
     settings = SolverSettings(
         min_step_duration=FRAME_PERIOD, control_period=control_period, carry_rounding=True
     )
+    if control_period is None:
+        settings = SolverSettings(min_step_duration=FRAME_PERIOD)
     ik = PrioritizedIK(model, feet, [pelvis, hand, posture], settings=settings)
     solution = track_path(ik, q0, len(path) - 1, set_targets)
     return ik, solution
@@ -62,7 +64,12 @@ def derated(jvrc1: KinematicModel):
 
 def _velocity_ratio(model: KinematicModel, solution: PathSolution, Ts: float) -> float:
     traj = to_trajectory(
-        model, solution, control_period=Ts, source_frame_period=FRAME_PERIOD, task_levels={}
+        model,
+        solution,
+        control_period=Ts,
+        source_frame_period=FRAME_PERIOD,
+        task_levels={},
+        resample=True,
     )
     speed = np.abs(np.diff(traj.joint_positions, axis=0)) / np.diff(traj.times)[:, None]
     lim_ok = (traj.joint_positions >= traj.joint_lower_limits - 1e-6).all() and (
@@ -74,14 +81,16 @@ def _velocity_ratio(model: KinematicModel, solution: PathSolution, Ts: float) ->
 
 def test_derated_limits_slow_the_motion_instead_of_leaving_the_path(derated) -> None:
     model = derated
-    _, fast = _hand_circle(model, 1.0, 0.005)
-    _, slow = _hand_circle(model, 0.05, 0.005)
+    # continuous T, then the exact motion sampled on the 5 ms grid (the retargeting set-up)
+    _, fast = _hand_circle(model, 1.0, None)
+    _, slow = _hand_circle(model, 0.05, None)
     # rated limits: the clip's own pace; derated to 5 %: T rises where the limits bind
     assert np.median(fast.step_durations_qp) == pytest.approx(FRAME_PERIOD, rel=1e-6)
     assert slow.step_durations_qp.max() > 3 * FRAME_PERIOD
     assert slow.final_time > 1.5 * fast.final_time
     # ... and the hand stays on its path (the soft task does not give way)
-    assert np.median(slow.task_errors["right_hand.position"]) < 1e-3
+    # (one linearised step per 3 cm of a 15 cm circle leaves ~2 mm of second-order remainder)
+    assert np.median(slow.task_errors["right_hand.position"]) < 3e-3
     for name in ("l_ankle.position", "r_ankle.position"):
         assert slow.task_errors[name].max() < 1e-4
     assert _velocity_ratio(model, slow, 0.005) <= 1.0 + 1e-3

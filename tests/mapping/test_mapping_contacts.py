@@ -1,4 +1,4 @@
-"""Foot contacts on the real clips: walks 40-70 % per foot, none in the Bandai run's flight phases."""
+"""Foot contacts on the real clips: walks 40-70 % per foot, none in the run's flight phases."""
 
 from __future__ import annotations
 
@@ -44,7 +44,9 @@ def test_walk_contact_fraction(path: Path) -> None:
 def test_run_flight_phases_have_no_contact() -> None:
     motion = load_motion(RUN)
     left, right = _contacts(motion, "left"), _contacts(motion, "right")
-    flight = (_lowest_point_height(motion, "left") > 0.05) & (_lowest_point_height(motion, "right") > 0.05)
+    flight = (_lowest_point_height(motion, "left") > 0.05) & (
+        _lowest_point_height(motion, "right") > 0.05
+    )
     assert flight.sum() >= 8  # the clip does have flight phases
     assert not np.any(flight & (left | right))
     # and it has stance phases on both feet
@@ -52,7 +54,9 @@ def test_run_flight_phases_have_no_contact() -> None:
 
 
 def test_standing_clip_is_all_contact() -> None:
-    motion = load_motion(DATA / "bandai_namco" / "dataset-2" / "dataset-2_wave-right-hand_normal_001.bvh")
+    motion = load_motion(
+        DATA / "bandai_namco" / "dataset-2" / "dataset-2_wave-right-hand_normal_001.bvh"
+    )
     assert _contacts(motion, "left").all() and _contacts(motion, "right").all()
 
 
@@ -64,7 +68,8 @@ def test_hysteresis_and_cleaning() -> None:
     )
     raw = np.array([1, 1, 1, 0, 1, 1, 1, 0, 0, 0, 1, 0, 0], dtype=bool)
     np.testing.assert_array_equal(
-        clean_contacts(raw, min_contact=2, min_gap=2).astype(int), [1, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0]
+        clean_contacts(raw, min_contact=2, min_gap=2).astype(int),
+        [1, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0],
     )
 
 

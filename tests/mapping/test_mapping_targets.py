@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -23,12 +23,12 @@ CMU = DATA / "cmu" / "fairmotion" / "01_01.bvh"
 TALL, SMALL = make_robot(0.7), make_robot(0.45)
 
 
-@lru_cache(maxsize=None)
+@cache
 def motion_of(path: Path) -> Motion:
     return load_motion(path)
 
 
-@lru_cache(maxsize=None)
+@cache
 def targets_of(path: Path, leg: float) -> BodyTargets:
     return compute_targets(motion_of(path), TALL if leg == 0.7 else SMALL)
 
@@ -51,7 +51,11 @@ def test_all_bodies_and_shapes(path: Path) -> None:
         assert targets.positions[name].shape == (motion.frame_count, 3)
         rotations = targets.rotations[name]
         assert rotations.shape == (motion.frame_count, 3, 3)
-        np.testing.assert_allclose(rotations @ np.transpose(rotations, (0, 2, 1)), np.broadcast_to(np.eye(3), rotations.shape), atol=1e-9)
+        np.testing.assert_allclose(
+            rotations @ np.transpose(rotations, (0, 2, 1)),
+            np.broadcast_to(np.eye(3), rotations.shape),
+            atol=1e-9,
+        )
         np.testing.assert_allclose(np.linalg.det(rotations), 1.0, atol=1e-9)
     assert set(targets.source_positions) == set(motion.joint_names)
     assert targets.frame_period == motion.frame_period
@@ -59,7 +63,7 @@ def test_all_bodies_and_shapes(path: Path) -> None:
 
 @pytest.mark.parametrize("path", [LAFAN1, WALK, CMU], ids=lambda p: p.name)
 def test_reference_frame_gives_the_robot_reference_pose(path: Path) -> None:
-    """At the standing reference, pelvis, torso, head and feet targets are the rest rotations yawed."""
+    """At the standing reference, pelvis, torso, head, feet targets are rest rotations yawed."""
     motion = motion_of(path)
     frame = choose_reference_frame(motion)
     targets = targets_of(path, 0.7)
@@ -67,13 +71,13 @@ def test_reference_frame_gives_the_robot_reference_pose(path: Path) -> None:
         rest = TALL.rest_transforms[name][:3, :3]
         body_rotation = targets.rotations[name][frame] @ rest.T
         np.testing.assert_allclose(body_rotation, _yaw(_yaw_of(body_rotation)), atol=1e-9)
-    # pelvis height at the reference: the robot's, within the performer's stance (knees, stance width)
+    # pelvis height at the reference: the robot's, within the performer's stance (knees, width)
     pelvis_z = targets.positions[body.PELVIS][frame, 2]
     assert pelvis_z == pytest.approx(TALL.pelvis_height, abs=0.05)
 
 
 def test_zero_rotations_are_not_assumed_a_t_pose() -> None:
-    """LAFAN1: the orientation offsets found are far from identity (its zero pose is not a T-pose)."""
+    """LAFAN1: the orientation offsets are far from identity (its zero pose is not a T-pose)."""
     calibration = calibrate(motion_of(LAFAN1), TALL)
     angles = {
         name: np.degrees(np.arccos(np.clip((np.trace(c) - 1.0) / 2.0, -1.0, 1.0)))
@@ -92,8 +96,12 @@ def test_locked_feet_do_not_move_and_stay_on_the_ground(path: Path) -> None:
         runs = intervals(targets.contacts[foot])
         assert len(runs) >= 3
         for start, stop in runs:
-            np.testing.assert_array_equal(positions[start:stop], np.broadcast_to(positions[start], (stop - start, 3)))
-            np.testing.assert_array_equal(rotations[start:stop], np.broadcast_to(rotations[start], (stop - start, 3, 3)))
+            np.testing.assert_array_equal(
+                positions[start:stop], np.broadcast_to(positions[start], (stop - start, 3))
+            )
+            np.testing.assert_array_equal(
+                rotations[start:stop], np.broadcast_to(rotations[start], (stop - start, 3, 3))
+            )
             assert positions[start, 2] == pytest.approx(ankle)
             flat = rotations[start] @ rest.T
             np.testing.assert_allclose(flat[:, 2], [0.0, 0.0, 1.0], atol=1e-12)
@@ -106,10 +114,17 @@ def test_no_jumps_at_contact_transitions() -> None:
     period = targets.frame_period
     for foot in body.FEET:
         step = np.linalg.norm(np.diff(targets.positions[foot], axis=0), axis=1) / period
-        boundaries = [i for a, b in intervals(targets.contacts[foot]) for i in (a - 1, b - 1) if 0 < i < len(step)]
+        boundaries = [
+            i
+            for a, b in intervals(targets.contacts[foot])
+            for i in (a - 1, b - 1)
+            if 0 < i < len(step)
+        ]
         swing = ~targets.contacts[foot][:-1]
         assert np.max(step[boundaries]) <= np.percentile(step[swing], 95)
-        performer = np.linalg.norm(np.diff(motion_of(WALK).positions(foot), axis=0), axis=1) / period
+        performer = (
+            np.linalg.norm(np.diff(motion_of(WALK).positions(foot), axis=0), axis=1) / period
+        )
         assert np.max(step) <= 1.1 * targets.leg_scale * np.max(performer)
 
 
@@ -121,9 +136,13 @@ def test_targets_scale_with_the_legs(path: Path) -> None:
     assert small.arm_scale / tall.arm_scale == pytest.approx(ratio)
     for name in (body.PELVIS, body.LEFT_FOOT, body.RIGHT_FOOT):
         # horizontal: the whole trajectory scales with the legs
-        np.testing.assert_allclose(small.positions[name][:, :2], ratio * tall.positions[name][:, :2], atol=1e-9)
+        np.testing.assert_allclose(
+            small.positions[name][:, :2], ratio * tall.positions[name][:, :2], atol=1e-9
+        )
         # vertical: heights scale too (robots built with proportional ankle heights)
-        np.testing.assert_allclose(small.positions[name][:, 2], ratio * tall.positions[name][:, 2], atol=1e-9)
+        np.testing.assert_allclose(
+            small.positions[name][:, 2], ratio * tall.positions[name][:, 2], atol=1e-9
+        )
     for hand in body.HANDS:
         np.testing.assert_allclose(small.positions[hand], ratio * tall.positions[hand], atol=1e-9)
     for name in body.TASK_BODIES:
@@ -135,7 +154,9 @@ def test_targets_scale_with_the_legs(path: Path) -> None:
 def test_trajectory_starts_where_the_performer_starts() -> None:
     motion, targets = motion_of(LAFAN1), targets_of(LAFAN1, 0.7)
     hips = 0.5 * (motion.positions(body.LEFT_HIP) + motion.positions(body.RIGHT_HIP))
-    np.testing.assert_allclose(targets.positions[body.PELVIS][:, :2], targets.leg_scale * hips[:, :2], atol=0.03)
+    np.testing.assert_allclose(
+        targets.positions[body.PELVIS][:, :2], targets.leg_scale * hips[:, :2], atol=0.03
+    )
     heading = targets.rotations[body.PELVIS][0] @ TALL.rest_transforms[body.PELVIS][:3, :3].T
     left = motion.positions(body.LEFT_HIP)[0] - motion.positions(body.RIGHT_HIP)[0]
     assert float(np.dot(heading[:2, 1], left[:2] / np.linalg.norm(left[:2]))) > 0.9
@@ -143,7 +164,10 @@ def test_trajectory_starts_where_the_performer_starts() -> None:
 
 def test_hands_follow_the_performer_relative_to_the_shoulders() -> None:
     motion, targets = motion_of(WALK), targets_of(WALK, 0.7)
-    for hand, shoulder in ((body.LEFT_HAND, body.LEFT_SHOULDER), (body.RIGHT_HAND, body.RIGHT_SHOULDER)):
+    for hand, shoulder in (
+        (body.LEFT_HAND, body.LEFT_SHOULDER),
+        (body.RIGHT_HAND, body.RIGHT_SHOULDER),
+    ):
         reach = np.linalg.norm(motion.positions(hand) - motion.positions(shoulder), axis=1)
         target_reach_ratio = targets.arm_scale * reach / TALL.arm_length
         assert np.all(target_reach_ratio <= 1.0 + 1e-9)
@@ -151,7 +175,13 @@ def test_hands_follow_the_performer_relative_to_the_shoulders() -> None:
 
 def test_robot_without_torso_and_head() -> None:
     targets = compute_targets(motion_of(WALK), make_robot(0.7, with_head=False))
-    assert targets.bodies == (body.PELVIS, body.LEFT_FOOT, body.RIGHT_FOOT, body.LEFT_HAND, body.RIGHT_HAND)
+    assert targets.bodies == (
+        body.PELVIS,
+        body.LEFT_FOOT,
+        body.RIGHT_FOOT,
+        body.LEFT_HAND,
+        body.RIGHT_HAND,
+    )
 
 
 def test_leg_never_overstretched() -> None:

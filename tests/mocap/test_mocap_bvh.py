@@ -53,7 +53,12 @@ def test_shipped_clip_shapes() -> None:
     assert (lafan.frame_count, lafan.channel_count) == (3945, 69)
     assert lafan.frame_period == pytest.approx(0.033333)
     assert lafan.joints[0].channels == (
-        "Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation",
+        "Xposition",
+        "Yposition",
+        "Zposition",
+        "Zrotation",
+        "Yrotation",
+        "Xrotation",
     )
     run = read_bvh(BANDAI_RUN)
     assert run.joints[0].name == "joint_Root"

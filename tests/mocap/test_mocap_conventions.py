@@ -54,12 +54,17 @@ def _renamed_lafan1(tmp_path: Path, prefix: str, frames: int = 120) -> Path:
     lines = motion.split("\n")
     path = tmp_path / f"mixamo_{prefix.strip(':_')}.bvh"
     path.write_text(
-        hierarchy + f"MOTION\nFrames: {frames}\n{lines[1]}\n" + "\n".join(lines[2 : 2 + frames]) + "\n"
+        hierarchy
+        + f"MOTION\nFrames: {frames}\n{lines[1]}\n"
+        + "\n".join(lines[2 : 2 + frames])
+        + "\n"
     )
     return path
 
 
-@pytest.mark.parametrize(("prefix", "convention"), [("mixamorig:", "mixamo"), ("Character1_", "mixamo"), ("", "mixamo")])
+@pytest.mark.parametrize(
+    ("prefix", "convention"), [("mixamorig:", "mixamo"), ("Character1_", "mixamo"), ("", "mixamo")]
+)
 def test_mixamo_style_prefixes(tmp_path: Path, prefix: str, convention: str) -> None:
     path = _renamed_lafan1(tmp_path, prefix)
     motion = load_motion(path)
@@ -83,7 +88,9 @@ def _unknown_skeleton(tmp_path: Path) -> Path:
     hierarchy = hierarchy.replace("bone_Left", "bone_L_").replace("bone_Right", "bone_R_")
     lines = motion.split("\n")
     path = tmp_path / "unknown.bvh"
-    path.write_text(hierarchy + "MOTION\nFrames: 60\n" + lines[1] + "\n" + "\n".join(lines[2:62]) + "\n")
+    path.write_text(
+        hierarchy + "MOTION\nFrames: 60\n" + lines[1] + "\n" + "\n".join(lines[2:62]) + "\n"
+    )
     return path
 
 
@@ -99,12 +106,21 @@ def test_unrecognised_skeleton_lists_joints_and_the_file_to_write(tmp_path: Path
 
 def _mapping_text() -> str:
     names = {
-        "pelvis": "bone_Hips", "left_hip": "bone_L_UpLeg", "right_hip": "bone_R_UpLeg",
-        "left_foot": "bone_L_Foot", "right_foot": "bone_R_Foot", "left_toe": "bone_L_Toe",
-        "right_toe": "bone_R_Toe", "torso": "bone_Spine2", "head": "bone_Head",
-        "left_shoulder": "bone_L_Arm", "right_shoulder": "bone_R_Arm",
-        "left_elbow": "bone_L_ForeArm", "right_elbow": "bone_R_ForeArm",
-        "left_hand": "bone_L_Hand", "right_hand": "bone_R_Hand",
+        "pelvis": "bone_Hips",
+        "left_hip": "bone_L_UpLeg",
+        "right_hip": "bone_R_UpLeg",
+        "left_foot": "bone_L_Foot",
+        "right_foot": "bone_R_Foot",
+        "left_toe": "bone_L_Toe",
+        "right_toe": "bone_R_Toe",
+        "torso": "bone_Spine2",
+        "head": "bone_Head",
+        "left_shoulder": "bone_L_Arm",
+        "right_shoulder": "bone_R_Arm",
+        "left_elbow": "bone_L_ForeArm",
+        "right_elbow": "bone_R_ForeArm",
+        "left_hand": "bone_L_Hand",
+        "right_hand": "bone_R_Hand",
     }
     return "# test mapping\n[joints]\n" + "".join(f'{k} = "{v}"\n' for k, v in names.items())
 
@@ -132,7 +148,7 @@ def test_user_mapping_overrides_a_known_convention(tmp_path: Path) -> None:
     [
         ('[joints]\npelvis = "Hips"\ntorso = "NoSuchJoint"\n', 3, "NoSuchJoint"),
         ('[joints]\npelvis = "Hips"\nbelly = "Spine"\n', 3, "unknown semantic name 'belly'"),
-        ('[joints]\npelvis = 3\n', 2, "joint name string"),
+        ("[joints]\npelvis = 3\n", 2, "joint name string"),
         ('[joints\npelvis = "Hips"\n', 1, "not valid TOML"),
         ('pelvis = "Hips"\n', 1, "[joints]"),
     ],

@@ -34,9 +34,7 @@ def _reference_pose(clip: BVHClip, frame: int) -> tuple[np.ndarray, np.ndarray]:
             else:
                 order += channel[0]
                 angles.append(value)
-        local = (
-            Rotation.from_euler(order, angles, degrees=True) if order else Rotation.identity()
-        )
+        local = Rotation.from_euler(order, angles, degrees=True) if order else Rotation.identity()
         if joint.parent < 0:
             rotations.append(local)
             positions.append(translation)
@@ -55,8 +53,12 @@ def test_fk_matches_per_frame_composition(name: str) -> None:
     worst_position = worst_rotation = 0.0
     for frame in frames:
         positions, rotations = _reference_pose(clip, int(frame))
-        worst_position = max(worst_position, float(np.abs(poses.positions[frame] - positions).max()))
-        worst_rotation = max(worst_rotation, float(np.abs(poses.rotations[frame] - rotations).max()))
+        worst_position = max(
+            worst_position, float(np.abs(poses.positions[frame] - positions).max())
+        )
+        worst_rotation = max(
+            worst_rotation, float(np.abs(poses.rotations[frame] - rotations).max())
+        )
     assert worst_position < 1e-9 * max(1.0, float(np.abs(poses.positions).max()))
     assert worst_rotation < 1e-12
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -28,7 +28,7 @@ EXPECTED_UNITS = {
 }
 
 
-@lru_cache(maxsize=None)
+@cache
 def motion_of(path: Path) -> Motion:
     return load_motion(path)
 
@@ -51,7 +51,11 @@ def test_units_and_up_axis_detected(path: Path) -> None:
     assert motion.world_positions.shape == (motion.frame_count, len(motion.joint_names), 3)
     # the head is above the hips, the hips above the feet: Z is up
     head = motion.positions(body.HEAD)[:, 2]
-    assert np.median(head) > _standing_hip_height(motion) > np.median(motion.positions("left_foot")[:, 2])
+    assert (
+        np.median(head)
+        > _standing_hip_height(motion)
+        > np.median(motion.positions("left_foot")[:, 2])
+    )
 
 
 def test_metres_and_cmu_units_give_the_same_motion() -> None:
@@ -82,7 +86,9 @@ def test_lafan1_forward_is_x_left_is_y() -> None:
 def test_overrides(tmp_path: Path) -> None:
     given = load_motion(CMU, units="m")
     assert given.units == "m" and not given.units_detected
-    assert _standing_hip_height(given) == pytest.approx(_standing_hip_height(motion_of(CMU)) / 0.056444)
+    assert _standing_hip_height(given) == pytest.approx(
+        _standing_hip_height(motion_of(CMU)) / 0.056444
+    )
     with pytest.raises(ConfigurationError, match="unknown units"):
         load_motion(CMU, units="furlong")
     with pytest.raises(ConfigurationError, match="up-axis"):
@@ -90,16 +96,27 @@ def test_overrides(tmp_path: Path) -> None:
 
 
 def test_z_up_file_is_detected(tmp_path: Path) -> None:
-    """A derived file: the LAFAN1 skeleton under a new root turned by +90 deg about X (Y up -> Z up)."""
+    """A derived file: the LAFAN1 skeleton under a new root turned 90 deg about X (Y up -> Z up)."""
     text = LAFAN1.read_text().replace("\r\n", "\n")
     hierarchy, motion_block = text.split("MOTION\n")
-    hierarchy = hierarchy.replace("HIERARCHY\nROOT Hips", "HIERARCHY\nROOT World\n{\nOFFSET 0 0 0\n"
-                                  "CHANNELS 1 Xrotation\nJOINT Hips", 1) + "}\n"
+    hierarchy = (
+        hierarchy.replace(
+            "HIERARCHY\nROOT Hips",
+            "HIERARCHY\nROOT World\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\nJOINT Hips",
+            1,
+        )
+        + "}\n"
+    )
     lines = motion_block.split("\n")
     rows = [line for line in lines[2:301] if line.strip()]
     derived = tmp_path / "z_up.bvh"
     derived.write_text(
-        hierarchy + "MOTION\nFrames: 299\n" + lines[1] + "\n" + "\n".join("90 " + r for r in rows) + "\n"
+        hierarchy
+        + "MOTION\nFrames: 299\n"
+        + lines[1]
+        + "\n"
+        + "\n".join("90 " + r for r in rows)
+        + "\n"
     )
     turned = load_motion(derived)
     original = load_motion(LAFAN1, end=299)

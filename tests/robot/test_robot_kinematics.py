@@ -49,6 +49,9 @@ def test_unaligned_and_prismatic_joints(tmp_path: Path) -> None:
     urdf = tmp_path / "mixed.urdf"
     urdf.write_text(
         '<robot name="mixed"><link name="a"/><link name="b"/><link name="c"/><link name="d"/>'
+        '<link name="e"/><joint name="back" type="revolute"><parent link="d"/><child link="e"/>'
+        '<origin xyz="0 0 0.1"/><axis xyz="0 -1 0"/>'
+        '<limit lower="-2" upper="2" velocity="1" effort="1"/></joint>'
         '<joint name="slide" type="prismatic"><parent link="a"/><child link="b"/>'
         '<origin xyz="0.1 0 0.2" rpy="0.3 0 0"/><axis xyz="0 0 1"/>'
         '<limit lower="-1" upper="1" velocity="1" effort="1"/></joint>'
@@ -62,7 +65,7 @@ def test_unaligned_and_prismatic_joints(tmp_path: Path) -> None:
     for floating in (True, False):
         model = KinematicModel.from_urdf(urdf, floating_base=floating)
         q = _random_rows(model, 40, seed=2)
-        assert _check_against_pinocchio(model, ["d", "c", "b"], q) < 1e-12
+        assert _check_against_pinocchio(model, ["e", "d", "c", "b"], q) < 1e-12
 
 
 def test_quaternions_to_matrices_normalises() -> None:

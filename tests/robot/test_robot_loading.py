@@ -143,12 +143,15 @@ def g1_copy(tmp_path: Path) -> Path:
 
 def test_settings_naming_a_missing_frame_name_the_settings_file(g1_copy: Path) -> None:
     settings = g1_copy.parent / "retarget.toml"
-    settings.write_text('[frames]\npelvis = "pelvis"\nleft_foot = "left_foot_link"\n', "utf-8")
+    settings.write_text(
+        '[weights]\nleft_foot = 1.0\n[frames]\npelvis = "pelvis"\nleft_foot = "left_foot_link"\n',
+        "utf-8",
+    )
     with pytest.raises(UnknownNameError) as info:
         load_robot(g1_copy)
     message = str(info.value)
     assert "unknown frame 'left_foot_link'" in message
-    assert f"{settings}:3" in message
+    assert f"{settings}:5" in message  # the line in [frames], not the weight
     assert "left_ankle_roll_link" in message  # lists the frames the URDF has
 
 
@@ -159,6 +162,9 @@ def test_settings_naming_a_missing_joint_name_the_settings_file(g1_copy: Path) -
         load_robot(g1_copy)
     settings.write_text("[locked_joints]\nwrist = 0.0\n", "utf-8")
     with pytest.raises(UnknownNameError, match=f"{settings}:2"):
+        load_robot(g1_copy)
+    settings.write_text("[reference_pose]\n\nknee = 0.4\n", "utf-8")
+    with pytest.raises(UnknownNameError, match=f"{settings}:3"):
         load_robot(g1_copy)
 
 

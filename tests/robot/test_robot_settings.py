@@ -1,4 +1,4 @@
-"""Settings files: the shipped ones parse and agree with the geometry; bad files fail on one line."""
+"""Settings files: the shipped ones parse and match the geometry; bad files fail on one line."""
 
 from __future__ import annotations
 

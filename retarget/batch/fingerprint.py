@@ -1,0 +1,95 @@
+"""What a clip's outputs were made from, and whether they are still up to date (batch resume).
+
+A clip's *fingerprint* is three content hashes: the clip file, the run options (plus the package
+version), and the robot files (URDF and settings file) together with any user mapping file. It is
+stored in the clip's report (``<stem>.report.json``, key ``"batch"``), which the pipeline publishes
+atomically together with the other outputs, so a report that exists always describes outputs that
+exist. A second batch run skips a clip when its report carries the same fingerprint and every
+requested output file is there.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+#: Key of the fingerprint block inside a clip's report.
+REPORT_KEY = "batch"
+_CHUNK = 1 << 20
+
+
+@dataclass(frozen=True)
+class Fingerprint:
+    """Content hashes a clip's outputs depend on (hex SHA-256).
+
+    Attributes:
+        clip: the clip file's bytes.
+        options: the run options' signature and the package version.
+        robot: the robot's URDF and settings file, and the user mapping file if any.
+    """
+
+    clip: str
+    options: str
+    robot: str
+
+    def as_dict(self) -> dict[str, str]:
+        """Plain-data form, as stored in the report."""
+        return asdict(self)
+
+
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file's bytes (hex), read in 1 MiB chunks."""
+    digest = hashlib.sha256()
+    with Path(path).open("rb") as stream:
+        for chunk in iter(lambda: stream.read(_CHUNK), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def files_sha256(paths: Iterable[Path | None]) -> str:
+    """One SHA-256 over several files' names and bytes (``None`` entries are skipped)."""
+    digest = hashlib.sha256()
+    for path in paths:
+        if path is None:
+            continue
+        digest.update(Path(path).name.encode())
+        digest.update(bytes.fromhex(file_sha256(path)))
+    return digest.hexdigest()
+
+
+def options_sha256(signature: dict[str, Any], version: str) -> str:
+    """SHA-256 of the run options' signature (``RunOptions.signature()``) and the package version."""
+    text = json.dumps({"options": signature, "version": version}, sort_keys=True, default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def is_up_to_date(report_path: Path, fingerprint: Fingerprint, formats: Sequence[str]) -> bool:
+    """Whether a clip's published outputs were made from the same inputs and are all there.
+
+    Args:
+        report_path: the clip's ``<stem>.report.json``.
+        fingerprint: the fingerprint the outputs must have been made from.
+        formats: output formats that must exist beside the report (``csv``, ``mcap``, ``rrd``).
+
+    Returns:
+        True when the report exists, parses, carries ``fingerprint`` and every requested
+        ``<stem>.<format>`` file exists.
+    """
+    report = read_report(report_path)
+    if report is None or report.get(REPORT_KEY, {}).get("fingerprint") != fingerprint.as_dict():
+        return False
+    stem = report_path.name.removesuffix(".report.json")
+    return all((report_path.parent / f"{stem}.{fmt}").is_file() for fmt in formats)
+
+
+def read_report(report_path: Path) -> dict[str, Any] | None:
+    """A clip's report, or ``None`` when it is missing or not a JSON object."""
+    try:
+        report = json.loads(Path(report_path).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return report if isinstance(report, dict) else None

@@ -1,0 +1,219 @@
+"""The rerun recording, read back with rerun's own RRD reader (rerun-sdk 0.41: ``rerun.chunk``)."""
+
+from __future__ import annotations
+
+import shutil
+import xml.etree.ElementTree as ElementTree
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pytest
+import rerun as rr
+from scipy.spatial.transform import Rotation
+from writers_trajectories import URDFS, make_targets, make_trajectory
+
+from retarget.body import BodyTargets
+from retarget.errors import InputFileError
+from retarget.trajectory import Trajectory
+from retarget.writers.rerun import (
+    PERFORMER_OFFSET,
+    infer_bones,
+    joint_motion,
+    resolve_mesh_path,
+    resolve_urdf,
+    source_frame_times,
+    view,
+    write_recording,
+)
+
+UPSTREAM_G1 = Path("/work/shared/data/robots/unitree_g1_upstream_urdf_only")
+
+
+class Recording:
+    """Chunks of an .rrd, grouped by entity: rows, timelines, components, the time range."""
+
+    def __init__(self, path: Path) -> None:
+        reader = rr.chunk.RrdReader(path)
+        self.blueprints = reader.blueprints()
+        self.rows: dict[str, int] = defaultdict(int)
+        self.static: dict[str, set[str]] = defaultdict(set)
+        self.components: dict[str, set[str]] = defaultdict(set)
+        self.batches: dict[str, list[pa.RecordBatch]] = defaultdict(list)
+        times: list[np.ndarray] = []
+        for chunk in reader.stream():
+            batch = chunk.to_record_batch()
+            names = {n for n in batch.schema.names if ":" in n}
+            self.components[chunk.entity_path] |= names
+            if chunk.is_static:
+                self.static[chunk.entity_path] |= names
+                continue
+            self.rows[chunk.entity_path] += chunk.num_rows
+            self.batches[chunk.entity_path].append(batch)
+            if "time" in batch.schema.names:
+                times.append(batch.column("time").cast(pa.int64()).to_numpy())
+        self.time_range = (
+            float(min(t.min() for t in times)) * 1e-9,
+            float(max(t.max() for t in times)) * 1e-9,
+        )
+
+    def column(self, entity: str, component: str) -> np.ndarray:
+        values = [b.column(component).to_pylist() for b in self.batches[entity]]
+        return np.array([v for batch in values for v in batch], dtype=np.float64)
+
+
+@pytest.fixture(scope="module")
+def jvrc1_recording(
+    jvrc1_trajectory: Trajectory,
+    jvrc1_targets: BodyTargets,
+    tmp_path_factory: pytest.TempPathFactory,
+) -> Recording:
+    path = tmp_path_factory.mktemp("rrd") / "clip.rrd"
+    write_recording(
+        jvrc1_trajectory,
+        path,
+        urdf_path=URDFS["jvrc1"],
+        targets=jvrc1_targets,
+        extra_paths={"desired": np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 1.0]])},
+        obstacles=[(np.array([0.5, 0.3, 1.0]), 0.1)],
+    )
+    return Recording(path)
+
+
+def test_recording_has_robot_targets_plots_and_a_blueprint(
+    jvrc1_recording: Recording, jvrc1_trajectory: Trajectory, jvrc1_targets: BodyTargets
+) -> None:
+    recording = jvrc1_recording
+    trajectory = jvrc1_trajectory
+    meshes = [e for e, c in recording.static.items() if "Asset3D:blob" in c]
+    assert len(meshes) == 35  # every visual mesh of JVRC-1, static, collision meshes left out
+    assert all(e.startswith("/robot/jvrc1/visual_geometries/") for e in meshes)
+    for name in trajectory.joint_names:
+        assert recording.rows[f"/robot_motion/joints/{name}"] == trajectory.sample_count
+    assert recording.rows["/robot_motion/base"] == trajectory.sample_count
+    shown_frames = len(source_frame_times(trajectory)[0])
+    for body in jvrc1_targets.bodies:
+        assert recording.rows[f"/targets/{body}"] == shown_frames
+    for entity in ("/targets/contacts", "/performer/joints", "/performer/bones"):
+        assert recording.rows[entity] == shown_frames
+    assert recording.rows["/plots/joint_velocity/ratio"] == trajectory.sample_count
+    assert recording.rows["/plots/step_duration/qp"] == trajectory.step_count
+    for task, level in trajectory.task_levels.items():
+        entity = f"/plots/task_error/level_{level}/{task.replace('.', '/')}"
+        assert recording.rows[entity] == trajectory.step_count
+    assert "LineStrips3D:strips" in recording.static["/paths/desired"]
+    assert "Ellipsoids3D:centers" in recording.static["/obstacles"]
+    assert recording.time_range == pytest.approx((trajectory.times[0], trajectory.times[-1]))
+    assert len(recording.blueprints) == 1
+
+
+def test_recorded_values_are_the_trajectory(
+    jvrc1_recording: Recording, jvrc1_trajectory: Trajectory
+) -> None:
+    recording = jvrc1_recording
+    trajectory = jvrc1_trajectory
+    base = recording.column("/robot_motion/base", "Transform3D:translation")[:, 0]
+    np.testing.assert_allclose(base, trajectory.base_positions, atol=1e-6)
+    ratio = recording.column("/plots/joint_velocity/ratio", "Scalars:scalars")
+    expected = trajectory.joint_velocities / trajectory.joint_velocity_limits
+    np.testing.assert_allclose(ratio, expected, rtol=1e-12)
+    assert 0.05 < np.abs(ratio).max() <= 1.0
+    qp = recording.column("/plots/step_duration/qp", "Scalars:scalars")[:, 0]
+    np.testing.assert_array_equal(qp, trajectory.step_durations_qp)
+
+
+def test_performer_is_drawn_beside_with_rigid_bones(
+    jvrc1_recording: Recording, jvrc1_targets: BodyTargets
+) -> None:
+    assert "Transform3D:translation" in jvrc1_recording.static["/performer"]
+    assert PERFORMER_OFFSET[1] != 0.0
+    joints = np.stack(list(jvrc1_targets.source_positions.values()), axis=1)
+    bones = infer_bones(joints)
+    assert len(bones) == joints.shape[1] - 1
+    lengths = np.linalg.norm(
+        joints[:, [a for a, _ in bones]] - joints[:, [b for _, b in bones]], axis=-1
+    )
+    # The 'performer' is the robot's body frames: each inferred bone is rigid over the clip.
+    assert lengths.std(axis=0).max() < 1e-9
+
+
+@pytest.mark.parametrize("robot", ["jvrc1", "g1", "h1"])
+def test_joint_transforms_equal_rerun_urdf_joint_transforms(robot: str) -> None:
+    tree = rr.urdf.UrdfTree.from_file_path(URDFS[robot])
+    rng = np.random.default_rng(1)
+    checked = 0
+    for joint in tree.joints():
+        values = rng.uniform(-2.5, 2.5, size=5)
+        motion = joint_motion(
+            joint.joint_type,
+            np.asarray(joint.origin_xyz),
+            Rotation.from_euler("xyz", joint.origin_rpy),
+            np.asarray(joint.axis),
+            values,
+        )
+        if joint.joint_type == "fixed":
+            assert motion is None
+            continue
+        assert motion is not None
+        translations, quaternions = motion
+        for value, translation, quaternion in zip(values, translations, quaternions, strict=True):
+            reference = joint._inner.compute_transform(float(value), clamp=False)
+            np.testing.assert_allclose(translation, reference["translation"], atol=1e-6)
+            dot = abs(float(np.dot(quaternion, reference["quaternion_xyzw"])))
+            assert dot == pytest.approx(1.0, abs=1e-6)
+            checked += 1
+    assert checked >= 5 * len(make_trajectory(robot, steps=2).joint_names)
+
+
+def test_g1_package_uri_resolves_above_the_urdf() -> None:
+    filename = "package://example-robot-data/robots/g1_description/meshes/pelvis.STL"
+    resolved = resolve_mesh_path(filename, URDFS["g1"])
+    assert resolved.is_file()
+    assert resolved == URDFS["g1"].parents[1] / "meshes" / "pelvis.STL"
+    resolved_urdf = resolve_urdf(URDFS["g1"])
+    assert resolved_urdf.missing == () and resolved_urdf.mesh_count > 20
+    assert "package://" not in resolved_urdf.text and "<collision" not in resolved_urdf.text
+
+
+@pytest.mark.skipif(not UPSTREAM_G1.is_dir(), reason="upstream G1 URDF not available")
+def test_missing_meshes_draw_links_and_say_so_once(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    copy = tmp_path / "g1_upstream"
+    shutil.copytree(UPSTREAM_G1, copy)
+    urdf = copy / "g1_description" / "g1_29dof_rev_1_0.urdf"
+    trajectory = make_trajectory("g1", steps=10)
+    write_recording(
+        trajectory, tmp_path / "g1.rrd", urdf_path=urdf, targets=make_targets("g1", trajectory)
+    )
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(lines) == 1
+    assert "meshes not found" in lines[0] and str(urdf) in lines[0]
+    recording = Recording(tmp_path / "g1.rrd")
+    sticks = [e for e, c in recording.static.items() if e.startswith("/robot/links/")]
+    links = ElementTree.parse(urdf).getroot().findall("link")
+    assert len(sticks) == len(links) == 39  # every link of the URDF, fixed ones included
+    assert not any("Asset3D:blob" in c for c in recording.static.values())
+
+
+def test_source_frames_are_shown_from_the_end_of_their_step(jvrc1_trajectory: Trajectory) -> None:
+    frames, times = source_frame_times(jvrc1_trajectory)
+    assert frames[0] == 0 and times[0] == jvrc1_trajectory.times[0]
+    np.testing.assert_array_equal(frames[1:], jvrc1_trajectory.step_frames)
+    ends = jvrc1_trajectory.step_start_times + jvrc1_trajectory.step_durations
+    np.testing.assert_allclose(times[1:], ends)
+    assert np.all(np.diff(times) > 0)
+
+
+def test_view_of_a_missing_file_is_an_input_error(tmp_path: Path) -> None:
+    with pytest.raises(InputFileError, match="missing.rrd"):
+        view(tmp_path / "missing.rrd")
+
+
+def test_recording_without_urdf_still_has_the_base(tmp_path: Path) -> None:
+    trajectory = make_trajectory("h1", steps=5)
+    write_recording(trajectory, tmp_path / "h1.rrd", urdf_path=None)
+    recording = Recording(tmp_path / "h1.rrd")
+    assert recording.rows["/robot_motion/base"] == trajectory.sample_count
+    assert not any(e.startswith("/robot_motion/joints/") for e in recording.rows)
