@@ -135,6 +135,8 @@ def solver_settings(
         # (retarget.ik.timing.resample_to_grid), so no eq. 11 stretch can push past a limit
         control_period=None,
         corrective_solve=True,
+        corrective_iterations=3,
+        corrective_tolerance=1e-6,
         position_limit_gain=0.95,
     )
 
@@ -223,7 +225,10 @@ def retarget_motion(
     )
     quality = evaluate_trajectory(robot, trajectory, contacts=None)
     timings["quality"] = time.perf_counter() - t2
-    report = build_report(motion, robot, targets, trajectory, solution, quality, options, timings)
+    report = build_report(
+        motion, robot, targets, trajectory, solution, quality, options, timings,
+        step_min_durations=problem.step_min_durations,
+    )
     return RetargetResult(trajectory, targets, quality, report, timings)
 
 
@@ -264,9 +269,20 @@ def build_report(
     quality: Any,
     options: RunOptions,
     timings: dict[str, float],
+    *,
+    step_min_durations: np.ndarray | None = None,
 ) -> dict[str, Any]:
-    """The report (SPEC §4): frames, durations, dilation, errors, violations, fallbacks, skating."""
+    """The report (SPEC §4): frames, durations, dilation, errors, violations, fallbacks, skating.
+
+    A step is *slowed* when its ``T`` exceeds its ``ε`` (the performer's pace) by more than 0.1 %.
+    """
     q = quality.as_dict()
+    epsilon = (
+        np.asarray(step_min_durations, dtype=float)
+        if step_min_durations is not None
+        else np.full(trajectory.step_count, targets.frame_period)
+    )
+    step_dilation = trajectory.step_durations_qp / epsilon
     frames_in = targets.frame_count
     duration_in = (frames_in - 1) * targets.frame_period
     solve_seconds = timings.get("solve", float("nan"))
@@ -283,12 +299,11 @@ def build_report(
         "duration_in": duration_in,
         "duration_out": trajectory.duration,
         "time_dilation": trajectory.duration / duration_in if duration_in > 0 else 1.0,
-        "max_step_dilation": float(
-            (trajectory.step_durations_qp / targets.frame_period).max()
-        ),
-        "slowed_steps": int(
-            np.count_nonzero(trajectory.step_durations_qp > targets.frame_period * 1.001)
-        ),
+        "max_step_dilation": float(step_dilation.max()) if step_dilation.size else 1.0,
+        "slowed_steps": int(np.count_nonzero(step_dilation > 1.001)),
+        "slowed_frames": sorted(
+            {int(f) for f in trajectory.step_frames[step_dilation > 1.001]}
+        )[:1000],
         "leg_scale": targets.leg_scale,
         "arm_scale": targets.arm_scale,
         "convention": getattr(motion, "convention", ""),

@@ -53,12 +53,13 @@ def rotation_log_batch(R: FloatArray) -> FloatArray:
     return out
 
 
-#: Largest path increment of one IK step: a source frame whose targets move further is split into
-#: sub-steps along the same path (the linearisation stays accurate; fast swing feet at 30 fps move
-#: up to 18 cm and 1 rad per frame) [m].
-MAX_STEP_TRANSLATION = 0.04
-#: Same for rotations [rad].
-MAX_STEP_ROTATION = 0.15
+#: Largest path increment of one IK step, relative to the pelvis: a source frame whose targets move
+#: further is split into sub-steps along the same path, so the linearisation stays accurate (fast swing
+#: feet at 30 fps move up to 18 cm and 1 rad per frame). A translation of the whole body is exact in
+#: one step, so the pelvis's own translation does not count [m].
+MAX_STEP_TRANSLATION = 0.08
+#: Same for rotations (world) [rad].
+MAX_STEP_ROTATION = 0.3
 
 
 @dataclass
@@ -195,8 +196,10 @@ def _frame_increments(positions: FloatArray, rotations: FloatArray) -> FloatArra
 def _substep_counts(increments: dict[str, FloatArray], N: int) -> npt.NDArray[np.int64]:
     """Sub-steps per frame interval so that no step moves a target further than the maxima."""
     need = np.ones(max(N - 1, 0))
+    body_motion = increments[PELVIS][:, :3] if PELVIS in increments else 0.0
     for inc in increments.values():
-        need = np.maximum(need, np.linalg.norm(inc[:, :3], axis=1) / MAX_STEP_TRANSLATION)
+        relative = inc[:, :3] - body_motion
+        need = np.maximum(need, np.linalg.norm(relative, axis=1) / MAX_STEP_TRANSLATION)
         need = np.maximum(need, np.linalg.norm(inc[:, 3:], axis=1) / MAX_STEP_ROTATION)
     return np.ceil(need - 1e-9).astype(np.int64)
 

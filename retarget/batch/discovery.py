@@ -15,7 +15,7 @@ from typing import Any
 
 from retarget.errors import ConfigurationError
 
-#: ``read(path, options) -> Motion``: load one clip with the run options (units, up axis, bounds...).
+#: ``read(path, options) -> Motion``: load one clip with the run options (units, axes, bounds).
 ReadMotion = Callable[[Path, Any], Any]
 
 
@@ -142,8 +142,7 @@ def find_clips(
             clips.append(LibraryClip(path, relative, reader))
     if not clips:
         raise ConfigurationError(
-            f"{library}: no clips found ({_known(chosen)}, searched recursively); "
-            "check the folder"
+            f"{library}: no clips found ({_known(chosen)}, searched recursively); check the folder"
         )
     return clips
 

@@ -62,7 +62,7 @@ def files_sha256(paths: Iterable[Path | None]) -> str:
 
 
 def options_sha256(signature: dict[str, Any], version: str) -> str:
-    """SHA-256 of the run options' signature (``RunOptions.signature()``) and the package version."""
+    """SHA-256 of the options' signature (``RunOptions.signature()``) and the package version."""
     text = json.dumps({"options": signature, "version": version}, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()
 

@@ -101,7 +101,9 @@ def _worst_position_error(errors: dict[str, Any], *, level: int) -> float | None
     values = [
         float(stats["max"])
         for name, stats in errors.items()
-        if name.endswith(".position") and stats.get("level") == level and stats.get("max") is not None
+        if name.endswith(".position")
+        and stats.get("level") == level
+        and stats.get("max") is not None
     ]
     return max(values) if values else None
 

@@ -45,8 +45,6 @@ METHODS: tuple[str, ...] = ("decoupled", "conventional", "pseudoinverse")
 _INF = math.inf
 #: Bound excess accepted (then clipped) in the closed-form corrective step [rad].
 _BOUND_TOLERANCE = 1e-10
-#: Level-1 error below which the corrective solve is skipped [m or rad].
-_CORRECTION_THRESHOLD = 1e-9
 
 
 @dataclass(frozen=True)
@@ -74,6 +72,7 @@ class SolverSettings:
         corrective_solve: run the corrective level-1 solve after each decoupled step.
         corrective_iterations: corrective solves per step (Newton iterations; one leaves the
             third-order remainder, ~1e-6 m on a 0.3 rad step, two reach solver precision).
+        corrective_tolerance: level-1 error [m or rad] below which no (further) corrective solve runs.
         corrective_headroom: fraction of every velocity limit kept free by the main step for the
             corrective solve (the main QP uses ``(1 − h) q̇±``; the whole step stays within ``q̇±``).
     """
@@ -96,6 +95,7 @@ class SolverSettings:
     corrective_solve: bool = True
     corrective_headroom: float = 0.02
     corrective_iterations: int = 1
+    corrective_tolerance: float = 1e-9
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -227,8 +227,8 @@ class PrioritizedIK:
         if len(set(names)) != len(names):
             raise ConfigurationError(f"task names must be unique: {names}")
         nv = model.nv
-        self._Q = np.full(nv, self.settings.regularization)
-        self._Q[: model.root_nv] = self.settings.root_regularization
+        self._Q = np.full(nv, float(self.settings.regularization))
+        self._Q[: model.root_nv] = float(self.settings.root_regularization)
         self._v_index = model.joint_v_index
         self._q_index = model.joint_q_index
         self._layouts: dict[int, _Layout] = {}
@@ -361,8 +361,9 @@ class PrioritizedIK:
             )
             r[off : off + d] = task.path_increment()
         if errors is not None and lay.size:
-            sq = np.add.reduceat(e * e, lay.group_starts) if lay.group_starts.size else []
-            errors.update(zip(lay.group_names, np.sqrt(sq).tolist(), strict=True))
+            if lay.group_starts.size:
+                sq = np.add.reduceat(e * e, lay.group_starts)
+                errors.update(zip(lay.group_names, np.sqrt(sq).tolist(), strict=True))
         As, bs = [], []
         for c in inequalities:
             rows = c.compute(model)
@@ -552,7 +553,7 @@ class PrioritizedIK:
         nv = model.nv
         l1 = self._stack(self.level1, self.inequalities, None, to_next=True)
         assert l1.error is not None
-        if not include_soft and float(np.abs(l1.error).max()) < _CORRECTION_THRESHOLD:
+        if not include_soft and float(np.abs(l1.error).max()) < s.corrective_tolerance:
             return None
         H = np.diag(self._Q)
         f = np.zeros(nv)

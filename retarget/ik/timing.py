@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
@@ -24,7 +25,11 @@ from retarget.ik.integration import integrate_base_batch, matrix_to_quaternion, 
 from retarget.ik.model import KinematicModel
 from retarget.trajectory import Trajectory
 
+if TYPE_CHECKING:  # pragma: no cover
+    from retarget.ik.tracking import PathSolution
+
 FloatArray = npt.NDArray[np.float64]
+GridSamples = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]
 
 
 def discretize_step(T: float, control_period: float, minimum: int = 1) -> int:
@@ -38,7 +43,7 @@ def expand_to_grid(
     configurations: FloatArray,
     ticks: npt.NDArray[np.int64],
     control_period: float,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+) -> GridSamples:
     """Fill each step of ``n`` ticks at constant velocity on the grid ``k T_s``.
 
     Args:
@@ -58,7 +63,7 @@ def expand_to_grid(
     step_of_row = np.repeat(np.arange(S), ticks)
     starts = np.concatenate([[0], np.cumsum(ticks)[:-1]])
     frac = (np.arange(K - 1) - starts[step_of_row]) / ticks[step_of_row]
-    times = np.arange(K) * control_period
+    times: FloatArray = np.arange(K, dtype=np.float64) * float(control_period)
     theta = configurations[:, model.joint_q_index]
     dtheta = np.diff(theta, axis=0)  # (S, J)
     joints = np.empty((K, theta.shape[1]))
@@ -93,7 +98,7 @@ def resample_to_grid(
     configurations: FloatArray,
     step_durations: FloatArray,
     control_period: float,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+) -> GridSamples:
     """Sample the piecewise-linear motion through the step ends at ``k T_s``.
 
     Args:
@@ -112,7 +117,7 @@ def resample_to_grid(
     knots = np.concatenate([[0.0], np.cumsum(durations)])
     total = float(knots[-1])
     K = int(math.ceil(total / control_period - 1e-9)) + 1
-    times = np.arange(K) * control_period
+    times: FloatArray = np.arange(K, dtype=np.float64) * float(control_period)
     step = np.clip(np.searchsorted(knots, times, side="right") - 1, 0, max(S - 1, 0))
     frac = np.clip((times - knots[step]) / np.maximum(durations[step], 1e-300), 0.0, 1.0)
     theta = configurations[:, model.joint_q_index]
@@ -141,7 +146,7 @@ def resample_to_grid(
 
 def to_trajectory(
     model: KinematicModel,
-    solution: "PathSolution",  # noqa: F821 - forward reference, avoids an import cycle
+    solution: PathSolution,
     *,
     control_period: float | None,
     source_frame_period: float,

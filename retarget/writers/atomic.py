@@ -1,8 +1,8 @@
 """All-or-nothing output: a set of files that appear together, or not at all.
 
 Every writer writes to a temporary file next to its final name (same directory, so the final
-``os.replace`` is an atomic rename on the same file system). When the ``with`` block ends normally the
-temporary files are flushed to disk and renamed into place; when it ends by an exception,
+``os.replace`` is an atomic rename on the same file system). When the ``with`` block ends normally
+the temporary files are flushed to disk and renamed into place; when it ends by an exception,
 ``KeyboardInterrupt`` or ``SIGTERM`` they are deleted. A failed or interrupted run therefore leaves
 no partial file and never clobbers the previous outputs of the same name.
 """
@@ -62,7 +62,8 @@ class OutputSet:
             ) from error
         if not os.access(self.directory, os.W_OK | os.X_OK):
             raise OutputError(
-                f"{self.directory}: the output directory is not writable; choose another one with -o"
+                f"{self.directory}: the output directory is not writable; "
+                "choose another one with -o"
             )
 
     def path(self, final_name: str) -> Path:

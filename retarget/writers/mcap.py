@@ -1,11 +1,11 @@
-"""The MCAP trajectory (SPEC section 4): ROS 2 messages that Foxglove and ROS 2 tools read as they are.
+"""The MCAP trajectory (SPEC section 4): ROS 2 messages that Foxglove and ROS 2 tools read as is.
 
 Topics (log time = publish time = header stamp = trajectory time, in nanoseconds):
 
 - ``/joint_states`` (``sensor_msgs/msg/JointState``), one per grid sample: joint names, positions
   [rad], velocities [rad/s] (effort empty).
 - ``/tf`` (``tf2_msgs/msg/TFMessage``), one per grid sample: ``world`` -> root link (base pose).
-- ``/robot_description`` (``std_msgs/msg/String``), once at the first sample, when the URDF is given.
+- ``/robot_description`` (``std_msgs/msg/String``), once at the first sample, if the URDF is given.
 - ``/retarget/step_duration`` and ``/retarget/step_duration_qp`` (``std_msgs/msg/Float64``), one per
   solver step at its start: the grid duration ``n T_s`` and the QP's ``T`` [s];
   ``/retarget/time_dilation``: step duration / source time covered by the step [-].
@@ -13,10 +13,11 @@ Topics (log time = publish time = header stamp = trajectory time, in nanoseconds
   task names made a ``/`` (``left_foot.position`` -> ``/retarget/task_error/left_foot/position``),
   [m] or [rad].
 
-The schemas are the ROS 2 ``.msg`` definitions, concatenated as ROS 2 bags and ``mcap-ros2-support``
-expect. The messages are CDR-encoded here, vectorised over the whole clip with numpy (the per-message
-pure-Python encoder of ``mcap_ros2.writer.Writer`` takes ~3.7 s for 27000 joint states); the tests
-check that the bytes decode with ``mcap_ros2.decoder.DecoderFactory``.
+The schemas are the ROS 2 ``.msg`` definitions, concatenated as ROS 2 bags and
+``mcap-ros2-support`` expect. The messages are CDR-encoded here, vectorised over the whole clip with
+numpy (the per-message pure-Python encoder of ``mcap_ros2.writer.Writer`` takes ~3.7 s for 27000
+joint states); the tests check that the bytes are identical to that encoder's and decode with
+``mcap_ros2.decoder.DecoderFactory``.
 """
 
 from __future__ import annotations
@@ -120,7 +121,10 @@ class _CdrLayout:
 
 
 def _put(messages: npt.NDArray[np.uint8], offset: int, values: npt.NDArray[np.generic]) -> None:
-    """Write per-message ``values`` (count, ...) as little-endian bytes at ``offset`` of each row."""
+    """Copy the bytes of per-message ``values`` (count, ...) to ``offset`` of each message row.
+
+    Callers pass explicitly little-endian dtypes (``<f8``, ``<u4``), as CDR_LE requires.
+    """
     raw = np.ascontiguousarray(values).reshape(messages.shape[0], -1)
     as_bytes = raw.view(np.uint8).reshape(messages.shape[0], -1)
     messages[:, offset : offset + as_bytes.shape[1]] = as_bytes
@@ -204,7 +208,10 @@ def to_nanoseconds(times: FloatArray) -> npt.NDArray[np.int64]:
 
 
 def task_error_topic(task_name: str) -> str:
-    """ROS 2 topic of a task's error: ``left_foot.position`` -> ``/retarget/task_error/left_foot/position``."""
+    """ROS 2 topic of a task's error (``.`` is not allowed in ROS 2 names).
+
+    ``left_foot.position`` -> ``/retarget/task_error/left_foot/position``.
+    """
     parts = [re.sub(r"[^A-Za-z0-9_]", "_", p) or "_" for p in task_name.split(".")]
     parts = [p if not p[0].isdigit() else f"_{p}" for p in parts]
     return "/retarget/task_error/" + "/".join(parts)
@@ -248,7 +255,7 @@ def _step_times(trajectory: Trajectory) -> tuple[npt.NDArray[np.int64], npt.NDAr
 
 
 def time_dilation(trajectory: Trajectory) -> FloatArray:
-    """Per step: step duration / source time the step covers (1 = real time, 2 = twice slower) [-]."""
+    """Per step: step duration / source time it covers (1 = real time, 2 = twice slower) [-]."""
     frames = np.asarray(trajectory.step_frames, dtype=np.int64)
     advanced = np.diff(frames, prepend=frames[0] - 1 if frames.size else 0)
     covered = np.maximum(advanced, 1) * trajectory.source_frame_period

@@ -3,11 +3,11 @@
 Layout of the recording (timeline ``time``, a duration in seconds on the output grid):
 
 - ``/robot``: the URDF's visual meshes, logged once (static) by rerun's URDF loader, attached to
-  named transform frames (one per link). ``package://NAME/...`` mesh paths resolve to a folder ``NAME``
-  above the URDF (SPEC section 3) or in ``package_dirs``; collision geometry is left out. Joints move
-  by one ``Transform3D`` column per actuated joint (``/robot_motion/joints/<joint>``) and the root link
-  by ``/robot_motion/base`` (``world`` -> root link). Missing meshes: every link is drawn as lines
-  from its origin to its child joints (one line on stderr says so).
+  named transform frames (one per link). ``package://NAME/...`` mesh paths resolve to a folder
+  ``NAME`` above the URDF (SPEC section 3) or in ``package_dirs``; collision geometry is left out.
+  Joints move by one ``Transform3D`` column per actuated joint (``/robot_motion/joints/<joint>``),
+  the root link by ``/robot_motion/base`` (``world`` -> root link). Missing meshes: every link is
+  drawn as lines from its origin to its child joints (one line on stderr says so).
 - ``/performer``: the performer's joints and bones (unscaled, as captured), offset sideways by
   ``PERFORMER_OFFSET`` (a static transform on ``/performer``, editable in the viewer).
 - ``/targets/<body>``: the task targets (position + orientation axes) and ``/targets/contacts``: the
@@ -15,8 +15,8 @@ Layout of the recording (timeline ``time``, a duration in seconds on the output 
   reaches it (``Trajectory.step_frames``), so targets and robot meet where the solver met them.
 - ``/paths/<name>`` (static polylines, e.g. the paper's desired path), ``/obstacles`` (spheres).
 - ``/plots/step_duration/{qp,grid,source_frame_period}`` [s] (the paper's Figs. 6, 8, 10),
-  ``/plots/time_dilation`` [-], ``/plots/joint_velocity`` (joint velocity / its limit, one series per
-  joint, limits at +-1; Fig. 5), ``/plots/task_error/level_<L>/<task>`` [m or rad] (Fig. 3),
+  ``/plots/time_dilation`` [-], ``/plots/joint_velocity`` (joint velocity / its limit, one series
+  per joint, limits at +-1; Fig. 5), ``/plots/task_error/level_<L>/<task>`` [m or rad] (Fig. 3),
   ``/plots/fallback`` (1 where level 1 needed its slack fallback).
 
 Everything time-varying is sent with ``send_columns`` (one call per entity for the whole clip).
@@ -83,8 +83,8 @@ def resolve_mesh_path(filename: str, urdf_path: Path, package_dirs: Sequence[Pat
     """Where a URDF mesh ``filename`` is on disk (the file may not exist).
 
     ``package://NAME/rest`` is looked up as ``D/NAME/rest`` for ``D`` in ``package_dirs``, then for
-    every folder ``D`` above the URDF (SPEC section 3); ``file://`` and plain paths are taken relative
-    to the URDF's folder.
+    every folder ``D`` above the URDF (SPEC section 3); ``file://`` and plain paths are relative to
+    the URDF's folder.
     """
     if filename.startswith("package://"):
         package, _, rest = filename[len("package://") :].partition("/")
@@ -339,7 +339,8 @@ def joint_motion(
     origin_quaternion = origin_rotation.as_quat()
     count = values.shape[0]
     if joint_type in ("revolute", "continuous"):
-        # origin (x) axis-angle(q) = cos(q/2) [v, w] + sin(q/2) [w a + v x a, -v.a] for origin [v, w].
+        # origin (x) axis-angle(q) = cos(q/2) [v, w] + sin(q/2) [w a + v x a, -v.a],
+        # with origin = [v, w] (vector, scalar parts).
         vector_part, scalar_part = origin_quaternion[:3], origin_quaternion[3]
         sine_term = np.append(
             scalar_part * unit_axis + np.cross(vector_part, unit_axis),
@@ -357,7 +358,7 @@ def joint_motion(
 
 
 def _log_link_sticks(recording: rr.RecordingStream, tree: rr.urdf.UrdfTree) -> None:
-    """Draw every link as lines from its origin to its child joints, in the link's frame (static)."""
+    """Draw every link as lines from its origin to its child joints, in the link frame (static)."""
     children: dict[str, list[tuple[float, float, float]]] = {}
     for joint in tree.joints():
         children.setdefault(joint.parent_link, []).append(joint.origin_xyz)
@@ -598,6 +599,12 @@ def _blueprint(trajectory: Trajectory) -> rrb.Blueprint:
         )
         for level in levels
     ]
+    if np.any(trajectory.fallback_steps):
+        plots.append(
+            rrb.TimeSeriesView(
+                origin="/plots/fallback", name="level-1 fallback", plot_legend=legend
+            )
+        )
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(
@@ -616,7 +623,7 @@ def _blueprint(trajectory: Trajectory) -> rrb.Blueprint:
 
 
 def view(path: Path) -> None:
-    """Open ``path`` in the rerun viewer (the ``rerun`` executable of rerun-sdk); waits for it to close.
+    """Open ``path`` in the rerun viewer (``rerun`` executable of rerun-sdk); waits until it closes.
 
     Raises:
         InputFileError: ``path`` does not exist.

@@ -14,7 +14,7 @@ def test_scenario1_decoupled_tracks_the_path_within_limits(
     scenario1_cases: dict[str, CaseResult],
 ) -> None:
     decoupled = scenario1_cases["decoupled"]
-    # measured: 1.5e-11 m on every row
+    # measured: 9e-12 m on every row
     assert decoupled.max_tracking_error < 1e-8
     # measured: 0.9825 (the solver keeps 2 % of each limit for its corrective solve)
     assert decoupled.max_velocity_ratio <= 1.0 + 1e-9
@@ -33,7 +33,7 @@ def test_scenario1_conventional_same_final_time_orders_of_magnitude_worse(
     # the conventional method stays within limits too (measured 1.0003: daqp's 1e-6 rad primal
     # tolerance on its box bounds |Δθ| <= 3.3e-3 rad)
     assert conventional.max_velocity_ratio <= 1.0 + SPEED_TOLERANCE
-    # measured: 8.8 mm vs 1.5e-11 m
+    # measured: 8.8 mm vs 9e-12 m
     assert conventional.max_tracking_error > 1e-3
     assert conventional.max_tracking_error > 1e4 * decoupled.max_tracking_error
 

@@ -1,4 +1,4 @@
-"""Fixtures of the writer tests: trajectories of the real shipped robots (see writers_trajectories)."""
+"""Fixtures of the writer tests: trajectories of the real shipped robots (writers_trajectories)."""
 
 from __future__ import annotations
 

@@ -47,6 +47,7 @@ def decoded(
         for schema, channel, message, ros_message in reader.iter_decoded_messages():
             assert channel.message_encoding == "cdr"
             topics[channel.topic].append((message.log_time, ros_message))
+            assert schema is not None
             schemas[channel.topic] = schema.name
     return topics, schemas, read_csv(folder / "clip.csv")
 

@@ -1,6 +1,6 @@
 """Trajectories of the real shipped robots (smooth motions within limits) for the writer tests.
 
-A plain module (unique name) so that tests and benchmarks can import it; fixtures are in conftest.py.
+A plain module (unique name) that tests and benchmarks can import; the fixtures are in conftest.
 """
 
 from __future__ import annotations
@@ -70,13 +70,14 @@ def make_trajectory(
     control_period: float = 0.005,
     source_frame_period: float = 1.0 / 30.0,
     seed: int = 0,
+    peak_slowdown: float = 3.0,
 ) -> Trajectory:
     """A smooth walking-and-waving trajectory of a shipped robot, with slowed-down stretches.
 
     Joint angles are sinusoids inside 60 % of each joint's range, at most half as fast as the rated
-    velocity limits; the base walks along +X at
-    0.3 m/s, bobs 1 cm and turns 0.5 rad. Steps last ``n * T_s`` with ``n`` the smallest integer
-    covering the source frame period, rising to 3x in the middle third (as if limits demanded it).
+    velocity limits; the base walks along +X at 0.3 m/s, bobs 1 cm and turns 0.5 rad. Steps last
+    ``n * T_s`` with ``n`` the smallest integer covering the source frame period, rising to
+    ``peak_slowdown`` times that in the middle third (as if limits demanded it).
     """
     rng = np.random.default_rng(seed)
     model = load_model(URDFS[robot])
@@ -86,13 +87,15 @@ def make_trajectory(
     velocity_limits = model.velocityLimit[6:].copy()
 
     n_base = int(np.ceil(source_frame_period / control_period - 1e-9))
-    slowdown = 1.0 + 2.0 * np.exp(-(((np.arange(steps) - steps / 2) / (steps / 8)) ** 2))
+    slowdown = 1.0 + (peak_slowdown - 1.0) * np.exp(
+        -(((np.arange(steps) - steps / 2) / (steps / 8)) ** 2)
+    )
     qp_durations = source_frame_period * slowdown * (1.0 - 0.1 * rng.random(steps))
     ticks = np.maximum(np.ceil(qp_durations / control_period - 1e-9).astype(np.int64), n_base // 2)
     step_durations = ticks * control_period
     step_start_ticks = np.concatenate(([0], np.cumsum(ticks)[:-1]))
     sample_count = int(ticks.sum()) + 1
-    times = np.arange(sample_count) * control_period
+    times: FloatArray = np.arange(sample_count, dtype=np.float64) * control_period
 
     middle = 0.5 * (lower + upper)
     amplitude = 0.3 * (upper - lower)

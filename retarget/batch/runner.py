@@ -1,0 +1,298 @@
+"""``retarget batch``: plan the clips of a library, run them on an engine, write the summary."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
+from dataclasses import replace
+from pathlib import Path
+from types import FrameType
+
+from retarget import __version__
+from retarget.batch.discovery import ClipReader, LibraryClip, find_clips
+from retarget.batch.fingerprint import (
+    Fingerprint,
+    file_sha256,
+    files_sha256,
+    is_up_to_date,
+    options_sha256,
+    read_report,
+)
+from retarget.batch.outcome import ClipOutcome
+from retarget.batch.summary import CSV_NAME, JSON_NAME, BatchSummary
+from retarget.batch.worker import ClipTask
+from retarget.errors import ConfigurationError, MappingFileError
+from retarget.pipeline import OUTPUT_FORMATS, RunOptions
+from retarget.writers.atomic import OutputSet, TerminatedError
+
+ENGINES: tuple[str, ...] = ("local", "ray")
+
+
+def run_batch(
+    mocap_dir: Path,
+    output_dir: Path,
+    options: RunOptions,
+    *,
+    formats: Sequence[str] = OUTPUT_FORMATS,
+    jobs: int | None = None,
+    engine: str = "local",
+    address: str | None = None,
+    readers: Mapping[str, ClipReader] | None = None,
+    progress: bool | None = None,
+) -> BatchSummary:
+    """Retarget every clip below ``mocap_dir`` onto one robot, in parallel and resumably.
+
+    Each clip's outputs (what ``retarget run`` writes) go to ``output_dir`` under the clip's
+    relative folder. Clips whose outputs are complete and were made from the same clip bytes,
+    options and robot files are skipped. A clip that fails (bad file, solver error, its worker
+    process killed) is recorded with its error and the others go on. At the end
+    ``output_dir/batch.json`` and ``output_dir/batch.csv`` list every clip.
+
+    Args:
+        mocap_dir: the library's root folder (searched recursively).
+        output_dir: where the outputs go (created if missing).
+        options: run options, the same for every clip.
+        formats: output formats among ``csv``, ``mcap``, ``rrd`` (the report is always written).
+        jobs: local worker processes (default: every core this process may use).
+        engine: ``local`` (a process pool) or ``ray``.
+        address: Ray cluster address (``engine="ray"`` only; ``None`` starts a local Ray).
+        readers: file suffix -> reader (default ``retarget.batch.discovery.CLIP_READERS``).
+        progress: show the overall progress bar (default: when stderr is a terminal).
+
+    Returns:
+        The summary (``.text`` for the terminal, ``.all_succeeded`` for the exit status).
+
+    Raises:
+        ConfigurationError: bad jobs, engine, address or formats; no clips; Ray missing.
+        RetargetError: the robot or the mapping file cannot be used (nothing is converted).
+        KeyboardInterrupt, SystemExit: Ctrl-C or ``SIGTERM``; workers are stopped, no partial file
+            is left, and ``batch.json``/``batch.csv`` record the clips not done as ``interrupted``.
+    """
+    started = time.perf_counter()
+    workers = _check_arguments(formats, jobs, engine, address)
+    output_dir = Path(output_dir).resolve()
+    OutputSet(output_dir)  # checks the folder can be made and written before any work
+    clips = find_clips(Path(mocap_dir), readers, exclude=output_dir)
+    show_progress = sys.stderr.isatty() if progress is None else progress
+    options, fingerprint_of = _prepare(options, show_progress)
+    tasks, outcomes = plan(clips, output_dir, options, tuple(formats), fingerprint_of)
+    settings = {
+        "library": str(Path(mocap_dir).resolve()),
+        "robot": options.robot,
+        "options": options.signature(),
+        "formats": list(formats),
+        "version": __version__,
+    }
+
+    def summary() -> BatchSummary:
+        rows = tuple(
+            outcomes.get(c.name) or ClipOutcome(c.name, "interrupted", error="not finished")
+            for c in clips
+        )
+        jobs_used = workers if engine == "local" else 0
+        seconds = time.perf_counter() - started
+        return BatchSummary(rows, output_dir, seconds, engine, jobs_used, settings)
+
+    try:
+        with _progress_bar(len(tasks), show_progress) as record, _sigterm_raises():
+
+            def on_outcome(outcome: ClipOutcome) -> None:
+                outcomes[outcome.clip] = outcome
+                record(outcome)
+
+            _run_engine(engine, tasks, workers, address, on_outcome)
+    except (KeyboardInterrupt, SystemExit):
+        write_summary(summary())
+        raise
+    result = summary()
+    write_summary(result)
+    return result
+
+
+def plan(
+    clips: Sequence[LibraryClip],
+    output_dir: Path,
+    options: RunOptions,
+    formats: tuple[str, ...],
+    fingerprint_of: Callable[[LibraryClip], Fingerprint],
+) -> tuple[list[ClipTask], dict[str, ClipOutcome]]:
+    """Split the clips into work to do and outcomes known already (up to date, or unusable).
+
+    Args:
+        clips: the library's clips.
+        output_dir: the batch's output root.
+        options: run options (paths resolved).
+        formats: output formats.
+        fingerprint_of: a clip's fingerprint.
+
+    Returns:
+        The tasks to run, and clip name -> outcome for clips that need no run: ``skipped`` (with
+        the figures of their existing report) or ``failed`` (unreadable, or an output name that
+        another clip of the same folder already uses).
+    """
+    tasks: list[ClipTask] = []
+    known: dict[str, ClipOutcome] = {}
+    owners: dict[Path, str] = {}
+    for clip in clips:
+        target = clip.output_dir(output_dir)
+        stem = target / clip.source.stem
+        if stem in owners:
+            known[clip.name] = ClipOutcome.failure(
+                clip.name,
+                f"{clip.source}: its outputs would overwrite those of {owners[stem]}; "
+                "rename one of the two clips",
+            )
+            continue
+        owners[stem] = clip.name
+        try:
+            fingerprint = fingerprint_of(clip)
+        except OSError as error:
+            known[clip.name] = ClipOutcome.failure(
+                clip.name, f"{clip.source}: cannot read the clip ({error.strerror or error})"
+            )
+            continue
+        report_path = target / f"{clip.source.stem}.report.json"
+        if is_up_to_date(report_path, fingerprint, formats):
+            report = read_report(report_path) or {}
+            seconds = report.get("batch", {}).get("seconds")
+            known[clip.name] = ClipOutcome.from_report(clip.name, "skipped", report, seconds)
+            continue
+        tasks.append(ClipTask(clip, target, options, formats, fingerprint))
+    return tasks, known
+
+
+def write_summary(summary: BatchSummary) -> None:
+    """Write ``batch.json`` and ``batch.csv`` into the summary's output folder, atomically."""
+    with OutputSet(summary.output_dir) as outputs:
+        summary.write(outputs.path(JSON_NAME), outputs.path(CSV_NAME))
+
+
+def default_jobs() -> int:
+    """Every core this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _check_arguments(
+    formats: Sequence[str], jobs: int | None, engine: str, address: str | None
+) -> int:
+    """Validate the batch's own arguments; returns the number of local workers."""
+    if engine not in ENGINES:
+        raise ConfigurationError(f"--engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    if address is not None and engine != "ray":
+        raise ConfigurationError("--address is for --engine ray; add --engine ray or drop it")
+    unknown = [f for f in formats if f not in OUTPUT_FORMATS]
+    if unknown:
+        raise ConfigurationError(
+            f"unknown output format {', '.join(unknown)}; choose from {', '.join(OUTPUT_FORMATS)}"
+        )
+    if jobs is not None and jobs < 1:
+        raise ConfigurationError(f"-j/--jobs must be at least 1, got {jobs}")
+    if engine == "ray":
+        from retarget.batch.ray_engine import import_ray
+
+        import_ray()  # fail before any work when Ray is missing
+    return jobs if jobs is not None else default_jobs()
+
+
+def _prepare(
+    options: RunOptions, show_notes: bool
+) -> tuple[RunOptions, Callable[[LibraryClip], Fingerprint]]:
+    """Load the robot once here (a bad robot stops the command), resolve paths, hash settings.
+
+    Returns:
+        The options with absolute paths (workers may run elsewhere), and a clip's fingerprint.
+    """
+    from retarget.robot import load_robot
+
+    notes: list[str] = []
+    robot = load_robot(options.robot, velocity_scale=options.velocity_scale, report=notes.append)
+    if show_notes:
+        for note in notes:
+            print(note, file=sys.stderr)
+    if Path(options.robot).exists():
+        options = replace(options, robot=str(Path(options.robot).resolve()))
+    mapping = options.mapping_file
+    if mapping is not None:
+        if not Path(mapping).is_file():
+            raise MappingFileError(mapping, "no such mapping file; check --mapping")
+        options = replace(options, mapping_file=Path(mapping).resolve())
+    robot_hash = files_sha256([robot.urdf_path, robot.settings.source, options.mapping_file])
+    options_hash = options_sha256(options.signature(), __version__)
+
+    def fingerprint_of(clip: LibraryClip) -> Fingerprint:
+        return Fingerprint(clip=file_sha256(clip.source), options=options_hash, robot=robot_hash)
+
+    return options, fingerprint_of
+
+
+def _run_engine(
+    engine: str,
+    tasks: list[ClipTask],
+    workers: int,
+    address: str | None,
+    on_outcome: Callable[[ClipOutcome], None],
+) -> None:
+    if not tasks:
+        return
+    if engine == "ray":
+        from retarget.batch.ray_engine import run_ray
+
+        run_ray(tasks, address, on_outcome)
+    else:
+        from retarget.batch.local import run_local
+
+        run_local(tasks, workers, on_outcome)
+
+
+@contextmanager
+def _progress_bar(total: int, enabled: bool) -> Iterator[Callable[[ClipOutcome], None]]:
+    """One bar for the whole batch: clips done, source frames per second, ETA, failures."""
+    if not enabled or total == 0:
+        yield lambda _outcome: None
+        return
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, unit="clip", desc="retarget batch", dynamic_ncols=True)
+    started = time.perf_counter()
+    frames = 0
+    failed = 0
+
+    def record(outcome: ClipOutcome) -> None:
+        nonlocal frames, failed
+        frames += outcome.frames_in or 0
+        if not outcome.succeeded:
+            failed += 1
+            bar.write(f"failed: {outcome.clip}: {outcome.error}", file=sys.stderr)
+        elapsed = max(time.perf_counter() - started, 1e-9)
+        bar.set_postfix_str(f"{frames / elapsed:,.0f} frames/s, {failed} failed", refresh=False)
+        bar.update(1)
+
+    try:
+        yield record
+    finally:
+        bar.close()
+
+
+@contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """While the batch runs, ``SIGTERM`` raises ``TerminatedError`` so it stops like Ctrl-C."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        raise TerminatedError(128 + signum)
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
