@@ -23,7 +23,7 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from peers_lib.problem import WARM_UP_ITERATIONS, PeerProblem, PeerRun
+from peers_lib.problem import WARM_UP_ITERATIONS, WARM_UP_STEP, PeerProblem, PeerRun
 from peers_lib.urdf import kinematic_urdf_text
 from retarget.body import FEET, HANDS, HEAD, PELVIS, TORSO
 from retarget.robot import Robot
@@ -49,6 +49,9 @@ class MujocoRobot:
     Attributes:
         model: the compiled MuJoCo model (free joint first).
         joint_qpos: (J,) qpos address of each of ``robot.model.joint_names``.
+        joint_q: (J,) pinocchio q index of each of them.
+        nq: pinocchio configuration size.
+        velocity_limits: joint name -> operating velocity limit [rad/s].
     """
 
     def __init__(self, robot: Robot) -> None:
@@ -70,6 +73,8 @@ class MujocoRobot:
         model.jnt_limited[joint_ids] = 1
         self.model = model
         self.joint_qpos: IntArray = np.asarray(model.jnt_qposadr[joint_ids], dtype=np.int64)
+        self.joint_q: IntArray = np.asarray(robot.model.joint_q_index, dtype=np.int64)
+        self.nq = robot.model.nq
         self.velocity_limits = dict(zip(names, limits.velocity.tolist(), strict=True))
 
     def to_qpos(self, q: FloatArray) -> FloatArray:
@@ -78,16 +83,16 @@ class MujocoRobot:
         qpos[:3] = q[:3]
         qpos[3] = q[6]
         qpos[4:7] = q[3:6]
-        qpos[self.joint_qpos] = q[7:]
+        qpos[self.joint_qpos] = q[self.joint_q]
         return qpos
 
     def to_configurations(self, qpos: FloatArray) -> FloatArray:
         """(K, nq_mujoco) qpos rows -> (K, nq) pinocchio configurations."""
-        out = np.empty((qpos.shape[0], 7 + self.joint_qpos.size))
+        out = np.empty((qpos.shape[0], self.nq))
         out[:, :3] = qpos[:, :3]
         out[:, 3:6] = qpos[:, 4:7]
         out[:, 6] = qpos[:, 3]
-        out[:, 7:] = qpos[:, self.joint_qpos]
+        out[:, self.joint_q] = qpos[:, self.joint_qpos]
         return out
 
 
@@ -149,19 +154,20 @@ def solve_with_mink(
     for frame in range(problem.frame_count):
         for body, task in tasks.items():
             task.set_target(mink.SE3.from_matrix(problem.target_transform(body, frame)))
-        budget = max_iterations + (WARM_UP_ITERATIONS if frame == 0 else 0)
+        warm_up = WARM_UP_ITERATIONS if frame == 0 else 0
         error = task_error()
-        for _ in range(budget):
+        for iteration in range(warm_up + max_iterations):
+            step = WARM_UP_STEP if iteration < warm_up else dt
             try:
                 velocity = mink.solve_ik(
-                    configuration, all_tasks, dt, QP_SOLVER, damping=DAMPING, limits=limits
+                    configuration, all_tasks, step, QP_SOLVER, damping=DAMPING, limits=limits
                 )
             except mink.NoSolutionFound:
                 failed += 1
                 break
-            configuration.integrate_inplace(velocity, dt)
+            configuration.integrate_inplace(velocity, step)
             new_error = task_error()
-            if error - new_error <= ERROR_DECREASE and frame > 0:
+            if iteration >= warm_up and error - new_error <= ERROR_DECREASE:
                 break
             error = new_error
         qpos[frame] = configuration.q

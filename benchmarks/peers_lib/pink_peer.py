@@ -19,7 +19,13 @@ from pink.exceptions import NoSolutionFound
 from pink.limits import ConfigurationLimit, VelocityLimit
 from pink.tasks import FrameTask, PostureTask
 
-from peers_lib.problem import WARM_UP_ITERATIONS, PeerProblem, PeerRun, limited_pinocchio_model
+from peers_lib.problem import (
+    WARM_UP_ITERATIONS,
+    WARM_UP_STEP,
+    PeerProblem,
+    PeerRun,
+    limited_pinocchio_model,
+)
 from retarget.body import FEET, HANDS, HEAD, PELVIS, TORSO
 
 #: QP solves per source frame.
@@ -75,12 +81,13 @@ def solve_with_pink(problem: PeerProblem, *, iterations: int = ITERATIONS) -> Pe
         for body, task in tasks.items():
             task.set_target(pin.SE3(problem.target_transform(body, frame)))
         repeats = iterations + (WARM_UP_ITERATIONS if frame == 0 else 0)
-        for _ in range(repeats):
+        for iteration in range(repeats):
+            step = WARM_UP_STEP if iteration < repeats - iterations else dt
             try:
                 velocity = solve_ik(
                     configuration,
                     all_tasks,
-                    dt,
+                    step,
                     solver=QP_SOLVER,
                     damping=DAMPING,
                     limits=limits,
@@ -89,6 +96,6 @@ def solve_with_pink(problem: PeerProblem, *, iterations: int = ITERATIONS) -> Pe
             except NoSolutionFound:
                 failed += 1
                 break
-            configuration.update(pin.integrate(model, configuration.q, velocity * dt))
+            configuration.update(pin.integrate(model, configuration.q, velocity * step))
         out[frame] = configuration.q
     return PeerRun("pink", out, time.perf_counter() - start, failed)

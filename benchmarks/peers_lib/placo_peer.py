@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 import placo
 
-from peers_lib.problem import WARM_UP_ITERATIONS, PeerProblem, PeerRun
+from peers_lib.problem import WARM_UP_ITERATIONS, WARM_UP_STEP, PeerProblem, PeerRun
 from peers_lib.urdf import write_kinematic_urdf
 from retarget.body import FEET, HANDS, HEAD, PELVIS, TORSO
 
@@ -64,13 +64,14 @@ def solve_with_placo(problem: PeerProblem, *, iterations: int = ITERATIONS) -> P
     q0 = problem.start_configuration
     state = np.array(wrapper.state.q)
     state[:7] = q0[:7]
-    state[joint_q] = q0[7:]
+    ours = problem.robot.model.joint_q_index
+    state[joint_q] = q0[ours]
     wrapper.state.q = state
     wrapper.update_kinematics()
 
     solver = placo.KinematicsSolver(wrapper)
     solver.mask_fbase(False)
-    solver.enable_joint_limits(True)
+    solver.enable_joint_limits(False)
     solver.enable_velocity_limits(True)
     solver.dt = problem.frame_period
     c = problem.costs
@@ -97,7 +98,7 @@ def solve_with_placo(problem: PeerProblem, *, iterations: int = ITERATIONS) -> P
             otask.configure(body, "soft", c.upper_body_orientation**2)
             orientation_tasks[body] = otask
     posture = solver.add_joints_task()
-    reference = np.asarray(problem.robot.reference_configuration, dtype=float)[7:]
+    reference = np.asarray(problem.robot.reference_configuration, dtype=float)[ours]
     posture.set_joints(dict(zip(problem.robot.model.joint_names, reference.tolist(), strict=True)))
     posture.configure("posture", "soft", c.posture**2)
 
@@ -110,7 +111,8 @@ def solve_with_placo(problem: PeerProblem, *, iterations: int = ITERATIONS) -> P
         for body, otask in orientation_tasks.items():
             otask.R_world_frame = problem.targets.rotations[body][frame]
         repeats = iterations + (WARM_UP_ITERATIONS if frame == 0 else 0)
-        for _ in range(repeats):
+        for iteration in range(repeats):
+            solver.dt = WARM_UP_STEP if iteration < repeats - iterations else problem.frame_period
             try:
                 solver.solve(True)
             except RuntimeError:
@@ -119,5 +121,5 @@ def solve_with_placo(problem: PeerProblem, *, iterations: int = ITERATIONS) -> P
             wrapper.update_kinematics()
         q = np.asarray(wrapper.state.q)
         out[frame, :7] = q[:7]
-        out[frame, 7:] = q[joint_q]
+        out[frame, ours] = q[joint_q]
     return PeerRun("placo", out, time.perf_counter() - start, failed)

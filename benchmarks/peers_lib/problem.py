@@ -24,6 +24,9 @@ FloatArray = npt.NDArray[np.float64]
 #: Iterations each peer spends on frame 0 before the clip starts (timed, not part of the output):
 #: the counterpart of our pipeline's settling onto frame 0.
 WARM_UP_ITERATIONS: Final = 30
+#: Time budget of one warm-up iteration [s]: velocity limits allow ``v_max`` times this (our
+#: pipeline's settling uses the same 1 s), so that a peer can reach frame 0 from the reference pose.
+WARM_UP_STEP: Final = 1.0
 
 
 @dataclass(frozen=True)
@@ -62,8 +65,8 @@ class PeerProblem:
         robot: the robot (its ``model.limits`` are the limits every method must respect).
         targets: per-frame world poses of the robot frames.
         start_configuration: (nq,) configuration every method starts from (pinocchio layout:
-            base position, base quaternion x y z w, actuated joints in ``robot.model.joint_names``
-            order).
+            base position, base quaternion x y z w, then the actuated joints at
+            ``robot.model.joint_q_index``).
         costs: task costs of the peers.
     """
 

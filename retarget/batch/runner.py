@@ -242,6 +242,9 @@ def _run_engine(
 ) -> None:
     if not tasks:
         return
+    # longest first (file size ~ frames): the last clips to finish are short ones, so no worker
+    # idles long at the end (longest-processing-time-first scheduling)
+    tasks = sorted(tasks, key=lambda task: task.clip.source.stat().st_size, reverse=True)
     if engine == "ray":
         from retarget.batch.ray_engine import run_ray
 

@@ -1,0 +1,55 @@
+"""Resuming: up-to-date clips are skipped untouched; changed clips, options or outputs are redone."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from batch_library import GENO, RUN, WALK, truncated_copy
+
+from retarget.batch import run_batch
+from retarget.pipeline import RunOptions
+
+OPTIONS = RunOptions(robot="g1")
+
+
+def _statuses(summary) -> dict[str, str]:  # type: ignore[no-untyped-def]
+    return {o.clip: o.status for o in summary.outcomes}
+
+
+def _mtimes(out: Path) -> dict[str, int]:
+    return {
+        str(p.relative_to(out)): p.stat().st_mtime_ns
+        for p in out.rglob("*")
+        if p.is_file() and not p.name.startswith("batch.")
+    }
+
+
+def test_second_run_skips_then_redoes_exactly_what_changed(tmp_path: Path) -> None:
+    library, out = tmp_path / "lib", tmp_path / "out"
+    truncated_copy(RUN, library / "run.bvh", 20)
+    truncated_copy(WALK, library / "sub" / "walk.bvh", 20)
+    truncated_copy(GENO, library / "sub" / "geno.bvh", 2)
+    first = run_batch(library, out, OPTIONS, formats=("csv",), jobs=2, progress=False)
+    assert set(_statuses(first).values()) == {"ok"}
+    before = _mtimes(out)
+
+    again = run_batch(library, out, OPTIONS, formats=("csv",), jobs=2, progress=False)
+    assert set(_statuses(again).values()) == {"skipped"}
+    assert again.all_succeeded
+    assert _mtimes(out) == before  # nothing rewritten
+    # the skipped rows carry the figures of the reports that exist
+    assert [o.frames_out for o in again.outcomes] == [o.frames_out for o in first.outcomes]
+
+    truncated_copy(RUN, library / "run.bvh", 21)  # new content
+    (out / "sub" / "walk.csv").unlink()  # an output lost
+    third = run_batch(library, out, OPTIONS, formats=("csv",), jobs=2, progress=False)
+    assert _statuses(third) == {"run.bvh": "ok", "sub/geno.bvh": "skipped", "sub/walk.bvh": "ok"}
+    assert {o.clip: o.frames_in for o in third.outcomes}["run.bvh"] == 21
+
+    more = run_batch(library, out, OPTIONS, formats=("csv", "mcap"), jobs=2, progress=False)
+    assert set(_statuses(more).values()) == {"ok"}  # a format not written before
+    assert (out / "sub" / "geno.mcap").is_file()
+
+    slower = RunOptions(robot="g1", velocity_scale=0.5)
+    derated = run_batch(library, out, slower, formats=("csv",), jobs=2, progress=False)
+    assert set(_statuses(derated).values()) == {"ok"}  # other options

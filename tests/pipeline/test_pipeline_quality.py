@@ -1,0 +1,61 @@
+"""Issue 4's quality bar, measured by FK on the output rows (retarget.quality), per robot."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import LAFAN, RUN, WALK, retargeted
+
+ROBOTS = ("jvrc1", "g1", "h1")
+
+
+def _feet_error(report: dict) -> float:
+    errors = report["quality"]["task_errors"]
+    return max(v["max"] for k, v in errors.items() if v["level"] == 1 and k.endswith("position"))
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_walk_is_admissible_and_tracks_the_feet(walk_results, robot: str) -> None:
+    report = walk_results[robot].report
+    q = report["quality"]
+    assert q["position_violations"] == 0
+    assert q["velocity_violations"] == 0
+    assert report["level1_fallback_steps"] == 0
+    assert _feet_error(report) <= 1e-4  # ≤ 0.1 mm
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_walk_feet_do_not_skate_or_sink(walk_results, robot: str) -> None:
+    q = walk_results[robot].report["quality"]
+    assert q["foot_skating_mean"] < 2.0  # mm/s
+    assert q["ground_penetration"] < 1e-3  # m
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_derated_limits_slow_the_run_down_without_violations(robot: str) -> None:
+    fast = retargeted(RUN, robot, 1.0, end=60)
+    slow = retargeted(RUN, robot, 0.2, end=60)
+    assert slow.report["quality"]["velocity_violations"] == 0
+    assert slow.report["quality"]["position_violations"] == 0
+    assert slow.report["time_dilation"] > 1.0
+    assert slow.report["time_dilation"] > fast.report["time_dilation"]
+    assert _feet_error(slow.report) <= 1e-4
+
+
+def test_lafan_turning_and_crouching_section_is_admissible() -> None:
+    result = retargeted(LAFAN, "jvrc1", end=300)
+    q = result.report["quality"]
+    assert q["position_violations"] == 0
+    assert q["velocity_violations"] == 0
+
+
+def test_the_robot_walks_where_the_performer_walks(walk_results) -> None:
+    result = walk_results["jvrc1"]
+    traj = result.trajectory
+    pelvis = result.targets.positions["pelvis"]
+    # the base travels the scaled performer's distance, in the same direction
+    robot_path = traj.base_positions[-1, :2] - traj.base_positions[0, :2]
+    target_path = pelvis[-1, :2] - pelvis[0, :2]
+    assert np.linalg.norm(robot_path) > 1.0
+    assert np.linalg.norm(robot_path - target_path) < 0.1 * np.linalg.norm(target_path)
+    assert WALK.exists()
