@@ -57,6 +57,10 @@ class RobotBodyDimensions:
         ankle_height: height of each foot frame above its sole when the foot is flat [m]
             (body name -> height); a locked foot target is placed at this height.
         foot_length: sole length along the foot's forward axis [m], for contact and display.
+        sole_corners: foot body -> (4, 3) corners of the sole rectangle in the foot frame [m]
+            (front-left, front-right, back-right, back-left); swing targets keep the lowest corner
+            above the ground. Empty when unknown: then a point ``ankle_height`` under the foot
+            frame and the two ends of a ``foot_length`` sole stand in.
     """
 
     rest_transforms: dict[str, FloatArray]
@@ -65,6 +69,7 @@ class RobotBodyDimensions:
     pelvis_height: float
     ankle_height: dict[str, float]
     foot_length: float = 0.2
+    sole_corners: dict[str, FloatArray] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

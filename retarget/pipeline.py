@@ -29,8 +29,10 @@ from retarget.trajectory import Trajectory
 OUTPUT_FORMATS: tuple[str, ...] = ("csv", "mcap", "rrd")
 #: Default α/β: leaving a soft task's path costs 10⁴ times more than slowing down (SPEC §1).
 DEFAULT_DEVIATION_COST = 1e4
-#: Newton iterations that bring the robot onto the first frame's targets before the clip starts.
-SETTLE_ITERATIONS = 60
+#: IK steps that bring the robot from its reference pose to the first frame's targets (not output).
+SETTLE_STEPS = 30
+#: Newton iterations that then converge on the first frame's targets.
+SETTLE_ITERATIONS = 20
 
 
 @dataclass(frozen=True)
@@ -144,14 +146,47 @@ def solver_settings(
 def settle(ik: PrioritizedIK, q0: np.ndarray, problem: RetargetingProblem) -> np.ndarray:
     """Bring the robot from its start pose onto frame 0's targets (not part of the output).
 
-    Newton iterations of the corrective solve with the targets held at frame 0 and a generous time
-    budget (1 s per iteration), within the position limits.
+    The frames are first driven along straight paths from where they are to frame 0's targets
+    (``SETTLE_STEPS`` IK steps, so every step is small and admissible), then Newton iterations of the
+    corrective solve (soft tasks included) converge on the targets.
     """
+    from retarget.ik.integration import so3_exp
+    from retarget.ik.tasks import FrameTask
+    from retarget.problem import rotation_log_batch
+
     model = ik.model
     problem.set_targets(0)
-    for task in problem.level1 + problem.level2:
-        task.hold()
+    frame_tasks = [t for t in ik.level1 + ik.level2 if isinstance(t, FrameTask)]
+    goals = {t.name: t.target() for t in frame_tasks}
+    model.update_placements(q0)
+    starts = {
+        t.name: (
+            model.frame_pose(t.frame_id).translation.copy(),
+            model.frame_pose(t.frame_id).rotation.copy(),
+        )
+        for t in frame_tasks
+    }
+    fractions = np.linspace(0.0, 1.0, SETTLE_STEPS + 1)
+    paths = {}
+    for t in frame_tasks:
+        (p0, R0), (p1, R1) = starts[t.name], goals[t.name]
+        rotvec = rotation_log_batch((R1 @ R0.T)[None])[0]
+        positions = p0 + fractions[:, None] * (p1 - p0)
+        rotations = so3_exp(fractions[:, None] * rotvec) @ R0
+        paths[t.name] = (positions, rotations)
     q = q0.copy()
+    for i in range(SETTLE_STEPS):
+        for t in frame_tasks:
+            positions, rotations = paths[t.name]
+            pose_now = np.eye(4)
+            pose_now[:3, :3], pose_now[:3, 3] = rotations[i], positions[i]
+            pose_next = np.eye(4)
+            pose_next[:3, :3], pose_next[:3, 3] = rotations[i + 1], positions[i + 1]
+            t.set_target(pose_now, pose_next)
+        q = model.integrate(q, ik.step(q).increment)
+    problem.set_targets(0)
+    for task in ik.level1 + ik.level2:
+        task.hold()
     zero = np.zeros(model.nv)
     for _ in range(SETTLE_ITERATIONS):
         delta = ik.correct(q, zero, 1.0, include_soft=True)
@@ -195,18 +230,28 @@ def retarget_motion(
     model = robot.model
     reference = robot.reference_configuration
     problem = build_problem(
-        model, robot.frames, targets, model.joint_positions(reference), robot.settings.weights
+        model,
+        robot.frames,
+        targets,
+        model.joint_positions(reference),
+        robot.settings.weights,
+        sole_corners={foot: sole.corners() for foot, sole in robot.soles.items()},
     )
-    ik = PrioritizedIK(model, problem.level1, problem.level2, settings=settings)
+    solvers = [
+        PrioritizedIK(model, m.level1, m.level2, inequalities=m.inequalities, settings=settings)
+        for m in problem.modes
+    ]
     t1 = time.perf_counter()
-    q_start = settle(ik, _start_configuration(robot, targets), problem)
+    first = solvers[int(problem.step_modes[0])] if problem.step_count else solvers[3]
+    q_start = settle(first, _start_configuration(robot, targets), problem)
     steps = problem.step_count
     solution = track_path(
-        ik,
+        solvers,
         q_start,
         steps,
         problem.set_targets,
         min_step_durations=problem.step_min_durations,
+        step_modes=problem.step_modes,
         progress=(lambda done: progress(done, steps)) if progress else None,
     )
     timings["solve"] = time.perf_counter() - t1
@@ -216,7 +261,7 @@ def retarget_motion(
         solution,
         control_period=control_period,
         source_frame_period=targets.frame_period,
-        task_levels=ik.task_levels(),
+        task_levels={n: lvl for solver in solvers for n, lvl in solver.task_levels().items()},
         robot_name=robot.name,
         method=options.method,
         metadata={"clip": str(motion.source), "robot_urdf": str(robot.urdf_path)},

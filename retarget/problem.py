@@ -14,6 +14,7 @@ import numpy as np
 import numpy.typing as npt
 
 from retarget.body import FEET, HANDS, HEAD, PELVIS, TORSO, BodyTargets
+from retarget.ik.constraints import FramePointHeightDamper, InequalityConstraint
 from retarget.ik.model import KinematicModel
 from retarget.ik.tasks import FrameTask, OrientationTask, PostureTask, Task
 
@@ -63,19 +64,36 @@ MAX_STEP_ROTATION = 0.3
 
 
 @dataclass
+class TaskSet:
+    """The tasks and hard inequalities of one foot-contact state."""
+
+    level1: list[Task]
+    level2: list[Task]
+    inequalities: list[InequalityConstraint]
+
+
+@dataclass
 class RetargetingProblem:
     """Tasks of a robot and the function that loads step ``s``'s targets into them.
 
     Each source frame interval ``k → k + 1`` is one IK step, or several sub-steps along the same
     path when its targets move further than ``MAX_STEP_TRANSLATION`` / ``MAX_STEP_ROTATION``.
 
+    A foot's pose is hard (level 1, 6-D) on every step that touches a contact frame; during a swing
+    its position stays hard and its orientation becomes soft (the ``<foot>_swing`` task), so a swing
+    foot pitched beyond the robot's ankle range cannot make level 1 infeasible. The soles' corners are
+    kept above the ground by velocity dampers (hard). ``modes`` holds one task set per contact state
+    ``(left in contact, right in contact)``, indexed ``2·left + right``.
+
     Attributes:
-        level1: hard tasks (feet).
-        level2: soft tasks (pelvis, hands, torso, head, posture).
+        level1: hard tasks of the all-contact mode (both feet 6-D).
+        level2: soft tasks of the all-contact mode (pelvis, hands, torso, head, posture).
         set_targets: ``set_targets(s)`` loads the targets at the start and end of step ``s``.
         frame_count: number of source frames N.
         step_frames: (S,) source frame each step moves towards (``k + 1``).
         step_min_durations: (S,) ``ε`` of each step: the frame period divided among its sub-steps [s].
+        modes: the four task sets.
+        step_modes: (S,) index into ``modes`` per step.
     """
 
     level1: list[Task]
@@ -84,11 +102,23 @@ class RetargetingProblem:
     frame_count: int
     step_frames: npt.NDArray[np.int64]
     step_min_durations: FloatArray
+    modes: list[TaskSet]
+    step_modes: npt.NDArray[np.int64]
 
     @property
     def step_count(self) -> int:
         """Number of IK steps S (>= N - 1)."""
         return int(self.step_frames.shape[0])
+
+
+#: Sole constraints (geometric, not T-scaled: a landing is not slowed down): active below
+#: d_i [m]; the corners stay above d_s [m] (0.1 mm below the ground, so a sole resting flat on it
+#: leaves the constraint slack); ξ [m/s] is unused in the geometric form.
+SOLE_INFLUENCE = 0.15
+SOLE_SECURITY = -0.0001
+SOLE_DAMPING = 0.5
+#: Weight of a swing foot's orientation (soft) [-].
+SWING_ORIENTATION_WEIGHT = 0.1
 
 
 def build_problem(
@@ -97,6 +127,7 @@ def build_problem(
     targets: BodyTargets,
     reference_joint_positions: FloatArray,
     weights: dict[str, float],
+    sole_corners: dict[str, FloatArray] | None = None,
 ) -> RetargetingProblem:
     """Tasks for every body that both the robot and the targets have.
 
@@ -107,14 +138,36 @@ def build_problem(
         reference_joint_positions: (J,) posture reference [rad].
         weights: settings weights (``pelvis``, ``hands``, ``torso``, ``head``, ``posture``,
             optionally ``hand_orientation``: metres of hand error one radian weighs; 0 = position only).
+        sole_corners: foot body -> (4, 3) sole corners in the foot frame [m]; None: no sole dampers.
     """
-    level1: list[FrameTask] = []
     level2: list[Task] = []
     frame_tasks: list[FrameTask] = []
+    feet_full: dict[str, FrameTask] = {}
+    feet_position: dict[str, FrameTask] = {}
+    feet_swing: dict[str, OrientationTask] = {}
+    dampers: list[InequalityConstraint] = []
     for foot in FEET:
-        task = FrameTask(foot, model, frames[foot], gain=HARD_GAIN)
-        level1.append(task)
-        frame_tasks.append(task)
+        feet_full[foot] = FrameTask(foot, model, frames[foot], gain=HARD_GAIN)
+        feet_position[foot] = FrameTask(
+            foot, model, frames[foot], mask=(True,) * 3 + (False,) * 3, gain=HARD_GAIN
+        )
+        feet_swing[foot] = OrientationTask(
+            f"{foot}_swing", model, frames[foot], gain=SOFT_GAIN, weight=SWING_ORIENTATION_WEIGHT
+        )
+        frame_tasks += [feet_full[foot], feet_position[foot], feet_swing[foot]]
+        if sole_corners and foot in sole_corners:
+            dampers.append(
+                FramePointHeightDamper(
+                    f"{foot}_sole",
+                    model,
+                    frames[foot],
+                    points=sole_corners[foot],
+                    influence_distance=SOLE_INFLUENCE,
+                    security_distance=SOLE_SECURITY,
+                    damping=SOLE_DAMPING,
+                    geometric=True,
+                )
+            )
     if PELVIS in targets.positions and PELVIS in frames:
         task = FrameTask(PELVIS, model, frames[PELVIS], gain=SOFT_GAIN, weight=weights.get("pelvis", 1.0))
         level2.append(task)
@@ -149,8 +202,10 @@ def build_problem(
         )
 
     N = targets.frame_count
-    positions = {t.name: np.asarray(targets.positions[t.name], dtype=float) for t in frame_tasks}
-    rotations = {t.name: np.asarray(targets.rotations[t.name], dtype=float) for t in frame_tasks}
+    body_of = {id(t): t.name.removesuffix("_swing") for t in frame_tasks}
+    bodies = list(dict.fromkeys(body_of.values()))
+    positions = {b: np.asarray(targets.positions[b], dtype=float) for b in bodies}
+    rotations = {b: np.asarray(targets.rotations[b], dtype=float) for b in bodies}
     increments = {name: _frame_increments(positions[name], rotations[name]) for name in positions}
     substeps = _substep_counts(increments, N)
     step_frame_start = np.repeat(np.arange(N - 1), substeps)
@@ -167,20 +222,41 @@ def build_problem(
         for name in positions
     }
     bound = [
-        (t, refined[t.name][0], refined[t.name][1], step_increments[t.name]) for t in frame_tasks
+        (t, *refined[body_of[id(t)]], step_increments[body_of[id(t)]]) for t in frame_tasks
     ]
 
     def set_targets(step: int) -> None:
         for task, p, R, inc in bound:
             task.set_target_increment(p[step], R[step], p[step + 1], R[step + 1], inc[step])
 
+    modes = []
+    for left_contact in (False, True):
+        for right_contact in (False, True):
+            hard: list[Task] = []
+            soft: list[Task] = []
+            for foot, contact in ((FEET[0], left_contact), (FEET[1], right_contact)):
+                if contact:
+                    hard.append(feet_full[foot])
+                else:
+                    hard.append(feet_position[foot])
+                    soft.append(feet_swing[foot])
+            modes.append(TaskSet(hard, soft + level2, list(dampers)))
+    contacts = [
+        np.asarray(targets.contacts.get(foot, np.ones(N, dtype=bool)), dtype=bool) for foot in FEET
+    ]
+    start, end = step_frame_start, step_frame_start + 1
+    left = contacts[0][start] | contacts[0][end]
+    right = contacts[1][start] | contacts[1][end]
+    step_modes = (2 * left.astype(np.int64) + right.astype(np.int64)).astype(np.int64)
     return RetargetingProblem(
-        list(level1),
-        level2,
+        modes[3].level1,
+        modes[3].level2,
         set_targets,
         N,
         step_frames=step_frame_start + 1,
         step_min_durations=targets.frame_period / substeps[step_frame_start],
+        modes=modes,
+        step_modes=step_modes,
     )
 
 

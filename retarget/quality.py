@@ -248,6 +248,7 @@ def _error_statistics(trajectory: Trajectory) -> dict[str, ErrorStatistics]:
     stats = {}
     for name, errors in trajectory.task_errors.items():
         e = np.asarray(errors, dtype=float)
+        e = e[np.isfinite(e)]  # NaN: the task was not active at that step
         if e.size == 0:
             continue
         stats[name] = ErrorStatistics(

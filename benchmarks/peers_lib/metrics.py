@@ -103,7 +103,7 @@ def peer_trajectory(problem: PeerProblem, run: PeerRun) -> Trajectory:
     return Trajectory(
         robot_name=robot.name,
         joint_names=tuple(robot.model.joint_names),
-        times=np.arange(n) * period,
+        times=np.arange(n, dtype=np.float64) * period,
         base_positions=q[:, :3],
         base_quaternions=q[:, 3:7],
         joint_positions=theta,
@@ -149,7 +149,9 @@ def frame_errors(
     errors = {}
     for body, frame in frames.items():
         pose = poses[frame]
-        errors[f"{body}.position"] = np.linalg.norm(pose.positions - targets.positions[body], axis=1)
+        errors[f"{body}.position"] = np.linalg.norm(
+            pose.positions - targets.positions[body], axis=1
+        )
         relative = np.einsum("nji,njk->nik", pose.rotations, targets.rotations[body])
         cos = np.clip((np.trace(relative, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
         errors[f"{body}.orientation"] = np.arccos(cos)
@@ -203,7 +205,7 @@ def frame_end_errors(trajectory: Trajectory) -> dict[str, FloatArray]:
 
 
 def velocity_violations_at_rate(trajectory: Trajectory, period: float) -> tuple[int, float]:
-    """Velocity violations of a trajectory resampled every ``period`` seconds (linear interpolation).
+    """Velocity violations of a trajectory resampled every ``period`` seconds (linearly).
 
     Returns:
         (joint-steps above their limit by more than ``VELOCITY_TOLERANCE``, worst speed / limit).
@@ -216,7 +218,9 @@ def velocity_violations_at_rate(trajectory: Trajectory, period: float) -> tuple[
     sampled = theta[index] * (1.0 - fraction) + theta[index + 1] * fraction
     if sampled.shape[0] < 2:
         return 0, 0.0
-    ratio = np.abs(np.diff(sampled, axis=0)) / np.diff(grid)[:, None] / trajectory.joint_velocity_limits
+    ratio = (
+        np.abs(np.diff(sampled, axis=0)) / np.diff(grid)[:, None] / trajectory.joint_velocity_limits
+    )
     return int(np.count_nonzero(ratio > 1.0 + VELOCITY_TOLERANCE)), float(ratio.max())
 
 

@@ -3,9 +3,9 @@
 That tool loads the robot into MuJoCo, gives mink one ``FrameTask`` per mapped body, a
 ``ConfigurationLimit`` and (optionally) a ``VelocityLimit``, and for every source frame solves QPs
 until the summed task error falls by less than 1e-3 or ``MAX_ITERATIONS`` is reached, integrating
-each result with ``dt``. Here ``dt`` is the frame period, the limits are the robot's operating limits
-(the same ones every method is checked against), and the feet are weighted tasks (100 times the
-pelvis cost). As with pink, the velocity limit bounds each iteration, not a frame's total.
+each result with ``dt``. Here ``dt`` is the frame period, the limits are the robot's operating
+limits (the same ones every method is checked against), and the feet are weighted tasks (100 times
+the pelvis cost). As with pink, the velocity limit bounds each iteration, not a frame's total.
 
 The MuJoCo model is compiled from a geometry-free copy of the URDF (``peers_lib.urdf``) with a free
 joint added at the root link and static bodies kept (robot frames such as G1's rubber hands are
@@ -145,7 +145,9 @@ def solve_with_mink(
     frame_tasks = list(tasks.values())
 
     def task_error() -> float:
-        return float(np.linalg.norm(np.concatenate([t.compute_error(configuration) for t in frame_tasks])))
+        return float(
+            np.linalg.norm(np.concatenate([t.compute_error(configuration) for t in frame_tasks]))
+        )
 
     dt = problem.frame_period
     qpos = np.empty((problem.frame_count, robot.model.nq))

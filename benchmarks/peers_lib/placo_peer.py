@@ -1,11 +1,13 @@
 """placo's KinematicsSolver: hard feet, soft hands and pelvis, joint and velocity limits.
 
-placo's own vocabulary: the feet frame tasks are ``hard`` (equality constraints of its QP), the pelvis,
-hands, torso and head tasks are ``soft`` with weights (the squares of ``TaskCosts``), a soft joints
-task holds the standing posture, and the solver's joint limits and velocity limits (``dt`` = the
-frame period) are on. Every source frame: new targets, then ``ITERATIONS`` solves, each applied to
-the robot's state (``solve(True)``), as a placo control loop does once per tick. As for the others,
-the velocity limit bounds each solve, not a frame's total.
+placo's own vocabulary: the feet frame tasks are ``hard`` (equality constraints of its QP), the
+pelvis, hands, torso and head tasks are ``soft`` with weights (the squares of ``TaskCosts``), a
+soft joints task holds the standing posture, a small regularization task damps Δq, and the
+solver's joint limits and velocity limits (``dt`` = the frame period) are on. Every source frame:
+new targets, then ``ITERATIONS`` solves, each applied to the robot's state (``solve(True)``), as a
+placo control loop does once per tick. As for the others, the velocity limit bounds each solve, not
+a frame's total. A solve that fails (placo raises on an infeasible QP: hard feet that the limits do
+not allow) keeps the previous state for the rest of that frame and is counted.
 
 placo reads the URDF itself: it gets the geometry-free copy with the locked joints fixed
 (``peers_lib.urdf``), so that its joints are ours.
@@ -30,6 +32,9 @@ IntArray = npt.NDArray[np.int64]
 
 #: Solves per source frame.
 ITERATIONS: Final = 3
+#: Weight of placo's regularization task on Δq [-], as in placo's examples. Without it (only the
+#: weak posture term) the hard feet were missed by up to 4 cm on G1 once the hands were added.
+REGULARIZATION: Final = 1e-4
 
 
 def _placo_robot(problem: PeerProblem, directory: Path) -> tuple[placo.RobotWrapper, IntArray]:
@@ -71,7 +76,7 @@ def solve_with_placo(problem: PeerProblem, *, iterations: int = ITERATIONS) -> P
 
     solver = placo.KinematicsSolver(wrapper)
     solver.mask_fbase(False)
-    solver.enable_joint_limits(False)
+    solver.enable_joint_limits(True)
     solver.enable_velocity_limits(True)
     solver.dt = problem.frame_period
     c = problem.costs
@@ -101,6 +106,7 @@ def solve_with_placo(problem: PeerProblem, *, iterations: int = ITERATIONS) -> P
     reference = np.asarray(problem.robot.reference_configuration, dtype=float)[ours]
     posture.set_joints(dict(zip(problem.robot.model.joint_names, reference.tolist(), strict=True)))
     posture.configure("posture", "soft", c.posture**2)
+    solver.add_regularization_task(REGULARIZATION)
 
     out = np.empty((problem.frame_count, q0.size))
     failed = 0

@@ -87,10 +87,12 @@ class PeerProblem:
 
     @property
     def task_bodies(self) -> tuple[str, ...]:
-        """Bodies that are tasks for the robot: feet, pelvis, hands, then torso and head if mapped."""
+        """Task bodies of the robot: feet, pelvis, hands, then torso and head where mapped."""
         frames = self.robot.frames
         weights = self.robot.settings.weights
-        bodies = [b for b in (*FEET, PELVIS, *HANDS) if b in frames and b in self.targets.positions]
+        bodies: list[str] = [
+            b for b in (*FEET, PELVIS, *HANDS) if b in frames and b in self.targets.positions
+        ]
         bodies += [
             b
             for b in (TORSO, HEAD)
@@ -114,7 +116,8 @@ class PeerRun:
         method: peer name.
         configurations: (N, nq) one configuration per source frame, pinocchio layout (see
             ``PeerProblem.start_configuration``).
-        solve_seconds: wall time of the warm-up and the per-frame loop [s] (model building excluded).
+        solve_seconds: wall time of the warm-up and the per-frame loop [s] (model building not
+            included).
         failed_frames: frames where the peer's QP found no solution (the previous configuration was
             kept).
     """
@@ -147,7 +150,9 @@ def start_configuration(robot: Robot, targets: BodyTargets) -> FloatArray:
     target_pelvis = np.array(
         [targets.positions[PELVIS][0][0], targets.positions[PELVIS][0][1], pelvis.translation[2]]
     )
-    moved = pin.SE3(R_yaw @ base.rotation, target_pelvis + R_yaw @ (base.translation - pelvis.translation))
+    moved = pin.SE3(
+        R_yaw @ base.rotation, target_pelvis + R_yaw @ (base.translation - pelvis.translation)
+    )
     q[:7] = pin.SE3ToXYZQUAT(moved)
     return q
 

@@ -1,9 +1,9 @@
 """A kinematics-only copy of a robot's URDF for the peers that load the file themselves.
 
 mink (through MuJoCo) and placo read the URDF, not our pinocchio model. They get a temporary copy
-with every ``<visual>`` and ``<collision>`` removed (no mesh is needed for kinematics, and MuJoCo would
-otherwise try to load them) and with the robot's locked joints made ``fixed``, so that every solver sees
-the same actuated joints as ours. The shipped ``robots/`` files are never modified.
+with every ``<visual>`` and ``<collision>`` removed (no mesh is needed for kinematics, and MuJoCo
+would otherwise try to load them) and with the robot's locked joints made ``fixed``, so that every
+solver sees the same actuated joints as ours. The shipped ``robots/`` files are never modified.
 """
 
 from __future__ import annotations

@@ -14,6 +14,7 @@ from pathlib import Path
 from types import FrameType
 
 from retarget import __version__
+from retarget.batch.cleanup import remove_leftovers
 from retarget.batch.discovery import ClipReader, LibraryClip, find_clips
 from retarget.batch.fingerprint import (
     Fingerprint,
@@ -76,10 +77,10 @@ def run_batch(
     started = time.perf_counter()
     workers = _check_arguments(formats, jobs, engine, address)
     output_dir = Path(output_dir).resolve()
-    OutputSet(output_dir)  # checks the folder can be made and written before any work
     clips = find_clips(Path(mocap_dir), readers, exclude=output_dir)
     show_progress = sys.stderr.isatty() if progress is None else progress
     options, fingerprint_of = _prepare(options, show_progress)
+    OutputSet(output_dir)  # checks the folder can be made and written before any work
     tasks, outcomes = plan(clips, output_dir, options, tuple(formats), fingerprint_of)
     settings = {
         "library": str(Path(mocap_dir).resolve()),
@@ -107,8 +108,10 @@ def run_batch(
 
             _run_engine(engine, tasks, workers, address, on_outcome)
     except (KeyboardInterrupt, SystemExit):
+        remove_leftovers(tasks)
         write_summary(summary())
         raise
+    remove_leftovers(tasks)
     result = summary()
     write_summary(result)
     return result

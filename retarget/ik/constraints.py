@@ -24,10 +24,15 @@ FloatArray = npt.NDArray[np.float64]
 
 
 class Inequality(NamedTuple):
-    """Rows ``A Δq ≤ b T``: ``A`` is (m, nv), ``b`` is (m,) [per second]."""
+    """Rows ``A Δq ≤ b T + c``: ``A`` is (m, nv), ``b`` (m,) [per second], ``c`` (m,) or None (0).
+
+    ``b T`` is the velocity-damper form (scaled with the step duration); ``c`` a geometric bound that
+    is not (like the position limits).
+    """
 
     A: FloatArray
     b: FloatArray
+    c: FloatArray | None = None
 
 
 class InequalityConstraint(ABC):
@@ -144,17 +149,25 @@ class SegmentSphereDamper(InequalityConstraint):
         return Inequality(-J_d[None, :], np.array([bound]))
 
 
-class FrameHeightDamper(InequalityConstraint):
-    """Keeps a frame point above a horizontal plane (e.g. a sole above the ground ``z = 0``).
+class FramePointHeightDamper(InequalityConstraint):
+    """Keeps points fixed on a frame above a horizontal plane (e.g. sole corners above ``z = 0``).
+
+    One row per point whose height ``d`` is below ``d_i``: ``-J_z Δq ≤ ξ (d − d_s)/(d_i − d_s) T``,
+    with ``J_z`` the vertical row of the point's Jacobian ``J_v − [R p]^ J_ω`` (a velocity damper);
+    with ``geometric=True`` instead ``-J_z Δq ≤ d − d_s``: the point may reach the plane in one step
+    but not cross it, and no step is slowed down for it.
 
     Args:
         name: constraint name.
         model: robot model.
         frame: the frame.
-        height_offset: height of the constrained point above the frame origin [m] (negative for a sole
-            below an ankle frame, with the foot flat).
+        points: (P, 3) points in frame coordinates [m] (default: the frame origin).
         plane_height: plane height [m].
-        influence_distance, security_distance, damping: as for :class:`SegmentSphereDamper`.
+        influence_distance: ``d_i`` [m].
+        security_distance: ``d_s`` [m]; may be slightly negative (a tolerance) so that a point resting
+            exactly on the plane leaves the constraint slack.
+        damping: ``ξ`` [m/s].
+        geometric: use the geometric (not T-scaled) bound.
     """
 
     def __init__(
@@ -163,33 +176,51 @@ class FrameHeightDamper(InequalityConstraint):
         model: KinematicModel,
         frame: str,
         *,
-        height_offset: float = 0.0,
+        geometric: bool = False,
+        points: FloatArray | None = None,
         plane_height: float = 0.0,
         influence_distance: float = 0.02,
         security_distance: float = 0.0,
         damping: float = 0.5,
     ) -> None:
         super().__init__(name)
-        if not 0.0 <= security_distance < influence_distance:
-            raise ConfigurationError(f"damper '{name}': need 0 <= d_s < d_i")
+        if not security_distance < influence_distance:
+            raise ConfigurationError(f"damper '{name}': need d_s < d_i")
+        if damping <= 0.0:
+            raise ConfigurationError(f"damper '{name}': damping ξ must be > 0, got {damping}")
         self.frame_id = model.frame_id(frame)
-        self.height_offset = float(height_offset)
+        self.geometric = geometric
+        self.points = np.zeros((1, 3)) if points is None else np.atleast_2d(np.asarray(points, float))
         self.plane_height = float(plane_height)
         self.influence_distance = float(influence_distance)
         self.security_distance = float(security_distance)
         self.damping = float(damping)
 
+    def heights(self, model: KinematicModel) -> FloatArray:
+        """Height of every point above the plane [m] (after ``model.update``)."""
+        pose = model.frame_pose(self.frame_id)
+        world = pose.translation + self.points @ pose.rotation.T
+        return np.asarray(world[:, 2] - self.plane_height)
+
     def distance(self, model: KinematicModel) -> float:
-        """Height of the point above the plane [m]."""
-        z = float(model.frame_pose(self.frame_id).translation[2])
-        return z + self.height_offset - self.plane_height
+        """Height of the lowest point above the plane [m]."""
+        return float(self.heights(model).min())
 
     def compute(self, model: KinematicModel) -> Inequality:
-        d = self.distance(model)
-        if d >= self.influence_distance:
+        pose = model.frame_pose(self.frame_id)
+        arms = self.points @ pose.rotation.T  # (P, 3) world offsets R p
+        d = pose.translation[2] + arms[:, 2] - self.plane_height
+        active = d < self.influence_distance
+        if not active.any():
             return Inequality(np.zeros((0, model.nv)), np.zeros(0))
-        J_z = model.frame_jacobian(self.frame_id)[2]
-        bound = self.damping * (d - self.security_distance) / (
+        J = model.frame_jacobian(self.frame_id)
+        a = arms[active]
+        # z row of J_v - [a]^ J_ω:  J_z - (a_x J_ωy - a_y J_ωx)
+        J_z = J[2][None, :] - (a[:, 0:1] * J[4][None, :] - a[:, 1:2] * J[3][None, :])
+        if self.geometric:
+            gap = d[active] - self.security_distance
+            return Inequality(-J_z, np.zeros_like(gap), gap)
+        bound = self.damping * (d[active] - self.security_distance) / (
             self.influence_distance - self.security_distance
         )
-        return Inequality(-J_z[None, :], np.array([bound]))
+        return Inequality(-J_z, bound)

@@ -173,9 +173,10 @@ class _Level:
     increment: FloatArray  # Δr (m,)
     feedback: FloatArray  # K e (m,) [per second]
     weights: FloatArray  # (m,)
-    A: FloatArray  # (p, nv) inequality rows A Δq ≤ b T
+    A: FloatArray  # (p, nv) inequality rows A Δq ≤ b T + c
     b: FloatArray  # (p,)
     error: FloatArray | None = None  # e (m,)
+    c: FloatArray | None = None  # (p,) constant part of the bound (None: 0)
 
 
 @dataclass
@@ -223,9 +224,9 @@ class PrioritizedIK:
         self.soft_inequalities = list(soft_inequalities)
         self.settings = settings or SolverSettings()
         qp.check_qp_solver(self.settings.qp_solver)
-        names = [t.name for t in self.level1 + self.level2]
+        names = [n for t in self.level1 + self.level2 for n in t.error_names]
         if len(set(names)) != len(names):
-            raise ConfigurationError(f"task names must be unique: {names}")
+            raise ConfigurationError(f"task error names must be unique: {names}")
         nv = model.nv
         self._Q = np.full(nv, float(self.settings.regularization))
         self._Q[: model.root_nv] = float(self.settings.root_regularization)
@@ -364,12 +365,13 @@ class PrioritizedIK:
             if lay.group_starts.size:
                 sq = np.add.reduceat(e * e, lay.group_starts)
                 errors.update(zip(lay.group_names, np.sqrt(sq).tolist(), strict=True))
-        As, bs = [], []
+        As, bs, cs = [], [], []
         for c in inequalities:
             rows = c.compute(model)
             if rows.A.shape[0]:
                 As.append(rows.A)
                 bs.append(rows.b)
+                cs.append(rows.c if rows.c is not None else np.zeros_like(rows.b))
         return _Level(
             J=J,
             increment=r,
@@ -378,6 +380,7 @@ class PrioritizedIK:
             A=np.vstack(As) if As else np.zeros((0, nv)),
             b=np.concatenate(bs) if bs else np.zeros(0),
             error=e,
+            c=np.concatenate(cs) if cs else np.zeros(0),
         )
 
     def _position_bounds(self, theta: FloatArray, gain: float) -> tuple[FloatArray, FloatArray]:
@@ -440,7 +443,9 @@ class PrioritizedIK:
             W1M = (s.level1_slack_weight * l1.weights)[:, None] * M1
             H[: nv + 1, : nv + 1] += M1.T @ W1M
             f[: nv + 1] -= W1M.T @ l1.increment
-        soft = _Level(np.zeros((0, nv)), np.zeros(0), np.zeros(0), np.zeros(0), l1.A, l1.b)
+        soft = _Level(
+            np.zeros((0, nv)), np.zeros(0), np.zeros(0), np.zeros(0), l1.A, l1.b, c=l1.c
+        )
         rows, lower, upper = self._decoupled_rows(soft, l2, n)
         sol = qp.solve(qp.QPProblem(H, f, rows, lower, upper, x_lower, x_upper), s.qp_solver)
         if sol.found and sol.x is not None:
@@ -479,10 +484,14 @@ class PrioritizedIK:
         if p1:
             C[r : r + p1, :nv] = l1.A
             C[r : r + p1, iT] = -l1.b
+            if l1.c is not None:
+                upper[r : r + p1] = l1.c
             r += p1
         if p2:
             C[r : r + p2, :nv] = l2.A
             C[r : r + p2, iT] = -l2.b
+            if l2.c is not None:
+                upper[r : r + p2] = l2.c
         return C, lower, upper
 
     def _row_template(
@@ -576,8 +585,11 @@ class PrioritizedIK:
         if np.any(x_lower > x_upper):
             return None
         m1 = l1.J.shape[0]
+        # damper rows (b ≠ 0): what is left of this step's budget; geometric rows: the gap at q'
         ineq_upper = (
-            np.maximum(0.0, l1.b * duration - l1.A @ applied) if l1.A.shape[0] else np.zeros(0)
+            np.where(l1.b != 0.0, np.maximum(0.0, l1.b * duration - l1.A @ applied), _constant(l1))
+            if l1.A.shape[0]
+            else np.zeros(0)
         )
         try:
             if include_soft:
@@ -631,7 +643,9 @@ class PrioritizedIK:
         C[:p1, :nv] = l1.A
         C[p1:, :nv] = l2.A
         C[:, nv:] = -np.eye(p1 + p2)
-        upper = np.concatenate([l1.b, l2.b]) * T
+        upper = np.concatenate([l1.b, l2.b]) * T + np.concatenate(
+            [_constant(l1), _constant(l2)]
+        )
         lower = np.full(p1 + p2, -_INF)
         x_lower = np.full(n, -_INF)
         x_upper = np.full(n, _INF)
@@ -667,6 +681,11 @@ class PrioritizedIK:
             return dq1
         J2h = l2.J @ N1
         return dq1 + N1 @ (_weighted_pinv(J2h, Qinv) @ (r2 - l2.J @ dq1))
+
+
+def _constant(level: _Level) -> FloatArray:
+    """The constant part ``c`` of a level's inequality bounds (zeros when absent)."""
+    return level.c if level.c is not None else np.zeros(level.A.shape[0])
 
 
 def _weighted_pinv(J: FloatArray, Qinv: FloatArray, damping: float = 1e-10) -> FloatArray:

@@ -178,6 +178,10 @@ class FrameTask(Task):
         self._R_next = next_rotation
         self._increment = increment
 
+    def target(self) -> tuple[FloatArray, FloatArray]:
+        """The sample-``k`` target: (position (3,) [m], rotation (3, 3))."""
+        return self._p_now, self._R_now
+
     def hold(self) -> None:
         """Make the sample-``k`` target the ``k + 1`` target too (``Δr = 0``)."""
         self._p_next, self._R_next = self._p_now, self._R_now

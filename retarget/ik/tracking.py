@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,26 +51,33 @@ class PathSolution:
 
 
 def track_path(
-    ik: PrioritizedIK,
+    ik: PrioritizedIK | Sequence[PrioritizedIK],
     q0: FloatArray,
     step_count: int,
     set_targets: Callable[[int], None],
     *,
     min_step_durations: FloatArray | None = None,
+    step_modes: npt.NDArray[np.int64] | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> PathSolution:
     """Run ``step_count`` IK steps from ``q0``.
 
     Args:
-        ik: the solver (its tasks are updated by ``set_targets``).
+        ik: the solver (its tasks are updated by ``set_targets``), or several solvers over the same
+            model (e.g. one per foot-contact state) of which ``step_modes[k]`` picks step ``k``'s.
+            Errors of tasks absent from a step's solver are NaN.
         q0: start configuration.
         step_count: number of steps S (path samples minus one).
         set_targets: ``set_targets(k)`` sets every task's targets for samples ``k`` and ``k + 1``.
         min_step_durations: (S,) ``ε`` per step [s] (None: the solver settings' ``ε``).
+        step_modes: (S,) index into ``ik`` per step (with a sequence of solvers).
         progress: called with the number of steps done, every 64 steps and at the end.
     """
-    model = ik.model
-    ik.reset_timing()
+    solvers = [ik] if isinstance(ik, PrioritizedIK) else list(ik)
+    modes = np.zeros(int(step_count), dtype=np.int64) if step_modes is None else step_modes
+    model = solvers[0].model
+    for solver in solvers:
+        solver.reset_timing()
     S = int(step_count)
     qs = np.empty((S + 1, model.nq))
     dqs = np.empty((S, model.nv))
@@ -80,16 +87,22 @@ def track_path(
     fallback = np.zeros(S, dtype=bool)
     solve_times = np.empty(S)
     qp_counts = np.empty(S, dtype=np.int64)
-    names = list(ik.task_levels())
-    errors = {n: np.empty(S) for n in names}
+    names: list[str] = []
+    solver_names = [set(solver.task_levels()) for solver in solvers]
+    for solver in solvers:
+        names += [n for n in solver.task_levels() if n not in names]
+    errors = {n: np.full(S, np.nan) for n in names}
     q = np.asarray(q0, dtype=float).copy()
     qs[0] = q
     for k in range(S):
         set_targets(k)
-        res = ik.step(q, None if min_step_durations is None else float(min_step_durations[k]))
-        if k > 0:
-            for n in names:
-                errors[n][k - 1] = res.errors[n]
+        solver = solvers[int(modes[k])]
+        res = solver.step(q, None if min_step_durations is None else float(min_step_durations[k]))
+        if k > 0:  # errors after step k-1, for the tasks step k-1's solver had
+            previous = solver_names[int(modes[k - 1])]
+            for n, value in res.errors.items():
+                if n in previous:
+                    errors[n][k - 1] = value
         q = model.integrate(q, res.increment)
         qs[k + 1] = q
         dqs[k] = res.increment
@@ -104,12 +117,12 @@ def track_path(
     if S:
         model.update(q)
         final: dict[str, float] = {}
-        for task in ik.tasks:
+        for task in solvers[int(modes[S - 1])].tasks:
             if hasattr(task, "observe"):
                 task.observe(q)
             final.update(task.error_norms(task.compute_error_to_next(model)))
-        for n in names:
-            errors[n][S - 1] = final[n]
+        for n, value in final.items():
+            errors[n][S - 1] = value
     if progress is not None:
         progress(S)
     return PathSolution(

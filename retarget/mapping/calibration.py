@@ -11,11 +11,20 @@ motion), where the body frame is defined geometrically from joint positions:
 - pelvis: level, its left axis along the horizontal hip line (right hip -> left hip);
 - torso and head: level, left axis along the horizontal shoulder line;
 - feet: level, forward axis along the horizontal ankle -> toe direction;
-- hands: up axis along the forearm (wrist -> elbow), forward axis the torso's forward.
+- hands: the torso frame turned by the inverse of the arm's correction (below), so that at the
+  reference the corrected hand frame is the performer's heading, like every other body.
 
-So at the reference frame every body frame is the performer's heading (a yaw) and hands follow
-the forearm, which is the robot's reference pose. Zero joint rotations are never assumed to be a
-T-pose (LAFAN1's are not).
+So at the reference frame every body frame is the performer's heading (a yaw), which is the
+robot's reference pose. Zero joint rotations are never assumed to be a T-pose (LAFAN1's are not).
+
+Arms: a performer standing at rest holds the arms in their own way (hands near the thighs, a little
+forward and out), a robot in its reference pose in its own (JVRC-1: straight under wide shoulders).
+Each arm gets a *correction* ``K``, the smallest rotation (in the torso frame, at most
+``max_arm_correction``) that turns the performer's shoulder -> wrist direction at the reference into
+the robot's shoulder -> hand direction in its reference pose; the mapping applies it to the arm
+while it is near that rest direction and fades it out as the arm moves away (see
+``arm_correction_weights``), so resting arms hang like the robot's and raised arms point where the
+performer's do.
 """
 
 from __future__ import annotations
@@ -28,7 +37,8 @@ import numpy.typing as npt
 
 from retarget import body
 from retarget.body import RobotBodyDimensions
-from retarget.mocap.conventions import LEFT_ELBOW, LEFT_TOE, RIGHT_ELBOW, RIGHT_TOE
+from retarget.mocap.conventions import LEFT_TOE, RIGHT_TOE
+from retarget.mapping.rotations import exp_rotations, log_rotations, rotation_between
 from retarget.mocap.motion import Motion
 
 FloatArray = npt.NDArray[np.float64]
@@ -44,7 +54,9 @@ ORIENTED_BODIES: Final = (
     body.RIGHT_HAND,
 )
 _TOE_OF = {body.LEFT_FOOT: LEFT_TOE, body.RIGHT_FOOT: RIGHT_TOE}
-_ELBOW_OF = {body.LEFT_HAND: LEFT_ELBOW, body.RIGHT_HAND: RIGHT_ELBOW}
+SHOULDER_OF: Final = {body.LEFT_HAND: body.LEFT_SHOULDER, body.RIGHT_HAND: body.RIGHT_SHOULDER}
+#: Largest arm correction [rad]: beyond it the reference stance is not an arms-down one.
+MAX_ARM_CORRECTION: Final = float(np.radians(30.0))
 _UP = np.array([0.0, 0.0, 1.0])
 
 
@@ -59,6 +71,9 @@ class Calibration:
         performer_leg_length: performer hip -> ankle bone chain [m].
         performer_arm_length: performer shoulder -> wrist bone chain [m].
         orientation_offsets: body -> (3, 3) constant ``C`` with ``R_body = R_joint @ C``.
+        arm_corrections: hand -> (3, 3) correction ``K`` of that arm, in the torso frame.
+        arm_reference_directions: hand -> (3,) unit shoulder -> wrist direction of the performer
+            at the reference frame, in the torso frame.
     """
 
     reference_frame: int
@@ -67,6 +82,8 @@ class Calibration:
     performer_leg_length: float
     performer_arm_length: float
     orientation_offsets: dict[str, FloatArray]
+    arm_corrections: dict[str, FloatArray]
+    arm_reference_directions: dict[str, FloatArray]
 
 
 def _normalised(vectors: FloatArray) -> FloatArray:
@@ -168,14 +185,14 @@ def choose_reference_frame(motion: Motion) -> int:
 
 
 def reference_body_frames(motion: Motion, frame: int) -> dict[str, FloatArray]:
-    """Geometric body frames (see the module docstring) at one frame.
+    """Geometric body frames (see the module docstring) at one frame, hands excepted.
 
     Args:
         motion: the performer's motion.
         frame: frame index.
 
     Returns:
-        body -> (3, 3) world rotation of the body frame.
+        body -> (3, 3) world rotation of the pelvis, torso, head and feet frames.
     """
 
     def at(semantic: str) -> FloatArray:
@@ -186,30 +203,76 @@ def reference_body_frames(motion: Motion, frame: int) -> dict[str, FloatArray]:
     frames = {body.PELVIS: pelvis, body.TORSO: torso, body.HEAD: torso}
     for foot, toe in _TOE_OF.items():
         frames[foot] = level_frame_from_forward(at(toe) - at(foot))
-    for hand, elbow in _ELBOW_OF.items():
-        forearm_up = at(elbow) - at(hand)
-        forward = torso[:, 0]
-        if abs(float(np.dot(_normalised(forearm_up), forward))) > 0.95:
-            forward = -torso[:, 2]
-        frames[hand] = frame_from_up_and_forward(forearm_up, forward)
     return frames
 
 
+def arm_correction(
+    performer_direction: FloatArray, robot_direction: FloatArray, max_angle: float
+) -> FloatArray:
+    """The smallest rotation taking the performer's rest arm direction to the robot's, capped.
+
+    Args:
+        performer_direction: (3,) shoulder -> wrist at the reference, torso frame.
+        robot_direction: (3,) shoulder -> hand in the robot's reference pose, its torso frame.
+        max_angle: largest correction [rad]; a larger one is scaled down to it.
+
+    Returns:
+        (3, 3) rotation ``K``.
+    """
+    vector = log_rotations(rotation_between(performer_direction, robot_direction))
+    angle = float(np.linalg.norm(vector))
+    if angle > max_angle:
+        vector = vector * (max_angle / angle)
+    return np.asarray(exp_rotations(vector))
+
+
+def arm_correction_weights(directions: FloatArray, reference_direction: FloatArray) -> FloatArray:
+    """How much of an arm's correction applies: ``max(cos θ, 0)`` of the angle θ from rest.
+
+    Args:
+        directions: (N, 3) shoulder -> wrist directions in the torso frame (any length).
+        reference_direction: (3,) unit direction at the reference frame.
+
+    Returns:
+        (N,) weights: 1 at the rest direction, 0 from 90 degrees away.
+    """
+    unit = _normalised(directions)
+    return np.asarray(np.clip(unit @ reference_direction, 0.0, 1.0))
+
+
 def calibrate(
-    motion: Motion, robot: RobotBodyDimensions, *, reference_frame: int | None = None
+    motion: Motion,
+    robot: RobotBodyDimensions,
+    *,
+    reference_frame: int | None = None,
+    max_arm_correction: float = MAX_ARM_CORRECTION,
 ) -> Calibration:
-    """Scales and orientation offsets of a performer for a robot.
+    """Scales, orientation offsets and arm corrections of a performer for a robot.
 
     Args:
         motion: the performer's motion.
         robot: the robot's dimensions.
         reference_frame: standing frame to calibrate on; chosen automatically when None.
+        max_arm_correction: largest arm correction [rad] (0 disables them).
 
     Returns:
         The calibration.
     """
     frame = choose_reference_frame(motion) if reference_frame is None else reference_frame
     ideal = reference_body_frames(motion, frame)
+    corrections: dict[str, FloatArray] = {}
+    directions: dict[str, FloatArray] = {}
+    torso = ideal[body.TORSO]
+    for hand, shoulder in SHOULDER_OF.items():
+        reach = torso.T @ (motion.positions(hand)[frame] - motion.positions(shoulder)[frame])
+        directions[hand] = reach / max(float(np.linalg.norm(reach)), 1e-12)
+        rest = robot.rest_transforms
+        if hand in rest and shoulder in rest:
+            robot_reach = np.asarray(rest[hand])[:3, 3] - np.asarray(rest[shoulder])[:3, 3]
+            corrections[hand] = arm_correction(reach, robot_reach, max_arm_correction)
+        else:
+            corrections[hand] = np.eye(3)
+        ideal[hand] = torso @ corrections[hand].T
     offsets = {name: motion.rotations(name)[frame].T @ ideal[name] for name in ORIENTED_BODIES}
     leg = motion.leg_length()
     arm = motion.arm_length()
@@ -220,6 +283,8 @@ def calibrate(
         performer_leg_length=leg,
         performer_arm_length=arm,
         orientation_offsets=offsets,
+        arm_corrections=corrections,
+        arm_reference_directions=directions,
     )
 
 

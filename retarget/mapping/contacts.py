@@ -6,7 +6,14 @@ A foot is watched at two points, its ankle (the heel side) and its toe joint. Ea
 is down. Two thresholds per quantity give hysteresis: a contact starts only when a point is within
 ``enter_height`` and slower than ``enter_speed``, and lasts while it stays within ``exit_height``
 and slower than ``exit_speed``. Contacts shorter than ``min_contact_time`` are dropped and gaps
-shorter than ``min_gap_time`` are closed, so there is no chatter.
+shorter than ``min_gap_time`` (and than 2 frames) are closed, so there is no chatter.
+
+A detected contact may still drift: the performer's foot slides or pivots while on the ground (the
+mocap solve, or a shuffle). A lock over the whole contact then sits far from the performer's foot
+at its ends. ``split_drifting_contacts`` cuts such a contact where both watched points have moved
+more than ``split_distance`` (or the foot has turned more than ``split_yaw``) since the piece began,
+with a short swing of ``step_time`` between the pieces: a small step, taken only while the other
+foot is down.
 
 Vectorised: the hysteresis state is "inside a run of *stay* frames, at or after the run's first
 *enter* frame", computed with cumulative sums, no loop over frames.
@@ -21,6 +28,7 @@ import numpy.typing as npt
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
+IntArray = npt.NDArray[np.int64]
 
 
 @dataclass(frozen=True)
@@ -36,6 +44,11 @@ class ContactSettings:
         smoothing_time: width of the moving average applied to speeds [s].
         min_contact_time: contacts shorter than this are dropped [s].
         min_gap_time: gaps between contacts shorter than this are closed [s].
+        split_distance: a contact is split when both watched points have moved more than this,
+            horizontally, since the start of the current piece [m].
+        split_yaw: a contact is split when the foot's heading (ankle -> toe) has turned more than
+            this since the start of the current piece [rad].
+        step_time: duration of the swing inserted at a split [s] (at least 2 frames).
     """
 
     enter_height: float = 0.03
@@ -46,6 +59,9 @@ class ContactSettings:
     smoothing_time: float = 0.1
     min_contact_time: float = 0.06
     min_gap_time: float = 0.05
+    split_distance: float = 0.05
+    split_yaw: float = 0.4
+    step_time: float = 0.1
 
 
 def moving_average(values: FloatArray, width: int) -> FloatArray:
@@ -185,5 +201,79 @@ def detect_foot_contacts(
     return clean_contacts(
         raw,
         min_contact=min(count, int(round(settings.min_contact_time / frame_period))),
-        min_gap=int(round(settings.min_gap_time / frame_period)),
+        min_gap=max(2, int(round(settings.min_gap_time / frame_period))),
     )
+
+
+def _window_all(mask: BoolArray, start: IntArray, stop: IntArray) -> BoolArray:
+    """For each ``[start, stop)`` window (clipped to the array), whether ``mask`` is all True."""
+    count = np.concatenate([[0], np.cumsum(mask)])
+    start = np.clip(start, 0, mask.size)
+    stop = np.clip(stop, 0, mask.size)
+    return np.asarray(count[stop] - count[start] == stop - start)
+
+
+def _headings(points: list[FloatArray]) -> FloatArray | None:
+    """(N,) unwrapped-free heading of the first -> second point [rad], None with one point."""
+    if len(points) < 2:
+        return None
+    direction = points[1][:, :2] - points[0][:, :2]
+    return np.asarray(np.arctan2(direction[:, 1], direction[:, 0]))
+
+
+def split_drifting_contacts(
+    points: list[FloatArray],
+    contact: BoolArray,
+    frame_period: float,
+    settings: ContactSettings | None = None,
+    *,
+    other_contact: BoolArray | None = None,
+) -> BoolArray:
+    """Cut contacts whose foot drifts into pieces separated by a short step (module docstring).
+
+    A piece ends at the first frame where every watched point is farther than ``split_distance``
+    from where it was at the piece's start, or the heading has turned by more than ``split_yaw``.
+    The step's swing (``step_time``, at least 2 frames) is centred there; it is taken only where
+    both pieces keep ``min_contact_time`` and, when ``other_contact`` is given, the other foot is
+    in contact from the frame before the step to the frame after it (else the next frame where
+    that holds is used; none: the contact is left whole from there on).
+
+    Args:
+        points: (N, 3) positions of each watched point (ankle first, then toe) [m].
+        contact: (N,) contact flags (e.g. from ``detect_foot_contacts``).
+        frame_period: time between frames [s].
+        settings: thresholds; defaults when None.
+        other_contact: (N,) contact flags of the other foot, or None.
+
+    Returns:
+        (N,) contact flags with the steps cut out.
+    """
+    settings = settings or ContactSettings()
+    out = contact.copy()
+    step = max(2, int(round(settings.step_time / frame_period)))
+    min_piece = max(1, int(round(settings.min_contact_time / frame_period)))
+    heading = _headings(points)
+    for start, stop in intervals(contact):
+        anchor = start
+        while stop - anchor >= 2 * min_piece + step:
+            frames = np.arange(anchor, stop)
+            drift = np.min(
+                [np.linalg.norm(p[frames, :2] - p[anchor, :2], axis=1) for p in points], axis=0
+            )
+            moved = drift > settings.split_distance
+            if heading is not None:
+                turn = np.angle(np.exp(1j * (heading[frames] - heading[anchor])))
+                moved |= np.abs(turn) > settings.split_yaw
+            gap_start = frames - step // 2
+            feasible = moved & (gap_start - anchor >= min_piece) & (
+                stop - (gap_start + step) >= min_piece
+            )
+            if other_contact is not None:
+                feasible &= _window_all(other_contact, gap_start - 1, gap_start + step + 1)
+            hits = np.flatnonzero(feasible)
+            if hits.size == 0:
+                break
+            cut = int(gap_start[hits[0]])
+            out[cut : cut + step] = False
+            anchor = cut + step
+    return out

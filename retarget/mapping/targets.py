@@ -10,19 +10,19 @@ Positions (``s`` = leg scale, ``a`` = arm scale, robot rest poses from ``robot.r
   by the performer's pelvis (pelvis) or torso (torso, head) orientation;
 - feet: horizontal ``s * x_ankle`` plus a lateral correction (in the pelvis heading) that puts the
   feet under the robot's hips as the performer's are under theirs; height ``ankle_height +
-  s * (z_ankle - z_ankle_ground)``, never below ``ankle_height``;
+  s * (z_ankle - z_ankle_ground)``;
 - hands: the robot's shoulder (hip centre + rest offset turned by the torso) plus ``a`` times the
-  performer's shoulder -> wrist vector.
+  performer's shoulder -> wrist vector, turned in the torso frame by the arm's correction
+  (``calibration``: resting arms hang like the robot's, raised arms point like the performer's).
 
 Orientations: performer body frame (``calibration.body_rotations``) composed with the robot frame's
 rest orientation, so a performer standing like the reference gives the robot's reference pose,
-yawed by the performer's heading.
+yawed by the performer's heading; hands are turned by their arm's correction too, so hand position
+and orientation stay consistent. Hand orientations are smoothed over ``hand_smoothing_time``.
 
-Feet in contact (``contacts.detect_foot_contacts``) are locked: flat (a pure yaw composed with the
-rest orientation), at ``ankle_height``, at the contact's mean horizontal position and mean yaw,
-constant over the whole contact. In swing the free target is shifted by an offset that joins the
-lock before and the lock after (smoothstep in time, rotations along the geodesic), so the target is
-continuous at every contact transition and the correction is spread over the whole swing.
+Feet: contacts are detected (``contacts.detect_foot_contacts``), drifting contacts are split into
+small steps (``contacts.split_drifting_contacts``), then ``feet.foot_track`` locks each contact on
+the ground and keeps the swing foot's sole clear of it (lifts off and lands vertically).
 """
 
 from __future__ import annotations
@@ -31,23 +31,29 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial.transform import Rotation
-
 from retarget import body
 from retarget.body import BodyTargets, RobotBodyDimensions
 from retarget.errors import ConfigurationError
 from retarget.mapping.calibration import (
+    SHOULDER_OF,
     Calibration,
+    arm_correction_weights,
     body_rotations,
     calibrate,
     heading_rotations,
-    level_frame_from_forward,
 )
 from retarget.mapping.contacts import (
     ContactSettings,
     detect_foot_contacts,
     ground_level,
-    intervals,
+    split_drifting_contacts,
+)
+from retarget.mapping.feet import foot_track, sole_corners_of
+from retarget.mapping.rotations import (
+    exp_rotations,
+    log_rotations,
+    smooth_rotations,
+    transposed,
 )
 from retarget.mocap.conventions import LEFT_TOE, RIGHT_TOE
 from retarget.mocap.motion import Motion
@@ -59,7 +65,6 @@ _SIDES = {
     body.LEFT_FOOT: (body.LEFT_HIP, LEFT_TOE, 1.0),
     body.RIGHT_FOOT: (body.RIGHT_HIP, RIGHT_TOE, -1.0),
 }
-_HAND_SHOULDER = {body.LEFT_HAND: body.LEFT_SHOULDER, body.RIGHT_HAND: body.RIGHT_SHOULDER}
 
 
 @dataclass(frozen=True)
@@ -70,14 +75,27 @@ class MappingSettings:
         contacts: foot contact detection thresholds.
         blend_time: fade-out of the lock offset before the first and after the last contact [s]
             (between two contacts the offset is spread over the whole swing).
+        lift_time: a swing foot is pinned above its lock (horizontal position and orientation)
+            on the first / last swing frame, the pin fading out over this time [s].
+        swing_clearance: the lowest sole corner of a swing foot stays this high [m]; above
+            SPEC §5's 5 mm contact band so that a moving swing foot is never counted as skating.
+        split_contacts: split contacts whose foot drifts into small steps.
         max_leg_extension: hip -> ankle target distance is kept under this fraction of the robot's
             leg length, by lowering the hips [-].
+        max_arm_correction: largest rest-arm correction [rad] (0: none).
+        hand_smoothing_time: width of the moving average applied to hand orientations [s]
+            (0: none).
         reference_frame: standing frame for calibration; automatic when None.
     """
 
     contacts: ContactSettings = field(default_factory=ContactSettings)
     blend_time: float = 0.1
+    lift_time: float = 0.1
+    swing_clearance: float = 0.01
+    split_contacts: bool = True
     max_leg_extension: float = 0.98
+    max_arm_correction: float = float(np.radians(30.0))
+    hand_smoothing_time: float = 0.0
     reference_frame: int | None = None
 
 
@@ -93,103 +111,6 @@ def _rest(robot: RobotBodyDimensions, name: str) -> tuple[FloatArray, FloatArray
 
 def _rotate(rotations: FloatArray, vector: FloatArray) -> FloatArray:
     return np.asarray(np.einsum("nij,j->ni", rotations, vector))
-
-
-def _yaw_rotations(yaw: FloatArray) -> FloatArray:
-    return level_frame_from_forward(np.stack([np.cos(yaw), np.sin(yaw), np.zeros_like(yaw)], -1))
-
-
-@dataclass(frozen=True)
-class _FootTrack:
-    positions: FloatArray
-    rotations: FloatArray
-    contact: BoolArray
-
-
-def _smoothstep(u: FloatArray) -> FloatArray:
-    u = np.clip(u, 0.0, 1.0)
-    return np.asarray(u * u * (3.0 - 2.0 * u))
-
-
-def _along_geodesic(start: Rotation, stop: Rotation, weight: FloatArray) -> FloatArray:
-    """Rotations from ``start`` (weight 0) to ``stop`` (weight 1), element-wise, as matrices."""
-    step = (start.inv() * stop).as_rotvec()
-    return np.asarray((start * Rotation.from_rotvec(weight[:, None] * step)).as_matrix())
-
-
-def _transposed(rotations: FloatArray) -> FloatArray:
-    return np.transpose(rotations, (0, 2, 1))
-
-
-def _lock_foot(
-    free_positions: FloatArray,
-    free_rotations: FloatArray,
-    contact: BoolArray,
-    rest_rotation: FloatArray,
-    ankle_height: float,
-    blend_frames: int,
-) -> _FootTrack:
-    """Lock a foot target during each contact; in swing, add an offset that joins the locks.
-
-    The offset (locked pose minus free pose) is measured at the last frame of a contact and at the
-    first frame of the next one, and interpolated (smoothstep in time, geodesic for rotations)
-    over the swing between them, so the target is continuous and the correction is spread over the
-    whole swing. Before the first and after the last contact the offset fades out over
-    ``blend_frames``. Vectorised over contacts and frames.
-    """
-    positions = free_positions.copy()
-    rotations = free_rotations.copy()
-    runs = np.array(intervals(contact), dtype=np.int64).reshape(-1, 2)
-    if runs.shape[0] > 0:
-        starts, stops = runs[:, 0], runs[:, 1]
-        in_contact = np.flatnonzero(contact)
-        run_of = np.searchsorted(starts, in_contact, side="right") - 1
-        lengths = (stops - starts).astype(float)
-        heading = (free_rotations[in_contact] @ rest_rotation.T)[:, :, 0]
-        mean_x = np.bincount(run_of, free_positions[in_contact, 0]) / lengths
-        mean_y = np.bincount(run_of, free_positions[in_contact, 1]) / lengths
-        yaw = np.arctan2(np.bincount(run_of, heading[:, 1]), np.bincount(run_of, heading[:, 0]))
-        lock_positions = np.column_stack([mean_x, mean_y, np.full(len(starts), ankle_height)])
-        lock_rotations = _yaw_rotations(yaw) @ rest_rotation
-        positions[in_contact] = lock_positions[run_of]
-        rotations[in_contact] = lock_rotations[run_of]
-
-        last, first = stops - 1, starts
-        shift_end = lock_positions - free_positions[last]
-        shift_start = lock_positions - free_positions[first]
-        turn_end = Rotation.from_matrix(lock_rotations @ _transposed(free_rotations[last]))
-        turn_start = Rotation.from_matrix(lock_rotations @ _transposed(free_rotations[first]))
-
-        swing = np.flatnonzero(~contact)
-        between = swing[(swing > first[0]) & (swing < last[-1])]
-        if between.size:
-            k = np.searchsorted(stops, between, side="right") - 1
-            weight = _smoothstep((between - last[k]) / (first[k + 1] - last[k]).astype(float))
-            positions[between] += (1.0 - weight)[:, None] * shift_end[k] + (
-                weight[:, None] * shift_start[k + 1]
-            )
-            rotations[between] = (
-                _along_geodesic(turn_end[k], turn_start[k + 1], weight) @ free_rotations[between]
-            )
-        identity = Rotation.identity()
-        for frames, boundary, shift, turn in (
-            (swing[swing < first[0]], first[0], shift_start[0], turn_start[0]),
-            (swing[swing > last[-1]], last[-1], shift_end[-1], turn_end[-1]),
-        ):
-            if frames.size == 0:
-                continue
-            distance = np.abs(frames - boundary).astype(float)
-            weight = _smoothstep(1.0 - distance / (blend_frames + 1.0))
-            positions[frames] += weight[:, None] * shift
-            turns = _along_geodesic(
-                Rotation.concatenate([identity] * frames.size),
-                Rotation.concatenate([turn] * frames.size),
-                weight,
-            )
-            rotations[frames] = turns @ free_rotations[frames]
-    swing_mask = ~contact
-    positions[swing_mask, 2] = np.maximum(positions[swing_mask, 2], ankle_height)
-    return _FootTrack(positions, rotations, contact.copy())
 
 
 def compute_targets(
@@ -210,7 +131,12 @@ def compute_targets(
         ConfigurationError: the robot lacks a landmark the mapping needs.
     """
     settings = settings or MappingSettings()
-    calibration = calibrate(motion, robot, reference_frame=settings.reference_frame)
+    calibration = calibrate(
+        motion,
+        robot,
+        reference_frame=settings.reference_frame,
+        max_arm_correction=settings.max_arm_correction,
+    )
     return targets_from_calibration(motion, robot, calibration, settings)
 
 
@@ -250,18 +176,14 @@ def targets_from_calibration(
 
     positions: dict[str, FloatArray] = {}
     target_rotations: dict[str, FloatArray] = {}
-    contacts: dict[str, BoolArray] = {}
+    contacts = foot_contacts(motion, settings)
     ankle_grounds = []
     blend_frames = max(0, int(round(settings.blend_time / motion.frame_period)))
-    for foot, (_hip, toe, side_sign) in _SIDES.items():
+    for foot, (_hip, _toe, side_sign) in _SIDES.items():
         ankle = motion.positions(foot)
-        contact = detect_foot_contacts(
-            [ankle, motion.positions(toe)], motion.frame_period, settings.contacts
-        )
         ankle_ground = ground_level(ankle[:, 2], settings.contacts.ground_percentile)
         ankle_grounds.append(ankle_ground)
         if foot not in maps:
-            contacts[foot] = contact
             continue
         _, rest_rotation = _rest(robot, foot)
         ankle_height = robot.ankle_height[foot]
@@ -269,17 +191,21 @@ def targets_from_calibration(
         free[:, :2] = leg_scale * ankle[:, :2]
         free += _rotate(pelvis_heading, np.array([0.0, side_sign * lateral_correction, 0.0]))
         free[:, 2] = ankle_height + leg_scale * (ankle[:, 2] - ankle_ground)
-        track = _lock_foot(
+        track = foot_track(
             free,
             rotations[foot] @ rest_rotation,
-            contact,
-            rest_rotation,
-            ankle_height,
-            blend_frames,
+            contacts[foot],
+            rest_rotation=rest_rotation,
+            ankle_height=ankle_height,
+            sole_corners=sole_corners_of(
+                robot.sole_corners.get(foot), rest_rotation, ankle_height, robot.foot_length
+            ),
+            blend_frames=blend_frames,
+            lift_frames=settings.lift_time / motion.frame_period,
+            clearance=settings.swing_clearance,
         )
         positions[foot] = track.positions
         target_rotations[foot] = track.rotations
-        contacts[foot] = track.contact
 
     centre = _hip_centre_targets(motion, robot, leg_scale, float(np.mean(ankle_grounds)))
     centre = _limit_leg_extension(
@@ -296,15 +222,11 @@ def targets_from_calibration(
         rest_position, rest_rotation = _rest(robot, name)
         positions[name] = centre + _rotate(rotations[carrier], rest_position - rest_centre)
         target_rotations[name] = rotations[name] @ rest_rotation
-    for hand, shoulder in _HAND_SHOULDER.items():
-        if hand not in maps:
-            continue
-        rest_shoulder, _ = _rest(robot, shoulder)
-        _, rest_rotation = _rest(robot, hand)
-        robot_shoulder = centre + _rotate(rotations[body.TORSO], rest_shoulder - rest_centre)
-        reach = motion.positions(hand) - motion.positions(shoulder)
-        positions[hand] = robot_shoulder + arm_scale * reach
-        target_rotations[hand] = rotations[hand] @ rest_rotation
+    for hand, (hand_position, hand_rotation) in hand_targets(
+        motion, robot, calibration, rotations, centre, rest_centre, settings
+    ).items():
+        positions[hand] = hand_position
+        target_rotations[hand] = hand_rotation
 
     ordered = [b for b in body.TASK_BODIES if b in positions]
     return BodyTargets(
@@ -358,3 +280,95 @@ def _limit_leg_extension(
     limited = centre.copy()
     limited[:, 2] -= drop
     return limited
+
+
+def foot_contacts(motion: Motion, settings: MappingSettings) -> dict[str, BoolArray]:
+    """Contact flags of both feet: detected, then drifting contacts split into small steps.
+
+    A split's step is taken only while the other foot is down (the left foot's steps are checked
+    against the right foot's detected contacts, the right's against the left's final ones), so
+    the feet are never both lifted by a split.
+
+    Args:
+        motion: the performer's motion.
+        settings: mapping settings.
+
+    Returns:
+        foot body -> (N,) flags.
+    """
+    points = {
+        foot: [motion.positions(foot), motion.positions(toe)]
+        for foot, (_, toe, _) in _SIDES.items()
+    }
+    detected = {
+        foot: detect_foot_contacts(p, motion.frame_period, settings.contacts)
+        for foot, p in points.items()
+    }
+    if not settings.split_contacts:
+        return detected
+    left = split_drifting_contacts(
+        points[body.LEFT_FOOT],
+        detected[body.LEFT_FOOT],
+        motion.frame_period,
+        settings.contacts,
+        other_contact=detected[body.RIGHT_FOOT],
+    )
+    right = split_drifting_contacts(
+        points[body.RIGHT_FOOT],
+        detected[body.RIGHT_FOOT],
+        motion.frame_period,
+        settings.contacts,
+        other_contact=left,
+    )
+    return {body.LEFT_FOOT: left, body.RIGHT_FOOT: right}
+
+
+def hand_targets(
+    motion: Motion,
+    robot: RobotBodyDimensions,
+    calibration: Calibration,
+    rotations: dict[str, FloatArray],
+    centre: FloatArray,
+    rest_centre: FloatArray,
+    settings: MappingSettings,
+) -> dict[str, tuple[FloatArray, FloatArray]]:
+    """Hand targets: the robot's shoulder plus the scaled, corrected performer reach.
+
+    With ``T`` the performer's torso rotation, ``r`` the shoulder -> wrist vector in the torso
+    frame and ``K(w) = exp(w log K)`` the arm's correction applied with the weight ``w`` of
+    ``calibration.arm_correction_weights``: position ``shoulder + a T K(w) r``, orientation
+    ``T K(w) Tᵀ R_hand R_rest`` (the correction turns the hand with the arm).
+
+    Args:
+        motion: the performer's motion.
+        robot: the robot's dimensions.
+        calibration: the calibration (scales, offsets, arm corrections).
+        rotations: body -> (N, 3, 3) performer body rotations (``body_rotations``).
+        centre: (N, 3) hip centre targets [m].
+        rest_centre: (3,) the robot's hip centre in its reference pose [m].
+        settings: mapping settings.
+
+    Returns:
+        hand -> ((N, 3) positions [m], (N, 3, 3) rotations), for the hands the robot maps.
+    """
+    out: dict[str, tuple[FloatArray, FloatArray]] = {}
+    torso = rotations[body.TORSO]
+    smoothing = int(round(settings.hand_smoothing_time / motion.frame_period)) | 1
+    for hand, shoulder in SHOULDER_OF.items():
+        if hand not in robot.rest_transforms:
+            continue
+        rest_shoulder, _ = _rest(robot, shoulder)
+        _, rest_rotation = _rest(robot, hand)
+        robot_shoulder = centre + _rotate(torso, rest_shoulder - rest_centre)
+        reach = np.einsum(
+            "nji,nj->ni", torso, motion.positions(hand) - motion.positions(shoulder)
+        )
+        weight = arm_correction_weights(reach, calibration.arm_reference_directions[hand])
+        correction = exp_rotations(
+            weight[:, None] * log_rotations(calibration.arm_corrections[hand])[None, :]
+        )
+        turn = torso @ correction
+        position = robot_shoulder + calibration.arm_scale * np.einsum("nij,nj->ni", turn, reach)
+        rotation = turn @ transposed(torso) @ rotations[hand] @ rest_rotation
+        out[hand] = (position, smooth_rotations(rotation, smoothing))
+    return out

@@ -108,7 +108,7 @@ def measure_body_dimensions(
         model: the robot model.
         q: the reference configuration (soles on ``z = 0``).
         frames: semantic body or landmark -> frame (every mapped one becomes a rest transform).
-        soles: foot body -> sole (its length gives ``foot_length``).
+        soles: foot body -> sole (its length gives ``foot_length``, its corners ``sole_corners``).
     """
     model.update_placements(q)
     rest = {
@@ -128,4 +128,5 @@ def measure_body_dimensions(
         pelvis_height=float(rest[PELVIS][2, 3]),
         ankle_height={foot: -float(rest[foot][2, :3] @ soles[foot].offset) for foot in FEET},
         foot_length=float(np.mean([soles[f].length for f in FEET])),
+        sole_corners={foot: soles[foot].corners() for foot in FEET},
     )

@@ -1,4 +1,4 @@
-"""Resuming: up-to-date clips are skipped untouched; changed clips, options or outputs are redone."""
+"""Resume: up-to-date clips are skipped untouched; changed clips, options or outputs are redone."""
 
 from __future__ import annotations
 

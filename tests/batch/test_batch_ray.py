@@ -1,0 +1,48 @@
+"""``--engine ray``: a local Ray instance converts a few clips like the local pool does."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from batch_library import GENO, RUN, truncated_copy
+
+from retarget.batch import run_batch
+from retarget.pipeline import RunOptions
+
+ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'retarget[ray]')")
+
+
+@pytest.fixture(scope="module")
+def local_ray() -> Iterator[None]:
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield
+    ray.shutdown()
+
+
+def test_ray_converts_the_clips_like_the_local_pool(local_ray: None, tmp_path: Path) -> None:
+    library = tmp_path / "lib"
+    truncated_copy(RUN, library / "run.bvh", 16)
+    truncated_copy(GENO, library / "sub" / "geno.bvh", 2)
+    (library / "sub" / "bad.bvh").write_text("garbage\n")
+    options = RunOptions(robot="g1")
+    on_ray = run_batch(
+        library, tmp_path / "ray", options, formats=("csv",), engine="ray", progress=False
+    )
+    assert {o.clip: o.status for o in on_ray.outcomes} == {
+        "run.bvh": "ok",
+        "sub/bad.bvh": "failed",
+        "sub/geno.bvh": "ok",
+    }
+    assert on_ray.engine == "ray" and ray.is_initialized()  # the caller's instance is kept
+    local = run_batch(
+        library, tmp_path / "local", options, formats=("csv",), jobs=1, progress=False
+    )
+    for name in ("run.csv", "sub/geno.csv"):
+        assert (tmp_path / "ray" / name).read_bytes() == (tmp_path / "local" / name).read_bytes()
+    again = run_batch(
+        library, tmp_path / "ray", options, formats=("csv",), engine="ray", progress=False
+    )
+    assert {o.clip: o.status for o in again.outcomes}["run.bvh"] == "skipped"
+    assert [o.frames_in for o in local.outcomes] == [o.frames_in for o in on_ray.outcomes]
