@@ -111,9 +111,10 @@ class RetargetingProblem:
         return int(self.step_frames.shape[0])
 
 
-#: Sole constraints (geometric, not T-scaled: a landing is not slowed down): active below
-#: d_i [m]; the corners stay above d_s [m] (0.1 mm below the ground, so a sole resting flat on it
-#: leaves the constraint slack); ξ [m/s] is unused in the geometric form.
+#: Sole constraints on a swinging foot (geometric, not T-scaled: a landing is not slowed down):
+#: active below d_i [m]; the corners stay above d_s [m] (0.1 mm below the ground, so a sole leaving
+#: the ground flat is not forced up at once); ξ [m/s] is unused in the geometric form. A foot in
+#: contact is locked flat on the ground by its level-1 task instead.
 SOLE_INFLUENCE = 0.15
 SOLE_SECURITY = -0.0001
 SOLE_DAMPING = 0.5
@@ -145,7 +146,7 @@ def build_problem(
     feet_full: dict[str, FrameTask] = {}
     feet_position: dict[str, FrameTask] = {}
     feet_swing: dict[str, OrientationTask] = {}
-    dampers: list[InequalityConstraint] = []
+    dampers: dict[str, InequalityConstraint] = {}
     for foot in FEET:
         feet_full[foot] = FrameTask(foot, model, frames[foot], gain=HARD_GAIN)
         feet_position[foot] = FrameTask(
@@ -156,7 +157,7 @@ def build_problem(
         )
         frame_tasks += [feet_full[foot], feet_position[foot], feet_swing[foot]]
         if sole_corners and foot in sole_corners:
-            dampers.append(
+            dampers[foot] = (
                 FramePointHeightDamper(
                     f"{foot}_sole",
                     model,
@@ -234,13 +235,16 @@ def build_problem(
         for right_contact in (False, True):
             hard: list[Task] = []
             soft: list[Task] = []
+            ground: list[InequalityConstraint] = []
             for foot, contact in ((FEET[0], left_contact), (FEET[1], right_contact)):
                 if contact:
                     hard.append(feet_full[foot])
                 else:
                     hard.append(feet_position[foot])
                     soft.append(feet_swing[foot])
-            modes.append(TaskSet(hard, soft + level2, list(dampers)))
+                    if foot in dampers:
+                        ground.append(dampers[foot])
+            modes.append(TaskSet(hard, soft + level2, ground))
     contacts = [
         np.asarray(targets.contacts.get(foot, np.ones(N, dtype=bool)), dtype=bool) for foot in FEET
     ]

@@ -6,9 +6,9 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from batch_library import GENO, RUN, truncated_copy
+from batch_library import GENO, RUN, kill_own_process, truncated_copy
 
-from retarget.batch import run_batch
+from retarget.batch import CLIP_READERS, ClipReader, run_batch
 from retarget.pipeline import RunOptions
 
 ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'retarget[ray]')")
@@ -46,3 +46,23 @@ def test_ray_converts_the_clips_like_the_local_pool(local_ray: None, tmp_path: P
     )
     assert {o.clip: o.status for o in again.outcomes}["run.bvh"] == "skipped"
     assert [o.frames_in for o in local.outcomes] == [o.frames_in for o in on_ray.outcomes]
+
+
+def test_a_ray_worker_that_dies_fails_only_its_clip(local_ray: None, tmp_path: Path) -> None:
+    library = tmp_path / "lib"
+    truncated_copy(GENO, library / "geno.bvh", 2)
+    (library / "killer.crash").write_text("kills its worker\n")
+    readers = {**CLIP_READERS, ".crash": ClipReader("crash", kill_own_process)}
+    summary = run_batch(
+        library,
+        tmp_path / "out",
+        RunOptions(robot="g1"),
+        formats=("csv",),
+        engine="ray",
+        readers=readers,
+        progress=False,
+    )
+    rows = {o.clip: o for o in summary.outcomes}
+    assert rows["geno.bvh"].status == "ok"
+    assert rows["killer.crash"].status == "failed"
+    assert rows["killer.crash"].error.startswith("Ray: ")
