@@ -139,6 +139,7 @@ def solver_settings(
         corrective_solve=True,
         corrective_iterations=3,
         corrective_tolerance=1e-6,
+        soft_feedback="epsilon",
         position_limit_gain=0.95,
     )
 

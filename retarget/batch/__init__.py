@@ -20,7 +20,7 @@ from retarget.batch.discovery import (
 )
 from retarget.batch.fingerprint import Fingerprint, is_up_to_date
 from retarget.batch.outcome import ClipOutcome
-from retarget.batch.runner import ENGINES, default_jobs, plan, run_batch, write_summary
+from retarget.batch.runner import ENGINES, default_jobs, plan, prepare, run_batch, write_summary
 from retarget.batch.summary import BatchSummary, format_table
 from retarget.batch.worker import ClipTask, convert_clip
 
@@ -39,6 +39,7 @@ __all__ = [
     "format_table",
     "is_up_to_date",
     "plan",
+    "prepare",
     "read_bvh_motion",
     "register_reader",
     "run_batch",

@@ -8,6 +8,7 @@ on every node and the library and output folders must be on a file system every 
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -15,6 +16,7 @@ from retarget.batch.outcome import ClipOutcome
 from retarget.batch.worker import ClipTask, convert_clip
 from retarget.errors import ConfigurationError
 
+_ANSI_ESCAPE = re.compile(r"\x1b\[[0-9;]*m")
 #: How often the coordinator wakes up while waiting for clips [s].
 POLL_INTERVAL = 0.5
 
@@ -89,5 +91,8 @@ def _outcome(ray: Any, ref: Any, task: ClipTask) -> ClipOutcome:
     try:
         outcome: ClipOutcome = ray.get(ref)
     except ray.exceptions.RayError as error:
-        return ClipOutcome.failure(task.clip.name, f"Ray: {type(error).__name__}: {error}")
+        first_line = _ANSI_ESCAPE.sub("", str(error)).strip().splitlines()[:1]
+        return ClipOutcome.failure(
+            task.clip.name, f"Ray: {type(error).__name__}: {''.join(first_line)}"
+        )
     return outcome

@@ -79,7 +79,7 @@ def run_batch(
     output_dir = Path(output_dir).resolve()
     clips = find_clips(Path(mocap_dir), readers, exclude=output_dir)
     show_progress = sys.stderr.isatty() if progress is None else progress
-    options, fingerprint_of = _prepare(options, show_progress)
+    options, fingerprint_of = prepare(options, show_notes=show_progress)
     OutputSet(output_dir)  # checks the folder can be made and written before any work
     tasks, outcomes = plan(clips, output_dir, options, tuple(formats), fingerprint_of)
     settings = {
@@ -205,10 +205,14 @@ def _check_arguments(
     return jobs if jobs is not None else default_jobs()
 
 
-def _prepare(
-    options: RunOptions, show_notes: bool
+def prepare(
+    options: RunOptions, *, show_notes: bool = False
 ) -> tuple[RunOptions, Callable[[LibraryClip], Fingerprint]]:
     """Load the robot once here (a bad robot stops the command), resolve paths, hash settings.
+
+    Args:
+        options: the run options as given.
+        show_notes: print what robot detection chose to stderr.
 
     Returns:
         The options with absolute paths (workers may run elsewhere), and a clip's fingerprint.

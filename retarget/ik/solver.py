@@ -73,6 +73,9 @@ class SolverSettings:
         corrective_iterations: corrective solves per step (Newton iterations; one leaves the
             third-order remainder, ~1e-6 m on a 0.3 rad step, two reach solver precision).
         corrective_tolerance: level-1 error [m or rad] below which no (further) corrective solve runs.
+        soft_feedback: ``"T"``: level-2 error feedback ``K e T`` as in eq. 7; ``"epsilon"``:
+            ``K e ε``, fixed per step, so a soft task's persistent error (an unreachable hand, the
+            posture) cannot buy a longer step: ``T`` then grows only where the limits demand.
         corrective_headroom: fraction of every velocity limit kept free by the main step for the
             corrective solve (the main QP uses ``(1 − h) q̇±``; the whole step stays within ``q̇±``).
     """
@@ -96,6 +99,7 @@ class SolverSettings:
     corrective_headroom: float = 0.02
     corrective_iterations: int = 1
     corrective_tolerance: float = 1e-9
+    soft_feedback: Literal["T", "epsilon"] = "T"
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -110,6 +114,8 @@ class SolverSettings:
             raise ConfigurationError("max step duration must be >= min step duration")
         if not self.fixed_step_duration > 0.0:
             raise ConfigurationError("fixed step duration must be > 0 s")
+        if self.soft_feedback not in ("T", "epsilon"):
+            raise ConfigurationError("soft_feedback must be 'T' or 'epsilon'")
         if self.corrective_iterations < 1:
             raise ConfigurationError("corrective iterations must be >= 1")
         if not 0.0 <= self.corrective_headroom < 0.5:
@@ -417,10 +423,18 @@ class PrioritizedIK:
         H[np.arange(nv), np.arange(nv)] = self._Q
         H[iT, iT] = s.time_weight
         if l2.J.shape[0]:
-            M = np.hstack([l2.J, -l2.feedback[:, None]])
+            if s.soft_feedback == "T":
+                # eq. 7 as written: J₂Δq = Δr₂ + K₂e₂T + w₀
+                M = np.hstack([l2.J, -l2.feedback[:, None]])
+                rhs = l2.increment
+            else:
+                # K₂e₂ε: the feedback of a step taken at the nominal pace, so that a persistent
+                # soft-task error does not make a longer step cheaper (T grows only for the limits)
+                M = np.hstack([l2.J, np.zeros((l2.J.shape[0], 1))])
+                rhs = l2.increment + l2.feedback * epsilon
             WM = (s.slack_weight * l2.weights)[:, None] * M
             H[: nv + 1, : nv + 1] += M.T @ WM
-            f[: nv + 1] -= WM.T @ l2.increment
+            f[: nv + 1] -= WM.T @ rhs
         if p2:
             H[nv + 1 :, nv + 1 :] += s.slack_weight * np.eye(p2)
         rows, lower, upper = self._decoupled_rows(l1, l2, n)

@@ -37,8 +37,8 @@ import numpy.typing as npt
 
 from retarget import body
 from retarget.body import RobotBodyDimensions
-from retarget.mocap.conventions import LEFT_TOE, RIGHT_TOE
 from retarget.mapping.rotations import exp_rotations, log_rotations, rotation_between
+from retarget.mocap.conventions import LEFT_TOE, RIGHT_TOE
 from retarget.mocap.motion import Motion
 
 FloatArray = npt.NDArray[np.float64]

@@ -265,8 +265,8 @@ def split_drifting_contacts(
                 turn = np.angle(np.exp(1j * (heading[frames] - heading[anchor])))
                 moved |= np.abs(turn) > settings.split_yaw
             gap_start = frames - step // 2
-            feasible = moved & (gap_start - anchor >= min_piece) & (
-                stop - (gap_start + step) >= min_piece
+            feasible = (
+                moved & (gap_start - anchor >= min_piece) & (stop - (gap_start + step) >= min_piece)
             )
             if other_contact is not None:
                 feasible &= _window_all(other_contact, gap_start - 1, gap_start + step + 1)

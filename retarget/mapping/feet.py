@@ -106,7 +106,9 @@ def _locks(
     return positions, yaw_rotations(yaw) @ rest_rotation
 
 
-def _pin_weights(contact: BoolArray, runs: IntArray, lift_frames: float) -> tuple[FloatArray, IntArray]:
+def _pin_weights(
+    contact: BoolArray, runs: IntArray, lift_frames: float
+) -> tuple[FloatArray, IntArray]:
     """Per frame, how much a swing frame is pinned to a neighbouring lock, and to which contact.
 
     The first swing frame after a contact and the last one before a contact have weight 1; the
@@ -260,5 +262,7 @@ def sole_corners_of(
     if corners is not None:
         return np.asarray(corners, dtype=float).reshape(-1, 3)
     half = 0.5 * foot_length
-    world = np.array([[half, 0.0, -ankle_height], [0.0, 0.0, -ankle_height], [-half, 0.0, -ankle_height]])
+    world = np.array(
+        [[half, 0.0, -ankle_height], [0.0, 0.0, -ankle_height], [-half, 0.0, -ankle_height]]
+    )
     return np.asarray(world @ rest_rotation)

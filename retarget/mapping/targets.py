@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
+
 from retarget import body
 from retarget.body import BodyTargets, RobotBodyDimensions
 from retarget.errors import ConfigurationError
@@ -360,9 +361,7 @@ def hand_targets(
         rest_shoulder, _ = _rest(robot, shoulder)
         _, rest_rotation = _rest(robot, hand)
         robot_shoulder = centre + _rotate(torso, rest_shoulder - rest_centre)
-        reach = np.einsum(
-            "nji,nj->ni", torso, motion.positions(hand) - motion.positions(shoulder)
-        )
+        reach = np.einsum("nji,nj->ni", torso, motion.positions(hand) - motion.positions(shoulder))
         weight = arm_correction_weights(reach, calibration.arm_reference_directions[hand])
         correction = exp_rotations(
             weight[:, None] * log_rotations(calibration.arm_corrections[hand])[None, :]

@@ -16,7 +16,14 @@ ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'reta
 
 @pytest.fixture(scope="module")
 def local_ray() -> Iterator[None]:
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    # the Ray workers import this folder's test readers as plug-in readers would be imported
+    here = str(Path(__file__).resolve().parent)
+    ray.init(
+        num_cpus=2,
+        include_dashboard=False,
+        log_to_driver=False,
+        runtime_env={"env_vars": {"PYTHONPATH": here}},
+    )
     yield
     ray.shutdown()
 
@@ -65,4 +72,4 @@ def test_a_ray_worker_that_dies_fails_only_its_clip(local_ray: None, tmp_path: P
     rows = {o.clip: o for o in summary.outcomes}
     assert rows["geno.bvh"].status == "ok"
     assert rows["killer.crash"].status == "failed"
-    assert rows["killer.crash"].error.startswith("Ray: ")
+    assert rows["killer.crash"].error.startswith("Ray: WorkerCrashedError: The worker died")

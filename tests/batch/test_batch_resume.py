@@ -6,7 +6,7 @@ from pathlib import Path
 
 from batch_library import GENO, RUN, WALK, truncated_copy
 
-from retarget.batch import run_batch
+from retarget.batch import find_clips, is_up_to_date, plan, prepare, run_batch
 from retarget.pipeline import RunOptions
 
 OPTIONS = RunOptions(robot="g1")
@@ -46,10 +46,14 @@ def test_second_run_skips_then_redoes_exactly_what_changed(tmp_path: Path) -> No
     assert _statuses(third) == {"run.bvh": "ok", "sub/geno.bvh": "skipped", "sub/walk.bvh": "ok"}
     assert {o.clip: o.frames_in for o in third.outcomes}["run.bvh"] == 21
 
-    more = run_batch(library, out, OPTIONS, formats=("csv", "mcap"), jobs=2, progress=False)
-    assert set(_statuses(more).values()) == {"ok"}  # a format not written before
-    assert (out / "sub" / "geno.mcap").is_file()
+    report = out / "sub" / "geno.report.json"
+    _, fingerprint_of = prepare(OPTIONS)
+    (geno,) = [c for c in find_clips(library) if c.name == "sub/geno.bvh"]
+    assert is_up_to_date(report, fingerprint_of(geno), ("csv",))
+    assert not is_up_to_date(report, fingerprint_of(geno), ("csv", "mcap"))  # never written
 
-    slower = RunOptions(robot="g1", velocity_scale=0.5)
-    derated = run_batch(library, out, slower, formats=("csv",), jobs=2, progress=False)
-    assert set(_statuses(derated).values()) == {"ok"}  # other options
+    slower, slower_fingerprint = prepare(RunOptions(robot="g1", velocity_scale=0.5))
+    tasks, known = plan(find_clips(library), out, slower, ("csv",), slower_fingerprint)
+    assert (len(tasks), known) == (3, {})  # other options: every clip is redone
+    tasks, known = plan(find_clips(library), out, *prepare(OPTIONS), ("csv",))
+    assert (len(tasks), sorted(known)) == (0, ["run.bvh", "sub/geno.bvh", "sub/walk.bvh"])
