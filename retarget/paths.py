@@ -2,21 +2,18 @@
 
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
+
+_PACKAGE = Path(__file__).resolve().parent
 
 
 def robots_dir() -> Path:
     """The folder holding ``<name>/retarget.toml`` of every shipped robot.
 
-    An installed ``retarget`` carries ``robots/`` as its data package ``retarget._robots``; a source
-    checkout (editable install, tests) uses the repository's ``robots/`` folder.
+    An installed ``retarget`` carries the repository's ``robots/`` as its data package
+    ``retarget/_robots``; a source checkout (editable install, tests) uses ``robots/`` itself.
     """
-    source_tree = Path(__file__).resolve().parents[1] / "robots"
-    if source_tree.is_dir():
-        return source_tree
-    try:
-        installed = Path(str(resources.files("retarget._robots")))
-    except (ModuleNotFoundError, TypeError):  # pragma: no cover - broken installation
-        return source_tree
-    return installed
+    installed = _PACKAGE / "_robots"
+    if installed.is_dir():
+        return installed
+    return _PACKAGE.parent / "robots"

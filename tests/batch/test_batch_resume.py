@@ -55,5 +55,6 @@ def test_second_run_skips_then_redoes_exactly_what_changed(tmp_path: Path) -> No
     slower, slower_fingerprint = prepare(RunOptions(robot="g1", velocity_scale=0.5))
     tasks, known = plan(find_clips(library), out, slower, ("csv",), slower_fingerprint)
     assert (len(tasks), known) == (3, {})  # other options: every clip is redone
-    tasks, known = plan(find_clips(library), out, *prepare(OPTIONS), ("csv",))
+    same, same_fingerprint = prepare(OPTIONS)
+    tasks, known = plan(find_clips(library), out, same, ("csv",), same_fingerprint)
     assert (len(tasks), sorted(known)) == (0, ["run.bvh", "sub/geno.bvh", "sub/walk.bvh"])
