@@ -13,7 +13,8 @@ from retarget import body
 from retarget.body import BodyTargets
 from retarget.mapping.calibration import calibrate, choose_reference_frame
 from retarget.mapping.contacts import intervals
-from retarget.mapping.targets import compute_targets
+from retarget.mapping.feet import lowest_corner_heights, sole_corners_of
+from retarget.mapping.targets import MappingSettings, compute_targets
 from retarget.mocap.motion import Motion, load_motion
 
 DATA = Path(__file__).resolve().parents[2] / "data"
@@ -29,8 +30,9 @@ def motion_of(path: Path) -> Motion:
 
 
 @cache
-def targets_of(path: Path, leg: float) -> BodyTargets:
-    return compute_targets(motion_of(path), TALL if leg == 0.7 else SMALL)
+def targets_of(path: Path, leg: float, clearance: float | None = None) -> BodyTargets:
+    settings = MappingSettings() if clearance is None else MappingSettings(swing_clearance=clearance)
+    return compute_targets(motion_of(path), TALL if leg == 0.7 else SMALL, settings=settings)
 
 
 def _yaw_of(rotation: np.ndarray) -> float:
@@ -105,7 +107,11 @@ def test_locked_feet_do_not_move_and_stay_on_the_ground(path: Path) -> None:
             assert positions[start, 2] == pytest.approx(ankle)
             flat = rotations[start] @ rest.T
             np.testing.assert_allclose(flat[:, 2], [0.0, 0.0, 1.0], atol=1e-12)
-        assert positions[:, 2].min() >= ankle - 1e-12
+        corners = sole_corners_of(None, rest, ankle, TALL.foot_length)
+        lowest = lowest_corner_heights(positions, rotations, corners)
+        swing = ~targets.contacts[foot]
+        np.testing.assert_allclose(lowest[~swing], 0.0, atol=1e-12)
+        assert lowest[swing].min() >= MappingSettings().swing_clearance - 1e-12
 
 
 def test_no_jumps_at_contact_transitions() -> None:
@@ -125,12 +131,15 @@ def test_no_jumps_at_contact_transitions() -> None:
         performer = (
             np.linalg.norm(np.diff(motion_of(WALK).positions(foot), axis=0), axis=1) / period
         )
-        assert np.max(step) <= 1.1 * targets.leg_scale * np.max(performer)
+        # lift-off and landing are vertical (the foot is pinned above its lock for ``lift_time``),
+        # so the swing covers its distance in less time: up to 35 % faster than the performer
+        assert np.max(step) <= 1.35 * targets.leg_scale * np.max(performer)
 
 
 @pytest.mark.parametrize("path", [LAFAN1, WALK, CMU], ids=lambda p: p.name)
 def test_targets_scale_with_the_legs(path: Path) -> None:
-    tall, small = targets_of(path, 0.7), targets_of(path, 0.45)
+    """Everything scales with the legs, but for the swing clearance (absolute: 0 here)."""
+    tall, small = targets_of(path, 0.7, 0.0), targets_of(path, 0.45, 0.0)
     ratio = 0.45 / 0.7
     assert small.leg_scale / tall.leg_scale == pytest.approx(ratio)
     assert small.arm_scale / tall.arm_scale == pytest.approx(ratio)
