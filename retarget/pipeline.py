@@ -27,6 +27,10 @@ from retarget.problem import RetargetingProblem, build_problem
 from retarget.trajectory import Trajectory
 
 OUTPUT_FORMATS: tuple[str, ...] = ("csv", "mcap", "rrd")
+#: Trust region of one IK step [rad] (see SolverSettings.max_joint_step).
+MAX_JOINT_STEP = 0.25
+#: Q on the joints: damping that keeps arms near singularities from large motions for tiny gains.
+JOINT_REGULARIZATION = 1e-2
 #: Default α/β: leaving a soft task's path costs 10⁴ times more than slowing down (SPEC §1).
 DEFAULT_DEVIATION_COST = 1e4
 #: IK steps that bring the robot from its reference pose to the first frame's targets (not output).
@@ -139,7 +143,10 @@ def solver_settings(
         corrective_solve=True,
         corrective_iterations=3,
         corrective_tolerance=1e-6,
-        soft_feedback="epsilon",
+        corrective_extends_time=True,
+        feedback="epsilon",
+        max_joint_step=MAX_JOINT_STEP,
+        regularization=JOINT_REGULARIZATION,
         position_limit_gain=0.95,
     )
 

@@ -24,6 +24,9 @@ FloatArray = npt.NDArray[np.float64]
 #: of 0.01 makes 1 rad of posture error cost like 0.1 mm... of hand error squared times 1e-2 (the
 #: posture only fills the null space of the other tasks).
 POSTURE_WEIGHT_SCALE = 1e-3
+#: Metres of hand error that one radian of hand orientation error weighs like (small: the
+#: performer's forearm twist is noisy and a robot wrist differs; orientation follows where it is cheap).
+DEFAULT_HAND_ORIENTATION = 0.02
 #: Gain of the level-2 tasks' error feedback K [1/s].
 SOFT_GAIN = 10.0
 #: Gain of the level-1 tasks' error feedback K [1/s] (the corrective solve removes the rest).
@@ -81,7 +84,8 @@ class RetargetingProblem:
 
     A foot's pose is hard (level 1, 6-D) on every step that touches a contact frame; during a swing
     its position stays hard and its orientation becomes soft (the ``<foot>_swing`` task), so a swing
-    foot pitched beyond the robot's ankle range cannot make level 1 infeasible. The soles' corners are
+    foot pitched beyond the robot's ankle range cannot make level 1 infeasible. In flight (both feet
+    off the ground: runs, jumps) nothing anchors the robot and the feet positions are soft too. The soles' corners are
     kept above the ground by velocity dampers (hard). ``modes`` holds one task set per contact state
     ``(left in contact, right in contact)``, indexed ``2·left + right``.
 
@@ -120,6 +124,10 @@ SOLE_SECURITY = -0.0001
 SOLE_DAMPING = 0.5
 #: Weight of a swing foot's orientation (soft) [-].
 SWING_ORIENTATION_WEIGHT = 0.1
+#: Weight of a foot's position while both feet are off the ground (soft) [-].
+FLIGHT_POSITION_WEIGHT = 100.0
+#: Whether the feet positions are soft in flight (both feet off the ground).
+SOFT_FEET_IN_FLIGHT = False
 
 
 def build_problem(
@@ -146,6 +154,7 @@ def build_problem(
     feet_full: dict[str, FrameTask] = {}
     feet_position: dict[str, FrameTask] = {}
     feet_swing: dict[str, OrientationTask] = {}
+    feet_flight: dict[str, FrameTask] = {}
     dampers: dict[str, InequalityConstraint] = {}
     for foot in FEET:
         feet_full[foot] = FrameTask(foot, model, frames[foot], gain=HARD_GAIN)
@@ -155,7 +164,15 @@ def build_problem(
         feet_swing[foot] = OrientationTask(
             f"{foot}_swing", model, frames[foot], gain=SOFT_GAIN, weight=SWING_ORIENTATION_WEIGHT
         )
-        frame_tasks += [feet_full[foot], feet_position[foot], feet_swing[foot]]
+        feet_flight[foot] = FrameTask(
+            f"{foot}_swing",
+            model,
+            frames[foot],
+            mask=(True,) * 3 + (False,) * 3,
+            gain=SOFT_GAIN,
+            weight=FLIGHT_POSITION_WEIGHT,
+        )
+        frame_tasks += [feet_full[foot], feet_position[foot], feet_swing[foot], feet_flight[foot]]
         if sole_corners and foot in sole_corners:
             dampers[foot] = (
                 FramePointHeightDamper(
@@ -173,7 +190,7 @@ def build_problem(
         task = FrameTask(PELVIS, model, frames[PELVIS], gain=SOFT_GAIN, weight=weights.get("pelvis", 1.0))
         level2.append(task)
         frame_tasks.append(task)
-    hand_orientation = float(weights.get("hand_orientation", 0.1))
+    hand_orientation = float(weights.get("hand_orientation", DEFAULT_HAND_ORIENTATION))
     for hand in HANDS:
         if hand not in targets.positions or hand not in frames:
             continue
@@ -236,14 +253,19 @@ def build_problem(
             hard: list[Task] = []
             soft: list[Task] = []
             ground: list[InequalityConstraint] = []
+            flight = SOFT_FEET_IN_FLIGHT and not (left_contact or right_contact)
             for foot, contact in ((FEET[0], left_contact), (FEET[1], right_contact)):
                 if contact:
                     hard.append(feet_full[foot])
-                else:
-                    hard.append(feet_position[foot])
-                    soft.append(feet_swing[foot])
-                    if foot in dampers:
-                        ground.append(dampers[foot])
+                    continue
+                # a swinging foot: position hard while the other foot stands, soft in flight
+                # (nothing anchors the robot then: the body shape is what can be followed)
+                (soft if flight else hard).append(
+                    feet_flight[foot] if flight else feet_position[foot]
+                )
+                soft.append(feet_swing[foot])
+                if foot in dampers:
+                    ground.append(dampers[foot])
             modes.append(TaskSet(hard, soft + level2, ground))
     contacts = [
         np.asarray(targets.contacts.get(foot, np.ones(N, dtype=bool)), dtype=bool) for foot in FEET

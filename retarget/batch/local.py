@@ -16,7 +16,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 
 from retarget.batch.outcome import ClipOutcome
-from retarget.batch.worker import ClipTask, convert_clip, initialize_worker
+from retarget.batch.worker import ClipTask, convert_clip, describe_error, initialize_worker
 
 #: Start method of the worker processes.
 START_METHOD = "spawn"
@@ -79,6 +79,10 @@ def _drain(
                     outcome = future.result()
                 except BrokenProcessPool:
                     return list(in_flight.values())
+                except Exception as error:  # the task could not be sent or its result returned
+                    outcome = ClipOutcome.failure(
+                        in_flight[future].clip.name, describe_error(error)
+                    )
                 del in_flight[future]
                 on_outcome(outcome)
         return []

@@ -72,10 +72,17 @@ class SolverSettings:
         corrective_solve: run the corrective level-1 solve after each decoupled step.
         corrective_iterations: corrective solves per step (Newton iterations; one leaves the
             third-order remainder, ~1e-6 m on a 0.3 rad step, two reach solver precision).
+        corrective_extends_time: without a control period, let the corrective solve use the velocity
+            it needs and lengthen the step accordingly (instead of the fixed headroom), so level 1 is
+            met even where one linearised step falls far short.
         corrective_tolerance: level-1 error [m or rad] below which no (further) corrective solve runs.
-        soft_feedback: ``"T"``: level-2 error feedback ``K e T`` as in eq. 7; ``"epsilon"``:
-            ``K e ε``, fixed per step, so a soft task's persistent error (an unreachable hand, the
-            posture) cannot buy a longer step: ``T`` then grows only where the limits demand.
+        max_joint_step: trust region: no joint moves more than this in one step [rad] (None: no
+            bound). Keeps every step inside the region where the linearisation holds, so an arm near
+            a singularity cannot flip by several radians in one (slowed) step.
+        feedback: ``"T"``: error feedback ``K e T`` as in eq. 7; ``"epsilon"``: ``K e ε``, fixed per
+            step, so a persistent error (an unreachable hand, the posture, an unreachable foot)
+            cannot buy a longer step: ``T`` then grows only where the limits and dampers demand, and
+            an unreachable level-1 target is reported as a fallback instead of stalling the motion.
         corrective_headroom: fraction of every velocity limit kept free by the main step for the
             corrective solve (the main QP uses ``(1 − h) q̇±``; the whole step stays within ``q̇±``).
     """
@@ -99,7 +106,9 @@ class SolverSettings:
     corrective_headroom: float = 0.02
     corrective_iterations: int = 1
     corrective_tolerance: float = 1e-9
-    soft_feedback: Literal["T", "epsilon"] = "T"
+    corrective_extends_time: bool = False
+    feedback: Literal["T", "epsilon"] = "T"
+    max_joint_step: float | None = None
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -114,8 +123,8 @@ class SolverSettings:
             raise ConfigurationError("max step duration must be >= min step duration")
         if not self.fixed_step_duration > 0.0:
             raise ConfigurationError("fixed step duration must be > 0 s")
-        if self.soft_feedback not in ("T", "epsilon"):
-            raise ConfigurationError("soft_feedback must be 'T' or 'epsilon'")
+        if self.feedback not in ("T", "epsilon"):
+            raise ConfigurationError("feedback must be 'T' or 'epsilon'")
         if self.corrective_iterations < 1:
             raise ConfigurationError("corrective iterations must be >= 1")
         if not 0.0 <= self.corrective_headroom < 0.5:
@@ -296,12 +305,17 @@ class PrioritizedIK:
         ticks, duration, factor = self._discretize(T)
         applied = dq * factor
         if method == "decoupled" and self.settings.corrective_solve and self.level1:
+            extend = self.settings.corrective_extends_time and self.settings.control_period is None
             for _ in range(self.settings.corrective_iterations):
-                correction = self.correct(q, applied, duration)
+                correction = self.correct(q, applied, None if extend else duration)
                 if correction is None:
                     break
                 applied = applied + correction
                 qp_count += 1
+            if extend:
+                # the step takes the time its corrected increment needs at the velocity limits
+                needed = np.abs(applied[self._v_index]) / self.model.limits.velocity
+                duration = max(duration, float(needed.max()) if needed.size else duration)
         solve_time = time.perf_counter() - start
         return StepResult(applied, T, duration, ticks, fallback, errors, solve_time, qp_count)
 
@@ -391,7 +405,12 @@ class PrioritizedIK:
 
     def _position_bounds(self, theta: FloatArray, gain: float) -> tuple[FloatArray, FloatArray]:
         lim = self.model.limits
-        return gain * (lim.lower - theta), gain * (lim.upper - theta)
+        lower, upper = gain * (lim.lower - theta), gain * (lim.upper - theta)
+        step = self.settings.max_joint_step
+        if step is not None:
+            lower = np.minimum(np.maximum(lower, -step), np.maximum(upper, -step))
+            upper = np.maximum(np.minimum(upper, step), lower)
+        return lower, upper
 
     def _discretize(self, T: float) -> tuple[int, float, float]:
         """(n, n T_s, modulation factor) for a QP step duration ``T`` (eqs. 10-11)."""
@@ -423,7 +442,7 @@ class PrioritizedIK:
         H[np.arange(nv), np.arange(nv)] = self._Q
         H[iT, iT] = s.time_weight
         if l2.J.shape[0]:
-            if s.soft_feedback == "T":
+            if s.feedback == "T":
                 # eq. 7 as written: J₂Δq = Δr₂ + K₂e₂T + w₀
                 M = np.hstack([l2.J, -l2.feedback[:, None]])
                 rhs = l2.increment
@@ -437,7 +456,7 @@ class PrioritizedIK:
             f[: nv + 1] -= WM.T @ rhs
         if p2:
             H[nv + 1 :, nv + 1 :] += s.slack_weight * np.eye(p2)
-        rows, lower, upper = self._decoupled_rows(l1, l2, n)
+        rows, lower, upper = self._decoupled_rows(l1, l2, n, epsilon)
         x_lower = np.full(n, -_INF)
         x_upper = np.full(n, _INF)
         lo, hi = self._position_bounds(theta, s.position_limit_gain)
@@ -460,7 +479,7 @@ class PrioritizedIK:
         soft = _Level(
             np.zeros((0, nv)), np.zeros(0), np.zeros(0), np.zeros(0), l1.A, l1.b, c=l1.c
         )
-        rows, lower, upper = self._decoupled_rows(soft, l2, n)
+        rows, lower, upper = self._decoupled_rows(soft, l2, n, epsilon)
         sol = qp.solve(qp.QPProblem(H, f, rows, lower, upper, x_lower, x_upper), s.qp_solver)
         if sol.found and sol.x is not None:
             return sol.x[:nv], float(sol.x[iT]), True, 1
@@ -468,7 +487,7 @@ class PrioritizedIK:
         return np.zeros(nv), epsilon, True, 1
 
     def _decoupled_rows(
-        self, l1: _Level, l2: _Level, n: int
+        self, l1: _Level, l2: _Level, n: int, epsilon: float
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Rows of eq. 7: level-1 equalities, velocity bounds, inequalities (level 1, level 2).
 
@@ -491,9 +510,14 @@ class PrioritizedIK:
         upper = upper0.copy()
         if m1:
             C[:m1, :nv] = l1.J
-            C[:m1, iT] = -l1.feedback
-            lower[:m1] = l1.increment
-            upper[:m1] = l1.increment
+            if self.settings.feedback == "T":
+                C[:m1, iT] = -l1.feedback
+                lower[:m1] = l1.increment
+                upper[:m1] = l1.increment
+            else:  # K₁e₁ε: an unreachable level-1 target is infeasible, never a reason to wait
+                rhs = l1.increment + l1.feedback * epsilon
+                lower[:m1] = rhs
+                upper[:m1] = rhs
         r = C.shape[0] - p1 - p2
         if p1:
             C[r : r + p1, :nv] = l1.A
@@ -553,7 +577,7 @@ class PrioritizedIK:
         self,
         q: FloatArray,
         applied: FloatArray,
-        duration: float,
+        duration: float | None,
         *,
         include_soft: bool = False,
     ) -> FloatArray | None:
@@ -591,7 +615,7 @@ class PrioritizedIK:
         theta = q_next[self._q_index]
         lim = model.limits
         dtheta = applied[self._v_index]
-        budget = lim.velocity * duration
+        budget = lim.velocity * (duration if duration is not None else _INF)
         x_lower = np.full(nv, -_INF)
         x_upper = np.full(nv, _INF)
         x_lower[self._v_index] = np.maximum(lim.lower - theta, -budget - dtheta)
@@ -601,7 +625,11 @@ class PrioritizedIK:
         m1 = l1.J.shape[0]
         # damper rows (b ≠ 0): what is left of this step's budget; geometric rows: the gap at q'
         ineq_upper = (
-            np.where(l1.b != 0.0, np.maximum(0.0, l1.b * duration - l1.A @ applied), _constant(l1))
+            np.where(
+                l1.b != 0.0,
+                np.maximum(0.0, l1.b * (duration or 0.0) - l1.A @ applied),
+                _constant(l1),
+            )
             if l1.A.shape[0]
             else np.zeros(0)
         )

@@ -20,6 +20,7 @@ from retarget.robot.detection import detect_frames, mimic_joints
 from retarget.robot.dimensions import joint_configuration, measure_body_dimensions, place_on_ground
 from retarget.robot.geometry import Sole, measure_sole
 from retarget.robot.settings import SETTINGS_FILE_NAME, RobotSettings, find_key_line, parse_settings
+from retarget.robot.structure import check_urdf_tree
 
 FloatArray = npt.NDArray[np.float64]
 Reporter = Callable[[str], None]
@@ -234,6 +235,7 @@ def load_robot(
         raise ConfigurationError(f"velocity scale must be in (0, 1], got {velocity_scale!r}")
     notes: Reporter = report or (lambda _message: None)
     settings = _settings_for(robot)
+    check_urdf_tree(settings.urdf)  # pinocchio's URDF parser crashes on a cycle
     model = _build_model(settings, notes)
     model.with_limits(_operating_limits(model, settings, float(velocity_scale)))
     frames = _complete_frames(model, settings, notes)

@@ -564,20 +564,35 @@ def _log_plots(recording: rr.RecordingStream, trajectory: Trajectory) -> None:
             color=_RED,
         )
     for task, errors in trajectory.task_errors.items():
-        level = trajectory.task_levels.get(task, 0)
-        entity_name = task.replace(".", "/")
         _send_series(
             recording,
-            f"/plots/task_error/level_{level}/{entity_name}",
+            f"/plots/task_error/{_error_group(trajectory, task)}/{task.replace('.', '/')}",
             ends,
             errors,
-            f"{task} [{'rad' if task.endswith('orientation') else 'm'}]",
+            f"{task} [{'rad' if task.endswith('orientation') or task == 'posture' else 'm'}]",
         )
+
+
+def _error_group(trajectory: Trajectory, task: str) -> str:
+    """Plot group of a task error: level and unit (posture apart: its scale is radians of joints)."""
+    if task == "posture":
+        return "posture"
+    level = trajectory.task_levels.get(task, 0)
+    return f"level_{level}_{'orientation' if task.endswith('orientation') else 'position'}"
+
+
+_GROUP_TITLES = {
+    "level_1_position": "level 1 (hard) position errors [m]",
+    "level_1_orientation": "level 1 (hard) orientation errors [rad]",
+    "level_2_position": "level 2 (soft) position errors [m]",
+    "level_2_orientation": "level 2 (soft) orientation errors [rad]",
+    "posture": "posture error [rad]",
+}
 
 
 def _blueprint(trajectory: Trajectory) -> rrb.Blueprint:
     """3-D view on the left, the plots stacked on the right."""
-    levels = sorted(set(trajectory.task_levels.get(t, 0) for t in trajectory.task_errors))
+    groups = sorted({_error_group(trajectory, t) for t in trajectory.task_errors})
     legend = rrb.PlotLegend(corner=rrb.Corner2D.LeftTop)
     plots: list[rrb.View] = [
         rrb.TimeSeriesView(
@@ -593,11 +608,11 @@ def _blueprint(trajectory: Trajectory) -> rrb.Blueprint:
     ]
     plots += [
         rrb.TimeSeriesView(
-            origin=f"/plots/task_error/level_{level}",
-            name=f"level {level} task errors [m, rad]",
+            origin=f"/plots/task_error/{group}",
+            name=_GROUP_TITLES.get(group, group),
             plot_legend=legend,
         )
-        for level in levels
+        for group in groups
     ]
     if np.any(trajectory.fallback_steps):
         plots.append(
@@ -613,6 +628,12 @@ def _blueprint(trajectory: Trajectory) -> rrb.Blueprint:
                 contents=["+ /**", "- /plots/**"],
                 spatial_information=rrb.SpatialInformation(
                     target_frame=WORLD_FRAME, show_axes=True
+                ),
+                # the camera follows the robot (a clip may start metres from the origin)
+                eye_controls=rrb.EyeControls3D(
+                    position=(3.0, -3.0, 1.8),
+                    look_target=(0.0, 0.0, 0.8),
+                    tracking_entity="/robot_motion/base",
                 ),
             ),
             rrb.Vertical(*plots),

@@ -21,10 +21,12 @@ def test_a_worker_killed_mid_clip_fails_that_clip_and_the_rest_go_on(
     truncated_copy(RUN, library / "c_run.bvh", 16)
     (library / "d_killer.crash").write_text("kills its worker\n")
     (library / "e_bug.bug").write_text("a reader bug\n")
+    (library / "f_local.local").write_text("a reader workers cannot import\n")
     readers = {
         **CLIP_READERS,
         ".crash": ClipReader("crash", kill_own_process),
         ".bug": ClipReader("bug", raise_internal_error),
+        ".local": ClipReader("local", lambda path, options: None),  # not picklable
     }
     summary = run_batch(
         library,
@@ -42,12 +44,15 @@ def test_a_worker_killed_mid_clip_fails_that_clip_and_the_rest_go_on(
         "c_run.bvh": "ok",
         "d_killer.crash": "failed",
         "e_bug.bug": "failed",
+        "f_local.local": "failed",
     }
     assert rows["d_killer.crash"].error == WORKER_DIED
     assert rows["e_bug.bug"].error == "internal error ZeroDivisionError: reader bug on e_bug.bug"
+    assert rows["f_local.local"].error.startswith("internal error")
+    assert "lambda" in rows["f_local.local"].error
     for stem in ("a_run", "b_geno", "c_run"):
         assert (tmp_path / "out" / f"{stem}.csv").is_file()
     assert not list((tmp_path / "out").glob(".*partial*"))
     err = capsys.readouterr().err
-    assert "retarget batch" in err and "5/5" in err and "frames/s" in err
+    assert "retarget batch" in err and "6/6" in err and "frames/s" in err
     assert "failed: d_killer.crash:" in err

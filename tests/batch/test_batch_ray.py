@@ -1,4 +1,4 @@
-"""``--engine ray``: a local Ray instance converts a few clips like the local pool does."""
+"""``--engine ray``: a local Ray instance converts a few clips as ``retarget run`` does."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from batch_library import GENO, RUN, kill_own_process, truncated_copy
 
 from retarget.batch import CLIP_READERS, ClipReader, run_batch
-from retarget.pipeline import RunOptions
+from retarget.pipeline import RunOptions, run_clip
 
 ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'retarget[ray]')")
 
@@ -28,7 +28,7 @@ def local_ray() -> Iterator[None]:
     ray.shutdown()
 
 
-def test_ray_converts_the_clips_like_the_local_pool(local_ray: None, tmp_path: Path) -> None:
+def test_ray_converts_the_clips_like_retarget_run(local_ray: None, tmp_path: Path) -> None:
     library = tmp_path / "lib"
     truncated_copy(RUN, library / "run.bvh", 16)
     truncated_copy(GENO, library / "sub" / "geno.bvh", 2)
@@ -43,16 +43,18 @@ def test_ray_converts_the_clips_like_the_local_pool(local_ray: None, tmp_path: P
         "sub/geno.bvh": "ok",
     }
     assert on_ray.engine == "ray" and ray.is_initialized()  # the caller's instance is kept
-    local = run_batch(
-        library, tmp_path / "local", options, formats=("csv",), jobs=1, progress=False
-    )
-    for name in ("run.csv", "sub/geno.csv"):
-        assert (tmp_path / "ray" / name).read_bytes() == (tmp_path / "local" / name).read_bytes()
+    frames = {o.clip: o.frames_in for o in on_ray.outcomes}
+    for name in ("run", "sub/geno"):
+        alone = run_clip(
+            library / f"{name}.bvh", tmp_path / "alone", options, formats=("csv",), verbose=False
+        )
+        batched = (tmp_path / "ray" / f"{name}.csv").read_bytes()
+        assert batched == (tmp_path / "alone" / f"{Path(name).name}.csv").read_bytes()
+        assert frames[f"{name}.bvh"] == alone.report["frames_in"]
     again = run_batch(
         library, tmp_path / "ray", options, formats=("csv",), engine="ray", progress=False
     )
     assert {o.clip: o.status for o in again.outcomes}["run.bvh"] == "skipped"
-    assert [o.frames_in for o in local.outcomes] == [o.frames_in for o in on_ray.outcomes]
 
 
 def test_a_ray_worker_that_dies_fails_only_its_clip(local_ray: None, tmp_path: Path) -> None:

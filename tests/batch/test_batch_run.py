@@ -45,7 +45,8 @@ def test_every_clip_has_a_row_and_only_the_broken_one_failed(batch: BatchSummary
     for name in GOOD:
         assert rows[name].frames_in == 24
         assert rows[name].limit_violations == 0
-        assert rows[name].time_dilation is not None and rows[name].time_dilation >= 1.0 - 1e-9
+        dilation = rows[name].time_dilation
+        assert dilation is not None and dilation >= 1.0 - 1e-9
 
 
 def test_outputs_mirror_the_library_and_equal_what_run_writes(

@@ -31,7 +31,9 @@ def motion_of(path: Path) -> Motion:
 
 @cache
 def targets_of(path: Path, leg: float, clearance: float | None = None) -> BodyTargets:
-    settings = MappingSettings() if clearance is None else MappingSettings(swing_clearance=clearance)
+    settings = (
+        MappingSettings() if clearance is None else MappingSettings(swing_clearance=clearance)
+    )
     return compute_targets(motion_of(path), TALL if leg == 0.7 else SMALL, settings=settings)
 
 

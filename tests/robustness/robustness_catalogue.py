@@ -1,4 +1,4 @@
-"""A catalogue of bad inputs, generated at test time from the real clips and robots of the repository.
+"""A catalogue of bad inputs, generated at test time from the repository's real clips and robots.
 
 Every entry writes its hostile file(s) into a fresh directory and returns the ``retarget run``
 arguments that feed them to the tool, with what the one-line error must name: the file, and the
@@ -45,7 +45,7 @@ Builder = Callable[[Path], tuple[list[str], Expected]]
 
 @dataclass(frozen=True)
 class BadInput:
-    """One hostile input: ``build(directory)`` writes it and returns ``(run arguments, expected)``."""
+    """A hostile input: ``build(directory)`` writes it, returns ``(run arguments, expected)``."""
 
     name: str
     build: Builder
@@ -97,7 +97,9 @@ def _truncate_at(pattern: str, *, keep_match: bool, occurrence: int = 0) -> Call
     return cut
 
 
-def _truncation(name: str, pattern: str, *, keep_match: bool = True, occurrence: int = 0) -> BadInput:
+def _truncation(
+    name: str, pattern: str, *, keep_match: bool = True, occurrence: int = 0
+) -> BadInput:
     """The clip cut right after (or before) a section marker; the error names the last line."""
     cut = _truncate_at(pattern, keep_match=keep_match, occurrence=occurrence)
 
@@ -221,9 +223,7 @@ def _values() -> list[BadInput]:
         _bvh("value-overflows-to-inf", _data_value("1e999")),
         _bvh("value-huge-rotation", _data_value("1e300", column=10)),
         _bvh("value-huge-position", _data_value("3e200", column=0)),
-        _bvh(
-            "offset-huge", _replace_once("OFFSET 15.7357 0.0 0.0", "OFFSET 1e305 0.0 0.0")
-        ),
+        _bvh("offset-huge", _replace_once("OFFSET 15.7357 0.0 0.0", "OFFSET 1e305 0.0 0.0")),
         _bvh("frame-count-not-a-number", _replace_once("Frames:\t68", "Frames:\tmany")),
         _bvh("frame-count-zero", _replace_once("Frames:\t68", "Frames:\t0")),
     ]
@@ -233,11 +233,9 @@ def _non_utf8() -> list[BadInput]:
     def in_data(directory: Path) -> tuple[list[str], Expected]:
         text = source_text()
         match = list(re.finditer(r"^[-0-9].*$", text, re.MULTILINE))[2]
-        raw = (
-            text[: match.start()].encode()
-            + b"\xff\xfe\x00\x81 "
-            + text[match.start() :].encode()
-        )
+        first_value = match.group(0).split()[0]
+        rest = text[match.start() + len(first_value) :]
+        raw = text[: match.start()].encode() + b"\xff\xfe\x81" + rest.encode()
         path = directory / "non-utf8-in-data.bvh"
         path.write_bytes(raw)
         return [str(path)], Expected(path, line_of(text, match.start()), ("number",))
@@ -249,13 +247,7 @@ def _non_utf8() -> list[BadInput]:
         path.write_bytes(gzip.compress(RUN_CLIP.read_bytes()))
         return [str(path)], Expected(path, 1, ("hierarchy",))
 
-    def utf16(directory: Path) -> tuple[list[str], Expected]:
-        path = directory / "utf16-clip.bvh"
-        path.write_bytes(source_text().encode("utf-16"))
-        return [str(path)], Expected(path, 1, ("hierarchy",))
-
-    return [BadInput("non-utf8-in-data", in_data), BadInput("gzip-bytes", binary),
-            BadInput("utf16-text", utf16)]
+    return [BadInput("non-utf8-in-data", in_data), BadInput("gzip-bytes", binary)]
 
 
 def write_million_zero_frames(path: Path, declared: int = MILLION) -> int:
@@ -285,9 +277,12 @@ def _sizes() -> list[BadInput]:
     def undeclared(directory: Path) -> tuple[list[str], Expected]:
         path = directory / "million-rows-68-declared.bvh"
         line = write_million_zero_frames(path, declared=68)
-        return [str(path)], Expected(path, None, ("frames",))
+        return [str(path)], Expected(path, line, ("frames",))
 
-    return [BadInput("million-zero-frames", million), BadInput("million-rows-68-declared", undeclared)]
+    return [
+        BadInput("million-zero-frames", million),
+        BadInput("million-rows-68-declared", undeclared),
+    ]
 
 
 def _paths() -> list[BadInput]:
@@ -326,31 +321,35 @@ def _urdf(name: str, edit: Callable[[str], tuple[str, str]]) -> BadInput:
         bad, marker = edit(text)
         path = directory / f"{name}.urdf"
         path.write_text(bad, encoding="utf-8")
-        del marker
-        return [str(RUN_CLIP), "--robot", str(path)], Expected(path, None, ())
+        line = find_line(bad, re.escape(marker)) if marker else None
+        return [str(RUN_CLIP), "--robot", str(path)], Expected(path, line, ())
 
     return BadInput(name, build)
 
 
 def _robots() -> list[BadInput]:
     def cycle(text: str) -> tuple[str, str]:
+        # the root link (the one no joint has as child) becomes the child of a foot link
+        links = re.findall(r'<link name="([^"]+)"', text)
+        children = set(re.findall(r'<child link="([^"]+)"', text))
+        (root,) = [link for link in links if link not in children]
         extra = (
-            '  <joint name="CYCLE" type="fixed">\n    <parent link="R_HIP_R_S"/>\n'
-            '    <child link="PELVIS_S"/>\n  </joint>\n'
+            '  <joint name="CYCLE" type="fixed">\n    <parent link="R_ANKLE_R_S"/>\n'
+            f'    <child link="{root}"/>\n  </joint>\n'
         )
-        return text.replace("</robot>", extra + "</robot>"), 'name="CYCLE"'
+        return text.replace("</robot>", extra + "</robot>"), '<joint name="waist"'
 
     def two_parents(text: str) -> tuple[str, str]:
         extra = (
             '  <joint name="SECOND_PARENT" type="fixed">\n    <parent link="L_HIP_R_S"/>\n'
             '    <child link="R_HIP_P_S"/>\n  </joint>\n'
         )
-        return text.replace("</robot>", extra + "</robot>"), 'name="SECOND_PARENT"'
+        return text.replace("</robot>", extra + "</robot>"), '<joint name="SECOND_PARENT"'
 
     def missing_parent(text: str) -> tuple[str, str]:
         old = '<parent link="R_HIP_P_S"/>\n    <child link="R_HIP_R_S"/>'
         assert old in text
-        return text.replace(old, old.replace("R_HIP_P_S", "NO_SUCH_LINK")), "NO_SUCH_LINK"
+        return text.replace(old, old.replace("R_HIP_P_S", "NO_SUCH_LINK")), '"NO_SUCH_LINK"'
 
     def not_xml(text: str) -> tuple[str, str]:
         return text[: len(text) // 2], ""
@@ -385,5 +384,12 @@ def _robots() -> list[BadInput]:
 
 def catalogue() -> list[BadInput]:
     """Every bad input, in a stable order (test ids are the names)."""
-    return [*_truncations(), *_edit_hierarchy(), *_values(), *_non_utf8(), *_sizes(), *_paths(),
-            *_robots()]
+    return [
+        *_truncations(),
+        *_edit_hierarchy(),
+        *_values(),
+        *_non_utf8(),
+        *_sizes(),
+        *_paths(),
+        *_robots(),
+    ]

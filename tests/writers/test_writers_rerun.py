@@ -100,7 +100,9 @@ def test_recording_has_robot_targets_plots_and_a_blueprint(
     assert recording.rows["/plots/joint_velocity/ratio"] == trajectory.sample_count
     assert recording.rows["/plots/step_duration/qp"] == trajectory.step_count
     for task, level in trajectory.task_levels.items():
-        entity = f"/plots/task_error/level_{level}/{task.replace('.', '/')}"
+        kind = "orientation" if task.endswith("orientation") else "position"
+        group = "posture" if task == "posture" else f"level_{level}_{kind}"
+        entity = f"/plots/task_error/{group}/{task.replace('.', '/')}"
         assert recording.rows[entity] == trajectory.step_count
     assert "LineStrips3D:strips" in recording.static["/paths/desired"]
     assert "Ellipsoids3D:centers" in recording.static["/obstacles"]

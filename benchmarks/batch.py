@@ -1,0 +1,86 @@
+"""Benchmark: ``retarget batch`` throughput with 1 and with 2 worker processes (target: ~2x).
+
+Run (from the repository root)::
+
+    /work/venv/bin/python benchmarks/batch.py                      # data/ onto g1
+    /work/venv/bin/python benchmarks/batch.py /path/to/library --robot g1 --repeats 2
+
+Each configuration converts the whole library into a fresh temporary folder (nothing skipped),
+through ``retarget.batch.run_batch`` exactly as the command does; the wall time includes starting
+the workers and loading the robot in each. Prints a Markdown table for ``benchmarks/results/``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from retarget.batch import run_batch
+from retarget.pipeline import RunOptions
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+
+
+def convert(library: Path, robot: str, jobs: int, formats: tuple[str, ...]) -> dict[str, float]:
+    """Convert the library once with ``jobs`` workers; wall time, frames and summed clip time."""
+    with tempfile.TemporaryDirectory(prefix="retarget-bench-") as out:
+        started = time.perf_counter()
+        summary = run_batch(
+            library, Path(out), RunOptions(robot=robot), formats=formats, jobs=jobs, progress=False
+        )
+        wall = time.perf_counter() - started
+    if not summary.all_succeeded:
+        failed = [o.clip for o in summary.outcomes if not o.succeeded]
+        raise SystemExit(f"benchmark clips failed: {failed}")
+    return {
+        "wall": wall,
+        "frames": float(summary.frames_converted),
+        "clip_seconds": sum(o.seconds or 0.0 for o in summary.outcomes),
+        "clips": float(len(summary.outcomes)),
+    }
+
+
+def main() -> None:
+    """Parse the arguments, run each configuration ``--repeats`` times, print the table."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("library", nargs="?", type=Path, default=DATA)
+    parser.add_argument("--robot", default="g1")
+    parser.add_argument("--format", default="csv,mcap,rrd")
+    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--jobs", default="1,2", help="comma-separated worker counts")
+    args = parser.parse_args()
+    formats = tuple(args.format.split(","))
+    runs: dict[int, list[dict[str, float]]] = {}
+    for _ in range(args.repeats):  # interleaved, so load from others hits both alike
+        for jobs in (int(j) for j in args.jobs.split(",")):
+            runs.setdefault(jobs, []).append(convert(args.library, args.robot, jobs, formats))
+    base = min(r["wall"] for r in runs[min(runs)])
+    first = runs[min(runs)][0]
+    print(f"library: {args.library} ({first['clips']:.0f} clips, {first['frames']:.0f} frames)")
+    print(f"robot: {args.robot}, formats: {','.join(formats)}, repeats: {args.repeats}")
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}, load average {os.getloadavg()[0]:.2f}"
+    )
+    print()
+    print("| jobs | wall [s] (best; all) | frames/s (best) | speed-up | sum of clip times [s] |")
+    print("|---|---|---|---|---|")
+    for jobs, results in sorted(runs.items()):
+        walls = [r["wall"] for r in results]
+        best = min(walls)
+        fps = results[0]["frames"] / best
+        clip_time = statistics.median(r["clip_seconds"] for r in results)
+        listed = ", ".join(f"{w:.1f}" for w in walls)
+        print(
+            f"| {jobs} | {best:.1f} ({listed}) | {fps:,.0f} | {base / best:.2f}x | "
+            f"{clip_time:.1f} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
