@@ -54,6 +54,9 @@ def run_batch(
     process killed) is recorded with its error and the others go on. At the end
     ``output_dir/batch.json`` and ``output_dir/batch.csv`` list every clip.
 
+    The local workers are started with ``spawn``: a script that calls this function must do so
+    under ``if __name__ == "__main__":`` (as for any ``multiprocessing`` program).
+
     Args:
         mocap_dir: the library's root folder (searched recursively).
         output_dir: where the outputs go (created if missing).

@@ -75,6 +75,8 @@ class SolverSettings:
         corrective_extends_time: without a control period, let the corrective solve use the velocity
             it needs and lengthen the step accordingly (instead of the fixed headroom), so level 1 is
             met even where one linearised step falls far short.
+        midpoint_correction: (with ``corrective_extends_time``) also correct level 1 at every step's
+            midpoint, so the output grid can follow a quadratic through it (``StepResult.midpoint``).
         corrective_tolerance: level-1 error [m or rad] below which no (further) corrective solve runs.
         max_joint_step: trust region: no joint moves more than this in one step [rad] (None: no
             bound). Keeps every step inside the region where the linearisation holds, so an arm near
@@ -107,6 +109,7 @@ class SolverSettings:
     corrective_iterations: int = 1
     corrective_tolerance: float = 1e-9
     corrective_extends_time: bool = False
+    midpoint_correction: bool = False
     feedback: Literal["T", "epsilon"] = "T"
     max_joint_step: float | None = None
 
@@ -168,6 +171,8 @@ class StepResult:
             [m or rad].
         solve_time: wall time of the QP solves [s].
         qp_count: number of QPs solved.
+        midpoint: tangent from the start to the corrected midpoint of the step (None: the straight
+            midpoint ``increment / 2``).
     """
 
     increment: FloatArray
@@ -178,6 +183,7 @@ class StepResult:
     errors: dict[str, float]
     solve_time: float
     qp_count: int
+    midpoint: FloatArray | None = None
 
 
 @dataclass
@@ -312,12 +318,37 @@ class PrioritizedIK:
                     break
                 applied = applied + correction
                 qp_count += 1
+            midpoint = None
+            if extend and self.settings.midpoint_correction:
+                midpoint = self._midpoint(q, applied)
+                qp_count += 1
             if extend:
                 # the step takes the time its corrected increment needs at the velocity limits
-                needed = np.abs(applied[self._v_index]) / self.model.limits.velocity
+                a = applied[self._v_index]
+                if midpoint is None:
+                    peak = np.abs(a)
+                else:  # quadratic through the midpoint: speed extremes at the step ends
+                    m = midpoint[self._v_index]
+                    peak = np.maximum(np.abs(4.0 * m - a), np.abs(3.0 * a - 4.0 * m))
+                needed = peak / self.model.limits.velocity
                 duration = max(duration, float(needed.max()) if needed.size else duration)
+            solve_time = time.perf_counter() - start
+            return StepResult(
+                applied, T, duration, ticks, fallback, errors, solve_time, qp_count, midpoint
+            )
         solve_time = time.perf_counter() - start
         return StepResult(applied, T, duration, ticks, fallback, errors, solve_time, qp_count)
+
+    def _midpoint(self, q: FloatArray, applied: FloatArray) -> FloatArray:
+        """Tangent from ``q`` to the step's midpoint with level 1 met at the half-way targets.
+
+        The straight line ``q ⊕ τΔq`` between two exact step ends bends away from a foot that stands
+        still while the body moves (the second-order chord error, ~0.1-0.6 mm per step at 30 fps);
+        the output grid then follows a quadratic through this corrected midpoint instead.
+        """
+        half = 0.5 * applied
+        delta = self.correct(q, half, None, fraction=0.5)
+        return half if delta is None else half + delta
 
     # ------------------------------------------------------------------ building blocks
     def _layout(self, tasks: Sequence[Task]) -> _Layout:
@@ -363,10 +394,12 @@ class PrioritizedIK:
         errors: dict[str, float] | None,
         *,
         to_next: bool = False,
+        fraction: float | None = None,
     ) -> _Level:
         """Stack a level's rows at the current model state.
 
-        With ``to_next`` the error is the whole remaining error to sample ``k + 1`` (corrective solve).
+        With ``to_next`` the error is the whole remaining error to sample ``k + 1`` (corrective solve);
+        with ``fraction`` to the target interpolated at ``k + τ`` (midpoint correction).
         """
         model = self.model
         nv = model.nv
@@ -377,9 +410,12 @@ class PrioritizedIK:
         for task, off in zip(lay.tasks, lay.offsets, strict=True):
             d = task.dim
             J[off : off + d] = task.compute_jacobian(model)
-            e[off : off + d] = (
-                task.compute_error_to_next(model) if to_next else task.compute_error(model)
-            )
+            if fraction is not None:
+                e[off : off + d] = task.compute_error_to_fraction(model, fraction)
+            elif to_next:
+                e[off : off + d] = task.compute_error_to_next(model)
+            else:
+                e[off : off + d] = task.compute_error(model)
             r[off : off + d] = task.path_increment()
         if errors is not None and lay.size:
             if lay.group_starts.size:
@@ -580,6 +616,7 @@ class PrioritizedIK:
         duration: float | None,
         *,
         include_soft: bool = False,
+        fraction: float = 1.0,
     ) -> FloatArray | None:
         """The corrective solve: remove the remaining level-1 error at the same instant.
 
@@ -598,7 +635,7 @@ class PrioritizedIK:
         q_next = model.integrate(q, applied)
         model.update(q_next)
         nv = model.nv
-        l1 = self._stack(self.level1, self.inequalities, None, to_next=True)
+        l1 = self._stack(self.level1, self.inequalities, None, fraction=fraction)
         assert l1.error is not None
         if not include_soft and float(np.abs(l1.error).max()) < s.corrective_tolerance:
             return None
@@ -607,7 +644,7 @@ class PrioritizedIK:
         if include_soft and self.level2:
             for posture in self._postures:
                 posture.observe(q_next)
-            l2 = self._stack(self.level2, (), None, to_next=True)
+            l2 = self._stack(self.level2, (), None, fraction=fraction)
             assert l2.error is not None
             WJ = (s.slack_weight * l2.weights)[:, None] * l2.J
             H += l2.J.T @ WJ

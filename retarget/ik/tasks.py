@@ -73,6 +73,10 @@ class Task(ABC):
         """``x_d(k+1) ⊖ x(q)``: the whole remaining error to the next sample, (dim,)."""
         return self.compute_error(model) + self.path_increment()
 
+    def compute_error_to_fraction(self, model: KinematicModel, fraction: float) -> FloatArray:
+        """``x_d(k + τ) ⊖ x(q)`` with the target interpolated along its increment, (dim,)."""
+        return self.compute_error(model) + fraction * self.path_increment()
+
     def error_norms(self, error: FloatArray) -> dict[str, float]:
         """Error norm(s) for reporting, from a ``compute_error`` result [m or rad]."""
         return {self.name: float(np.linalg.norm(error))}
@@ -205,6 +209,17 @@ class FrameTask(Task):
 
     def compute_error_to_next(self, model: KinematicModel) -> FloatArray:
         e = self.full_error(model, to_next=True)
+        return e if self._all_rows else e[self.rows]
+
+    def compute_error_to_fraction(self, model: KinematicModel, fraction: float) -> FloatArray:
+        pose = model.frame_pose(self.frame_id)
+        e = np.empty(6)
+        e[:3] = self._p_now + fraction * (self._p_next - self._p_now) - pose.translation
+        if self.has_orientation:
+            R_d = pin.exp3(fraction * self._increment[3:]) @ self._R_now
+            e[3:] = pin.log3(R_d @ pose.rotation.T)
+        else:
+            e[3:] = 0.0
         return e if self._all_rows else e[self.rows]
 
     def compute_jacobian(self, model: KinematicModel) -> FloatArray:

@@ -98,6 +98,7 @@ def resample_to_grid(
     configurations: FloatArray,
     step_durations: FloatArray,
     control_period: float,
+    midpoints: FloatArray | None = None,
 ) -> GridSamples:
     """Sample the piecewise-linear motion through the step ends at ``k T_s``.
 
@@ -106,6 +107,8 @@ def resample_to_grid(
         configurations: (S + 1, nq) configuration at every step boundary.
         step_durations: (S,) continuous step durations ``T`` [s].
         control_period: ``T_s`` [s].
+        midpoints: (S, nv) tangent from each step's start to its midpoint: the motion within a step
+            is then the quadratic ``L(τ) = 4τ(1−τ) m + τ(2τ−1) Δq`` through it (None: straight).
 
     Returns:
         As :func:`expand_to_grid`; the last row is the final configuration, at the first grid time at
@@ -122,7 +125,15 @@ def resample_to_grid(
     frac = np.clip((times - knots[step]) / np.maximum(durations[step], 1e-300), 0.0, 1.0)
     theta = configurations[:, model.joint_q_index]
     dtheta = np.diff(theta, axis=0)
-    joints = theta[step] + frac[:, None] * dtheta[step]
+    if midpoints is None:
+        shape_full, shape_mid = frac, np.zeros_like(frac)
+    else:
+        shape_full, shape_mid = frac * (2.0 * frac - 1.0), 4.0 * frac * (1.0 - frac)
+    joints = theta[step] + shape_full[:, None] * dtheta[step]
+    if midpoints is not None:
+        joints += shape_mid[:, None] * midpoints[step][:, model.joint_v_index]
+        # the bulge through a corrected midpoint is tiny; never let it cross a limit
+        joints = np.clip(joints, model.limits.lower, model.limits.upper)
     joints[-1] = theta[-1]
     velocities = np.zeros_like(joints)
     if K > 1:
@@ -134,7 +145,10 @@ def resample_to_grid(
         twists = np.stack(
             [model.difference(configurations[s], configurations[s + 1])[:6] for s in range(S)]
         )
-        bp, bR = integrate_base_batch(p[step], R[step], frac[:, None] * twists[step])
+        base_twist = shape_full[:, None] * twists[step]
+        if midpoints is not None:
+            base_twist = base_twist + shape_mid[:, None] * midpoints[step][:, :6]
+        bp, bR = integrate_base_batch(p[step], R[step], base_twist)
         bp[-1] = p[-1]
         bR[-1] = R[-1]
         base_p, base_q = bp, matrix_to_quaternion(bR)
@@ -169,7 +183,11 @@ def to_trajectory(
         if control_period is None:
             raise ValueError("resampling needs a control period")
         times, base_p, base_q, joints, velocities = resample_to_grid(
-            model, solution.configurations, solution.step_durations, control_period
+            model,
+            solution.configurations,
+            solution.step_durations,
+            control_period,
+            midpoints=solution.midpoints,
         )
         Ts = control_period
     elif control_period is None:

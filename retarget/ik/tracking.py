@@ -27,6 +27,7 @@ class PathSolution:
         task_errors: error name -> (S,) error at the end of each step (vs sample ``k + 1``) [m, rad].
         solve_times: (S,) QP wall time per step [s].
         qp_counts: (S,) QPs per step.
+        midpoints: (S, nv) tangent from each step's start to its corrected midpoint (None: straight).
     """
 
     configurations: FloatArray
@@ -38,6 +39,7 @@ class PathSolution:
     task_errors: dict[str, FloatArray]
     solve_times: FloatArray
     qp_counts: npt.NDArray[np.int64]
+    midpoints: FloatArray | None = None
 
     @property
     def step_count(self) -> int:
@@ -87,6 +89,8 @@ def track_path(
     fallback = np.zeros(S, dtype=bool)
     solve_times = np.empty(S)
     qp_counts = np.empty(S, dtype=np.int64)
+    midpoints = np.empty((S, model.nv))
+    has_midpoints = False
     names: list[str] = []
     solver_names = [set(solver.task_levels()) for solver in solvers]
     for solver in solvers:
@@ -112,6 +116,11 @@ def track_path(
         fallback[k] = res.fallback
         solve_times[k] = res.solve_time
         qp_counts[k] = res.qp_count
+        if res.midpoint is not None:
+            midpoints[k] = res.midpoint
+            has_midpoints = True
+        else:
+            midpoints[k] = 0.5 * res.increment
         if progress is not None and (k + 1) % 64 == 0:
             progress(k + 1)
     if S:
@@ -135,4 +144,5 @@ def track_path(
         task_errors=errors,
         solve_times=solve_times,
         qp_counts=qp_counts,
+        midpoints=midpoints if has_midpoints else None,
     )
