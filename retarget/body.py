@@ -61,6 +61,8 @@ class RobotBodyDimensions:
             (front-left, front-right, back-right, back-left); swing targets keep the lowest corner
             above the ground. Empty when unknown: then a point ``ankle_height`` under the foot
             frame and the two ends of a ``foot_length`` sole stand in.
+        fixed_foot_width: the legs have fewer than 6 joints (no ankle roll, e.g. H1): a foot can
+            only be flat on the ground at its hip's lateral offset, so foot targets are placed there.
     """
 
     rest_transforms: dict[str, FloatArray]
@@ -70,6 +72,7 @@ class RobotBodyDimensions:
     ankle_height: dict[str, float]
     foot_length: float = 0.2
     sole_corners: dict[str, FloatArray] = field(default_factory=dict)
+    fixed_foot_width: bool = False
 
 
 @dataclass(frozen=True)

@@ -141,7 +141,7 @@ def solver_settings(
         # (retarget.ik.timing.resample_to_grid), so no eq. 11 stretch can push past a limit
         control_period=None,
         corrective_solve=True,
-        corrective_iterations=3,
+        corrective_iterations=6,
         corrective_tolerance=1e-6,
         corrective_extends_time=True,
         midpoint_correction=True,

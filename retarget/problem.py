@@ -123,7 +123,7 @@ SOLE_INFLUENCE = 0.15
 SOLE_SECURITY = -0.0001
 SOLE_DAMPING = 0.5
 #: Weight of a swing foot's orientation (soft) [-].
-SWING_ORIENTATION_WEIGHT = 0.1
+SWING_ORIENTATION_WEIGHT = 1.0
 #: Weight of a foot's position while both feet are off the ground (soft) [-].
 FLIGHT_POSITION_WEIGHT = 100.0
 #: Whether the feet positions are soft in flight (both feet off the ground).

@@ -141,6 +141,26 @@ def compute_targets(
     return targets_from_calibration(motion, robot, calibration, settings)
 
 
+def _at_hip_width(
+    feet: FloatArray,
+    motion: Motion,
+    leg_scale: float,
+    heading: FloatArray,
+    lateral: float,
+) -> FloatArray:
+    """Feet moved sideways (in the pelvis heading) to ``lateral`` of the scaled hip centre.
+
+    For legs without ankle roll: a flat foot can only stand at its hip's lateral offset.
+    """
+    centre = 0.5 * (motion.positions(body.LEFT_HIP) + motion.positions(body.RIGHT_HIP))
+    left_axis = heading[:, :, 1]  # the heading frame's +Y in the world, (N, 3)
+    relative = feet[:, :2] - leg_scale * centre[:, :2]
+    offset = np.einsum("ij,ij->i", relative, left_axis[:, :2])
+    out = feet.copy()
+    out[:, :2] += (lateral - offset)[:, None] * left_axis[:, :2]
+    return out
+
+
 def targets_from_calibration(
     motion: Motion,
     robot: RobotBodyDimensions,
@@ -191,6 +211,8 @@ def targets_from_calibration(
         free = np.empty_like(ankle)
         free[:, :2] = leg_scale * ankle[:, :2]
         free += _rotate(pelvis_heading, np.array([0.0, side_sign * lateral_correction, 0.0]))
+        if robot.fixed_foot_width:
+            free = _at_hip_width(free, motion, leg_scale, pelvis_heading, side_sign * robot_half_width)
         free[:, 2] = ankle_height + leg_scale * (ankle[:, 2] - ankle_ground)
         track = foot_track(
             free,

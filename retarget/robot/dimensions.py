@@ -129,4 +129,16 @@ def measure_body_dimensions(
         ankle_height={foot: -float(rest[foot][2, :3] @ soles[foot].offset) for foot in FEET},
         foot_length=float(np.mean([soles[f].length for f in FEET])),
         sole_corners={foot: soles[foot].corners() for foot in FEET},
+        fixed_foot_width=min(_leg_joint_count(model, frames[foot]) for foot in FEET) < 6,
     )
+
+
+def _leg_joint_count(model: KinematicModel, foot_frame: str) -> int:
+    """Actuated joints between the root and a foot frame."""
+    joint = int(model.model.frames[model.frame_id(foot_frame)].parentJoint)
+    count = 0
+    first_actuated = 2 if model.floating_base else 1
+    while joint >= first_actuated:
+        count += 1
+        joint = int(model.model.parents[joint])
+    return count
