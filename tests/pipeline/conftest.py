@@ -1,34 +1,11 @@
-"""Real clips retargeted once per session (short selections keep the suite fast)."""
+"""Session fixtures of the pipeline tests (helpers live in ``pipeline_cases``)."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
+from pipeline_cases import WALK, retargeted
 
-from retarget.mocap.motion import load_motion
-from retarget.pipeline import RetargetResult, RunOptions, retarget_motion
-from retarget.robot import load_robot
-
-ROOT = Path(__file__).resolve().parents[2]
-DATA = ROOT / "data"
-WALK = DATA / "bandai_namco" / "dataset-2" / "dataset-2_walk_normal_001.bvh"
-LAFAN = DATA / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
-RUN = DATA / "bandai_namco" / "dataset-2" / "dataset-2_run_normal_001.bvh"
-
-_cache: dict[tuple[str, str, float, int], RetargetResult] = {}
-
-
-def retargeted(clip: Path, robot: str, velocity_scale: float = 1.0, end: int = 150) -> RetargetResult:
-    """Retarget the first ``end`` frames of ``clip`` onto ``robot`` (cached for the session)."""
-    key = (str(clip), robot, velocity_scale, end)
-    if key not in _cache:
-        motion = load_motion(clip, end=end)
-        loaded = load_robot(robot, velocity_scale=velocity_scale)
-        _cache[key] = retarget_motion(
-            motion, loaded, RunOptions(robot=robot, velocity_scale=velocity_scale)
-        )
-    return _cache[key]
+from retarget.pipeline import RetargetResult
 
 
 @pytest.fixture(scope="session")

@@ -116,16 +116,21 @@ def test_worker_killed_mid_clip_fails_that_clip_then_resume_converts_it(tmp_path
 def test_sigterm_then_the_same_command_resumes(tmp_path: Path) -> None:
     library, out = tmp_path / "lib", tmp_path / "out"
     truncated(RUN_CLIP, library / "a_short.bvh", 20)
-    truncated(LAFAN1_CLIP, library / "b_long.bvh", LONG_FRAMES)
+    done = start_batch(library, out)
+    assert done.wait(timeout=120) == 0
+    short_csv = (out / "a_short.csv").stat().st_mtime_ns
+    truncated(LAFAN1_CLIP, library / "b_long.bvh", LONG_FRAMES)  # added to the library
     process = start_batch(library, out)
-    wait_until((out / "a_short.report.json").exists, process, "the short clip was done")
-    time.sleep(1.0)  # the long clip is in flight
+    wait_until(lambda: bool(workers_of(process.pid)), process, "a worker started")
+    time.sleep(3.0)  # the long clip is being solved
     process.send_signal(signal.SIGTERM)
     _, stderr = process.communicate(timeout=60)
     assert process.returncode == 128 + signal.SIGTERM, stderr
+    assert "Traceback" not in stderr
     assert not partials(out) and not (out / "b_long.csv").exists()
-    assert rows(out)["b_long.bvh"]["status"] == "interrupted"
-    short_csv = (out / "a_short.csv").stat().st_mtime_ns
+    stopped = rows(out)
+    assert stopped["b_long.bvh"]["status"] == "interrupted"
+    assert stopped["a_short.bvh"]["status"] == "skipped"
 
     again = start_batch(library, out)
     _, stderr = again.communicate(timeout=120)
