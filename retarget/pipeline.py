@@ -144,6 +144,7 @@ def solver_settings(
         corrective_iterations=6,
         corrective_tolerance=1e-6,
         corrective_extends_time=True,
+        corrective_converged_step=1e-3,
         midpoint_correction=True,
         feedback="epsilon",
         max_joint_step=MAX_JOINT_STEP,

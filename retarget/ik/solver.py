@@ -75,6 +75,8 @@ class SolverSettings:
         corrective_extends_time: without a control period, let the corrective solve use the velocity
             it needs and lengthen the step accordingly (instead of the fixed headroom), so level 1 is
             met even where one linearised step falls far short.
+        corrective_converged_step: stop the corrective iterations after a correction whose largest
+            entry is below this [rad or m] (0: always check the remaining error).
         midpoint_correction: (with ``corrective_extends_time``) also correct level 1 at every step's
             midpoint, so the output grid can follow a quadratic through it (``StepResult.midpoint``).
         corrective_tolerance: level-1 error [m or rad] below which no (further) corrective solve runs.
@@ -109,6 +111,7 @@ class SolverSettings:
     corrective_iterations: int = 1
     corrective_tolerance: float = 1e-9
     corrective_extends_time: bool = False
+    corrective_converged_step: float = 0.0
     midpoint_correction: bool = False
     feedback: Literal["T", "epsilon"] = "T"
     max_joint_step: float | None = None
@@ -318,6 +321,10 @@ class PrioritizedIK:
                     break
                 applied = applied + correction
                 qp_count += 1
+                # Newton converges quadratically: after a correction this small the remainder is
+                # far below the tolerance, and checking it would cost another FK pass
+                if float(np.abs(correction).max()) < self.settings.corrective_converged_step:
+                    break
             midpoint = None
             if extend and self.settings.midpoint_correction:
                 midpoint = self._midpoint(q, applied)
@@ -639,9 +646,10 @@ class PrioritizedIK:
         assert l1.error is not None
         if not include_soft and float(np.abs(l1.error).max()) < s.corrective_tolerance:
             return None
-        H = np.diag(self._Q)
+        H = np.diag(self._Q) if include_soft else None
         f = np.zeros(nv)
         if include_soft and self.level2:
+            assert H is not None
             for posture in self._postures:
                 posture.observe(q_next)
             l2 = self._stack(self.level2, (), None, fraction=fraction)
@@ -695,6 +703,7 @@ class PrioritizedIK:
         C = np.vstack([l1.J, l1.A])
         lower = np.concatenate([l1.error, np.full(l1.A.shape[0], -_INF)])
         upper = np.concatenate([l1.error, ineq_upper])
+        H = np.diag(self._Q) if H is None else H
         sol = qp.solve(qp.QPProblem(H, f, C, lower, upper, x_lower, x_upper), s.qp_solver)
         return sol.x if sol.found else None
 
