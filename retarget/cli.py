@@ -80,7 +80,9 @@ def _run_options(func: F) -> F:
             show_default=True,
             help="decoupled: eq. (7), T free; conventional: eq. (6), fixed T.",
         ),
-        click.option("--solver", "qp_solver", default="daqp", show_default=True, help="QP backend."),
+        click.option(
+            "--solver", "qp_solver", default="daqp", show_default=True, help="QP backend."
+        ),
         click.option(
             "--control-period",
             type=float,
@@ -143,8 +145,15 @@ def _run_options(func: F) -> F:
 )
 @click.option("--quiet", is_flag=True, help="No progress bar or summary.")
 @_user_errors
-def run(clip: Path, output_dir: Path | None, quiet: bool, start: str | None, end: str | None,
-        formats: str, **options: Any) -> None:
+def run(
+    clip: Path,
+    output_dir: Path | None,
+    quiet: bool,
+    start: str | None,
+    end: str | None,
+    formats: str,
+    **options: Any,
+) -> None:
     """Retarget one BVH CLIP onto a robot and write CSV, MCAP, rerun recording and report."""
     from retarget.pipeline import RunOptions, run_clip
 
@@ -159,22 +168,38 @@ def run(clip: Path, output_dir: Path | None, quiet: bool, start: str | None, end
 @click.argument("mocap_dir", type=click.Path(path_type=Path))
 @_run_options
 @click.option(
-    "-o", "--output", "output_dir", type=click.Path(path_type=Path), required=True,
+    "-o",
+    "--output",
+    "output_dir",
+    type=click.Path(path_type=Path),
+    required=True,
     help="Output directory (mirrors the input folder layout).",
 )
 @click.option("-j", "--jobs", type=int, default=None, help="Worker processes (default: all cores).")
 @click.option("--engine", type=click.Choice(["local", "ray"]), default="local", show_default=True)
 @click.option("--address", default=None, help="Ray cluster address (with --engine ray).")
 @_user_errors
-def batch(mocap_dir: Path, output_dir: Path, jobs: int | None, engine: str, address: str | None,
-          formats: str, **options: Any) -> None:
+def batch(
+    mocap_dir: Path,
+    output_dir: Path,
+    jobs: int | None,
+    engine: str,
+    address: str | None,
+    formats: str,
+    **options: Any,
+) -> None:
     """Retarget every clip under MOCAP_DIR (resumable; exit 1 if some clips failed)."""
     from retarget.batch import run_batch
     from retarget.pipeline import RunOptions
 
     opts = RunOptions.from_cli(start=None, end=None, **options)
     summary = run_batch(
-        mocap_dir, output_dir, opts, formats=_formats(formats), jobs=jobs, engine=engine,
+        mocap_dir,
+        output_dir,
+        opts,
+        formats=_formats(formats),
+        jobs=jobs,
+        engine=engine,
         address=address,
     )
     click.echo(summary.text)
@@ -212,7 +237,11 @@ def robots() -> None:
 
 @main.command()
 @click.option(
-    "-o", "--output", "output_dir", type=click.Path(path_type=Path), default=Path("paper-out"),
+    "-o",
+    "--output",
+    "output_dir",
+    type=click.Path(path_type=Path),
+    default=Path("paper-out"),
     show_default=True,
 )
 @_user_errors

@@ -85,7 +85,9 @@ class RunOptions:
         ):
             raise ConfigurationError(f"--deviation-cost must be > 0, got {self.deviation_cost}")
         if self.method not in ("decoupled", "conventional"):
-            raise ConfigurationError(f"--method must be decoupled or conventional, got {self.method}")
+            raise ConfigurationError(
+                f"--method must be decoupled or conventional, got {self.method}"
+            )
 
     @classmethod
     def from_cli(cls, *, start: str | None, end: str | None, **options: Any) -> RunOptions:
@@ -281,7 +283,14 @@ def retarget_motion(
     quality = evaluate_trajectory(robot, trajectory, contacts=None)
     timings["quality"] = time.perf_counter() - t2
     report = build_report(
-        motion, robot, targets, trajectory, solution, quality, options, timings,
+        motion,
+        robot,
+        targets,
+        trajectory,
+        solution,
+        quality,
+        options,
+        timings,
         step_min_durations=problem.step_min_durations,
     )
     return RetargetResult(trajectory, targets, quality, report, timings)
@@ -356,9 +365,9 @@ def build_report(
         "time_dilation": trajectory.duration / duration_in if duration_in > 0 else 1.0,
         "max_step_dilation": float(step_dilation.max()) if step_dilation.size else 1.0,
         "slowed_steps": int(np.count_nonzero(step_dilation > 1.001)),
-        "slowed_frames": sorted(
-            {int(f) for f in trajectory.step_frames[step_dilation > 1.001]}
-        )[:1000],
+        "slowed_frames": sorted({int(f) for f in trajectory.step_frames[step_dilation > 1.001]})[
+            :1000
+        ],
         "leg_scale": targets.leg_scale,
         "arm_scale": targets.arm_scale,
         "convention": getattr(motion, "convention", ""),
@@ -399,8 +408,7 @@ def format_summary(report: dict[str, Any]) -> str:
         f"{q['velocity_violations']} velocity (max speed/limit {q['worst_velocity_ratio']:.3f}). "
         f"Level-1 fallbacks: {report['level1_fallback_steps']}. Foot skating "
         f"{q['foot_skating_mean']:.2f} mm/s mean, ground penetration "
-        f"{q['ground_penetration'] * 1e3:.2f} mm. "
-        + (f"{fps:,.0f} frames/s." if fps else "")
+        f"{q['ground_penetration'] * 1e3:.2f} mm. " + (f"{fps:,.0f} frames/s." if fps else "")
     )
 
 

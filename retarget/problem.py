@@ -84,10 +84,11 @@ class RetargetingProblem:
 
     A foot's pose is hard (level 1, 6-D) on every step that touches a contact frame; during a swing
     its position stays hard and its orientation becomes soft (the ``<foot>_swing`` task), so a swing
-    foot pitched beyond the robot's ankle range cannot make level 1 infeasible. In flight (both feet
-    off the ground: runs, jumps) nothing anchors the robot and the feet positions are soft too. The soles' corners are
-    kept above the ground by velocity dampers (hard). ``modes`` holds one task set per contact state
-    ``(left in contact, right in contact)``, indexed ``2·left + right``.
+    foot pitched beyond the robot's ankle range cannot make level 1 infeasible (with
+    ``SOFT_FEET_IN_FLIGHT`` the feet positions are soft too while both feet are off the ground). A
+    swinging foot's sole corners are kept above the ground by hard geometric constraints. ``modes``
+    holds one task set per contact state ``(left in contact, right in contact)``, indexed
+    ``2·left + right``.
 
     Attributes:
         level1: hard tasks of the all-contact mode (both feet 6-D).
@@ -174,20 +175,20 @@ def build_problem(
         )
         frame_tasks += [feet_full[foot], feet_position[foot], feet_swing[foot], feet_flight[foot]]
         if sole_corners and foot in sole_corners:
-            dampers[foot] = (
-                FramePointHeightDamper(
-                    f"{foot}_sole",
-                    model,
-                    frames[foot],
-                    points=sole_corners[foot],
-                    influence_distance=SOLE_INFLUENCE,
-                    security_distance=SOLE_SECURITY,
-                    damping=SOLE_DAMPING,
-                    geometric=True,
-                )
+            dampers[foot] = FramePointHeightDamper(
+                f"{foot}_sole",
+                model,
+                frames[foot],
+                points=sole_corners[foot],
+                influence_distance=SOLE_INFLUENCE,
+                security_distance=SOLE_SECURITY,
+                damping=SOLE_DAMPING,
+                geometric=True,
             )
     if PELVIS in targets.positions and PELVIS in frames:
-        task = FrameTask(PELVIS, model, frames[PELVIS], gain=SOFT_GAIN, weight=weights.get("pelvis", 1.0))
+        task = FrameTask(
+            PELVIS, model, frames[PELVIS], gain=SOFT_GAIN, weight=weights.get("pelvis", 1.0)
+        )
         level2.append(task)
         frame_tasks.append(task)
     hand_orientation = float(weights.get("hand_orientation", DEFAULT_HAND_ORIENTATION))
@@ -215,7 +216,11 @@ def build_problem(
     if posture_weight > 0.0:
         level2.append(
             PostureTask(
-                "posture", model, reference_joint_positions, gain=POSTURE_GAIN, weight=posture_weight
+                "posture",
+                model,
+                reference_joint_positions,
+                gain=POSTURE_GAIN,
+                weight=posture_weight,
             )
         )
 
@@ -232,16 +237,16 @@ def build_problem(
         step_frame_start
     ]
     refined = {
-        name: _refine(positions[name], rotations[name], increments[name], step_frame_start, fraction)
+        name: _refine(
+            positions[name], rotations[name], increments[name], step_frame_start, fraction
+        )
         for name in positions
     }
     step_increments = {
         name: increments[name][step_frame_start] / substeps[step_frame_start][:, None]
         for name in positions
     }
-    bound = [
-        (t, *refined[body_of[id(t)]], step_increments[body_of[id(t)]]) for t in frame_tasks
-    ]
+    bound = [(t, *refined[body_of[id(t)]], step_increments[body_of[id(t)]]) for t in frame_tasks]
 
     def set_targets(step: int) -> None:
         for task, p, R, inc in bound:

@@ -60,7 +60,9 @@ class LinearInequality(InequalityConstraint):
         A = np.atleast_2d(np.asarray(A, dtype=float))
         b = np.atleast_1d(np.asarray(b, dtype=float))
         if A.shape[0] != b.shape[0]:
-            raise ConfigurationError(f"constraint '{name}': A has {A.shape[0]} rows, b {b.shape[0]}")
+            raise ConfigurationError(
+                f"constraint '{name}': A has {A.shape[0]} rows, b {b.shape[0]}"
+            )
         self._rows = Inequality(A, b)
 
     def compute(self, model: KinematicModel) -> Inequality:
@@ -143,8 +145,10 @@ class SegmentSphereDamper(InequalityConstraint):
         J1 = model.frame_jacobian(self.end_id)[:3]
         J_point = (1.0 - t) * J0 + t * J1
         J_d = normal @ J_point
-        bound = self.damping * (d - self.security_distance) / (
-            self.influence_distance - self.security_distance
+        bound = (
+            self.damping
+            * (d - self.security_distance)
+            / (self.influence_distance - self.security_distance)
         )
         return Inequality(-J_d[None, :], np.array([bound]))
 
@@ -190,7 +194,9 @@ class FramePointHeightDamper(InequalityConstraint):
             raise ConfigurationError(f"damper '{name}': damping ξ must be > 0, got {damping}")
         self.frame_id = model.frame_id(frame)
         self.geometric = geometric
-        self.points = np.zeros((1, 3)) if points is None else np.atleast_2d(np.asarray(points, float))
+        self.points = (
+            np.zeros((1, 3)) if points is None else np.atleast_2d(np.asarray(points, float))
+        )
         self.plane_height = float(plane_height)
         self.influence_distance = float(influence_distance)
         self.security_distance = float(security_distance)
@@ -220,7 +226,9 @@ class FramePointHeightDamper(InequalityConstraint):
         if self.geometric:
             gap = d[active] - self.security_distance
             return Inequality(-J_z, np.zeros_like(gap), gap)
-        bound = self.damping * (d[active] - self.security_distance) / (
-            self.influence_distance - self.security_distance
+        bound = (
+            self.damping
+            * (d[active] - self.security_distance)
+            / (self.influence_distance - self.security_distance)
         )
         return Inequality(-J_z, bound)

@@ -168,9 +168,15 @@ class KinematicModel:
                 limit is not positive.
         """
         j = len(self.joint_names)
-        for label, arr in (("lower", limits.lower), ("upper", limits.upper), ("velocity", limits.velocity)):
+        for label, arr in (
+            ("lower", limits.lower),
+            ("upper", limits.upper),
+            ("velocity", limits.velocity),
+        ):
             if np.shape(arr) != (j,):
-                raise ConfigurationError(f"{label} limits have shape {np.shape(arr)}, expected ({j},)")
+                raise ConfigurationError(
+                    f"{label} limits have shape {np.shape(arr)}, expected ({j},)"
+                )
         bad = np.flatnonzero(limits.lower > limits.upper)
         if bad.size:
             n = self.joint_names[int(bad[0])]

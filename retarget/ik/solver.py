@@ -124,7 +124,9 @@ class SolverSettings:
         if self.control_period is not None and not self.control_period > 0.0:
             raise ConfigurationError(f"control period T_s must be > 0 s, got {self.control_period}")
         if not self.min_step_duration > 0.0:
-            raise ConfigurationError(f"ε (min step duration) must be > 0 s, got {self.min_step_duration}")
+            raise ConfigurationError(
+                f"ε (min step duration) must be > 0 s, got {self.min_step_duration}"
+            )
         if not self.max_step_duration >= self.min_step_duration:
             raise ConfigurationError("max step duration must be >= min step duration")
         if not self.fixed_step_duration > 0.0:
@@ -302,7 +304,9 @@ class PrioritizedIK:
         qp_count = 1
         fallback = False
         if method == "decoupled":
-            epsilon = self.settings.min_step_duration if min_step_duration is None else min_step_duration
+            epsilon = (
+                self.settings.min_step_duration if min_step_duration is None else min_step_duration
+            )
             dq, T, fallback, extra = self._solve_decoupled(lvl1, lvl2, theta, epsilon)
             qp_count += extra
         elif method == "conventional":
@@ -424,10 +428,9 @@ class PrioritizedIK:
             else:
                 e[off : off + d] = task.compute_error(model)
             r[off : off + d] = task.path_increment()
-        if errors is not None and lay.size:
-            if lay.group_starts.size:
-                sq = np.add.reduceat(e * e, lay.group_starts)
-                errors.update(zip(lay.group_names, np.sqrt(sq).tolist(), strict=True))
+        if errors is not None and lay.size and lay.group_starts.size:
+            sq = np.add.reduceat(e * e, lay.group_starts)
+            errors.update(zip(lay.group_names, np.sqrt(sq).tolist(), strict=True))
         As, bs, cs = [], [], []
         for c in inequalities:
             rows = c.compute(model)
@@ -519,9 +522,7 @@ class PrioritizedIK:
             W1M = (s.level1_slack_weight * l1.weights)[:, None] * M1
             H[: nv + 1, : nv + 1] += M1.T @ W1M
             f[: nv + 1] -= W1M.T @ l1.increment
-        soft = _Level(
-            np.zeros((0, nv)), np.zeros(0), np.zeros(0), np.zeros(0), l1.A, l1.b, c=l1.c
-        )
+        soft = _Level(np.zeros((0, nv)), np.zeros(0), np.zeros(0), np.zeros(0), l1.A, l1.b, c=l1.c)
         rows, lower, upper = self._decoupled_rows(soft, l2, n, epsilon)
         sol = qp.solve(qp.QPProblem(H, f, rows, lower, upper, x_lower, x_upper), s.qp_solver)
         if sol.found and sol.x is not None:
@@ -731,9 +732,7 @@ class PrioritizedIK:
         C[:p1, :nv] = l1.A
         C[p1:, :nv] = l2.A
         C[:, nv:] = -np.eye(p1 + p2)
-        upper = np.concatenate([l1.b, l2.b]) * T + np.concatenate(
-            [_constant(l1), _constant(l2)]
-        )
+        upper = np.concatenate([l1.b, l2.b]) * T + np.concatenate([_constant(l1), _constant(l2)])
         lower = np.full(p1 + p2, -_INF)
         x_lower = np.full(n, -_INF)
         x_upper = np.full(n, _INF)

@@ -96,7 +96,9 @@ def _as_pose(target: FloatArray) -> tuple[FloatArray, FloatArray]:
         return arr.copy(), np.eye(3)
     if arr.shape == (3, 3):
         return np.zeros(3), arr.copy()
-    raise ConfigurationError(f"task target must be a 4x4 pose, a 3-vector or a 3x3 rotation: {arr.shape}")
+    raise ConfigurationError(
+        f"task target must be a 4x4 pose, a 3-vector or a 3x3 rotation: {arr.shape}"
+    )
 
 
 class FrameTask(Task):
@@ -149,7 +151,6 @@ class FrameTask(Task):
     @property
     def dim(self) -> int:
         return int(self.rows.size)
-
 
     def set_target(self, current: FloatArray, following: FloatArray | None = None) -> None:
         """Targets at sample ``k`` (``current``) and ``k + 1`` (``following``; None: stay).

@@ -76,12 +76,13 @@ def expand_to_grid(
         p = configurations[:, :3]
         R = quaternion_to_matrix(configurations[:, 3:7])
         # local twist of each step: pinocchio difference (log6 of M_s^-1 M_{s+1})
-        twists = np.stack(
-            [
-                model.difference(configurations[s], configurations[s + 1])[:6]
-                for s in range(S)
-            ]
-        ) if S else np.zeros((0, 6))
+        twists = (
+            np.stack(
+                [model.difference(configurations[s], configurations[s + 1])[:6] for s in range(S)]
+            )
+            if S
+            else np.zeros((0, 6))
+        )
         bp, bR = integrate_base_batch(
             p[step_of_row], R[step_of_row], frac[:, None] * twists[step_of_row]
         )

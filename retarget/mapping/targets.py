@@ -212,7 +212,9 @@ def targets_from_calibration(
         free[:, :2] = leg_scale * ankle[:, :2]
         free += _rotate(pelvis_heading, np.array([0.0, side_sign * lateral_correction, 0.0]))
         if robot.fixed_foot_width:
-            free = _at_hip_width(free, motion, leg_scale, pelvis_heading, side_sign * robot_half_width)
+            free = _at_hip_width(
+                free, motion, leg_scale, pelvis_heading, side_sign * robot_half_width
+            )
         free[:, 2] = ankle_height + leg_scale * (ankle[:, 2] - ankle_ground)
         track = foot_track(
             free,

@@ -6,17 +6,29 @@ link; this check turns each such file into one ``RobotModelError`` naming the fi
 
 from __future__ import annotations
 
+import math
 import xml.parsers.expat
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from retarget.errors import RobotModelError
 
+#: Joint types a URDF may declare.
+JOINT_TYPES = frozenset({"revolute", "continuous", "prismatic", "fixed", "floating", "planar"})
+#: Numeric attributes of a joint's sub-elements: element -> attribute -> number of values.
+_NUMBERS = {
+    "origin": {"xyz": 3, "rpy": 3},
+    "axis": {"xyz": 3},
+    "limit": {"lower": 1, "upper": 1, "velocity": 1, "effort": 1},
+}
+
 
 @dataclass
 class _Joint:
     name: str
     line: int
+    kind: str = ""
+    has_limit: bool = False
     parent: str | None = None
     child: str | None = None
     parent_line: int = 0
@@ -50,7 +62,12 @@ def _read_structure(path: Path, data: bytes) -> _Structure:
                 found.duplicate_links.append((name, line))
             found.links.setdefault(name, line)
         elif depth == 2 and tag == "joint":
-            found.joints.append(_Joint(attributes.get("name", ""), line))
+            found.joints.append(
+                _Joint(attributes.get("name", ""), line, attributes.get("type", ""))
+            )
+        elif depth == 3 and tag in _NUMBERS and found.joints:
+            found.joints[-1].has_limit |= tag == "limit"
+            _check_numbers(path, found.joints[-1].name, tag, attributes, line)
         elif depth == 3 and tag in ("parent", "child") and found.joints:
             joint = found.joints[-1]
             if tag == "parent":
@@ -72,6 +89,24 @@ def _read_structure(path: Path, data: bytes) -> _Structure:
             path, f"URDF does not parse as XML: {message}", error.lineno
         ) from None
     return found
+
+
+def _check_numbers(path: Path, joint: str, tag: str, attributes: dict[str, str], line: int) -> None:
+    for name, count in _NUMBERS[tag].items():
+        if name not in attributes:
+            continue
+        words = attributes[name].split()
+        try:
+            values = [float(w) for w in words]
+        except ValueError:
+            values = []
+        if len(values) != count or not all(math.isfinite(v) for v in values):
+            raise RobotModelError(
+                path,
+                f"joint '{joint}': <{tag} {name}=\"{attributes[name][:40]}\"> must be {count} "
+                "finite number" + ("s" if count > 1 else ""),
+                line,
+            )
 
 
 def _listed(names: list[str], most: int = 20) -> str:
@@ -107,6 +142,17 @@ def check_urdf_tree(path: Path) -> None:
         raise RobotModelError(path, f"link '{name}' is defined twice", line)
     parent_of: dict[str, _Joint] = {}
     for joint in found.joints:
+        if joint.kind not in JOINT_TYPES:
+            raise RobotModelError(
+                path,
+                f"joint '{joint.name}' has type '{joint.kind}'; expected one of "
+                f"{', '.join(sorted(JOINT_TYPES))}",
+                joint.line,
+            )
+        if joint.kind in ("revolute", "prismatic") and not joint.has_limit:
+            raise RobotModelError(
+                path, f"{joint.kind} joint '{joint.name}' needs a <limit> element", joint.line
+            )
         for role, link, line in (
             ("parent", joint.parent, joint.parent_line),
             ("child", joint.child, joint.child_line),

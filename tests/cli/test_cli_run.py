@@ -32,7 +32,16 @@ def test_run_writes_csv_report_mcap_rrd(tmp_path: Path) -> None:
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == sorted(f"{stem}.{ext}" for ext in ("csv", "mcap", "rrd", "report.json"))
     header, data = read_csv(tmp_path / f"{stem}.csv")
-    assert header[:8] == ["time", "base_x", "base_y", "base_z", "base_qx", "base_qy", "base_qz", "base_qw"]
+    assert header[:8] == [
+        "time",
+        "base_x",
+        "base_y",
+        "base_z",
+        "base_qx",
+        "base_qy",
+        "base_qz",
+        "base_qw",
+    ]
     assert np.all(np.diff(data[:, 0]) > 0)
     np.testing.assert_allclose(np.diff(data[:, 0]), 0.005, atol=1e-9)  # jvrc1's control period
     report = json.loads((tmp_path / f"{stem}.report.json").read_text())
@@ -50,7 +59,10 @@ def test_bad_inputs_are_one_line_errors_with_status_2(tmp_path: Path) -> None:
         (["run", str(WALK), "--control-period", "0", "-o", str(tmp_path / "o3")], "control-period"),
         (["run", str(WALK), "--velocity-scale", "1.5", "-o", str(tmp_path / "o4")], "velocity"),
         (["run", str(WALK), "--solver", "nosuch", "-o", str(tmp_path / "o5")], "nosuch"),
-        (["run", str(WALK), "--robot", str(tmp_path / "none.urdf"), "-o", str(tmp_path / "o6")], "none.urdf"),
+        (
+            ["run", str(WALK), "--robot", str(tmp_path / "none.urdf"), "-o", str(tmp_path / "o6")],
+            "none.urdf",
+        ),
     ]
     for args, needle in cases:
         result = runner.invoke(main, args)

@@ -11,7 +11,9 @@ from retarget.ik.tasks import FrameTask, PostureTask
 def _random_configuration(model: KinematicModel, rng: np.random.Generator) -> np.ndarray:
     q = model.neutral_configuration()
     lim = model.limits
-    q[model.joint_q_index] = rng.uniform(0.8 * lim.lower + 0.2 * lim.upper, 0.2 * lim.lower + 0.8 * lim.upper)
+    q[model.joint_q_index] = rng.uniform(
+        0.8 * lim.lower + 0.2 * lim.upper, 0.2 * lim.lower + 0.8 * lim.upper
+    )
     q[:3] = rng.normal(size=3)
     quat = rng.normal(size=4)
     q[3:7] = quat / np.linalg.norm(quat)

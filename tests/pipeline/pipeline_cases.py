@@ -17,7 +17,9 @@ RUN = DATA / "bandai_namco" / "dataset-2" / "dataset-2_run_normal_001.bvh"
 _cache: dict[tuple[str, str, float, int], RetargetResult] = {}
 
 
-def retargeted(clip: Path, robot: str, velocity_scale: float = 1.0, end: int = 150) -> RetargetResult:
+def retargeted(
+    clip: Path, robot: str, velocity_scale: float = 1.0, end: int = 150
+) -> RetargetResult:
     """Retarget the first ``end`` frames of ``clip`` onto ``robot`` (cached for the session)."""
     key = (str(clip), robot, velocity_scale, end)
     if key not in _cache:

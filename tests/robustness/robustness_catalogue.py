@@ -351,6 +351,16 @@ def _robots() -> list[BadInput]:
         assert old in text
         return text.replace(old, old.replace("R_HIP_P_S", "NO_SUCH_LINK")), '"NO_SUCH_LINK"'
 
+    def unknown_joint_type(text: str) -> tuple[str, str]:
+        old = '<joint name="R_HIP_R" type="revolute">'
+        return text.replace(old, old.replace("revolute", "bogus")), '<joint name="R_HIP_R"'
+
+    def bad_limit(text: str) -> tuple[str, str]:
+        match = re.search(r'<limit [^>]*lower="([^"]+)"', text)
+        assert match is not None
+        bad = text[: match.start(1)] + "a" + text[match.end(1) :]
+        return bad, '<limit effort="100.0" lower="a"'
+
     def not_xml(text: str) -> tuple[str, str]:
         return text[: len(text) // 2], ""
 
@@ -376,6 +386,8 @@ def _robots() -> list[BadInput]:
         _urdf("urdf-cycle", cycle),
         _urdf("urdf-link-with-two-parents", two_parents),
         _urdf("urdf-missing-parent-link", missing_parent),
+        _urdf("urdf-unknown-joint-type", unknown_joint_type),
+        _urdf("urdf-limit-not-a-number", bad_limit),
         _urdf("urdf-truncated-xml", not_xml),
         BadInput("settings-unknown-frame", settings_unknown_frame),
         BadInput("settings-not-toml", settings_not_toml),
