@@ -146,7 +146,7 @@ def solver_settings(
         corrective_iterations=6,
         corrective_tolerance=1e-6,
         corrective_extends_time=True,
-        corrective_converged_step=1e-3,
+        corrective_converged_step=2e-4,
         midpoint_correction=True,
         feedback="epsilon",
         max_joint_step=MAX_JOINT_STEP,
