@@ -148,6 +148,7 @@ def solver_settings(
         corrective_extends_time=True,
         corrective_converged_step=2e-4,
         midpoint_correction=True,
+        soft_correction=False,
         feedback="epsilon",
         max_joint_step=MAX_JOINT_STEP,
         regularization=JOINT_REGULARIZATION,

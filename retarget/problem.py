@@ -27,8 +27,9 @@ POSTURE_WEIGHT_SCALE = 1e-3
 #: Metres of hand error that one radian of hand orientation error weighs like (small: the
 #: performer's forearm twist is noisy and a robot wrist differs; orientation follows where it is cheap).
 DEFAULT_HAND_ORIENTATION = 0.02
-#: Gain of the level-2 tasks' error feedback K [1/s].
-SOFT_GAIN = 10.0
+#: Gain of the level-2 tasks' error feedback K [1/s]: K ε ≈ 1 at 30 fps removes the previous
+#: step's remainder in one step (measured: halves hand and pelvis errors against K = 10).
+SOFT_GAIN = 30.0
 #: Gain of the level-1 tasks' error feedback K [1/s] (the corrective solve removes the rest).
 HARD_GAIN = 10.0
 #: Gain of the posture's pull towards the reference [1/s].

@@ -77,6 +77,8 @@ class SolverSettings:
             met even where one linearised step falls far short.
         corrective_converged_step: stop the corrective iterations after a correction whose largest
             entry is below this [rad or m] (0: always check the remaining error).
+        soft_correction: end the corrective solves with one that also has the soft tasks in its
+            cost (their linearisation remainder removed too, as far as level 1 and the bounds allow).
         midpoint_correction: (with ``corrective_extends_time``) also correct level 1 at every step's
             midpoint, so the output grid can follow a quadratic through it (``StepResult.midpoint``).
         corrective_tolerance: level-1 error [m or rad] below which no (further) corrective solve runs.
@@ -113,6 +115,7 @@ class SolverSettings:
     corrective_extends_time: bool = False
     corrective_converged_step: float = 0.0
     midpoint_correction: bool = False
+    soft_correction: bool = False
     feedback: Literal["T", "epsilon"] = "T"
     max_joint_step: float | None = None
 
@@ -329,6 +332,14 @@ class PrioritizedIK:
                 # far below the tolerance, and checking it would cost another FK pass
                 if float(np.abs(correction).max()) < self.settings.corrective_converged_step:
                     break
+            if self.settings.soft_correction and self.level2:
+                # one more Newton step with the soft tasks in the cost (level 1 stays exact)
+                correction = self.correct(
+                    q, applied, None if extend else duration, include_soft=True
+                )
+                if correction is not None:
+                    applied = applied + correction
+                    qp_count += 1
             midpoint = None
             if extend and self.settings.midpoint_correction:
                 midpoint = self._midpoint(q, applied)
