@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
 import statistics
 import tempfile
 import time
@@ -27,13 +28,20 @@ DATA = Path(__file__).resolve().parents[1] / "data"
 
 
 def convert(library: Path, robot: str, jobs: int, formats: tuple[str, ...]) -> dict[str, float]:
-    """Convert the library once with ``jobs`` workers; wall time, frames and summed clip time."""
+    """Convert the library once with ``jobs`` workers.
+
+    Returns:
+        wall time [s], frames, summed per-clip times [s], clips, and the CPU time of the worker
+        processes (they are joined at the end of the batch, so ``RUSAGE_CHILDREN`` counts them) [s].
+    """
     with tempfile.TemporaryDirectory(prefix="retarget-bench-") as out:
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         started = time.perf_counter()
         summary = run_batch(
             library, Path(out), RunOptions(robot=robot), formats=formats, jobs=jobs, progress=False
         )
         wall = time.perf_counter() - started
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if not summary.all_succeeded:
         failed = [o.clip for o in summary.outcomes if not o.succeeded]
         raise SystemExit(f"benchmark clips failed: {failed}")
@@ -42,6 +50,7 @@ def convert(library: Path, robot: str, jobs: int, formats: tuple[str, ...]) -> d
         "frames": float(summary.frames_converted),
         "clip_seconds": sum(o.seconds or 0.0 for o in summary.outcomes),
         "clips": float(len(summary.outcomes)),
+        "worker_cpu": (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime),
     }
 
 
@@ -68,17 +77,21 @@ def main() -> None:
         f"Python {platform.python_version()}, load average {os.getloadavg()[0]:.2f}"
     )
     print()
-    print("| jobs | wall [s] (best; all) | frames/s (best) | speed-up | sum of clip times [s] |")
-    print("|---|---|---|---|---|")
+    print(
+        "| jobs | wall [s] (best; all) | frames/s (best) | speed-up | worker CPU [s] | "
+        "cores busy | sum of clip times [s] |"
+    )
+    print("|---|---|---|---|---|---|---|")
     for jobs, results in sorted(runs.items()):
         walls = [r["wall"] for r in results]
-        best = min(walls)
-        fps = results[0]["frames"] / best
+        best_run = min(results, key=lambda r: r["wall"])
+        best = best_run["wall"]
+        fps = best_run["frames"] / best
         clip_time = statistics.median(r["clip_seconds"] for r in results)
         listed = ", ".join(f"{w:.1f}" for w in walls)
         print(
             f"| {jobs} | {best:.1f} ({listed}) | {fps:,.0f} | {base / best:.2f}x | "
-            f"{clip_time:.1f} |"
+            f"{best_run['worker_cpu']:.1f} | {best_run['worker_cpu'] / best:.2f} | {clip_time:.1f} |"
         )
 
 

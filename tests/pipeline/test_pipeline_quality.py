@@ -15,6 +15,7 @@ H1_LIMITATION = pytest.mark.xfail(
     ),
 )
 ROBOTS = ("jvrc1", "g1", pytest.param("h1", marks=H1_LIMITATION))
+ALL_ROBOTS = ("jvrc1", "g1", "h1")
 
 
 def _feet_error(report: dict) -> float:
@@ -39,14 +40,23 @@ def test_walk_feet_do_not_skate_or_sink(walk_results, robot: str) -> None:
     assert q["ground_penetration"] < 1e-3  # m
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_derated_limits_slow_the_run_down_without_violations(robot: str) -> None:
     fast = retargeted(RUN, robot, 1.0, end=60)
     slow = retargeted(RUN, robot, 0.2, end=60)
-    assert slow.report["quality"]["velocity_violations"] == 0
-    assert slow.report["quality"]["position_violations"] == 0
+    for result in (fast, slow):
+        assert result.report["quality"]["velocity_violations"] == 0
+        assert result.report["quality"]["position_violations"] == 0
     assert slow.report["time_dilation"] > 1.0
-    assert slow.report["time_dilation"] > fast.report["time_dilation"]
+    assert slow.report["time_dilation"] > 1.5 * fast.report["time_dilation"]
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+def test_derated_walk_is_slowed_where_needed_and_stays_on_the_path(robot: str) -> None:
+    slow = retargeted(WALK, robot, 0.2, end=150)
+    assert slow.report["quality"]["velocity_violations"] == 0
+    assert slow.report["time_dilation"] > 1.0
+    assert slow.report["level1_fallback_steps"] == 0
     assert _feet_error(slow.report) <= 1e-4
 
 
