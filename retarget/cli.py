@@ -8,7 +8,9 @@ traceback.
 from __future__ import annotations
 
 import functools
+import signal
 import sys
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
@@ -29,6 +31,11 @@ def _user_errors(func: F) -> F:
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        from retarget.writers.atomic import TerminatedError
+
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = signal.signal(signal.SIGTERM, _terminate)
         try:
             return func(*args, **kwargs)
         except RetargetError as e:
@@ -37,8 +44,21 @@ def _user_errors(func: F) -> F:
         except KeyboardInterrupt:
             click.echo("interrupted: no partial output was left", err=True)
             sys.exit(130)
+        except TerminatedError:
+            click.echo("terminated: no partial output was left", err=True)
+            sys.exit(143)
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
 
     return wrapper  # type: ignore[return-value]
+
+
+def _terminate(signum: int, frame: Any) -> None:
+    """SIGTERM during a command: unwind like Ctrl-C (outputs are removed), exit 143."""
+    from retarget.writers.atomic import TerminatedError
+
+    raise TerminatedError(128 + signum)
 
 
 def _formats(value: str) -> tuple[str, ...]:

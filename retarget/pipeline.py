@@ -24,6 +24,7 @@ from retarget.ik.solver import PrioritizedIK, SolverSettings
 from retarget.ik.timing import to_trajectory
 from retarget.ik.tracking import PathSolution, track_path
 from retarget.problem import RetargetingProblem, build_problem
+from retarget.quality import soft_task_give_way
 from retarget.trajectory import Trajectory
 
 OUTPUT_FORMATS: tuple[str, ...] = ("csv", "mcap", "rrd")
@@ -374,6 +375,10 @@ def build_report(
         "convention": getattr(motion, "convention", ""),
         "quality": q,
         "level1_fallback_steps": int(solution.fallback.sum()),
+        "level1_fallback_frames": sorted(
+            {int(f) for f in trajectory.step_frames[trajectory.fallback_steps]}
+        )[:1000],
+        "soft_task_give_way": soft_task_give_way(trajectory),
         "solve_time_per_step_mean_s": float(solution.solve_times.mean()),
         "solve_time_per_step_max_s": float(solution.solve_times.max()),
         "timings_s": dict(timings),
@@ -399,6 +404,17 @@ def format_summary(report: dict[str, Any]) -> str:
         return f"{value * 1e3:.3g} {unit} ({name.split('.')[0]})"
 
     fps = report.get("frames_per_second")
+    give_way = report.get("soft_task_give_way") or {}
+    gave = ""
+    if give_way:
+        name, worst_task = max(give_way.items(), key=lambda item: item[1]["max"])
+        spans = worst_task["intervals"]
+        at = max(spans, key=lambda span: span["max"])["at_s"] if spans else 0.0
+        unit, scale = ("mm", 1e3) if name.endswith("position") else ("mrad", 1e3)
+        gave = (
+            f" Soft tasks gave way in {len(give_way)} task(s); worst {name.split('.')[0]} "
+            f"{worst_task['max'] * scale:.0f} {unit} at {at:.2f} s (report: soft_task_give_way)."
+        )
     return (
         f"{report['robot']} <- {Path(report['clip']).name}: {report['frames_in']} frames "
         f"({report['duration_in']:.2f} s) -> {report['frames_out']} rows at "

@@ -330,3 +330,53 @@ def evaluate_trajectory(
         solve_time_mean=float(solve.mean()) if solve.size else 0.0,
         solve_time_max=float(solve.max()) if solve.size else 0.0,
     )
+
+
+#: A soft task "gives way" where its error exceeds these thresholds [m] (positions), [rad] (rotations).
+GIVE_WAY_POSITION: Final = 0.02
+GIVE_WAY_ORIENTATION: Final = 0.1
+#: Spans listed per task in the report (the largest ones).
+GIVE_WAY_SPANS: Final = 10
+
+
+def soft_task_give_way(trajectory: Trajectory) -> dict[str, dict[str, object]]:
+    """Where each level-2 task's error went over its threshold: spans of steps, max per span.
+
+    Returns:
+        task name -> ``{"threshold", "steps_over", "max", "intervals": [{"from_s", "to_s",
+        "from_frame", "to_frame", "max", "at_s"}]}`` (times in output seconds, frames = source
+        frames), for the tasks that gave way at least once.
+    """
+    found: dict[str, dict[str, object]] = {}
+    starts = trajectory.step_start_times
+    ends = starts + trajectory.step_durations
+    for name, values in trajectory.task_errors.items():
+        if trajectory.task_levels.get(name) != 2 or name == "posture":
+            continue
+        errors = np.nan_to_num(np.asarray(values, dtype=float), nan=0.0)
+        threshold = GIVE_WAY_POSITION if name.endswith("position") else GIVE_WAY_ORIENTATION
+        over = errors > threshold
+        if not over.any():
+            continue
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], over.astype(np.int8), [0]))))
+        spans = []
+        for a, b in zip(edges[::2], edges[1::2], strict=True):  # steps a..b-1 are over
+            worst = a + int(np.argmax(errors[a:b]))
+            spans.append(
+                {
+                    "from_s": float(starts[a]),
+                    "to_s": float(ends[b - 1]),
+                    "from_frame": int(trajectory.step_frames[a]),
+                    "to_frame": int(trajectory.step_frames[b - 1]),
+                    "max": float(errors[worst]),
+                    "at_s": float(starts[worst]),
+                }
+            )
+        spans.sort(key=lambda span: span["max"], reverse=True)
+        found[name] = {
+            "threshold": threshold,
+            "steps_over": int(over.sum()),
+            "max": float(errors.max()),
+            "intervals": sorted(spans[:GIVE_WAY_SPANS], key=lambda span: span["from_s"]),
+        }
+    return found

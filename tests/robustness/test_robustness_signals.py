@@ -77,8 +77,9 @@ def test_interrupted_run_leaves_no_partial_file(tmp_path: Path, signum: int, pha
         assert status == 130, stderr
         assert stderr.strip().splitlines() == ["interrupted: no partial output was left"]
     else:
-        # killed by the signal (solving) or exit 128 + 15 through the writers' handler
-        assert status in (-signal.SIGTERM, 128 + signal.SIGTERM), (status, stderr)
+        # the CLI turns SIGTERM into a clean unwind in both phases: exit 128 + 15, one line
+        assert status == 128 + signal.SIGTERM, (status, stderr)
         assert "Traceback" not in stderr
+        assert stderr.strip().splitlines()[-1] == "terminated: no partial output was left"
     assert sorted(p.name for p in out.iterdir()) == [f"{STEM}.csv"]
     assert (out / f"{STEM}.csv").read_text() == OLD_CSV

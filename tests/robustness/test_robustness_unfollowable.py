@@ -131,8 +131,6 @@ def test_hands_out_of_reach_give_way_where_they_were_pushed(
 
 def test_report_says_where_the_soft_tasks_gave_way(runs: dict[str, RetargetResult]) -> None:
     report = runs["reach"].report
-    if "soft_task_give_way" not in report:
-        pytest.xfail("the report lacks 'soft_task_give_way' (see /work/briefs/robust-needs.md)")
     give_way = report["soft_task_give_way"]["right_hand.position"]
     spans = give_way["intervals"]
     assert spans and give_way["max"] > 0.3
