@@ -410,7 +410,8 @@ def format_summary(report: dict[str, Any]) -> str:
         name, worst_task = max(give_way.items(), key=lambda item: item[1]["max"])
         spans = worst_task["intervals"]
         at = max(spans, key=lambda span: span["max"])["at_s"] if spans else 0.0
-        unit, scale = ("mm", 1e3) if name.endswith("position") else ("mrad", 1e3)
+        unit = "mm" if name.endswith("position") else "mrad"
+        scale = 1e3
         gave = (
             f" Soft tasks gave way in {len(give_way)} task(s); worst {name.split('.')[0]} "
             f"{worst_task['max'] * scale:.0f} {unit} at {at:.2f} s (report: soft_task_give_way)."
@@ -425,7 +426,9 @@ def format_summary(report: dict[str, Any]) -> str:
         f"{q['velocity_violations']} velocity (max speed/limit {q['worst_velocity_ratio']:.3f}). "
         f"Level-1 fallbacks: {report['level1_fallback_steps']}. Foot skating "
         f"{q['foot_skating_mean']:.2f} mm/s mean, ground penetration "
-        f"{q['ground_penetration'] * 1e3:.2f} mm. " + (f"{fps:,.0f} frames/s." if fps else "")
+        f"{q['ground_penetration'] * 1e3:.2f} mm. "
+        + (f"{fps:,.0f} frames/s." if fps else "")
+        + gave
     )
 
 
