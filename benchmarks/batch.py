@@ -13,6 +13,7 @@ the workers and loading the robot in each. Prints a Markdown table for ``benchma
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import platform
 import resource
@@ -54,6 +55,27 @@ def convert(library: Path, robot: str, jobs: int, formats: tuple[str, ...]) -> d
     }
 
 
+def spin(count: int) -> float:
+    """A CPU-bound pure-Python loop; its CPU time [s]."""
+    started = time.process_time()
+    total = 0
+    for i in range(count):
+        total += i * i
+    return time.process_time() - started
+
+
+def machine_ceiling(count: int = 20_000_000) -> float:
+    """Best speed-up two processes can get here: ``2 * t_alone / t_two_at_once`` on ``spin``.
+
+    On a VM whose two vCPUs slow each other down (shared caches, memory bandwidth, a busy host),
+    this is below 2 whatever the batch does.
+    """
+    alone = min(spin(count) for _ in range(2))
+    with multiprocessing.get_context("spawn").Pool(2) as pool:
+        together = min(max(pool.map(spin, [count, count])) for _ in range(2))
+    return 2.0 * alone / together
+
+
 def main() -> None:
     """Parse the arguments, run each configuration ``--repeats`` times, print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -68,6 +90,7 @@ def main() -> None:
     for _ in range(args.repeats):  # interleaved, so load from others hits both alike
         for jobs in (int(j) for j in args.jobs.split(",")):
             runs.setdefault(jobs, []).append(convert(args.library, args.robot, jobs, formats))
+    ceiling = machine_ceiling()
     base = min(r["wall"] for r in runs[min(runs)])
     first = runs[min(runs)][0]
     print(f"library: {args.library} ({first['clips']:.0f} clips, {first['frames']:.0f} frames)")
@@ -75,6 +98,9 @@ def main() -> None:
     print(
         f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
         f"Python {platform.python_version()}, load average {os.getloadavg()[0]:.2f}"
+    )
+    print(
+        f"machine ceiling for 2 processes (pure-Python loop, 2 x alone / together): {ceiling:.2f}x"
     )
     print()
     print(
