@@ -24,9 +24,12 @@ FloatArray = npt.NDArray[np.float64]
 #: of 0.01 makes 1 rad of posture error cost like 0.1 mm... of hand error squared times 1e-2 (the
 #: posture only fills the null space of the other tasks).
 POSTURE_WEIGHT_SCALE = 1e-3
-#: Metres of hand error that one radian of hand orientation error weighs like (small: the
-#: performer's forearm twist is noisy and a robot wrist differs; orientation follows where it is cheap).
-DEFAULT_HAND_ORIENTATION = 0.02
+#: Metres of hand error that one radian of hand orientation error weighs like; 0 (the default):
+#: hands are position tasks. Measured on LAFAN1's first 1200 frames on JVRC-1: with 0.02 the run
+#: takes 1.95x the clip's duration, with 0.005 1.52x, with 0 1.27x — the performer's forearm twist is
+#: fast and JVRC-1's forearm-twist joints are slow (3.6 rad/s), so following hand orientation mostly
+#: slows the motion down. A robot's settings may enable it (``[weights] hand_orientation``).
+DEFAULT_HAND_ORIENTATION = 0.0
 #: Gain of the level-2 tasks' error feedback K [1/s]: K ε ≈ 1 at 30 fps removes the previous
 #: step's remainder in one step (measured: halves hand and pelvis errors against K = 10).
 SOFT_GAIN = 30.0
