@@ -106,15 +106,26 @@ class OutputSet:
         exc: BaseException | None,
         traceback: TracebackType | None,
     ) -> None:
+        # A SIGTERM while publishing or discarding must not cut that short: hold it until the
+        # files are all in place (or all gone), then act on it.
+        held: list[int] = []
+        if self._handler_installed:
+            signal.signal(signal.SIGTERM, lambda signum, frame: held.append(signum))
         try:
             if exc_type is None:
-                self._publish()
+                try:
+                    self._publish()
+                except BaseException:
+                    self._discard()
+                    raise
             else:
                 self._discard()
         finally:
             if self._handler_installed:
                 signal.signal(signal.SIGTERM, self._previous_handler)
                 self._handler_installed = False
+        if held and exc_type is None:
+            raise TerminatedError(128 + held[0])
 
     def _publish(self) -> None:
         """Flush every written temporary file to disk, then rename them all into place."""
