@@ -234,7 +234,8 @@ def build_problem(
     positions = {b: np.asarray(targets.positions[b], dtype=float) for b in bodies}
     rotations = {b: np.asarray(targets.rotations[b], dtype=float) for b in bodies}
     increments = {name: _frame_increments(positions[name], rotations[name]) for name in positions}
-    substeps = _substep_counts(increments, N)
+    oriented = {body_of[id(t)] for t in frame_tasks if t.has_orientation}
+    substeps = _substep_counts(increments, N, oriented)
     step_frame_start = np.repeat(np.arange(N - 1), substeps)
     first_step = np.concatenate([[0], np.cumsum(substeps)])[:-1]
     fraction = (np.arange(step_frame_start.size) - first_step[step_frame_start]) / substeps[
@@ -304,14 +305,20 @@ def _frame_increments(positions: FloatArray, rotations: FloatArray) -> FloatArra
     return inc
 
 
-def _substep_counts(increments: dict[str, FloatArray], N: int) -> npt.NDArray[np.int64]:
-    """Sub-steps per frame interval so that no step moves a target further than the maxima."""
+def _substep_counts(
+    increments: dict[str, FloatArray], N: int, oriented: set[str]
+) -> npt.NDArray[np.int64]:
+    """Sub-steps per frame interval so that no step moves a target further than the maxima.
+
+    Rotations count only for the bodies whose tasks follow an orientation (``oriented``).
+    """
     need = np.ones(max(N - 1, 0))
     body_motion = increments[PELVIS][:, :3] if PELVIS in increments else 0.0
-    for inc in increments.values():
+    for name, inc in increments.items():
         relative = inc[:, :3] - body_motion
         need = np.maximum(need, np.linalg.norm(relative, axis=1) / MAX_STEP_TRANSLATION)
-        need = np.maximum(need, np.linalg.norm(inc[:, 3:], axis=1) / MAX_STEP_ROTATION)
+        if name in oriented:
+            need = np.maximum(need, np.linalg.norm(inc[:, 3:], axis=1) / MAX_STEP_ROTATION)
     return np.ceil(need - 1e-9).astype(np.int64)
 
 
