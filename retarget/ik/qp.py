@@ -119,6 +119,8 @@ def _solve_daqp(problem: QPProblem) -> tuple[FloatArray | None, int]:
 
 
 def _solve_qpsolvers(problem: QPProblem, solver: str) -> tuple[FloatArray | None, int]:
+    import warnings
+
     import qpsolvers
 
     eq = problem.row_lower == problem.row_upper
@@ -131,19 +133,22 @@ def _solve_qpsolvers(problem: QPProblem, solver: str) -> tuple[FloatArray | None
     # interior-point backends dislike 1e30: a finite box far outside any step is used instead
     lb = np.where(np.isfinite(problem.x_lower), problem.x_lower, -_FAR)
     ub = np.where(np.isfinite(problem.x_upper), problem.x_upper, _FAR)
-    try:
-        x = qpsolvers.solve_qp(
-            problem.H,
-            problem.f,
-            G if G.shape[0] else None,
-            h if h.shape[0] else None,
-            A,
-            b,
-            lb,
-            ub,
-            solver=solver,
-        )
-    except (ValueError, qpsolvers.SolverError) as e:  # numerical failure = not found
-        del e
-        return None, -1
+    # dense-to-sparse conversions and "infeasible" statuses are expected here: the status is
+    # returned (None) and the caller falls back; the user should not see solver chatter
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            x = qpsolvers.solve_qp(
+                problem.H,
+                problem.f,
+                G if G.shape[0] else None,
+                h if h.shape[0] else None,
+                A,
+                b,
+                lb,
+                ub,
+                solver=solver,
+            )
+        except (ValueError, qpsolvers.SolverError):  # numerical failure = not found
+            return None, -1
     return (None, -1) if x is None else (np.asarray(x), 1)

@@ -35,7 +35,8 @@ def truncated(source: Path, target: Path, frames: int) -> None:
 def start_batch(library: Path, out: Path) -> subprocess.Popen[str]:
     command = [sys.executable, "-m", "retarget.cli", "batch", str(library), "-o", str(out)]
     return subprocess.Popen(
-        [*command, "-j", "1", "--format", "csv"],
+        # clarabel keeps the long clip solving for a while, so the kill lands mid-clip
+        [*command, "-j", "1", "--format", "csv", "--solver", "clarabel"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

@@ -1,7 +1,7 @@
 """Ctrl-C (SIGINT) and SIGTERM during ``retarget run``: no partial file, old outputs untouched.
 
-The run is a real subprocess on 1000 frames of the LAFAN1 clip (about 2 s of solving, 1 s of
-writing). "Solving" is detected by the output directory appearing (``run_clip`` creates it just
+The run is a real subprocess on the whole LAFAN1 clip (several seconds of solving, whatever the
+machine's load, then a few seconds of writing). "Solving" is detected by the output directory appearing (``run_clip`` creates it just
 before the IK starts), "writing" by the first temporary ``.partial`` file appearing in it.
 """
 
@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 from robustness_catalogue import LAFAN1_CLIP
 
-FRAMES = "1000"
+FRAMES = "3945"
 STEM = LAFAN1_CLIP.stem
 #: An earlier output of the same name that an interrupted run must leave as it was.
 OLD_CSV = "time,old\n0,1\n"
