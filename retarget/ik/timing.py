@@ -76,13 +76,7 @@ def expand_to_grid(
         p = configurations[:, :3]
         R = quaternion_to_matrix(configurations[:, 3:7])
         # local twist of each step: pinocchio difference (log6 of M_s^-1 M_{s+1})
-        twists = (
-            np.stack(
-                [model.difference(configurations[s], configurations[s + 1])[:6] for s in range(S)]
-            )
-            if S
-            else np.zeros((0, 6))
-        )
+        twists = _base_twists(model, configurations)
         bp, bR = integrate_base_batch(
             p[step_of_row], R[step_of_row], frac[:, None] * twists[step_of_row]
         )
@@ -92,6 +86,16 @@ def expand_to_grid(
         base_p = np.zeros((K, 3))
         base_q = np.tile([0.0, 0.0, 0.0, 1.0], (K, 1))
     return times, base_p, base_q, joints, velocities
+
+
+def _base_twists(model: KinematicModel, configurations: FloatArray) -> FloatArray:
+    """(S, 6) local twist of the free-flyer over each step (pinocchio ``difference``)."""
+    steps = configurations.shape[0] - 1
+    if steps <= 0:
+        return np.zeros((0, 6))
+    return np.stack(
+        [model.difference(configurations[s], configurations[s + 1])[:6] for s in range(steps)]
+    )
 
 
 def resample_to_grid(
@@ -143,9 +147,7 @@ def resample_to_grid(
     if model.floating_base and S:
         p = configurations[:, :3]
         R = quaternion_to_matrix(configurations[:, 3:7])
-        twists = np.stack(
-            [model.difference(configurations[s], configurations[s + 1])[:6] for s in range(S)]
-        )
+        twists = _base_twists(model, configurations)
         base_twist = shape_full[:, None] * twists[step]
         if midpoints is not None:
             base_twist = base_twist + shape_mid[:, None] * midpoints[step][:, :6]

@@ -19,6 +19,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from retarget.ik.model import KinematicModel
+from retarget.urdf_paths import resolve_mesh_path
 
 FloatArray = npt.NDArray[np.float64]
 GeometryKind = Literal["visual", "collision"]
@@ -61,36 +62,6 @@ class SoleMeasurement:
 
     sole: Sole
     source: str
-
-
-def resolve_mesh_path(
-    filename: str, urdf_path: Path, package_dirs: Sequence[Path] = ()
-) -> Path | None:
-    """The file a URDF ``<mesh filename=...>`` names, or ``None`` when it cannot be found.
-
-    Args:
-        filename: the attribute value (``package://NAME/...``, ``file://...``, or a path).
-        urdf_path: the URDF file (relative paths and package search start from its folder).
-        package_dirs: extra folders that contain package folders (tried first).
-    """
-    if filename.startswith("package://"):
-        package, _, rest = filename[len("package://") :].partition("/")
-        here = urdf_path.resolve().parent
-        roots = [Path(d) for d in package_dirs] + [here, *here.parents]
-        for root in roots:
-            candidate = root / package / rest
-            if candidate.is_file():
-                return candidate
-            if root.name == package and (root / rest).is_file():
-                return root / rest
-        return None
-    if filename.startswith("file://"):
-        path = Path(filename[len("file://") :])
-    else:
-        path = Path(filename)
-        if not path.is_absolute():
-            path = urdf_path.resolve().parent / path
-    return path if path.is_file() else None
 
 
 def _origin_transform(element: ET.Element) -> FloatArray:

@@ -47,6 +47,7 @@ from scipy.spatial.transform import Rotation
 from retarget.body import BodyTargets
 from retarget.errors import InputFileError, OutputError
 from retarget.trajectory import FloatArray, Trajectory
+from retarget.urdf_paths import resolve_mesh_path
 from retarget.writers.mcap import time_dilation
 
 TIMELINE: Final = "time"
@@ -79,26 +80,6 @@ class ResolvedUrdf:
     missing: tuple[str, ...]
 
 
-def resolve_mesh_path(filename: str, urdf_path: Path, package_dirs: Sequence[Path] = ()) -> Path:
-    """Where a URDF mesh ``filename`` is on disk (the file may not exist).
-
-    ``package://NAME/rest`` is looked up as ``D/NAME/rest`` for ``D`` in ``package_dirs``, then for
-    every folder ``D`` above the URDF (SPEC section 3); ``file://`` and plain paths are relative to
-    the URDF's folder.
-    """
-    if filename.startswith("package://"):
-        package, _, rest = filename[len("package://") :].partition("/")
-        candidates = [Path(d) / package for d in package_dirs]
-        candidates += [d / package for d in urdf_path.resolve().parents]
-        for root in candidates:
-            if root.is_dir():
-                return root / rest
-        return Path(package) / rest
-    if filename.startswith("file://"):
-        filename = filename[len("file://") :]
-    return (urdf_path.parent / filename).resolve()
-
-
 def resolve_urdf(urdf_path: Path, package_dirs: Sequence[Path] = ()) -> ResolvedUrdf:
     """Read ``urdf_path`` and make its visual meshes loadable (see ``ResolvedUrdf``).
 
@@ -125,7 +106,7 @@ def resolve_urdf(urdf_path: Path, package_dirs: Sequence[Path] = ()) -> Resolved
             mesh_count += 1
             filename = mesh.get("filename", "")
             resolved = resolve_mesh_path(filename, urdf_path, package_dirs)
-            if resolved.is_file():
+            if resolved is not None:
                 mesh.set("filename", str(resolved.resolve()))
             else:
                 missing.append(filename)
