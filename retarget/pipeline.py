@@ -12,7 +12,7 @@ import math
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -568,7 +568,6 @@ __all__ = [
     "RunOptions",
     "build_report",
     "format_summary",
-    "replace",
     "retarget_motion",
     "run_clip",
     "solver_settings",
