@@ -61,8 +61,10 @@ class RobotBodyDimensions:
             (front-left, front-right, back-right, back-left); swing targets keep the lowest corner
             above the ground. Empty when unknown: then a point ``ankle_height`` under the foot
             frame and the two ends of a ``foot_length`` sole stand in.
-        fixed_foot_width: the legs have fewer than 6 joints (no ankle roll, e.g. H1): a foot can
-            only be flat on the ground at its hip's lateral offset, so foot targets are placed there.
+        ankle_roll_range: how far [rad] each leg can lean sideways with its foot flat: the smaller
+            end of the ankle roll joint's range (0 without an ankle roll, e.g. H1; None: unknown, no
+            limit). A flat foot then stands at most ``hip offset + leg · sin(range)`` sideways from
+            the hip centre, and foot targets are kept there.
     """
 
     rest_transforms: dict[str, FloatArray]
@@ -72,7 +74,7 @@ class RobotBodyDimensions:
     ankle_height: dict[str, float]
     foot_length: float = 0.2
     sole_corners: dict[str, FloatArray] = field(default_factory=dict)
-    fixed_foot_width: bool = False
+    ankle_roll_range: float | None = None
 
 
 @dataclass(frozen=True)

@@ -141,23 +141,29 @@ def compute_targets(
     return targets_from_calibration(motion, robot, calibration, settings)
 
 
-def _at_hip_width(
+def _within_lateral_reach(
     feet: FloatArray,
     motion: Motion,
     leg_scale: float,
     heading: FloatArray,
-    lateral: float,
+    side_sign: float,
+    hip_offset: float,
+    reach: float,
 ) -> FloatArray:
-    """Feet moved sideways (in the pelvis heading) to ``lateral`` of the scaled hip centre.
+    """Feet kept sideways (in the pelvis heading) where a flat foot can stand.
 
-    For legs without ankle roll: a flat foot can only stand at its hip's lateral offset.
+    The lateral offset from the scaled hip centre stays between ``hip_offset - (reach -
+    hip_offset)`` and ``reach`` on the foot's side: a leg leans sideways only as far as the ankle
+    roll range lets its foot stay flat (exactly the hip offset without an ankle roll).
     """
     centre = 0.5 * (motion.positions(body.LEFT_HIP) + motion.positions(body.RIGHT_HIP))
     left_axis = heading[:, :, 1]  # the heading frame's +Y in the world, (N, 3)
     relative = feet[:, :2] - leg_scale * centre[:, :2]
-    offset = np.einsum("ij,ij->i", relative, left_axis[:, :2])
+    offset = side_sign * np.einsum("ij,ij->i", relative, left_axis[:, :2])  # outward > 0
+    lean = reach - hip_offset
+    clamped = np.clip(offset, hip_offset - lean, reach)
     out = feet.copy()
-    out[:, :2] += (lateral - offset)[:, None] * left_axis[:, :2]
+    out[:, :2] += (side_sign * (clamped - offset))[:, None] * left_axis[:, :2]
     return out
 
 
@@ -211,9 +217,10 @@ def targets_from_calibration(
         free = np.empty_like(ankle)
         free[:, :2] = leg_scale * ankle[:, :2]
         free += _rotate(pelvis_heading, np.array([0.0, side_sign * lateral_correction, 0.0]))
-        if robot.fixed_foot_width:
-            free = _at_hip_width(
-                free, motion, leg_scale, pelvis_heading, side_sign * robot_half_width
+        if robot.ankle_roll_range is not None:
+            reach = robot_half_width + robot.leg_length * np.sin(robot.ankle_roll_range)
+            free = _within_lateral_reach(
+                free, motion, leg_scale, pelvis_heading, side_sign, robot_half_width, reach
             )
         free[:, 2] = ankle_height + leg_scale * (ankle[:, 2] - ankle_ground)
         track = foot_track(

@@ -129,16 +129,40 @@ def measure_body_dimensions(
         ankle_height={foot: -float(rest[foot][2, :3] @ soles[foot].offset) for foot in FEET},
         foot_length=float(np.mean([soles[f].length for f in FEET])),
         sole_corners={foot: soles[foot].corners() for foot in FEET},
-        fixed_foot_width=min(_leg_joint_count(model, frames[foot]) for foot in FEET) < 6,
+        ankle_roll_range=min(_ankle_roll_range(model, frames[foot]) for foot in FEET),
     )
 
 
-def _leg_joint_count(model: KinematicModel, foot_frame: str) -> int:
-    """Actuated joints between the root and a foot frame."""
+def _ankle_roll_range(model: KinematicModel, foot_frame: str, depth: int = 3) -> float:
+    """Smaller end of the range of the joint that rolls the foot about its forward axis [rad].
+
+    Looks at the ``depth`` joints above the foot frame (after ``update_placements`` at the reference
+    pose, robot facing +X): the first whose world axis is within ~25° of +X. 0 when there is none.
+    """
     joint = int(model.model.frames[model.frame_id(foot_frame)].parentJoint)
-    count = 0
     first_actuated = 2 if model.floating_base else 1
-    while joint >= first_actuated:
-        count += 1
+    names = model.joint_names
+    for _ in range(depth):
+        if joint < first_actuated:
+            break
+        name = model.model.names[joint]
+        axis = _joint_axis_world(model, joint)
+        if axis is not None and abs(float(axis[0])) > 0.9 and name in names:
+            i = names.index(name)
+            return float(min(abs(model.limits.lower[i]), abs(model.limits.upper[i])))
         joint = int(model.model.parents[joint])
-    return count
+    return 0.0
+
+
+def _joint_axis_world(model: KinematicModel, joint: int) -> FloatArray | None:
+    """World direction of a 1-DoF revolute joint's axis (None for other joints)."""
+    shortname = model.model.joints[joint].shortname()
+    local = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0)}.get(shortname)
+    local = local or {"JointModelRZ": (0.0, 0.0, 1.0)}.get(shortname)
+    if local is None:
+        model_joint = model.model.joints[joint]
+        if hasattr(model_joint, "axis"):
+            local = tuple(np.asarray(model_joint.axis, dtype=float))
+        else:
+            return None
+    return np.asarray(model.data.oMi[joint].rotation @ np.asarray(local, dtype=float))
