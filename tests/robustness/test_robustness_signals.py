@@ -1,8 +1,9 @@
 """Ctrl-C (SIGINT) and SIGTERM during ``retarget run``: no partial file, old outputs untouched.
 
 The run is a real subprocess on the whole LAFAN1 clip (several seconds of solving, whatever the
-machine's load, then a few seconds of writing). "Solving" is detected by the output directory appearing (``run_clip`` creates it just
-before the IK starts), "writing" by the first temporary ``.partial`` file appearing in it.
+machine's load, then a few seconds of writing). "Solving" is detected by the output directory
+appearing (``run_clip`` creates it just before the IK starts), "writing" by the first temporary
+``.partial`` file appearing in it.
 """
 
 from __future__ import annotations
