@@ -20,9 +20,9 @@ from retarget.ik.tasks import FrameTask, OrientationTask, PostureTask, Task
 
 FloatArray = npt.NDArray[np.float64]
 
-#: Scale from the settings' posture weight to the slack weight of one posture row: a settings weight
-#: of 0.01 makes 1 rad of posture error cost like 0.1 mm... of hand error squared times 1e-2 (the
-#: posture only fills the null space of the other tasks).
+#: Scale from the settings' posture weight to the slack weight of one posture row: with the default
+#: settings weight 0.01 a posture row weighs 1e-5 of a hand row, so 1 rad of posture error costs as
+#: much as 3 mm of hand error (the posture only fills the null space of the other tasks).
 POSTURE_WEIGHT_SCALE = 1e-3
 #: Metres of hand error that one radian of hand orientation error weighs like; 0 (the default):
 #: hands are position tasks. Measured on LAFAN1's first 1200 frames on JVRC-1: with 0.02 the run

@@ -170,18 +170,24 @@ def _error_figures(errors: dict[str, FloatArray]) -> tuple[float, float, float]:
     )
 
 
-def peer_row(problem: PeerProblem, run: PeerRun, clip: str) -> BenchmarkRow:
-    """Measure a peer's run."""
-    trajectory = peer_trajectory(problem, run)
-    quality = evaluate_trajectory(problem.robot, trajectory)
-    feet, hands, pelvis = _error_figures(trajectory.task_errors)
-    steps = problem.frame_count - 1
+def _row(
+    method: str,
+    robot: str,
+    clip: str,
+    frames: int,
+    solve_seconds: float,
+    quality: Any,
+    errors: dict[str, FloatArray],
+    extras: dict[str, float],
+) -> BenchmarkRow:
+    """A table row from the measured quality and per-frame errors (same for peers and ours)."""
+    feet, hands, pelvis = _error_figures(errors)
     return BenchmarkRow(
-        method=run.method,
-        robot=problem.robot.name,
+        method=method,
+        robot=robot,
         clip=clip,
-        frames=problem.frame_count,
-        frames_per_second=steps / run.solve_seconds if run.solve_seconds > 0 else float("nan"),
+        frames=frames,
+        frames_per_second=(frames - 1) / solve_seconds if solve_seconds > 0 else float("nan"),
         position_violations=quality.position_violations,
         velocity_violations=quality.velocity_violations,
         feet_error_max_m=feet,
@@ -189,10 +195,23 @@ def peer_row(problem: PeerProblem, run: PeerRun, clip: str) -> BenchmarkRow:
         pelvis_error_mean_m=pelvis,
         skate_mean_mm_s=quality.foot_skating_mean,
         time_dilation=quality.time_dilation,
-        extras={
-            "qp_failures": float(run.failed_frames),
-            "worst_velocity_ratio": quality.worst_velocity_ratio,
-        },
+        extras={"worst_velocity_ratio": quality.worst_velocity_ratio, **extras},
+    )
+
+
+def peer_row(problem: PeerProblem, run: PeerRun, clip: str) -> BenchmarkRow:
+    """Measure a peer's run."""
+    trajectory = peer_trajectory(problem, run)
+    quality = evaluate_trajectory(problem.robot, trajectory)
+    return _row(
+        run.method,
+        problem.robot.name,
+        clip,
+        problem.frame_count,
+        run.solve_seconds,
+        quality,
+        trajectory.task_errors,
+        {"qp_failures": float(run.failed_frames)},
     )
 
 
@@ -228,26 +247,17 @@ def ours_row(result: Any, robot: Robot, clip: str, method: str) -> BenchmarkRow:
     """Measure one of our runs (a ``retarget.pipeline.RetargetResult``)."""
     trajectory: Trajectory = result.trajectory
     quality = result.quality
-    feet, hands, pelvis = _error_figures(frame_end_errors(trajectory))
-    frames = result.targets.frame_count
-    solve = float(result.timings["solve"])
     at_rate, at_rate_ratio = velocity_violations_at_rate(trajectory, result.targets.frame_period)
-    return BenchmarkRow(
-        method=method,
-        robot=robot.name,
-        clip=clip,
-        frames=frames,
-        frames_per_second=(frames - 1) / solve if solve > 0 else float("nan"),
-        position_violations=quality.position_violations,
-        velocity_violations=quality.velocity_violations,
-        feet_error_max_m=feet,
-        hands_error_mean_m=hands,
-        pelvis_error_mean_m=pelvis,
-        skate_mean_mm_s=quality.foot_skating_mean,
-        time_dilation=quality.time_dilation,
-        extras={
+    return _row(
+        method,
+        robot.name,
+        clip,
+        result.targets.frame_count,
+        float(result.timings["solve"]),
+        quality,
+        frame_end_errors(trajectory),
+        {
             "velocity_violations_at_clip_rate": float(at_rate),
-            "worst_velocity_ratio": quality.worst_velocity_ratio,
             "worst_velocity_ratio_at_clip_rate": at_rate_ratio,
             "level1_fallback_steps": float(quality.fallback_steps),
         },

@@ -25,7 +25,6 @@ import numpy.typing as npt
 
 from peers_lib.problem import WARM_UP_ITERATIONS, WARM_UP_STEP, PeerProblem, PeerRun
 from peers_lib.urdf import kinematic_urdf_text
-from retarget.body import FEET, HANDS, HEAD, PELVIS, TORSO
 from retarget.robot import Robot
 
 FloatArray = npt.NDArray[np.float64]
@@ -97,20 +96,12 @@ class MujocoRobot:
 
 
 def _frame_tasks(problem: PeerProblem) -> dict[str, mink.FrameTask]:
-    c = problem.costs
-    costs = {
-        **{foot: (c.foot_position, c.foot_orientation) for foot in FEET},
-        PELVIS: (c.pelvis_position, c.pelvis_orientation),
-        **{hand: (c.hand_position, c.hand_orientation) for hand in HANDS},
-        TORSO: (0.0, c.upper_body_orientation),
-        HEAD: (0.0, c.upper_body_orientation),
-    }
     return {
         body: mink.FrameTask(
             problem.robot.frames[body],
             "body",
-            position_cost=costs[body][0],
-            orientation_cost=costs[body][1],
+            position_cost=problem.costs.of_body(body)[0],
+            orientation_cost=problem.costs.of_body(body)[1],
         )
         for body in problem.task_bodies
     }

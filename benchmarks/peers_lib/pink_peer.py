@@ -26,7 +26,6 @@ from peers_lib.problem import (
     PeerRun,
     limited_pinocchio_model,
 )
-from retarget.body import FEET, HANDS, HEAD, PELVIS, TORSO
 
 #: QP solves per source frame.
 ITERATIONS: Final = 3
@@ -38,19 +37,11 @@ QP_SOLVER: Final = "daqp"
 
 
 def _frame_tasks(problem: PeerProblem) -> dict[str, FrameTask]:
-    c = problem.costs
-    costs = {
-        **{foot: (c.foot_position, c.foot_orientation) for foot in FEET},
-        PELVIS: (c.pelvis_position, c.pelvis_orientation),
-        **{hand: (c.hand_position, c.hand_orientation) for hand in HANDS},
-        TORSO: (0.0, c.upper_body_orientation),
-        HEAD: (0.0, c.upper_body_orientation),
-    }
     return {
         body: FrameTask(
             problem.robot.frames[body],
-            position_cost=costs[body][0],
-            orientation_cost=costs[body][1],
+            position_cost=problem.costs.of_body(body)[0],
+            orientation_cost=problem.costs.of_body(body)[1],
         )
         for body in problem.task_bodies
     }

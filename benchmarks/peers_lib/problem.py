@@ -56,6 +56,18 @@ class TaskCosts:
     upper_body_orientation: float = math.sqrt(0.3)
     posture: float = math.sqrt(1e-5)
 
+    def of_body(self, body: str) -> tuple[float, float]:
+        """(position cost, orientation cost) of a task body."""
+        if body in FEET:
+            return self.foot_position, self.foot_orientation
+        if body in HANDS:
+            return self.hand_position, self.hand_orientation
+        if body == PELVIS:
+            return self.pelvis_position, self.pelvis_orientation
+        if body in (TORSO, HEAD):
+            return 0.0, self.upper_body_orientation
+        raise KeyError(body)
+
 
 @dataclass(frozen=True)
 class PeerProblem:
