@@ -213,22 +213,27 @@ class FramePointHeightDamper(InequalityConstraint):
         return float(self.heights(model).min())
 
     def compute(self, model: KinematicModel) -> Inequality:
-        pose = model.frame_pose(self.frame_id)
+        pose = model.data.oMf[self.frame_id]
         arms = self.points @ pose.rotation.T  # (P, 3) world offsets R p
-        d = pose.translation[2] + arms[:, 2] - self.plane_height
+        d = arms[:, 2] + (pose.translation[2] - self.plane_height)
         active = d < self.influence_distance
-        if not active.any():
+        count = int(np.count_nonzero(active))
+        if not count:
             return Inequality(np.zeros((0, model.nv)), np.zeros(0))
+        if count < d.size:
+            arms, d = arms[active], d[active]
         J = model.frame_jacobian(self.frame_id)
-        a = arms[active]
-        # z row of J_v - [a]^ J_ω:  J_z - (a_x J_ωy - a_y J_ωx)
-        J_z = J[2][None, :] - (a[:, 0:1] * J[4][None, :] - a[:, 1:2] * J[3][None, :])
+        # minus the z row of J_v - [a]^ J_ω, i.e. -(J_z + a_y J_ωx - a_x J_ωy), as one product
+        W = np.empty((count, 3))
+        W[:, 0] = -1.0
+        W[:, 1] = -arms[:, 1]
+        W[:, 2] = arms[:, 0]
+        A = W @ J[2:5]
         if self.geometric:
-            gap = d[active] - self.security_distance
-            return Inequality(-J_z, np.zeros_like(gap), gap)
+            return Inequality(A, np.zeros(count), d - self.security_distance)
         bound = (
             self.damping
-            * (d[active] - self.security_distance)
+            * (d - self.security_distance)
             / (self.influence_distance - self.security_distance)
         )
-        return Inequality(-J_z, bound)
+        return Inequality(A, bound)

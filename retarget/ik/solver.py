@@ -31,6 +31,7 @@ from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
+from scipy.linalg.lapack import dposv
 
 from retarget.errors import ConfigurationError
 from retarget.ik import qp
@@ -45,6 +46,8 @@ METHODS: tuple[str, ...] = ("decoupled", "conventional", "pseudoinverse")
 _INF = math.inf
 #: Bound excess accepted (then clipped) in the closed-form corrective step [rad].
 _BOUND_TOLERANCE = 1e-10
+#: A joint's velocity rows stay in the next QP while it moves above this fraction of its limit.
+_WATCH_FRACTION = 0.5
 
 
 @dataclass(frozen=True)
@@ -259,10 +262,19 @@ class PrioritizedIK:
         nv = model.nv
         self._Q = np.full(nv, float(self.settings.regularization))
         self._Q[: model.root_nv] = float(self.settings.root_regularization)
+        self._Qinv = 1.0 / self._Q
         self._v_index = model.joint_v_index
         self._q_index = model.joint_q_index
         self._layouts: dict[int, _Layout] = {}
-        self._row_templates: dict[tuple[int, int, int, int], tuple[FloatArray, ...]] = {}
+        headroom = (
+            self.settings.corrective_headroom
+            if (self.settings.corrective_solve and self.level1)
+            else 0.0
+        )
+        #: velocity limits the main QP uses (part of each kept free for the corrective solve) [rad/s]
+        self._qp_velocity = model.limits.velocity * (1.0 - headroom)
+        #: joints whose velocity rows the next QP includes (see _solve_screened)
+        self._velocity_watch = np.ones(self._v_index.size, dtype=bool)
         self._postures = [t for t in self.tasks if isinstance(t, PostureTask)]
         self.reset_timing()
 
@@ -415,13 +427,12 @@ class PrioritizedIK:
         inequalities: Sequence[InequalityConstraint],
         errors: dict[str, float] | None,
         *,
-        to_next: bool = False,
         fraction: float | None = None,
     ) -> _Level:
         """Stack a level's rows at the current model state.
 
-        With ``to_next`` the error is the whole remaining error to sample ``k + 1`` (corrective solve);
-        with ``fraction`` to the target interpolated at ``k + τ`` (midpoint correction).
+        With ``fraction`` the error is to the target interpolated at ``k + τ`` (1: the whole remaining
+        error to sample ``k + 1``, as the corrective solve needs); None: to sample ``k``.
         """
         model = self.model
         nv = model.nv
@@ -430,34 +441,33 @@ class PrioritizedIK:
         e = np.empty(lay.size)
         r = np.empty(lay.size)
         for task, off in zip(lay.tasks, lay.offsets, strict=True):
-            d = task.dim
-            J[off : off + d] = task.compute_jacobian(model)
-            if fraction is not None:
-                e[off : off + d] = task.compute_error_to_fraction(model, fraction)
-            elif to_next:
-                e[off : off + d] = task.compute_error_to_next(model)
-            else:
-                e[off : off + d] = task.compute_error(model)
-            r[off : off + d] = task.path_increment()
+            task.write_rows(model, J, e, r, off, fraction)
         if errors is not None and lay.size and lay.group_starts.size:
             sq = np.add.reduceat(e * e, lay.group_starts)
             errors.update(zip(lay.group_names, np.sqrt(sq).tolist(), strict=True))
-        As, bs, cs = [], [], []
-        for c in inequalities:
-            rows = c.compute(model)
-            if rows.A.shape[0]:
-                As.append(rows.A)
-                bs.append(rows.b)
-                cs.append(rows.c if rows.c is not None else np.zeros_like(rows.b))
+        if len(inequalities) == 1:  # the common case: no stacking
+            rows = inequalities[0].compute(model)
+            A, b, c = rows.A, rows.b, rows.c if rows.c is not None else np.zeros_like(rows.b)
+        else:
+            As, bs, cs = [], [], []
+            for constraint in inequalities:
+                rows = constraint.compute(model)
+                if rows.A.shape[0]:
+                    As.append(rows.A)
+                    bs.append(rows.b)
+                    cs.append(rows.c if rows.c is not None else np.zeros_like(rows.b))
+            A = np.vstack(As) if As else np.zeros((0, nv))
+            b = np.concatenate(bs) if bs else np.zeros(0)
+            c = np.concatenate(cs) if cs else np.zeros(0)
         return _Level(
             J=J,
             increment=r,
             feedback=lay.gains * e,
             weights=lay.weights,
-            A=np.vstack(As) if As else np.zeros((0, nv)),
-            b=np.concatenate(bs) if bs else np.zeros(0),
+            A=A,
+            b=b,
             error=e,
-            c=np.concatenate(cs) if cs else np.zeros(0),
+            c=c,
         )
 
     def _position_bounds(self, theta: FloatArray, gain: float) -> tuple[FloatArray, FloatArray]:
@@ -499,21 +509,24 @@ class PrioritizedIK:
         H[np.arange(nv), np.arange(nv)] = self._Q
         H[iT, iT] = s.time_weight
         if l2.J.shape[0]:
+            W = s.slack_weight * l2.weights
+            WJ = W[:, None] * l2.J
+            H[:nv, :nv] += l2.J.T @ WJ
             if s.feedback == "T":
-                # eq. 7 as written: J₂Δq = Δr₂ + K₂e₂T + w₀
-                M = np.hstack([l2.J, -l2.feedback[:, None]])
-                rhs = l2.increment
+                # eq. 7 as written: J₂Δq = Δr₂ + K₂e₂T + w₀ (T has a column -K₂e₂)
+                WKe = W * l2.feedback
+                cross = -(l2.J.T @ WKe)
+                H[:nv, iT] += cross
+                H[iT, :nv] += cross
+                H[iT, iT] += float(l2.feedback @ WKe)
+                f[:nv] -= WJ.T @ l2.increment
+                f[iT] += float(WKe @ l2.increment)
             else:
                 # K₂e₂ε: the feedback of a step taken at the nominal pace, so that a persistent
                 # soft-task error does not make a longer step cheaper (T grows only for the limits)
-                M = np.hstack([l2.J, np.zeros((l2.J.shape[0], 1))])
-                rhs = l2.increment + l2.feedback * epsilon
-            WM = (s.slack_weight * l2.weights)[:, None] * M
-            H[: nv + 1, : nv + 1] += M.T @ WM
-            f[: nv + 1] -= WM.T @ rhs
+                f[:nv] -= WJ.T @ (l2.increment + l2.feedback * epsilon)
         if p2:
             H[nv + 1 :, nv + 1 :] += s.slack_weight * np.eye(p2)
-        rows, lower, upper = self._decoupled_rows(l1, l2, n, epsilon)
         x_lower = np.full(n, -_INF)
         x_upper = np.full(n, _INF)
         lo, hi = self._position_bounds(theta, s.position_limit_gain)
@@ -522,10 +535,9 @@ class PrioritizedIK:
         x_lower[iT] = epsilon
         x_upper[iT] = max(s.max_step_duration, epsilon)
         x_lower[nv + 1 :] = 0.0
-        problem = qp.QPProblem(H, f, rows, lower, upper, x_lower, x_upper)
-        sol = qp.solve(problem, s.qp_solver)
-        if sol.found and sol.x is not None:
-            return sol.x[:nv], float(sol.x[iT]), False, 0
+        x, count = self._solve_screened(H, f, l1, l2, x_lower, x_upper, epsilon)
+        if x is not None:
+            return x[:nv], float(x[iT]), False, count - 1
         # Level 1 infeasible even with free T: level 1 as a heavily weighted slack.
         m1 = l1.J.shape[0]
         if m1:
@@ -534,38 +546,73 @@ class PrioritizedIK:
             H[: nv + 1, : nv + 1] += M1.T @ W1M
             f[: nv + 1] -= W1M.T @ l1.increment
         soft = _Level(np.zeros((0, nv)), np.zeros(0), np.zeros(0), np.zeros(0), l1.A, l1.b, c=l1.c)
-        rows, lower, upper = self._decoupled_rows(soft, l2, n, epsilon)
-        sol = qp.solve(qp.QPProblem(H, f, rows, lower, upper, x_lower, x_upper), s.qp_solver)
-        if sol.found and sol.x is not None:
-            return sol.x[:nv], float(sol.x[iT]), True, 1
+        x, extra = self._solve_screened(H, f, soft, l2, x_lower, x_upper, epsilon)
+        if x is not None:
+            return x[:nv], float(x[iT]), True, count + extra - 1
         # Nothing admissible (inconsistent hard inequalities): stand still, slowest allowed step.
-        return np.zeros(nv), epsilon, True, 1
+        return np.zeros(nv), epsilon, True, count + extra - 1
+
+    def _solve_screened(
+        self,
+        H: FloatArray,
+        f: FloatArray,
+        l1: _Level,
+        l2: _Level,
+        x_lower: FloatArray,
+        x_upper: FloatArray,
+        epsilon: float,
+    ) -> tuple[FloatArray | None, int]:
+        """Solve eq. 7 with only the velocity rows that can bind, adding any the solution violates.
+
+        Most joints move far below their velocity limit, and every row costs the dual solver's
+        set-up. The QP without the rows of the other joints is a relaxation, so its optimum is the
+        full problem's optimum as soon as it satisfies the left-out rows (and the relaxation being
+        infeasible proves the full problem infeasible). Rows come from the joints near their limit
+        in the previous step, plus those a solution violates (then solved again).
+
+        Returns:
+            (solution or None, number of QPs solved).
+        """
+        s = self.settings
+        nv = self.model.nv
+        watch = self._velocity_watch
+        count = 0
+        while True:
+            rows, lower, upper = self._decoupled_rows(l1, l2, H.shape[0], epsilon, watch)
+            sol = qp.solve(qp.QPProblem(H, f, rows, lower, upper, x_lower, x_upper), s.qp_solver)
+            count += 1
+            if not (sol.found and sol.x is not None):
+                return None, count
+            x = sol.x
+            speed = np.abs(x[self._v_index])
+            reach = self._qp_velocity * x[nv]
+            violated = (speed > reach * (1.0 + 1e-9)) & ~watch
+            if not violated.any():
+                self._velocity_watch = speed > _WATCH_FRACTION * reach
+                return x, count
+            watch = watch | violated
 
     def _decoupled_rows(
-        self, l1: _Level, l2: _Level, n: int, epsilon: float
+        self, l1: _Level, l2: _Level, n: int, epsilon: float, watch: npt.NDArray[np.bool_]
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Rows of eq. 7: level-1 equalities, velocity bounds, inequalities (level 1, level 2).
-
-        The velocity rows ``Δθ − q̇⁺T ≤ 0`` and ``Δθ − q̇⁻T ≥ 0`` never change: they are built once per
-        problem shape and copied.
-        """
+        """Rows of eq. 7: level-1 equalities, velocity bounds (of the ``watch`` joints), inequalities
+        (level 1, level 2), the level-2 inequality slacks."""
+        s = self.settings
         nv = self.model.nv
         iT = nv
         m1 = l1.J.shape[0]
         p1 = l1.A.shape[0]
         p2 = l2.A.shape[0]
-        key = (m1, p1, p2, n)
-        template = self._row_templates.get(key)
-        if template is None:
-            template = self._row_template(m1, p1, p2, n)
-            self._row_templates[key] = template
-        C0, lower0, upper0 = template
-        C = C0.copy()
-        lower = lower0.copy()
-        upper = upper0.copy()
+        joints = np.flatnonzero(watch)
+        w = joints.size
+        root = self.model.root_nv if s.root_velocity_limit is not None else 0
+        m = m1 + 2 * (w + root) + p1 + p2
+        C = np.zeros((m, n))
+        lower = np.full(m, -_INF)
+        upper = np.full(m, _INF)
         if m1:
             C[:m1, :nv] = l1.J
-            if self.settings.feedback == "T":
+            if s.feedback == "T":
                 C[:m1, iT] = -l1.feedback
                 lower[:m1] = l1.increment
                 upper[:m1] = l1.increment
@@ -573,44 +620,20 @@ class PrioritizedIK:
                 rhs = l1.increment + l1.feedback * epsilon
                 lower[:m1] = rhs
                 upper[:m1] = rhs
-        r = C.shape[0] - p1 - p2
-        if p1:
-            C[r : r + p1, :nv] = l1.A
-            C[r : r + p1, iT] = -l1.b
-            if l1.c is not None:
-                upper[r : r + p1] = l1.c
-            r += p1
-        if p2:
-            C[r : r + p2, :nv] = l2.A
-            C[r : r + p2, iT] = -l2.b
-            if l2.c is not None:
-                upper[r : r + p2] = l2.c
-        return C, lower, upper
-
-    def _row_template(
-        self, m1: int, p1: int, p2: int, n: int
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        s = self.settings
-        nv = self.model.nv
-        iT = nv
-        J = self._v_index.size
-        headroom = s.corrective_headroom if (s.corrective_solve and self.level1) else 0.0
-        vel = self.model.limits.velocity * (1.0 - headroom)
-        root = self.model.root_nv if s.root_velocity_limit is not None else 0
-        m = m1 + 2 * (J + root) + p1 + p2
-        C = np.zeros((m, n))
-        lower = np.full(m, -_INF)
-        upper = np.full(m, _INF)
         r = m1
-        idx = np.arange(J)
-        C[r + idx, self._v_index] = 1.0
-        C[r + idx, iT] = -vel
-        upper[r : r + J] = 0.0
-        r += J
-        C[r + idx, self._v_index] = 1.0
-        C[r + idx, iT] = vel
-        lower[r : r + J] = 0.0
-        r += J
+        if w:
+            # Δθ − q̇⁺T ≤ 0 and Δθ + q̇⁺T ≥ 0
+            idx = np.arange(w)
+            columns = self._v_index[joints]
+            vel = self._qp_velocity[joints]
+            C[r + idx, columns] = 1.0
+            C[r + idx, iT] = -vel
+            upper[r : r + w] = 0.0
+            r += w
+            C[r + idx, columns] = 1.0
+            C[r + idx, iT] = vel
+            lower[r : r + w] = 0.0
+            r += w
         if root:
             ridx = np.arange(root)
             vr = float(s.root_velocity_limit or 0.0)
@@ -622,9 +645,16 @@ class PrioritizedIK:
             C[r + ridx, iT] = vr
             lower[r : r + root] = 0.0
             r += root
-        upper[r : r + p1 + p2] = 0.0
+        if p1:
+            C[r : r + p1, :nv] = l1.A
+            C[r : r + p1, iT] = -l1.b
+            upper[r : r + p1] = _constant(l1)
+            r += p1
         if p2:
-            C[r + p1 : r + p1 + p2, nv + 1 : nv + 1 + p2] = -np.eye(p2)
+            C[r : r + p2, :nv] = l2.A
+            C[r : r + p2, iT] = -l2.b
+            C[r : r + p2, nv + 1 : nv + 1 + p2] = -np.eye(p2)
+            upper[r : r + p2] = _constant(l2)
         return C, lower, upper
 
     # ------------------------------------------------------------------ corrective solve
@@ -671,15 +701,15 @@ class PrioritizedIK:
             f -= WJ.T @ l2.error
         theta = q_next[self._q_index]
         lim = model.limits
-        dtheta = applied[self._v_index]
+        vi = self._v_index
+        dtheta = applied[vi]
         budget = lim.velocity * (duration if duration is not None else _INF)
-        x_lower = np.full(nv, -_INF)
-        x_upper = np.full(nv, _INF)
-        x_lower[self._v_index] = np.maximum(lim.lower - theta, -budget - dtheta)
-        x_upper[self._v_index] = np.minimum(lim.upper - theta, budget - dtheta)
-        if np.any(x_lower > x_upper):
+        joint_lower = np.maximum(lim.lower - theta, -budget - dtheta)
+        joint_upper = np.minimum(lim.upper - theta, budget - dtheta)
+        if (joint_lower > joint_upper).any():
             return None
         m1 = l1.J.shape[0]
+        p1 = l1.A.shape[0]
         # damper rows (b ≠ 0): what is left of this step's budget; geometric rows: the gap at q'
         ineq_upper = (
             np.where(
@@ -687,7 +717,7 @@ class PrioritizedIK:
                 np.maximum(0.0, l1.b * (duration or 0.0) - l1.A @ applied),
                 _constant(l1),
             )
-            if l1.A.shape[0]
+            if p1
             else np.zeros(0)
         )
         try:
@@ -699,19 +729,29 @@ class PrioritizedIK:
                 kkt[nv:, :nv] = l1.J
                 delta = np.linalg.solve(kkt, np.concatenate([-f, l1.error]))[:nv]
             else:
-                Qinv = 1.0 / self._Q
-                JQ = l1.J * Qinv[None, :]
-                delta = JQ.T @ np.linalg.solve(JQ @ l1.J.T, l1.error)
+                JQ = l1.J * self._Qinv
+                _, y, info = dposv(JQ @ l1.J.T, l1.error)  # the Gram matrix is SPD (full row rank)
+                if info != 0:
+                    raise np.linalg.LinAlgError(
+                        f"level-1 Gram matrix not positive definite ({info})"
+                    )
+                delta = JQ.T @ y
             # accept bound excesses at rounding level (clipped away: their effect on J₁δ is nil)
-            slack = _BOUND_TOLERANCE * (1.0 + np.abs(delta))
+            dj = delta[vi]
+            slack = _BOUND_TOLERANCE * (1.0 + np.abs(dj))
             if (
-                np.all(delta >= x_lower - slack)
-                and np.all(delta <= x_upper + slack)
-                and (not l1.A.shape[0] or np.all(l1.A @ delta <= ineq_upper + 1e-12))
+                (dj >= joint_lower - slack).all()
+                and (dj <= joint_upper + slack).all()
+                and (not p1 or (l1.A @ delta <= ineq_upper + 1e-12).all())
             ):
-                return np.clip(delta, x_lower, x_upper)
+                delta[vi] = np.clip(dj, joint_lower, joint_upper)
+                return delta
         except np.linalg.LinAlgError:
             pass
+        x_lower = np.full(nv, -_INF)
+        x_upper = np.full(nv, _INF)
+        x_lower[vi] = joint_lower
+        x_upper[vi] = joint_upper
         C = np.vstack([l1.J, l1.A])
         lower = np.concatenate([l1.error, np.full(l1.A.shape[0], -_INF)])
         upper = np.concatenate([l1.error, ineq_upper])

@@ -77,6 +77,29 @@ class Task(ABC):
         """``x_d(k + τ) ⊖ x(q)`` with the target interpolated along its increment, (dim,)."""
         return self.compute_error(model) + fraction * self.path_increment()
 
+    def write_rows(
+        self,
+        model: KinematicModel,
+        J: FloatArray,
+        e: FloatArray,
+        r: FloatArray,
+        offset: int,
+        fraction: float | None,
+    ) -> None:
+        """Write the task's Jacobian, error and path increment into rows ``offset:offset+dim``.
+
+        ``fraction`` None: the error to sample ``k`` (:meth:`compute_error`); otherwise to the target
+        at ``k + fraction`` (:meth:`compute_error_to_fraction`; 1 is sample ``k + 1``). The solver's
+        hot path; subclasses override it to avoid temporaries.
+        """
+        end = offset + self.dim
+        J[offset:end] = self.compute_jacobian(model)
+        if fraction is None:
+            e[offset:end] = self.compute_error(model)
+        else:
+            e[offset:end] = self.compute_error_to_fraction(model, fraction)
+        r[offset:end] = self.path_increment()
+
     def error_norms(self, error: FloatArray) -> dict[str, float]:
         """Error norm(s) for reporting, from a ``compute_error`` result [m or rad]."""
         return {self.name: float(np.linalg.norm(error))}
@@ -142,11 +165,16 @@ class FrameTask(Task):
         self.has_orientation = bool(m[3:].any())
         self._all_rows = bool(m.all())
         self.row_weights = np.where(self.rows < 3, 1.0, orientation_weight)
+        # fast path of write_rows: whole position and/or whole orientation blocks
+        self._blocks = bool((not m[:3].any() or m[:3].all()) and (not m[3:].any() or m[3:].all()))
+        self._jacobian_rows = slice(0 if self.has_position else 3, 6 if self.has_orientation else 3)
         self._p_now = np.zeros(3)
         self._R_now = np.eye(3)
         self._p_next = np.zeros(3)
         self._R_next = np.eye(3)
         self._increment = np.zeros(6)
+        #: (fraction, position, rotation) of the last interpolated target (midpoint corrections).
+        self._midway: tuple[float, FloatArray, FloatArray] | None = None
 
     @property
     def dim(self) -> int:
@@ -162,11 +190,13 @@ class FrameTask(Task):
         if following is None:
             self._p_next, self._R_next = self._p_now, self._R_now
             self._increment = np.zeros(6)
+            self._midway = None
             return
         self._p_next, self._R_next = _as_pose(following)
         self._increment = np.concatenate(
             [self._p_next - self._p_now, pin.log3(self._R_next @ self._R_now.T)]
         )
+        self._midway = None
 
     def set_target_increment(
         self,
@@ -182,6 +212,7 @@ class FrameTask(Task):
         self._p_next = next_position
         self._R_next = next_rotation
         self._increment = increment
+        self._midway = None
 
     def target(self) -> tuple[FloatArray, FloatArray]:
         """The sample-``k`` target: (position (3,) [m], rotation (3, 3))."""
@@ -191,6 +222,7 @@ class FrameTask(Task):
         """Make the sample-``k`` target the ``k + 1`` target too (``Δr = 0``)."""
         self._p_next, self._R_next = self._p_now, self._R_now
         self._increment = np.zeros(6)
+        self._midway = None
 
     def full_error(self, model: KinematicModel, *, to_next: bool = False) -> FloatArray:
         """The unmasked 6-D error ``[p_d - p, log(R_d Rᵀ)]`` (world-aligned) to sample k (or k+1)."""
@@ -226,6 +258,43 @@ class FrameTask(Task):
     def compute_jacobian(self, model: KinematicModel) -> FloatArray:
         J = model.frame_jacobian(self.frame_id)
         return J if self._all_rows else J[self.rows]
+
+    def _target_at(self, fraction: float | None) -> tuple[FloatArray, FloatArray]:
+        """(position, rotation) of the target at ``k + fraction`` (None: ``k``)."""
+        if fraction is None or fraction == 0.0:
+            return self._p_now, self._R_now
+        if fraction == 1.0:
+            return self._p_next, self._R_next
+        cached = self._midway
+        if cached is None or cached[0] != fraction:
+            p = self._p_now + fraction * (self._p_next - self._p_now)
+            R = pin.exp3(fraction * self._increment[3:]) @ self._R_now
+            cached = self._midway = (fraction, p, R)
+        return cached[1], cached[2]
+
+    def write_rows(
+        self,
+        model: KinematicModel,
+        J: FloatArray,
+        e: FloatArray,
+        r: FloatArray,
+        offset: int,
+        fraction: float | None,
+    ) -> None:
+        if not self._blocks:
+            super().write_rows(model, J, e, r, offset, fraction)
+            return
+        d = self.rows.size
+        pose = model.data.oMf[self.frame_id]
+        J[offset : offset + d] = model.frame_jacobian(self.frame_id)[self._jacobian_rows]
+        p_d, R_d = self._target_at(fraction)
+        row = offset
+        if self.has_position:
+            e[row : row + 3] = p_d - pose.translation
+            row += 3
+        if self.has_orientation:
+            e[row : row + 3] = pin.log3(R_d @ pose.rotation.T)
+        r[offset : offset + d] = self._increment[self._jacobian_rows]
 
     def path_increment(self) -> FloatArray:
         return self._increment if self._all_rows else self._increment[self.rows]
@@ -351,3 +420,21 @@ class PostureTask(Task):
 
     def path_increment(self) -> FloatArray:
         return self._increment
+
+    def write_rows(
+        self,
+        model: KinematicModel,
+        J: FloatArray,
+        e: FloatArray,
+        r: FloatArray,
+        offset: int,
+        fraction: float | None,
+    ) -> None:
+        if self._q is None:
+            raise ConfigurationError(f"posture '{self.name}': no configuration observed yet")
+        end = offset + self.target.size
+        J[offset:end] = self._jacobian
+        e[offset:end] = self.target - self._q[self.q_index]
+        if fraction is not None:
+            e[offset:end] += fraction * self._increment
+        r[offset:end] = self._increment

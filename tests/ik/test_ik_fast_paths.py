@@ -1,0 +1,107 @@
+"""The solver's fast paths give what the plain definitions give, on the real JVRC-1 model."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from retarget.ik.constraints import FramePointHeightDamper
+from retarget.ik.model import KinematicModel
+from retarget.ik.solver import PrioritizedIK, SolverSettings
+from retarget.ik.tasks import FrameTask, OrientationTask, PositionTask, PostureTask
+
+
+def _pose(model: KinematicModel, frame_id: int, offset: float, angle: float) -> np.ndarray:
+    pose = model.frame_pose(frame_id).homogeneous.copy()
+    pose[:3, 3] += offset
+    c, s = np.cos(angle), np.sin(angle)
+    pose[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ pose[:3, :3]
+    return pose
+
+
+@pytest.mark.parametrize("fraction", [None, 0.5, 1.0])
+def test_write_rows_matches_the_task_definitions(jvrc1: KinematicModel, fraction) -> None:
+    q = jvrc1.neutral_configuration()
+    jvrc1.update(q)
+    fid = jvrc1.frame_id("l_ankle")
+    tasks = [
+        FrameTask("full", jvrc1, "l_ankle"),
+        PositionTask("position", jvrc1, "l_ankle"),
+        OrientationTask("orientation", jvrc1, "l_ankle"),
+        FrameTask("masked", jvrc1, "l_ankle", mask=(True, False, True, False, False, True)),
+    ]
+    for task in tasks:
+        task.set_target(_pose(jvrc1, fid, 0.01, 0.1), _pose(jvrc1, fid, 0.03, 0.3))
+    posture = PostureTask("posture", jvrc1, np.full(len(jvrc1.joint_names), 0.1))
+    posture.set_target(np.full(len(jvrc1.joint_names), 0.1), np.full(len(jvrc1.joint_names), 0.2))
+    posture.observe(q)
+    for task in [*tasks, posture]:
+        J = np.full((task.dim + 2, jvrc1.nv), np.nan)
+        e = np.full(task.dim + 2, np.nan)
+        r = np.full(task.dim + 2, np.nan)
+        task.write_rows(jvrc1, J, e, r, 1, fraction)
+        expected_e = (
+            task.compute_error(jvrc1)
+            if fraction is None
+            else task.compute_error_to_fraction(jvrc1, fraction)
+        )
+        np.testing.assert_allclose(J[1:-1], task.compute_jacobian(jvrc1), atol=1e-15)
+        np.testing.assert_allclose(e[1:-1], expected_e, atol=1e-12)
+        np.testing.assert_allclose(r[1:-1], task.path_increment(), atol=1e-15)
+        # nothing outside the task's rows is touched
+        assert np.isnan(J[[0, -1]]).all() and np.isnan(e[[0, -1]]).all()
+
+
+@pytest.mark.parametrize("geometric", [False, True])
+def test_sole_corner_rows_are_the_corner_height_jacobian(jvrc1: KinematicModel, geometric) -> None:
+    q = jvrc1.neutral_configuration()
+    q[3:7] = [0.05, -0.03, 0.02, 1.0]
+    q[3:7] /= np.linalg.norm(q[3:7])
+    jvrc1.update_placements(q)
+    corners = np.array([[0.1, 0.05, -0.1], [0.1, -0.05, -0.1], [-0.1, 0.05, -0.1]])
+    ankle = jvrc1.frame_pose(jvrc1.frame_id("l_ankle"))
+    # the plane just below the lowest corner, so every corner is inside the influence distance
+    plane = float((ankle.translation + corners @ ankle.rotation.T)[:, 2].min()) - 0.005
+    damper = FramePointHeightDamper(
+        "sole", jvrc1, "l_ankle", points=corners, plane_height=plane, geometric=geometric
+    )
+    jvrc1.update(q)
+    rows = damper.compute(jvrc1)
+    h0 = damper.heights(jvrc1)
+    assert rows.A.shape == (3, jvrc1.nv)
+    rng = np.random.default_rng(3)
+    step = 1e-7
+    for _ in range(4):
+        dq = rng.normal(size=jvrc1.nv)
+        jvrc1.update_placements(jvrc1.integrate(q, step * dq))
+        rate = (damper.heights(jvrc1) - h0) / step
+        # the rows are -J_z: A Δq ≤ ... bounds the corners' descent
+        np.testing.assert_allclose(-rows.A @ dq, rate, atol=1e-5 * np.linalg.norm(dq))
+    if geometric:
+        np.testing.assert_allclose(rows.c, h0 - damper.security_distance, atol=1e-15)
+
+
+def test_velocity_row_screening_finds_the_full_problems_optimum(jvrc1: KinematicModel) -> None:
+    """The QP with only the velocity rows that bind equals the QP with all of them."""
+    q = jvrc1.neutral_configuration()
+    jvrc1.update(q)
+    fid = jvrc1.frame_id("r_wrist")
+    hand = FrameTask("hand", jvrc1, "r_wrist")
+    foot = FrameTask("foot", jvrc1, "l_ankle")
+    # a large, fast hand move: several arm joints hit their velocity limits, T grows
+    hand.set_target(_pose(jvrc1, fid, 0.0, 0.0), _pose(jvrc1, fid, 0.15, 0.6))
+    foot_pose = jvrc1.frame_pose(jvrc1.frame_id("l_ankle")).homogeneous.copy()
+    foot.set_target(foot_pose)
+    settings = SolverSettings(min_step_duration=1e-3, corrective_solve=False)
+    screened = PrioritizedIK(jvrc1, [foot], [hand], settings=settings)
+    full = PrioritizedIK(jvrc1, [foot], [hand], settings=settings)
+    screened._velocity_watch[:] = False  # start with no velocity rows at all
+    a = screened.step(q)
+    full._velocity_watch[:] = True
+    b = full.step(q)
+    assert a.step_duration_qp > 1e-3  # a velocity limit binds
+    assert a.qp_count > b.qp_count  # rows were added and the QP solved again
+    np.testing.assert_allclose(a.increment, b.increment, atol=1e-7)
+    assert a.step_duration_qp == pytest.approx(b.step_duration_qp, rel=1e-6)
+    speed = np.abs(a.increment[jvrc1.joint_v_index]) / a.step_duration_qp
+    assert (speed <= jvrc1.limits.velocity * (1.0 + 1e-6)).all()
