@@ -35,7 +35,7 @@ from scipy.linalg.lapack import dposv
 
 from retarget.errors import ConfigurationError
 from retarget.ik import qp
-from retarget.ik.constraints import InequalityConstraint
+from retarget.ik.constraints import FramePointHeightDamper, InequalityConstraint
 from retarget.ik.model import KinematicModel
 from retarget.ik.tasks import FrameTask, PostureTask, Task
 from retarget.ik.timing import discretize_step
@@ -263,6 +263,12 @@ class PrioritizedIK:
         self._Q = np.full(nv, float(self.settings.regularization))
         self._Q[: model.root_nv] = float(self.settings.root_regularization)
         self._Qinv = 1.0 / self._Q
+        self._end_level: _Level | None = None
+        #: the shortcut midpoint can verify every level-1 inequality (sole corners) cheaply
+        self._heights_checkable = all(
+            isinstance(c, FramePointHeightDamper) and c.geometric for c in self.inequalities
+        )
+        self._end_level_exact = False
         self._v_index = model.joint_v_index
         self._q_index = model.joint_q_index
         self._layouts: dict[int, _Layout] = {}
@@ -334,10 +340,12 @@ class PrioritizedIK:
         applied = dq * factor
         if method == "decoupled" and self.settings.corrective_solve and self.level1:
             extend = self.settings.corrective_extends_time and self.settings.control_period is None
+            self._end_level = None
             for _ in range(self.settings.corrective_iterations):
                 correction = self.correct(q, applied, None if extend else duration)
                 if correction is None:
                     break
+                self._end_level_exact = False  # a correction followed the last evaluation
                 applied = applied + correction
                 qp_count += 1
                 # Newton converges quadratically: after a correction this small the remainder is
@@ -354,7 +362,7 @@ class PrioritizedIK:
                     qp_count += 1
             midpoint = None
             if extend and self.settings.midpoint_correction:
-                midpoint = self._midpoint(q, applied)
+                midpoint = self._midpoint(q, lvl1, applied)
                 qp_count += 1
             if extend:
                 # the step takes the time its corrected increment needs at the velocity limits
@@ -373,16 +381,52 @@ class PrioritizedIK:
         solve_time = time.perf_counter() - start
         return StepResult(applied, T, duration, ticks, fallback, errors, solve_time, qp_count)
 
-    def _midpoint(self, q: FloatArray, applied: FloatArray) -> FloatArray:
+    def _midpoint(self, q: FloatArray, start: _Level, applied: FloatArray) -> FloatArray:
         """Tangent from ``q`` to the step's midpoint with level 1 met at the half-way targets.
 
         The straight line ``q ⊕ τΔq`` between two exact step ends bends away from a foot that stands
         still while the body moves (the second-order chord error, ~0.1-0.6 mm per step at 30 fps);
         the output grid then follows a quadratic through this corrected midpoint instead.
+
+        Along ``q ⊕ τΔq`` the level-1 rows move as ``f(τ)`` with ``f'(τ) = J(τ) Δq`` (a one-parameter
+        subgroup: the tangent is constant), so the cubic Hermite interpolation of ``f`` from the two
+        step ends predicts the midpoint error without another kinematics pass:
+        ``e(½) = (e₀ + e₁)/2 − (J₀ − J₁) Δq / 8`` (fourth-order remainder), corrected with the mean
+        Jacobian. Where that shortcut does not hold (a sole corner near the floor, a joint bound, a
+        different row layout at the two ends) a Newton correction at the midpoint is solved instead.
         """
         half = 0.5 * applied
+        end = self._end_level
+        if (
+            end is not None
+            and start.error is not None
+            and end.error is not None
+            and end.J.shape == start.J.shape
+            and self._heights_checkable
+        ):
+            e_end = end.error if self._end_level_exact else 0.0
+            e_mid = 0.5 * (start.error + e_end) - 0.125 * ((start.J - end.J) @ applied)
+            J = 0.5 * (start.J + end.J)
+            JQ = J * self._Qinv
+            _, y, info = dposv(JQ @ J.T, e_mid)
+            if info == 0:
+                midpoint = half + JQ.T @ y
+                lim = self.model.limits
+                theta = q[self._q_index] + midpoint[self._v_index]
+                if (theta >= lim.lower).all() and (theta <= lim.upper).all() and (
+                    not (start.A.shape[0] or end.A.shape[0]) or self._clear_of_floor(q, midpoint)
+                ):
+                    return midpoint
         delta = self.correct(q, half, None, fraction=0.5)
         return half if delta is None else half + delta
+
+    def _clear_of_floor(self, q: FloatArray, tangent: FloatArray) -> bool:
+        """Every level-1 sole-corner constraint holds at ``q ⊕ tangent`` (placements only)."""
+        self.model.update_placements(self.model.integrate(q, tangent))
+        return all(
+            float(c.heights(self.model).min()) >= c.security_distance  # type: ignore[attr-defined]
+            for c in self.inequalities
+        )
 
     # ------------------------------------------------------------------ building blocks
     def _layout(self, tasks: Sequence[Task]) -> _Layout:
@@ -686,6 +730,9 @@ class PrioritizedIK:
         nv = model.nv
         l1 = self._stack(self.level1, self.inequalities, None, fraction=fraction)
         assert l1.error is not None
+        # the last step-end evaluation, for the midpoint (exact: no correction follows it)
+        self._end_level = l1 if fraction == 1.0 else None
+        self._end_level_exact = True
         if not include_soft and float(np.abs(l1.error).max()) < s.corrective_tolerance:
             return None
         H = np.diag(self._Q) if include_soft else None

@@ -105,3 +105,48 @@ def test_velocity_row_screening_finds_the_full_problems_optimum(jvrc1: Kinematic
     assert a.step_duration_qp == pytest.approx(b.step_duration_qp, rel=1e-6)
     speed = np.abs(a.increment[jvrc1.joint_v_index]) / a.step_duration_qp
     assert (speed <= jvrc1.limits.velocity * (1.0 + 1e-6)).all()
+
+
+def test_shortcut_midpoint_meets_level1_half_way(jvrc1: KinematicModel) -> None:
+    """The Hermite midpoint (no kinematics pass) puts the standing feet where a Newton solve would."""
+    q = jvrc1.neutral_configuration()
+    bend = {"HIP_P": -0.4, "KNEE": 0.8, "ANKLE_P": -0.4}
+    for i, name in enumerate(jvrc1.joint_names):
+        for joint, angle in bend.items():
+            if name.endswith(joint) and name[0] in "LR":
+                q[jvrc1.joint_q_index[i]] = angle
+    jvrc1.update(q)
+    feet = [FrameTask(f, jvrc1, f) for f in ("l_ankle", "r_ankle")]
+    for foot in feet:
+        foot.set_target(jvrc1.frame_pose(foot.frame_id).homogeneous.copy())
+    pelvis = FrameTask("pelvis", jvrc1, "PELVIS_S")
+    fid = pelvis.frame_id
+    # the body sways 2 cm forward, 2 cm down and turns 0.1 rad over the standing feet (one
+    # frame of a brisk turn at 30 fps)
+    goal = _pose(jvrc1, fid, 0.0, 0.1)
+    goal[:3, 3] += [0.02, 0.0, -0.02]
+    pelvis.set_target(jvrc1.frame_pose(fid).homogeneous.copy(), goal)
+    settings = SolverSettings(
+        min_step_duration=1 / 30,
+        corrective_iterations=6,
+        corrective_tolerance=1e-9,
+        corrective_extends_time=True,
+        midpoint_correction=True,
+        feedback="epsilon",
+    )
+    ik = PrioritizedIK(jvrc1, feet, [pelvis], settings=settings)
+    res = ik.step(q)
+    assert res.midpoint is not None
+
+    def level1_error(tangent: np.ndarray) -> float:
+        jvrc1.update(jvrc1.integrate(q, tangent))
+        return max(float(np.abs(f.compute_error_to_fraction(jvrc1, 0.5)).max()) for f in feet)
+
+    chord = level1_error(0.5 * res.increment)
+    newton = ik.correct(q, 0.5 * res.increment, None, fraction=0.5)
+    assert newton is not None
+    assert chord > 1e-4  # the straight midpoint misses the standing feet by a visible amount
+    shortcut = level1_error(res.midpoint)
+    # both are one linearised correction: ~1 % of the chord error is left by either
+    assert shortcut < 2e-2 * chord
+    assert shortcut < 1.2 * level1_error(0.5 * res.increment + newton)
