@@ -413,8 +413,13 @@ class PrioritizedIK:
                 midpoint = half + JQ.T @ y
                 lim = self.model.limits
                 theta = q[self._q_index] + midpoint[self._v_index]
-                if (theta >= lim.lower).all() and (theta <= lim.upper).all() and (
-                    not (start.A.shape[0] or end.A.shape[0]) or self._clear_of_floor(q, midpoint)
+                if (
+                    (theta >= lim.lower).all()
+                    and (theta <= lim.upper).all()
+                    and (
+                        not (start.A.shape[0] or end.A.shape[0])
+                        or self._clear_of_floor(q, midpoint)
+                    )
                 ):
                     return midpoint
         delta = self.correct(q, half, None, fraction=0.5)
