@@ -31,7 +31,7 @@ from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
-from scipy.linalg.lapack import dposv
+from scipy.linalg.lapack import dposv, dpotrf, dpotrs
 
 from retarget.errors import ConfigurationError
 from retarget.ik import qp
@@ -584,6 +584,10 @@ class PrioritizedIK:
         x_lower[iT] = epsilon
         x_upper[iT] = max(s.max_step_duration, epsilon)
         x_lower[nv + 1 :] = 0.0
+        if s.feedback == "epsilon" and not p2 and s.root_velocity_limit is None:
+            dq = self._solve_nominal(H, f, l1, lo, hi, epsilon)
+            if dq is not None:
+                return dq, epsilon, False, 0
         x, count = self._solve_screened(H, f, l1, l2, x_lower, x_upper, epsilon)
         if x is not None:
             return x[:nv], float(x[iT]), False, count - 1
@@ -600,6 +604,58 @@ class PrioritizedIK:
             return x[:nv], float(x[iT]), True, count + extra - 1
         # Nothing admissible (inconsistent hard inequalities): stand still, slowest allowed step.
         return np.zeros(nv), epsilon, True, count + extra - 1
+
+    def _solve_nominal(
+        self,
+        H: FloatArray,
+        f: FloatArray,
+        l1: _Level,
+        lower: FloatArray,
+        upper: FloatArray,
+        epsilon: float,
+    ) -> FloatArray | None:
+        """Eq. 7 in closed form for a step at the nominal pace, when no inequality binds.
+
+        With ``K e ε`` feedback and no soft inequalities, ``T`` appears only in ``βT²`` and in the
+        inequalities. Dropping every inequality but ``T ≥ ε`` leaves a separable problem: ``T = ε``
+        and the level-1-constrained least-squares ``Δq`` (one Cholesky and a Schur complement). If
+        that point satisfies every inequality (position and velocity bounds, level-1 constraints),
+        it is the optimum of the full QP, which is then not needed — the case of most steps.
+
+        Returns:
+            ``Δq``, or None when an inequality would be violated (or level 1 is rank deficient).
+        """
+        nv = self.model.nv
+        J1 = l1.J
+        chol, info = dpotrf(H[:nv, :nv])
+        if info != 0:
+            return None
+        rhs = np.empty((nv, 1 + J1.shape[0]))
+        rhs[:, 0] = -f[:nv]
+        rhs[:, 1:] = J1.T
+        X, info = dpotrs(chol, rhs)
+        if info != 0:
+            return None
+        free, HJ = X[:, 0], X[:, 1:]  # H⁻¹(-f), H⁻¹J₁ᵀ
+        if J1.shape[0]:
+            target = l1.increment + l1.feedback * epsilon
+            _, lam, info = dposv(J1 @ HJ, target - J1 @ free)
+            if info != 0:
+                return None
+            dq = free + HJ @ lam
+        else:
+            dq = free
+        dtheta = dq[self._v_index]
+        reach = self._qp_velocity * epsilon
+        if not (
+            (dtheta >= lower).all()
+            and (dtheta <= upper).all()
+            and (np.abs(dtheta) <= reach).all()
+            and (not l1.A.shape[0] or (l1.A @ dq <= l1.b * epsilon + _constant(l1)).all())
+        ):
+            return None
+        self._velocity_watch = np.abs(dtheta) > _WATCH_FRACTION * reach
+        return np.asarray(dq)
 
     def _solve_screened(
         self,

@@ -150,3 +150,35 @@ def test_shortcut_midpoint_meets_level1_half_way(jvrc1: KinematicModel) -> None:
     # both are one linearised correction: ~1 % of the chord error is left by either
     assert shortcut < 2e-2 * chord
     assert shortcut < 1.2 * level1_error(0.5 * res.increment + newton)
+
+
+def test_nominal_pace_closed_form_is_the_qp_optimum(
+    jvrc1: KinematicModel, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A step far from every limit is solved without the QP, and the QP agrees with it."""
+    q = jvrc1.neutral_configuration()
+    lim = jvrc1.limits
+    q[jvrc1.joint_q_index] = 0.5 * (lim.lower + lim.upper)  # every joint mid-range
+    jvrc1.update(q)
+    foot = FrameTask("foot", jvrc1, "l_ankle")
+    foot.set_target(jvrc1.frame_pose(foot.frame_id).homogeneous.copy())
+    hand = FrameTask("hand", jvrc1, "r_wrist")
+    fid = hand.frame_id
+    hand.set_target(_pose(jvrc1, fid, 0.0, 0.0), _pose(jvrc1, fid, 0.005, 0.01))
+    posture = PostureTask("posture", jvrc1, jvrc1.joint_positions(q), weight=1e-3)
+    settings = SolverSettings(min_step_duration=1 / 30, corrective_solve=False, feedback="epsilon")
+    closed = PrioritizedIK(jvrc1, [foot], [hand, posture], settings=settings)
+    used = []
+    nominal = PrioritizedIK._solve_nominal
+
+    def spy(self: PrioritizedIK, *args: object) -> object:
+        used.append(nominal(self, *args) is not None)  # type: ignore[arg-type]
+        return used[-1] and nominal(self, *args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(PrioritizedIK, "_solve_nominal", spy)
+    a = closed.step(q)
+    assert used == [True] and a.step_duration_qp == 1 / 30
+    monkeypatch.setattr(PrioritizedIK, "_solve_nominal", lambda self, *args: None)
+    b = PrioritizedIK(jvrc1, [foot], [hand, posture], settings=settings).step(q)
+    np.testing.assert_allclose(a.increment, b.increment, atol=1e-8)
+    assert b.step_duration_qp == pytest.approx(1 / 30, rel=1e-9)
