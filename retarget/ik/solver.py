@@ -264,6 +264,8 @@ class PrioritizedIK:
         self._Q[: model.root_nv] = float(self.settings.root_regularization)
         self._Qinv = 1.0 / self._Q
         self._end_level: _Level | None = None
+        #: try the closed-form nominal step first (see _solve_nominal, _solve_decoupled)
+        self._try_nominal = True
         #: the shortcut midpoint can verify every level-1 inequality (sole corners) cheaply
         self._heights_checkable = all(
             isinstance(c, FramePointHeightDamper) and c.geometric for c in self.inequalities
@@ -584,11 +586,19 @@ class PrioritizedIK:
         x_lower[iT] = epsilon
         x_upper[iT] = max(s.max_step_duration, epsilon)
         x_lower[nv + 1 :] = 0.0
-        if s.feedback == "epsilon" and not p2 and s.root_velocity_limit is None:
+        if (
+            self._try_nominal
+            and s.feedback == "epsilon"
+            and not p2
+            and s.root_velocity_limit is None
+        ):
             dq = self._solve_nominal(H, f, l1, lo, hi, epsilon)
             if dq is not None:
                 return dq, epsilon, False, 0
         x, count = self._solve_screened(H, f, l1, l2, x_lower, x_upper, epsilon)
+        # a step slowed by a limit is mostly followed by another: try the closed form again only
+        # once the QP finds a step at the nominal pace
+        self._try_nominal = x is not None and float(x[iT]) <= epsilon * (1.0 + 1e-9)
         if x is not None:
             return x[:nv], float(x[iT]), False, count - 1
         # Level 1 infeasible even with free T: level 1 as a heavily weighted slack.
