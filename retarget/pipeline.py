@@ -478,6 +478,9 @@ def run_clip(
 
     try:
         result = retarget_motion(motion, robot, options, progress=progress)
+    except BaseException:  # a failure or Ctrl-C during the solve: no empty output directory left
+        outputs.abandon()
+        raise
     finally:
         if bar is not None:
             bar.close()

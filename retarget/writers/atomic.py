@@ -52,6 +52,12 @@ class OutputSet:
         self._temporary: dict[str, Path] = {}
         self._previous_handler: Any = None
         self._handler_installed = False
+        #: directories this set created (deepest first), removed again if the set is abandoned
+        self._created: list[Path] = []
+        missing = self.directory
+        while not missing.exists() and missing != missing.parent:
+            self._created.append(missing)
+            missing = missing.parent
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
         except OSError as error:
@@ -144,7 +150,8 @@ class OutputSet:
             ) from error
 
     def _discard(self) -> None:
-        """Remove every temporary file (ignoring the ones never created)."""
+        """Remove every temporary file (ignoring the ones never created), then the directories
+        this set created if nothing else was put in them."""
         for temporary in self._temporary.values():
             try:
                 temporary.unlink()
@@ -152,6 +159,17 @@ class OutputSet:
                 pass
             except IsADirectoryError:  # a writer that made a directory (none does today)
                 pass
+        self.abandon()
+
+    def abandon(self) -> None:
+        """Give up before (or instead of) writing: remove the directories this set created, as far
+        as they are empty, so a failed or interrupted run leaves no trace."""
+        for directory in self._created:
+            try:
+                directory.rmdir()
+            except OSError:  # not empty (or gone): leave it and its parents
+                break
+        self._created = []
 
 
 def _fsync(path: Path) -> None:

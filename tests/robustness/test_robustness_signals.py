@@ -84,3 +84,14 @@ def test_interrupted_run_leaves_no_partial_file(tmp_path: Path, signum: int, pha
         assert stderr.strip().splitlines()[-1] == "terminated: no partial output was left"
     assert sorted(p.name for p in out.iterdir()) == [f"{STEM}.csv"]
     assert (out / f"{STEM}.csv").read_text() == OLD_CSV
+
+
+def test_run_interrupted_while_solving_leaves_no_empty_directory(tmp_path: Path) -> None:
+    out = tmp_path / "new" / "out"  # neither exists yet: the run creates both
+    process = start_run(out)
+    wait_for(out.is_dir, process, "the solve started")
+    time.sleep(0.5)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=60)
+    assert process.returncode == 130, stderr
+    assert not (tmp_path / "new").exists()
