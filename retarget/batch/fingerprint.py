@@ -1,7 +1,8 @@
 """What a clip's outputs were made from, and whether they are still up to date (batch resume).
 
 A clip's *fingerprint* is three content hashes: the clip file, the run options (plus the package
-version), and the robot files (URDF and settings file) together with any user mapping file. It is
+version and a hash of the package's own source files, so outputs made by other code are redone),
+and the robot files (URDF and settings file) together with any user mapping file. It is
 stored in the clip's report (``<stem>.report.json``, key ``"batch"``), which the pipeline publishes
 atomically together with the other outputs, so a report that exists always describes outputs that
 exist. A second batch run skips a clip when its report carries the same fingerprint and every
@@ -10,6 +11,7 @@ requested output file is there.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from collections.abc import Iterable, Sequence
@@ -58,6 +60,21 @@ def files_sha256(paths: Iterable[Path | None]) -> str:
             continue
         digest.update(Path(path).name.encode())
         digest.update(bytes.fromhex(file_sha256(path)))
+    return digest.hexdigest()
+
+
+@functools.cache
+def code_sha256() -> str:
+    """SHA-256 of the ``retarget`` package's Python sources (their paths and bytes), computed once.
+
+    The version number alone would let a resumed batch keep outputs made by older code of the same
+    version (any development install); this changes with any edit of the code.
+    """
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        digest.update(path.relative_to(root).as_posix().encode())
+        digest.update(path.read_bytes())
     return digest.hexdigest()
 
 

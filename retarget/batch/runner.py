@@ -18,6 +18,7 @@ from retarget.batch.cleanup import remove_leftovers
 from retarget.batch.discovery import ClipReader, LibraryClip, find_clips
 from retarget.batch.fingerprint import (
     Fingerprint,
+    code_sha256,
     file_sha256,
     files_sha256,
     is_up_to_date,
@@ -235,7 +236,7 @@ def prepare(
             raise MappingFileError(mapping, "no such mapping file; check --mapping")
         options = replace(options, mapping_file=Path(mapping).resolve())
     robot_hash = files_sha256([robot.urdf_path, robot.settings.source, options.mapping_file])
-    options_hash = options_sha256(options.signature(), __version__)
+    options_hash = options_sha256(options.signature(), f"{__version__}+{code_sha256()}")
 
     def fingerprint_of(clip: LibraryClip) -> Fingerprint:
         return Fingerprint(clip=file_sha256(clip.source), options=options_hash, robot=robot_hash)

@@ -58,3 +58,17 @@ def test_second_run_skips_then_redoes_exactly_what_changed(tmp_path: Path) -> No
     same, same_fingerprint = prepare(OPTIONS)
     tasks, known = plan(find_clips(library), out, same, ("csv",), same_fingerprint)
     assert (len(tasks), sorted(known)) == (0, ["run.bvh", "sub/geno.bvh", "sub/walk.bvh"])
+
+
+def test_outputs_made_by_other_code_are_redone(tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    import retarget.batch.runner as runner
+
+    library, out = tmp_path / "lib", tmp_path / "out"
+    truncated_copy(GENO, library / "geno.bvh", 2)
+    run_batch(library, out, OPTIONS, formats=("csv",), jobs=1, progress=False)
+    same, same_fingerprint = prepare(OPTIONS)
+    assert plan(find_clips(library), out, same, ("csv",), same_fingerprint)[0] == []
+    # the same version number, but edited code: the clip is stale
+    monkeypatch.setattr(runner, "code_sha256", lambda: "0" * 64)
+    edited, edited_fingerprint = prepare(OPTIONS)
+    assert len(plan(find_clips(library), out, edited, ("csv",), edited_fingerprint)[0]) == 1
