@@ -12,8 +12,12 @@ Conventions:
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
+import tempfile
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -114,14 +118,25 @@ class KinematicModel:
         except ET.ParseError as e:
             line = e.position[0] if getattr(e, "position", None) else None
             raise RobotModelError(path, f"URDF does not parse as XML: {e}", line=line) from e
-        try:
-            if floating_base:
-                model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
-            else:
-                model = pin.buildModelFromXML(text)
-        except (RuntimeError, ValueError) as e:
-            first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-            raise RobotModelError(path, f"URDF is not a valid robot model: {first}") from e
+        with _native_stderr() as native:
+            try:
+                if floating_base:
+                    model = pin.buildModelFromXML(text, pin.JointModelFreeFlyer())
+                else:
+                    model = pin.buildModelFromXML(text)
+            except (RuntimeError, ValueError) as e:
+                first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+                raise RobotModelError(path, f"URDF is not a valid robot model: {first}") from e
+        # urdfdom reports some malformed elements only on stderr and goes on without them
+        complaints = [
+            line.split("Error:", 1)[1].strip()
+            for line in native.text.splitlines()
+            if line.lstrip().startswith("Error:")
+        ]
+        if complaints:
+            raise RobotModelError(
+                path, f"URDF is not a valid robot model: {'; '.join(complaints[:2])}"
+            )
         locked = dict(locked_joints or {})
         if locked:
             names = [model.names[i] for i in range(1, model.njoints)]
@@ -265,6 +280,37 @@ class KinematicModel:
             self.model, self.data, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         )
         return J if J.ndim == 2 else J.reshape(6, self.model.nv)
+
+
+class _Captured:
+    """Text a native library wrote to the process's stderr (see :func:`_native_stderr`)."""
+
+    text = ""
+
+
+@contextlib.contextmanager
+def _native_stderr() -> Iterator[_Captured]:
+    """Capture what C++ code writes to file descriptor 2 (urdfdom's parse errors) inside the block.
+
+    The user then gets one ``retarget`` error line instead of the parser's multi-line report with
+    its source-file locations. Where descriptor 2 cannot be duplicated, nothing is captured.
+    """
+    captured = _Captured()
+    sys.stderr.flush()
+    try:
+        saved = os.dup(2)
+    except OSError:
+        yield captured
+        return
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield captured
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            captured.text = sink.read().decode("utf-8", errors="replace")
 
 
 def _urdf_joint_order(text: str) -> list[str]:

@@ -364,6 +364,12 @@ def _robots() -> list[BadInput]:
     def not_xml(text: str) -> tuple[str, str]:
         return text[: len(text) // 2], ""
 
+    def mass_not_a_number(text: str) -> tuple[str, str]:
+        # urdfdom reports this one only on stderr and goes on without the link's inertia
+        match = re.search(r'<mass value="([^"]+)"', text)
+        assert match is not None
+        return text[: match.start(1)] + "heavy" + text[match.end(1) :], ""
+
     def settings_unknown_frame(directory: Path) -> tuple[list[str], Expected]:
         text = JVRC1_SETTINGS.read_text(encoding="utf-8")
         text = text.replace(
@@ -389,6 +395,7 @@ def _robots() -> list[BadInput]:
         _urdf("urdf-unknown-joint-type", unknown_joint_type),
         _urdf("urdf-limit-not-a-number", bad_limit),
         _urdf("urdf-truncated-xml", not_xml),
+        _urdf("urdf-mass-not-a-number", mass_not_a_number),
         BadInput("settings-unknown-frame", settings_unknown_frame),
         BadInput("settings-not-toml", settings_not_toml),
     ]

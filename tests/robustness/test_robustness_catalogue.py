@@ -105,3 +105,14 @@ def test_every_shipped_clip_still_reads() -> None:
     assert len(clips) >= 8
     for clip in clips:
         assert read_bvh(clip).frame_count >= 1
+
+
+def test_urdf_parser_complaints_become_our_one_line(tmp_path: Path, capfd) -> None:  # type: ignore[no-untyped-def]
+    """urdfdom writes some errors straight to file descriptor 2: they must not reach the user."""
+    (bad,) = [b for b in catalogue() if b.name == "urdf-mass-not-a-number"]
+    args, expected = bad.build(tmp_path)
+    status, stderr, _ = run_cli(args, tmp_path / "out")
+    assert status == EXIT_USAGE
+    assert "mass [heavy] is not a float" in stderr and str(expected.path) in stderr
+    native = capfd.readouterr().err
+    assert "link.cpp" not in native and "Error:" not in native, native
