@@ -198,6 +198,13 @@ def run(
 @click.option("-j", "--jobs", type=int, default=None, help="Worker processes (default: all cores).")
 @click.option("--engine", type=click.Choice(["local", "ray"]), default="local", show_default=True)
 @click.option("--address", default=None, help="Ray cluster address (with --engine ray).")
+@click.option(
+    "--timeout",
+    type=float,
+    default=None,
+    metavar="SECONDS",
+    help="Per-clip time limit; a clip over it fails and writes nothing (default: none).",
+)
 @_user_errors
 def batch(
     mocap_dir: Path,
@@ -205,6 +212,7 @@ def batch(
     jobs: int | None,
     engine: str,
     address: str | None,
+    timeout: float | None,
     formats: str,
     **options: Any,
 ) -> None:
@@ -221,6 +229,7 @@ def batch(
         jobs=jobs,
         engine=engine,
         address=address,
+        timeout=timeout,
     )
     click.echo(summary.text)
     sys.exit(0 if summary.all_succeeded else 1)

@@ -46,6 +46,7 @@ def run_batch(
     address: str | None = None,
     readers: Mapping[str, ClipReader] | None = None,
     progress: bool | None = None,
+    timeout: float | None = None,
 ) -> BatchSummary:
     """Retarget every clip below ``mocap_dir`` onto one robot, in parallel and resumably.
 
@@ -68,6 +69,8 @@ def run_batch(
         address: Ray cluster address (``engine="ray"`` only; ``None`` starts a local Ray).
         readers: file suffix -> reader (default ``retarget.batch.discovery.CLIP_READERS``).
         progress: show the overall progress bar (default: when stderr is a terminal).
+        timeout: per-clip limit on reading and solving [s]; a clip over it fails with a
+            "timed out" error and leaves no output (None: no limit).
 
     Returns:
         The summary (``.text`` for the terminal, ``.all_succeeded`` for the exit status).
@@ -80,18 +83,23 @@ def run_batch(
     """
     started = time.perf_counter()
     workers = _check_arguments(formats, jobs, engine, address)
+    if timeout is not None and not timeout > 0:
+        raise ConfigurationError(f"--timeout must be > 0 s, got {timeout:g}")
     output_dir = Path(output_dir).resolve()
     clips = find_clips(Path(mocap_dir), readers, exclude=output_dir)
     show_progress = sys.stderr.isatty() if progress is None else progress
     options, fingerprint_of = prepare(options, show_notes=show_progress)
     OutputSet(output_dir)  # checks the folder can be made and written before any work
-    tasks, outcomes = plan(clips, output_dir, options, tuple(formats), fingerprint_of)
+    tasks, outcomes = plan(
+        clips, output_dir, options, tuple(formats), fingerprint_of, timeout=timeout
+    )
     settings = {
         "library": str(Path(mocap_dir).resolve()),
         "robot": options.robot,
         "options": options.signature(),
         "formats": list(formats),
         "version": __version__,
+        "timeout_s": timeout,
     }
 
     def summary() -> BatchSummary:
@@ -127,6 +135,8 @@ def plan(
     options: RunOptions,
     formats: tuple[str, ...],
     fingerprint_of: Callable[[LibraryClip], Fingerprint],
+    *,
+    timeout: float | None = None,
 ) -> tuple[list[ClipTask], dict[str, ClipOutcome]]:
     """Split the clips into work to do and outcomes known already (up to date, or unusable).
 
@@ -136,6 +146,7 @@ def plan(
         options: run options (paths resolved).
         formats: output formats.
         fingerprint_of: a clip's fingerprint.
+        timeout: per-clip time limit given to the tasks [s] (None: none).
 
     Returns:
         The tasks to run, and clip name -> outcome for clips that need no run: ``skipped`` (with
@@ -169,7 +180,7 @@ def plan(
             seconds = report.get("batch", {}).get("seconds")
             known[clip.name] = ClipOutcome.from_report(clip.name, "skipped", report, seconds)
             continue
-        tasks.append(ClipTask(clip, target, options, formats, fingerprint))
+        tasks.append(ClipTask(clip, target, options, formats, fingerprint, timeout))
     return tasks, known
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import signal
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,10 @@ from retarget.errors import RetargetError
 _ROBOTS: dict[tuple[str, float], Any] = {}
 
 
+class ClipTimeoutError(RetargetError):
+    """A clip took longer than the batch's ``--timeout`` (its outputs are not written)."""
+
+
 @dataclass(frozen=True)
 class ClipTask:
     """Everything a worker needs to convert one clip (picklable).
@@ -33,6 +38,7 @@ class ClipTask:
         options: ``retarget.pipeline.RunOptions``.
         formats: output formats (the report is always written).
         fingerprint: the hashes to store in the report, for resuming.
+        timeout: time limit of the clip's reading and solving [s] (None: no limit).
     """
 
     clip: LibraryClip
@@ -40,6 +46,7 @@ class ClipTask:
     options: Any
     formats: tuple[str, ...]
     fingerprint: Fingerprint
+    timeout: float | None = None
 
     @property
     def stem(self) -> str:
@@ -81,9 +88,12 @@ def convert_clip(task: ClipTask) -> ClipOutcome:
 
     started = time.perf_counter()
     try:
-        robot = loaded_robot(task.options)
+        robot = loaded_robot(task.options)  # once per worker: not part of the clip's time limit
+        deadline = None if task.timeout is None else time.perf_counter() + task.timeout
         motion = task.clip.reader.read(task.clip.source, task.options)
-        result = retarget_motion(motion, robot, task.options)
+        result = retarget_motion(
+            motion, robot, task.options, progress=_watchdog(task, deadline) if deadline else None
+        )
         result.report[REPORT_KEY] = {
             "clip": task.clip.name,
             "fingerprint": task.fingerprint.as_dict(),
@@ -93,6 +103,19 @@ def convert_clip(task: ClipTask) -> ClipOutcome:
     except Exception as error:  # one clip's failure, whatever it is, must not stop the batch
         return ClipOutcome.failure(task.clip.name, describe_error(error), _since(started))
     return ClipOutcome.from_report(task.clip.name, "ok", result.report, _since(started))
+
+
+def _watchdog(task: ClipTask, deadline: float) -> Callable[[int, int], None]:
+    """A solver progress callback that stops the clip once ``deadline`` (perf_counter) passed."""
+
+    def check(done: int, total: int) -> None:
+        if done < total and time.perf_counter() > deadline:
+            raise ClipTimeoutError(
+                f"{task.clip.source}: timed out after {task.timeout:g} s, at IK step {done:,} of "
+                f"{total:,}; allow more with --timeout"
+            )
+
+    return check
 
 
 def describe_error(error: BaseException) -> str:

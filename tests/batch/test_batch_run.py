@@ -112,3 +112,21 @@ def test_summary_text_is_a_table_with_totals(batch: BatchSummary) -> None:
     assert len(lines) == 2 + 4 + 1
     assert lines[-1].startswith("4 clips: 3 ok, 1 failed in ")
     assert "frames/s" in lines[-1] and "batch.csv" in lines[-1]
+
+
+def test_a_clip_over_the_time_limit_fails_alone_and_writes_nothing(tmp_path: Path) -> None:
+    from batch_library import GENO, LAFAN, truncated_copy
+
+    library, out = tmp_path / "lib", tmp_path / "out"
+    truncated_copy(LAFAN, library / "long.bvh", 600)  # ~1 s of solving, far over the limit
+    truncated_copy(GENO, library / "short.bvh", 2)  # 1 IK step: done before any check
+    summary = run_batch(
+        library, out, RunOptions(robot="jvrc1"), formats=("csv",), jobs=1, timeout=0.2
+    )
+    outcomes = {o.clip: o for o in summary.outcomes}
+    assert outcomes["short.bvh"].status == "ok"
+    long = outcomes["long.bvh"]
+    assert long.status == "failed"
+    assert "timed out after 0.2 s" in (long.error or "") and "--timeout" in (long.error or "")
+    assert not list(out.glob("long*"))  # no output, no partial file
+    assert (out / "short.csv").is_file()
