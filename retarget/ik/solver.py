@@ -46,6 +46,8 @@ METHODS: tuple[str, ...] = ("decoupled", "conventional", "pseudoinverse")
 _INF = math.inf
 #: Bound excess accepted (then clipped) in the closed-form corrective step [rad].
 _BOUND_TOLERANCE = 1e-10
+#: Rounds of holding joints at their bounds in the closed-form corrective step.
+_BOUND_ROUNDS = 3
 #: A joint's velocity rows stay in the next QP while it moves above this fraction of its limit.
 _WATCH_FRACTION = 0.5
 
@@ -847,13 +849,10 @@ class PrioritizedIK:
                 kkt[nv:, :nv] = l1.J
                 delta = np.linalg.solve(kkt, np.concatenate([-f, l1.error]))[:nv]
             else:
-                JQ = l1.J * self._Qinv
-                _, y, info = dposv(JQ @ l1.J.T, l1.error)  # the Gram matrix is SPD (full row rank)
-                if info != 0:
-                    raise np.linalg.LinAlgError(
-                        f"level-1 Gram matrix not positive definite ({info})"
-                    )
-                delta = JQ.T @ y
+                bounded = self._min_norm_within_bounds(l1.J, l1.error, joint_lower, joint_upper)
+                if bounded is None:
+                    raise np.linalg.LinAlgError("no bounded closed-form correction")
+                delta = bounded
             # accept bound excesses at rounding level (clipped away: their effect on J₁δ is nil)
             dj = delta[vi]
             slack = _BOUND_TOLERANCE * (1.0 + np.abs(dj))
@@ -876,6 +875,56 @@ class PrioritizedIK:
         H = np.diag(self._Q) if H is None else H
         sol = qp.solve(qp.QPProblem(H, f, C, lower, upper, x_lower, x_upper), s.qp_solver)
         return sol.x if sol.found else None
+
+    def _min_norm_within_bounds(
+        self, J: FloatArray, error: FloatArray, lower: FloatArray, upper: FloatArray
+    ) -> FloatArray | None:
+        """``δ`` with ``J δ = e``, the joints within ``lower..upper``, of small ``Q``-norm.
+
+        The ``Q``-weighted pseudo-inverse; a joint it would push past a bound is held at that bound
+        and the rest solved again (a few rounds), so a knee resting on its limit does not send the
+        correction to the QP. The result meets level 1 and the bounds exactly; it is the QP's
+        optimum unless a held joint would rather leave its bound, which only changes the null-space
+        part of a correction of a few mrad.
+
+        Returns:
+            ``δ``, or None (rank-deficient after holding joints, or more rounds needed).
+        """
+        nv = self.model.nv
+        vi = self._v_index
+        held_low = np.zeros(vi.size, dtype=bool)
+        held_high = np.zeros(vi.size, dtype=bool)
+        delta = np.zeros(nv)
+        for _ in range(_BOUND_ROUNDS):
+            held = held_low | held_high
+            if held.any():
+                free = np.ones(nv, dtype=bool)
+                free[vi[held]] = False
+                delta[:] = 0.0
+                delta[vi[held_low]] = lower[held_low]
+                delta[vi[held_high]] = upper[held_high]
+                Jf = J[:, free]
+                JQ = Jf * self._Qinv[free]
+                _, y, info = dposv(JQ @ Jf.T, error - J @ delta)
+                if info != 0:
+                    return None
+                delta[free] = JQ.T @ y
+            else:
+                JQ = J * self._Qinv
+                _, y, info = dposv(JQ @ J.T, error)  # SPD: J₁ has full row rank
+                if info != 0:
+                    return None
+                delta = JQ.T @ y
+            dj = delta[vi]
+            # accept bound excesses at rounding level (the caller clips them)
+            slack = _BOUND_TOLERANCE * (1.0 + np.abs(dj))
+            below = (dj < lower - slack) & ~held
+            above = (dj > upper + slack) & ~held
+            if not (below.any() or above.any()):
+                return delta
+            held_low |= below
+            held_high |= above
+        return None
 
     # ------------------------------------------------------------------ eq. (6)
     def _solve_conventional(

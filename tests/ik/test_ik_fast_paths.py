@@ -182,3 +182,30 @@ def test_nominal_pace_closed_form_is_the_qp_optimum(
     b = PrioritizedIK(jvrc1, [foot], [hand, posture], settings=settings).step(q)
     np.testing.assert_allclose(a.increment, b.increment, atol=1e-8)
     assert b.step_duration_qp == pytest.approx(1 / 30, rel=1e-9)
+
+
+def test_bounded_closed_form_correction_holds_joints_at_their_bounds(
+    jvrc1: KinematicModel,
+) -> None:
+    q = jvrc1.neutral_configuration()
+    jvrc1.update(q)
+    foot = FrameTask("foot", jvrc1, "l_ankle")
+    ik = PrioritizedIK(jvrc1, [foot], settings=SolverSettings())
+    J = foot.compute_jacobian(jvrc1)
+    error = np.array([0.002, -0.001, 0.003, 0.01, -0.004, 0.002])
+    free = ik._min_norm_within_bounds(
+        J, error, np.full(ik._v_index.size, -1.0), np.full(ik._v_index.size, 1.0)
+    )
+    assert free is not None
+    moving = np.argsort(-np.abs(free[ik._v_index]))[:2]  # the two joints that move most
+    lower = np.full(ik._v_index.size, -1.0)
+    upper = np.full(ik._v_index.size, 1.0)
+    for j in moving:  # bounds that cut each of them to a third of its free move
+        value = free[ik._v_index[j]] / 3.0
+        lower[j], upper[j] = min(value, 0.0), max(value, 0.0)
+    delta = ik._min_norm_within_bounds(J, error, lower, upper)
+    assert delta is not None
+    np.testing.assert_allclose(J @ delta, error, atol=1e-12)
+    dj = delta[ik._v_index]
+    assert (dj >= lower - 1e-9).all() and (dj <= upper + 1e-9).all()
+    np.testing.assert_allclose(dj[moving], free[ik._v_index][moving] / 3.0, rtol=1e-9)
