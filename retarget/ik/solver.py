@@ -823,9 +823,12 @@ class PrioritizedIK:
         lim = model.limits
         vi = self._v_index
         dtheta = applied[vi]
-        budget = lim.velocity * (duration if duration is not None else _INF)
-        joint_lower = np.maximum(lim.lower - theta, -budget - dtheta)
-        joint_upper = np.minimum(lim.upper - theta, budget - dtheta)
+        joint_lower = lim.lower - theta
+        joint_upper = lim.upper - theta
+        if duration is not None:  # what is left of the velocity budget over the step
+            budget = lim.velocity * duration
+            joint_lower = np.maximum(joint_lower, -budget - dtheta)
+            joint_upper = np.minimum(joint_upper, budget - dtheta)
         if (joint_lower > joint_upper).any():
             return None
         m1 = l1.J.shape[0]
@@ -861,7 +864,7 @@ class PrioritizedIK:
                 and (dj <= joint_upper + slack).all()
                 and (not p1 or (l1.A @ delta <= ineq_upper + 1e-12).all())
             ):
-                delta[vi] = np.clip(dj, joint_lower, joint_upper)
+                delta[vi] = np.minimum(np.maximum(dj, joint_lower), joint_upper)
                 return delta
         except np.linalg.LinAlgError:
             pass
@@ -892,31 +895,32 @@ class PrioritizedIK:
         """
         nv = self.model.nv
         vi = self._v_index
-        held_low = np.zeros(vi.size, dtype=bool)
-        held_high = np.zeros(vi.size, dtype=bool)
-        delta = np.zeros(nv)
+        JQ = J * self._Qinv
+        _, y, info = dposv(JQ @ J.T, error)  # SPD: J₁ has full row rank
+        if info != 0:
+            return None
+        delta = JQ.T @ y
+        dj = delta[vi]
+        slack = _BOUND_TOLERANCE * (1.0 + np.abs(dj))
+        # accept bound excesses at rounding level (the caller clips them)
+        if (dj >= lower - slack).all() and (dj <= upper + slack).all():
+            return np.asarray(delta)
+        held_low = dj < lower - slack
+        held_high = dj > upper + slack
         for _ in range(_BOUND_ROUNDS):
             held = held_low | held_high
-            if held.any():
-                free = np.ones(nv, dtype=bool)
-                free[vi[held]] = False
-                delta[:] = 0.0
-                delta[vi[held_low]] = lower[held_low]
-                delta[vi[held_high]] = upper[held_high]
-                Jf = J[:, free]
-                JQ = Jf * self._Qinv[free]
-                _, y, info = dposv(JQ @ Jf.T, error - J @ delta)
-                if info != 0:
-                    return None
-                delta[free] = JQ.T @ y
-            else:
-                JQ = J * self._Qinv
-                _, y, info = dposv(JQ @ J.T, error)  # SPD: J₁ has full row rank
-                if info != 0:
-                    return None
-                delta = JQ.T @ y
+            free = np.ones(nv, dtype=bool)
+            free[vi[held]] = False
+            delta = np.zeros(nv)
+            delta[vi[held_low]] = lower[held_low]
+            delta[vi[held_high]] = upper[held_high]
+            Jf = J[:, free]
+            JQ = Jf * self._Qinv[free]
+            _, y, info = dposv(JQ @ Jf.T, error - J @ delta)
+            if info != 0:
+                return None
+            delta[free] = JQ.T @ y
             dj = delta[vi]
-            # accept bound excesses at rounding level (the caller clips them)
             slack = _BOUND_TOLERANCE * (1.0 + np.abs(dj))
             below = (dj < lower - slack) & ~held
             above = (dj > upper + slack) & ~held
