@@ -17,6 +17,13 @@ One call of :meth:`PrioritizedIK.step` advances the robot by one sample of the d
 ``pseudoinverse`` (eq. 3)
     fixed ``T``; the classic null-space projection, no inequalities.
 
+Fast paths (same optimum, less work; each is checked and falls back to the general solve):
+a step at the nominal pace with no inequality binding is solved in closed form
+(:meth:`PrioritizedIK._solve_nominal`); otherwise the QP carries only the velocity rows of joints
+that can bind (:meth:`PrioritizedIK._solve_screened`); the corrective solve is a bounded closed form
+(:meth:`PrioritizedIK._min_norm_within_bounds`); the step midpoint comes from the cubic Hermite of the
+two step ends (:meth:`PrioritizedIK._midpoint`).
+
 Discrete-time control (Section III): with a control period ``T_s`` the QP's ``T`` becomes ``n T_s``
 (eq. 10) and ``Δq`` is modulated by ``n T_s / T`` (eq. 11) unless ``modulation=False``.
 """
