@@ -10,7 +10,11 @@ motion), where the body frame is defined geometrically from joint positions:
 
 - pelvis: level, its left axis along the horizontal hip line (right hip -> left hip);
 - torso and head: level, left axis along the horizontal shoulder line;
-- feet: level, forward axis along the horizontal ankle -> toe direction;
+- feet: level, forward axis along the horizontal ankle -> toe direction. A foot's frame is only
+  defined this way while the foot is on the ground (a lifted, pointed foot's ankle -> toe line can
+  be near vertical, its horizontal part pointing anywhere), so a foot that is not in contact at the
+  reference frame is calibrated at the most standing-like frame where it is (``foot_contacts``):
+  a run has no standing frame, and its best one has a foot in the air;
 - hands: the torso frame turned by the inverse of the arm's correction (below), so that at the
   reference the corrected hand frame is the performer's heading, like every other body.
 
@@ -29,7 +33,7 @@ performer's do.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Final
 
 import numpy as np
@@ -42,6 +46,7 @@ from retarget.mocap.conventions import LEFT_TOE, RIGHT_TOE
 from retarget.mocap.motion import Motion
 
 FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
 
 #: Bodies whose orientation is calibrated, with the joint (semantic name) that carries each.
 ORIENTED_BODIES: Final = (
@@ -74,6 +79,8 @@ class Calibration:
         arm_corrections: hand -> (3, 3) correction ``K`` of that arm, in the torso frame.
         arm_reference_directions: hand -> (3,) unit shoulder -> wrist direction of the performer
             at the reference frame, in the torso frame.
+        foot_reference_frames: foot -> frame its orientation offset was measured at (the
+            reference frame unless that foot was off the ground there).
     """
 
     reference_frame: int
@@ -84,6 +91,7 @@ class Calibration:
     orientation_offsets: dict[str, FloatArray]
     arm_corrections: dict[str, FloatArray]
     arm_reference_directions: dict[str, FloatArray]
+    foot_reference_frames: dict[str, int] = field(default_factory=dict)
 
 
 def _normalised(vectors: FloatArray) -> FloatArray:
@@ -246,6 +254,7 @@ def calibrate(
     *,
     reference_frame: int | None = None,
     max_arm_correction: float = MAX_ARM_CORRECTION,
+    foot_contacts: dict[str, BoolArray] | None = None,
 ) -> Calibration:
     """Scales, orientation offsets and arm corrections of a performer for a robot.
 
@@ -254,6 +263,9 @@ def calibrate(
         robot: the robot's dimensions.
         reference_frame: standing frame to calibrate on; chosen automatically when None.
         max_arm_correction: largest arm correction [rad] (0 disables them).
+        foot_contacts: foot -> (N,) contact flags; a foot off the ground at the reference frame
+            is calibrated at the most standing-like frame where it is in contact (None: every
+            foot at the reference frame).
 
     Returns:
         The calibration.
@@ -274,6 +286,17 @@ def calibrate(
             corrections[hand] = np.eye(3)
         ideal[hand] = torso @ corrections[hand].T
     offsets = {name: motion.rotations(name)[frame].T @ ideal[name] for name in ORIENTED_BODIES}
+    foot_frames = {foot: frame for foot in _TOE_OF}
+    if foot_contacts is not None:
+        scores = standing_scores(motion)
+        for foot, toe in _TOE_OF.items():
+            contact = foot_contacts.get(foot)
+            if contact is None or contact[frame] or not contact.any():
+                continue
+            at = int(np.argmax(np.where(contact, scores, -np.inf)))
+            flat = level_frame_from_forward(motion.positions(toe)[at] - motion.positions(foot)[at])
+            offsets[foot] = motion.rotations(foot)[at].T @ flat
+            foot_frames[foot] = at
     leg = motion.leg_length()
     arm = motion.arm_length()
     return Calibration(
@@ -285,6 +308,7 @@ def calibrate(
         orientation_offsets=offsets,
         arm_corrections=corrections,
         arm_reference_directions=directions,
+        foot_reference_frames=foot_frames,
     )
 
 

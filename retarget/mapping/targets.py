@@ -137,6 +137,7 @@ def compute_targets(
         robot,
         reference_frame=settings.reference_frame,
         max_arm_correction=settings.max_arm_correction,
+        foot_contacts=foot_contacts(motion, settings),
     )
     return targets_from_calibration(motion, robot, calibration, settings)
 

@@ -77,3 +77,13 @@ def test_the_robot_walks_where_the_performer_walks(walk_results) -> None:
     assert np.linalg.norm(robot_path) > 1.0
     assert np.linalg.norm(robot_path - target_path) < 0.1 * np.linalg.norm(target_path)
     assert WALK.exists()
+
+
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
+def test_run_keeps_level_1_feasible_and_the_feet_exact(robot: str) -> None:
+    # Bandai run (flight phases, no standing frame): the feet were once calibrated in the air,
+    # the left foot locked ~130° off the running direction (7-8 fallbacks, cm foot errors)
+    report = retargeted(RUN, robot, 1.0, end=60).report
+    assert report["level1_fallback_steps"] == 0
+    assert _feet_error(report) <= 1e-4
+    assert report["quality"]["ground_penetration"] < 1e-3
