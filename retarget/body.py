@@ -10,6 +10,7 @@ robot standing in its reference pose faces ``+X`` with its left side towards ``+
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Final
 
@@ -65,6 +66,13 @@ class RobotBodyDimensions:
             end of the ankle roll joint's range (0 without an ankle roll, e.g. H1; None: unknown, no
             limit). A flat foot then stands at most ``hip offset + leg · sin(range)`` sideways from
             the hip centre, and foot targets are kept there.
+        foot_yaw_range: ``(low, high)`` [rad] of the left foot's yaw minus the right foot's that the
+            legs' vertical-axis (hip yaw) joints allow, from their URDF ranges (JVRC-1: -90°..60°,
+            toe-in..toe-out); None: unknown, no limit. Feet standing together on the ground are kept
+            within it.
+        stance_check: ``stance_check(left, right)``: whether the robot's legs reach the two (4, 4)
+            foot frame poses together (``retarget.robot.stance.StanceCheck``); None: unknown. Feet
+            standing together are kept where it says the robot can stand.
     """
 
     rest_transforms: dict[str, FloatArray]
@@ -75,6 +83,10 @@ class RobotBodyDimensions:
     foot_length: float = 0.2
     sole_corners: dict[str, FloatArray] = field(default_factory=dict)
     ankle_roll_range: float | None = None
+    foot_yaw_range: tuple[float, float] | None = None
+    stance_check: Callable[[FloatArray, FloatArray], bool] | None = field(
+        default=None, compare=False, repr=False
+    )
 
 
 @dataclass(frozen=True)

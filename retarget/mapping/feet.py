@@ -82,15 +82,27 @@ def lowest_corner_heights(
     return np.asarray(corner_heights.min(axis=1))
 
 
-def _locks(
+def contact_locks(
     free_positions: FloatArray,
     free_rotations: FloatArray,
-    runs: IntArray,
     contact: BoolArray,
     rest_rotation: FloatArray,
     ankle_height: float,
 ) -> tuple[FloatArray, FloatArray]:
-    """(R, 3) positions and (R, 3, 3) orientations of the locks of the R contacts ``runs``."""
+    """Where each contact is locked: its mean horizontal position and mean yaw (pass 1).
+
+    Args:
+        free_positions: (N, 3) the scaled performer's foot positions [m].
+        free_rotations: (N, 3, 3) the performer's foot orientations, robot rest offset included.
+        contact: (N,) contact flags.
+        rest_rotation: (3, 3) the robot foot frame's orientation when standing flat facing +X.
+        ankle_height: height of the foot frame when the sole is flat on the ground [m].
+
+    Returns:
+        ``(positions, yaws)``: (R, 3) positions [m] and (R,) yaws [rad] of the R contacts
+        (``contacts.intervals(contact)``), the yaw being that of the foot's forward axis.
+    """
+    runs = np.array(intervals(contact), dtype=np.int64).reshape(-1, 2)
     starts, stops = runs[:, 0], runs[:, 1]
     in_contact = np.flatnonzero(contact)
     run_of = np.searchsorted(starts, in_contact, side="right") - 1
@@ -103,7 +115,7 @@ def _locks(
         np.bincount(run_of, heading[:, 0], minlength=len(starts)),
     )
     positions = np.column_stack([mean_x, mean_y, np.full(len(starts), ankle_height)])
-    return positions, yaw_rotations(yaw) @ rest_rotation
+    return positions, np.asarray(yaw)
 
 
 def _pin_weights(
@@ -147,6 +159,7 @@ def foot_track(
     blend_frames: int,
     lift_frames: float,
     clearance: float,
+    locks: tuple[FloatArray, FloatArray] | None = None,
 ) -> FootTrack:
     """Lock a foot during its contacts and keep it clear of the ground in swing (module docstring).
 
@@ -160,6 +173,8 @@ def foot_track(
         blend_frames: fade of the lock offset before the first / after the last contact [frames].
         lift_frames: frames over which a swing foot is pinned above its lock at a transition.
         clearance: lowest sole corner height kept in swing [m].
+        locks: ``(positions, yaws)`` of the contacts' locks (``contact_locks``, possibly
+            adjusted); None: ``contact_locks`` of the free target.
 
     Returns:
         The track.
@@ -168,9 +183,12 @@ def foot_track(
     rotations = free_rotations.copy()
     runs = np.array(intervals(contact), dtype=np.int64).reshape(-1, 2)
     if runs.shape[0] > 0:
-        lock_positions, lock_rotations = _locks(
-            free_positions, free_rotations, runs, contact, rest_rotation, ankle_height
-        )
+        if locks is None:
+            locks = contact_locks(
+                free_positions, free_rotations, contact, rest_rotation, ankle_height
+            )
+        lock_positions = np.asarray(locks[0], dtype=float)
+        lock_rotations = yaw_rotations(np.asarray(locks[1], dtype=float)) @ rest_rotation
         _join_locks(
             (positions, rotations),
             (free_positions, free_rotations),

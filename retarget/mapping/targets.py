@@ -21,8 +21,10 @@ yawed by the performer's heading; hands are turned by their arm's correction too
 and orientation stay consistent. Hand orientations are smoothed over ``hand_smoothing_time``.
 
 Feet: contacts are detected (``contacts.detect_foot_contacts``), drifting contacts are split into
-small steps (``contacts.split_drifting_contacts``), then ``feet.foot_track`` locks each contact on
-the ground and keeps the swing foot's sole clear of it (lifts off and lands vertically).
+small steps (``contacts.split_drifting_contacts``), each contact gets a lock (``feet.contact_locks``),
+a landing foot's lock gives way where the robot could not stand on both feet as the performer does
+(``stance.reachable_locks``), then ``feet.foot_track`` holds each contact at its lock and keeps the
+swing foot's sole clear of the ground (lifts off and lands vertically).
 """
 
 from __future__ import annotations
@@ -47,15 +49,17 @@ from retarget.mapping.contacts import (
     ContactSettings,
     detect_foot_contacts,
     ground_level,
+    intervals,
     split_drifting_contacts,
 )
-from retarget.mapping.feet import foot_track, sole_corners_of
+from retarget.mapping.feet import contact_locks, foot_track, sole_corners_of
 from retarget.mapping.rotations import (
     exp_rotations,
     log_rotations,
     smooth_rotations,
     transposed,
 )
+from retarget.mapping.stance import FootLocks, reachable_locks
 from retarget.mocap.conventions import LEFT_TOE, RIGHT_TOE
 from retarget.mocap.motion import Motion
 
@@ -83,6 +87,11 @@ class MappingSettings:
         split_contacts: split contacts whose foot drifts into small steps.
         max_leg_extension: hip -> ankle target distance is kept under this fraction of the robot's
             leg length, by lowering the hips [-].
+        reachable_stances: feet on the ground together are kept where the robot can stand
+            (``stance.reachable_locks``): relative yaw within the hip yaw range, a stance the legs
+            reach (``RobotBodyDimensions.stance_check``).
+        foot_yaw_margin: feet on the ground together keep their relative yaw this far inside the
+            range the robot's hip yaw joints allow (``RobotBodyDimensions.foot_yaw_range``) [rad].
         max_arm_correction: largest rest-arm correction [rad] (0: none).
         hand_smoothing_time: width of the moving average applied to hand orientations [s]
             (0: none).
@@ -95,6 +104,8 @@ class MappingSettings:
     swing_clearance: float = 0.01
     split_contacts: bool = True
     max_leg_extension: float = 0.98
+    reachable_stances: bool = True
+    foot_yaw_margin: float = float(np.radians(5.0))
     max_arm_correction: float = float(np.radians(30.0))
     hand_smoothing_time: float = 0.0
     reference_frame: int | None = None
@@ -207,6 +218,7 @@ def targets_from_calibration(
     contacts = foot_contacts(motion, settings)
     ankle_grounds = []
     blend_frames = max(0, int(round(settings.blend_time / motion.frame_period)))
+    free_targets: dict[str, tuple[FloatArray, FloatArray]] = {}
     for foot, (_hip, _toe, side_sign) in _SIDES.items():
         ankle = motion.positions(foot)
         ankle_ground = ground_level(ankle[:, 2], settings.contacts.ground_percentile)
@@ -214,7 +226,6 @@ def targets_from_calibration(
         if foot not in maps:
             continue
         _, rest_rotation = _rest(robot, foot)
-        ankle_height = robot.ankle_height[foot]
         free = np.empty_like(ankle)
         free[:, :2] = leg_scale * ankle[:, :2]
         free += _rotate(pelvis_heading, np.array([0.0, side_sign * lateral_correction, 0.0]))
@@ -223,10 +234,15 @@ def targets_from_calibration(
             free = _within_lateral_reach(
                 free, motion, leg_scale, pelvis_heading, side_sign, robot_half_width, reach
             )
-        free[:, 2] = ankle_height + leg_scale * (ankle[:, 2] - ankle_ground)
+        free[:, 2] = robot.ankle_height[foot] + leg_scale * (ankle[:, 2] - ankle_ground)
+        free_targets[foot] = (free, rotations[foot] @ rest_rotation)
+    locks = _reachable_locks(free_targets, contacts, robot, settings)
+    for foot, (free, free_rotation) in free_targets.items():
+        _, rest_rotation = _rest(robot, foot)
+        ankle_height = robot.ankle_height[foot]
         track = foot_track(
             free,
-            rotations[foot] @ rest_rotation,
+            free_rotation,
             contacts[foot],
             rest_rotation=rest_rotation,
             ankle_height=ankle_height,
@@ -236,6 +252,7 @@ def targets_from_calibration(
             blend_frames=blend_frames,
             lift_frames=settings.lift_time / motion.frame_period,
             clearance=settings.swing_clearance,
+            locks=locks.get(foot),
         )
         positions[foot] = track.positions
         target_rotations[foot] = track.rotations
@@ -273,6 +290,37 @@ def targets_from_calibration(
             name: motion.world_positions[:, i] for i, name in enumerate(motion.joint_names)
         },
     )
+
+
+def _reachable_locks(
+    free_targets: dict[str, tuple[FloatArray, FloatArray]],
+    contacts: dict[str, BoolArray],
+    robot: RobotBodyDimensions,
+    settings: MappingSettings,
+) -> dict[str, tuple[FloatArray, FloatArray]]:
+    """Each foot's contact locks, two-feet stances kept where the robot can stand (``stance``)."""
+    locks = {}
+    for foot, (free, free_rotation) in free_targets.items():
+        rest_position, rest_rotation = _rest(robot, foot)
+        position, yaw = contact_locks(
+            free, free_rotation, contacts[foot], rest_rotation, robot.ankle_height[foot]
+        )
+        runs = np.array(intervals(contacts[foot]), dtype=np.int64).reshape(-1, 2)
+        locks[foot] = FootLocks(runs, position, yaw, rest_rotation, rest_position)
+    if len(locks) < 2 or not settings.reachable_stances:
+        return {foot: (lock.positions, lock.yaws) for foot, lock in locks.items()}
+    yaw_range = None
+    if robot.foot_yaw_range is not None:
+        low, high = robot.foot_yaw_range
+        margin = min(settings.foot_yaw_margin, 0.25 * (high - low))
+        yaw_range = (min(low + margin, 0.0), max(high - margin, 0.0))
+    left, right = reachable_locks(
+        locks[body.LEFT_FOOT], locks[body.RIGHT_FOOT], yaw_range, robot.stance_check
+    )
+    return {
+        body.LEFT_FOOT: (left.positions, left.yaws),
+        body.RIGHT_FOOT: (right.positions, right.yaws),
+    }
 
 
 def _hip_centre_targets(

@@ -30,6 +30,7 @@ from retarget.body import (
 )
 from retarget.ik.model import KinematicModel
 from retarget.robot.geometry import Sole
+from retarget.robot.stance import StanceCheck
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -130,7 +131,43 @@ def measure_body_dimensions(
         foot_length=float(np.mean([soles[f].length for f in FEET])),
         sole_corners={foot: soles[foot].corners() for foot in FEET},
         ankle_roll_range=min(_ankle_roll_range(model, frames[foot]) for foot in FEET),
+        foot_yaw_range=_foot_yaw_range(model, frames),
+        stance_check=StanceCheck(model, q, frames) if model.floating_base else None,
     )
+
+
+def _leg_yaw_range(model: KinematicModel, foot_frame: str) -> tuple[float, float] | None:
+    """Range [rad] of a foot's yaw relative to the pelvis from the vertical-axis joints of its leg.
+
+    Sums the ranges of the leg's joints whose world axis is within ~25° of the vertical (after
+    ``update_placements`` at the reference pose), signed by the axis direction; None when a leg
+    has none (its yaw is then not bounded by this measure).
+    """
+    joint = int(model.model.frames[model.frame_id(foot_frame)].parentJoint)
+    first_actuated = 2 if model.floating_base else 1
+    names = model.joint_names
+    low = high = 0.0
+    found = False
+    while joint >= first_actuated:
+        name = model.model.names[joint]
+        axis = _joint_axis_world(model, joint)
+        if axis is not None and abs(float(axis[2])) > 0.9 and name in names:
+            i = names.index(name)
+            ends = sorted(
+                float(np.sign(axis[2])) * np.array([model.limits.lower[i], model.limits.upper[i]])
+            )
+            low, high, found = low + ends[0], high + ends[1], True
+        joint = int(model.model.parents[joint])
+    return (low, high) if found else None
+
+
+def _foot_yaw_range(model: KinematicModel, frames: Mapping[str, str]) -> tuple[float, float] | None:
+    """Range [rad] of the left foot's yaw minus the right foot's that the hip yaw joints allow."""
+    left = _leg_yaw_range(model, frames[LEFT_FOOT])
+    right = _leg_yaw_range(model, frames[RIGHT_FOOT])
+    if left is None or right is None:
+        return None
+    return (left[0] - right[1], left[1] - right[0])
 
 
 def _ankle_roll_range(model: KinematicModel, foot_frame: str, depth: int = 3) -> float:

@@ -1,0 +1,175 @@
+"""Feet that stand together stand as the robot can: the landing foot's lock gives way.
+
+While both feet are on the ground both are level-1 (hard) targets of the IK, so their relative pose
+must be one the robot's legs can reach. The performer's can be out of reach: turning on the spot, a
+person pivots a foot 60-150° away from the other (LAFAN1, CMU 131), more than the hip yaw joints of
+most humanoids allow (JVRC-1: the left foot's yaw minus the right's within -90°..60°), and can
+stand wider or more crossed than a robot's hips let it.
+
+The rule is decided contact by contact, in the order the contacts begin, when a foot *lands*: a
+contact that begins while the other foot's contact holds (already decided) is checked against it:
+
+1. its yaw relative to the standing foot is kept within the robot's range (``yaw_range``), turned
+   back towards the standing foot's yaw as little as needed;
+2. when the robot's legs cannot reach the two poses (``stance_check``, the legs' inverse
+   kinematics), the landing foot's pose relative to the standing foot is blended towards the
+   robot's own reference stance (beside the standing foot, same yaw) by the smallest fraction
+   (bisection) that the legs reach.
+
+Every lock stays one constant pose for its whole contact, the foot already on the ground is never
+moved, and the swing that leads to the landing joins the corrected lock (``feet.foot_track`` spreads
+the correction over the swing). A turn the robot cannot take in one step is caught up over the next
+steps: each landing may turn as far as the range allows relative to the foot that stands.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from retarget.mapping.feet import yaw_rotations
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+#: ``stance_check(left_pose, right_pose)``: whether the robot's legs reach both (4, 4) poses.
+StanceCheck = Callable[[FloatArray, FloatArray], bool]
+#: Bisection steps of the blend towards the reference stance (resolution 2⁻⁶ ≈ 1.6 %).
+BLEND_STEPS = 6
+
+
+@dataclass(frozen=True)
+class FootLocks:
+    """The contacts of one foot and where they are locked.
+
+    Attributes:
+        runs: (R, 2) half-open ``[start, stop)`` frames of the contacts.
+        positions: (R, 3) lock positions of the foot frame [m].
+        yaws: (R,) lock yaws [rad]: the turn about +Z from the foot frame's rest orientation.
+        rest_rotation: (3, 3) the foot frame's orientation standing in the reference pose.
+        rest_position: (3,) the foot frame's position in the reference pose [m].
+    """
+
+    runs: IntArray
+    positions: FloatArray
+    yaws: FloatArray
+    rest_rotation: FloatArray
+    rest_position: FloatArray
+
+    def pose(self, position: FloatArray, yaw: float) -> FloatArray:
+        """(4, 4) pose of the foot frame locked at ``position`` with ``yaw``."""
+        pose = np.eye(4)
+        pose[:3, :3] = yaw_rotations(np.array([yaw]))[0] @ self.rest_rotation
+        pose[:3, 3] = position
+        return pose
+
+
+def wrap_angle(angle: FloatArray | float) -> FloatArray:
+    """Angles wrapped into [-π, π) [rad]."""
+    return np.asarray((np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi)
+
+
+def _turn(yaw: float) -> FloatArray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+def reachable_locks(
+    left: FootLocks,
+    right: FootLocks,
+    yaw_range: tuple[float, float] | None,
+    stance_check: StanceCheck | None,
+) -> tuple[FootLocks, FootLocks]:
+    """The locks with every two-feet stance made one the robot can stand in (module docstring).
+
+    Contacts are visited in the order they begin (the left foot first on a tie).
+
+    Args:
+        left: the left foot's contacts and locks.
+        right: the right foot's.
+        yaw_range: ``(low, high)`` allowed left yaw minus right yaw [rad] (``low <= 0 <= high``);
+            None: not bounded.
+        stance_check: whether the legs reach two foot poses; None: only the yaw range is kept.
+
+    Returns:
+        The left and right locks, corrected.
+    """
+    feet = [left, right]
+    positions = [left.positions.copy(), right.positions.copy()]
+    yaws = [np.array(left.yaws, dtype=float), np.array(right.yaws, dtype=float)]
+    order = sorted(
+        (int(feet[side].runs[i, 0]), side, i)
+        for side in (0, 1)
+        for i in range(feet[side].runs.shape[0])
+    )
+    for start, side, i in order:
+        other = 1 - side
+        runs = feet[other].runs
+        j = int(np.searchsorted(runs[:, 0], start, side="right")) - 1
+        if j < 0 or runs[j, 1] <= start or (runs[j, 0] == start and side == 0):
+            continue  # the other foot is not standing when this one lands
+        positions[side][i], yaws[side][i] = _landing(
+            feet[side],
+            feet[other],
+            (positions[side][i], float(yaws[side][i])),
+            (positions[other][j], float(yaws[other][j])),
+            side,
+            yaw_range,
+            stance_check,
+        )
+    return (
+        FootLocks(left.runs, positions[0], yaws[0], left.rest_rotation, left.rest_position),
+        FootLocks(right.runs, positions[1], yaws[1], right.rest_rotation, right.rest_position),
+    )
+
+
+def _landing(
+    landing: FootLocks,
+    standing: FootLocks,
+    lock: tuple[FloatArray, float],
+    stand: tuple[FloatArray, float],
+    side: int,
+    yaw_range: tuple[float, float] | None,
+    stance_check: StanceCheck | None,
+) -> tuple[FloatArray, float]:
+    """The landing foot's lock: yaw in range, then blended towards the reference stance."""
+    (position, yaw), (stand_position, stand_yaw) = lock, stand
+    # the landing foot's yaw relative to the standing foot's, bounded as "landing - standing"
+    if yaw_range is None:
+        low, high = -np.pi, np.pi
+    else:
+        low, high = yaw_range if side == 0 else (-yaw_range[1], -yaw_range[0])
+    relative_yaw = float(wrap_angle(yaw - stand_yaw))
+    frame = _turn(stand_yaw)
+    relative = frame.T @ (position[:2] - stand_position[:2])
+    beside = (landing.rest_position - standing.rest_position)[:2]
+
+    def candidate(blend: float) -> tuple[FloatArray, float]:
+        turned = float(np.clip((1.0 - blend) * relative_yaw, low, high))
+        out = position.copy()
+        out[:2] = stand_position[:2] + frame @ ((1.0 - blend) * relative + blend * beside)
+        return out, stand_yaw + turned
+
+    def reachable(blend: float) -> bool:
+        if stance_check is None:
+            return True
+        p, y = candidate(blend)
+        poses = [landing.pose(p, y), standing.pose(stand_position, stand_yaw)]
+        return bool(stance_check(*(poses if side == 0 else poses[::-1])))
+
+    if reachable(0.0) or not reachable(1.0):
+        # (a reference stance the check does not reach says the check cannot be trusted here)
+        p, y = candidate(0.0)
+        return p, float(wrap_angle(y))
+    bad, good = 0.0, 1.0
+    for _ in range(BLEND_STEPS):
+        middle = 0.5 * (bad + good)
+        if reachable(middle):
+            good = middle
+        else:
+            bad = middle
+    p, y = candidate(good)
+    return p, float(wrap_angle(y))
