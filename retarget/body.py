@@ -70,6 +70,9 @@ class RobotBodyDimensions:
             legs' vertical-axis (hip yaw) joints allow, from their URDF ranges (JVRC-1: -90°..60°,
             toe-in..toe-out); None: unknown, no limit. Feet standing together on the ground are kept
             within it.
+        leg_yaw_ranges: foot -> ``(low, high)`` [rad] of that foot's yaw minus the pelvis's that its
+            leg's vertical-axis joints allow (JVRC-1 left: -45°..30°); empty: unknown. The pelvis
+            target's yaw is kept within them from the feet on the ground.
         stance_check: ``stance_check(left, right)``: whether the robot's legs reach the two (4, 4)
             foot frame poses together (``retarget.robot.stance.StanceCheck``); None: unknown. Feet
             standing together are kept where it says the robot can stand.
@@ -84,6 +87,7 @@ class RobotBodyDimensions:
     sole_corners: dict[str, FloatArray] = field(default_factory=dict)
     ankle_roll_range: float | None = None
     foot_yaw_range: tuple[float, float] | None = None
+    leg_yaw_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
     stance_check: Callable[[FloatArray, FloatArray], bool] | None = field(
         default=None, compare=False, repr=False
     )

@@ -50,16 +50,17 @@ from retarget.mapping.contacts import (
     detect_foot_contacts,
     ground_level,
     intervals,
+    moving_average,
     split_drifting_contacts,
 )
-from retarget.mapping.feet import contact_locks, foot_track, sole_corners_of
+from retarget.mapping.feet import contact_locks, foot_track, sole_corners_of, yaw_rotations
 from retarget.mapping.rotations import (
     exp_rotations,
     log_rotations,
     smooth_rotations,
     transposed,
 )
-from retarget.mapping.stance import FootLocks, reachable_locks
+from retarget.mapping.stance import FootLocks, reachable_locks, wrap_angle
 from retarget.mocap.conventions import LEFT_TOE, RIGHT_TOE
 from retarget.mocap.motion import Motion
 
@@ -90,6 +91,9 @@ class MappingSettings:
         reachable_stances: feet on the ground together are kept where the robot can stand
             (``stance.reachable_locks``): relative yaw within the hip yaw range, a stance the legs
             reach (``RobotBodyDimensions.stance_check``).
+        pelvis_yaw_from_feet: the pelvis target's yaw is kept within the hip yaw ranges of the
+            legs whose feet are on the ground (``RobotBodyDimensions.leg_yaw_ranges``).
+        pelvis_yaw_smoothing_time: moving average of that pelvis turn [s].
         foot_yaw_margin: feet on the ground together keep their relative yaw this far inside the
             range the robot's hip yaw joints allow (``RobotBodyDimensions.foot_yaw_range``) [rad].
         max_arm_correction: largest rest-arm correction [rad] (0: none).
@@ -105,6 +109,8 @@ class MappingSettings:
     split_contacts: bool = True
     max_leg_extension: float = 0.98
     reachable_stances: bool = True
+    pelvis_yaw_from_feet: bool = True
+    pelvis_yaw_smoothing_time: float = 0.2
     foot_yaw_margin: float = float(np.radians(5.0))
     max_arm_correction: float = float(np.radians(30.0))
     hand_smoothing_time: float = 0.0
@@ -257,6 +263,11 @@ def targets_from_calibration(
         positions[foot] = track.positions
         target_rotations[foot] = track.rotations
 
+    if settings.pelvis_yaw_from_feet and robot.leg_yaw_ranges:
+        rotations = dict(rotations)
+        rotations[body.PELVIS] = _pelvis_within_leg_yaw(
+            rotations[body.PELVIS], target_rotations, contacts, robot, settings, motion
+        )
     centre = _hip_centre_targets(motion, robot, leg_scale, float(np.mean(ankle_grounds)))
     centre = _limit_leg_extension(
         centre, rotations[body.PELVIS], rest_hip, rest_centre, positions, robot, settings
@@ -321,6 +332,43 @@ def _reachable_locks(
         body.LEFT_FOOT: (left.positions, left.yaws),
         body.RIGHT_FOOT: (right.positions, right.yaws),
     }
+
+
+def _pelvis_within_leg_yaw(
+    pelvis: FloatArray,
+    feet: dict[str, FloatArray],
+    contacts: dict[str, BoolArray],
+    robot: RobotBodyDimensions,
+    settings: MappingSettings,
+    motion: Motion,
+) -> FloatArray:
+    """The performer's pelvis turned (about +Z) into the yaw its standing feet let the robot's take.
+
+    On every frame the pelvis yaw is kept within each grounded foot's lock yaw minus that leg's
+    hip yaw range (half the foot yaw margin inside it); the turn is smoothed over
+    ``pelvis_yaw_smoothing_time`` (contacts begin and end at once, the turn may not).
+    """
+    yaw = np.arctan2(pelvis[:, 1, 0], pelvis[:, 0, 0])
+    low = np.full(yaw.shape, -np.inf)
+    high = np.full(yaw.shape, np.inf)
+    margin = 0.5 * settings.foot_yaw_margin
+    for foot, (leg_low, leg_high) in robot.leg_yaw_ranges.items():
+        if foot not in feet:
+            continue
+        rest = _rest(robot, foot)[1]
+        heading = (feet[foot] @ rest.T)[:, :, 0]
+        foot_yaw = np.arctan2(heading[:, 1], heading[:, 0])
+        down = contacts[foot]
+        # pelvis yaw, unwrapped next to the foot's: within [foot - high, foot - low]
+        offset = yaw - wrap_angle(yaw - foot_yaw)
+        low[down] = np.maximum(low, offset - leg_high + margin)[down]
+        high[down] = np.minimum(high, offset - leg_low - margin)[down]
+    empty = low > high
+    low[empty] = high[empty] = 0.5 * (low[empty] + high[empty])
+    turn = np.clip(yaw, low, high) - yaw
+    width = max(1, int(round(settings.pelvis_yaw_smoothing_time / motion.frame_period)) | 1)
+    turn = moving_average(turn, width)
+    return np.asarray(yaw_rotations(turn) @ pelvis)
 
 
 def _hip_centre_targets(

@@ -132,6 +132,9 @@ def measure_body_dimensions(
         sole_corners={foot: soles[foot].corners() for foot in FEET},
         ankle_roll_range=min(_ankle_roll_range(model, frames[foot]) for foot in FEET),
         foot_yaw_range=_foot_yaw_range(model, frames),
+        leg_yaw_ranges={
+            foot: r for foot in FEET if (r := _leg_yaw_range(model, frames[foot])) is not None
+        },
         stance_check=StanceCheck(model, q, frames) if model.floating_base else None,
     )
 
