@@ -150,7 +150,8 @@ def _landing(
     def candidate(blend: float) -> tuple[FloatArray, float]:
         turned = float(np.clip((1.0 - blend) * relative_yaw, low, high))
         out = position.copy()
-        out[:2] = stand_position[:2] + frame @ ((1.0 - blend) * relative + blend * beside)
+        if blend > 0.0:
+            out[:2] = stand_position[:2] + frame @ ((1.0 - blend) * relative + blend * beside)
         return out, stand_yaw + turned
 
     def reachable(blend: float) -> bool:

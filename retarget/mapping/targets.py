@@ -111,7 +111,7 @@ class MappingSettings:
     reachable_stances: bool = True
     pelvis_yaw_from_feet: bool = True
     pelvis_yaw_smoothing_time: float = 0.2
-    foot_yaw_margin: float = float(np.radians(5.0))
+    foot_yaw_margin: float = float(np.radians(10.0))
     max_arm_correction: float = float(np.radians(30.0))
     hand_smoothing_time: float = 0.0
     reference_frame: int | None = None

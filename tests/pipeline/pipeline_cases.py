@@ -13,17 +13,18 @@ DATA = ROOT / "data"
 WALK = DATA / "bandai_namco" / "dataset-2" / "dataset-2_walk_normal_001.bvh"
 LAFAN = DATA / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
 RUN = DATA / "bandai_namco" / "dataset-2" / "dataset-2_run_normal_001.bvh"
+CMU_131 = DATA / "cmu" / "bvh11_3dsmax_friendly" / "131_01.bvh"
 
-_cache: dict[tuple[str, str, float, int], RetargetResult] = {}
+_cache: dict[tuple[str, str, float, int, int | None], RetargetResult] = {}
 
 
 def retargeted(
-    clip: Path, robot: str, velocity_scale: float = 1.0, end: int = 150
+    clip: Path, robot: str, velocity_scale: float = 1.0, end: int = 150, start: int | None = None
 ) -> RetargetResult:
-    """Retarget the first ``end`` frames of ``clip`` onto ``robot`` (cached for the session)."""
-    key = (str(clip), robot, velocity_scale, end)
+    """Retarget frames ``start:end`` of ``clip`` onto ``robot`` (cached for the session)."""
+    key = (str(clip), robot, velocity_scale, end, start)
     if key not in _cache:
-        motion = load_motion(clip, end=end)
+        motion = load_motion(clip, start=start, end=end)
         loaded = load_robot(robot, velocity_scale=velocity_scale)
         _cache[key] = retarget_motion(
             motion, loaded, RunOptions(robot=robot, velocity_scale=velocity_scale)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from pipeline_cases import LAFAN, RUN, WALK, retargeted
+from pipeline_cases import CMU_131, LAFAN, RUN, WALK, retargeted
 
 H1_LIMITATION = pytest.mark.xfail(
     strict=True,
@@ -87,3 +87,23 @@ def test_run_keeps_level_1_feasible_and_the_feet_exact(robot: str) -> None:
     assert report["level1_fallback_steps"] == 0
     assert _feet_error(report) <= 1e-4
     assert report["quality"]["ground_penetration"] < 1e-3
+
+
+@pytest.mark.parametrize(
+    "clip, robot, start, end",
+    [
+        # turning on the spot: the landing foot 110-150° from the standing one (2 fallbacks)
+        (CMU_131, "jvrc1", 300, 420),
+        (LAFAN, "jvrc1", 700, 900),
+        # a stance wider and more crossed than G1's legs reach (5 fallbacks)
+        (LAFAN, "g1", 2000, 2200),
+    ],
+)
+def test_feet_standing_together_stand_where_the_robot_can(
+    clip, robot: str, start: int, end: int
+) -> None:
+    report = retargeted(clip, robot, 1.0, end=end, start=start).report
+    assert report["level1_fallback_steps"] == 0
+    assert _feet_error(report) <= 1e-4
+    assert report["quality"]["position_violations"] == 0
+    assert report["quality"]["velocity_violations"] == 0

@@ -1,0 +1,157 @@
+"""Feet standing together stand where the robot can: the landing foot's lock gives way, per contact."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from retarget import body
+from retarget.body import RobotBodyDimensions
+from retarget.mapping.contacts import intervals
+from retarget.mapping.stance import FootLocks, reachable_locks, wrap_angle
+from retarget.mapping.targets import compute_targets
+from retarget.mocap.motion import load_motion
+from retarget.robot import body_dimensions, load_robot
+
+ROOT = Path(__file__).resolve().parents[2]
+LAFAN = ROOT / "data" / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
+RANGE = (np.radians(-90.0), np.radians(60.0))  # JVRC-1's, left yaw minus right yaw
+
+
+def _locks(runs: list[tuple[int, int]], yaws_deg: list[float], side: float) -> FootLocks:
+    count = len(runs)
+    positions = np.zeros((count, 3))
+    positions[:, 1] = side * 0.1
+    return FootLocks(
+        np.array(runs, dtype=np.int64),
+        positions,
+        np.radians(np.asarray(yaws_deg, dtype=float)),
+        np.eye(3),
+        np.array([0.0, side * 0.1, 0.1]),
+    )
+
+
+def _turning_on_the_spot() -> tuple[FootLocks, FootLocks]:
+    """A performer turning left on the spot: the left foot pivots out 120° per step, the right
+    foot follows it parallel, four times (480°), every step taken while the other foot stands."""
+    left_runs = [(0, 12), (20, 32), (40, 52), (60, 72), (80, 100)]
+    right_runs = [(10, 22), (30, 42), (50, 62), (70, 82), (90, 100)]
+    left_yaws = [0.0, 120.0, 240.0, 360.0, 480.0]
+    right_yaws = [0.0, 120.0, 240.0, 360.0, 480.0]
+    return _locks(left_runs, left_yaws, 1.0), _locks(right_runs, right_yaws, -1.0)
+
+
+def _overlap_relative_yaws(left: FootLocks, right: FootLocks) -> list[float]:
+    out = []
+    for i, (a, b) in enumerate(left.runs):
+        for j, (c, d) in enumerate(right.runs):
+            if max(a, c) < min(b, d):
+                out.append(float(wrap_angle(left.yaws[i] - right.yaws[j])))
+    return out
+
+
+def test_relative_yaw_of_the_performer_is_out_of_range() -> None:
+    left, right = _turning_on_the_spot()
+    relative = np.degrees(_overlap_relative_yaws(left, right))
+    assert relative.max() == pytest.approx(120.0)
+
+
+def test_turning_on_the_spot_keeps_every_stance_within_the_hip_yaw_range() -> None:
+    left, right = _turning_on_the_spot()
+    new_left, new_right = reachable_locks(left, right, RANGE, None)
+    for relative in _overlap_relative_yaws(new_left, new_right):
+        assert RANGE[0] - 1e-9 <= relative <= RANGE[1] + 1e-9
+    # the first foot down is never moved; each left step turns as far as the range allows (60°),
+    # each right step brings the right foot round to the performer's (toe-in, -60°): the robot
+    # keeps turning the same way and the last foot down is where the performer's is
+    assert new_left.yaws[0] == left.yaws[0]
+    np.testing.assert_allclose(np.degrees(np.unwrap(new_left.yaws)), [0, 60, 180, 300, 420])
+    np.testing.assert_allclose(np.degrees(np.unwrap(new_right.yaws)), [0, 120, 240, 360, 480])
+    # positions untouched without a stance check
+    np.testing.assert_array_equal(new_left.positions, left.positions)
+
+
+def test_each_landing_is_decided_against_the_standing_foots_final_lock() -> None:
+    left, right = _turning_on_the_spot()
+    new_left, new_right = reachable_locks(left, right, RANGE, None)
+    # right contact 0 lands (frame 10) on left contact 0; left contact 1 (frame 20) on right 0, ...
+    chain = [
+        (new_right.yaws[0], new_left.yaws[0]),
+        (new_left.yaws[1], new_right.yaws[0]),
+        (new_right.yaws[1], new_left.yaws[1]),
+    ]
+    for landing, standing in chain:
+        turn = abs(float(wrap_angle(landing - standing)))
+        assert turn <= max(abs(RANGE[0]), RANGE[1]) + 1e-9
+
+
+def test_a_stance_the_legs_cannot_reach_is_blended_towards_the_reference_stance() -> None:
+    left = _locks([(0, 20)], [0.0], 1.0)
+    right = _locks([(10, 30)], [0.0], -1.0)
+    right.positions[0] = [0.5, -0.6, 0.1]  # a long, wide step
+
+    def within(left_pose: np.ndarray, right_pose: np.ndarray) -> bool:
+        return bool(np.linalg.norm(left_pose[:2, 3] - right_pose[:2, 3]) <= 0.4)
+
+    new_left, new_right = reachable_locks(left, right, RANGE, within)
+    np.testing.assert_array_equal(new_left.positions, left.positions)  # the standing foot stays
+    gap = np.linalg.norm(new_right.positions[0, :2] - new_left.positions[0, :2])
+    assert 0.38 <= gap <= 0.4  # as little blending as the check allows (bisection resolution)
+    # along the way to the reference stance: the right foot beside the left one, 0.2 m to its right
+    direction = new_right.positions[0, :2] - right.positions[0, :2]
+    towards = np.array([0.0, -0.1]) - right.positions[0, :2]
+    cosine = direction @ towards / np.linalg.norm(direction) / np.linalg.norm(towards)
+    assert cosine == pytest.approx(1.0)
+
+
+@pytest.fixture(scope="module")
+def jvrc1() -> RobotBodyDimensions:
+    return body_dimensions(load_robot("jvrc1"))
+
+
+def test_hip_yaw_ranges_are_measured_from_the_urdf(jvrc1: RobotBodyDimensions) -> None:
+    assert jvrc1.foot_yaw_range is not None
+    np.testing.assert_allclose(np.degrees(jvrc1.foot_yaw_range), [-90.0, 60.0], atol=0.01)
+    np.testing.assert_allclose(
+        np.degrees(jvrc1.leg_yaw_ranges[body.LEFT_FOOT]), [-45.0, 30.0], atol=0.01
+    )
+    np.testing.assert_allclose(
+        np.degrees(jvrc1.leg_yaw_ranges[body.RIGHT_FOOT]), [-30.0, 45.0], atol=0.01
+    )
+    h1 = body_dimensions(load_robot("h1"))
+    assert h1.foot_yaw_range is not None
+    np.testing.assert_allclose(np.degrees(h1.foot_yaw_range), [-49.27, 49.27], atol=0.01)
+
+
+def test_the_stance_check_reaches_the_reference_stance_and_not_a_split(
+    jvrc1: RobotBodyDimensions,
+) -> None:
+    check = jvrc1.stance_check
+    assert check is not None
+    left = np.array(jvrc1.rest_transforms[body.LEFT_FOOT], dtype=float)
+    right = np.array(jvrc1.rest_transforms[body.RIGHT_FOOT], dtype=float)
+    assert check(left, right)
+    split = right.copy()
+    split[1, 3] -= 1.5  # legs ~0.7 m long: 1.5 m more between the feet is out of reach
+    assert not check(left, split)
+
+
+def test_lafan1_stances_are_within_jvrc1s_hip_yaw_range(jvrc1: RobotBodyDimensions) -> None:
+    # LAFAN1's first 900 frames turn on the spot: locks 110-130° apart (out of range) before
+    targets = compute_targets(load_motion(LAFAN, end=900), jvrc1)
+    assert jvrc1.foot_yaw_range is not None
+    low, high = jvrc1.foot_yaw_range
+    rest = {f: np.asarray(jvrc1.rest_transforms[f])[:3, :3] for f in body.FEET}
+
+    def yaw(foot: str, frame: int) -> float:
+        heading = (targets.rotations[foot][frame] @ rest[foot].T)[:, 0]
+        return float(np.arctan2(heading[1], heading[0]))
+
+    both = targets.contacts[body.LEFT_FOOT] & targets.contacts[body.RIGHT_FOOT]
+    assert len(intervals(both)) > 10
+    for start, stop in intervals(both):
+        for frame in (start, stop - 1):
+            relative = float(wrap_angle(yaw(body.LEFT_FOOT, frame) - yaw(body.RIGHT_FOOT, frame)))
+            assert low <= relative <= high, frame
