@@ -12,9 +12,10 @@ contact that begins while the other foot's contact holds (already decided) is ch
 1. its yaw relative to the standing foot is kept within the robot's range (``yaw_range``), turned
    back towards the standing foot's yaw as little as needed;
 2. when the robot's legs cannot reach the two poses (``stance_check``, the legs' inverse
-   kinematics), the landing foot's pose relative to the standing foot is blended towards the
-   robot's own reference stance (beside the standing foot, same yaw) by the smallest fraction
-   (bisection) that the legs reach.
+   kinematics), the landing foot's pose is blended by the smallest fraction (bisection) that the
+   legs reach: first towards the performer's step taken from where the standing foot really is
+   (that foot may have given way itself at its own landing), then towards the robot's own
+   reference stance (beside the standing foot, same yaw).
 
 Every lock stays one constant pose for its whole contact, the foot already on the ground is never
 moved, and the swing that leads to the landing joins the corrected lock (``feet.foot_track`` spreads
@@ -116,6 +117,7 @@ def reachable_locks(
             feet[other],
             (positions[side][i], float(yaws[side][i])),
             (positions[other][j], float(yaws[other][j])),
+            (feet[other].positions[j], float(feet[other].yaws[j])),
             side,
             yaw_range,
             stance_check,
@@ -131,27 +133,43 @@ def _landing(
     standing: FootLocks,
     lock: tuple[FloatArray, float],
     stand: tuple[FloatArray, float],
+    performer_stand: tuple[FloatArray, float],
     side: int,
     yaw_range: tuple[float, float] | None,
     stance_check: StanceCheck | None,
 ) -> tuple[FloatArray, float]:
-    """The landing foot's lock: yaw in range, then blended towards the reference stance."""
+    """The landing foot's lock: yaw in range, then as little of a blend as the legs need.
+
+    The blend runs (``blend`` from 0 to 2) from the performer's lock (0) to the performer's step
+    taken from where the standing foot really is (1: the performer's stance, relative to a standing
+    foot that gave way itself), then to the robot's reference stance beside the standing foot (2).
+    So a landing stays where the performer's foot is whenever it can (the path is not left for
+    good after one correction) and is moved no further than the check requires.
+    """
     (position, yaw), (stand_position, stand_yaw) = lock, stand
-    # the landing foot's yaw relative to the standing foot's, bounded as "landing - standing"
+    performer_position, performer_yaw = performer_stand
     if yaw_range is None:
         low, high = -np.pi, np.pi
-    else:
+    else:  # bounds of "landing - standing"
         low, high = yaw_range if side == 0 else (-yaw_range[1], -yaw_range[0])
-    relative_yaw = float(wrap_angle(yaw - stand_yaw))
     frame = _turn(stand_yaw)
-    relative = frame.T @ (position[:2] - stand_position[:2])
-    beside = (landing.rest_position - standing.rest_position)[:2]
+    # in the standing foot's frame: the performer's lock, the performer's step, the reference stance
+    absolute = (frame.T @ (position[:2] - stand_position[:2]), float(wrap_angle(yaw - stand_yaw)))
+    step = (
+        _turn(performer_yaw).T @ (position[:2] - performer_position[:2]),
+        float(wrap_angle(yaw - performer_yaw)),
+    )
+    beside = ((landing.rest_position - standing.rest_position)[:2], 0.0)
+    stages = (absolute, step, beside)
 
     def candidate(blend: float) -> tuple[FloatArray, float]:
-        turned = float(np.clip((1.0 - blend) * relative_yaw, low, high))
+        k = min(int(blend), 1)
+        u = blend - k
+        (a, ya), (b, yb) = stages[k], stages[k + 1]
         out = position.copy()
         if blend > 0.0:
-            out[:2] = stand_position[:2] + frame @ ((1.0 - blend) * relative + blend * beside)
+            out[:2] = stand_position[:2] + frame @ ((1.0 - u) * a + u * b)
+        turned = float(np.clip((1.0 - u) * ya + u * yb, low, high))
         return out, stand_yaw + turned
 
     def reachable(blend: float) -> bool:
@@ -161,16 +179,20 @@ def _landing(
         poses = [landing.pose(p, y), standing.pose(stand_position, stand_yaw)]
         return bool(stance_check(*(poses if side == 0 else poses[::-1])))
 
-    if reachable(0.0) or not reachable(1.0):
-        # (a reference stance the check does not reach says the check cannot be trusted here)
-        p, y = candidate(0.0)
-        return p, float(wrap_angle(y))
-    bad, good = 0.0, 1.0
-    for _ in range(BLEND_STEPS):
-        middle = 0.5 * (bad + good)
-        if reachable(middle):
-            good = middle
-        else:
-            bad = middle
-    p, y = candidate(good)
+    chosen = 0.0
+    if not reachable(0.0):
+        # the smallest blend that the check reaches (a reference stance it does not reach says
+        # the check cannot be trusted here: the lock is left as it is)
+        ends = [b for b in (1.0, 2.0) if reachable(b)]
+        if ends:
+            good = ends[0]
+            bad = good - 1.0
+            for _ in range(BLEND_STEPS):
+                middle = 0.5 * (bad + good)
+                if reachable(middle):
+                    good = middle
+                else:
+                    bad = middle
+            chosen = good
+    p, y = candidate(chosen)
     return p, float(wrap_angle(y))
