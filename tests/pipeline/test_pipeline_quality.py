@@ -9,9 +9,10 @@ from pipeline_cases import CMU_131, LAFAN, RUN, WALK, retargeted
 H1_LIMITATION = pytest.mark.xfail(
     strict=True,
     reason=(
-        "H1's 5-DoF legs (no ankle roll) and ±25° hip yaw: performer foot placements that need "
-        "more relative foot yaw or other widths than its hips allow make level 1 infeasible "
-        "(fallbacks, cm foot errors); the mapping does not yet clamp foot yaw to the robot's range"
+        "H1's 5-DoF legs (no ankle roll) and ±25° hip yaw: a flat foot stands only at its hip's "
+        "width and nearly parallel to the other, so the performer's walking stances (toe-out "
+        "with a long stride) are out of its reach and the landing blend of mapping.stance "
+        "cannot reach them near the performer's path (fallbacks, cm foot errors)"
     ),
 )
 ROBOTS = ("jvrc1", "g1", pytest.param("h1", marks=H1_LIMITATION))
