@@ -21,8 +21,10 @@ yawed by the performer's heading; hands are turned by their arm's correction too
 and orientation stay consistent. Hand orientations are smoothed over ``hand_smoothing_time``.
 
 Feet: contacts are detected (``contacts.detect_foot_contacts``), drifting contacts are split into
-small steps (``contacts.split_drifting_contacts``), then ``feet.foot_track`` locks each contact on
-the ground and keeps the swing foot's sole clear of it (lifts off and lands vertically).
+small steps (``contacts.split_drifting_contacts``), each contact gets a lock (``feet.contact_locks``),
+a landing foot's lock gives way where the robot could not stand on both feet as the performer does
+(``stance.reachable_locks``), then ``feet.foot_track`` holds each contact at its lock and keeps the
+swing foot's sole clear of the ground (lifts off and lands vertically).
 """
 
 from __future__ import annotations
@@ -47,15 +49,18 @@ from retarget.mapping.contacts import (
     ContactSettings,
     detect_foot_contacts,
     ground_level,
+    intervals,
+    moving_average,
     split_drifting_contacts,
 )
-from retarget.mapping.feet import foot_track, sole_corners_of
+from retarget.mapping.feet import contact_locks, foot_track, sole_corners_of, yaw_rotations
 from retarget.mapping.rotations import (
     exp_rotations,
     log_rotations,
     smooth_rotations,
     transposed,
 )
+from retarget.mapping.stance import FootLocks, reachable_locks, wrap_angle
 from retarget.mocap.conventions import LEFT_TOE, RIGHT_TOE
 from retarget.mocap.motion import Motion
 
@@ -83,6 +88,14 @@ class MappingSettings:
         split_contacts: split contacts whose foot drifts into small steps.
         max_leg_extension: hip -> ankle target distance is kept under this fraction of the robot's
             leg length, by lowering the hips [-].
+        reachable_stances: feet on the ground together are kept where the robot can stand
+            (``stance.reachable_locks``): relative yaw within the hip yaw range, a stance the legs
+            reach (``RobotBodyDimensions.stance_check``).
+        pelvis_yaw_from_feet: the pelvis target's yaw is kept within the hip yaw ranges of the
+            legs whose feet are on the ground (``RobotBodyDimensions.leg_yaw_ranges``).
+        pelvis_yaw_smoothing_time: moving average of that pelvis turn [s].
+        foot_yaw_margin: feet on the ground together keep their relative yaw this far inside the
+            range the robot's hip yaw joints allow (``RobotBodyDimensions.foot_yaw_range``) [rad].
         max_arm_correction: largest rest-arm correction [rad] (0: none).
         hand_smoothing_time: width of the moving average applied to hand orientations [s]
             (0: none).
@@ -95,6 +108,10 @@ class MappingSettings:
     swing_clearance: float = 0.01
     split_contacts: bool = True
     max_leg_extension: float = 0.98
+    reachable_stances: bool = True
+    pelvis_yaw_from_feet: bool = True
+    pelvis_yaw_smoothing_time: float = 0.2
+    foot_yaw_margin: float = float(np.radians(10.0))
     max_arm_correction: float = float(np.radians(30.0))
     hand_smoothing_time: float = 0.0
     reference_frame: int | None = None
@@ -137,6 +154,7 @@ def compute_targets(
         robot,
         reference_frame=settings.reference_frame,
         max_arm_correction=settings.max_arm_correction,
+        foot_contacts=foot_contacts(motion, settings),
     )
     return targets_from_calibration(motion, robot, calibration, settings)
 
@@ -206,6 +224,7 @@ def targets_from_calibration(
     contacts = foot_contacts(motion, settings)
     ankle_grounds = []
     blend_frames = max(0, int(round(settings.blend_time / motion.frame_period)))
+    free_targets: dict[str, tuple[FloatArray, FloatArray]] = {}
     for foot, (_hip, _toe, side_sign) in _SIDES.items():
         ankle = motion.positions(foot)
         ankle_ground = ground_level(ankle[:, 2], settings.contacts.ground_percentile)
@@ -213,7 +232,6 @@ def targets_from_calibration(
         if foot not in maps:
             continue
         _, rest_rotation = _rest(robot, foot)
-        ankle_height = robot.ankle_height[foot]
         free = np.empty_like(ankle)
         free[:, :2] = leg_scale * ankle[:, :2]
         free += _rotate(pelvis_heading, np.array([0.0, side_sign * lateral_correction, 0.0]))
@@ -222,10 +240,15 @@ def targets_from_calibration(
             free = _within_lateral_reach(
                 free, motion, leg_scale, pelvis_heading, side_sign, robot_half_width, reach
             )
-        free[:, 2] = ankle_height + leg_scale * (ankle[:, 2] - ankle_ground)
+        free[:, 2] = robot.ankle_height[foot] + leg_scale * (ankle[:, 2] - ankle_ground)
+        free_targets[foot] = (free, rotations[foot] @ rest_rotation)
+    locks = _reachable_locks(free_targets, contacts, robot, settings)
+    for foot, (free, free_rotation) in free_targets.items():
+        _, rest_rotation = _rest(robot, foot)
+        ankle_height = robot.ankle_height[foot]
         track = foot_track(
             free,
-            rotations[foot] @ rest_rotation,
+            free_rotation,
             contacts[foot],
             rest_rotation=rest_rotation,
             ankle_height=ankle_height,
@@ -235,10 +258,16 @@ def targets_from_calibration(
             blend_frames=blend_frames,
             lift_frames=settings.lift_time / motion.frame_period,
             clearance=settings.swing_clearance,
+            locks=locks.get(foot),
         )
         positions[foot] = track.positions
         target_rotations[foot] = track.rotations
 
+    if settings.pelvis_yaw_from_feet and robot.leg_yaw_ranges:
+        rotations = dict(rotations)
+        rotations[body.PELVIS] = _pelvis_within_leg_yaw(
+            rotations[body.PELVIS], target_rotations, contacts, robot, settings, motion
+        )
     centre = _hip_centre_targets(motion, robot, leg_scale, float(np.mean(ankle_grounds)))
     centre = _limit_leg_extension(
         centre, rotations[body.PELVIS], rest_hip, rest_centre, positions, robot, settings
@@ -272,6 +301,74 @@ def targets_from_calibration(
             name: motion.world_positions[:, i] for i, name in enumerate(motion.joint_names)
         },
     )
+
+
+def _reachable_locks(
+    free_targets: dict[str, tuple[FloatArray, FloatArray]],
+    contacts: dict[str, BoolArray],
+    robot: RobotBodyDimensions,
+    settings: MappingSettings,
+) -> dict[str, tuple[FloatArray, FloatArray]]:
+    """Each foot's contact locks, two-feet stances kept where the robot can stand (``stance``)."""
+    locks = {}
+    for foot, (free, free_rotation) in free_targets.items():
+        rest_position, rest_rotation = _rest(robot, foot)
+        position, yaw = contact_locks(
+            free, free_rotation, contacts[foot], rest_rotation, robot.ankle_height[foot]
+        )
+        runs = np.array(intervals(contacts[foot]), dtype=np.int64).reshape(-1, 2)
+        locks[foot] = FootLocks(runs, position, yaw, rest_rotation, rest_position)
+    if len(locks) < 2 or not settings.reachable_stances:
+        return {foot: (lock.positions, lock.yaws) for foot, lock in locks.items()}
+    yaw_range = None
+    if robot.foot_yaw_range is not None:
+        low, high = robot.foot_yaw_range
+        margin = min(settings.foot_yaw_margin, 0.25 * (high - low))
+        yaw_range = (min(low + margin, 0.0), max(high - margin, 0.0))
+    left, right = reachable_locks(
+        locks[body.LEFT_FOOT], locks[body.RIGHT_FOOT], yaw_range, robot.stance_check
+    )
+    return {
+        body.LEFT_FOOT: (left.positions, left.yaws),
+        body.RIGHT_FOOT: (right.positions, right.yaws),
+    }
+
+
+def _pelvis_within_leg_yaw(
+    pelvis: FloatArray,
+    feet: dict[str, FloatArray],
+    contacts: dict[str, BoolArray],
+    robot: RobotBodyDimensions,
+    settings: MappingSettings,
+    motion: Motion,
+) -> FloatArray:
+    """The performer's pelvis turned (about +Z) into the yaw its standing feet let the robot's take.
+
+    On every frame the pelvis yaw is kept within each grounded foot's lock yaw minus that leg's
+    hip yaw range (half the foot yaw margin inside it); the turn is smoothed over
+    ``pelvis_yaw_smoothing_time`` (contacts begin and end at once, the turn may not).
+    """
+    yaw = np.arctan2(pelvis[:, 1, 0], pelvis[:, 0, 0])
+    low = np.full(yaw.shape, -np.inf)
+    high = np.full(yaw.shape, np.inf)
+    margin = 0.5 * settings.foot_yaw_margin
+    for foot, (leg_low, leg_high) in robot.leg_yaw_ranges.items():
+        if foot not in feet:
+            continue
+        rest = _rest(robot, foot)[1]
+        heading = (feet[foot] @ rest.T)[:, :, 0]
+        foot_yaw = np.arctan2(heading[:, 1], heading[:, 0])
+        down = contacts[foot]
+        # pelvis yaw, unwrapped next to the foot's: within [foot - high, foot - low]
+        offset = yaw - wrap_angle(yaw - foot_yaw)
+        low[down] = np.maximum(low, offset - leg_high + margin)[down]
+        high[down] = np.minimum(high, offset - leg_low - margin)[down]
+    empty = low > high
+    low[empty] = high[empty] = 0.5 * (low[empty] + high[empty])
+    turn = np.clip(yaw, low, high) - yaw
+    width = max(1, int(round(settings.pelvis_yaw_smoothing_time / motion.frame_period)) | 1)
+    turn = moving_average(turn, width)
+    return np.asarray(yaw_rotations(turn) @ pelvis)
 
 
 def _hip_centre_targets(

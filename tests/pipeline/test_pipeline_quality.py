@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from pipeline_cases import LAFAN, RUN, WALK, retargeted
+from pipeline_cases import CMU_131, LAFAN, RUN, WALK, retargeted
 
 H1_LIMITATION = pytest.mark.xfail(
     strict=True,
     reason=(
-        "H1's 5-DoF legs (no ankle roll) and ±25° hip yaw: performer foot placements that need "
-        "more relative foot yaw or other widths than its hips allow make level 1 infeasible "
-        "(fallbacks, cm foot errors); the mapping does not yet clamp foot yaw to the robot's range"
+        "H1's 5-DoF legs (no ankle roll) and ±25° hip yaw: a flat foot stands only at its hip's "
+        "width and nearly parallel to the other, so the performer's walking stances (toe-out "
+        "with a long stride) are out of its reach and the landing blend of mapping.stance "
+        "cannot reach them near the performer's path (fallbacks, cm foot errors)"
     ),
 )
 ROBOTS = ("jvrc1", "g1", pytest.param("h1", marks=H1_LIMITATION))
@@ -77,3 +78,33 @@ def test_the_robot_walks_where_the_performer_walks(walk_results) -> None:
     assert np.linalg.norm(robot_path) > 1.0
     assert np.linalg.norm(robot_path - target_path) < 0.1 * np.linalg.norm(target_path)
     assert WALK.exists()
+
+
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
+def test_run_keeps_level_1_feasible_and_the_feet_exact(robot: str) -> None:
+    # Bandai run (flight phases, no standing frame): the feet were once calibrated in the air,
+    # the left foot locked ~130° off the running direction (7-8 fallbacks, cm foot errors)
+    report = retargeted(RUN, robot, 1.0, end=60).report
+    assert report["level1_fallback_steps"] == 0
+    assert _feet_error(report) <= 1e-4
+    assert report["quality"]["ground_penetration"] < 1e-3
+
+
+@pytest.mark.parametrize(
+    "clip, robot, start, end",
+    [
+        # turning on the spot: the landing foot 110-150° from the standing one (2 fallbacks)
+        (CMU_131, "jvrc1", 300, 420),
+        (LAFAN, "jvrc1", 700, 900),
+        # a stance wider and more crossed than G1's legs reach (5 fallbacks)
+        (LAFAN, "g1", 2000, 2200),
+    ],
+)
+def test_feet_standing_together_stand_where_the_robot_can(
+    clip, robot: str, start: int, end: int
+) -> None:
+    report = retargeted(clip, robot, 1.0, end=end, start=start).report
+    assert report["level1_fallback_steps"] == 0
+    assert _feet_error(report) <= 1e-4
+    assert report["quality"]["position_violations"] == 0
+    assert report["quality"]["velocity_violations"] == 0
