@@ -57,6 +57,8 @@ _BOUND_TOLERANCE = 1e-10
 _BOUND_ROUNDS = 3
 #: A joint's velocity rows stay in the next QP while it moves above this fraction of its limit.
 _WATCH_FRACTION = 0.5
+#: Trust region, relative to ``max_joint_step``, of the retry of a step whose level 1 is out of reach.
+_TRUST_WIDENING = 4.0
 
 
 @dataclass(frozen=True)
@@ -530,11 +532,16 @@ class PrioritizedIK:
             c=c,
         )
 
-    def _position_bounds(self, theta: FloatArray, gain: float) -> tuple[FloatArray, FloatArray]:
+    def _position_bounds(
+        self, theta: FloatArray, gain: float, trust: float = 1.0
+    ) -> tuple[FloatArray, FloatArray]:
+        """Bounds of ``Δθ``: ``γ`` times the distance to the position limits, within the trust
+        region ``trust × max_joint_step``."""
         lim = self.model.limits
         lower, upper = gain * (lim.lower - theta), gain * (lim.upper - theta)
         step = self.settings.max_joint_step
         if step is not None:
+            step *= trust
             lower = np.minimum(np.maximum(lower, -step), np.maximum(upper, -step))
             upper = np.maximum(np.minimum(upper, step), lower)
         return lower, upper
@@ -610,6 +617,16 @@ class PrioritizedIK:
         self._try_nominal = x is not None and float(x[iT]) <= epsilon * (1.0 + 1e-9)
         if x is not None:
             return x[:nv], float(x[iT]), False, count - 1
+        if s.max_joint_step is not None:
+            # level 1 may be out of reach only within the trust region (a leg driven onto its
+            # stops that needs one larger move): meeting level 1 comes before the trust region
+            lo, hi = self._position_bounds(theta, s.position_limit_gain, _TRUST_WIDENING)
+            x_lower[self._v_index] = lo
+            x_upper[self._v_index] = hi
+            x, extra = self._solve_screened(H, f, l1, l2, x_lower, x_upper, epsilon)
+            count += extra
+            if x is not None:
+                return x[:nv], float(x[iT]), False, count - 1
         # Level 1 infeasible even with free T: level 1 as a heavily weighted slack.
         m1 = l1.J.shape[0]
         if m1:

@@ -209,3 +209,16 @@ def test_bounded_closed_form_correction_holds_joints_at_their_bounds(
     dj = delta[ik._v_index]
     assert (dj >= lower - 1e-9).all() and (dj <= upper + 1e-9).all()
     np.testing.assert_allclose(dj[moving], free[ik._v_index][moving] / 3.0, rtol=1e-9)
+
+
+def test_level1_beyond_the_trust_region_is_met_not_dropped(make_arm) -> None:
+    """A level-1 move larger than max_joint_step widens the trust region instead of falling back."""
+    from retarget.ik.tasks import PositionTask
+
+    model = make_arm([1.0], velocity=10.0)
+    task = PositionTask("tip", model, "tip", mask=(False, True, False))
+    task.set_target(np.zeros(3), np.array([0.0, np.sin(0.4), 0.0]))  # a 0.4 rad rotation
+    settings = SolverSettings(min_step_duration=0.01, max_joint_step=0.25)
+    res = PrioritizedIK(model, [task], settings=settings).step(np.array([0.0]))
+    assert not res.fallback
+    assert res.increment[0] > 0.38  # past the 0.25 rad trust region, on the target's way

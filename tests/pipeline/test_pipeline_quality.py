@@ -98,6 +98,9 @@ def test_run_keeps_level_1_feasible_and_the_feet_exact(robot: str) -> None:
         (LAFAN, "jvrc1", 700, 900),
         # a stance wider and more crossed than G1's legs reach (5 fallbacks)
         (LAFAN, "g1", 2000, 2200),
+        # a stance leg driven onto its stops needs one move beyond the trust region (1 fallback
+        # before level 1 came before the trust region)
+        (LAFAN, "g1", 1400, 1560),
     ],
 )
 def test_feet_standing_together_stand_where_the_robot_can(
