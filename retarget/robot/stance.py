@@ -104,12 +104,13 @@ class StanceCheck:
             errors.append(pin.log3(target[:3, :3] @ pose.rotation.T))
         return np.concatenate(errors)
 
-    def residual(self, left: FloatArray, right: FloatArray) -> float:
+    def residual(self, left: FloatArray, right: FloatArray, *, enough: float = 1e-6) -> float:
         """Smallest foot error found [m and rad, Euclidean] with the legs inside their ranges.
 
         Args:
             left: (4, 4) left foot frame pose in the world.
             right: (4, 4) right foot frame pose in the world.
+            enough: stop as soon as the error is below this.
         """
         pm, data = self.model.model, self._data
         targets = [np.asarray(left, dtype=float), np.asarray(right, dtype=float)]
@@ -121,7 +122,7 @@ class StanceCheck:
             pin.computeJointJacobians(pm, data, q)
             pin.updateFramePlacements(pm, data)
             error = self._error(q, targets)
-            if float(np.linalg.norm(error)) < 1e-6:
+            if float(np.linalg.norm(error)) < enough:
                 return float(np.linalg.norm(error))
             J = np.vstack(
                 [
@@ -154,4 +155,5 @@ class StanceCheck:
 
     def __call__(self, left: FloatArray, right: FloatArray) -> bool:
         """Whether the legs reach both poses (``residual`` under ``STANCE_TOLERANCE``)."""
-        return self.residual(left, right) < STANCE_TOLERANCE
+        # a yes needs no more precision than the tolerance (Gauss-Newton's last digits are slow)
+        return self.residual(left, right, enough=0.5 * STANCE_TOLERANCE) < STANCE_TOLERANCE
