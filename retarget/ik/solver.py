@@ -56,7 +56,7 @@ _BOUND_TOLERANCE = 1e-10
 #: Rounds of holding joints at their bounds in the closed-form corrective step.
 _BOUND_ROUNDS = 3
 #: A joint's velocity rows stay in the next QP while it moves above this fraction of its limit.
-_WATCH_FRACTION = 0.5
+_WATCH_FRACTION = 0.25
 #: Trust region, relative to ``max_joint_step``, of the retry of a step whose level 1 is out of reach.
 _TRUST_WIDENING = 4.0
 
