@@ -15,12 +15,20 @@ flags, the track is built in four vectorised passes:
    so the foot leaves the ground vertically and lands vertically: it never moves horizontally while
    its sole is on the ground.
 4. **Clear.** In swing the target is raised where needed so that the lowest corner of its sole is at
-   least ``clearance`` above the ground: no penetration and no grazing (a pitched foot's toe or heel
-   is what goes lowest, not the ankle).
+   least a floor above the ground: no penetration and no grazing (a pitched foot's toe or heel is
+   what goes lowest, not the ankle). The floor is ``clearance`` on the first / last swing frame and
+   rises to ``swing_clearance`` as the pin fades (by the same weight), so the foot gains height as
+   it is let go horizontally and in orientation, and comes down as it is pinned above its landing
+   spot.
 
 SPEC §5 measures foot skating as the horizontal speed of the lowest sole corner while it is within
 5 mm of the ground; passes 3 and 4 with ``clearance`` above that band make a swing foot leave the
-band before it moves and move only above it.
+band before it moves and move only above it. The higher swing floor is the margin for the IK: a
+swing foot's orientation is only a soft task, and where the robot's ankle cannot follow it (joint
+limits, fast toe-off pivots) the sole ends up a few degrees off its target; 5° over a 0.13 m
+half-sole is 11 mm, which a 10 mm floor does not absorb (measured: g1 on CMU 131_01, shuffling
+steps 10 mm up grazed the floor at 0.4 m/s, 7.0 mm/s mean skating; JVRC-1 on LAFAN1, toe-off
+pivots held with the toe 10 mm up dipped to 2-3 mm at 1-5 m/s).
 """
 
 from __future__ import annotations
@@ -160,6 +168,7 @@ def foot_track(
     lift_frames: float,
     clearance: float,
     locks: tuple[FloatArray, FloatArray] | None = None,
+    swing_clearance: float | None = None,
 ) -> FootTrack:
     """Lock a foot during its contacts and keep it clear of the ground in swing (module docstring).
 
@@ -172,15 +181,19 @@ def foot_track(
         sole_corners: (C, 3) sole corners in the foot frame [m].
         blend_frames: fade of the lock offset before the first / after the last contact [frames].
         lift_frames: frames over which a swing foot is pinned above its lock at a transition.
-        clearance: lowest sole corner height kept in swing [m].
+        clearance: lowest sole corner height kept in swing at a transition (first / last swing
+            frame) [m].
         locks: ``(positions, yaws)`` of the contacts' locks (``contact_locks``, possibly
             adjusted); None: ``contact_locks`` of the free target.
+        swing_clearance: lowest sole corner height kept in swing away from the transitions [m]
+            (the floor rises from ``clearance`` as the pin fades); None: ``clearance``.
 
     Returns:
         The track.
     """
     positions = free_positions.copy()
     rotations = free_rotations.copy()
+    floor = np.full(contact.size, clearance)
     runs = np.array(intervals(contact), dtype=np.int64).reshape(-1, 2)
     if runs.shape[0] > 0:
         if locks is None:
@@ -204,8 +217,10 @@ def foot_track(
             lock_p, lock_r = lock_positions[run[pinned]], lock_rotations[run[pinned]]
             positions[pinned, :2] += w[:, None] * (lock_p[:, :2] - positions[pinned, :2])
             rotations[pinned] = along_geodesic(rotations[pinned], lock_r, w)
+        if swing_clearance is not None:
+            floor = swing_clearance + (clearance - swing_clearance) * weight
     swing = ~contact
-    needed = clearance - lowest_corner_heights(positions[swing], rotations[swing], sole_corners)
+    needed = floor[swing] - lowest_corner_heights(positions[swing], rotations[swing], sole_corners)
     positions[swing, 2] += np.maximum(needed, 0.0)
     return FootTrack(positions, rotations, contact.copy())
 

@@ -83,8 +83,12 @@ class MappingSettings:
             (between two contacts the offset is spread over the whole swing).
         lift_time: a swing foot is pinned above its lock (horizontal position and orientation)
             on the first / last swing frame, the pin fading out over this time [s].
-        swing_clearance: the lowest sole corner of a swing foot stays this high [m]; above
-            SPEC §5's 5 mm contact band so that a moving swing foot is never counted as skating.
+        swing_clearance: the lowest sole corner of a swing foot stays this high at lift-off and
+            touch-down (first / last swing frame) [m]; above SPEC §5's 5 mm contact band so that a
+            moving swing foot is never counted as skating.
+        swing_lift_clearance: the floor of the lowest sole corner away from the transitions,
+            reached while the lift-off pin fades (``feet.foot_track``) [m]: the margin for a swing
+            foot whose orientation the robot does not follow exactly; None: ``swing_clearance``.
         split_contacts: split contacts whose foot drifts into small steps.
         max_leg_extension: hip -> ankle target distance is kept under this fraction of the robot's
             leg length, by lowering the hips [-].
@@ -106,6 +110,7 @@ class MappingSettings:
     blend_time: float = 0.1
     lift_time: float = 0.1
     swing_clearance: float = 0.01
+    swing_lift_clearance: float | None = 0.025
     split_contacts: bool = True
     max_leg_extension: float = 0.98
     reachable_stances: bool = True
@@ -259,6 +264,7 @@ def targets_from_calibration(
             lift_frames=settings.lift_time / motion.frame_period,
             clearance=settings.swing_clearance,
             locks=locks.get(foot),
+            swing_clearance=settings.swing_lift_clearance,
         )
         positions[foot] = track.positions
         target_rotations[foot] = track.rotations

@@ -122,3 +122,54 @@ def test_pitched_swing_foot_is_raised_by_its_lowest_corner(jvrc1: RobotBodyDimen
     )
     np.testing.assert_array_equal(track.positions[:, :2], positions[:, :2])
     np.testing.assert_array_equal(track.rotations, rotations)
+
+
+def _shuffle(jvrc1: RobotBodyDimensions, swing_clearance: float | None) -> tuple:
+    """A step whose performer foot never leaves the ground: 0.3 m slid flat between two contacts."""
+    foot = body.LEFT_FOOT
+    rest = jvrc1.rest_transforms[foot][:3, :3]
+    ankle = jvrc1.ankle_height[foot]
+    frames = 30
+    contact = np.zeros(frames, dtype=bool)
+    contact[:8] = contact[22:] = True
+    x = np.interp(np.arange(frames), [7, 22], [0.0, 0.3])
+    positions = np.column_stack([x, np.zeros(frames), np.full(frames, ankle)])
+    rotations = np.broadcast_to(rest, (frames, 3, 3)).copy()
+    track = foot_track(
+        positions,
+        rotations,
+        contact,
+        rest_rotation=rest,
+        ankle_height=ankle,
+        sole_corners=jvrc1.sole_corners[foot],
+        blend_frames=3,
+        lift_frames=3.0,
+        clearance=0.01,
+        swing_clearance=swing_clearance,
+    )
+    return track, lowest_corner_heights(track.positions, track.rotations, jvrc1.sole_corners[foot])
+
+
+def test_a_shuffling_swing_foot_rises_clear_of_the_ground_before_it_moves(
+    jvrc1: RobotBodyDimensions,
+) -> None:
+    """The robot tracks a swing foot's orientation only softly: a sole kept 10 mm up while it slides
+    dips into SPEC §5's 5 mm band (measured: g1 CMU 131_01 shuffles, 3-6° off, 0-5 mm up, 0.4 m/s).
+    The floor rises from ``clearance`` at lift-off / touch-down to ``swing_clearance`` as the pin
+    fades, so the foot moves horizontally only once it is well clear."""
+    track, lowest = _shuffle(jvrc1, swing_clearance=0.025)
+    swing = ~track.contact
+    assert lowest[swing].min() >= 0.01 - 1e-9
+    # first / last swing frame: at the transition clearance, straight above the lock
+    assert lowest[8] == pytest.approx(0.01) and lowest[21] == pytest.approx(0.01)
+    # away from the transitions (pin faded out): at the swing clearance
+    np.testing.assert_allclose(lowest[11:19], 0.025, atol=1e-9)
+    # the sole moves horizontally only while it is at least 12 mm up at one end of a frame
+    # interval, and mostly while it is that high at both
+    step = np.linalg.norm(np.diff(track.positions[:, :2], axis=0), axis=1)
+    assert step[np.maximum(lowest[:-1], lowest[1:]) < 0.012].max() <= 1e-12
+    assert step[np.minimum(lowest[:-1], lowest[1:]) >= 0.012].sum() >= 0.8 * step.sum()
+    assert track.positions[21, 0] == pytest.approx(track.positions[22, 0])
+    # without the raised floor the slide happens 10 mm up (what the robot grazed the floor with)
+    _, flat = _shuffle(jvrc1, swing_clearance=None)
+    np.testing.assert_allclose(flat[~track.contact], 0.01, atol=1e-9)

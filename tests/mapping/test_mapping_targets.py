@@ -32,7 +32,9 @@ def motion_of(path: Path) -> Motion:
 @cache
 def targets_of(path: Path, leg: float, clearance: float | None = None) -> BodyTargets:
     settings = (
-        MappingSettings() if clearance is None else MappingSettings(swing_clearance=clearance)
+        MappingSettings()
+        if clearance is None
+        else MappingSettings(swing_clearance=clearance, swing_lift_clearance=clearance)
     )
     return compute_targets(motion_of(path), TALL if leg == 0.7 else SMALL, settings=settings)
 
@@ -140,7 +142,7 @@ def test_no_jumps_at_contact_transitions() -> None:
 
 @pytest.mark.parametrize("path", [LAFAN1, WALK, CMU], ids=lambda p: p.name)
 def test_targets_scale_with_the_legs(path: Path) -> None:
-    """Everything scales with the legs, but for the swing clearance (absolute: 0 here)."""
+    """Everything scales with the legs, but for the swing clearances (absolute: 0 here)."""
     tall, small = targets_of(path, 0.7, 0.0), targets_of(path, 0.45, 0.0)
     ratio = 0.45 / 0.7
     assert small.leg_scale / tall.leg_scale == pytest.approx(ratio)

@@ -111,3 +111,16 @@ def test_feet_standing_together_stand_where_the_robot_can(
     assert _feet_error(report) <= 1e-4
     assert report["quality"]["position_violations"] == 0
     assert report["quality"]["velocity_violations"] == 0
+
+
+def test_g1_shuffles_in_cmu_131_lift_the_feet_clear_of_the_ground() -> None:
+    """CMU 131_01 on G1 shuffles its left foot a few mm above the floor: with the swing foot kept
+    only 10 mm up, the robot's soft swing orientation (ankle at its limits, 3-6° off) dragged the
+    toe through SPEC §5's 5 mm band at 0.4 m/s mean (7.0 mm/s mean skating). The swing floor now
+    rises to ``MappingSettings.swing_lift_clearance`` away from lift-off and touch-down."""
+    result = retargeted(CMU_131, "g1", end=None)
+    quality = result.quality
+    assert result.report["level1_fallback_steps"] == 0
+    assert quality.limit_violations == 0
+    assert quality.foot_skating_mean < 2.0  # mm/s (was 7.0)
+    assert quality.ground_penetration < 1e-3
