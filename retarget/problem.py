@@ -90,9 +90,12 @@ class RetargetingProblem:
     its position stays hard and its orientation becomes soft (the ``<foot>_swing`` task), so a swing
     foot pitched beyond the robot's ankle range cannot make level 1 infeasible (with
     ``SOFT_FEET_IN_FLIGHT`` the feet positions are soft too while both feet are off the ground). A
-    swinging foot's sole corners are kept above the ground by hard geometric constraints. ``modes``
-    holds one task set per contact state ``(left in contact, right in contact)``, indexed
-    ``2·left + right``.
+    swinging foot's sole corners are kept above the ground by hard geometric constraints. On the
+    steps that end within ``LANDING_TIME`` of its next contact a swing foot's orientation weighs
+    ``LANDING_ORIENTATION_WEIGHT`` instead, so it lands with the orientation it is locked in.
+    ``modes`` holds one task set per state pair of ``MODE_STATES``: the first four are the contact
+    states ``(left in contact, right in contact)``, indexed ``2·left + right``, then the ones with
+    a landing foot.
 
     Attributes:
         level1: hard tasks of the all-contact mode (both feet 6-D).
@@ -101,7 +104,7 @@ class RetargetingProblem:
         frame_count: number of source frames N.
         step_frames: (S,) source frame each step moves towards (``k + 1``).
         step_min_durations: (S,) ``ε`` of each step: the frame period divided among its sub-steps [s].
-        modes: the four task sets.
+        modes: the task sets, one per ``MODE_STATES`` entry.
         step_modes: (S,) index into ``modes`` per step.
     """
 
@@ -129,6 +132,32 @@ SOLE_SECURITY = -0.0001
 SOLE_DAMPING = 0.5
 #: Weight of a swing foot's orientation (soft) [-].
 SWING_ORIENTATION_WEIGHT = 1.0
+#: Weight of a swing foot's orientation on its landing steps (soft) [-]. A landing step is one that
+#: ends at most ``LANDING_TIME`` before the foot's contact begins. The touch-down step (hard 6-D) must
+#: catch up whatever orientation error the swing arrives with, in one step and within 10 mm of the
+#: floor: measured on LAFAN1 (JVRC-1), swings arriving 7-29° off made the landing sole slide through
+#: SPEC §5's 5 mm band at up to 0.9 m/s and go 2 mm below the ground, and the standing foot sag
+#: 1.4-2.5 mm and slide while the body swung round to land. Weighting the orientation 100x for the
+#: last ``LANDING_TIME`` brings the swing foot to its landing orientation while it is still clear
+#: (JVRC-1 LAFAN1 penetration 2.5 -> 1.4 mm, G1 1.2 -> 0.7 mm; skating 2.8 -> 2.4, 2.3 -> 1.8 mm/s).
+LANDING_ORIENTATION_WEIGHT = 100.0
+#: How long before a contact a swing foot's orientation weighs ``LANDING_ORIENTATION_WEIGHT`` [s].
+LANDING_TIME = 0.1
+#: A foot's state on a step: swinging, in contact (hard 6-D), or landing (``LANDING_TIME``).
+SWING, CONTACT, LANDING = 0, 1, 2
+#: ``(left, right)`` foot states of each mode, in ``RetargetingProblem.modes`` order: the first four
+#: are the contact states ``2·left + right``, then the ones with a landing foot.
+MODE_STATES = (
+    (SWING, SWING),
+    (SWING, CONTACT),
+    (CONTACT, SWING),
+    (CONTACT, CONTACT),
+    (SWING, LANDING),
+    (CONTACT, LANDING),
+    (LANDING, SWING),
+    (LANDING, CONTACT),
+    (LANDING, LANDING),
+)
 #: Weight of a foot's position while both feet are off the ground (soft) [-].
 FLIGHT_POSITION_WEIGHT = 100.0
 #: Whether the feet positions are soft in flight (both feet off the ground).
@@ -159,6 +188,7 @@ def build_problem(
     feet_full: dict[str, FrameTask] = {}
     feet_position: dict[str, FrameTask] = {}
     feet_swing: dict[str, OrientationTask] = {}
+    feet_landing: dict[str, OrientationTask] = {}
     feet_flight: dict[str, FrameTask] = {}
     dampers: dict[str, InequalityConstraint] = {}
     for foot in FEET:
@@ -169,6 +199,9 @@ def build_problem(
         feet_swing[foot] = OrientationTask(
             f"{foot}_swing", model, frames[foot], gain=SOFT_GAIN, weight=SWING_ORIENTATION_WEIGHT
         )
+        feet_landing[foot] = OrientationTask(
+            f"{foot}_swing", model, frames[foot], gain=SOFT_GAIN, weight=LANDING_ORIENTATION_WEIGHT
+        )
         feet_flight[foot] = FrameTask(
             f"{foot}_swing",
             model,
@@ -177,7 +210,13 @@ def build_problem(
             gain=SOFT_GAIN,
             weight=FLIGHT_POSITION_WEIGHT,
         )
-        frame_tasks += [feet_full[foot], feet_position[foot], feet_swing[foot], feet_flight[foot]]
+        frame_tasks += [
+            feet_full[foot],
+            feet_position[foot],
+            feet_swing[foot],
+            feet_landing[foot],
+            feet_flight[foot],
+        ]
         if sole_corners and foot in sole_corners:
             dampers[foot] = FramePointHeightDamper(
                 f"{foot}_sole",
@@ -258,32 +297,39 @@ def build_problem(
             task.set_target_increment(p[step], R[step], p[step + 1], R[step + 1], inc[step])
 
     modes = []
-    for left_contact in (False, True):
-        for right_contact in (False, True):
-            hard: list[Task] = []
-            soft: list[Task] = []
-            ground: list[InequalityConstraint] = []
-            flight = SOFT_FEET_IN_FLIGHT and not (left_contact or right_contact)
-            for foot, contact in ((FEET[0], left_contact), (FEET[1], right_contact)):
-                if contact:
-                    hard.append(feet_full[foot])
-                    continue
-                # a swinging foot: position hard while the other foot stands, soft in flight
-                # (nothing anchors the robot then: the body shape is what can be followed)
-                (soft if flight else hard).append(
-                    feet_flight[foot] if flight else feet_position[foot]
-                )
-                soft.append(feet_swing[foot])
-                if foot in dampers:
-                    ground.append(dampers[foot])
-            modes.append(TaskSet(hard, soft + level2, ground))
+    for left_state, right_state in MODE_STATES:
+        hard: list[Task] = []
+        soft: list[Task] = []
+        ground: list[InequalityConstraint] = []
+        flight = SOFT_FEET_IN_FLIGHT and CONTACT not in (left_state, right_state)
+        for foot, state in ((FEET[0], left_state), (FEET[1], right_state)):
+            if state == CONTACT:
+                hard.append(feet_full[foot])
+                continue
+            # a swinging foot: position hard while the other foot stands, soft in flight
+            # (nothing anchors the robot then: the body shape is what can be followed)
+            (soft if flight else hard).append(feet_flight[foot] if flight else feet_position[foot])
+            soft.append(feet_landing[foot] if state == LANDING else feet_swing[foot])
+            if foot in dampers:
+                ground.append(dampers[foot])
+        modes.append(TaskSet(hard, soft + level2, ground))
     contacts = [
         np.asarray(targets.contacts.get(foot, np.ones(N, dtype=bool)), dtype=bool) for foot in FEET
     ]
     start, end = step_frame_start, step_frame_start + 1
-    left = contacts[0][start] | contacts[0][end]
-    right = contacts[1][start] | contacts[1][end]
-    step_modes = (2 * left.astype(np.int64) + right.astype(np.int64)).astype(np.int64)
+    landing_frames = int(round(LANDING_TIME / targets.frame_period))
+    states = []
+    for contact in contacts:
+        # a swing step that ends at most landing_frames before a contact begins: landing
+        ahead = np.zeros(start.size, dtype=bool)
+        for j in range(1, landing_frames + 1):
+            ahead |= contact[np.minimum(end + j, N - 1)]
+        on = contact[start] | contact[end]
+        states.append(np.where(on, CONTACT, np.where(ahead, LANDING, SWING)))
+    lookup = np.zeros((3, 3), dtype=np.int64)
+    for i, (left_state, right_state) in enumerate(MODE_STATES):
+        lookup[left_state, right_state] = i
+    step_modes = lookup[states[0], states[1]]
     return RetargetingProblem(
         modes[3].level1,
         modes[3].level2,

@@ -1,0 +1,78 @@
+"""Swing feet land with the orientation they are locked in (``problem.LANDING_*``)."""
+
+from __future__ import annotations
+
+import numpy as np
+from pipeline_cases import LAFAN, WALK, retargeted
+
+from retarget import body
+from retarget.ik.tasks import OrientationTask
+from retarget.mapping.targets import compute_targets
+from retarget.mocap.motion import load_motion
+from retarget.problem import (
+    CONTACT,
+    LANDING,
+    LANDING_ORIENTATION_WEIGHT,
+    LANDING_TIME,
+    MODE_STATES,
+    SWING,
+    SWING_ORIENTATION_WEIGHT,
+    build_problem,
+)
+from retarget.robot import body_dimensions, load_robot
+
+
+def test_swing_steps_just_before_a_contact_weigh_the_foot_orientation_more() -> None:
+    robot = load_robot("jvrc1")
+    targets = compute_targets(load_motion(WALK, end=150), body_dimensions(robot))
+    problem = build_problem(
+        robot.model,
+        robot.frames,
+        targets,
+        robot.model.joint_positions(robot.reference_configuration),
+        robot.settings.weights,
+    )
+    assert [MODE_STATES[i] for i in range(4)] == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    landing_frames = int(round(LANDING_TIME / targets.frame_period))
+    assert landing_frames >= 2
+    end = problem.step_frames
+    start = end - 1
+    landing_steps = 0
+    for side, foot in enumerate(body.FEET):
+        contact = targets.contacts[foot]
+        states = np.array([MODE_STATES[m][side] for m in problem.step_modes])
+        on = contact[start] | contact[end]
+        np.testing.assert_array_equal(states == CONTACT, on)
+        for s in np.flatnonzero(~on):
+            ahead = contact[end[s] + 1 : end[s] + 1 + landing_frames].any()
+            assert states[s] == (LANDING if ahead else SWING)
+            swing_tasks = [
+                t
+                for t in problem.modes[problem.step_modes[s]].level2
+                if isinstance(t, OrientationTask) and t.name == f"{foot}_swing"
+            ]
+            assert len(swing_tasks) == 1
+            expected = LANDING_ORIENTATION_WEIGHT if ahead else SWING_ORIENTATION_WEIGHT
+            assert swing_tasks[0].weight == expected
+            landing_steps += int(ahead)
+    assert landing_steps >= 4
+
+
+def test_g1_lafan1_feet_neither_skate_nor_sink() -> None:
+    """Issue bars on the whole LAFAN1 clip (3945 frames, a few seconds on G1): before the raised
+    swing floor and the landing weight, 4.3 mm/s skating and 1.1 mm penetration (swings arriving
+    with their orientation off, caught up on the touch-down step within 10 mm of the floor)."""
+    result = retargeted(LAFAN, "g1", end=None)
+    assert result.report["level1_fallback_steps"] == 0
+    assert result.quality.limit_violations == 0
+    assert result.quality.foot_skating_mean < 2.0  # mm/s
+    assert result.quality.ground_penetration < 1e-3  # m
+
+
+def test_jvrc1_lafan1_landings_do_not_sink_the_feet() -> None:
+    """JVRC-1 on LAFAN1: 2.5 mm penetration before the landing weight (a standing foot sagging while
+    the other landed 6-10° off its lock), 1.4 mm after; not yet the issue's 1 mm bar."""
+    result = retargeted(LAFAN, "jvrc1", end=None)
+    assert result.report["level1_fallback_steps"] == 0
+    assert result.quality.ground_penetration < 2e-3  # m
+    assert result.quality.foot_skating_mean < 3.0  # mm/s (was 4.8)
