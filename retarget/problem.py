@@ -64,8 +64,13 @@ def rotation_log_batch(R: FloatArray) -> FloatArray:
 #: Largest path increment of one IK step, relative to the pelvis: a source frame whose targets move
 #: further is split into sub-steps along the same path, so the linearisation stays accurate (fast swing
 #: feet at 30 fps move up to 18 cm and 1 rad per frame). A translation of the whole body is exact in
-#: one step, so the pelvis's own translation does not count [m].
-MAX_STEP_TRANSLATION = 0.08
+#: one step, so the pelvis's own translation does not count [m]. The output rows between two step
+#: ends follow a quadratic through the corrected midpoint, which leaves a standing foot a few µm-mm
+#: off its lock inside long steps: with 0.08 m, SPEC §5 skating of the locked feet alone was 1.3-1.7
+#: mm/s on LAFAN1 and 2.1 mm/s on the Bandai run (G1), and a standing foot sagged up to 1.4 mm while
+#: the other one landed; 0.04 m brings them to 1.2 / 0.7 mm/s overall and 0.4 mm (measured with
+#: benchmarks/quality.py, jvrc1 and g1), for ~20 % more steps.
+MAX_STEP_TRANSLATION = 0.04
 #: Same for rotations (world) [rad].
 MAX_STEP_ROTATION = 0.3
 

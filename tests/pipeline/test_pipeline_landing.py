@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from pipeline_cases import LAFAN, WALK, retargeted
+from pipeline_cases import LAFAN, RUN, WALK, retargeted
 
 from retarget import body
 from retarget.ik.tasks import OrientationTask
@@ -76,3 +76,11 @@ def test_jvrc1_lafan1_landings_do_not_sink_the_feet() -> None:
     assert result.report["level1_fallback_steps"] == 0
     assert result.quality.ground_penetration < 2e-3  # m
     assert result.quality.foot_skating_mean < 3.0  # mm/s (was 4.8)
+
+
+def test_g1_run_standing_feet_do_not_drift_inside_long_steps() -> None:
+    """The Bandai run on G1: its skating (2.2 mm/s, issue bar 2) was the standing feet drifting a
+    few µm per 5 ms row inside 8 cm steps; 4 cm steps keep them on their locks."""
+    result = retargeted(RUN, "g1", end=None)
+    assert result.report["level1_fallback_steps"] == 0
+    assert result.quality.foot_skating_mean < 1.5  # mm/s
