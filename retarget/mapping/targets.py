@@ -303,10 +303,22 @@ def targets_from_calibration(
         contacts=contacts,
         leg_scale=leg_scale,
         arm_scale=arm_scale,
-        source_positions={
-            name: motion.world_positions[:, i] for i, name in enumerate(motion.joint_names)
-        },
+        source_positions=_displayed_joints(motion),
     )
+
+
+def _displayed_joints(motion: Motion) -> dict[str, FloatArray]:
+    """The performer's joints to draw beside the robot: all but those that never move while the
+    rest of the body does (a BVH container root left at the origin, which would be drawn as a
+    bone from the floor origin to the performer)."""
+    positions = motion.world_positions
+    spread = positions.std(axis=0).max(axis=1) if positions.shape[0] > 1 else None
+    moving = spread is not None and float(spread.max()) > 1e-3
+    return {
+        name: positions[:, i]
+        for i, name in enumerate(motion.joint_names)
+        if not moving or spread is None or float(spread[i]) > 1e-9
+    }
 
 
 def _reachable_locks(

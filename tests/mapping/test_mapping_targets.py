@@ -63,7 +63,11 @@ def test_all_bodies_and_shapes(path: Path) -> None:
             atol=1e-9,
         )
         np.testing.assert_allclose(np.linalg.det(rotations), 1.0, atol=1e-9)
-    assert set(targets.source_positions) == set(motion.joint_names)
+    # every joint that moves is drawn (a container root that stays at the origin is not)
+    moving = {
+        n for i, n in enumerate(motion.joint_names) if motion.world_positions[:, i].std(0).max() > 0
+    }
+    assert moving <= set(targets.source_positions) <= set(motion.joint_names)
     assert targets.frame_period == motion.frame_period
 
 

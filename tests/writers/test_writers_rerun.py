@@ -219,3 +219,19 @@ def test_recording_without_urdf_still_has_the_base(tmp_path: Path) -> None:
     recording = Recording(tmp_path / "h1.rrd")
     assert recording.rows["/robot_motion/base"] == trajectory.sample_count
     assert not any(e.startswith("/robot_motion/joints/") for e in recording.rows)
+
+
+def test_performer_drawn_from_a_real_clip_has_no_bone_to_the_floor_origin() -> None:
+    """Bandai's BVH root is a container left at the origin: it is not drawn (it made a 5 m bone)."""
+    from retarget.mapping.targets import compute_targets
+    from retarget.mocap.motion import load_motion
+    from retarget.robot import body_dimensions, load_robot
+
+    data = Path(__file__).resolve().parents[2] / "data"
+    clip = data / "bandai_namco" / "dataset-2" / "dataset-2_walk_normal_001.bvh"
+    targets = compute_targets(load_motion(clip, end=60), body_dimensions(load_robot("jvrc1")))
+    assert "joint_Root" not in targets.source_positions and "Hips" in targets.source_positions
+    joints = np.stack(list(targets.source_positions.values()), axis=1)
+    bones = np.array(infer_bones(joints))
+    lengths = np.linalg.norm(joints[:, bones[:, 0]] - joints[:, bones[:, 1]], axis=-1)
+    assert lengths.max() < 0.6  # body segments only
