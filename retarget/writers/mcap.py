@@ -255,11 +255,22 @@ def _step_times(trajectory: Trajectory) -> tuple[npt.NDArray[np.int64], npt.NDAr
 
 
 def time_dilation(trajectory: Trajectory) -> FloatArray:
-    """Per step: step duration / source time it covers (1 = real time, 2 = twice slower) [-]."""
+    """Per step: the time its source frame interval took / the source time it covers [-].
+
+    1 is real time, 2 twice slower. The sub-steps of one frame interval (a fast target split into
+    pieces) share the interval's figure: each alone covers only part of a frame.
+    """
     frames = np.asarray(trajectory.step_frames, dtype=np.int64)
-    advanced = np.diff(frames, prepend=frames[0] - 1 if frames.size else 0)
-    covered = np.maximum(advanced, 1) * trajectory.source_frame_period
-    return np.asarray(trajectory.step_durations, dtype=np.float64) / covered
+    durations = np.asarray(trajectory.step_durations, dtype=np.float64)
+    if frames.size == 0:
+        return np.zeros(0)
+    new = np.r_[True, frames[1:] != frames[:-1]]
+    starts = np.flatnonzero(new)
+    group = np.cumsum(new) - 1
+    before = np.r_[frames[0] - 1, frames[starts[1:] - 1]]
+    advanced = np.maximum(frames[starts] - before, 1)
+    totals = np.add.reduceat(durations, starts)
+    return np.asarray((totals / (advanced * trajectory.source_frame_period))[group])
 
 
 def write_mcap(

@@ -183,3 +183,21 @@ def test_without_urdf_there_is_no_robot_description(
     assert "/robot_description" not in topics and "/joint_states" in topics
     assert summary.statistics is not None
     assert summary.statistics.message_end_time == to_nanoseconds(jvrc1_trajectory.times)[-1]
+
+
+def test_sub_steps_of_one_frame_share_its_time_dilation() -> None:
+    from dataclasses import replace
+
+    from writers_trajectories import make_trajectory
+
+    from retarget.writers.mcap import time_dilation
+
+    base = make_trajectory("jvrc1", steps=6)
+    period = base.source_frame_period
+    # frames 1, 2 (split in 3 sub-steps), 3 (twice slower), then 5 (two frames in one step)
+    trajectory = replace(
+        base,
+        step_frames=np.array([1, 2, 2, 2, 3, 5]),
+        step_durations=np.array([1.0, 0.2, 0.3, 0.5, 2.0, 2.0]) * period,
+    )
+    np.testing.assert_allclose(time_dilation(trajectory), [1.0, 1.0, 1.0, 1.0, 2.0, 1.0])
