@@ -69,8 +69,12 @@ def rotation_log_batch(R: FloatArray) -> FloatArray:
 #: off its lock inside long steps: with 0.08 m, SPEC §5 skating of the locked feet alone was 1.3-1.7
 #: mm/s on LAFAN1 and 2.1 mm/s on the Bandai run (G1), and a standing foot sagged up to 1.4 mm while
 #: the other one landed; 0.04 m brings them to 1.2 / 0.7 mm/s overall and 0.4 mm (measured with
-#: benchmarks/quality.py, jvrc1 and g1), for ~20 % more steps.
+#: benchmarks/quality.py, jvrc1 and g1). The feet's own motion decides it; the other targets (hands,
+#: head) split a step beyond ``MAX_STEP_TRANSLATION_OTHERS``: on LAFAN1/jvrc1 that is 7,083 steps
+#: instead of 8,610 with the same bars met, and CMU 01_01 keeps its pace (dilation 1.05, not 1.19).
 MAX_STEP_TRANSLATION = 0.04
+#: Same for the targets other than the feet [m].
+MAX_STEP_TRANSLATION_OTHERS = 0.08
 #: Same for rotations (world) [rad].
 MAX_STEP_ROTATION = 0.3
 
@@ -367,7 +371,8 @@ def _substep_counts(
     body_motion = increments[PELVIS][:, :3] if PELVIS in increments else 0.0
     for name, inc in increments.items():
         relative = inc[:, :3] - body_motion
-        need = np.maximum(need, np.linalg.norm(relative, axis=1) / MAX_STEP_TRANSLATION)
+        limit = MAX_STEP_TRANSLATION if name in FEET else MAX_STEP_TRANSLATION_OTHERS
+        need = np.maximum(need, np.linalg.norm(relative, axis=1) / limit)
         if name in oriented:
             need = np.maximum(need, np.linalg.norm(inc[:, 3:], axis=1) / MAX_STEP_ROTATION)
     return np.ceil(need - 1e-9).astype(np.int64)
