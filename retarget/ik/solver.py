@@ -420,10 +420,9 @@ class PrioritizedIK:
             e_end = end.error if self._end_level_exact else 0.0
             e_mid = 0.5 * (start.error + e_end) - 0.125 * ((start.J - end.J) @ applied)
             J = 0.5 * (start.J + end.J)
-            JQ = J * self._Qinv
-            _, y, info = dposv(JQ @ J.T, e_mid)
-            if info == 0:
-                midpoint = half + JQ.T @ y
+            correction = self._min_norm(J, e_mid, self._Qinv)
+            if correction is not None:
+                midpoint = half + correction
                 lim = self.model.limits
                 theta = q[self._q_index] + midpoint[self._v_index]
                 if (
@@ -762,30 +761,13 @@ class PrioritizedIK:
                 lower[:m1] = rhs
                 upper[:m1] = rhs
         r = m1
-        if w:
-            # Δθ − q̇⁺T ≤ 0 and Δθ + q̇⁺T ≥ 0
-            idx = np.arange(w)
-            columns = self._v_index[joints]
-            vel = self._qp_velocity[joints]
-            C[r + idx, columns] = 1.0
-            C[r + idx, iT] = -vel
-            upper[r : r + w] = 0.0
-            r += w
-            C[r + idx, columns] = 1.0
-            C[r + idx, iT] = vel
-            lower[r : r + w] = 0.0
-            r += w
+        if w:  # Δθ − q̇⁺T ≤ 0 and Δθ + q̇⁺T ≥ 0
+            r = _speed_rows(
+                C, lower, upper, r, self._v_index[joints], self._qp_velocity[joints], iT
+            )
         if root:
-            ridx = np.arange(root)
-            vr = float(s.root_velocity_limit or 0.0)
-            C[r + ridx, ridx] = 1.0
-            C[r + ridx, iT] = -vr
-            upper[r : r + root] = 0.0
-            r += root
-            C[r + ridx, ridx] = 1.0
-            C[r + ridx, iT] = vr
-            lower[r : r + root] = 0.0
-            r += root
+            limit = np.full(root, float(s.root_velocity_limit or 0.0))
+            r = _speed_rows(C, lower, upper, r, np.arange(root), limit, iT)
         if p1:
             C[r : r + p1, :nv] = l1.A
             C[r : r + p1, iT] = -l1.b
@@ -903,6 +885,14 @@ class PrioritizedIK:
         sol = qp.solve(qp.QPProblem(H, f, C, lower, upper, x_lower, x_upper), s.qp_solver)
         return sol.x if sol.found else None
 
+    @staticmethod
+    def _min_norm(J: FloatArray, error: FloatArray, Qinv: FloatArray) -> FloatArray | None:
+        """``Q⁻¹Jᵀ(JQ⁻¹Jᵀ)⁻¹ e``: the ``Q``-weighted least-norm ``δ`` with ``J δ = e`` (None: ``J``
+        not of full row rank)."""
+        JQ = J * Qinv
+        _, y, info = dposv(JQ @ J.T, error)  # SPD when J has full row rank
+        return None if info != 0 else np.asarray(JQ.T @ y)
+
     def _min_norm_within_bounds(
         self, J: FloatArray, error: FloatArray, lower: FloatArray, upper: FloatArray
     ) -> FloatArray | None:
@@ -919,11 +909,9 @@ class PrioritizedIK:
         """
         nv = self.model.nv
         vi = self._v_index
-        JQ = J * self._Qinv
-        _, y, info = dposv(JQ @ J.T, error)  # SPD: J₁ has full row rank
-        if info != 0:
+        delta = self._min_norm(J, error, self._Qinv)
+        if delta is None:
             return None
-        delta = JQ.T @ y
         dj = delta[vi]
         slack = _BOUND_TOLERANCE * (1.0 + np.abs(dj))
         # accept bound excesses at rounding level (the caller clips them)
@@ -938,12 +926,10 @@ class PrioritizedIK:
             delta = np.zeros(nv)
             delta[vi[held_low]] = lower[held_low]
             delta[vi[held_high]] = upper[held_high]
-            Jf = J[:, free]
-            JQ = Jf * self._Qinv[free]
-            _, y, info = dposv(JQ @ Jf.T, error - J @ delta)
-            if info != 0:
+            rest = self._min_norm(J[:, free], error - J @ delta, self._Qinv[free])
+            if rest is None:
                 return None
-            delta[free] = JQ.T @ y
+            delta[free] = rest
             dj = delta[vi]
             slack = _BOUND_TOLERANCE * (1.0 + np.abs(dj))
             below = (dj < lower - slack) & ~held
@@ -1014,6 +1000,30 @@ class PrioritizedIK:
             return dq1
         J2h = l2.J @ N1
         return dq1 + N1 @ (_weighted_pinv(J2h, Qinv) @ (r2 - l2.J @ dq1))
+
+
+def _speed_rows(
+    C: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    row: int,
+    columns: npt.NDArray[np.intp],
+    limit: FloatArray,
+    time_column: int,
+) -> int:
+    """Fill the two rows per variable ``x − q̇ T ≤ 0`` and ``x + q̇ T ≥ 0`` from ``row`` on.
+
+    Returns:
+        The first row after them.
+    """
+    k = columns.size
+    idx = np.arange(k)
+    for sign, bounds in ((-1.0, upper), (1.0, lower)):
+        C[row + idx, columns] = 1.0
+        C[row + idx, time_column] = sign * limit
+        bounds[row : row + k] = 0.0
+        row += k
+    return row
 
 
 def _constant(level: _Level) -> FloatArray:

@@ -246,10 +246,10 @@ class FrameTask(Task):
 
     def compute_error_to_fraction(self, model: KinematicModel, fraction: float) -> FloatArray:
         pose = model.frame_pose(self.frame_id)
+        p_d, R_d = self._target_at(fraction)
         e = np.empty(6)
-        e[:3] = self._p_now + fraction * (self._p_next - self._p_now) - pose.translation
+        e[:3] = p_d - pose.translation
         if self.has_orientation:
-            R_d = pin.exp3(fraction * self._increment[3:]) @ self._R_now
             e[3:] = pin.log3(R_d @ pose.rotation.T)
         else:
             e[3:] = 0.0
