@@ -450,7 +450,7 @@ class PrioritizedIK:
         """Row offsets, constant weights and error-norm groups of a level (computed once)."""
         key = id(tasks)
         cached = self._layouts.get(key)
-        if cached is not None and cached.tasks == list(tasks):
+        if cached is not None and cached.tasks == tasks:
             return cached
         offsets, weights, group_starts, group_names = [], [], [], []
         r = 0
@@ -857,19 +857,23 @@ class PrioritizedIK:
                 kkt[:nv, nv:] = l1.J.T
                 kkt[nv:, :nv] = l1.J
                 delta = np.linalg.solve(kkt, np.concatenate([-f, l1.error]))[:nv]
+                within = False
             else:
                 bounded = self._min_norm_within_bounds(l1.J, l1.error, joint_lower, joint_upper)
                 if bounded is None:
                     raise np.linalg.LinAlgError("no bounded closed-form correction")
                 delta = bounded
+                within = True  # the bounded closed form meets the bounds (to rounding)
             # accept bound excesses at rounding level (clipped away: their effect on J₁δ is nil)
             dj = delta[vi]
-            slack = _BOUND_TOLERANCE * (1.0 + np.abs(dj))
-            if (
-                (dj >= joint_lower - slack).all()
-                and (dj <= joint_upper + slack).all()
-                and (not p1 or (l1.A @ delta <= ineq_upper + 1e-12).all())
-            ):
+            if within:
+                inside = True
+            else:
+                slack = _BOUND_TOLERANCE * (1.0 + np.abs(dj))
+                inside = bool(
+                    (dj >= joint_lower - slack).all() and (dj <= joint_upper + slack).all()
+                )
+            if inside and (not p1 or (l1.A @ delta <= ineq_upper + 1e-12).all()):
                 delta[vi] = np.minimum(np.maximum(dj, joint_lower), joint_upper)
                 return delta
         except np.linalg.LinAlgError:
