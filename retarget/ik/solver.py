@@ -835,20 +835,21 @@ class PrioritizedIK:
             budget = lim.velocity * duration
             joint_lower = np.maximum(joint_lower, -budget - dtheta)
             joint_upper = np.minimum(joint_upper, budget - dtheta)
-        if (joint_lower > joint_upper).any():
-            return None
+            if (joint_lower > joint_upper).any():
+                return None
         m1 = l1.J.shape[0]
         p1 = l1.A.shape[0]
         # damper rows (b ≠ 0): what is left of this step's budget; geometric rows: the gap at q'
-        ineq_upper = (
-            np.where(
+        if not p1:
+            ineq_upper = np.zeros(0)
+        elif l1.b.any():
+            ineq_upper = np.where(
                 l1.b != 0.0,
                 np.maximum(0.0, l1.b * (duration or 0.0) - l1.A @ applied),
                 _constant(l1),
             )
-            if p1
-            else np.zeros(0)
-        )
+        else:
+            ineq_upper = _constant(l1)
         try:
             if include_soft:
                 # [H J1ᵀ; J1 0] [δ; λ] = [-f; e1]
