@@ -147,7 +147,10 @@ def solver_settings(
         corrective_iterations=6,
         corrective_tolerance=1e-6,
         corrective_extends_time=True,
-        corrective_converged_step=2e-4,
+        # with the corrections composed on the free-flyer (PrioritizedIK._compose) Newton converges
+        # quadratically: after a correction below 2 mrad / 2 mm the remainder is µm-level (LAFAN1 on
+        # jvrc1: feet ≤ 0.010 mm, 1.65 corrections a step instead of 2.0)
+        corrective_converged_step=2e-3,
         midpoint_correction=True,
         soft_correction=False,
         feedback="epsilon",

@@ -282,6 +282,8 @@ class PrioritizedIK:
             isinstance(c, FramePointHeightDamper) and c.geometric for c in self.inequalities
         )
         self._end_level_exact = False
+        #: configuration at which the last corrective solve evaluated level 1 (see _compose)
+        self._corrected_at = model.neutral_configuration()
         self._v_index = model.joint_v_index
         self._q_index = model.joint_q_index
         self._layouts: dict[int, _Layout] = {}
@@ -359,7 +361,7 @@ class PrioritizedIK:
                 if correction is None:
                     break
                 self._end_level_exact = False  # a correction followed the last evaluation
-                applied = applied + correction
+                applied = self._compose(q, correction)
                 qp_count += 1
                 # Newton converges quadratically: after a correction this small the remainder is
                 # far below the tolerance, and checking it would cost another FK pass
@@ -371,7 +373,7 @@ class PrioritizedIK:
                     q, applied, None if extend else duration, include_soft=True
                 )
                 if correction is not None:
-                    applied = applied + correction
+                    applied = self._compose(q, correction)
                     qp_count += 1
             midpoint = None
             if extend and self.settings.midpoint_correction:
@@ -393,6 +395,18 @@ class PrioritizedIK:
             )
         solve_time = time.perf_counter() - start
         return StepResult(applied, T, duration, ticks, fallback, errors, solve_time, qp_count)
+
+    def _compose(self, q: FloatArray, correction: FloatArray) -> FloatArray:
+        """The step's increment from ``q`` once ``correction`` is applied at the corrected point.
+
+        A correction is a tangent at the configuration the last :meth:`correct` evaluated,
+        ``q' = q ⊕ Δq``; the increment from ``q`` is ``(q' ⊕ δ) ⊖ q``. For the free-flyer this is not
+        ``Δq + δ``: the two differ by about ``½ |Δq_root| |δ|`` (a root turning 0.1 rad in a step
+        and a 1 mrad correction leave ~0.05 mm at the feet), which made Newton converge only
+        linearly and every step need a second correction to remove it.
+        """
+        model = self.model
+        return model.difference(q, model.integrate(self._corrected_at, correction))
 
     def _midpoint(self, q: FloatArray, start: _Level, applied: FloatArray) -> FloatArray:
         """Tangent from ``q`` to the step's midpoint with level 1 met at the half-way targets.
@@ -805,6 +819,7 @@ class PrioritizedIK:
         s = self.settings
         model = self.model
         q_next = model.integrate(q, applied)
+        self._corrected_at = q_next
         model.update(q_next)
         nv = model.nv
         l1 = self._stack(self.level1, self.inequalities, None, fraction=fraction)
