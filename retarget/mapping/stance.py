@@ -12,10 +12,17 @@ contact that begins while the other foot's contact holds (already decided) is ch
 1. its yaw relative to the standing foot is kept within the robot's range (``yaw_range``), turned
    back towards the standing foot's yaw as little as needed;
 2. when the robot's legs cannot reach the two poses (``stance_check``, the legs' inverse
-   kinematics), the landing foot's pose is blended by the smallest fraction (bisection) that the
-   legs reach: first towards the performer's step taken from where the standing foot really is
-   (that foot may have given way itself at its own landing), then towards the robot's own
-   reference stance (beside the standing foot, same yaw).
+   kinematics), the landing foot is *projected* onto the stances they reach when the check can
+   (``StanceProjection``, ``retarget.robot.stance.StanceCheck.project``): the legs' inverse
+   kinematics with the standing foot fixed and the landing foot flat on the floor, its horizontal
+   position and yaw pulled softly towards the performer's; the landing pose reached is the lock.
+   A blend cannot do that for legs whose reachable stances form a thin set (Unitree H1, no ankle
+   roll: the feet stand nearly at the hips' spacing and parallel up to the hip yaw): a blend meets
+   the set only at its far end, the reference stance. Where there is no projection, or it finds
+   none, the landing foot's pose is blended by the smallest fraction (bisection) that the legs
+   reach: first towards the performer's step taken from where the standing foot really is (that
+   foot may have given way itself at its own landing), then towards the robot's own reference
+   stance (beside the standing foot, same yaw).
 
 Every lock stays one constant pose for its whole contact, the foot already on the ground is never
 moved, and the swing that leads to the landing joins the corrected lock (``feet.foot_track`` spreads
@@ -27,17 +34,30 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
-
-from retarget.mapping.feet import yaw_rotations
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
 #: ``stance_check(left_pose, right_pose)``: whether the robot's legs reach both (4, 4) poses.
 StanceCheck = Callable[[FloatArray, FloatArray], bool]
+
+
+@runtime_checkable
+class StanceProjection(Protocol):
+    """A stance check that can also project a landing onto the stances the legs reach
+    (``retarget.robot.stance.StanceCheck.project``)."""
+
+    def project(
+        self, standing: FloatArray, landing: FloatArray, landing_side: int
+    ) -> FloatArray | None:
+        """(4, 4) the reachable flat landing pose nearest to ``landing``, or None."""
+        ...
+
+
 #: Bisection steps of the blend towards the reference stance (resolution 2⁻⁶ ≈ 1.6 %).
 BLEND_STEPS = 6
 
@@ -63,7 +83,8 @@ class FootLocks:
     def pose(self, position: FloatArray, yaw: float) -> FloatArray:
         """(4, 4) pose of the foot frame locked at ``position`` with ``yaw``."""
         pose = np.eye(4)
-        pose[:3, :3] = yaw_rotations(np.array([yaw]))[0] @ self.rest_rotation
+        c, s = np.cos(yaw), np.sin(yaw)
+        pose[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ self.rest_rotation
         pose[:3, 3] = position
         return pose
 
@@ -138,7 +159,7 @@ def _landing(
     yaw_range: tuple[float, float] | None,
     stance_check: StanceCheck | None,
 ) -> tuple[FloatArray, float]:
-    """The landing foot's lock: yaw in range, then as little of a blend as the legs need.
+    """The landing foot's lock: yaw in range, then projected (or as little of a blend) as needed.
 
     The blend runs (``blend`` from 0 to 2) from the performer's lock (0) to the performer's step
     taken from where the standing foot really is (1: the performer's stance, relative to a standing
@@ -179,20 +200,31 @@ def _landing(
         poses = [landing.pose(p, y), standing.pose(stand_position, stand_yaw)]
         return bool(stance_check(*(poses if side == 0 else poses[::-1])))
 
+    p, y = candidate(0.0)
+    if reachable(0.0):
+        return p, float(wrap_angle(y))
+    if isinstance(stance_check, StanceProjection):
+        projected = stance_check.project(
+            standing.pose(stand_position, stand_yaw), landing.pose(p, y), side
+        )
+        if projected is not None:
+            heading = projected[:3, :3] @ landing.rest_rotation.T
+            return projected[:3, 3].copy(), float(
+                wrap_angle(np.arctan2(heading[1, 0], heading[0, 0]))
+            )
+    # the smallest blend that the check reaches (a reference stance it does not reach says the
+    # check cannot be trusted here: the lock is left as it is)
     chosen = 0.0
-    if not reachable(0.0):
-        # the smallest blend that the check reaches (a reference stance it does not reach says
-        # the check cannot be trusted here: the lock is left as it is)
-        ends = [b for b in (1.0, 2.0) if reachable(b)]
-        if ends:
-            good = ends[0]
-            bad = good - 1.0
-            for _ in range(BLEND_STEPS):
-                middle = 0.5 * (bad + good)
-                if reachable(middle):
-                    good = middle
-                else:
-                    bad = middle
-            chosen = good
+    ends = [b for b in (1.0, 2.0) if reachable(b)]
+    if ends:
+        good = ends[0]
+        bad = good - 1.0
+        for _ in range(BLEND_STEPS):
+            middle = 0.5 * (bad + good)
+            if reachable(middle):
+                good = middle
+            else:
+                bad = middle
+        chosen = good
     p, y = candidate(chosen)
     return p, float(wrap_angle(y))

@@ -34,6 +34,12 @@ from retarget.robot.stance import StanceCheck
 
 FloatArray = npt.NDArray[np.float64]
 
+#: Leg joints of legs without an ankle roll are kept this far inside their ranges in a stance
+#: [rad]. Measured on H1 (Bandai walk 2): with 0.05 and 0.1 rad the walking stances the check
+#: passes are ones the retargeting IK reaches only with hip yaw and ankle pitch at their stops,
+#: and level 1 fell back at 8-10 touch-downs; with 0.2 rad at none.
+NO_ANKLE_ROLL_STANCE_MARGIN = 0.2
+
 
 def joint_configuration(model: KinematicModel, pose: Mapping[str, float]) -> FloatArray:
     """``q`` with the root at the origin and the named joints at the given angles [rad].
@@ -135,8 +141,16 @@ def measure_body_dimensions(
         leg_yaw_ranges={
             foot: r for foot in FEET if (r := _leg_yaw_range(model, frames[foot])) is not None
         },
-        stance_check=StanceCheck(model, q, frames) if model.floating_base else None,
+        stance_check=_stance_check(model, q, frames) if model.floating_base else None,
     )
+
+
+def _stance_check(model: KinematicModel, q: FloatArray, frames: Mapping[str, str]) -> StanceCheck:
+    """The robot's stance check; legs without an ankle roll stand with the pelvis level and their
+    joints ``NO_ANKLE_ROLL_STANCE_MARGIN`` inside their ranges (``retarget.robot.stance``)."""
+    if all(_ankle_roll_range(model, frames[foot]) > 0.0 for foot in FEET):
+        return StanceCheck(model, q, frames)
+    return StanceCheck(model, q, frames, margin=NO_ANKLE_ROLL_STANCE_MARGIN, level_pelvis=True)
 
 
 def _leg_yaw_range(model: KinematicModel, foot_frame: str) -> tuple[float, float] | None:

@@ -1,4 +1,4 @@
-"""Can the robot stand with its feet at two given poses? (the two legs' inverse kinematics)
+"""Can the robot stand with its feet at two given poses? Where nearest can it? (the legs' IK)
 
 Both feet on the ground are level-1 (hard) targets of the retargeting IK; a stance the legs cannot
 reach makes level 1 infeasible. :class:`StanceCheck` answers the question for one pair of foot poses
@@ -6,6 +6,19 @@ by solving the legs' inverse kinematics with the free-flyer root free and every 
 ``margin`` inside its range (a stance reachable only with joints at their stops is not taken as
 reachable: the step-wise IK has no room to move there): bounded Gauss-Newton steps (one small QP
 each), from the reference pose placed between the two feet.
+
+With ``level_pelvis`` the pelvis must stand level too (its roll and pitch are rows of the solve):
+for legs without an ankle roll (Unitree H1) a flat foot's roll is the pelvis roll plus the hip roll,
+and a stance the legs reach only with the pelvis rolled by 20° and the hips and ankles at their
+margins (the performer's toe-out walking stances, measured) is one the retargeting IK, which keeps
+the pelvis near the performer's, upright one, does not find: level 1 fell back at the touch-downs.
+
+:meth:`StanceCheck.project` answers the second question: the same solve with the landing foot's
+horizontal position and yaw made soft (pulled towards the wanted pose with a small weight), its
+height, roll and pitch and the standing foot's whole pose kept hard. The landing pose the legs
+reach is reachable by construction and, of those near the solve's path, the nearest to the wanted
+one: a *projection* on the thin set of stances such legs have, which a blend towards the reference
+stance meets only at its far end.
 """
 
 from __future__ import annotations
@@ -16,7 +29,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from retarget.body import FEET
+from retarget.body import FEET, PELVIS
 from retarget.ik import qp
 from retarget.ik.model import KinematicModel
 
@@ -31,16 +44,26 @@ STANCE_ITERATIONS = 40
 STANCE_TOLERANCE = 1e-3
 #: Largest joint change of one iteration [rad].
 _MAX_STEP = 0.5
+#: Weight of the landing foot's horizontal position rows in a projection, relative to the hard
+#: rows' 1 [-]: small, so that the hard rows' residual at the optimum (≈ weight² x the pull's
+#: distance) stays far below ``STANCE_TOLERANCE``.
+PROJECTION_PULL = 0.01
+#: Metres of landing position one radian of landing yaw weighs like in a projection [m/rad].
+PROJECTION_YAW_LENGTH = 0.2
+#: A projection stops when no joint moves more than this in one iteration [rad].
+_CONVERGED_STEP = 1e-5
 
 
 class StanceCheck:
-    """Whether a floating-base robot's legs reach two foot poses (module docstring).
+    """Whether a floating-base robot's legs reach two foot poses, and where nearest (docstring).
 
     Args:
         model: the robot model (floating base).
         reference: its reference configuration (the start of every solve).
-        frames: semantic body -> frame; needs ``left_foot`` and ``right_foot``.
+        frames: semantic body -> frame; needs ``left_foot`` and ``right_foot`` (and ``pelvis``
+            with ``level_pelvis``).
         margin: leg joints stay this far inside their ranges [rad].
+        level_pelvis: a stance is reachable only with the pelvis level (no roll, no pitch).
     """
 
     def __init__(
@@ -50,11 +73,13 @@ class StanceCheck:
         frames: Mapping[str, str],
         *,
         margin: float = STANCE_MARGIN,
+        level_pelvis: bool = False,
     ) -> None:
         self.model = model
         self._data = model.model.createData()  # its own: the IK's model data is left alone
         self.reference = np.array(reference, dtype=float)
         self.foot_ids = [model.frame_id(frames[foot]) for foot in FEET]
+        self.pelvis_id = model.frame_id(frames[PELVIS]) if level_pelvis else None
         names = model.joint_names
         columns = list(range(model.root_nv))
         q_index, lower, upper = [], [], []
@@ -78,6 +103,8 @@ class StanceCheck:
         self._root = model.root_nv
         pin.framesForwardKinematics(model.model, self._data, self.reference)
         self._rest = [self._data.oMf[fid].homogeneous.copy() for fid in self.foot_ids]
+        #: rows of the solve: 6 per foot, then 2 (pelvis roll and pitch) with ``level_pelvis``
+        self.rows = 12 + (2 if level_pelvis else 0)
 
     def _start(self, targets: list[FloatArray]) -> FloatArray:
         """The reference configuration moved so that its feet sit on the targets on average."""
@@ -96,40 +123,67 @@ class StanceCheck:
         q[:7] = pin.SE3ToXYZQUAT(move * pin.XYZQUATToSE3(q[:7]))
         return q
 
-    def _error(self, q: FloatArray, targets: list[FloatArray]) -> FloatArray:
+    def _error(self, targets: list[FloatArray]) -> FloatArray:
+        """The solve's error rows at the current frame placements (``rows``)."""
         errors = []
         for fid, target in zip(self.foot_ids, targets, strict=True):
             pose = self._data.oMf[fid]
             errors.append(target[:3, 3] - pose.translation)
             errors.append(pin.log3(target[:3, :3] @ pose.rotation.T))
+        if self.pelvis_id is not None:
+            rotation = self._data.oMf[self.pelvis_id].rotation
+            heading = rotation[:2, 0]
+            level = pin.rpy.rpyToMatrix(0.0, 0.0, float(np.arctan2(heading[1], heading[0])))
+            errors.append(pin.log3(level @ rotation.T)[:2])
         return np.concatenate(errors)
 
-    def residual(self, left: FloatArray, right: FloatArray, *, enough: float = 1e-6) -> float:
-        """Smallest foot error found [m and rad, Euclidean] with the legs inside their ranges.
+    def _jacobian(self) -> FloatArray:
+        """(rows, columns) Jacobian of the rows' frames (after ``computeJointJacobians``)."""
+        pm, data = self.model.model, self._data
+        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+        blocks = [pin.getFrameJacobian(pm, data, fid, frame) for fid in self.foot_ids]
+        if self.pelvis_id is not None:
+            blocks.append(pin.getFrameJacobian(pm, data, self.pelvis_id, frame)[3:5])
+        return np.vstack(blocks)[:, self._columns]
+
+    def solve(
+        self,
+        left: FloatArray,
+        right: FloatArray,
+        *,
+        weights: FloatArray | None = None,
+        enough: float = 1e-6,
+        converged: float = 0.0,
+    ) -> tuple[FloatArray, float]:
+        """The legs' inverse kinematics towards two foot poses, joints inside their ranges.
 
         Args:
             left: (4, 4) left foot frame pose in the world.
             right: (4, 4) right foot frame pose in the world.
-            enough: stop as soon as the error is below this.
+            weights: (rows,) weight of each error row (left position, left orientation, right
+                position, right orientation, in world axes; then the pelvis roll and pitch);
+                None: all 1.
+            enough: stop as soon as the weighted error is below this.
+            converged: stop as soon as no variable moves more than this in one iteration
+                [m and rad] (0: run every iteration).
+
+        Returns:
+            ``(q, error)``: the configuration reached and its weighted error [m and rad,
+            Euclidean].
         """
         pm, data = self.model.model, self._data
         targets = [np.asarray(left, dtype=float), np.asarray(right, dtype=float)]
+        w = np.ones(self.rows) if weights is None else np.asarray(weights, dtype=float)
         q = self._start(targets)
         n = self._columns.size
         root = self._root
-        frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
         for _ in range(STANCE_ITERATIONS):
             pin.computeJointJacobians(pm, data, q)
             pin.updateFramePlacements(pm, data)
-            error = self._error(q, targets)
+            error = w * self._error(targets)
             if float(np.linalg.norm(error)) < enough:
-                return float(np.linalg.norm(error))
-            J = np.vstack(
-                [
-                    pin.getFrameJacobian(pm, data, fid, frame)[:, self._columns]
-                    for fid in self.foot_ids
-                ]
-            )
+                return q, float(np.linalg.norm(error))
+            J = w[:, None] * self._jacobian()
             theta = q[self._q_index]
             x_lower = np.full(n, -1e30)
             x_upper = np.full(n, 1e30)
@@ -150,10 +204,65 @@ class StanceCheck:
             step = np.zeros(pm.nv)
             step[self._columns] = solution.x
             q = pin.integrate(pm, q, step)
+            if float(np.max(np.abs(solution.x))) < converged:
+                break
         pin.framesForwardKinematics(pm, data, q)
-        return float(np.linalg.norm(self._error(q, targets)))
+        return q, float(np.linalg.norm(w * self._error(targets)))
+
+    def residual(self, left: FloatArray, right: FloatArray, *, enough: float = 1e-6) -> float:
+        """Smallest foot error found [m and rad, Euclidean] with the legs inside their ranges.
+
+        Args:
+            left: (4, 4) left foot frame pose in the world.
+            right: (4, 4) right foot frame pose in the world.
+            enough: stop as soon as the error is below this.
+        """
+        return self.solve(left, right, enough=enough)[1]
 
     def __call__(self, left: FloatArray, right: FloatArray) -> bool:
         """Whether the legs reach both poses (``residual`` under ``STANCE_TOLERANCE``)."""
         # a yes needs no more precision than the tolerance (Gauss-Newton's last digits are slow)
         return self.residual(left, right, enough=0.5 * STANCE_TOLERANCE) < STANCE_TOLERANCE
+
+    def project(
+        self,
+        standing: FloatArray,
+        landing: FloatArray,
+        landing_side: int,
+        *,
+        pull: float = PROJECTION_PULL,
+    ) -> FloatArray | None:
+        """The flat landing foot pose nearest to ``landing`` that the legs reach with ``standing``.
+
+        The standing foot's pose and the landing foot's height, roll and pitch are hard rows of
+        the solve (weight 1); the landing foot's horizontal position and its yaw are pulled
+        towards ``landing`` with the weight ``pull`` (yaw rows ``pull · PROJECTION_YAW_LENGTH``).
+
+        Args:
+            standing: (4, 4) the standing foot frame's pose in the world (not moved).
+            landing: (4, 4) the wanted pose of the landing foot frame (flat on the ground).
+            landing_side: 0 when the left foot lands, 1 for the right.
+            pull: weight of the landing position rows [-] (module docstring).
+
+        Returns:
+            (4, 4) the landing pose reached: its horizontal position and yaw, the height and the
+            flat orientation of ``landing`` (``landing``'s rest tilt kept); None when the hard rows
+            stay above ``STANCE_TOLERANCE`` (no stance found near the solve's path).
+        """
+        weights = np.ones(self.rows)
+        soft = 6 * landing_side + np.array([0, 1, 5])  # x, y, and the yaw row of the landing foot
+        weights[soft] = pull * np.array([1.0, 1.0, PROJECTION_YAW_LENGTH])
+        poses = [standing, landing] if landing_side == 1 else [landing, standing]
+        q, _ = self.solve(*poses, weights=weights, converged=_CONVERGED_STEP)
+        hard = np.ones(self.rows, dtype=bool)
+        hard[soft] = False
+        if float(np.linalg.norm(self._error(poses)[hard])) >= STANCE_TOLERANCE:
+            return None
+        reached = self._data.oMf[self.foot_ids[landing_side]]
+        wanted = np.asarray(landing, dtype=float)
+        turn = reached.rotation @ wanted[:3, :3].T  # a turn about +Z, up to the hard residual
+        yaw = float(np.arctan2(turn[1, 0] - turn[0, 1], turn[0, 0] + turn[1, 1]))
+        out = wanted.copy()
+        out[:3, :3] = pin.rpy.rpyToMatrix(0.0, 0.0, yaw) @ wanted[:3, :3]
+        out[:2, 3] = reached.translation[:2]
+        return out

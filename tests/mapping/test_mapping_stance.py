@@ -10,7 +10,8 @@ import pytest
 from retarget import body
 from retarget.body import RobotBodyDimensions
 from retarget.mapping.contacts import intervals
-from retarget.mapping.stance import FootLocks, reachable_locks, wrap_angle
+from retarget.mapping.feet import yaw_rotations
+from retarget.mapping.stance import FootLocks, StanceProjection, reachable_locks, wrap_angle
 from retarget.mapping.targets import compute_targets
 from retarget.mocap.motion import load_motion
 from retarget.robot import body_dimensions, load_robot
@@ -155,3 +156,59 @@ def test_lafan1_stances_are_within_jvrc1s_hip_yaw_range(jvrc1: RobotBodyDimensio
         for frame in (start, stop - 1):
             relative = float(wrap_angle(yaw(body.LEFT_FOOT, frame) - yaw(body.RIGHT_FOOT, frame)))
             assert low <= relative <= high, frame
+
+
+@pytest.fixture(scope="module")
+def h1() -> RobotBodyDimensions:
+    return body_dimensions(load_robot("h1"))
+
+
+def test_a_landing_off_h1s_stances_is_projected_onto_one_it_reaches(
+    h1: RobotBodyDimensions,
+) -> None:
+    """Bandai walk 2's toe-out stride (left foot 0.5 m ahead, 0.6 m to the side, turned 25°):
+    H1's legs (no ankle roll) reach it only with the pelvis rolled ~20°; projected, the left
+    foot lands where they reach it with the pelvis level, the right foot untouched."""
+    check = h1.stance_check
+    assert isinstance(check, StanceProjection)
+    right = np.array(h1.rest_transforms[body.RIGHT_FOOT], dtype=float)
+    left = np.array(h1.rest_transforms[body.LEFT_FOOT], dtype=float)
+    rest_rotation = left[:3, :3].copy()
+    left[:3, :3] = yaw_rotations(np.radians([25.0]))[0] @ rest_rotation
+    left[:2, 3] = right[:2, 3] + [0.5, 0.6]
+    assert not check(left, right)
+
+    projected = check.project(right, left, 0)
+    assert projected is not None
+    assert check(projected, right)
+    # flat, on the floor, turned only about +Z; moved, but by less than to the reference stance
+    np.testing.assert_allclose(projected[2, 3], left[2, 3])
+    turn = projected[:3, :3] @ rest_rotation.T
+    np.testing.assert_allclose(turn[2], [0.0, 0.0, 1.0], atol=1e-12)
+    moved = float(np.linalg.norm(projected[:2, 3] - left[:2, 3]))
+    to_reference = float(
+        np.linalg.norm(np.asarray(h1.rest_transforms[body.LEFT_FOOT])[:2, 3] - left[:2, 3])
+    )
+    assert 0.01 < moved < 0.5 * to_reference
+
+
+def test_a_stance_check_that_projects_moves_the_landing_onto_its_projection() -> None:
+    left = _locks([(0, 20)], [0.0], 1.0)
+    right = _locks([(10, 30)], [0.0], -1.0)
+    right.positions[0] = [0.5, -0.6, 0.1]
+
+    class Projecting:
+        def __call__(self, left_pose: np.ndarray, right_pose: np.ndarray) -> bool:
+            return bool(abs(left_pose[1, 3] - right_pose[1, 3]) <= 0.3)
+
+        def project(
+            self, standing: np.ndarray, landing: np.ndarray, landing_side: int
+        ) -> np.ndarray:
+            out = landing.copy()
+            out[1, 3] = standing[1, 3] + (0.3 if landing_side == 0 else -0.3)
+            return out
+
+    new_left, new_right = reachable_locks(left, right, RANGE, Projecting())
+    np.testing.assert_array_equal(new_left.positions, left.positions)  # the standing foot stays
+    np.testing.assert_allclose(new_right.positions[0], [0.5, -0.2, 0.1])  # only y given way
+    np.testing.assert_allclose(new_right.yaws, right.yaws)

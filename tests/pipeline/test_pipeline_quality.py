@@ -9,10 +9,9 @@ from pipeline_cases import CMU_131, LAFAN, RUN, WALK, retargeted
 H1_LIMITATION = pytest.mark.xfail(
     strict=True,
     reason=(
-        "H1's 5-DoF legs (no ankle roll) and ±25° hip yaw: a flat foot stands only at its hip's "
-        "width and nearly parallel to the other, so the performer's walking stances (toe-out "
-        "with a long stride) are out of its reach and the landing blend of mapping.stance "
-        "cannot reach them near the performer's path (fallbacks, cm foot errors)"
+        "H1's 5-DoF legs (no ankle roll): its landings are projected onto the stances it reaches "
+        "(level 1 holds on this walk), but the retargeting IK drives its stance knees onto their "
+        "-0.26 rad stop and rolls the pelvis; the feet skate 7.1 mm/s mean on these 150 frames"
     ),
 )
 ROBOTS = ("jvrc1", "g1", pytest.param("h1", marks=H1_LIMITATION))
@@ -24,7 +23,7 @@ def _feet_error(report: dict) -> float:
     return max(v["max"] for k, v in errors.items() if v["level"] == 1 and k.endswith("position"))
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_walk_is_admissible_and_tracks_the_feet(walk_results, robot: str) -> None:
     report = walk_results[robot].report
     q = report["quality"]
@@ -52,7 +51,7 @@ def test_derated_limits_slow_the_run_down_without_violations(robot: str) -> None
     assert slow.report["time_dilation"] > 1.5 * fast.report["time_dilation"]
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_derated_walk_is_slowed_where_needed_and_stays_on_the_path(robot: str) -> None:
     slow = retargeted(WALK, robot, 0.2, end=150)
     assert slow.report["quality"]["velocity_violations"] == 0
