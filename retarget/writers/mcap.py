@@ -17,7 +17,9 @@ The schemas are the ROS 2 ``.msg`` definitions, concatenated as ROS 2 bags and
 ``mcap-ros2-support`` expect. The messages are CDR-encoded here, vectorised over the whole clip with
 numpy (the per-message pure-Python encoder of ``mcap_ros2.writer.Writer`` takes ~3.7 s for 27000
 joint states); the tests check that the bytes are identical to that encoder's and decode with
-``mcap_ros2.decoder.DecoderFactory``.
+``mcap_ros2.decoder.DecoderFactory``. The file is written a topic at a time by
+``retarget.writers.mcap_batch.BatchMcapWriter`` (mcap's own writer spends ~6 us of Python per
+message): the records of ``mcap.writer.Writer``, chunks compressed at zstd level ``ZSTD_LEVEL``.
 """
 
 from __future__ import annotations
@@ -32,13 +34,15 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 from mcap.well_known import MessageEncoding, SchemaEncoding
-from mcap.writer import CompressionType
-from mcap.writer import Writer as McapWriter
 
 from retarget import __version__
 from retarget.trajectory import FloatArray, Trajectory
+from retarget.writers.mcap_batch import BatchMcapWriter
 
 WORLD_FRAME: Final = "world"
+#: zstd level of the chunks: level 1 compresses ~2.5x faster than mcap's default 3 (0.09 s instead
+#: of 0.22 s for the 48 MB of a 36,000-row clip) for a file 1 % larger.
+ZSTD_LEVEL: Final = 1
 
 _SEPARATOR: Final = "=" * 80
 _TIME_MSG: Final = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
@@ -221,7 +225,7 @@ def task_error_topic(task_name: str) -> str:
 class _Topics:
     """Channels registered on a writer, by topic."""
 
-    writer: McapWriter
+    writer: BatchMcapWriter
     schemas: dict[str, int]
     channels: dict[str, int]
 
@@ -241,10 +245,7 @@ class _Topics:
     def write(
         self, topic: str, datatype: str, ns: npt.NDArray[np.int64], messages: npt.NDArray[np.uint8]
     ) -> None:
-        channel = self.channel(topic, datatype)
-        add = self.writer.add_message
-        for sequence, (stamp, message) in enumerate(zip(ns.tolist(), messages, strict=True)):
-            add(channel, stamp, message.tobytes(), stamp, sequence)
+        self.writer.add_messages(self.channel(topic, datatype), ns, messages)
 
 
 def _step_times(trajectory: Trajectory) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
@@ -291,8 +292,9 @@ def write_mcap(
     ns = to_nanoseconds(trajectory.times)
     step_start, step_end = _step_times(trajectory)
     with Path(path).open("wb") as stream:
-        writer = McapWriter(stream, compression=CompressionType.ZSTD)
-        writer.start(profile="ros2", library=f"retarget {__version__}")
+        writer = BatchMcapWriter(
+            stream, profile="ros2", library=f"retarget {__version__}", zstd_level=ZSTD_LEVEL
+        )
         topics = _Topics(writer, {}, {})
         if urdf_text is not None and ns.size:
             message = np.frombuffer(encode_string(urdf_text), dtype=np.uint8)[None, :]
