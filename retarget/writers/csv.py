@@ -4,7 +4,9 @@ Columns: ``time, base_x, base_y, base_z, base_qx, base_qy, base_qz, base_qw``, t
 actuated joint named by its URDF joint name, in ``Trajectory.joint_names`` order. Times [s], base
 position in the world [m] (Z up, ground z = 0), base orientation as a unit quaternion (x, y, z, w),
 joint positions [rad] (or [m] for prismatic joints). Values are written with 9 significant digits
-(``%.9g``: 1e-9 relative, far below the 1e-6 rad tolerance of the limit checks).
+(``%.9g``: 1e-9 relative, far below the 1e-6 rad tolerance of the limit checks), formatted for the
+whole table at once by ``retarget.writers.float_text.format_table`` (the text of Python's ``%.9g``,
+~2x faster than formatting row by row).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import numpy as np
 
 from retarget.errors import InputFileError
 from retarget.trajectory import FloatArray, Trajectory
+from retarget.writers.float_text import format_table
 
 BASE_COLUMNS: Final = (
     "time",
@@ -28,6 +31,7 @@ BASE_COLUMNS: Final = (
     "base_qw",
 )
 VALUE_FORMAT: Final = "%.9g"
+SIGNIFICANT_DIGITS: Final = 9  # of VALUE_FORMAT
 
 
 def csv_header(trajectory: Trajectory) -> list[str]:
@@ -67,11 +71,10 @@ def write_csv(trajectory: Trajectory, path: Path) -> None:
             f"trajectory has {table.shape[1] - len(BASE_COLUMNS)} joint columns "
             f"but {len(trajectory.joint_names)} joint names"
         )
-    row_format = ",".join([VALUE_FORMAT] * table.shape[1])
-    lines = [",".join(header)]
-    lines.extend(row_format % tuple(row) for row in table.tolist())
-    lines.append("")
-    Path(path).write_text("\n".join(lines), encoding="utf-8")
+    text = format_table(table, SIGNIFICANT_DIGITS)
+    with Path(path).open("wb") as stream:
+        stream.write(",".join(header).encode("utf-8") + b"\n")
+        stream.write(text)
 
 
 def read_csv(path: Path) -> tuple[list[str], FloatArray]:
