@@ -72,30 +72,24 @@ def _put_fraction(
     values: npt.NDArray[np.int64],
     count: int,
     separators: npt.NDArray[np.uint8],
-) -> npt.NDArray[np.uint8]:
+) -> npt.NDArray[np.int64]:
     """Write ``.``, the ``3 count`` fraction digits of ``values`` without their trailing zeros and
     the separator after them into ``slots[point:]`` (slot-major: one row per character slot).
 
     Returns:
-        The number of fraction digits written (none: neither ``.``).
+        The slot after the text: where the separator is (no fraction digit: ``point``, no ``.``).
     """
     digits = _digit_rows(values, count)
     shown = np.zeros(values.shape, dtype=bool)  # this or a later digit is not 0
     written = np.zeros(values.shape, dtype=np.uint8)
-    kept: list[npt.NDArray[np.bool_]] = [shown] * len(digits)
     for j in range(len(digits) - 1, -1, -1):
-        shown = shown | (digits[j] != _ZERO)
-        kept[j] = shown
+        shown |= digits[j] != _ZERO
         written += shown
         slots[point + 1 + j] = digits[j] * shown
-    if not digits:
-        slots[point] = separators
-        return written
-    slots[point] = np.where(kept[0], _DOT, separators)
-    for j in range(1, len(digits)):
-        slots[point + 1 + j] += separators * (kept[j - 1] & ~kept[j])
-    slots[point + 1 + len(digits)] = separators * kept[-1]
-    return written
+    slots[point] = _DOT * shown
+    ends = point + written.astype(np.int64) + shown
+    slots[ends, np.arange(values.shape[0])] = separators
+    return ends
 
 
 def _put_integer(
@@ -220,8 +214,7 @@ def format_table(table: FloatArray, precision: int = 9) -> bytes:
         block[point - 2] = _MINUS * negative[where]
         block[point - 1] = first + _ZERO
         no_separators = np.zeros(where.shape[0], dtype=np.uint8)
-        written = _put_fraction(block, point, rest, exponent_groups, no_separators)
-        ends = point + np.where(written > 0, written.astype(np.int64) + 1, 0)  # after the digits
+        ends = _put_fraction(block, point, rest, exponent_groups, no_separators)
         text = np.take(_EXPONENT_TEXT, exponents[where] + 999, axis=0)
         columns_e = np.arange(where.shape[0])
         for k in range(5):

@@ -327,10 +327,11 @@ def joint_motion(
             scalar_part * unit_axis + np.cross(vector_part, unit_axis),
             -float(vector_part @ unit_axis),
         )
-        half = 0.5 * values[:, None]
-        quaternions = np.cos(half) * origin_quaternion + np.sin(half) * sine_term
-        translations = np.broadcast_to(origin_xyz, (count, 3))
-        return translations.astype(np.float32), quaternions.astype(np.float32)
+        # (4, K) then transposed: numpy's loops are slow over a last axis of length 4
+        half = 0.5 * values
+        quaternions = np.cos(half) * origin_quaternion[:, None] + np.sin(half) * sine_term[:, None]
+        translations = np.broadcast_to(origin_xyz.astype(np.float32), (count, 3))
+        return np.ascontiguousarray(translations), quaternions.T.astype(np.float32, order="C")
     if joint_type == "prismatic":
         offsets = origin_rotation.apply(values[:, None] * unit_axis[None, :])
         quaternions = np.broadcast_to(origin_quaternion, (count, 4))
