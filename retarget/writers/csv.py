@@ -6,7 +6,7 @@ position in the world [m] (Z up, ground z = 0), base orientation as a unit quate
 joint positions [rad] (or [m] for prismatic joints). Values are written with 9 significant digits
 (``%.9g``: 1e-9 relative, far below the 1e-6 rad tolerance of the limit checks), formatted for the
 whole table at once by ``retarget.writers.float_text.format_table`` (the text of Python's ``%.9g``,
-~2x faster than formatting row by row).
+~1.7x faster than formatting row by row).
 """
 
 from __future__ import annotations

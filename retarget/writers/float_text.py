@@ -11,8 +11,8 @@ filled one character slot at a time for all values (slot-major), then transposed
 
 Exactness: the scaled value ``|x| 10^(P-1-e)`` lies in ``[10^(P-1), 10^P)`` and is within 2 ulp of
 the exact product (the power of ten is correctly rounded, then one multiplication). Its rounding
-is therefore the correct one unless it lies within 16 ulp of a half-integer; those values (about
-1 in 10^6 for ``P = 9``), NaN, infinities and magnitudes outside ``[1e-290, 1e290]`` are formatted
+is therefore the correct one unless it lies within 16 ulp of a half-integer; those values (about 4
+in 10^6 for ``P = 9``), NaN, infinities and magnitudes outside ``[1e-290, 1e290]`` are formatted
 by Python itself. The text is character for character Python's: fixed notation for decimal
 exponents ``-4 <= X < P`` and ``d.ddde±XX`` otherwise, trailing zeros and a bare decimal point
 removed, ``-0`` for negative zero (``tests/writers/test_writers_float_text.py`` compares the two on
