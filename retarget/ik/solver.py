@@ -436,7 +436,11 @@ class PrioritizedIK:
             J = 0.5 * (start.J + end.J)
             correction = self._min_norm(J, e_mid, self._Qinv)
             if correction is not None:
-                midpoint = half + correction
+                # a tangent at the predicted midpoint q ⊕ Δq/2, composed there (see _compose)
+                model = self.model
+                midpoint = model.difference(
+                    q, model.integrate(model.integrate(q, half), correction)
+                )
                 lim = self.model.limits
                 theta = q[self._q_index] + midpoint[self._v_index]
                 if (
@@ -449,7 +453,7 @@ class PrioritizedIK:
                 ):
                     return midpoint
         delta = self.correct(q, half, None, fraction=0.5)
-        return half if delta is None else half + delta
+        return half if delta is None else self._compose(q, delta)
 
     def _clear_of_floor(self, q: FloatArray, tangent: FloatArray) -> bool:
         """Every level-1 sole-corner constraint holds at ``q ⊕ tangent`` (placements only)."""
