@@ -131,8 +131,8 @@ def reachable_locks(
         other = 1 - side
         runs = feet[other].runs
         j = int(np.searchsorted(runs[:, 0], start, side="right")) - 1
-        if j < 0 or runs[j, 1] <= start or (runs[j, 0] == start and side == 0):
-            continue  # the other foot is not standing when this one lands
+        if j < 0 or runs[j, 1] < start or (runs[j, 0] == start and side == 0):
+            continue  # the other foot has left the ground before the step onto this contact
         positions[side][i], yaws[side][i] = _landing(
             feet[side],
             feet[other],

@@ -134,17 +134,36 @@ def _build_model(settings: RobotSettings, report: Reporter) -> KinematicModel:
 def _operating_limits(
     model: KinematicModel, settings: RobotSettings, velocity_scale: float
 ) -> JointLimits:
+    """The limits in force: the settings' operating velocity and position limits in place of the
+    URDF's, then every velocity limit times ``velocity_scale``.
+
+    Raises:
+        UnknownNameError: a joint the model does not have.
+        RobotModelError: an operating position range outside the URDF's.
+    """
     velocity = np.array(model.limits.velocity, dtype=float)
     for name, limit in settings.velocity_limits.items():
         try:
             velocity[model.joint_index(name)] = limit
         except UnknownNameError as e:
             raise _in_settings(settings, name, e, "velocity_limits") from None
-    return JointLimits(
-        lower=model.limits.lower.copy(),
-        upper=model.limits.upper.copy(),
-        velocity=velocity * velocity_scale,
-    )
+    lower, upper = model.limits.lower.copy(), model.limits.upper.copy()
+    for name, (low, high) in settings.position_limits.items():
+        try:
+            i = model.joint_index(name)
+        except UnknownNameError as e:
+            raise _in_settings(settings, name, e, "position_limits") from None
+        if low < lower[i] - 1e-9 or high > upper[i] + 1e-9:
+            source = settings.source or settings.urdf
+            text = source.read_text(encoding="utf-8") if settings.source else ""
+            raise RobotModelError(
+                source,
+                f"[position_limits] {name} = [{low:g}, {high:g}] is outside the URDF's range "
+                f"[{lower[i]:g}, {upper[i]:g}]: an operating range narrows the rated one",
+                line=find_key_line(text, name, "position_limits") if text else None,
+            )
+        lower[i], upper[i] = max(low, lower[i]), min(high, upper[i])
+    return JointLimits(lower=lower, upper=upper, velocity=velocity * velocity_scale)
 
 
 def _complete_frames(

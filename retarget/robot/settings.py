@@ -18,6 +18,7 @@ The file is declarative; every key is explained in ``robots/README.md``. Example
     [locked_joints]       # joint -> fixed position [rad]
     [reference_pose]      # joint -> angle of the standing reference [rad]
     [velocity_limits]     # joint -> operating velocity limit [rad/s], overrides the URDF
+    [position_limits]     # joint -> [lower, upper] operating range [rad], within the URDF's
     [weights]             # task weights
 
 Names of frames and joints are checked against the URDF when the robot is loaded
@@ -66,6 +67,7 @@ _TOP_KEYS: Final = frozenset(
         "locked_joints",
         "reference_pose",
         "velocity_limits",
+        "position_limits",
         "weights",
     }
 )
@@ -87,6 +89,8 @@ class RobotSettings:
             (clipped into their limits).
         control_period: default output grid period T_s [s].
         velocity_limits: joint -> operating velocity limit [rad/s], replacing the URDF's.
+        position_limits: joint -> ``(lower, upper)`` operating position range [rad or m],
+            replacing the URDF's (checked to lie within it when the robot is loaded).
         weights: task weights (keys from ``WEIGHT_KEYS``).
         description: one line for ``retarget robots``.
         source: the settings file, or ``None`` when the settings were made by detection.
@@ -100,6 +104,7 @@ class RobotSettings:
     reference_pose: dict[str, float] = field(default_factory=dict)
     control_period: float = DEFAULT_CONTROL_PERIOD
     velocity_limits: dict[str, float] = field(default_factory=dict)
+    position_limits: dict[str, tuple[float, float]] = field(default_factory=dict)
     weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
     description: str = ""
     source: Path | None = None
@@ -161,6 +166,17 @@ class _Reader:
             name: self.number(v, name, positive=positive)
             for name, v in self.table(data, key).items()
         }
+
+    def ranges(self, data: dict[str, Any], key: str) -> dict[str, tuple[float, float]]:
+        out = {}
+        for name, value in self.table(data, key).items():
+            if not isinstance(value, list) or len(value) != 2:
+                raise self.fail(name, f"'{name}' in [{key}] must be [lower, upper], got {value!r}")
+            low, high = (self.number(v, name) for v in value)
+            if not low < high:
+                raise self.fail(name, f"'{name}' in [{key}]: lower must be < upper, got {value!r}")
+            out[name] = (low, high)
+        return out
 
 
 def parse_settings(path: str | Path, *, urdf: str | Path | None = None) -> RobotSettings:
@@ -256,6 +272,7 @@ def parse_settings(path: str | Path, *, urdf: str | Path | None = None) -> Robot
         reference_pose=reader.numbers(data, "reference_pose"),
         control_period=control_period,
         velocity_limits=reader.numbers(data, "velocity_limits", positive=True),
+        position_limits=reader.ranges(data, "position_limits"),
         weights=weights,
         description=reader.string(data["description"], "description")
         if "description" in data

@@ -107,6 +107,22 @@ def test_a_stance_the_legs_cannot_reach_is_blended_towards_the_reference_stance(
     assert cosine == pytest.approx(1.0)
 
 
+def test_a_foot_landing_as_the_other_lifts_is_checked_against_it() -> None:
+    # the right contact begins on the frame the left one ends ([0, 10) then [10, 20)): the IK step
+    # from frame 9 to frame 10 holds both feet (level 1), so the right landing must be reachable
+    # from the left lock (LAFAN1 on H1: unchecked hand-overs fell back at frames 2178 and 2331)
+    left = _locks([(0, 10)], [0.0], 1.0)
+    right = _locks([(10, 20)], [120.0], -1.0)
+    new_left, new_right = reachable_locks(left, right, RANGE, None)
+    assert new_left.yaws[0] == 0.0
+    # left minus right was -120°, below the range's -90°: the right foot turns back to 90°
+    assert np.degrees(new_right.yaws[0]) == pytest.approx(90.0)
+    # a contact that begins a frame after the other ended is a step from flight: not checked
+    right_later = _locks([(11, 20)], [120.0], -1.0)
+    _, unchanged = reachable_locks(left, right_later, RANGE, None)
+    assert np.degrees(unchanged.yaws[0]) == pytest.approx(120.0)
+
+
 @pytest.fixture(scope="module")
 def jvrc1() -> RobotBodyDimensions:
     return body_dimensions(load_robot("jvrc1"))

@@ -6,15 +6,6 @@ import numpy as np
 import pytest
 from pipeline_cases import CMU_131, LAFAN, RUN, WALK, retargeted
 
-H1_LIMITATION = pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "H1's 5-DoF legs (no ankle roll): its landings are projected onto the stances it reaches "
-        "(level 1 holds on this walk), but the retargeting IK drives its stance knees onto their "
-        "-0.26 rad stop and rolls the pelvis; the feet skate 7.1 mm/s mean on these 150 frames"
-    ),
-)
-ROBOTS = ("jvrc1", "g1", pytest.param("h1", marks=H1_LIMITATION))
 ALL_ROBOTS = ("jvrc1", "g1", "h1")
 
 
@@ -33,7 +24,7 @@ def test_walk_is_admissible_and_tracks_the_feet(walk_results, robot: str) -> Non
     assert _feet_error(report) <= 1e-4  # ≤ 0.1 mm
 
 
-@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("robot", ALL_ROBOTS)
 def test_walk_feet_do_not_skate_or_sink(walk_results, robot: str) -> None:
     q = walk_results[robot].report["quality"]
     assert q["foot_skating_mean"] < 2.0  # mm/s

@@ -168,6 +168,29 @@ def test_settings_naming_a_missing_joint_name_the_settings_file(g1_copy: Path) -
         load_robot(g1_copy)
 
 
+def test_operating_position_limits_narrow_the_urdf_ones(g1_copy: Path) -> None:
+    settings = g1_copy.parent / "retarget.toml"
+    knees = "left_knee_joint = [0.2, 2.0]\nright_knee_joint = [0.2, 2.0]\n"
+    settings.write_text(f"[position_limits]\n{knees}", "utf-8")
+    model = load_robot(g1_copy).model
+    for knee in ("left_knee_joint", "right_knee_joint"):
+        i = model.joint_index(knee)
+        assert (model.limits.lower[i], model.limits.upper[i]) == (0.2, 2.0)
+    settings.write_text("[position_limits]\n\nleft_knee_joint = [-3.0, 2.0]\n", "utf-8")
+    with pytest.raises(RobotModelError, match=f"{settings}:3: .*outside the URDF's range"):
+        load_robot(g1_copy)
+    settings.write_text("[position_limits]\nknee = [0.2, 2.0]\n", "utf-8")
+    with pytest.raises(UnknownNameError, match=f"{settings}:2"):
+        load_robot(g1_copy)
+
+
+def test_h1_knees_stay_bent(robots: dict[str, Robot]) -> None:
+    # H1's URDF lets the knees bend back to -0.26 rad; its settings keep them bent 0.2 rad at least
+    model = robots["h1"].model
+    for knee in ("left_knee_joint", "right_knee_joint"):
+        assert model.limits.lower[model.joint_index(knee)] == 0.2
+
+
 def test_a_partial_settings_file_beside_a_urdf_is_completed(g1_copy: Path) -> None:
     settings = g1_copy.parent / "retarget.toml"
     settings.write_text(

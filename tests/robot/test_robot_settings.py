@@ -81,6 +81,8 @@ def _write(tmp_path: Path, text: str) -> Path:
         ('urdf = "r.urdf"\n[weights]\nelbows = 1.0\n', 3, "unknown weight 'elbows'"),
         ('urdf = "r.urdf"\n[weights]\nhands = -1.0\n', 3, "must be >= 0"),
         ('urdf = "r.urdf"\n[velocity_limits]\nknee = 0.0\n', 3, "must be > 0"),
+        ('urdf = "r.urdf"\n[position_limits]\nknee = 0.2\n', 3, "must be [lower, upper]"),
+        ('urdf = "r.urdf"\n[position_limits]\nknee = [1.0, 0.2]\n', 3, "lower must be < upper"),
     ],
 )
 def test_bad_settings_fail_with_file_and_line(
