@@ -42,6 +42,28 @@ LANDMARKS: Final = (LEFT_HIP, RIGHT_HIP, LEFT_SHOULDER, RIGHT_SHOULDER)
 
 
 @dataclass(frozen=True)
+class LegPlane:
+    """A leg without an ankle roll: a vertical-axis joint, below it a forward-axis joint, below
+    that only parallel pitch joints down to the foot (Unitree H1: hip yaw, hip roll, hip, knee and
+    ankle pitch). Turned by the pelvis's turn ``P`` (world, from the reference pose), the hip yaw
+    ``ψ`` and the hip roll ``φ``, the foot frame stays on the plane through the roll joint normal to
+    ``P Rz(ψ) Rx(φ) pitch_axis``, ``offset`` from it: the one constraint such a leg puts on a flat
+    foot and the pelvis above it. All in the world, in the reference pose.
+
+    Attributes:
+        yaw_origin: (3,) a point on the vertical joint axis [m].
+        roll_origin: (3,) a point on the forward joint axis [m].
+        pitch_axis: (3,) unit direction of the pitch joint axes.
+        offset: ``pitch_axis · (foot - roll_origin)`` [m], the same for every pitch angle.
+    """
+
+    yaw_origin: FloatArray
+    roll_origin: FloatArray
+    pitch_axis: FloatArray
+    offset: float
+
+
+@dataclass(frozen=True)
 class RobotBodyDimensions:
     """What calibration needs to know of a robot, measured on its URDF in its reference pose.
 
@@ -73,6 +95,9 @@ class RobotBodyDimensions:
         leg_yaw_ranges: foot -> ``(low, high)`` [rad] of that foot's yaw minus the pelvis's that its
             leg's vertical-axis joints allow (JVRC-1 left: -45°..30°); empty: unknown. The pelvis
             target's yaw is kept within them from the feet on the ground.
+        leg_planes: foot -> its leg's ``LegPlane``, for legs without an ankle roll built as it
+            describes (H1); empty otherwise. A pelvis target above a standing foot is moved onto
+            that leg's plane (``retarget.mapping.targets``).
         stance_check: ``stance_check(left, right)``: whether the robot's legs reach the two (4, 4)
             foot frame poses together (``retarget.robot.stance.StanceCheck``); None: unknown. Feet
             standing together are kept where it says the robot can stand.
@@ -88,6 +113,7 @@ class RobotBodyDimensions:
     ankle_roll_range: float | None = None
     foot_yaw_range: tuple[float, float] | None = None
     leg_yaw_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+    leg_planes: dict[str, LegPlane] = field(default_factory=dict)
     stance_check: Callable[[FloatArray, FloatArray], bool] | None = field(
         default=None, compare=False, repr=False
     )

@@ -73,6 +73,11 @@ _SIDES = {
 }
 
 
+#: Damping of the least-squares hip-centre move onto two legs' planes [-] (``_shift_onto_leg_planes``):
+#: small against the unit normals, so one plane is met to 0.1 %.
+LEG_PLANE_DAMPING = 1e-3
+
+
 @dataclass(frozen=True)
 class MappingSettings:
     """Settings of the performer -> robot mapping.
@@ -98,6 +103,12 @@ class MappingSettings:
         pelvis_yaw_from_feet: the pelvis target's yaw is kept within the hip yaw ranges of the
             legs whose feet are on the ground (``RobotBodyDimensions.leg_yaw_ranges``).
         pelvis_yaw_smoothing_time: moving average of that pelvis turn [s].
+        pelvis_on_leg_planes: the hip centre above standing feet is moved onto the planes that
+            legs without an ankle roll reach flat feet on (``RobotBodyDimensions.leg_planes``,
+            ``_shift_onto_leg_planes``).
+        leg_plane_smoothing_time: moving average of that move [s] (a contact beginning or ending
+            changes it at once; measured on H1, 0.1 s against none: LAFAN1 91 -> 17 level-1
+            fallbacks, CMU 131_01 time dilation 1.48 -> 1.22).
         foot_yaw_margin: feet on the ground together keep their relative yaw this far inside the
             range the robot's hip yaw joints allow (``RobotBodyDimensions.foot_yaw_range``) [rad].
         max_arm_correction: largest rest-arm correction [rad] (0: none).
@@ -116,6 +127,8 @@ class MappingSettings:
     reachable_stances: bool = True
     pelvis_yaw_from_feet: bool = True
     pelvis_yaw_smoothing_time: float = 0.2
+    pelvis_on_leg_planes: bool = True
+    leg_plane_smoothing_time: float = 0.1
     foot_yaw_margin: float = float(np.radians(10.0))
     max_arm_correction: float = float(np.radians(30.0))
     hand_smoothing_time: float = 0.0
@@ -275,6 +288,18 @@ def targets_from_calibration(
             rotations[body.PELVIS], target_rotations, contacts, robot, settings, motion
         )
     centre = _hip_centre_targets(motion, robot, leg_scale, float(np.mean(ankle_grounds)))
+    if settings.pelvis_on_leg_planes and robot.leg_planes:
+        shift = _shift_onto_leg_planes(
+            centre,
+            rotations[body.PELVIS],
+            positions,
+            target_rotations,
+            contacts,
+            robot,
+            rest_centre,
+        )
+        width = max(1, int(round(settings.leg_plane_smoothing_time / motion.frame_period)) | 1)
+        centre = centre + moving_average(shift, width)
     centre = _limit_leg_extension(
         centre, rotations[body.PELVIS], rest_hip, rest_centre, positions, robot, settings
     )
@@ -387,6 +412,57 @@ def _pelvis_within_leg_yaw(
     width = max(1, int(round(settings.pelvis_yaw_smoothing_time / motion.frame_period)) | 1)
     turn = moving_average(turn, width)
     return np.asarray(yaw_rotations(turn) @ pelvis)
+
+
+def _shift_onto_leg_planes(
+    centre: FloatArray,
+    pelvis: FloatArray,
+    foot_positions: dict[str, FloatArray],
+    foot_rotations: dict[str, FloatArray],
+    contacts: dict[str, BoolArray],
+    robot: RobotBodyDimensions,
+    rest_centre: FloatArray,
+) -> FloatArray:
+    """(N, 3) move [m] of the hip centre (least squares) that puts every standing foot on its
+    leg's plane.
+
+    A leg without an ankle roll (``RobotBodyDimensions.leg_planes``) reaches a flat foot only on
+    one plane below the pelvis: with the pelvis turned by ``P`` (the performer's, ``pelvis``) and
+    the foot by ``F``, the hip yaw ψ and roll φ are those of ``Pᵀ F = Rz(ψ) Rx(φ) Ry(θ)``, and the
+    foot must be ``offset`` from the roll joint along ``P Rz(ψ) Rx(φ) pitch_axis``. The performer's
+    pelvis is not there in general (a person sways over a standing foot, an ankle roll takes the
+    difference); the robot would have to roll its pelvis instead, by as much as 0.3 rad (measured
+    on H1, LAFAN1: the pelvis 0.1-0.3 m off its target, level 1 falling back). Each frame's centre
+    moves by the smallest ``Δ`` with ``n · Δ = residual`` for each standing foot's plane normal
+    ``n`` (damped for two nearly parallel planes, whose residuals the double-support stance check
+    already made consistent for a level pelvis).
+    """
+    count = centre.shape[0]
+    normals = np.zeros((count, 2, 3))
+    residuals = np.zeros((count, 2))
+    for row, (foot, plane) in enumerate(robot.leg_planes.items()):
+        down = np.flatnonzero(contacts[foot])
+        if down.size == 0 or foot not in foot_positions:
+            continue
+        turn = pelvis[down]
+        rest_foot = _rest(robot, foot)[1]
+        relative = transposed(turn) @ foot_rotations[foot][down] @ rest_foot.T
+        yaw = np.arctan2(-relative[:, 0, 1], relative[:, 1, 1])
+        roll = np.arcsin(np.clip(relative[:, 2, 1], -1.0, 1.0))
+        hip_yaw = yaw_rotations(yaw)
+        c, s = np.cos(roll), np.sin(roll)
+        hip_roll = np.zeros((down.size, 3, 3))
+        hip_roll[:, 0, 0] = 1.0
+        hip_roll[:, 1, 1], hip_roll[:, 1, 2], hip_roll[:, 2, 1], hip_roll[:, 2, 2] = c, -s, s, c
+        yaw_joint = centre[down] + _rotate(turn, plane.yaw_origin - rest_centre)
+        roll_joint = yaw_joint + _rotate(turn @ hip_yaw, plane.roll_origin - plane.yaw_origin)
+        normal = np.einsum("nij,j->ni", turn @ hip_yaw @ hip_roll, plane.pitch_axis)
+        gap = foot_positions[foot][down] - roll_joint
+        normals[down, row] = normal
+        residuals[down, row] = np.einsum("ni,ni->n", normal, gap) - plane.offset
+    gram = normals @ np.transpose(normals, (0, 2, 1)) + LEG_PLANE_DAMPING * np.eye(2)
+    weights = np.linalg.solve(gram, residuals[:, :, None])[:, :, 0]
+    return np.asarray(np.einsum("nki,nk->ni", normals, weights))
 
 
 def _hip_centre_targets(

@@ -26,6 +26,7 @@ from retarget.body import (
     RIGHT_HAND,
     RIGHT_HIP,
     RIGHT_SHOULDER,
+    LegPlane,
     RobotBodyDimensions,
 )
 from retarget.ik.model import KinematicModel
@@ -142,6 +143,41 @@ def measure_body_dimensions(
             foot: r for foot in FEET if (r := _leg_yaw_range(model, frames[foot])) is not None
         },
         stance_check=_stance_check(model, q, frames) if model.floating_base else None,
+        leg_planes={
+            foot: plane for foot in FEET if (plane := _leg_plane(model, frames[foot])) is not None
+        },
+    )
+
+
+def _leg_plane(model: KinematicModel, foot_frame: str) -> LegPlane | None:
+    """The ``LegPlane`` of a foot's leg (after ``update_placements`` at the reference pose, robot
+    facing +X), or None when the leg is not built so: from the foot up, parallel pitch joints
+    (axis within 0.1° of the world y), then one forward-axis joint (x), then one vertical (z),
+    then no other actuated joint."""
+    fid = model.frame_id(foot_frame)
+    joint = int(model.model.frames[fid].parentJoint)
+    first_actuated = 2 if model.floating_base else 1
+    names = model.joint_names
+    axes: list[tuple[FloatArray, FloatArray]] = []
+    while joint >= first_actuated:
+        if model.model.names[joint] in names:
+            direction = _joint_axis_world(model, joint)
+            if direction is None:
+                return None
+            axes.append((direction, np.array(model.data.oMi[joint].translation, dtype=float)))
+        joint = int(model.model.parents[joint])
+    aligned = [int(np.argmax(np.abs(a))) if np.max(np.abs(a)) > 1.0 - 1e-6 else -1 for a, _ in axes]
+    pitches = len(aligned) - 2
+    if pitches < 1 or aligned != [1] * pitches + [0, 2]:
+        return None
+    pitch_axis = axes[0][0] / np.linalg.norm(axes[0][0])
+    roll_origin, yaw_origin = axes[-2][1], axes[-1][1]
+    foot = np.array(model.frame_pose(fid).translation, dtype=float)
+    return LegPlane(
+        yaw_origin=yaw_origin,
+        roll_origin=roll_origin,
+        pitch_axis=pitch_axis,
+        offset=float(pitch_axis @ (foot - roll_origin)),
     )
 
 
