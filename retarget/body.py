@@ -55,12 +55,15 @@ class LegPlane:
         roll_origin: (3,) a point on the forward joint axis [m].
         pitch_axis: (3,) unit direction of the pitch joint axes.
         offset: ``pitch_axis · (foot - roll_origin)`` [m], the same for every pitch angle.
+        roll_range: ``(low, high)`` [rad] of ``φ``, the forward-axis joint's range (signed by
+            its axis, ``+X`` positive).
     """
 
     yaw_origin: FloatArray
     roll_origin: FloatArray
     pitch_axis: FloatArray
     offset: float
+    roll_range: tuple[float, float] = (-np.pi, np.pi)
 
 
 @dataclass(frozen=True)

@@ -33,6 +33,7 @@ pivots held with the toe 10 mm up dipped to 2-3 mm at 1-5 m/s).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,6 +46,11 @@ from retarget.mapping.rotations import along_geodesic, transposed
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int64]
+
+
+#: ``within_reach(rotations, frames)``: (M, 3, 3) swing foot orientations at the (M,) frames ->
+#: the nearest ones the robot's leg can take there.
+SwingReach = Callable[[FloatArray, IntArray], FloatArray]
 
 
 @dataclass(frozen=True)
@@ -169,6 +175,7 @@ def foot_track(
     clearance: float,
     locks: tuple[FloatArray, FloatArray] | None = None,
     swing_clearance: float | None = None,
+    within_reach: SwingReach | None = None,
 ) -> FootTrack:
     """Lock a foot during its contacts and keep it clear of the ground in swing (module docstring).
 
@@ -187,6 +194,10 @@ def foot_track(
             adjusted); None: ``contact_locks`` of the free target.
         swing_clearance: lowest sole corner height kept in swing away from the transitions [m]
             (the floor rises from ``clearance`` as the pin fades); None: ``clearance``.
+        within_reach: ``within_reach(rotations, frames)``: the swing orientations the robot's leg
+            can take at those frames (``retarget.mapping.targets._swing_reach``), applied after
+            the join and before the pin (so the pin still lands the foot in its lock); None: the
+            performer's, joined.
 
     Returns:
         The track.
@@ -210,6 +221,9 @@ def foot_track(
             (lock_positions, lock_rotations),
             blend_frames,
         )
+        if within_reach is not None:
+            swinging = np.flatnonzero(~contact)
+            rotations[swinging] = within_reach(rotations[swinging], swinging)
         weight, run = _pin_weights(contact, runs, lift_frames)
         pinned = np.flatnonzero(weight > 0.0)
         if pinned.size:

@@ -4,8 +4,9 @@ Positions (``s`` = leg scale, ``a`` = arm scale, robot rest poses from ``robot.r
 
 - hip centre (mid-point of the hips): horizontal ``s * x_performer``; height
   ``ankle_height + s * (z_performer - z_ankle_ground)``: heights above the performer's ankle level
-  scale like the legs. It is lowered where a leg would otherwise be stretched beyond
-  ``max_leg_extension`` of the robot's leg;
+  scale like the legs. For legs without an ankle roll it is moved onto the planes their standing
+  feet must lie on (``_shift_onto_leg_planes``); it is lowered where a leg would otherwise be
+  stretched beyond ``max_leg_extension`` of the robot's leg;
 - pelvis, torso, head: the hip centre plus the robot's rest offset from its own hip centre, turned
   by the performer's pelvis (pelvis) or torso (torso, head) orientation;
 - feet: horizontal ``s * x_ankle`` plus a lateral correction (in the pelvis heading) that puts the
@@ -23,7 +24,9 @@ and orientation stay consistent. Hand orientations are smoothed over ``hand_smoo
 Feet: contacts are detected (``contacts.detect_foot_contacts``), drifting contacts are split into
 small steps (``contacts.split_drifting_contacts``), each contact gets a lock (``feet.contact_locks``),
 a landing foot's lock gives way where the robot could not stand on both feet as the performer does
-(``stance.reachable_locks``), then ``feet.foot_track`` holds each contact at its lock and keeps the
+(``stance.reachable_locks``), the pelvis yaw is kept within the hip yaw ranges of the standing feet
+(``_pelvis_turn``), then ``feet.foot_track`` holds each contact at its lock, keeps a swing foot of a
+leg without an ankle roll turned only as far as its hip yaw and roll can (``_swing_reach``) and the
 swing foot's sole clear of the ground (lifts off and lands vertically).
 """
 
@@ -53,7 +56,13 @@ from retarget.mapping.contacts import (
     moving_average,
     split_drifting_contacts,
 )
-from retarget.mapping.feet import contact_locks, foot_track, sole_corners_of, yaw_rotations
+from retarget.mapping.feet import (
+    SwingReach,
+    contact_locks,
+    foot_track,
+    sole_corners_of,
+    yaw_rotations,
+)
 from retarget.mapping.rotations import (
     exp_rotations,
     log_rotations,
@@ -109,6 +118,9 @@ class MappingSettings:
         leg_plane_smoothing_time: moving average of that move [s] (a contact beginning or ending
             changes it at once; measured on H1, 0.1 s against none: LAFAN1 91 -> 17 level-1
             fallbacks, CMU 131_01 time dilation 1.48 -> 1.22).
+        swing_within_leg_range: a swing foot's orientation target is kept within the yaw and
+            roll a leg without an ankle roll can take below the pelvis target
+            (``RobotBodyDimensions.leg_planes``, ``_swing_reach``).
         foot_yaw_margin: feet on the ground together keep their relative yaw this far inside the
             range the robot's hip yaw joints allow (``RobotBodyDimensions.foot_yaw_range``) [rad].
         max_arm_correction: largest rest-arm correction [rad] (0: none).
@@ -129,6 +141,7 @@ class MappingSettings:
     pelvis_yaw_smoothing_time: float = 0.2
     pelvis_on_leg_planes: bool = True
     leg_plane_smoothing_time: float = 0.1
+    swing_within_leg_range: bool = True
     foot_yaw_margin: float = float(np.radians(10.0))
     max_arm_correction: float = float(np.radians(30.0))
     hand_smoothing_time: float = 0.0
@@ -261,6 +274,14 @@ def targets_from_calibration(
         free[:, 2] = robot.ankle_height[foot] + leg_scale * (ankle[:, 2] - ankle_ground)
         free_targets[foot] = (free, rotations[foot] @ rest_rotation)
     locks = _reachable_locks(free_targets, contacts, robot, settings)
+    if settings.pelvis_yaw_from_feet and robot.leg_yaw_ranges:
+        rotations = dict(rotations)
+        standing = {
+            foot: _lock_rotations(contacts[foot], yaws, _rest(robot, foot)[1])
+            for foot, (_, yaws) in locks.items()
+        }
+        turn = _pelvis_turn(rotations[body.PELVIS], standing, contacts, robot, settings, motion)
+        rotations[body.PELVIS] = yaw_rotations(turn) @ rotations[body.PELVIS]
     for foot, (free, free_rotation) in free_targets.items():
         _, rest_rotation = _rest(robot, foot)
         ankle_height = robot.ankle_height[foot]
@@ -278,15 +299,11 @@ def targets_from_calibration(
             clearance=settings.swing_clearance,
             locks=locks.get(foot),
             swing_clearance=settings.swing_lift_clearance,
+            within_reach=_swing_reach(rotations[body.PELVIS], robot, foot, settings),
         )
         positions[foot] = track.positions
         target_rotations[foot] = track.rotations
 
-    if settings.pelvis_yaw_from_feet and robot.leg_yaw_ranges:
-        rotations = dict(rotations)
-        rotations[body.PELVIS] = _pelvis_within_leg_yaw(
-            rotations[body.PELVIS], target_rotations, contacts, robot, settings, motion
-        )
     centre = _hip_centre_targets(motion, robot, leg_scale, float(np.mean(ankle_grounds)))
     if settings.pelvis_on_leg_planes and robot.leg_planes:
         shift = _shift_onto_leg_planes(
@@ -377,7 +394,79 @@ def _reachable_locks(
     }
 
 
-def _pelvis_within_leg_yaw(
+def _lock_rotations(contact: BoolArray, yaws: FloatArray, rest_rotation: FloatArray) -> FloatArray:
+    """(N, 3, 3) a foot's locked orientation on its contact frames (the rest orientation elsewhere)."""
+    out = np.array(np.broadcast_to(rest_rotation, (contact.size, 3, 3)))
+    runs = np.array(intervals(contact), dtype=np.int64).reshape(-1, 2)
+    in_contact = np.flatnonzero(contact)
+    if in_contact.size:
+        run_of = np.searchsorted(runs[:, 0], in_contact, side="right") - 1
+        out[in_contact] = yaw_rotations(np.asarray(yaws, dtype=float)[run_of]) @ rest_rotation
+    return out
+
+
+def _swing_reach(
+    pelvis: FloatArray, robot: RobotBodyDimensions, foot: str, settings: MappingSettings
+) -> SwingReach | None:
+    """The swing orientations of ``foot`` its leg can take below the pelvis (``feet.SwingReach``),
+    for a leg without an ankle roll (``RobotBodyDimensions.leg_planes``); None for other legs.
+
+    Relative to the pelvis such a leg (H1: hip yaw, hip roll, hip and knee and ankle pitch) turns
+    its foot by ``Rz(ψ) Rx(φ) Ry(θ)``: ψ within its ``leg_yaw_ranges``, φ within the plane's
+    ``roll_range`` (half the foot yaw margin inside both), θ free. The performer's swing foot is
+    decomposed so and ψ and φ clipped; an orientation beyond them is a soft target the robot
+    tracks only by turning and tipping its pelvis (measured on H1, LAFAN1: swing feet 1-2 rad off
+    their targets pitched the pelvis by 0.6 rad and level 1 fell back).
+    """
+    plane = robot.leg_planes.get(foot)
+    if not settings.swing_within_leg_range or plane is None:
+        return None
+    yaw_range, roll_range = robot.leg_yaw_ranges.get(foot), plane.roll_range
+    margin = 0.5 * settings.foot_yaw_margin
+
+    def inside(bounds: tuple[float, float] | None) -> tuple[float, float]:
+        if bounds is None:
+            return -np.inf, np.inf
+        low, high = bounds
+        shrink = min(margin, 0.25 * (high - low))
+        return low + shrink, high - shrink
+
+    (yaw_low, yaw_high), (roll_low, roll_high) = inside(yaw_range), inside(roll_range)
+    rest_rotation = _rest(robot, foot)[1]
+
+    def within_reach(rotations: FloatArray, frames: npt.NDArray[np.int64]) -> FloatArray:
+        frame = pelvis[frames]
+        relative = transposed(frame) @ rotations @ rest_rotation.T  # Rz(ψ) Rx(φ) Ry(θ)
+        roll = np.arcsin(np.clip(relative[:, 2, 1], -1.0, 1.0))
+        yaw = np.arctan2(-relative[:, 0, 1], relative[:, 1, 1])
+        pitch = np.arctan2(-relative[:, 2, 0], relative[:, 2, 2])
+        clipped_yaw = np.clip(yaw, yaw_low, yaw_high)
+        clipped_roll = np.clip(roll, roll_low, roll_high)
+        if np.array_equal(clipped_yaw, yaw) and np.array_equal(clipped_roll, roll):
+            return rotations
+        turn = _zxy_rotations(clipped_yaw, clipped_roll, pitch)
+        return np.asarray(frame @ turn @ rest_rotation)
+
+    return within_reach
+
+
+def _zxy_rotations(yaw: FloatArray, roll: FloatArray, pitch: FloatArray) -> FloatArray:
+    """(N, 3, 3) ``Rz(yaw) Rx(roll) Ry(pitch)`` [rad]."""
+    cz, sz, cx, sx, cy, sy = (f(a) for a in (yaw, roll, pitch) for f in (np.cos, np.sin))
+    out = np.empty(yaw.shape + (3, 3))
+    out[:, 0, 0] = cz * cy - sz * sx * sy
+    out[:, 0, 1] = -sz * cx
+    out[:, 0, 2] = cz * sy + sz * sx * cy
+    out[:, 1, 0] = sz * cy + cz * sx * sy
+    out[:, 1, 1] = cz * cx
+    out[:, 1, 2] = sz * sy - cz * sx * cy
+    out[:, 2, 0] = -cx * sy
+    out[:, 2, 1] = sx
+    out[:, 2, 2] = cx * cy
+    return out
+
+
+def _pelvis_turn(
     pelvis: FloatArray,
     feet: dict[str, FloatArray],
     contacts: dict[str, BoolArray],
@@ -385,11 +474,15 @@ def _pelvis_within_leg_yaw(
     settings: MappingSettings,
     motion: Motion,
 ) -> FloatArray:
-    """The performer's pelvis turned (about +Z) into the yaw its standing feet let the robot's take.
+    """(N,) turn [rad] about +Z of the performer's pelvis into the yaw its standing feet let the
+    robot's take.
 
-    On every frame the pelvis yaw is kept within each grounded foot's lock yaw minus that leg's
-    hip yaw range (half the foot yaw margin inside it); the turn is smoothed over
-    ``pelvis_yaw_smoothing_time`` (contacts begin and end at once, the turn may not).
+    On every frame the pelvis yaw is kept within each grounded foot's lock yaw (``feet``: (N, 3,
+    3) orientations, read on the contact frames) minus that leg's hip yaw range (half the foot yaw
+    margin inside it); the turn is unwrapped (a performer turning on a standing foot past 180°
+    from it, a pirouette, flips the nearest end of the range: a 2π jump of the wrapped turn, which
+    the average would cancel) and smoothed over ``pelvis_yaw_smoothing_time`` (contacts begin and
+    end at once, the turn may not).
     """
     yaw = np.arctan2(pelvis[:, 1, 0], pelvis[:, 0, 0])
     low = np.full(yaw.shape, -np.inf)
@@ -409,9 +502,9 @@ def _pelvis_within_leg_yaw(
     empty = low > high
     low[empty] = high[empty] = 0.5 * (low[empty] + high[empty])
     turn = np.clip(yaw, low, high) - yaw
+    turn = np.unwrap(turn)
     width = max(1, int(round(settings.pelvis_yaw_smoothing_time / motion.frame_period)) | 1)
-    turn = moving_average(turn, width)
-    return np.asarray(yaw_rotations(turn) @ pelvis)
+    return np.asarray(moving_average(turn, width))
 
 
 def _shift_onto_leg_planes(

@@ -158,26 +158,35 @@ def _leg_plane(model: KinematicModel, foot_frame: str) -> LegPlane | None:
     joint = int(model.model.frames[fid].parentJoint)
     first_actuated = 2 if model.floating_base else 1
     names = model.joint_names
-    axes: list[tuple[FloatArray, FloatArray]] = []
+    axes: list[tuple[FloatArray, FloatArray, int]] = []  # world axis, world origin, joint index
     while joint >= first_actuated:
-        if model.model.names[joint] in names:
+        name = model.model.names[joint]
+        if name in names:
             direction = _joint_axis_world(model, joint)
             if direction is None:
                 return None
-            axes.append((direction, np.array(model.data.oMi[joint].translation, dtype=float)))
+            origin = np.array(model.data.oMi[joint].translation, dtype=float)
+            axes.append((direction, origin, names.index(name)))
         joint = int(model.model.parents[joint])
-    aligned = [int(np.argmax(np.abs(a))) if np.max(np.abs(a)) > 1.0 - 1e-6 else -1 for a, _ in axes]
+    aligned = [
+        int(np.argmax(np.abs(a))) if np.max(np.abs(a)) > 1.0 - 1e-6 else -1 for a, _, _ in axes
+    ]
     pitches = len(aligned) - 2
     if pitches < 1 or aligned != [1] * pitches + [0, 2]:
         return None
     pitch_axis = axes[0][0] / np.linalg.norm(axes[0][0])
-    roll_origin, yaw_origin = axes[-2][1], axes[-1][1]
+    (roll_axis, roll_origin, roll), (_, yaw_origin, _) = axes[-2], axes[-1]
+    ends = sorted(
+        float(np.sign(roll_axis[0]))
+        * np.array([model.limits.lower[roll], model.limits.upper[roll]])
+    )
     foot = np.array(model.frame_pose(fid).translation, dtype=float)
     return LegPlane(
         yaw_origin=yaw_origin,
         roll_origin=roll_origin,
         pitch_axis=pitch_axis,
         offset=float(pitch_axis @ (foot - roll_origin)),
+        roll_range=(float(ends[0]), float(ends[1])),
     )
 
 

@@ -94,3 +94,63 @@ def test_the_pelvis_target_stands_on_the_standing_legs_plane(h1: Robot) -> None:
         assert _plane_gaps(h1, exact, foot, frames).max() < 1e-4
         gaps = _plane_gaps(h1, moved, foot, frames)
         assert gaps.mean() < 1e-3 and gaps.max() < 1e-2
+
+
+LAFAN = ROOT / "data" / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
+
+
+@pytest.fixture(scope="module")
+def lafan_on_h1(h1: Robot) -> dict[str, BodyTargets]:
+    motion = load_motion(LAFAN)
+    dims = body_dimensions(h1)
+    return {
+        "reached": compute_targets(motion, dims),
+        "performer": compute_targets(
+            motion, dims, settings=MappingSettings(swing_within_leg_range=False)
+        ),
+    }
+
+
+def _relative_turns(robot: Robot, targets: BodyTargets, foot: str) -> tuple[np.ndarray, ...]:
+    """(N,) hip yaw ψ and roll φ [rad] of ``Pᵀ F = Rz(ψ) Rx(φ) Ry(θ)`` for the foot's targets."""
+    dims = body_dimensions(robot)
+    pelvis = targets.rotations[body.PELVIS] @ dims.rest_transforms[body.PELVIS][:3, :3].T
+    turn = targets.rotations[foot] @ dims.rest_transforms[foot][:3, :3].T
+    relative = np.transpose(pelvis, (0, 2, 1)) @ turn
+    yaw = np.arctan2(-relative[:, 0, 1], relative[:, 1, 1])
+    roll = np.arcsin(np.clip(relative[:, 2, 1], -1.0, 1.0))
+    return yaw, roll
+
+
+def test_swing_feet_turn_no_further_than_the_hips_let_them(
+    h1: Robot, lafan_on_h1: dict[str, BodyTargets]
+) -> None:
+    # H1's hip yaw and roll are -0.43..0.43 rad; LAFAN1's performer kicks and spins with swing
+    # feet turned 1-2 rad from the pelvis, which the 5-DoF leg cannot follow
+    reached, performer = lafan_on_h1["reached"], lafan_on_h1["performer"]
+    limit = 0.43 - 0.5 * MappingSettings().foot_yaw_margin
+    for foot in body.FEET:
+        contact = reached.contacts[foot]
+        frames = np.arange(contact.size)
+        starts_and_ends = np.flatnonzero(np.diff(contact.astype(int))) + 1
+        # away from the lift-off and touch-down pins (lift_time = 0.1 s = 3 frames)
+        free = ~contact & (np.min(np.abs(frames[:, None] - starts_and_ends[None, :]), axis=1) > 3)
+        assert free.sum() > 300
+        yaw, roll = _relative_turns(h1, reached, foot)
+        assert np.abs(yaw[free]).max() <= limit + 1e-9
+        assert np.abs(roll[free]).max() <= limit + 1e-9
+        yaw, roll = _relative_turns(h1, performer, foot)
+        assert max(np.abs(yaw[free]).max(), np.abs(roll[free]).max()) > 1.0
+
+
+def test_a_pirouette_on_a_standing_foot_keeps_the_pelvis_within_the_hip_yaw(
+    h1: Robot, lafan_on_h1: dict[str, BodyTargets]
+) -> None:
+    # LAFAN1 frames 1963-1981: the performer turns 360° on the left foot. The pelvis turn once
+    # averaged a flip of the range's nearest end (a 2π jump) away, and the target spun with the
+    # performer, up to 2.8 rad from the standing foot; now it stays within the hip yaw range.
+    targets = lafan_on_h1["reached"]
+    frames = np.arange(1964, 1978)
+    assert targets.contacts[body.LEFT_FOOT][frames].all()
+    yaw, _ = _relative_turns(h1, targets, body.LEFT_FOOT)
+    assert np.abs(yaw[frames]).max() <= 0.43
