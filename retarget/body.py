@@ -101,6 +101,9 @@ class RobotBodyDimensions:
         leg_planes: foot -> its leg's ``LegPlane``, for legs without an ankle roll built as it
             describes (H1); empty otherwise. A pelvis target above a standing foot is moved onto
             that leg's plane (``retarget.mapping.targets``).
+        folded_leg_length: hip-to-ankle distance [m] with the knee (the second pitch joint up from
+            the foot) ``KNEE_FOLD_MARGIN`` inside its upper limit (H1: 0.43 m, its knee stops at
+            2.05 rad): targets keep each leg at least this long; None: unknown.
         stance_check: ``stance_check(left, right)``: whether the robot's legs reach the two (4, 4)
             foot frame poses together (``retarget.robot.stance.StanceCheck``); None: unknown. Feet
             standing together are kept where it says the robot can stand.
@@ -117,6 +120,7 @@ class RobotBodyDimensions:
     foot_yaw_range: tuple[float, float] | None = None
     leg_yaw_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
     leg_planes: dict[str, LegPlane] = field(default_factory=dict)
+    folded_leg_length: float | None = None
     stance_check: Callable[[FloatArray, FloatArray], bool] | None = field(
         default=None, compare=False, repr=False
     )

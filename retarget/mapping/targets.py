@@ -60,6 +60,7 @@ from retarget.mapping.feet import (
     SwingReach,
     contact_locks,
     foot_track,
+    lowest_corner_heights,
     sole_corners_of,
     yaw_rotations,
 )
@@ -121,6 +122,9 @@ class MappingSettings:
         swing_within_leg_range: a swing foot's orientation target is kept within the yaw and
             roll a leg without an ankle roll can take below the pelvis target
             (``RobotBodyDimensions.leg_planes``, ``_swing_reach``).
+        keep_legs_foldable: no leg is asked to be shorter than the robot's knee range folds it
+            (``RobotBodyDimensions.folded_leg_length``): the hip centre is raised above standing
+            feet, swing feet are moved away from their hips.
         foot_yaw_margin: feet on the ground together keep their relative yaw this far inside the
             range the robot's hip yaw joints allow (``RobotBodyDimensions.foot_yaw_range``) [rad].
         max_arm_correction: largest rest-arm correction [rad] (0: none).
@@ -142,6 +146,7 @@ class MappingSettings:
     pelvis_on_leg_planes: bool = True
     leg_plane_smoothing_time: float = 0.1
     swing_within_leg_range: bool = True
+    keep_legs_foldable: bool = True
     foot_yaw_margin: float = float(np.radians(10.0))
     max_arm_correction: float = float(np.radians(30.0))
     hand_smoothing_time: float = 0.0
@@ -317,9 +322,32 @@ def targets_from_calibration(
         )
         width = max(1, int(round(settings.leg_plane_smoothing_time / motion.frame_period)) | 1)
         centre = centre + moving_average(shift, width)
+    if settings.keep_legs_foldable and robot.folded_leg_length is not None:
+        centre = _raise_over_folded_legs(
+            centre, rotations[body.PELVIS], rest_hip, rest_centre, positions, contacts, robot
+        )
     centre = _limit_leg_extension(
         centre, rotations[body.PELVIS], rest_hip, rest_centre, positions, robot, settings
     )
+    if settings.keep_legs_foldable and robot.folded_leg_length is not None:
+        for foot, (hip, _, _) in _SIDES.items():
+            if foot not in positions:
+                continue
+            _, rest_rotation = _rest(robot, foot)
+            positions[foot] = _swing_foot_unfolded(
+                positions[foot],
+                target_rotations[foot],
+                contacts[foot],
+                centre + _rotate(rotations[body.PELVIS], rest_hip[hip] - rest_centre),
+                robot.folded_leg_length,
+                sole_corners_of(
+                    robot.sole_corners.get(foot),
+                    rest_rotation,
+                    robot.ankle_height[foot],
+                    robot.foot_length,
+                ),
+                settings.swing_clearance,
+            )
 
     for name, carrier in (
         (body.PELVIS, body.PELVIS),
@@ -569,6 +597,64 @@ def _hip_centre_targets(
     target = leg_scale * centre
     target[:, 2] = ankle_height + leg_scale * (centre[:, 2] - ankle_ground)
     return target
+
+
+def _raise_over_folded_legs(
+    centre: FloatArray,
+    pelvis_rotations: FloatArray,
+    rest_hip: dict[str, FloatArray],
+    rest_centre: FloatArray,
+    foot_positions: dict[str, FloatArray],
+    contacts: dict[str, BoolArray],
+    robot: RobotBodyDimensions,
+) -> FloatArray:
+    """The hip centre raised where a standing foot's leg would be folded beyond its knee's range
+    (shorter than ``RobotBodyDimensions.folded_leg_length``): a deep crouch (LAFAN1 on H1, whose
+    knees stop at 2.05 rad: the pelvis target 0.6 m high, level 1 falling back)."""
+    assert robot.folded_leg_length is not None
+    shortest = robot.folded_leg_length
+    lift = np.zeros(centre.shape[0])
+    for foot, (hip, _, _) in _SIDES.items():
+        if foot not in foot_positions:
+            continue
+        down = contacts[foot]
+        leg = centre + _rotate(pelvis_rotations, rest_hip[hip] - rest_centre) - foot_positions[foot]
+        horizontal = np.linalg.norm(leg[:, :2], axis=1)
+        needed = np.sqrt(np.maximum(shortest**2 - horizontal**2, 0.0))
+        lift = np.where(down, np.maximum(lift, needed - leg[:, 2]), lift)
+    raised = centre.copy()
+    raised[:, 2] += np.maximum(lift, 0.0)
+    return raised
+
+
+def _swing_foot_unfolded(
+    positions: FloatArray,
+    rotations: FloatArray,
+    contact: BoolArray,
+    hip: FloatArray,
+    shortest: float,
+    sole_corners: FloatArray,
+    clearance: float,
+) -> FloatArray:
+    """A swing foot's positions kept at least ``shortest`` from its hip target (moved away from
+    it along the hip -> foot line), its lowest sole corner then ``clearance`` above the ground.
+
+    A performer's high knee lift folds the leg beyond a robot knee's range (H1: 2.05 rad, a
+    hip-ankle distance of 0.41 m; LAFAN1 asks for 0.29 m): the swing position is hard, so the IK
+    would drop the pelvis to reach it.
+    """
+    out = positions.copy()
+    swing = np.flatnonzero(~contact)
+    leg = positions[swing] - hip[swing]
+    length = np.linalg.norm(leg, axis=1)
+    short = length < shortest
+    if not short.any():
+        return out
+    frames = swing[short]
+    out[frames] = hip[frames] + leg[short] * (shortest / np.maximum(length[short], 1e-9))[:, None]
+    needed = clearance - lowest_corner_heights(out[frames], rotations[frames], sole_corners)
+    out[frames, 2] += np.maximum(needed, 0.0)
+    return out
 
 
 def _limit_leg_extension(

@@ -40,6 +40,8 @@ FloatArray = npt.NDArray[np.float64]
 #: passes are ones the retargeting IK reaches only with hip yaw and ankle pitch at their stops,
 #: and level 1 fell back at 8-10 touch-downs; with 0.2 rad at none.
 NO_ANKLE_ROLL_STANCE_MARGIN = 0.2
+#: A leg's folded length is measured with its knee this far inside the upper limit [rad].
+KNEE_FOLD_MARGIN = 0.1
 
 
 def joint_configuration(model: KinematicModel, pose: Mapping[str, float]) -> FloatArray:
@@ -146,7 +148,47 @@ def measure_body_dimensions(
         leg_planes={
             foot: plane for foot in FEET if (plane := _leg_plane(model, frames[foot])) is not None
         },
+        folded_leg_length=_folded_leg_length(model, q, frames),
     )
+
+
+def _folded_leg_length(
+    model: KinematicModel, q: FloatArray, frames: Mapping[str, str]
+) -> float | None:
+    """Shorter hip-to-ankle distance [m] of the two legs with the knee (the second joint up from
+    the foot whose world axis is within ~25° of y, after ``update_placements`` at ``q``)
+    ``KNEE_FOLD_MARGIN`` inside its upper limit, the other joints as in ``q``; None when a leg has
+    fewer than two such joints."""
+    first_actuated = 2 if model.floating_base else 1
+    names = model.joint_names
+    folded = np.array(q, dtype=float)
+    for foot in FEET:
+        joint = int(model.model.frames[model.frame_id(frames[foot])].parentJoint)
+        pitches = []
+        while joint >= first_actuated:
+            name = model.model.names[joint]
+            axis = _joint_axis_world(model, joint)
+            if axis is not None and abs(float(axis[1])) > 0.9 and name in names:
+                pitches.append(names.index(name))
+            joint = int(model.model.parents[joint])
+        if len(pitches) < 2:
+            model.update_placements(q)
+            return None
+        knee = pitches[1]
+        low, high = float(model.limits.lower[knee]), float(model.limits.upper[knee])
+        folded[model.joint_q_index[knee]] = max(low, high - KNEE_FOLD_MARGIN)
+    model.update_placements(folded)
+    lengths = [
+        float(
+            np.linalg.norm(
+                model.frame_pose(model.frame_id(frames[foot])).translation
+                - model.frame_pose(model.frame_id(frames[hip])).translation
+            )
+        )
+        for foot, hip in ((LEFT_FOOT, LEFT_HIP), (RIGHT_FOOT, RIGHT_HIP))
+    ]
+    model.update_placements(q)
+    return min(lengths)
 
 
 def _leg_plane(model: KinematicModel, foot_frame: str) -> LegPlane | None:
