@@ -4,8 +4,9 @@ Positions (``s`` = leg scale, ``a`` = arm scale, robot rest poses from ``robot.r
 
 - hip centre (mid-point of the hips): horizontal ``s * x_performer``; height
   ``ankle_height + s * (z_performer - z_ankle_ground)``: heights above the performer's ankle level
-  scale like the legs. It is lowered where a leg would otherwise be stretched beyond
-  ``max_leg_extension`` of the robot's leg;
+  scale like the legs. For legs without an ankle roll it is moved onto the planes their standing
+  feet must lie on (``_shift_onto_leg_planes``); it is lowered where a leg would otherwise be
+  stretched beyond ``max_leg_extension`` of the robot's leg;
 - pelvis, torso, head: the hip centre plus the robot's rest offset from its own hip centre, turned
   by the performer's pelvis (pelvis) or torso (torso, head) orientation;
 - feet: horizontal ``s * x_ankle`` plus a lateral correction (in the pelvis heading) that puts the
@@ -23,7 +24,9 @@ and orientation stay consistent. Hand orientations are smoothed over ``hand_smoo
 Feet: contacts are detected (``contacts.detect_foot_contacts``), drifting contacts are split into
 small steps (``contacts.split_drifting_contacts``), each contact gets a lock (``feet.contact_locks``),
 a landing foot's lock gives way where the robot could not stand on both feet as the performer does
-(``stance.reachable_locks``), then ``feet.foot_track`` holds each contact at its lock and keeps the
+(``stance.reachable_locks``), the pelvis yaw is kept within the hip yaw ranges of the standing feet
+(``_pelvis_turn``), then ``feet.foot_track`` holds each contact at its lock, keeps a swing foot of a
+leg without an ankle roll turned only as far as its hip yaw and roll can (``_swing_reach``) and the
 swing foot's sole clear of the ground (lifts off and lands vertically).
 """
 
@@ -53,7 +56,14 @@ from retarget.mapping.contacts import (
     moving_average,
     split_drifting_contacts,
 )
-from retarget.mapping.feet import contact_locks, foot_track, sole_corners_of, yaw_rotations
+from retarget.mapping.feet import (
+    SwingReach,
+    contact_locks,
+    foot_track,
+    lowest_corner_heights,
+    sole_corners_of,
+    yaw_rotations,
+)
 from retarget.mapping.rotations import (
     exp_rotations,
     log_rotations,
@@ -71,6 +81,11 @@ _SIDES = {
     body.LEFT_FOOT: (body.LEFT_HIP, LEFT_TOE, 1.0),
     body.RIGHT_FOOT: (body.RIGHT_HIP, RIGHT_TOE, -1.0),
 }
+
+
+#: Damping of the least-squares hip-centre move onto two legs' planes [-] (``_shift_onto_leg_planes``):
+#: small against the unit normals, so one plane is met to 0.1 %.
+LEG_PLANE_DAMPING = 1e-3
 
 
 @dataclass(frozen=True)
@@ -98,6 +113,18 @@ class MappingSettings:
         pelvis_yaw_from_feet: the pelvis target's yaw is kept within the hip yaw ranges of the
             legs whose feet are on the ground (``RobotBodyDimensions.leg_yaw_ranges``).
         pelvis_yaw_smoothing_time: moving average of that pelvis turn [s].
+        pelvis_on_leg_planes: the hip centre above standing feet is moved onto the planes that
+            legs without an ankle roll reach flat feet on (``RobotBodyDimensions.leg_planes``,
+            ``_shift_onto_leg_planes``).
+        leg_plane_smoothing_time: moving average of that move [s] (a contact beginning or ending
+            changes it at once; measured on H1, 0.1 s against none: LAFAN1 91 -> 17 level-1
+            fallbacks, CMU 131_01 time dilation 1.48 -> 1.22).
+        swing_within_leg_range: a swing foot's orientation target is kept within the yaw and
+            roll a leg without an ankle roll can take below the pelvis target
+            (``RobotBodyDimensions.leg_planes``, ``_swing_reach``).
+        keep_legs_foldable: no leg is asked to be shorter than the robot's knee range folds it
+            (``RobotBodyDimensions.folded_leg_length``): the hip centre is raised above standing
+            feet, swing feet are moved away from their hips.
         foot_yaw_margin: feet on the ground together keep their relative yaw this far inside the
             range the robot's hip yaw joints allow (``RobotBodyDimensions.foot_yaw_range``) [rad].
         max_arm_correction: largest rest-arm correction [rad] (0: none).
@@ -116,6 +143,10 @@ class MappingSettings:
     reachable_stances: bool = True
     pelvis_yaw_from_feet: bool = True
     pelvis_yaw_smoothing_time: float = 0.2
+    pelvis_on_leg_planes: bool = True
+    leg_plane_smoothing_time: float = 0.1
+    swing_within_leg_range: bool = True
+    keep_legs_foldable: bool = True
     foot_yaw_margin: float = float(np.radians(10.0))
     max_arm_correction: float = float(np.radians(30.0))
     hand_smoothing_time: float = 0.0
@@ -248,6 +279,14 @@ def targets_from_calibration(
         free[:, 2] = robot.ankle_height[foot] + leg_scale * (ankle[:, 2] - ankle_ground)
         free_targets[foot] = (free, rotations[foot] @ rest_rotation)
     locks = _reachable_locks(free_targets, contacts, robot, settings)
+    if settings.pelvis_yaw_from_feet and robot.leg_yaw_ranges:
+        rotations = dict(rotations)
+        standing = {
+            foot: _lock_rotations(contacts[foot], yaws, _rest(robot, foot)[1])
+            for foot, (_, yaws) in locks.items()
+        }
+        turn = _pelvis_turn(rotations[body.PELVIS], standing, contacts, robot, settings, motion)
+        rotations[body.PELVIS] = yaw_rotations(turn) @ rotations[body.PELVIS]
     for foot, (free, free_rotation) in free_targets.items():
         _, rest_rotation = _rest(robot, foot)
         ankle_height = robot.ankle_height[foot]
@@ -265,19 +304,50 @@ def targets_from_calibration(
             clearance=settings.swing_clearance,
             locks=locks.get(foot),
             swing_clearance=settings.swing_lift_clearance,
+            within_reach=_swing_reach(rotations[body.PELVIS], robot, foot, settings),
         )
         positions[foot] = track.positions
         target_rotations[foot] = track.rotations
 
-    if settings.pelvis_yaw_from_feet and robot.leg_yaw_ranges:
-        rotations = dict(rotations)
-        rotations[body.PELVIS] = _pelvis_within_leg_yaw(
-            rotations[body.PELVIS], target_rotations, contacts, robot, settings, motion
-        )
     centre = _hip_centre_targets(motion, robot, leg_scale, float(np.mean(ankle_grounds)))
+    if settings.pelvis_on_leg_planes and robot.leg_planes:
+        shift = _shift_onto_leg_planes(
+            centre,
+            rotations[body.PELVIS],
+            positions,
+            target_rotations,
+            contacts,
+            robot,
+            rest_centre,
+        )
+        width = max(1, int(round(settings.leg_plane_smoothing_time / motion.frame_period)) | 1)
+        centre = centre + moving_average(shift, width)
+    if settings.keep_legs_foldable and robot.folded_leg_length is not None:
+        centre = _raise_over_folded_legs(
+            centre, rotations[body.PELVIS], rest_hip, rest_centre, positions, contacts, robot
+        )
     centre = _limit_leg_extension(
         centre, rotations[body.PELVIS], rest_hip, rest_centre, positions, robot, settings
     )
+    if settings.keep_legs_foldable and robot.folded_leg_length is not None:
+        for foot, (hip, _, _) in _SIDES.items():
+            if foot not in positions:
+                continue
+            _, rest_rotation = _rest(robot, foot)
+            positions[foot] = _swing_foot_unfolded(
+                positions[foot],
+                target_rotations[foot],
+                contacts[foot],
+                centre + _rotate(rotations[body.PELVIS], rest_hip[hip] - rest_centre),
+                robot.folded_leg_length,
+                sole_corners_of(
+                    robot.sole_corners.get(foot),
+                    rest_rotation,
+                    robot.ankle_height[foot],
+                    robot.foot_length,
+                ),
+                settings.swing_clearance,
+            )
 
     for name, carrier in (
         (body.PELVIS, body.PELVIS),
@@ -352,7 +422,79 @@ def _reachable_locks(
     }
 
 
-def _pelvis_within_leg_yaw(
+def _lock_rotations(contact: BoolArray, yaws: FloatArray, rest_rotation: FloatArray) -> FloatArray:
+    """(N, 3, 3) a foot's locked orientation on its contact frames (the rest orientation elsewhere)."""
+    out = np.array(np.broadcast_to(rest_rotation, (contact.size, 3, 3)))
+    runs = np.array(intervals(contact), dtype=np.int64).reshape(-1, 2)
+    in_contact = np.flatnonzero(contact)
+    if in_contact.size:
+        run_of = np.searchsorted(runs[:, 0], in_contact, side="right") - 1
+        out[in_contact] = yaw_rotations(np.asarray(yaws, dtype=float)[run_of]) @ rest_rotation
+    return out
+
+
+def _swing_reach(
+    pelvis: FloatArray, robot: RobotBodyDimensions, foot: str, settings: MappingSettings
+) -> SwingReach | None:
+    """The swing orientations of ``foot`` its leg can take below the pelvis (``feet.SwingReach``),
+    for a leg without an ankle roll (``RobotBodyDimensions.leg_planes``); None for other legs.
+
+    Relative to the pelvis such a leg (H1: hip yaw, hip roll, hip and knee and ankle pitch) turns
+    its foot by ``Rz(ψ) Rx(φ) Ry(θ)``: ψ within its ``leg_yaw_ranges``, φ within the plane's
+    ``roll_range`` (half the foot yaw margin inside both), θ free. The performer's swing foot is
+    decomposed so and ψ and φ clipped; an orientation beyond them is a soft target the robot
+    tracks only by turning and tipping its pelvis (measured on H1, LAFAN1: swing feet 1-2 rad off
+    their targets pitched the pelvis by 0.6 rad and level 1 fell back).
+    """
+    plane = robot.leg_planes.get(foot)
+    if not settings.swing_within_leg_range or plane is None:
+        return None
+    yaw_range, roll_range = robot.leg_yaw_ranges.get(foot), plane.roll_range
+    margin = 0.5 * settings.foot_yaw_margin
+
+    def inside(bounds: tuple[float, float] | None) -> tuple[float, float]:
+        if bounds is None:
+            return -np.inf, np.inf
+        low, high = bounds
+        shrink = min(margin, 0.25 * (high - low))
+        return low + shrink, high - shrink
+
+    (yaw_low, yaw_high), (roll_low, roll_high) = inside(yaw_range), inside(roll_range)
+    rest_rotation = _rest(robot, foot)[1]
+
+    def within_reach(rotations: FloatArray, frames: npt.NDArray[np.int64]) -> FloatArray:
+        frame = pelvis[frames]
+        relative = transposed(frame) @ rotations @ rest_rotation.T  # Rz(ψ) Rx(φ) Ry(θ)
+        roll = np.arcsin(np.clip(relative[:, 2, 1], -1.0, 1.0))
+        yaw = np.arctan2(-relative[:, 0, 1], relative[:, 1, 1])
+        pitch = np.arctan2(-relative[:, 2, 0], relative[:, 2, 2])
+        clipped_yaw = np.clip(yaw, yaw_low, yaw_high)
+        clipped_roll = np.clip(roll, roll_low, roll_high)
+        if np.array_equal(clipped_yaw, yaw) and np.array_equal(clipped_roll, roll):
+            return rotations
+        turn = _zxy_rotations(clipped_yaw, clipped_roll, pitch)
+        return np.asarray(frame @ turn @ rest_rotation)
+
+    return within_reach
+
+
+def _zxy_rotations(yaw: FloatArray, roll: FloatArray, pitch: FloatArray) -> FloatArray:
+    """(N, 3, 3) ``Rz(yaw) Rx(roll) Ry(pitch)`` [rad]."""
+    cz, sz, cx, sx, cy, sy = (f(a) for a in (yaw, roll, pitch) for f in (np.cos, np.sin))
+    out = np.empty(yaw.shape + (3, 3))
+    out[:, 0, 0] = cz * cy - sz * sx * sy
+    out[:, 0, 1] = -sz * cx
+    out[:, 0, 2] = cz * sy + sz * sx * cy
+    out[:, 1, 0] = sz * cy + cz * sx * sy
+    out[:, 1, 1] = cz * cx
+    out[:, 1, 2] = sz * sy - cz * sx * cy
+    out[:, 2, 0] = -cx * sy
+    out[:, 2, 1] = sx
+    out[:, 2, 2] = cx * cy
+    return out
+
+
+def _pelvis_turn(
     pelvis: FloatArray,
     feet: dict[str, FloatArray],
     contacts: dict[str, BoolArray],
@@ -360,11 +502,15 @@ def _pelvis_within_leg_yaw(
     settings: MappingSettings,
     motion: Motion,
 ) -> FloatArray:
-    """The performer's pelvis turned (about +Z) into the yaw its standing feet let the robot's take.
+    """(N,) turn [rad] about +Z of the performer's pelvis into the yaw its standing feet let the
+    robot's take.
 
-    On every frame the pelvis yaw is kept within each grounded foot's lock yaw minus that leg's
-    hip yaw range (half the foot yaw margin inside it); the turn is smoothed over
-    ``pelvis_yaw_smoothing_time`` (contacts begin and end at once, the turn may not).
+    On every frame the pelvis yaw is kept within each grounded foot's lock yaw (``feet``: (N, 3,
+    3) orientations, read on the contact frames) minus that leg's hip yaw range (half the foot yaw
+    margin inside it); the turn is unwrapped (a performer turning on a standing foot past 180°
+    from it, a pirouette, flips the nearest end of the range: a 2π jump of the wrapped turn, which
+    the average would cancel) and smoothed over ``pelvis_yaw_smoothing_time`` (contacts begin and
+    end at once, the turn may not).
     """
     yaw = np.arctan2(pelvis[:, 1, 0], pelvis[:, 0, 0])
     low = np.full(yaw.shape, -np.inf)
@@ -384,9 +530,60 @@ def _pelvis_within_leg_yaw(
     empty = low > high
     low[empty] = high[empty] = 0.5 * (low[empty] + high[empty])
     turn = np.clip(yaw, low, high) - yaw
+    turn = np.unwrap(turn)
     width = max(1, int(round(settings.pelvis_yaw_smoothing_time / motion.frame_period)) | 1)
-    turn = moving_average(turn, width)
-    return np.asarray(yaw_rotations(turn) @ pelvis)
+    return np.asarray(moving_average(turn, width))
+
+
+def _shift_onto_leg_planes(
+    centre: FloatArray,
+    pelvis: FloatArray,
+    foot_positions: dict[str, FloatArray],
+    foot_rotations: dict[str, FloatArray],
+    contacts: dict[str, BoolArray],
+    robot: RobotBodyDimensions,
+    rest_centre: FloatArray,
+) -> FloatArray:
+    """(N, 3) move [m] of the hip centre (least squares) that puts every standing foot on its
+    leg's plane.
+
+    A leg without an ankle roll (``RobotBodyDimensions.leg_planes``) reaches a flat foot only on
+    one plane below the pelvis: with the pelvis turned by ``P`` (the performer's, ``pelvis``) and
+    the foot by ``F``, the hip yaw ψ and roll φ are those of ``Pᵀ F = Rz(ψ) Rx(φ) Ry(θ)``, and the
+    foot must be ``offset`` from the roll joint along ``P Rz(ψ) Rx(φ) pitch_axis``. The performer's
+    pelvis is not there in general (a person sways over a standing foot, an ankle roll takes the
+    difference); the robot would have to roll its pelvis instead, by as much as 0.3 rad (measured
+    on H1, LAFAN1: the pelvis 0.1-0.3 m off its target, level 1 falling back). Each frame's centre
+    moves by the smallest ``Δ`` with ``n · Δ = residual`` for each standing foot's plane normal
+    ``n`` (damped for two nearly parallel planes, whose residuals the double-support stance check
+    already made consistent for a level pelvis).
+    """
+    count = centre.shape[0]
+    normals = np.zeros((count, 2, 3))
+    residuals = np.zeros((count, 2))
+    for row, (foot, plane) in enumerate(robot.leg_planes.items()):
+        down = np.flatnonzero(contacts[foot])
+        if down.size == 0 or foot not in foot_positions:
+            continue
+        turn = pelvis[down]
+        rest_foot = _rest(robot, foot)[1]
+        relative = transposed(turn) @ foot_rotations[foot][down] @ rest_foot.T
+        yaw = np.arctan2(-relative[:, 0, 1], relative[:, 1, 1])
+        roll = np.arcsin(np.clip(relative[:, 2, 1], -1.0, 1.0))
+        hip_yaw = yaw_rotations(yaw)
+        c, s = np.cos(roll), np.sin(roll)
+        hip_roll = np.zeros((down.size, 3, 3))
+        hip_roll[:, 0, 0] = 1.0
+        hip_roll[:, 1, 1], hip_roll[:, 1, 2], hip_roll[:, 2, 1], hip_roll[:, 2, 2] = c, -s, s, c
+        yaw_joint = centre[down] + _rotate(turn, plane.yaw_origin - rest_centre)
+        roll_joint = yaw_joint + _rotate(turn @ hip_yaw, plane.roll_origin - plane.yaw_origin)
+        normal = np.einsum("nij,j->ni", turn @ hip_yaw @ hip_roll, plane.pitch_axis)
+        gap = foot_positions[foot][down] - roll_joint
+        normals[down, row] = normal
+        residuals[down, row] = np.einsum("ni,ni->n", normal, gap) - plane.offset
+    gram = normals @ np.transpose(normals, (0, 2, 1)) + LEG_PLANE_DAMPING * np.eye(2)
+    weights = np.linalg.solve(gram, residuals[:, :, None])[:, :, 0]
+    return np.asarray(np.einsum("nki,nk->ni", normals, weights))
 
 
 def _hip_centre_targets(
@@ -400,6 +597,64 @@ def _hip_centre_targets(
     target = leg_scale * centre
     target[:, 2] = ankle_height + leg_scale * (centre[:, 2] - ankle_ground)
     return target
+
+
+def _raise_over_folded_legs(
+    centre: FloatArray,
+    pelvis_rotations: FloatArray,
+    rest_hip: dict[str, FloatArray],
+    rest_centre: FloatArray,
+    foot_positions: dict[str, FloatArray],
+    contacts: dict[str, BoolArray],
+    robot: RobotBodyDimensions,
+) -> FloatArray:
+    """The hip centre raised where a standing foot's leg would be folded beyond its knee's range
+    (shorter than ``RobotBodyDimensions.folded_leg_length``): a deep crouch (LAFAN1 on H1, whose
+    knees stop at 2.05 rad: the pelvis target 0.6 m high, level 1 falling back)."""
+    assert robot.folded_leg_length is not None
+    shortest = robot.folded_leg_length
+    lift = np.zeros(centre.shape[0])
+    for foot, (hip, _, _) in _SIDES.items():
+        if foot not in foot_positions:
+            continue
+        down = contacts[foot]
+        leg = centre + _rotate(pelvis_rotations, rest_hip[hip] - rest_centre) - foot_positions[foot]
+        horizontal = np.linalg.norm(leg[:, :2], axis=1)
+        needed = np.sqrt(np.maximum(shortest**2 - horizontal**2, 0.0))
+        lift = np.where(down, np.maximum(lift, needed - leg[:, 2]), lift)
+    raised = centre.copy()
+    raised[:, 2] += np.maximum(lift, 0.0)
+    return raised
+
+
+def _swing_foot_unfolded(
+    positions: FloatArray,
+    rotations: FloatArray,
+    contact: BoolArray,
+    hip: FloatArray,
+    shortest: float,
+    sole_corners: FloatArray,
+    clearance: float,
+) -> FloatArray:
+    """A swing foot's positions kept at least ``shortest`` from its hip target (moved away from
+    it along the hip -> foot line), its lowest sole corner then ``clearance`` above the ground.
+
+    A performer's high knee lift folds the leg beyond a robot knee's range (H1: 2.05 rad, a
+    hip-ankle distance of 0.41 m; LAFAN1 asks for 0.29 m): the swing position is hard, so the IK
+    would drop the pelvis to reach it.
+    """
+    out = positions.copy()
+    swing = np.flatnonzero(~contact)
+    leg = positions[swing] - hip[swing]
+    length = np.linalg.norm(leg, axis=1)
+    short = length < shortest
+    if not short.any():
+        return out
+    frames = swing[short]
+    out[frames] = hip[frames] + leg[short] * (shortest / np.maximum(length[short], 1e-9))[:, None]
+    needed = clearance - lowest_corner_heights(out[frames], rotations[frames], sole_corners)
+    out[frames, 2] += np.maximum(needed, 0.0)
+    return out
 
 
 def _limit_leg_extension(

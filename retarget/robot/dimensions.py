@@ -26,6 +26,7 @@ from retarget.body import (
     RIGHT_HAND,
     RIGHT_HIP,
     RIGHT_SHOULDER,
+    LegPlane,
     RobotBodyDimensions,
 )
 from retarget.ik.model import KinematicModel
@@ -39,6 +40,8 @@ FloatArray = npt.NDArray[np.float64]
 #: passes are ones the retargeting IK reaches only with hip yaw and ankle pitch at their stops,
 #: and level 1 fell back at 8-10 touch-downs; with 0.2 rad at none.
 NO_ANKLE_ROLL_STANCE_MARGIN = 0.2
+#: A leg's folded length is measured with its knee this far inside the upper limit [rad].
+KNEE_FOLD_MARGIN = 0.1
 
 
 def joint_configuration(model: KinematicModel, pose: Mapping[str, float]) -> FloatArray:
@@ -142,6 +145,90 @@ def measure_body_dimensions(
             foot: r for foot in FEET if (r := _leg_yaw_range(model, frames[foot])) is not None
         },
         stance_check=_stance_check(model, q, frames) if model.floating_base else None,
+        leg_planes={
+            foot: plane for foot in FEET if (plane := _leg_plane(model, frames[foot])) is not None
+        },
+        folded_leg_length=_folded_leg_length(model, q, frames),
+    )
+
+
+def _folded_leg_length(
+    model: KinematicModel, q: FloatArray, frames: Mapping[str, str]
+) -> float | None:
+    """Shorter hip-to-ankle distance [m] of the two legs with the knee (the second joint up from
+    the foot whose world axis is within ~25° of y, after ``update_placements`` at ``q``)
+    ``KNEE_FOLD_MARGIN`` inside its upper limit, the other joints as in ``q``; None when a leg has
+    fewer than two such joints."""
+    first_actuated = 2 if model.floating_base else 1
+    names = model.joint_names
+    folded = np.array(q, dtype=float)
+    for foot in FEET:
+        joint = int(model.model.frames[model.frame_id(frames[foot])].parentJoint)
+        pitches = []
+        while joint >= first_actuated:
+            name = model.model.names[joint]
+            axis = _joint_axis_world(model, joint)
+            if axis is not None and abs(float(axis[1])) > 0.9 and name in names:
+                pitches.append(names.index(name))
+            joint = int(model.model.parents[joint])
+        if len(pitches) < 2:
+            model.update_placements(q)
+            return None
+        knee = pitches[1]
+        low, high = float(model.limits.lower[knee]), float(model.limits.upper[knee])
+        folded[model.joint_q_index[knee]] = max(low, high - KNEE_FOLD_MARGIN)
+    model.update_placements(folded)
+    lengths = [
+        float(
+            np.linalg.norm(
+                model.frame_pose(model.frame_id(frames[foot])).translation
+                - model.frame_pose(model.frame_id(frames[hip])).translation
+            )
+        )
+        for foot, hip in ((LEFT_FOOT, LEFT_HIP), (RIGHT_FOOT, RIGHT_HIP))
+    ]
+    model.update_placements(q)
+    return min(lengths)
+
+
+def _leg_plane(model: KinematicModel, foot_frame: str) -> LegPlane | None:
+    """The ``LegPlane`` of a foot's leg (after ``update_placements`` at the reference pose, robot
+    facing +X), or None when the leg is not built so: from the foot up, parallel pitch joints
+    (axis within 0.1° of the world y), then one forward-axis joint (x), then one vertical (z),
+    then no other actuated joint."""
+    fid = model.frame_id(foot_frame)
+    joint = int(model.model.frames[fid].parentJoint)
+    first_actuated = 2 if model.floating_base else 1
+    names = model.joint_names
+    axes: list[tuple[FloatArray, FloatArray, int]] = []  # world axis, world origin, joint index
+    while joint >= first_actuated:
+        name = model.model.names[joint]
+        if name in names:
+            direction = _joint_axis_world(model, joint)
+            if direction is None:
+                return None
+            origin = np.array(model.data.oMi[joint].translation, dtype=float)
+            axes.append((direction, origin, names.index(name)))
+        joint = int(model.model.parents[joint])
+    aligned = [
+        int(np.argmax(np.abs(a))) if np.max(np.abs(a)) > 1.0 - 1e-6 else -1 for a, _, _ in axes
+    ]
+    pitches = len(aligned) - 2
+    if pitches < 1 or aligned != [1] * pitches + [0, 2]:
+        return None
+    pitch_axis = axes[0][0] / np.linalg.norm(axes[0][0])
+    (roll_axis, roll_origin, roll), (_, yaw_origin, _) = axes[-2], axes[-1]
+    ends = sorted(
+        float(np.sign(roll_axis[0]))
+        * np.array([model.limits.lower[roll], model.limits.upper[roll]])
+    )
+    foot = np.array(model.frame_pose(fid).translation, dtype=float)
+    return LegPlane(
+        yaw_origin=yaw_origin,
+        roll_origin=roll_origin,
+        pitch_axis=pitch_axis,
+        offset=float(pitch_axis @ (foot - roll_origin)),
+        roll_range=(float(ends[0]), float(ends[1])),
     )
 
 
