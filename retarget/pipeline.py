@@ -153,6 +153,8 @@ def solver_settings(
         corrective_converged_step=2e-3,
         midpoint_correction=True,
         soft_correction=False,
+        # a step that leaves level 1 > 0.1 mm off (corrections not converging) counts as a fallback
+        level1_miss=1e-4,
         feedback="epsilon",
         max_joint_step=MAX_JOINT_STEP,
         regularization=JOINT_REGULARIZATION,

@@ -105,6 +105,9 @@ class SolverSettings:
             an unreachable level-1 target is reported as a fallback instead of stalling the motion.
         corrective_headroom: fraction of every velocity limit kept free by the main step for the
             corrective solve (the main QP uses ``(1 − h) q̇±``; the whole step stays within ``q̇±``).
+        level1_miss: a step whose corrective solves end without converging while level 1 is still
+            further than this from its targets [m or rad] is flagged ``fallback`` too (None: only
+            steps whose main QP fell back).
     """
 
     method: Method = "decoupled"
@@ -132,6 +135,7 @@ class SolverSettings:
     soft_correction: bool = False
     feedback: Literal["T", "epsilon"] = "T"
     max_joint_step: float | None = None
+    level1_miss: float | None = None
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -188,7 +192,8 @@ class StepResult:
         step_duration_qp: ``T`` chosen by the QP (or the fixed ``T``) [s].
         step_duration: duration actually given to the step, ``n T_s`` (or ``T``) [s].
         ticks: ``n`` (1 when there is no control period).
-        fallback: level 1 was infeasible and its slack fallback was used.
+        fallback: level 1 was infeasible and its slack fallback was used, or (with
+            ``level1_miss``) the corrective solves left it unmet.
         errors: task error norms at the *start* of the step (vs the sample-``k`` targets)
             [m or rad].
         solve_time: wall time of the QP solves [s].
@@ -282,6 +287,8 @@ class PrioritizedIK:
             isinstance(c, FramePointHeightDamper) and c.geometric for c in self.inequalities
         )
         self._end_level_exact = False
+        #: largest level-1 error the last corrective solve started from [m or rad]
+        self._level1_error = 0.0
         #: configuration at which the last corrective solve evaluated level 1 (see _compose)
         self._corrected_at = model.neutral_configuration()
         self._v_index = model.joint_v_index
@@ -356,9 +363,10 @@ class PrioritizedIK:
         if method == "decoupled" and self.settings.corrective_solve and self.level1:
             extend = self.settings.corrective_extends_time and self.settings.control_period is None
             self._end_level = None
+            converged = False
             for _ in range(self.settings.corrective_iterations):
                 correction = self.correct(q, applied, None if extend else duration)
-                if correction is None:
+                if correction is None:  # level 1 met, or no correction fits within the bounds
                     break
                 self._end_level_exact = False  # a correction followed the last evaluation
                 applied = self._compose(q, correction)
@@ -366,7 +374,13 @@ class PrioritizedIK:
                 # Newton converges quadratically: after a correction this small the remainder is
                 # far below the tolerance, and checking it would cost another FK pass
                 if float(np.abs(correction).max()) < self.settings.corrective_converged_step:
+                    converged = True
                     break
+            miss = self.settings.level1_miss
+            if miss is not None and not converged and self._level1_error > miss:
+                # the corrections did not converge (an extreme move: the linearised step found
+                # level 1 reachable, the robot cannot reach it): reported like a fallback
+                fallback = True
             if self.settings.soft_correction and self.level2:
                 # one more Newton step with the soft tasks in the cost (level 1 stays exact)
                 correction = self.correct(
@@ -830,6 +844,7 @@ class PrioritizedIK:
         assert l1.error is not None
         # the last step-end evaluation, for the midpoint (exact: no correction follows it)
         self._end_level = l1 if fraction == 1.0 else None
+        self._level1_error = float(np.abs(l1.error).max()) if l1.error.size else 0.0
         self._end_level_exact = True
         if not include_soft and float(np.abs(l1.error).max()) < s.corrective_tolerance:
             return None

@@ -222,3 +222,31 @@ def test_level1_beyond_the_trust_region_is_met_not_dropped(make_arm) -> None:
     res = PrioritizedIK(model, [task], settings=settings).step(np.array([0.0]))
     assert not res.fallback
     assert res.increment[0] > 0.38  # past the 0.25 rad trust region, on the target's way
+
+
+def test_corrections_that_cannot_converge_are_reported(make_arm) -> None:
+    """A target the linearised step reaches but the arm cannot (just beyond its length) is flagged."""
+    from retarget.ik.tasks import PositionTask
+
+    model = make_arm([0.5, 0.5], velocity=10.0)
+    q = np.array([0.3, 0.6])
+    task = PositionTask("tip", model, "tip", mask=(True, True, False))
+    model.update(q)
+    here = model.frame_pose(task.frame_id).translation.copy()
+    beyond = here / np.linalg.norm(here) * 1.02  # 2 cm past full extension
+    task.set_target(here, beyond)
+    flags = {}
+    for miss in (None, 1e-4):
+        settings = SolverSettings(
+            min_step_duration=0.01,
+            corrective_iterations=6,
+            corrective_extends_time=True,
+            corrective_converged_step=2e-3,
+            level1_miss=miss,
+        )
+        res = PrioritizedIK(model, [task], settings=settings).step(q)
+        model.update(model.integrate(q, res.increment))
+        left = float(np.linalg.norm(task.compute_error_to_next(model)))
+        assert left > 1e-3  # the arm cannot reach it
+        flags[miss] = res.fallback
+    assert flags == {None: False, 1e-4: True}
