@@ -238,7 +238,9 @@ def retarget_motion(
 
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    targets = compute_targets(motion, body_dimensions(robot))
+    targets = compute_targets(
+        motion, body_dimensions(robot), calibration_motion=whole_clip(motion, options)
+    )
     timings["targets"] = time.perf_counter() - t0
     if targets.frame_count < 2:
         raise ConfigurationError(f"{motion.source}: the clip needs at least 2 frames to retarget")
@@ -301,6 +303,30 @@ def retarget_motion(
         step_min_durations=problem.step_min_durations,
     )
     return RetargetResult(trajectory, targets, quality, report, timings)
+
+
+def whole_clip(motion: Any, options: RunOptions) -> Any:
+    """The whole file a part of a clip (``--start``/``--end``) was cut from, to calibrate on.
+
+    None when ``motion`` is the whole file, or the file cannot be read again (then the part is
+    calibrated on itself).
+    """
+    from retarget.errors import RetargetError
+    from retarget.mocap.motion import load_motion
+
+    start = int(getattr(motion, "start_frame", 0))
+    total = int(getattr(motion, "file_frame_count", 0))
+    if start == 0 and (total == 0 or motion.frame_count >= total):
+        return None
+    try:
+        return load_motion(
+            motion.source,
+            units=options.units,
+            up_axis=options.up_axis,
+            mapping_file=options.mapping_file,
+        )
+    except (RetargetError, OSError):
+        return None
 
 
 def _start_configuration(robot: Any, targets: BodyTargets) -> np.ndarray:

@@ -16,7 +16,7 @@ from peers_lib.problem import PeerProblem, PeerRun, start_configuration
 from peers_lib.report import write_results
 from retarget.mapping.targets import compute_targets
 from retarget.mocap.motion import load_motion
-from retarget.pipeline import RunOptions, retarget_motion
+from retarget.pipeline import RunOptions, retarget_motion, whole_clip
 from retarget.robot import Robot, body_dimensions, load_robot
 
 REPOSITORY: Final = Path(__file__).resolve().parents[2]
@@ -99,7 +99,10 @@ def run_clip(robot: Robot, clip: ClipSpec, methods: Sequence[str]) -> list[Bench
             result = retarget_motion(motion, robot, RunOptions(robot=robot.name, method=method))
             rows.append(ours_row(result, robot, clip.label, method))
         else:
-            targets = compute_targets(motion, body_dimensions(robot))
+            # the targets `retarget run` uses: a slice calibrated on its whole clip
+            targets = compute_targets(
+                motion, body_dimensions(robot), calibration_motion=whole_clip(motion, RunOptions())
+            )
             problem = PeerProblem(robot, targets, start_configuration(robot, targets))
             rows.append(peer_row(problem, peer_solver(method)(problem), clip.label))
         print(_progress_line(rows[-1]), file=sys.stderr)

@@ -81,6 +81,7 @@ class Calibration:
             at the reference frame, in the torso frame.
         foot_reference_frames: foot -> frame its orientation offset was measured at (the
             reference frame unless that foot was off the ground there).
+        performer_half_width: half the horizontal hip-to-hip distance at the reference frame [m].
     """
 
     reference_frame: int
@@ -92,6 +93,7 @@ class Calibration:
     arm_corrections: dict[str, FloatArray]
     arm_reference_directions: dict[str, FloatArray]
     foot_reference_frames: dict[str, int] = field(default_factory=dict)
+    performer_half_width: float = 0.0
 
 
 def _normalised(vectors: FloatArray) -> FloatArray:
@@ -309,6 +311,14 @@ def calibrate(
         arm_corrections=corrections,
         arm_reference_directions=directions,
         foot_reference_frames=foot_frames,
+        performer_half_width=0.5
+        * float(
+            np.linalg.norm(
+                (motion.positions(body.LEFT_HIP)[frame] - motion.positions(body.RIGHT_HIP)[frame])[
+                    :2
+                ]
+            )
+        ),
     )
 
 

@@ -168,7 +168,11 @@ def _rotate(rotations: FloatArray, vector: FloatArray) -> FloatArray:
 
 
 def compute_targets(
-    motion: Motion, robot: RobotBodyDimensions, *, settings: MappingSettings | None = None
+    motion: Motion,
+    robot: RobotBodyDimensions,
+    *,
+    settings: MappingSettings | None = None,
+    calibration_motion: Motion | None = None,
 ) -> BodyTargets:
     """Calibrated world pose targets of the robot's frames, one per source frame.
 
@@ -176,6 +180,10 @@ def compute_targets(
         motion: the performer's motion.
         robot: the robot's dimensions and rest frames.
         settings: mapping settings; defaults when None.
+        calibration_motion: the motion to calibrate on (None: ``motion``). A part of a clip is
+            calibrated on the whole clip, so that it maps exactly as the same frames of the whole
+            clip do: a part may hold no good standing frame (CMU 01_01's frames 0-600 have one, with
+            the torso leaning 8° away from the clip's best, which put JVRC-1's hands 30 mm off).
 
     Returns:
         Targets for every task body the robot maps, foot contacts, scales and the performer's
@@ -185,12 +193,13 @@ def compute_targets(
         ConfigurationError: the robot lacks a landmark the mapping needs.
     """
     settings = settings or MappingSettings()
+    source = motion if calibration_motion is None else calibration_motion
     calibration = calibrate(
-        motion,
+        source,
         robot,
         reference_frame=settings.reference_frame,
         max_arm_correction=settings.max_arm_correction,
-        foot_contacts=foot_contacts(motion, settings),
+        foot_contacts=foot_contacts(source, settings),
     )
     return targets_from_calibration(motion, robot, calibration, settings)
 
@@ -249,10 +258,7 @@ def targets_from_calibration(
     robot_half_width = 0.5 * float(
         np.linalg.norm((rest_hip[body.LEFT_HIP] - rest_hip[body.RIGHT_HIP])[:2])
     )
-    performer_hips = motion.positions(body.LEFT_HIP) - motion.positions(body.RIGHT_HIP)
-    performer_half_width = 0.5 * float(
-        np.linalg.norm(performer_hips[calibration.reference_frame, :2])
-    )
+    performer_half_width = calibration.performer_half_width
     lateral_correction = robot_half_width - leg_scale * performer_half_width
 
     positions: dict[str, FloatArray] = {}
