@@ -316,7 +316,8 @@ def whole_clip(motion: Any, options: RunOptions) -> Any:
 
     start = int(getattr(motion, "start_frame", 0))
     total = int(getattr(motion, "file_frame_count", 0))
-    if start == 0 and (total == 0 or motion.frame_count >= total):
+    skipped = int(getattr(motion, "leading_poses_skipped", 0))  # not motion: not part of a clip
+    if start == skipped and (total == 0 or start + motion.frame_count >= total):
         return None
     try:
         return load_motion(
@@ -389,6 +390,8 @@ def build_report(
         "method": options.method,
         "options": options.signature(),
         "frames_in": frames_in,
+        "first_frame": int(getattr(motion, "start_frame", 0)),
+        "leading_poses_skipped": int(getattr(motion, "leading_poses_skipped", 0)),
         "frames_out": trajectory.sample_count,
         "steps": trajectory.step_count,
         "frame_period_in": targets.frame_period,
@@ -447,9 +450,15 @@ def format_summary(report: dict[str, Any]) -> str:
             f" Soft tasks gave way in {len(give_way)} task(s); worst {name.split('.')[0]} "
             f"{worst_task['max'] * scale:.0f} {unit} at {at:.2f} s (report: soft_task_give_way)."
         )
+    skipped = report.get("leading_poses_skipped", 0)
+    skip_note = (
+        " (frame 0 skipped: the performer leaves it faster than a person moves: a calibration pose)"
+        if skipped == 1
+        else (f" (frames 0-{skipped - 1} skipped: calibration poses)" if skipped else "")
+    )
     return (
         f"{report['robot']} <- {Path(report['clip']).name}: {report['frames_in']} frames "
-        f"({report['duration_in']:.2f} s) -> {report['frames_out']} rows at "
+        f"({report['duration_in']:.2f} s){skip_note} -> {report['frames_out']} rows at "
         f"{report['control_period'] * 1e3:g} ms ({report['duration_out']:.2f} s, time dilation "
         f"{report['time_dilation']:.3f}, {report['slowed_steps']} steps slowed, up to "
         f"{report['max_step_dilation']:.2f}x). Worst errors: feet {worst(1, 'position')}, "

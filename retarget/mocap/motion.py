@@ -115,6 +115,8 @@ class Motion:
         file_frame_count: number of frames in the file.
         units_detected: False when ``units`` was given by the user.
         up_axis_detected: False when ``up_axis`` was given by the user.
+        leading_poses_skipped: frames skipped at the start of the file: poses the performer jumps
+            out of faster than a person moves (a calibration T-pose, CMU 01_01's frame 0).
     """
 
     source: Path
@@ -132,6 +134,7 @@ class Motion:
     file_frame_count: int = 0
     units_detected: bool = True
     up_axis_detected: bool = True
+    leading_poses_skipped: int = 0
     _index: dict[str, int] = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -321,6 +324,10 @@ def load_motion(
     positions, rotations = normalize.normalise_poses(
         poses.positions, poses.rotations, unit_scale, up_name
     )
+    skipped = _leading_poses(positions, clip.frame_period) if start is None else 0
+    if skipped:
+        positions, rotations = positions[skipped:], rotations[skipped:]
+        first += skipped
     return Motion(
         source=path,
         joint_names=names,
@@ -337,4 +344,28 @@ def load_motion(
         file_frame_count=clip.frame_count,
         units_detected=given_units is None,
         up_axis_detected=given_up is None,
+        leading_poses_skipped=skipped,
     )
+
+
+#: A joint moving faster than this between two frames is not a person moving [m/s] (the fastest
+#: joints of the shipped clips reach 10.4 m/s; CMU 01_01 jumps out of its T-pose at 85 m/s).
+MAX_JOINT_SPEED = 20.0
+#: Leading frames that may be skipped as poses the performer jumps out of.
+MAX_LEADING_POSES = 5
+
+
+def _leading_poses(positions: npt.NDArray[np.float64], frame_period: float) -> int:
+    """How many leading frames the performer leaves faster than ``MAX_JOINT_SPEED``.
+
+    Args:
+        positions: (N, J, 3) world joint positions [m].
+        frame_period: time between frames [s].
+    """
+    skipped = 0
+    while skipped < MAX_LEADING_POSES and positions.shape[0] - skipped > 2:
+        jump = np.linalg.norm(positions[skipped + 1] - positions[skipped], axis=1).max()
+        if jump <= MAX_JOINT_SPEED * frame_period:
+            break
+        skipped += 1
+    return skipped

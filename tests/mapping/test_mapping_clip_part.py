@@ -28,11 +28,15 @@ def test_a_part_is_calibrated_on_thewhole_clip() -> None:
     # the torso target is the performer's torso with the calibration's offset: the same frames,
     # the same targets when the calibration is the whole clip's
     assert np.allclose(
-        shared.rotations[body.TORSO], reference.rotations[body.TORSO][:600], atol=1e-9
+        shared.rotations[body.TORSO], reference.rotations[body.TORSO][: part.frame_count], atol=1e-9
     )
     # calibrated on itself, frames 0-600 use their only standing moment, the torso leaning ~9°
     cos = (
-        np.einsum("nij,nij->n", own.rotations[body.TORSO], reference.rotations[body.TORSO][:600])
+        np.einsum(
+            "nij,nij->n",
+            own.rotations[body.TORSO],
+            reference.rotations[body.TORSO][: part.frame_count],
+        )
         - 1
     ) / 2
     assert np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))).max() > 5.0

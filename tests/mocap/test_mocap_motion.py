@@ -151,3 +151,21 @@ def test_start_end_select_frames() -> None:
         load_motion(LAFAN1, start=5000)
     with pytest.raises(ConfigurationError, match="at least 2"):
         load_motion(LAFAN1, start=10, end=11)
+
+
+def test_a_leading_calibration_pose_is_skipped() -> None:
+    """CMU 01_01 starts with a T-pose the performer leaves at 85 m/s: not motion to follow."""
+    from retarget.mocap.motion import MAX_JOINT_SPEED
+
+    cmu = Path(__file__).resolve().parents[2] / "data" / "cmu" / "fairmotion" / "01_01.bvh"
+    motion = load_motion(cmu)
+    assert motion.leading_poses_skipped == 1
+    assert motion.start_frame == 1
+    assert motion.frame_count == motion.file_frame_count - 1
+    jump = np.linalg.norm(motion.world_positions[1] - motion.world_positions[0], axis=1).max()
+    assert jump < MAX_JOINT_SPEED * motion.frame_period
+    # an explicit start keeps what the user asked for
+    kept = load_motion(cmu, start=0, end=10)
+    assert kept.leading_poses_skipped == 0 and kept.start_frame == 0
+    walk = Path(__file__).resolve().parents[2] / "data" / "bandai_namco" / "dataset-2"
+    assert load_motion(walk / "dataset-2_walk_normal_001.bvh").leading_poses_skipped == 0
