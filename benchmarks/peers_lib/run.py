@@ -56,7 +56,9 @@ class ClipSpec:
 CLIPS: Final = (
     ClipSpec("lafan1", "data/lafan1/lafan1_clip_3945f__bvhtools_test2.bvh", 150, 450),
     ClipSpec("bandai_walk", "data/bandai_namco/dataset-1/dataset-1_walk_normal_001.bvh", 0, 195),
-    ClipSpec("cmu_01_01", "data/cmu/fairmotion/01_01.bvh", 0, 600),
+    # frames [1, 600): frame 0 is a T-pose the performer leaves at 85 m/s, which `retarget run`
+    # skips as a calibration pose (retarget.mocap.motion.MAX_JOINT_SPEED)
+    ClipSpec("cmu_01_01", "data/cmu/fairmotion/01_01.bvh", 1, 600),
 )
 
 
