@@ -118,7 +118,7 @@ def test_world_poses_of_the_real_skeleton_with_random_motion(
     rows = "\n".join(" ".join(repr(float(v)) for v in row) for row in mixed)
     path = tmp_path_factory.mktemp("random") / "random.bvh"
     path.write_text(f"{head}MOTION\nFrames: {frames}\nFrame Time: 0.0333333\n{rows}\n")
-    motion = load_motion(path, units="cm", up_axis="y")
+    motion = load_motion(path, units="cm", up_axis="y", start=0)  # random, not human: keep frame 0
     generated = GeneratedClip(
         tuple(
             GeneratedJoint(j.name, j.parent, tuple(j.offset), j.channels, j.is_end_site)
