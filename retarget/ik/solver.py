@@ -369,7 +369,7 @@ class PrioritizedIK:
                 if correction is None:  # level 1 met, or no correction fits within the bounds
                     break
                 self._end_level_exact = False  # a correction followed the last evaluation
-                applied = self._compose(q, correction)
+                applied = self._compose(q, self._corrected_at, correction)
                 qp_count += 1
                 # Newton converges quadratically: after a correction this small the remainder is
                 # far below the tolerance, and checking it would cost another FK pass
@@ -387,7 +387,7 @@ class PrioritizedIK:
                     q, applied, None if extend else duration, include_soft=True
                 )
                 if correction is not None:
-                    applied = self._compose(q, correction)
+                    applied = self._compose(q, self._corrected_at, correction)
                     qp_count += 1
             midpoint = None
             if extend and self.settings.midpoint_correction:
@@ -410,17 +410,18 @@ class PrioritizedIK:
         solve_time = time.perf_counter() - start
         return StepResult(applied, T, duration, ticks, fallback, errors, solve_time, qp_count)
 
-    def _compose(self, q: FloatArray, correction: FloatArray) -> FloatArray:
-        """The step's increment from ``q`` once ``correction`` is applied at the corrected point.
+    def _compose(self, q: FloatArray, at: FloatArray, correction: FloatArray) -> FloatArray:
+        """The increment from ``q`` once ``correction``, a tangent at ``at``, is applied there.
 
-        A correction is a tangent at the configuration the last :meth:`correct` evaluated,
-        ``q' = q ⊕ Δq``; the increment from ``q`` is ``(q' ⊕ δ) ⊖ q``. For the free-flyer this is not
+        A correction is a tangent at the configuration it was computed at (``q' = q ⊕ Δq``, the one
+        the last :meth:`correct` evaluated, or a predicted midpoint); the increment from ``q`` is
+        ``(q' ⊕ δ) ⊖ q``. For the free-flyer this is not
         ``Δq + δ``: the two differ by about ``½ |Δq_root| |δ|`` (a root turning 0.1 rad in a step
         and a 1 mrad correction leave ~0.05 mm at the feet), which made Newton converge only
         linearly and every step need a second correction to remove it.
         """
         model = self.model
-        return model.difference(q, model.integrate(self._corrected_at, correction))
+        return model.difference(q, model.integrate(at, correction))
 
     def _midpoint(self, q: FloatArray, start: _Level, applied: FloatArray) -> FloatArray:
         """Tangent from ``q`` to the step's midpoint with level 1 met at the half-way targets.
@@ -450,11 +451,8 @@ class PrioritizedIK:
             J = 0.5 * (start.J + end.J)
             correction = self._min_norm(J, e_mid, self._Qinv)
             if correction is not None:
-                # a tangent at the predicted midpoint q ⊕ Δq/2, composed there (see _compose)
-                model = self.model
-                midpoint = model.difference(
-                    q, model.integrate(model.integrate(q, half), correction)
-                )
+                # a tangent at the predicted midpoint q ⊕ Δq/2, composed there
+                midpoint = self._compose(q, self.model.integrate(q, half), correction)
                 lim = self.model.limits
                 theta = q[self._q_index] + midpoint[self._v_index]
                 if (
@@ -467,7 +465,7 @@ class PrioritizedIK:
                 ):
                     return midpoint
         delta = self.correct(q, half, None, fraction=0.5)
-        return half if delta is None else self._compose(q, delta)
+        return half if delta is None else self._compose(q, self._corrected_at, delta)
 
     def _clear_of_floor(self, q: FloatArray, tangent: FloatArray) -> bool:
         """Every level-1 sole-corner constraint holds at ``q ⊕ tangent`` (placements only)."""
