@@ -20,7 +20,7 @@ def _touch(path: Path) -> Path:
 def test_shipped_data_is_found_recursively_in_path_order() -> None:
     clips = find_clips(DATA)
     names = [c.name for c in clips]
-    assert len(names) == 10
+    assert len(names) == 19
     assert names == sorted(names)
     assert "cmu/fairmotion/01_01.bvh" in names
     assert all(c.reader is CLIP_READERS[".bvh"] for c in clips)

@@ -39,7 +39,7 @@ Frame Time: 0.5
 
 
 def test_every_shipped_clip_parses() -> None:
-    assert len(CLIPS) == 10
+    assert len(CLIPS) == 19  # every clip of ../shared/data/bvh (data/README.md)
     for path in CLIPS:
         clip = read_bvh(path)
         assert clip.frame_count >= 2, path
