@@ -259,7 +259,14 @@ def retarget_motion(
         sole_corners={foot: sole.corners() for foot, sole in robot.soles.items()},
     )
     solvers = [
-        PrioritizedIK(model, m.level1, m.level2, inequalities=m.inequalities, settings=settings)
+        PrioritizedIK(
+            model,
+            m.level1,
+            m.level2,
+            inequalities=m.inequalities,
+            soft_inequalities=m.soft_inequalities,
+            settings=settings,
+        )
         for m in problem.modes
     ]
     t1 = time.perf_counter()

@@ -8,7 +8,7 @@ mapped, and a posture term that keeps the rest of the body near the robot's refe
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -86,6 +86,7 @@ class TaskSet:
     level1: list[Task]
     level2: list[Task]
     inequalities: list[InequalityConstraint]
+    soft_inequalities: list[InequalityConstraint] = field(default_factory=list)
 
 
 @dataclass
@@ -139,6 +140,20 @@ class RetargetingProblem:
 SOLE_INFLUENCE = 0.15
 SOLE_SECURITY = -0.0001
 SOLE_DAMPING = 0.5
+#: Soft clearance of a swinging foot's sole corners on the steps of a swing that are neither its
+#: lift-off nor its landing: a velocity damper (level 2) keeps the corners above d_s [m], active
+#: below d_i = d_s + ``SWING_CLEARANCE_BAND`` [m], ξ [m/s], its slack weighing
+#: ``SWING_CLEARANCE_WEIGHT`` [-]. Where the swing target itself passes lower (a foot skimming the
+#: floor), d_s follows it: the target's lowest corner at the step's end less
+#: ``SWING_CLEARANCE_MARGIN`` [m]. Without it, a robot whose ankle stops before the performer's (H1:
+#: −0.87 rad) dragged its toe along the floor at up to 3.9 m/s while the soft foot orientation gave
+#: way (SPEC §5 skating counts any sole corner within 5 mm of the ground: 27.7 mm/s on the Bandai
+#: walk-turn-right).
+SWING_CLEARANCE = 0.008
+SWING_CLEARANCE_MARGIN = 0.005
+SWING_CLEARANCE_BAND = 0.022
+SWING_CLEARANCE_DAMPING = 0.5
+SWING_CLEARANCE_WEIGHT = 1e4
 #: Weight of a swing foot's orientation (soft) [-].
 SWING_ORIENTATION_WEIGHT = 1.0
 #: Weight of a swing foot's orientation on its landing steps (soft) [-]. A landing step is one that
@@ -200,6 +215,7 @@ def build_problem(
     feet_landing: dict[str, OrientationTask] = {}
     feet_flight: dict[str, FrameTask] = {}
     dampers: dict[str, InequalityConstraint] = {}
+    clearances: dict[str, FramePointHeightDamper] = {}
     for foot in FEET:
         feet_full[foot] = FrameTask(foot, model, frames[foot], gain=HARD_GAIN)
         feet_position[foot] = FrameTask(
@@ -236,6 +252,16 @@ def build_problem(
                 security_distance=SOLE_SECURITY,
                 damping=SOLE_DAMPING,
                 geometric=True,
+            )
+            clearances[foot] = FramePointHeightDamper(
+                f"{foot}_clearance",
+                model,
+                frames[foot],
+                points=sole_corners[foot],
+                influence_distance=SWING_CLEARANCE + SWING_CLEARANCE_BAND,
+                security_distance=SWING_CLEARANCE,
+                damping=SWING_CLEARANCE_DAMPING,
+                weight=SWING_CLEARANCE_WEIGHT,
             )
     if PELVIS in targets.positions and PELVIS in frames:
         task = FrameTask(
@@ -300,16 +326,30 @@ def build_problem(
         for name in positions
     }
     bound = [(t, *refined[body_of[id(t)]], step_increments[body_of[id(t)]]) for t in frame_tasks]
+    # the swing clearance of each step: below the target's own lowest sole corner at its end
+    clearance_floor = {
+        foot: np.minimum(
+            SWING_CLEARANCE,
+            _lowest_corner(*refined[foot], sole_corners[foot])[1:] - SWING_CLEARANCE_MARGIN,
+        ).tolist()
+        for foot in clearances
+        if sole_corners is not None and foot in refined
+    }
+    clearance_bound = [(clearances[foot], floor) for foot, floor in clearance_floor.items()]
 
     def set_targets(step: int) -> None:
         for task, p, R, inc in bound:
             task.set_target_increment(p[step], R[step], p[step + 1], R[step + 1], inc[step])
+        for damper, floor in clearance_bound:
+            damper.security_distance = floor[step]
+            damper.influence_distance = floor[step] + SWING_CLEARANCE_BAND
 
     modes = []
     for left_state, right_state in MODE_STATES:
         hard: list[Task] = []
         soft: list[Task] = []
         ground: list[InequalityConstraint] = []
+        clear: list[InequalityConstraint] = []
         flight = SOFT_FEET_IN_FLIGHT and CONTACT not in (left_state, right_state)
         for foot, state in ((FEET[0], left_state), (FEET[1], right_state)):
             if state == CONTACT:
@@ -321,7 +361,9 @@ def build_problem(
             soft.append(feet_landing[foot] if state == LANDING else feet_swing[foot])
             if foot in dampers:
                 ground.append(dampers[foot])
-        modes.append(TaskSet(hard, soft + level2, ground))
+            if state == SWING and foot in clearances:
+                clear.append(clearances[foot])
+        modes.append(TaskSet(hard, soft + level2, ground, clear))
     contacts = [
         np.asarray(targets.contacts.get(foot, np.ones(N, dtype=bool)), dtype=bool) for foot in FEET
     ]
@@ -376,6 +418,13 @@ def _substep_counts(
         if name in oriented:
             need = np.maximum(need, np.linalg.norm(inc[:, 3:], axis=1) / MAX_STEP_ROTATION)
     return np.ceil(need - 1e-9).astype(np.int64)
+
+
+def _lowest_corner(positions: FloatArray, rotations: FloatArray, corners: FloatArray) -> FloatArray:
+    """(K,) height of the lowest of a foot's (C, 3) sole corners at (K, 3) positions, (K, 3, 3)
+    rotations [m]."""
+    heights = positions[:, 2:3] + np.einsum("kj,cj->kc", rotations[:, 2, :], corners)
+    return np.asarray(heights.min(axis=1))
 
 
 def _refine(

@@ -172,6 +172,8 @@ class FramePointHeightDamper(InequalityConstraint):
             exactly on the plane leaves the constraint slack.
         damping: ``ξ`` [m/s].
         geometric: use the geometric (not T-scaled) bound.
+        weight: rows scaled by ``√weight``: as a soft (level-2) constraint its slack then costs
+            ``weight`` times more [-].
     """
 
     def __init__(
@@ -186,6 +188,7 @@ class FramePointHeightDamper(InequalityConstraint):
         influence_distance: float = 0.02,
         security_distance: float = 0.0,
         damping: float = 0.5,
+        weight: float = 1.0,
     ) -> None:
         super().__init__(name)
         if not security_distance < influence_distance:
@@ -201,6 +204,7 @@ class FramePointHeightDamper(InequalityConstraint):
         self.influence_distance = float(influence_distance)
         self.security_distance = float(security_distance)
         self.damping = float(damping)
+        self._scale = float(np.sqrt(weight))
 
     def heights(self, model: KinematicModel) -> FloatArray:
         """Height of every point above the plane [m] (after ``model.update``)."""
@@ -229,10 +233,13 @@ class FramePointHeightDamper(InequalityConstraint):
         W[:, 1] = -arms[:, 1]
         W[:, 2] = arms[:, 0]
         A = W @ J[2:5]
+        if self._scale != 1.0:
+            A *= self._scale
         if self.geometric:
-            return Inequality(A, np.zeros(count), d - self.security_distance)
+            return Inequality(A, np.zeros(count), self._scale * (d - self.security_distance))
         bound = (
-            self.damping
+            self._scale
+            * self.damping
             * (d - self.security_distance)
             / (self.influence_distance - self.security_distance)
         )

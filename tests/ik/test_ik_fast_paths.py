@@ -81,6 +81,40 @@ def test_sole_corner_rows_are_the_corner_height_jacobian(jvrc1: KinematicModel, 
         np.testing.assert_allclose(rows.c, h0 - damper.security_distance, atol=1e-15)
 
 
+@pytest.mark.parametrize("geometric", [False, True])
+def test_a_weighted_sole_damper_scales_its_rows_by_the_root_of_its_weight(
+    jvrc1: KinematicModel, geometric: bool
+) -> None:
+    """As a soft constraint a damper's slack then costs ``weight`` times more; the constraint
+    itself (``A Δq ≤ b T + c``) is the same set."""
+    q = jvrc1.neutral_configuration()
+    jvrc1.update(q)
+    corners = np.array([[0.1, 0.05, -0.1], [-0.1, -0.05, -0.1]])
+    ankle = jvrc1.frame_pose(jvrc1.frame_id("l_ankle"))
+    plane = float((ankle.translation + corners @ ankle.rotation.T)[:, 2].min()) - 0.005
+    rows = {}
+    for weight in (1.0, 9.0):
+        damper = FramePointHeightDamper(
+            "sole",
+            jvrc1,
+            "l_ankle",
+            points=corners,
+            plane_height=plane,
+            security_distance=0.01,
+            influence_distance=0.03,
+            geometric=geometric,
+            weight=weight,
+        )
+        rows[weight] = damper.compute(jvrc1)
+    assert rows[1.0].A.shape == (2, jvrc1.nv)
+    np.testing.assert_allclose(rows[9.0].A, 3.0 * rows[1.0].A, rtol=1e-14)
+    np.testing.assert_allclose(rows[9.0].b, 3.0 * rows[1.0].b, rtol=1e-14)
+    if geometric:
+        np.testing.assert_allclose(rows[9.0].c, 3.0 * rows[1.0].c, rtol=1e-14)
+    else:
+        assert (rows[1.0].b < 0.0).all()  # below d_s: the corners must rise
+
+
 def test_velocity_row_screening_finds_the_full_problems_optimum(jvrc1: KinematicModel) -> None:
     """The QP with only the velocity rows that bind equals the QP with all of them."""
     q = jvrc1.neutral_configuration()

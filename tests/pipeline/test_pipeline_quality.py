@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from pipeline_cases import CMU_131, LAFAN, RUN, WALK, retargeted
+from pipeline_cases import CMU_131, LAFAN, RUN, TURN_RIGHT, WALK, retargeted
 
 ALL_ROBOTS = ("jvrc1", "g1", "h1")
 
@@ -113,4 +113,19 @@ def test_g1_shuffles_in_cmu_131_lift_the_feet_clear_of_the_ground() -> None:
     assert result.report["level1_fallback_steps"] == 0
     assert quality.limit_violations == 0
     assert quality.foot_skating_mean < 2.0  # mm/s (was 7.0)
+    assert quality.ground_penetration < 1e-3
+
+
+@pytest.mark.parametrize("velocity_scale", [1.0, 0.2])
+def test_h1_turning_walk_swings_its_toes_clear_of_the_floor(velocity_scale: float) -> None:
+    """On the Bandai walk-turn-right H1's ankle sits on its −0.87 rad stop through the swings: the
+    soft swing orientation gave way and the toe dragged along the floor at up to 3.9 m/s inside
+    SPEC §5's 5 mm band (27.7 mm/s mean skating at scale 1, 10.6 at 0.2). The soft swing clearance
+    (``retarget.problem.SWING_CLEARANCE``) keeps the corners up."""
+    result = retargeted(TURN_RIGHT, "h1", velocity_scale=velocity_scale, end=None)
+    quality = result.quality
+    assert result.report["level1_fallback_steps"] == 0
+    assert _feet_error(result.report) <= 1e-4
+    assert quality.limit_violations == 0
+    assert quality.foot_skating_mean < 2.0  # mm/s
     assert quality.ground_penetration < 1e-3
