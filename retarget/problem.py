@@ -33,6 +33,12 @@ DEFAULT_HAND_ORIENTATION = 0.0
 #: Gain of the level-2 tasks' error feedback K [1/s]: K ε ≈ 1 at 30 fps removes the previous
 #: step's remainder in one step (measured: halves hand and pelvis errors against K = 10).
 SOFT_GAIN = 30.0
+#: Weight of a foot in contact against a swinging foot's position (1) [-]. Level-1 weights only act
+#: when level 1 is infeasible (its slack fallback): the standing foot then stays where it is locked
+#: and the swing foot gives way. With equal weights H1 on LAFAN1 slid its standing foot 1.13 m in a
+#: kick it cannot reach (frame 2014); with 100: 0.37 m on the swing foot, 20 -> 13 fallback steps,
+#: penetration 338 -> 155 mm (benchmarks/quality.py --robots h1). No other run has a fallback.
+CONTACT_FALLBACK_WEIGHT = 100.0
 #: Gain of the level-1 tasks' error feedback K [1/s] (the corrective solve removes the rest).
 HARD_GAIN = 10.0
 #: Gain of the posture's pull towards the reference [1/s].
@@ -217,7 +223,9 @@ def build_problem(
     dampers: dict[str, InequalityConstraint] = {}
     clearances: dict[str, FramePointHeightDamper] = {}
     for foot in FEET:
-        feet_full[foot] = FrameTask(foot, model, frames[foot], gain=HARD_GAIN)
+        feet_full[foot] = FrameTask(
+            foot, model, frames[foot], gain=HARD_GAIN, weight=CONTACT_FALLBACK_WEIGHT
+        )
         feet_position[foot] = FrameTask(
             foot, model, frames[foot], mask=(True,) * 3 + (False,) * 3, gain=HARD_GAIN
         )

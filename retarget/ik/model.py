@@ -229,6 +229,27 @@ class KinematicModel:
             raise UnknownNameError("frame", name, set(self.frame_names), where=self.name)
         return int(self.model.getFrameId(name))
 
+    def add_point_frame(self, name: str, parent: str, offset: FloatArray) -> str:
+        """Add a frame ``name`` at ``offset`` [m] in frame ``parent`` (same orientation).
+
+        Returns:
+            ``name``.
+
+        Raises:
+            UnknownNameError: no frame ``parent``.
+            ConfigurationError: a frame ``name`` exists already.
+        """
+        if self.model.existFrame(name):
+            raise ConfigurationError(f"{self.name}: the model has a frame '{name}' already")
+        fid = self.frame_id(parent)
+        base = self.model.frames[fid]
+        placement = base.placement * pin.SE3(np.eye(3), np.asarray(offset, dtype=float))
+        self.model.addFrame(
+            pin.Frame(name, base.parentJoint, fid, placement, pin.FrameType.OP_FRAME)
+        )
+        self.data = self.model.createData()
+        return name
+
     def joint_index(self, name: str) -> int:
         """Position of an actuated joint in ``joint_names``.
 

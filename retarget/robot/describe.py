@@ -60,8 +60,14 @@ def describe_robot(robot: str | Path) -> str:
     model.update_placements(loaded.reference_configuration)
     lines.append("  frames (position in the reference pose [m]):")
     for body, frame in loaded.frames.items():
-        x, y, z = model.frame_pose(model.frame_id(frame)).translation
-        lines.append(f"    {body:15s} {frame:28s} ({x:+.3f}, {y:+.3f}, {z:+.3f})")
+        fid = model.frame_id(frame)
+        x, y, z = model.frame_pose(fid).translation
+        shown = frame
+        if body in loaded.settings.frame_offsets:  # a point of another frame: name that frame
+            ox, oy, oz = loaded.settings.frame_offsets[body]
+            parent = model.model.frames[model.model.frames[fid].parentFrame].name
+            shown = f"{parent} + ({ox:g}, {oy:g}, {oz:g})"
+        lines.append(f"    {body:15s} {shown:28s} ({x:+.3f}, {y:+.3f}, {z:+.3f})")
     lines.append("  soles (centre in the foot frame, length x width [m]):")
     for foot, sole in loaded.soles.items():
         ox, oy, oz = sole.offset

@@ -258,6 +258,13 @@ def load_robot(
     model = _build_model(settings, notes)
     model.with_limits(_operating_limits(model, settings, float(velocity_scale)))
     frames = _complete_frames(model, settings, notes)
+    for body, offset in settings.frame_offsets.items():
+        if body not in frames:
+            raise RobotModelError(
+                settings.source or settings.urdf,
+                f"[frame_offsets] names '{body}', which has no frame",
+            )
+        frames[body] = model.add_point_frame(f"retarget_{body}", frames[body], offset)
     soles = _complete_soles(model, settings, frames, notes)
     try:
         q = joint_configuration(model, settings.reference_pose)

@@ -10,6 +10,9 @@ The file is declarative; every key is explained in ``robots/README.md``. Example
     pelvis = "PELVIS_S"
     left_foot = "l_ankle"
 
+    [frame_offsets]       # body -> [x, y, z] point of its frame the tasks act on [m]
+    left_hand = [0.26, 0.0, -0.018]
+
     [soles.left_foot]     # sole centre in the foot frame [m], size [m]
     offset = [0.037, 0.0, -0.108]
     length = 0.225
@@ -63,6 +66,7 @@ _TOP_KEYS: Final = frozenset(
         "urdf",
         "control_period",
         "frames",
+        "frame_offsets",
         "soles",
         "locked_joints",
         "reference_pose",
@@ -83,6 +87,8 @@ class RobotSettings:
         urdf: the URDF file (absolute).
         frames: semantic body or landmark (``retarget.body.TASK_BODIES``, ``LANDMARKS``) -> frame
         name.
+        frame_offsets: task body -> (3,) offset [m] in its ``frames`` frame of the point its task
+            acts on (a robot without a hand link: H1's forearm end on its elbow link).
         soles: foot body -> sole in the foot frame.
         locked_joints: joint -> locked position [rad or m] (removed from the model).
         reference_pose: joint -> angle of the standing reference [rad]; joints not named are at 0
@@ -100,6 +106,7 @@ class RobotSettings:
     urdf: Path
     frames: dict[str, str]
     soles: dict[str, Sole]
+    frame_offsets: dict[str, np.ndarray] = field(default_factory=dict)
     locked_joints: dict[str, float] = field(default_factory=dict)
     reference_pose: dict[str, float] = field(default_factory=dict)
     control_period: float = DEFAULT_CONTROL_PERIOD
@@ -232,6 +239,17 @@ def parse_settings(path: str | Path, *, urdf: str | Path | None = None) -> Robot
             bad[0], f"unknown body '{bad[0]}' in [frames]; allowed: {', '.join(FRAME_KEYS)}"
         )
 
+    frame_offsets = {}
+    for body, value in reader.table(data, "frame_offsets").items():
+        if body not in TASK_BODIES:
+            raise reader.fail(
+                body,
+                f"unknown body '{body}' in [frame_offsets]; allowed: {', '.join(TASK_BODIES)}",
+            )
+        if not isinstance(value, list) or len(value) != 3:
+            raise reader.fail(body, f"'{body}' in [frame_offsets] must be [x, y, z] in metres")
+        frame_offsets[body] = np.array([reader.number(v, body) for v in value])
+
     soles = {}
     for foot, table in reader.table(data, "soles").items():
         if foot not in ("left_foot", "right_foot"):
@@ -268,6 +286,7 @@ def parse_settings(path: str | Path, *, urdf: str | Path | None = None) -> Robot
         urdf=urdf_path.resolve(),
         frames=frames,
         soles=soles,
+        frame_offsets=frame_offsets,
         locked_joints=reader.numbers(data, "locked_joints"),
         reference_pose=reader.numbers(data, "reference_pose"),
         control_period=control_period,

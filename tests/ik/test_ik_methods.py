@@ -102,6 +102,25 @@ def test_infeasible_level1_falls_back_and_is_reported(make_arm) -> None:
     assert -0.2 - 1e-9 <= theta <= 0.2 + 1e-9
 
 
+def test_in_a_level1_fallback_the_heavier_task_gives_way_least(make_arm) -> None:
+    """Two level-1 targets for one tip cannot both hold: the slack fallback weighs them by their
+    task weights (retarget.problem.CONTACT_FALLBACK_WEIGHT keeps a standing foot in place)."""
+    model = make_arm([0.5, 0.5], velocity=10.0)
+    q = np.array([0.3, 0.6])
+    model.update(q)
+    tip = model.frame_pose(model.frame_id("tip")).translation.copy()
+    heavy = PositionTask("heavy", model, "tip", mask=(True, True, False), weight=100.0)
+    light = PositionTask("light", model, "tip", mask=(True, True, False))
+    heavy.set_target(tip, tip + np.array([0.01, 0.0, 0.0]))
+    light.set_target(tip, tip + np.array([-0.01, 0.0, 0.0]))
+    ik = PrioritizedIK(model, [heavy, light], settings=SolverSettings(corrective_solve=False))
+    res = ik.step(q)
+    assert res.fallback
+    model.update(model.integrate(q, res.increment))
+    moved = model.frame_pose(model.frame_id("tip")).translation - tip
+    assert moved[0] > 0.009  # the heavy task's target, within 1 % of its 10 mm move
+
+
 def test_conventional_fixed_T_respects_limits_and_leaves_the_path(make_arm) -> None:
     model, task, q = _one_link(make_arm, 0.5)
     task.set_target(np.zeros(3), np.array([0.0, np.sin(0.1), 0.0]))

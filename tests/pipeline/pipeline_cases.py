@@ -14,6 +14,7 @@ WALK = DATA / "bandai_namco" / "dataset-2" / "dataset-2_walk_normal_001.bvh"
 LAFAN = DATA / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
 RUN = DATA / "bandai_namco" / "dataset-2" / "dataset-2_run_normal_001.bvh"
 CMU_131 = DATA / "cmu" / "bvh11_3dsmax_friendly" / "131_01.bvh"
+BYE_BYE = DATA / "bandai_namco" / "dataset-1" / "dataset-1_byebye_normal_001.bvh"
 TURN_RIGHT = DATA / "bandai_namco" / "dataset-2" / "dataset-2_walk-turn-right_normal_001.bvh"
 
 _cache: dict[tuple[str, str, float, int, int | None], RetargetResult] = {}

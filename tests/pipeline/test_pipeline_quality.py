@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from pipeline_cases import CMU_131, LAFAN, RUN, TURN_RIGHT, WALK, retargeted
+from pipeline_cases import BYE_BYE, CMU_131, LAFAN, RUN, TURN_RIGHT, WALK, retargeted
 
 ALL_ROBOTS = ("jvrc1", "g1", "h1")
 
@@ -129,3 +129,15 @@ def test_h1_turning_walk_swings_its_toes_clear_of_the_floor(velocity_scale: floa
     assert quality.limit_violations == 0
     assert quality.foot_skating_mean < 2.0  # mm/s
     assert quality.ground_penetration < 1e-3
+
+
+def test_h1_waves_with_its_forearms() -> None:
+    """Bandai bye-bye on H1: with the hand tasks at the elbow joints the performer's wrists were
+    asked of H1's elbows (hands 97.5 mm mean error, 204 mm worst); on the forearm ends
+    (``[frame_offsets]``) the wave is followed."""
+    result = retargeted(BYE_BYE, "h1", end=None)
+    errors = result.report["quality"]["task_errors"]
+    for hand in ("left_hand", "right_hand"):
+        assert errors[f"{hand}.position"]["mean"] < 0.005  # m
+        assert errors[f"{hand}.position"]["max"] < 0.03
+    assert result.report["level1_fallback_steps"] == 0

@@ -184,6 +184,36 @@ def test_operating_position_limits_narrow_the_urdf_ones(g1_copy: Path) -> None:
         load_robot(g1_copy)
 
 
+def test_a_frame_offset_puts_the_task_on_a_point_of_its_frame(g1_copy: Path) -> None:
+    """``[frame_offsets]`` adds a frame at that point of the body's frame (same orientation), and
+    the body's task uses it; naming a body the robot has no frame for is an error."""
+    settings = g1_copy.parent / "retarget.toml"
+    plain = load_robot(g1_copy)
+    settings.write_text("[frame_offsets]\nleft_hand = [0.05, -0.02, 0.1]\n", "utf-8")
+    moved = load_robot(g1_copy)
+    assert moved.frames["left_hand"] == "retarget_left_hand"
+    R0, p0 = _pose(plain, "left_hand")
+    R1, p1 = _pose(moved, "left_hand")
+    np.testing.assert_allclose(R1, R0, atol=1e-12)
+    np.testing.assert_allclose(p1, p0 + R0 @ np.array([0.05, -0.02, 0.1]), atol=1e-12)
+    assert body_dimensions(moved).arm_length != body_dimensions(plain).arm_length
+    assert "rubber_hand + (0.05, -0.02, 0.1)" in describe_robot(g1_copy)
+    settings.write_text("[frame_offsets]\nhead = [0.0, 0.0, 0.1]\n", "utf-8")
+    with pytest.raises(RobotModelError, match="'head', which has no frame"):
+        load_robot(g1_copy)
+
+
+def test_h1_hand_tasks_act_on_its_forearm_ends(robots: dict[str, Robot]) -> None:
+    """H1 has no hand link: its hand frames are points 0.26 m down the elbow links' forearms."""
+    h1 = robots["h1"]
+    model = h1.model
+    model.update_placements(h1.reference_configuration)
+    for side in ("left", "right"):
+        hand = model.frame_pose(model.frame_id(h1.frames[f"{side}_hand"])).translation
+        elbow = model.frame_pose(model.frame_id(f"{side}_elbow_link")).translation
+        assert 0.25 < float(np.linalg.norm(hand - elbow)) < 0.27
+
+
 def test_h1_knees_stay_bent(robots: dict[str, Robot]) -> None:
     # H1's URDF lets the knees bend back to -0.26 rad; its settings keep them bent 0.2 rad at least
     model = robots["h1"].model
