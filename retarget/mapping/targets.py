@@ -119,6 +119,8 @@ class MappingSettings:
         leg_plane_smoothing_time: moving average of that move [s] (a contact beginning or ending
             changes it at once; measured on H1, 0.1 s against none: LAFAN1 91 -> 17 level-1
             fallbacks, CMU 131_01 time dilation 1.48 -> 1.22).
+        leg_plane_landing_time: the move a touch-down brings is ramped in over this time before
+            the contact begins (``_ramp_into_landings``) [s] (0: at the touch-down).
         swing_within_leg_range: a swing foot's orientation target is kept within the yaw and
             roll a leg without an ankle roll can take below the pelvis target
             (``RobotBodyDimensions.leg_planes``, ``_swing_reach``).
@@ -145,6 +147,7 @@ class MappingSettings:
     pelvis_yaw_smoothing_time: float = 0.2
     pelvis_on_leg_planes: bool = True
     leg_plane_smoothing_time: float = 0.1
+    leg_plane_landing_time: float = 0.1
     swing_within_leg_range: bool = True
     keep_legs_foldable: bool = True
     foot_yaw_margin: float = float(np.radians(10.0))
@@ -326,6 +329,8 @@ def targets_from_calibration(
             robot,
             rest_centre,
         )
+        landing_frames = int(round(settings.leg_plane_landing_time / motion.frame_period))
+        shift = _ramp_into_landings(shift, contacts, landing_frames)
         width = max(1, int(round(settings.leg_plane_smoothing_time / motion.frame_period)) | 1)
         centre = centre + moving_average(shift, width)
     if settings.keep_legs_foldable and robot.folded_leg_length is not None:
@@ -511,6 +516,12 @@ def _pelvis_turn(
     """(N,) turn [rad] about +Z of the performer's pelvis into the yaw its standing feet let the
     robot's take.
 
+    A foot about to land counts as standing with its lock's yaw over the
+    ``leg_plane_landing_time`` before its contact begins (``_landing_frames``): it turns to that
+    lock while the IK weighs its orientation 100x (``retarget.problem.LANDING_ORIENTATION_WEIGHT``),
+    which its hip yaw reaches only with the pelvis within its range. Measured on H1, LAFAN1 frames
+    1436-1438: the landing foot 25° from the pelvis target in yaw (hip yaw range ±25°).
+
     On every frame the pelvis yaw is kept within each grounded foot's lock yaw (``feet``: (N, 3,
     3) orientations, read on the contact frames) minus that leg's hip yaw range (half the foot yaw
     margin inside it); the turn is unwrapped (a performer turning on a standing foot past 180°
@@ -518,6 +529,7 @@ def _pelvis_turn(
     the average would cancel) and smoothed over ``pelvis_yaw_smoothing_time`` (contacts begin and
     end at once, the turn may not).
     """
+    landing_frames = int(round(settings.leg_plane_landing_time / motion.frame_period))
     yaw = np.arctan2(pelvis[:, 1, 0], pelvis[:, 0, 0])
     low = np.full(yaw.shape, -np.inf)
     high = np.full(yaw.shape, np.inf)
@@ -526,9 +538,9 @@ def _pelvis_turn(
         if foot not in feet:
             continue
         rest = _rest(robot, foot)[1]
-        heading = (feet[foot] @ rest.T)[:, :, 0]
+        down, lock_frame = _landing_frames(contacts[foot], landing_frames)
+        heading = (feet[foot][lock_frame] @ rest.T)[:, :, 0]
         foot_yaw = np.arctan2(heading[:, 1], heading[:, 0])
-        down = contacts[foot]
         # pelvis yaw, unwrapped next to the foot's: within [foot - high, foot - low]
         offset = yaw - wrap_angle(yaw - foot_yaw)
         low[down] = np.maximum(low, offset - leg_high + margin)[down]
@@ -590,6 +602,48 @@ def _shift_onto_leg_planes(
     gram = normals @ np.transpose(normals, (0, 2, 1)) + LEG_PLANE_DAMPING * np.eye(2)
     weights = np.linalg.solve(gram, residuals[:, :, None])[:, :, 0]
     return np.asarray(np.einsum("nki,nk->ni", normals, weights))
+
+
+def _landing_frames(
+    contact: BoolArray, landing_frames: int
+) -> tuple[BoolArray, npt.NDArray[np.int64]]:
+    """A foot's contact frames and the ``landing_frames`` frames in the air before each contact
+    begins; (N,) the frame of the contact each of those is held by (itself on the contact frames,
+    the contact's first frame before it)."""
+    held = contact.copy()
+    frame = np.arange(contact.size)
+    for start, _ in intervals(contact):
+        for j in range(1, min(landing_frames, start) + 1):
+            if contact[start - j]:
+                break
+            held[start - j] = True
+            frame[start - j] = start
+    return held, frame
+
+
+def _ramp_into_landings(
+    shift: FloatArray, contacts: dict[str, BoolArray], landing_frames: int
+) -> FloatArray:
+    """(N, 3) the hip centre's move onto the leg planes [m], ramped into each touch-down.
+
+    On the frame ``j`` frames before a foot's contact begins (``1 <= j <= landing_frames``, the
+    foot still in the air) the move becomes ``(1 - w) shift + w shift_touch-down`` with
+    ``w = 1 - j / (landing_frames + 1)``: the pelvis target is where the landing foot's plane
+    needs it by the time the foot lands, as the foot turns to its lock (the IK weighs the landing
+    orientation 100x over the last 0.1 s, ``retarget.problem.LANDING_ORIENTATION_WEIGHT``), which
+    a leg without an ankle roll reaches only on that plane. Measured on H1, LAFAN1 frame 640: the
+    touch-down's move 0.41 m (two nearly parallel planes, the feet 15° apart in yaw), reached
+    within one step; the robot crouched by 0.45 m turning the landing foot, and level 1 fell back.
+    """
+    out = shift.copy()
+    for contact in contacts.values():
+        for start, _ in intervals(contact):
+            for j in range(1, min(landing_frames, start) + 1):
+                if contact[start - j]:
+                    break
+                w = 1.0 - j / (landing_frames + 1)
+                out[start - j] = (1.0 - w) * out[start - j] + w * shift[start]
+    return out
 
 
 def _hip_centre_targets(
