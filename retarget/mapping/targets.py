@@ -119,8 +119,12 @@ class MappingSettings:
         leg_plane_smoothing_time: moving average of that move [s] (a contact beginning or ending
             changes it at once; measured on H1, 0.1 s against none: LAFAN1 91 -> 17 level-1
             fallbacks, CMU 131_01 time dilation 1.48 -> 1.22).
-        leg_plane_landing_time: the move a touch-down brings is ramped in over this time before
-            the contact begins (``_ramp_into_landings``) [s] (0: at the touch-down).
+        landing_anticipation_time: over this time before a contact begins the pelvis target
+            anticipates the landing foot's lock: the leg-plane move the touch-down brings is
+            ramped in (``_ramp_into_landings``) and the pelvis yaw kept within the landing leg's
+            hip yaw range (``_pelvis_turn``) [s] (0: from the touch-down on; measured on H1,
+            LAFAN1, 0.1 s against 0: level-1 fallbacks 11 -> 10, none at the landings of frames
+            640 and 1439).
         swing_within_leg_range: a swing foot's orientation target is kept within the yaw and
             roll a leg without an ankle roll can take below the pelvis target
             (``RobotBodyDimensions.leg_planes``, ``_swing_reach``).
@@ -147,7 +151,7 @@ class MappingSettings:
     pelvis_yaw_smoothing_time: float = 0.2
     pelvis_on_leg_planes: bool = True
     leg_plane_smoothing_time: float = 0.1
-    leg_plane_landing_time: float = 0.1
+    landing_anticipation_time: float = 0.1
     swing_within_leg_range: bool = True
     keep_legs_foldable: bool = True
     foot_yaw_margin: float = float(np.radians(10.0))
@@ -329,7 +333,7 @@ def targets_from_calibration(
             robot,
             rest_centre,
         )
-        landing_frames = int(round(settings.leg_plane_landing_time / motion.frame_period))
+        landing_frames = int(round(settings.landing_anticipation_time / motion.frame_period))
         shift = _ramp_into_landings(shift, contacts, landing_frames)
         width = max(1, int(round(settings.leg_plane_smoothing_time / motion.frame_period)) | 1)
         centre = centre + moving_average(shift, width)
@@ -517,10 +521,13 @@ def _pelvis_turn(
     robot's take.
 
     A foot about to land counts as standing with its lock's yaw over the
-    ``leg_plane_landing_time`` before its contact begins (``_landing_frames``): it turns to that
+    ``landing_anticipation_time`` before its contact begins (``_landing_frames``): it turns to that
     lock while the IK weighs its orientation 100x (``retarget.problem.LANDING_ORIENTATION_WEIGHT``),
     which its hip yaw reaches only with the pelvis within its range. Measured on H1, LAFAN1 frames
-    1436-1438: the landing foot 25° from the pelvis target in yaw (hip yaw range ±25°).
+    1436-1438: the landing foot 25° from the pelvis target in yaw (hip yaw range ±25°). Only for
+    legs without an ankle roll (``RobotBodyDimensions.leg_planes``): JVRC-1 lands turned feet
+    without it, and with it CMU 131_01 took 1.25x its duration instead of 1.17x (pelvis 22 mm
+    mean instead of 14).
 
     On every frame the pelvis yaw is kept within each grounded foot's lock yaw (``feet``: (N, 3,
     3) orientations, read on the contact frames) minus that leg's hip yaw range (half the foot yaw
@@ -529,7 +536,7 @@ def _pelvis_turn(
     the average would cancel) and smoothed over ``pelvis_yaw_smoothing_time`` (contacts begin and
     end at once, the turn may not).
     """
-    landing_frames = int(round(settings.leg_plane_landing_time / motion.frame_period))
+    landing_frames = int(round(settings.landing_anticipation_time / motion.frame_period))
     yaw = np.arctan2(pelvis[:, 1, 0], pelvis[:, 0, 0])
     low = np.full(yaw.shape, -np.inf)
     high = np.full(yaw.shape, np.inf)
@@ -538,7 +545,8 @@ def _pelvis_turn(
         if foot not in feet:
             continue
         rest = _rest(robot, foot)[1]
-        down, lock_frame = _landing_frames(contacts[foot], landing_frames)
+        ahead = landing_frames if foot in robot.leg_planes else 0
+        down, lock_frame = _landing_frames(contacts[foot], ahead)
         heading = (feet[foot][lock_frame] @ rest.T)[:, :, 0]
         foot_yaw = np.arctan2(heading[:, 1], heading[:, 0])
         # pelvis yaw, unwrapped next to the foot's: within [foot - high, foot - low]

@@ -53,10 +53,12 @@ def test_crouches_and_high_knees_stay_within_the_knee_range(h1: RobotBodyDimensi
         # the performer folds H1's legs to 0.19-0.22 m in swing, 0.31 m standing (its knees would
         # need 2.4 rad and more); swing feet are moved out to the folded length (a little less
         # where the sole is then lifted clear of the ground again), the hips raised over
-        # standing feet (except on 2 frames where the other leg is stretched as far as it goes)
+        # standing feet (except on 2 frames where the other leg is stretched as far as it goes, and
+        # on 2 more of the kick and crouch at frames 3240 and 3319-3320, where a landing's
+        # leg-plane move ramped in before the touch-down leaves the other leg stretched)
         assert before[~contact].min() < 0.25
         assert lengths[~contact].min() > 0.33
         assert np.count_nonzero(before[contact] < shortest) > np.count_nonzero(
             lengths[contact] < shortest
         )
-        assert np.count_nonzero(lengths[contact] < shortest) <= 2
+        assert np.count_nonzero(lengths[contact] < shortest) <= 4

@@ -82,7 +82,12 @@ def test_the_pelvis_target_stands_on_the_standing_legs_plane(h1: Robot) -> None:
     motion = load_motion(WALK)
     dims = body_dimensions(h1)
     moved = compute_targets(motion, dims)
-    exact = compute_targets(motion, dims, settings=MappingSettings(leg_plane_smoothing_time=0.0))
+    # (not ramped into the other foot's landing either: that moves the centre towards its plane)
+    exact = compute_targets(
+        motion,
+        dims,
+        settings=MappingSettings(leg_plane_smoothing_time=0.0, landing_anticipation_time=0.0),
+    )
     performer = compute_targets(motion, dims, settings=MappingSettings(pelvis_on_leg_planes=False))
     for foot, frames in _single_support_middles(moved, margin=2).items():
         assert frames.size > 10
@@ -93,7 +98,9 @@ def test_the_pelvis_target_stands_on_the_standing_legs_plane(h1: Robot) -> None:
         assert _plane_gaps(h1, performer, foot, frames).mean() > 0.01
         assert _plane_gaps(h1, exact, foot, frames).max() < 1e-4
         gaps = _plane_gaps(h1, moved, foot, frames)
-        assert gaps.mean() < 1e-3 and gaps.max() < 1e-2
+        # (1.2-1.3 mm mean, 11 mm at most, with the centre moving towards the other foot's plane
+        # over the 0.1 s before it lands)
+        assert gaps.mean() < 1.5e-3 and gaps.max() < 1.2e-2
 
 
 LAFAN = ROOT / "data" / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
@@ -154,3 +161,50 @@ def test_a_pirouette_on_a_standing_foot_keeps_the_pelvis_within_the_hip_yaw(
     assert targets.contacts[body.LEFT_FOOT][frames].all()
     yaw, _ = _relative_turns(h1, targets, body.LEFT_FOOT)
     assert np.abs(yaw[frames]).max() <= 0.43
+
+
+def test_the_pelvis_turns_within_a_landing_foots_hip_yaw_before_it_lands(h1: Robot) -> None:
+    # LAFAN1 frames 1436-1438: the right foot lands at 1439, turned to its lock 25° from the pelvis
+    # target in yaw, beyond H1's ±0.43 rad hip yaw; the IK weighs the landing orientation 100x,
+    # crouched by 0.5 m to turn it, and level 1 fell back at the touch-down
+    motion = load_motion(LAFAN)
+    dims = body_dimensions(h1)
+    frames = np.arange(1436, 1439)
+    worst = {}
+    for landing_time in (0.0, 0.1):
+        targets = compute_targets(
+            motion, dims, settings=MappingSettings(landing_anticipation_time=landing_time)
+        )
+        contact = targets.contacts[body.RIGHT_FOOT]
+        assert not contact[frames].any() and contact[1439]
+        pelvis = (
+            targets.rotations[body.PELVIS][frames] @ dims.rest_transforms[body.PELVIS][:3, :3].T
+        )
+        lock = (
+            targets.rotations[body.RIGHT_FOOT][1439]
+            @ dims.rest_transforms[body.RIGHT_FOOT][:3, :3].T
+        )
+        relative = np.transpose(pelvis, (0, 2, 1)) @ lock
+        worst[landing_time] = float(np.abs(np.arctan2(-relative[:, 0, 1], relative[:, 1, 1])).max())
+    assert worst[0.0] > 0.43
+    assert worst[0.1] < worst[0.0] - 0.05
+
+
+def test_a_touch_downs_plane_move_is_ramped_in_before_it() -> None:
+    from retarget.mapping.targets import _landing_frames, _ramp_into_landings
+
+    contact = np.zeros(12, dtype=bool)
+    contact[6:9] = True
+    held, frame = _landing_frames(contact, 3)
+    np.testing.assert_array_equal(np.flatnonzero(held), [3, 4, 5, 6, 7, 8])
+    np.testing.assert_array_equal(frame[3:9], [6, 6, 6, 6, 7, 8])
+    shift = np.zeros((12, 3))
+    shift[6:9, 0] = 0.4  # the move onto the landing leg's plane, from the touch-down on
+    ramped = _ramp_into_landings(shift, {body.LEFT_FOOT: contact}, 3)
+    np.testing.assert_allclose(ramped[:, 0], [0, 0, 0, 0.1, 0.2, 0.3, 0.4, 0.4, 0.4, 0, 0, 0])
+    np.testing.assert_allclose(ramped[:, 1:], 0.0)
+    # none before a contact that a short gap separates from the previous one (the foot in the
+    # air for one frame only: that frame takes the next contact's move)
+    contact[4] = True
+    ramped = _ramp_into_landings(shift, {body.LEFT_FOOT: contact}, 3)
+    np.testing.assert_allclose(ramped[:6, 0], [0, 0, 0, 0, 0, 0.3])
