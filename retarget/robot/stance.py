@@ -39,9 +39,17 @@ FloatArray = npt.NDArray[np.float64]
 STANCE_MARGIN = 0.05
 #: Gauss-Newton iterations.
 STANCE_ITERATIONS = 40
-#: A stance is reachable when the remaining foot error is below this (position [m] and
-#: orientation [rad] together, Euclidean).
+#: A projection's hard rows count as met when their remaining error is below this (position [m]
+#: and orientation [rad] together, Euclidean).
 STANCE_TOLERANCE = 1e-3
+#: A stance passes the check (``StanceCheck.__call__``) when the remaining foot error is below this
+#: [m and rad, Euclidean]: the precision level 1 is held to (SPEC §5: feet error ≤ 0.1 mm). A
+#: stance the legs reach only approximately is one the retargeting IK cannot hold either. Measured
+#: on H1, LAFAN1 (a kick landing 0.41 m beside the standing foot, both feet turned -20°): with
+#: 1e-3 the check passed a stance its solve reached only to 0.8 mm, in a deep squat (hips at -1.6
+#: rad, pelvis 0.23 m below its target) with the ankles at their margins; level 1 fell back on the
+#: 6 steps of that stance, the feet 67 mm off. With 1e-4 the landing is projected (21 mm) and met.
+CHECK_TOLERANCE = 1e-4
 #: Largest joint change of one iteration [rad].
 _MAX_STEP = 0.5
 #: Weight of the landing foot's horizontal position rows in a projection, relative to the hard
@@ -220,9 +228,9 @@ class StanceCheck:
         return self.solve(left, right, enough=enough)[1]
 
     def __call__(self, left: FloatArray, right: FloatArray) -> bool:
-        """Whether the legs reach both poses (``residual`` under ``STANCE_TOLERANCE``)."""
+        """Whether the legs reach both poses (``residual`` under ``CHECK_TOLERANCE``)."""
         # a yes needs no more precision than the tolerance (Gauss-Newton's last digits are slow)
-        return self.residual(left, right, enough=0.5 * STANCE_TOLERANCE) < STANCE_TOLERANCE
+        return self.residual(left, right, enough=0.5 * CHECK_TOLERANCE) < CHECK_TOLERANCE
 
     def project(
         self,

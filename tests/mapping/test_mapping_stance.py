@@ -15,6 +15,7 @@ from retarget.mapping.stance import FootLocks, StanceProjection, reachable_locks
 from retarget.mapping.targets import compute_targets
 from retarget.mocap.motion import load_motion
 from retarget.robot import body_dimensions, load_robot
+from retarget.robot.stance import CHECK_TOLERANCE, STANCE_TOLERANCE
 
 ROOT = Path(__file__).resolve().parents[2]
 LAFAN = ROOT / "data" / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
@@ -206,6 +207,23 @@ def test_a_landing_off_h1s_stances_is_projected_onto_one_it_reaches(
         np.linalg.norm(np.asarray(h1.rest_transforms[body.LEFT_FOOT])[:2, 3] - left[:2, 3])
     )
     assert 0.01 < moved < 0.5 * to_reference
+
+
+def test_a_stance_h1s_legs_reach_only_approximately_does_not_pass(
+    h1: RobotBodyDimensions,
+) -> None:
+    """Feet parallel, 0.40 m apart (H1 stands 0.406 m apart) and 21 mm staggered: the legs' solve
+    ends 0.6 mm off (a deep squat with the joints at their margins), which level 1, held to 0.1 mm,
+    cannot hold either (LAFAN1's kick landing fell back so): not a stance the check passes."""
+    check = h1.stance_check
+    assert check is not None
+    left = np.array(h1.rest_transforms[body.LEFT_FOOT], dtype=float)
+    right = np.array(h1.rest_transforms[body.RIGHT_FOOT], dtype=float)
+    assert check(left, right)
+    right[:2, 3] = left[:2, 3] + [0.021, -0.40]
+    residual = check.residual(left, right, enough=1e-9)
+    assert CHECK_TOLERANCE < residual < STANCE_TOLERANCE
+    assert not check(left, right)
 
 
 def test_a_stance_check_that_projects_moves_the_landing_onto_its_projection() -> None:
