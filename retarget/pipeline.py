@@ -30,6 +30,13 @@ from retarget.trajectory import Trajectory
 OUTPUT_FORMATS: tuple[str, ...] = ("csv", "mcap", "rrd")
 #: Trust region of one IK step [rad] (see SolverSettings.max_joint_step).
 MAX_JOINT_STEP = 0.25
+#: A step whose corrected midpoint bends further than this from the straight step [rad or m] is
+#: solved again as sub-steps (``retarget.ik.tracking.track_path``). Measured on H1 LAFAN1: a
+#: touch-down step whose landing foot arrives 0.2 rad off its lock needs a correction of up to
+#: 0.86 rad, its midpoint bends 0.52 rad, and the quadratic output rows through it left the standing
+#: foot 14.7 mm below the floor (SPEC §5 penetration); the steps of an ordinary motion bend by less
+#: than 0.01 (LAFAN1: 164 of 8131 steps above 0.01 on H1, 28 of 7113 on JVRC-1, 32 of 6218 on G1).
+SPLIT_BEND = 0.05
 #: Q on the joints: damping that keeps arms near singularities from large motions for tiny gains.
 JOINT_REGULARIZATION = 1e-2
 #: Default α/β: leaving a soft task's path costs 10⁴ times more than slowing down (SPEC §1).
@@ -281,6 +288,16 @@ def retarget_motion(
         min_step_durations=problem.step_min_durations,
         step_modes=problem.step_modes,
         progress=(lambda done: progress(done, steps)) if progress else None,
+        split_bend=SPLIT_BEND,
+    )
+    # a split path step is several solved steps, of the same source frame
+    step_frames = (
+        problem.step_frames if solution.steps is None else problem.step_frames[solution.steps]
+    )
+    step_epsilons = (
+        problem.step_min_durations
+        if solution.min_step_durations is None
+        else solution.min_step_durations
     )
     timings["solve"] = time.perf_counter() - t1
     t2 = time.perf_counter()
@@ -293,7 +310,7 @@ def retarget_motion(
         robot_name=robot.name,
         method=options.method,
         metadata={"clip": str(motion.source), "robot_urdf": str(robot.urdf_path)},
-        step_frames=problem.step_frames,
+        step_frames=step_frames,
         resample=True,
     )
     quality = evaluate_trajectory(robot, trajectory, contacts=None)
@@ -307,7 +324,7 @@ def retarget_motion(
         quality,
         options,
         timings,
-        step_min_durations=problem.step_min_durations,
+        step_min_durations=step_epsilons,
     )
     return RetargetResult(trajectory, targets, quality, report, timings)
 

@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from retarget.ik.solver import PrioritizedIK
+from retarget.ik.solver import PrioritizedIK, StepResult
+from retarget.ik.tasks import FrameTask
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -28,6 +29,9 @@ class PathSolution:
         solve_times: (S,) QP wall time per step [s].
         qp_counts: (S,) QPs per step.
         midpoints: (S, nv) tangent from each step's start to its corrected midpoint (None: straight).
+        steps: (S,) the path step each solved step belongs to (``split_bend`` splits a path step
+            into several solved steps); None: one solved step per path step.
+        min_step_durations: (S,) ``ε`` each solved step had [s] (None: the solver settings').
     """
 
     configurations: FloatArray
@@ -40,6 +44,8 @@ class PathSolution:
     solve_times: FloatArray
     qp_counts: npt.NDArray[np.int64]
     midpoints: FloatArray | None = None
+    steps: npt.NDArray[np.int64] | None = None
+    min_step_durations: FloatArray | None = None
 
     @property
     def step_count(self) -> int:
@@ -52,6 +58,10 @@ class PathSolution:
         return float(self.step_durations.sum())
 
 
+#: Most sub-steps ``split_bend`` splits one path step into.
+MAX_SPLIT = 8
+
+
 def track_path(
     ik: PrioritizedIK | Sequence[PrioritizedIK],
     q0: FloatArray,
@@ -61,6 +71,7 @@ def track_path(
     min_step_durations: FloatArray | None = None,
     step_modes: npt.NDArray[np.int64] | None = None,
     progress: Callable[[int], None] | None = None,
+    split_bend: float | None = None,
 ) -> PathSolution:
     """Run ``step_count`` IK steps from ``q0``.
 
@@ -74,6 +85,11 @@ def track_path(
         min_step_durations: (S,) ``ε`` per step [s] (None: the solver settings' ``ε``).
         step_modes: (S,) index into ``ik`` per step (with a sequence of solvers).
         progress: called with the number of steps done, every 64 steps and at the end.
+        split_bend: a step whose corrected midpoint lies further than this from the straight
+            step's (the largest tangent entry of ``midpoint − increment / 2`` [rad or m]) is solved
+            again as ``n = ⌈bend / split_bend⌉`` sub-steps (at most ``MAX_SPLIT``), each ``ε / n``
+            long and moving every frame target ``1 / n`` of the way, the hard (level-1) ones from
+            where their frames are at the step's start (see :func:`_split_step`). None: never.
     """
     solvers = [ik] if isinstance(ik, PrioritizedIK) else list(ik)
     modes = np.zeros(int(step_count), dtype=np.int64) if step_modes is None else step_modes
@@ -81,68 +97,162 @@ def track_path(
     for solver in solvers:
         solver.reset_timing()
     S = int(step_count)
-    qs = np.empty((S + 1, model.nq))
-    dqs = np.empty((S, model.nv))
-    durations = np.empty(S)
-    durations_qp = np.empty(S)
-    ticks = np.empty(S, dtype=np.int64)
-    fallback = np.zeros(S, dtype=bool)
-    solve_times = np.empty(S)
-    qp_counts = np.empty(S, dtype=np.int64)
-    midpoints = np.empty((S, model.nv))
-    has_midpoints = False
     names: list[str] = []
     solver_names = [set(solver.task_levels()) for solver in solvers]
     for solver in solvers:
         names += [n for n in solver.task_levels() if n not in names]
-    errors = {n: np.full(S, np.nan) for n in names}
+    results: list[StepResult] = []
+    owners: list[int] = []  # path step of each solved step
+    epsilons: list[float] = []
+    errors: dict[str, list[float]] = {n: [] for n in names}
     q = np.asarray(q0, dtype=float).copy()
-    qs[0] = q
+    qs = [q]
     for k in range(S):
         set_targets(k)
         solver = solvers[int(modes[k])]
-        res = solver.step(q, None if min_step_durations is None else float(min_step_durations[k]))
-        if k > 0:  # errors after step k-1, for the tasks step k-1's solver had
-            previous = solver_names[int(modes[k - 1])]
-            for n, value in res.errors.items():
-                if n in previous:
-                    errors[n][k - 1] = value
-        q = model.integrate(q, res.increment)
-        qs[k + 1] = q
-        dqs[k] = res.increment
-        durations[k] = res.step_duration
-        durations_qp[k] = res.step_duration_qp
-        ticks[k] = res.ticks
-        fallback[k] = res.fallback
-        solve_times[k] = res.solve_time
-        qp_counts[k] = res.qp_count
-        if res.midpoint is not None:
-            midpoints[k] = res.midpoint
-            has_midpoints = True
+        epsilon = None if min_step_durations is None else float(min_step_durations[k])
+        res = solver.step(q, epsilon)
+        if results:  # errors after the previous solved step, for the tasks its solver had
+            previous = solver_names[int(modes[owners[-1]])]
+            for n in names:
+                errors[n].append(res.errors[n] if n in previous and n in res.errors else np.nan)
+        count = _split_count(solver, q, res, split_bend)
+        if count > 1:
+            steps, qs_split, inner = _split_step(solver, q, k, count, set_targets, epsilon)
+            if any(r.fallback for r in steps) and not res.fallback:
+                count = 1  # the sub-steps' level 1 is out of reach: the step stays as it was
+        if count > 1:
+            own = solver_names[int(modes[k])]
+            for e in inner:
+                for n in names:
+                    errors[n].append(e[n] if n in own and n in e else np.nan)
         else:
-            midpoints[k] = 0.5 * res.increment
+            steps, qs_split = [res], [model.integrate(q, res.increment)]
+        for r, q_next in zip(steps, qs_split, strict=True):
+            results.append(r)
+            owners.append(k)
+            epsilons.append(np.nan if epsilon is None else epsilon / (count if count > 1 else 1))
+            qs.append(q_next)
+        q = qs[-1]
         if progress is not None and (k + 1) % 64 == 0:
             progress(k + 1)
+    final: dict[str, float] = {}
     if S:
         model.update(q)
-        final: dict[str, float] = {}
         for task in solvers[int(modes[S - 1])].tasks:
             if hasattr(task, "observe"):
                 task.observe(q)
             final.update(task.error_norms(task.compute_error_to_next(model)))
-        for n, value in final.items():
-            errors[n][S - 1] = value
+        for n in names:
+            errors[n].append(final.get(n, np.nan))
     if progress is not None:
         progress(S)
+    has_midpoints = any(r.midpoint is not None for r in results)
+    nv = model.nv
+    split = len(results) != S
     return PathSolution(
-        configurations=qs,
-        increments=dqs,
-        step_durations=durations,
-        step_durations_qp=durations_qp,
-        ticks=ticks,
-        fallback=fallback,
-        task_errors=errors,
-        solve_times=solve_times,
-        qp_counts=qp_counts,
-        midpoints=midpoints if has_midpoints else None,
+        configurations=np.array(qs, dtype=float).reshape(len(qs), model.nq),
+        increments=np.array([r.increment for r in results], dtype=float).reshape(-1, nv),
+        step_durations=np.array([r.step_duration for r in results], dtype=float),
+        step_durations_qp=np.array([r.step_duration_qp for r in results], dtype=float),
+        ticks=np.array([r.ticks for r in results], dtype=np.int64),
+        fallback=np.array([r.fallback for r in results], dtype=bool),
+        task_errors={n: np.array(v, dtype=float) for n, v in errors.items()},
+        solve_times=np.array([r.solve_time for r in results], dtype=float),
+        qp_counts=np.array([r.qp_count for r in results], dtype=np.int64),
+        midpoints=(
+            np.array(
+                [r.midpoint if r.midpoint is not None else 0.5 * r.increment for r in results],
+                dtype=float,
+            ).reshape(-1, nv)
+            if has_midpoints
+            else None
+        ),
+        steps=np.array(owners, dtype=np.int64) if split else None,
+        min_step_durations=(
+            np.array(epsilons, dtype=float) if split and min_step_durations is not None else None
+        ),
     )
+
+
+#: A bent step is split only when its output rows leave a level-1 target by more than this inside
+#: the step (at a quarter and three quarters of it, beyond the straight share of the error it
+#: started with) [m or rad]: SPEC §5's level-1 bar (0.1 mm).
+SPLIT_TOLERANCE = 1e-4
+
+
+def _split_count(
+    solver: PrioritizedIK, q: FloatArray, res: StepResult, split_bend: float | None
+) -> int:
+    """Sub-steps a solved step is to be split into (1: kept as it is).
+
+    A step bending more than ``split_bend`` (``track_path``) is split when the quadratic through
+    its midpoint (the output rows, ``retarget.ik.timing.resample_to_grid``) takes a level-1 frame
+    further than ``SPLIT_TOLERANCE`` from where it should be: its target at that fraction of the
+    step, plus the share of the step's initial error not yet removed.
+    """
+    if split_bend is None or res.midpoint is None or not solver.level1:
+        return 1
+    bend = float(np.abs(res.midpoint - 0.5 * res.increment).max(initial=0.0))
+    if bend <= split_bend:
+        return 1
+    model = solver.model
+    tasks = solver.level1
+    model.update_placements(q)
+    initial = [t.compute_error(model) for t in tasks]
+    for tau in (0.25, 0.75):
+        path = 4.0 * tau * (1.0 - tau) * res.midpoint + tau * (2.0 * tau - 1.0) * res.increment
+        model.update_placements(model.integrate(q, path))
+        for task, e0 in zip(tasks, initial, strict=True):
+            off = task.compute_error_to_fraction(model, tau) - (1.0 - tau) * e0
+            if float(np.abs(off).max(initial=0.0)) > SPLIT_TOLERANCE:
+                return min(MAX_SPLIT, int(np.ceil(bend / split_bend - 1e-9)))
+    return 1
+
+
+def _split_step(
+    solver: PrioritizedIK,
+    q: FloatArray,
+    k: int,
+    count: int,
+    set_targets: Callable[[int], None],
+    epsilon: float | None,
+) -> tuple[list[StepResult], list[FloatArray], list[dict[str, float]]]:
+    """Path step ``k`` from ``q`` solved as ``count`` sub-steps.
+
+    Sub-step ``j`` moves every frame task's target from ``k + j / count`` to ``k + (j + 1) /
+    count``; the level-1 frame tasks' path starts where their frames are at ``q``, so whatever
+    error they start the step with (a swing foot arriving at its touch-down off its lock) is caught
+    up over the sub-steps, each one near-linear, instead of by one large correction that the output
+    rows' quadratic through the step's midpoint does not follow (a standing foot 10-15 mm below the
+    floor inside such a step, measured on H1 LAFAN1's touch-downs).
+
+    Returns:
+        The sub-steps' results, the configuration after each, and the task errors at the start
+        of sub-steps 1.. (the errors after sub-steps 0..count-2).
+    """
+    model = solver.model
+    model.update(q)
+    origins = {
+        id(t): (
+            np.array(model.frame_pose(t.frame_id).translation, dtype=float),
+            np.array(model.frame_pose(t.frame_id).rotation, dtype=float),
+        )
+        for t in solver.level1
+        if isinstance(t, FrameTask)
+    }
+    results: list[StepResult] = []
+    configurations: list[FloatArray] = []
+    inner: list[dict[str, float]] = []
+    for j in range(count):
+        set_targets(k)
+        for task in solver.tasks:
+            if isinstance(task, FrameTask):
+                task.narrow(j / count, (j + 1) / count, origins.get(id(task)))
+        res = solver.step(q, None if epsilon is None else epsilon / count)
+        if j:
+            inner.append(res.errors)
+        q = model.integrate(q, res.increment)
+        results.append(res)
+        configurations.append(q)
+    return results, configurations, inner

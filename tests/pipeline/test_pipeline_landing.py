@@ -84,3 +84,15 @@ def test_g1_run_standing_feet_do_not_drift_inside_long_steps() -> None:
     result = retargeted(RUN, "g1", end=None)
     assert result.report["level1_fallback_steps"] == 0
     assert result.quality.foot_skating_mean < 1.5  # mm/s
+
+
+def test_h1_lafan1_touch_downs_do_not_sink_the_feet() -> None:
+    """H1 on LAFAN1: swings arrive at their touch-downs up to 0.2 rad off their locks (no ankle
+    roll, a narrow ankle pitch range) and the touch-down step's correction (up to 0.86 rad) bent
+    the step so far that the output rows left the standing foot 14.7 mm below the floor; solved
+    as sub-steps (``pipeline.SPLIT_BEND``) the feet stay above it. The stance check's precision
+    (1e-4) took the kick landing's 6 fallback steps away; one flight step remains."""
+    result = retargeted(LAFAN, "h1", end=None)
+    assert result.quality.ground_penetration < 1e-3  # m
+    assert result.report["level1_fallback_steps"] <= 1
+    assert result.quality.limit_violations == 0
