@@ -23,7 +23,7 @@ from retarget.errors import ConfigurationError
 from retarget.ik.solver import PrioritizedIK, SolverSettings
 from retarget.ik.timing import to_trajectory
 from retarget.ik.tracking import PathSolution, track_path
-from retarget.problem import RetargetingProblem, build_problem
+from retarget.problem import LIFT_OFF_PEEL, RetargetingProblem, build_problem
 from retarget.quality import soft_task_give_way
 from retarget.trajectory import Trajectory
 
@@ -287,6 +287,7 @@ def retarget_motion(
         problem.set_targets,
         min_step_durations=problem.step_min_durations,
         step_modes=problem.step_modes,
+        retry_modes=problem.step_peel_modes if LIFT_OFF_PEEL else None,
         progress=(lambda done: progress(done, steps)) if progress else None,
         split_bend=SPLIT_BEND,
     )

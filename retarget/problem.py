@@ -116,6 +116,10 @@ class RetargetingProblem:
         step_min_durations: (S,) ``ε`` of each step: the frame period divided among its sub-steps [s].
         modes: the task sets, one per ``MODE_STATES`` entry.
         step_modes: (S,) index into ``modes`` per step.
+        step_peel_modes: (S,) the mode to solve a step in again when level 1 is out of reach in
+            its own, or -1: on a step at whose end a foot leaves the ground (its lift-off), that
+            foot's orientation soft (``SWING``), so it may peel off the floor about its ankle
+            instead of staying flat on its lock (``LIFT_OFF_PEEL``).
     """
 
     level1: list[Task]
@@ -126,6 +130,7 @@ class RetargetingProblem:
     step_min_durations: FloatArray
     modes: list[TaskSet]
     step_modes: npt.NDArray[np.int64]
+    step_peel_modes: npt.NDArray[np.int64] | None = None
 
     @property
     def step_count(self) -> int:
@@ -182,6 +187,13 @@ MODE_STATES = (
     (LANDING, CONTACT),
     (LANDING, LANDING),
 )
+#: A lift-off step whose level 1 is out of reach is solved again with the lifting foot's
+#: orientation soft (``RetargetingProblem.step_peel_modes``): it peels off about its ankle, as a
+#: heel or toe lifts first. Measured on H1 LAFAN1 (a lunge, the feet 1.35 m apart as the front
+#: foot lifts): the lifting foot flat on its lock left the rear swing foot's target 0.76 mm out
+#: of the legs' reach (level 1 fell back). Always soft at lift-off instead (every step): skating
+#: 3.6 -> 6.2 mm/s (the lifting feet turning on the floor); so only where level 1 needs it.
+LIFT_OFF_PEEL = True
 #: Weight of a foot's position while both feet are off the ground (soft) [-].
 FLIGHT_POSITION_WEIGHT = 100.0
 #: Whether the feet positions are soft in flight (both feet off the ground).
@@ -381,6 +393,13 @@ def build_problem(
     for i, (left_state, right_state) in enumerate(MODE_STATES):
         lookup[left_state, right_state] = i
     step_modes = lookup[states[0], states[1]]
+    # a lift-off step (in contact at its start, not at its end) may peel the foot off
+    peel = [
+        np.where(contact[start] & ~contact[end], SWING, state)
+        for contact, state in zip(contacts, states, strict=True)
+    ]
+    peel_modes = lookup[peel[0], peel[1]]
+    step_peel_modes = np.where(peel_modes != step_modes, peel_modes, -1)
     return RetargetingProblem(
         modes[3].level1,
         modes[3].level2,
@@ -390,6 +409,7 @@ def build_problem(
         step_min_durations=targets.frame_period / substeps[step_frame_start],
         modes=modes,
         step_modes=step_modes,
+        step_peel_modes=step_peel_modes,
     )
 
 

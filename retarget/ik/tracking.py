@@ -72,6 +72,7 @@ def track_path(
     step_modes: npt.NDArray[np.int64] | None = None,
     progress: Callable[[int], None] | None = None,
     split_bend: float | None = None,
+    retry_modes: npt.NDArray[np.int64] | None = None,
 ) -> PathSolution:
     """Run ``step_count`` IK steps from ``q0``.
 
@@ -85,6 +86,8 @@ def track_path(
         min_step_durations: (S,) ``ε`` per step [s] (None: the solver settings' ``ε``).
         step_modes: (S,) index into ``ik`` per step (with a sequence of solvers).
         progress: called with the number of steps done, every 64 steps and at the end.
+        retry_modes: (S,) a solver (index into ``ik``) to solve step ``k`` again with when it
+            falls back in its own, or -1; its result is kept when it does not fall back.
         split_bend: a step whose corrected midpoint lies further than this from the straight
             step's (the largest tangent entry of ``midpoint − increment / 2`` [rad or m]) is solved
             again as ``n = ⌈bend / split_bend⌉`` sub-steps (at most ``MAX_SPLIT``), each ``ε / n``
@@ -103,6 +106,7 @@ def track_path(
         names += [n for n in solver.task_levels() if n not in names]
     results: list[StepResult] = []
     owners: list[int] = []  # path step of each solved step
+    used: list[int] = []  # solver of each solved step
     epsilons: list[float] = []
     errors: dict[str, list[float]] = {n: [] for n in names}
     q = np.asarray(q0, dtype=float).copy()
@@ -112,17 +116,23 @@ def track_path(
         solver = solvers[int(modes[k])]
         epsilon = None if min_step_durations is None else float(min_step_durations[k])
         res = solver.step(q, epsilon)
+        mode = int(modes[k])
         if results:  # errors after the previous solved step, for the tasks its solver had
-            previous = solver_names[int(modes[owners[-1]])]
+            previous = solver_names[used[-1]]
             for n in names:
                 errors[n].append(res.errors[n] if n in previous and n in res.errors else np.nan)
+        retry = -1 if retry_modes is None else int(retry_modes[k])
+        if res.fallback and retry >= 0:
+            again = solvers[retry].step(q, epsilon)
+            if not again.fallback:
+                res, mode, solver = again, retry, solvers[retry]
         count = _split_count(solver, q, res, split_bend)
         if count > 1:
             steps, qs_split, inner = _split_step(solver, q, k, count, set_targets, epsilon)
             if any(r.fallback for r in steps) and not res.fallback:
                 count = 1  # the sub-steps' level 1 is out of reach: the step stays as it was
         if count > 1:
-            own = solver_names[int(modes[k])]
+            own = solver_names[mode]
             for e in inner:
                 for n in names:
                     errors[n].append(e[n] if n in own and n in e else np.nan)
@@ -131,6 +141,7 @@ def track_path(
         for r, q_next in zip(steps, qs_split, strict=True):
             results.append(r)
             owners.append(k)
+            used.append(mode)
             epsilons.append(np.nan if epsilon is None else epsilon / (count if count > 1 else 1))
             qs.append(q_next)
         q = qs[-1]
@@ -139,7 +150,7 @@ def track_path(
     final: dict[str, float] = {}
     if S:
         model.update(q)
-        for task in solvers[int(modes[S - 1])].tasks:
+        for task in solvers[used[-1]].tasks:
             if hasattr(task, "observe"):
                 task.observe(q)
             final.update(task.error_norms(task.compute_error_to_next(model)))

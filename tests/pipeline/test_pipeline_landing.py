@@ -91,8 +91,38 @@ def test_h1_lafan1_touch_downs_do_not_sink_the_feet() -> None:
     roll, a narrow ankle pitch range) and the touch-down step's correction (up to 0.86 rad) bent
     the step so far that the output rows left the standing foot 14.7 mm below the floor; solved
     as sub-steps (``pipeline.SPLIT_BEND``) the feet stay above it. The stance check's precision
-    (1e-4) took the kick landing's 6 fallback steps away; one flight step remains."""
+    (1e-4) took the kick landing's 6 fallback steps away, the lift-off peel (``LIFT_OFF_PEEL``)
+    the lunge's last one."""
     result = retargeted(LAFAN, "h1", end=None)
     assert result.quality.ground_penetration < 1e-3  # m
-    assert result.report["level1_fallback_steps"] <= 1
+    assert result.report["level1_fallback_steps"] == 0
     assert result.quality.limit_violations == 0
+    level1 = [
+        float(np.nanmax(errors))
+        for name, errors in result.trajectory.task_errors.items()
+        if result.trajectory.task_levels[name] == 1
+    ]
+    assert max(level1) < 1e-4  # m, rad
+
+
+def test_a_lift_off_step_may_be_solved_again_with_the_lifting_foot_peeling() -> None:
+    robot = load_robot("jvrc1")
+    targets = compute_targets(load_motion(WALK, end=150), body_dimensions(robot))
+    problem = build_problem(
+        robot.model,
+        robot.frames,
+        targets,
+        robot.model.joint_positions(robot.reference_configuration),
+        robot.settings.weights,
+    )
+    assert problem.step_peel_modes is not None
+    end = problem.step_frames
+    start = end - 1
+    lifting = [targets.contacts[foot][start] & ~targets.contacts[foot][end] for foot in body.FEET]
+    np.testing.assert_array_equal(problem.step_peel_modes >= 0, lifting[0] | lifting[1])
+    assert (problem.step_peel_modes >= 0).sum() >= 4
+    for s in np.flatnonzero(problem.step_peel_modes >= 0):
+        own, peel = MODE_STATES[problem.step_modes[s]], MODE_STATES[problem.step_peel_modes[s]]
+        for side in (0, 1):
+            assert own[side] == CONTACT if lifting[side][s] else True
+            assert peel[side] == (SWING if lifting[side][s] else own[side])
