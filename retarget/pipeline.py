@@ -34,8 +34,10 @@ MAX_JOINT_STEP = 0.25
 #: solved again as sub-steps (``retarget.ik.tracking.track_path``). Measured on H1 LAFAN1: a
 #: touch-down step whose landing foot arrives 0.2 rad off its lock needs a correction of up to
 #: 0.86 rad, its midpoint bends 0.52 rad, and the quadratic output rows through it left the standing
-#: foot 14.7 mm below the floor (SPEC §5 penetration); the steps of an ordinary motion bend by less
-#: than 0.01 (LAFAN1: 164 of 8131 steps above 0.01 on H1, 28 of 7113 on JVRC-1, 32 of 6218 on G1).
+#: foot 14.7 mm below the floor (SPEC §5 penetration; 0.91 mm split). The steps of an ordinary
+#: motion bend by less than 0.01; on LAFAN1 43 of 8131 steps bend more than 0.05 on H1, 0 of 7113
+#: on JVRC-1, 4 of 6218 on G1. With 0.02 (91, 9, 12 steps) one G1 step of CMU 131_01 was split
+#: (bend 0.028), the run took another course from there (hands 12 -> 17 mm mean), every bar met.
 SPLIT_BEND = 0.05
 #: Q on the joints: damping that keeps arms near singularities from large motions for tiny gains.
 JOINT_REGULARIZATION = 1e-2
