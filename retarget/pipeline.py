@@ -164,10 +164,6 @@ def solver_settings(
         soft_correction=False,
         # a step that leaves level 1 > 0.1 mm off (corrections not converging) counts as a fallback
         level1_miss=1e-4,
-        # Newton's corrections within the main step's trust region: a larger one had left its
-        # linearisation and diverged (H1 LAFAN1 kick: a 1.55 rad correction, the swing foot 0.37 m
-        # off)
-        corrective_trust=MAX_JOINT_STEP,
         feedback="epsilon",
         max_joint_step=MAX_JOINT_STEP,
         regularization=JOINT_REGULARIZATION,

@@ -108,9 +108,6 @@ class SolverSettings:
         level1_miss: a step whose corrective solves end without converging while level 1 is still
             further than this from its targets [m or rad] is flagged ``fallback`` too (None: only
             steps whose main QP fell back).
-        corrective_trust: largest component of one corrective solve [rad or m]; a larger
-            correction is scaled down to it (damped Newton) and the next one goes on from there
-            (None: taken whole).
     """
 
     method: Method = "decoupled"
@@ -139,7 +136,6 @@ class SolverSettings:
     feedback: Literal["T", "epsilon"] = "T"
     max_joint_step: float | None = None
     level1_miss: float | None = None
-    corrective_trust: float | None = None
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -372,12 +368,6 @@ class PrioritizedIK:
                 correction = self.correct(q, applied, None if extend else duration)
                 if correction is None:  # level 1 met, or no correction fits within the bounds
                     break
-                trust = self.settings.corrective_trust
-                size = float(np.abs(correction).max())
-                if trust is not None and size > trust:
-                    # damped Newton: a correction this large is far outside its linearisation
-                    # (a leg near straight, a target beyond reach); go part of the way, look again
-                    correction = correction * (trust / size)
                 self._end_level_exact = False  # a correction followed the last evaluation
                 applied = self._compose(q, self._corrected_at, correction)
                 qp_count += 1

@@ -54,25 +54,6 @@ def test_corrective_solve_removes_the_linearisation_remainder(make_arm) -> None:
     assert errors[2] < 1e-10
 
 
-def test_a_corrective_trust_region_damps_large_newton_steps(make_arm) -> None:
-    """A correction larger than ``corrective_trust`` is scaled down to it; the next one goes on
-    from there, so Newton still reaches the target, only in more corrections."""
-    model, task, q = _one_link(make_arm, 100.0)
-    target = np.array([np.cos(0.3), np.sin(0.3), 0.0])
-    task.set_target(np.array([1.0, 0.0, 0.0]), target)
-    first = SolverSettings(min_step_duration=0.05, corrective_solve=False)
-    main = PrioritizedIK(model, [task], settings=first).step(q).increment[0]
-    assert 0.004 < 0.3 - main < 0.005  # the linear step's remainder: sin(0.3) vs 0.3
-    angles = {}
-    for iterations in (1, 4):
-        settings = SolverSettings(
-            min_step_duration=0.05, corrective_iterations=iterations, corrective_trust=0.002
-        )
-        angles[iterations] = PrioritizedIK(model, [task], settings=settings).step(q).increment[0]
-    np.testing.assert_allclose(angles[1] - main, 0.002, rtol=1e-9)  # scaled down to the trust
-    assert abs(angles[4] - 0.3) < 1e-9  # 0.002 + 0.002 + the rest
-
-
 def test_corrective_solve_has_velocity_headroom_when_the_limit_binds(make_arm) -> None:
     # 0.3 rad at 1 rad/s: T is set by the velocity limit, yet the correction still fits.
     model, task, q = _one_link(make_arm, 1.0)
