@@ -28,6 +28,10 @@ BoolArray = npt.NDArray[np.bool_]
 #: Default task gain K [1/s].
 DEFAULT_GAIN = 10.0
 
+_frame_jacobian = pin.getFrameJacobian
+_log3 = pin.log3
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
 
 class Task(ABC):
     """Base of every task.
@@ -168,6 +172,12 @@ class FrameTask(Task):
         # fast path of write_rows: whole position and/or whole orientation blocks
         self._blocks = bool((not m[:3].any() or m[:3].all()) and (not m[3:].any() or m[3:].all()))
         self._jacobian_rows = slice(0 if self.has_position else 3, 6 if self.has_orientation else 3)
+        self._dim = int(self.rows.size)
+        #: ``model.data`` whose placement views are cached (see _bind)
+        self._bound_data: object | None = None
+        self._bound_pose: pin.SE3 | None = None
+        self._bound_translation = np.zeros(3)
+        self._bound_rotation_t = np.eye(3)
         self._p_now = np.zeros(3)
         self._R_now = np.eye(3)
         self._p_next = np.zeros(3)
@@ -298,6 +308,14 @@ class FrameTask(Task):
             cached = self._midway = (fraction, p, R)
         return cached[1], cached[2]
 
+    def _bind(self, model: KinematicModel) -> None:
+        """Cache live views of the frame's placement in ``model.data`` (valid across updates)."""
+        pose = model.data.oMf[self.frame_id]
+        self._bound_data = model.data
+        self._bound_pose = pose
+        self._bound_translation = pose.translation
+        self._bound_rotation_t = pose.rotation.T
+
     def write_rows(
         self,
         model: KinematicModel,
@@ -310,17 +328,29 @@ class FrameTask(Task):
         if not self._blocks:
             super().write_rows(model, J, e, r, offset, fraction)
             return
-        d = self.rows.size
-        pose = model.data.oMf[self.frame_id]
-        J[offset : offset + d] = model.frame_jacobian(self.frame_id)[self._jacobian_rows]
-        p_d, R_d = self._target_at(fraction)
+        data = model.data
+        if data is not self._bound_data:
+            self._bind(model)
+        end = offset + self._dim
+        jac = _frame_jacobian(model.model, data, self.frame_id, _LWA)
+        if jac.ndim != 2:
+            jac = jac.reshape(6, -1)
+        if self._all_rows:
+            J[offset:end] = jac
+            r[offset:end] = self._increment
+        else:
+            J[offset:end] = jac[self._jacobian_rows]
+            r[offset:end] = self._increment[self._jacobian_rows]
+        if fraction is None or fraction == 0.0:
+            p_d, R_d = self._p_now, self._R_now
+        else:
+            p_d, R_d = self._target_at(fraction)
         row = offset
         if self.has_position:
-            e[row : row + 3] = p_d - pose.translation
+            np.subtract(p_d, self._bound_translation, out=e[row : row + 3])
             row += 3
         if self.has_orientation:
-            e[row : row + 3] = pin.log3(R_d @ pose.rotation.T)
-        r[offset : offset + d] = self._increment[self._jacobian_rows]
+            e[row : row + 3] = _log3(np.dot(R_d, self._bound_rotation_t))
 
     def path_increment(self) -> FloatArray:
         return self._increment if self._all_rows else self._increment[self.rows]
