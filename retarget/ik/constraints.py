@@ -205,6 +205,12 @@ class FramePointHeightDamper(InequalityConstraint):
         self.security_distance = float(security_distance)
         self.damping = float(damping)
         self._scale = float(np.sqrt(weight))
+        #: ``model.data`` whose placement views are cached (see compute)
+        self._bound_data: object | None = None
+        self._bound_pose: object | None = None
+        self._bound_translation = np.zeros(3)
+        self._bound_rotation_t = np.eye(3)
+        self._empty: Inequality | None = None
 
     def heights(self, model: KinematicModel) -> FloatArray:
         """Height of every point above the plane [m] (after ``model.update``)."""
@@ -217,13 +223,22 @@ class FramePointHeightDamper(InequalityConstraint):
         return float(self.heights(model).min())
 
     def compute(self, model: KinematicModel) -> Inequality:
-        pose = model.data.oMf[self.frame_id]
-        arms = self.points @ pose.rotation.T  # (P, 3) world offsets R p
-        d = arms[:, 2] + (pose.translation[2] - self.plane_height)
+        data = model.data
+        if data is not self._bound_data:
+            # live views of the frame placement: valid across updates of this data
+            pose = data.oMf[self.frame_id]
+            self._bound_data = data
+            self._bound_pose = pose
+            self._bound_translation = pose.translation
+            self._bound_rotation_t = pose.rotation.T
+            self._empty = Inequality(np.zeros((0, model.nv)), np.zeros(0))
+        arms = np.dot(self.points, self._bound_rotation_t)  # (P, 3) world offsets R p
+        d = arms[:, 2] + (float(self._bound_translation[2]) - self.plane_height)
         active = d < self.influence_distance
         count = int(np.count_nonzero(active))
         if not count:
-            return Inequality(np.zeros((0, model.nv)), np.zeros(0))
+            assert self._empty is not None
+            return self._empty  # zero-size arrays: sharing them is safe
         if count < d.size:
             arms, d = arms[active], d[active]
         J = model.frame_jacobian(self.frame_id)
