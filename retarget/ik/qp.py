@@ -13,8 +13,9 @@ saves ~30 µs a call); every other backend goes through ``qpsolvers.solve_qp``.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -101,20 +102,26 @@ def solve(problem: QPProblem, solver: str = DEFAULT_QP_SOLVER) -> QPSolution:
     return QPSolution(x if found else None, found, elapsed, status)
 
 
-def _solve_daqp(problem: QPProblem) -> tuple[FloatArray | None, int]:
-    import daqp
+_daqp_solve: Callable[..., tuple[Any, Any, int, Any]] | None = None
 
-    n = problem.size
+
+def _solve_daqp(problem: QPProblem) -> tuple[FloatArray | None, int]:
+    global _daqp_solve
+    if _daqp_solve is None:
+        import daqp
+
+        _daqp_solve = daqp.solve
+    n = problem.f.shape[0]
     m = problem.C.shape[0]
     upper = np.empty(n + m)
     lower = np.empty(n + m)
-    upper[:n] = np.minimum(problem.x_upper, _BIG)
-    lower[:n] = np.maximum(problem.x_lower, -_BIG)
-    upper[n:] = np.minimum(problem.row_upper, _BIG)
-    lower[n:] = np.maximum(problem.row_lower, -_BIG)
+    np.minimum(problem.x_upper, _BIG, out=upper[:n])
+    np.maximum(problem.x_lower, -_BIG, out=lower[:n])
+    np.minimum(problem.row_upper, _BIG, out=upper[n:])
+    np.maximum(problem.row_lower, -_BIG, out=lower[n:])
     sense = np.zeros(n + m, dtype=np.intc)
     sense[n:][problem.row_lower == problem.row_upper] = 5
-    x, _, exitflag, _ = daqp.solve(problem.H, problem.f, problem.C, upper, lower, sense)
+    x, _, exitflag, _ = _daqp_solve(problem.H, problem.f, problem.C, upper, lower, sense)
     return (np.asarray(x) if exitflag > 0 else None), int(exitflag)
 
 
