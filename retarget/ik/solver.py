@@ -276,6 +276,8 @@ class PrioritizedIK:
         if len(set(names)) != len(names):
             raise ConfigurationError(f"task error names must be unique: {names}")
         nv = model.nv
+        #: tangent size (model.nv is a property over pinocchio; read once)
+        self._nv = nv
         self._Q = np.full(nv, float(self.settings.regularization))
         self._Q[: model.root_nv] = float(self.settings.root_regularization)
         self._Qinv = 1.0 / self._Q
@@ -526,7 +528,7 @@ class PrioritizedIK:
         error to sample ``k + 1``, as the corrective solve needs); None: to sample ``k``.
         """
         model = self.model
-        nv = model.nv
+        nv = self._nv
         lay = self._layout(tasks)
         J = np.empty((lay.size, nv))
         e = np.empty(lay.size)
@@ -537,8 +539,9 @@ class PrioritizedIK:
             sq = np.add.reduceat(e * e, lay.group_starts)
             errors.update(zip(lay.group_names, np.sqrt(sq).tolist(), strict=True))
         if len(inequalities) == 1:  # the common case: no stacking
-            rows = inequalities[0].compute(model)
-            A, b, c = rows.A, rows.b, rows.c if rows.c is not None else np.zeros_like(rows.b)
+            A, b, c = inequalities[0].compute(model)
+            if c is None:
+                c = np.zeros_like(b)
         else:
             As, bs, cs = [], [], []
             for constraint in inequalities:
@@ -596,13 +599,13 @@ class PrioritizedIK:
         self, l1: _Level, l2: _Level, theta: FloatArray, epsilon: float
     ) -> tuple[FloatArray, float, bool, int]:
         s = self.settings
-        nv = self.model.nv
+        nv = self._nv
         p2 = l2.A.shape[0]
         n = nv + 1 + p2
         iT = nv
         H = np.zeros((n, n))
         f = np.zeros(n)
-        H[np.arange(nv), np.arange(nv)] = self._Q
+        H.flat[: nv * (n + 1) : n + 1] = self._Q
         H[iT, iT] = s.time_weight
         if l2.J.shape[0]:
             W = s.slack_weight * l2.weights
@@ -623,14 +626,17 @@ class PrioritizedIK:
                 f[:nv] -= WJ.T @ (l2.increment + l2.feedback * epsilon)
         if p2:
             H[nv + 1 :, nv + 1 :] += s.slack_weight * np.eye(p2)
-        x_lower = np.full(n, -_INF)
-        x_upper = np.full(n, _INF)
+        x_lower = np.empty(n)
+        x_upper = np.empty(n)
+        x_lower[:nv] = -_INF
+        x_upper[:nv] = _INF
         lo, hi = self._position_bounds(theta, s.position_limit_gain)
         x_lower[self._v_index] = lo
         x_upper[self._v_index] = hi
         x_lower[iT] = epsilon
         x_upper[iT] = max(s.max_step_duration, epsilon)
         x_lower[nv + 1 :] = 0.0
+        x_upper[nv + 1 :] = _INF
         if (
             self._try_nominal
             and s.feedback == "epsilon"
@@ -690,7 +696,7 @@ class PrioritizedIK:
         Returns:
             ``Δq``, or None when an inequality would be violated (or level 1 is rank deficient).
         """
-        nv = self.model.nv
+        nv = self._nv
         J1 = l1.J
         chol, info = dpotrf(H[:nv, :nv])
         if info != 0:
@@ -744,7 +750,7 @@ class PrioritizedIK:
             (solution or None, number of QPs solved).
         """
         s = self.settings
-        nv = self.model.nv
+        nv = self._nv
         watch = self._velocity_watch
         count = 0
         while True:
@@ -768,7 +774,7 @@ class PrioritizedIK:
         """Rows of eq. 7: level-1 equalities, velocity bounds (of the ``watch`` joints), inequalities
         (level 1, level 2), the level-2 inequality slacks."""
         s = self.settings
-        nv = self.model.nv
+        nv = self._nv
         iT = nv
         m1 = l1.J.shape[0]
         p1 = l1.A.shape[0]
@@ -837,14 +843,15 @@ class PrioritizedIK:
         q_next = model.integrate(q, applied)
         self._corrected_at = q_next
         model.update(q_next)
-        nv = model.nv
+        nv = self._nv
         l1 = self._stack(self.level1, self.inequalities, None, fraction=fraction)
         assert l1.error is not None
         # the last step-end evaluation, for the midpoint (exact: no correction follows it)
         self._end_level = l1 if fraction == 1.0 else None
-        self._level1_error = float(np.abs(l1.error).max()) if l1.error.size else 0.0
+        largest = float(np.abs(l1.error).max()) if l1.error.size else 0.0
+        self._level1_error = largest
         self._end_level_exact = True
-        if not include_soft and float(np.abs(l1.error).max()) < s.corrective_tolerance:
+        if not include_soft and largest < s.corrective_tolerance:
             return None
         H = np.diag(self._Q) if include_soft else None
         f = np.zeros(nv)
@@ -944,7 +951,7 @@ class PrioritizedIK:
         Returns:
             ``δ``, or None (rank-deficient after holding joints, or more rounds needed).
         """
-        nv = self.model.nv
+        nv = self._nv
         vi = self._v_index
         delta = self._min_norm(J, error, self._Qinv)
         if delta is None:
@@ -982,7 +989,7 @@ class PrioritizedIK:
         self, l1: _Level, l2: _Level, theta: FloatArray, T: float
     ) -> FloatArray:
         s = self.settings
-        nv = self.model.nv
+        nv = self._nv
         p1, p2 = l1.A.shape[0], l2.A.shape[0]
         n = nv + p1 + p2
         H = np.zeros((n, n))
@@ -1022,7 +1029,7 @@ class PrioritizedIK:
 
     # ------------------------------------------------------------------ eq. (3)
     def _solve_pseudoinverse(self, l1: _Level, l2: _Level, T: float) -> FloatArray:
-        nv = self.model.nv
+        nv = self._nv
         Qinv = 1.0 / self._Q
         r1 = l1.increment + l1.feedback * T
         r2 = l2.increment + l2.feedback * T
