@@ -98,7 +98,7 @@ def solve(problem: QPProblem, solver: str = DEFAULT_QP_SOLVER) -> QPSolution:
     else:
         x, status = _solve_qpsolvers(problem, solver)
     elapsed = time.perf_counter() - start
-    found = x is not None and bool(np.all(np.isfinite(x)))
+    found = x is not None and bool(np.isfinite(x).all())
     return QPSolution(x if found else None, found, elapsed, status)
 
 

@@ -541,7 +541,7 @@ class PrioritizedIK:
         if len(inequalities) == 1:  # the common case: no stacking
             A, b, c = inequalities[0].compute(model)
             if c is None:
-                c = np.zeros_like(b)
+                c = np.zeros(b.shape[0])
         else:
             As, bs, cs = [], [], []
             for constraint in inequalities:
@@ -779,13 +779,15 @@ class PrioritizedIK:
         m1 = l1.J.shape[0]
         p1 = l1.A.shape[0]
         p2 = l2.A.shape[0]
-        joints = np.flatnonzero(watch)
+        joints = watch.nonzero()[0]
         w = joints.size
         root = self.model.root_nv if s.root_velocity_limit is not None else 0
         m = m1 + 2 * (w + root) + p1 + p2
         C = np.zeros((m, n))
-        lower = np.full(m, -_INF)
-        upper = np.full(m, _INF)
+        lower = np.empty(m)
+        lower.fill(-_INF)
+        upper = np.empty(m)
+        upper.fill(_INF)
         if m1:
             C[:m1, :nv] = l1.J
             if s.feedback == "T":
@@ -1064,7 +1066,7 @@ def _speed_rows(
     idx = np.arange(k)
     for sign, bounds in ((-1.0, upper), (1.0, lower)):
         C[row + idx, columns] = 1.0
-        C[row + idx, time_column] = sign * limit
+        C[row : row + k, time_column] = sign * limit
         bounds[row : row + k] = 0.0
         row += k
     return row
