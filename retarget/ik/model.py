@@ -30,6 +30,14 @@ from retarget.errors import ConfigurationError, RobotModelError, UnknownNameErro
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
+# pinocchio functions of the hot path, looked up once
+_integrate = pin.integrate
+_difference = pin.difference
+_compute_joint_jacobians = pin.computeJointJacobians
+_update_frame_placements = pin.updateFramePlacements
+_frame_jacobian = pin.getFrameJacobian
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
 #: Velocity limit given to a joint whose URDF has none (or zero) [rad/s or m/s].
 DEFAULT_VELOCITY_LIMIT = 3.0
 #: Position limit magnitude given to a joint whose URDF limits are missing or infinite [rad].
@@ -275,17 +283,18 @@ class KinematicModel:
 
     def integrate(self, q: FloatArray, dq: FloatArray) -> FloatArray:
         """``q ⊕ Δq`` by pinocchio (SE(3) exponential for the free-flyer)."""
-        return np.asarray(pin.integrate(self.model, q, dq))
+        return np.asarray(_integrate(self.model, q, dq))
 
     def difference(self, q0: FloatArray, q1: FloatArray) -> FloatArray:
         """``q1 ⊖ q0`` in the tangent space."""
-        return np.asarray(pin.difference(self.model, q0, q1))
+        return np.asarray(_difference(self.model, q0, q1))
 
     # ------------------------------------------------------------------ kinematics
     def update(self, q: FloatArray) -> None:
         """Forward kinematics, joint Jacobians and frame placements at ``q``."""
-        pin.computeJointJacobians(self.model, self.data, q)
-        pin.updateFramePlacements(self.model, self.data)
+        model, data = self.model, self.data
+        _compute_joint_jacobians(model, data, q)
+        _update_frame_placements(model, data)
 
     def update_placements(self, q: FloatArray) -> None:
         """Forward kinematics and frame placements only (no Jacobians)."""
@@ -297,9 +306,7 @@ class KinematicModel:
 
     def frame_jacobian(self, frame_id: int) -> FloatArray:
         """(6, nv) ``LOCAL_WORLD_ALIGNED`` Jacobian of a frame (after :meth:`update`)."""
-        J = pin.getFrameJacobian(
-            self.model, self.data, frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-        )
+        J = _frame_jacobian(self.model, self.data, frame_id, _LWA)
         return J if J.ndim == 2 else J.reshape(6, self.model.nv)
 
 
