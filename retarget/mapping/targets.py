@@ -38,7 +38,7 @@ import numpy as np
 import numpy.typing as npt
 
 from retarget import body
-from retarget.body import BodyTargets, RobotBodyDimensions
+from retarget.body import BodyTargets, LegPlane, RobotBodyDimensions
 from retarget.errors import ConfigurationError
 from retarget.mapping.calibration import (
     SHOULDER_OF,
@@ -61,6 +61,7 @@ from retarget.mapping.feet import (
     contact_locks,
     foot_track,
     lowest_corner_heights,
+    smoothstep,
     sole_corners_of,
     yaw_rotations,
 )
@@ -86,6 +87,15 @@ _SIDES = {
 #: Damping of the least-squares hip-centre move onto two legs' planes [-] (``_shift_onto_leg_planes``):
 #: small against the unit normals, so one plane is met to 0.1 %.
 LEG_PLANE_DAMPING = 1e-3
+
+#: Hip yaws tried across a leg's range when keeping a swing foot within its hip roll
+#: (``_swing_foot_within_roll``) [-].
+YAW_SAMPLES = 9
+#: Width of the moving average of those moves [frames] (odd; on LAFAN1's 30 fps, 0.17 s).
+ROLL_MOVE_SMOOTHING = 5
+#: Those moves are faded out over this many frames next to a contact, none on the swing's first
+#: and last frames [frames] (on LAFAN1's 30 fps, 0.1 s: the lift-off and touch-down pins stay).
+ROLL_MOVE_FADE = 3
 
 
 @dataclass(frozen=True)
@@ -131,6 +141,10 @@ class MappingSettings:
         keep_legs_foldable: no leg is asked to be shorter than the robot's knee range folds it
             (``RobotBodyDimensions.folded_leg_length``): the hip centre is raised above standing
             feet, swing feet are moved away from their hips.
+        swing_within_hip_roll: a swing foot of a leg without an ankle roll is kept where its hip
+            yaw and roll can put it below the pelvis target (``_swing_foot_within_roll``;
+            measured on H1, LAFAN1: the high kick asked for the hip roll past its 0.43 rad stop,
+            3 level-1 fallbacks at scale 1 and 6 at 0.2, feet 10 / 491 mm off, against none).
         foot_yaw_margin: feet on the ground together keep their relative yaw this far inside the
             range the robot's hip yaw joints allow (``RobotBodyDimensions.foot_yaw_range``) [rad].
         max_arm_correction: largest rest-arm correction [rad] (0: none).
@@ -154,6 +168,7 @@ class MappingSettings:
     landing_anticipation_time: float = 0.1
     swing_within_leg_range: bool = True
     keep_legs_foldable: bool = True
+    swing_within_hip_roll: bool = True
     foot_yaw_margin: float = float(np.radians(10.0))
     max_arm_correction: float = float(np.radians(30.0))
     hand_smoothing_time: float = 0.0
@@ -362,6 +377,27 @@ def targets_from_calibration(
                     robot.foot_length,
                 ),
                 settings.swing_clearance,
+            )
+    if settings.swing_within_hip_roll and robot.leg_planes:
+        for foot, plane in robot.leg_planes.items():
+            if foot not in positions:
+                continue
+            _, rest_rotation = _rest(robot, foot)
+            positions[foot] = _swing_foot_within_roll(
+                positions[foot],
+                target_rotations[foot],
+                contacts[foot],
+                centre + _rotate(rotations[body.PELVIS], plane.yaw_origin - rest_centre),
+                rotations[body.PELVIS],
+                plane,
+                robot.leg_yaw_ranges.get(foot),
+                settings,
+                sole_corners_of(
+                    robot.sole_corners.get(foot),
+                    rest_rotation,
+                    robot.ankle_height[foot],
+                    robot.foot_length,
+                ),
             )
 
     for name, carrier in (
@@ -721,6 +757,99 @@ def _swing_foot_unfolded(
     frames = swing[short]
     out[frames] = hip[frames] + leg[short] * (shortest / np.maximum(length[short], 1e-9))[:, None]
     needed = clearance - lowest_corner_heights(out[frames], rotations[frames], sole_corners)
+    out[frames, 2] += np.maximum(needed, 0.0)
+    return out
+
+
+def _swing_foot_within_roll(
+    positions: FloatArray,
+    rotations: FloatArray,
+    contact: BoolArray,
+    yaw_joint: FloatArray,
+    pelvis: FloatArray,
+    plane: LegPlane,
+    yaw_range: tuple[float, float] | None,
+    settings: MappingSettings,
+    sole_corners: FloatArray,
+) -> FloatArray:
+    """A swing foot's positions kept where its hip yaw and roll can put it below the pelvis target.
+
+    In the pelvis frame, a leg without an ankle roll turned by the hip yaw ``ψ`` keeps its foot
+    ``plane.offset`` from the plane through the roll axis turned by the roll ``φ``: with the foot
+    at ``ρ (cos α, sin α)`` in the lateral-vertical plane seen from the roll joint,
+    ``φ = α + acos(offset / ρ)``. Over ``YAW_SAMPLES`` yaws in the leg's range the one needing the
+    least roll beyond ``plane.roll_range`` (both half the foot yaw margin inside) is taken; where
+    even it needs more, the foot is turned back about that roll axis into the range (its forward
+    coordinate and ``ρ`` kept). The moves are smoothed (``ROLL_MOVE_SMOOTHING``) and faded next
+    to contacts (``ROLL_MOVE_FADE``), and never take the lowest sole corner below its own height or
+    ``swing_lift_clearance``, whichever is lower, nor below ``swing_clearance`` [m].
+    """
+    out = positions.copy()
+    swing = np.flatnonzero(~contact)
+    if swing.size == 0:
+        return out
+    margin = 0.5 * settings.foot_yaw_margin
+
+    def inside(bounds: tuple[float, float]) -> tuple[float, float]:
+        shrink = min(margin, 0.25 * (bounds[1] - bounds[0]))
+        return bounds[0] + shrink, bounds[1] - shrink
+
+    low, high = inside(plane.roll_range)
+    yaw_low, yaw_high = inside(yaw_range) if yaw_range is not None else (0.0, 0.0)
+    yaws = np.linspace(yaw_low, yaw_high, YAW_SAMPLES)
+    frame = pelvis[swing]
+    hip = np.einsum("nji,nj->ni", frame, positions[swing] - yaw_joint[swing])  # (M, 3)
+    c, s = np.cos(yaws), np.sin(yaws)
+    drop = plane.roll_origin - plane.yaw_origin
+    # (M, K, 3): the foot seen from the roll joint with the hip yawed by each sample
+    local = np.stack(
+        [
+            c * hip[:, 0:1] + s * hip[:, 1:2] - drop[0],
+            -s * hip[:, 0:1] + c * hip[:, 1:2] - drop[1],
+            np.broadcast_to(hip[:, 2:3], (hip.shape[0], yaws.size)) - drop[2],
+        ],
+        axis=-1,
+    )
+    rho = np.hypot(local[..., 1], local[..., 2])
+    rest = -np.arccos(np.clip(plane.offset / np.maximum(rho, 1e-9), -1.0, 1.0))
+    roll = np.angle(np.exp(1j * (np.arctan2(local[..., 2], local[..., 1]) - rest)))
+    excess = np.abs(roll - np.clip(roll, low, high))
+    excess[rho <= abs(plane.offset) + 1e-6] = 0.0
+    best = np.argmin(excess, axis=1)
+    rows = np.arange(swing.size)
+    moved = excess[rows, best] > 0.0
+    if not moved.any():
+        return out
+    frames = swing[moved]
+    k = best[moved]
+    chosen = local[rows[moved], k]
+    new_alpha = rest[rows[moved], k] + np.clip(roll[rows[moved], k], low, high)
+    chosen[:, 1] = rho[rows[moved], k] * np.cos(new_alpha)
+    chosen[:, 2] = rho[rows[moved], k] * np.sin(new_alpha)
+    chosen += drop
+    ck, sk = c[k], s[k]
+    back = np.column_stack(
+        [ck * chosen[:, 0] - sk * chosen[:, 1], sk * chosen[:, 0] + ck * chosen[:, 1], chosen[:, 2]]
+    )
+    delta = np.zeros_like(out)
+    delta[frames] = yaw_joint[frames] + np.einsum("nij,nj->ni", frame[moved], back) - out[frames]
+    delta = moving_average(delta, ROLL_MOVE_SMOOTHING)
+    down = np.flatnonzero(contact)
+    if down.size:
+        at = np.arange(contact.size)
+        j = np.clip(np.searchsorted(down, at), 1, down.size)
+        gap = np.minimum(np.abs(at - down[j - 1]), np.abs(down[np.minimum(j, down.size - 1)] - at))
+        delta *= smoothstep((gap - 1.0) / ROLL_MOVE_FADE)[:, None]
+    frames = swing
+    before = lowest_corner_heights(out[frames], rotations[frames], sole_corners)
+    out[frames] += delta[frames]
+    # A move never takes a sole nearer the ground than it was or than the lift clearance: a swing
+    # foot moving fast a few millimetres up whose orientation the robot follows loosely dips into
+    # the contact band and counts as skating.
+    lift = settings.swing_lift_clearance
+    lift = settings.swing_clearance if lift is None else lift
+    floor = np.maximum(np.minimum(before, lift), settings.swing_clearance)
+    needed = floor - lowest_corner_heights(out[frames], rotations[frames], sole_corners)
     out[frames, 2] += np.maximum(needed, 0.0)
     return out
 

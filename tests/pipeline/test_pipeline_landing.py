@@ -89,8 +89,8 @@ def test_g1_run_standing_feet_do_not_drift_inside_long_steps() -> None:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 4 bar not met: with H1's hand tasks on its forearm ends the kick at frame 2011 "
-    "still leaves level 1 out of reach (3 fallback steps, feet 10 mm, penetration 76 mm at scale 1)",
+    reason="issue 4 bar not met: with the kick's swing foot kept within the hip roll, level 1 no "
+    "longer falls back (feet 0.008 mm), but a standing foot sinks 3.5 mm (frame 2229)",
 )
 def test_h1_lafan1_touch_downs_do_not_sink_the_feet() -> None:
     """H1 on LAFAN1: swings arrive at their touch-downs up to 0.2 rad off their locks (no ankle
