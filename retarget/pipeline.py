@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from retarget.body import BodyTargets
+from retarget.body import HEAD, PELVIS, TORSO, BodyTargets
 from retarget.errors import ConfigurationError
 from retarget.ik.solver import PrioritizedIK, SolverSettings
 from retarget.ik.timing import to_trajectory
@@ -226,6 +226,67 @@ def settle(ik: PrioritizedIK, q0: np.ndarray, problem: RetargetingProblem) -> np
     return q
 
 
+#: Joints whose world axes in the reference pose are within this angle of each other turn about
+#: one axis (``single_joint_axis``) [rad].
+SAME_AXIS = 1e-3
+
+
+def single_joint_axis(
+    model: Any,
+    frames: dict[str, str],
+    reference: np.ndarray,
+    body_name: str,
+    carrier: str = "pelvis",
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The axis the joints between ``carrier``'s and ``body_name``'s frames turn about, if one.
+
+    The joints on the chain are those moving ``body_name``'s frame and not ``carrier``'s (their
+    columns of the frames' Jacobians, the free-flyer's moving both), their axes the angular parts
+    of those columns, in the reference pose.
+
+    Args:
+        model: the robot's ``KinematicModel``.
+        frames: semantic body -> frame name.
+        reference: the reference configuration (nq,).
+        body_name: the upper body (e.g. ``torso``).
+        carrier: the body the chain starts from.
+
+    Returns:
+        ``(axis, rest_relative)``: the (3,) unit axis in ``carrier``'s frame and the (3, 3)
+        rotation ``carrier`` -> ``body_name`` in the reference pose; None when either body is not
+        mapped, or no joint or joints with two or more axes lie between them.
+    """
+    if body_name not in frames or carrier not in frames:
+        return None
+    model.update(reference)
+    ids = [model.frame_id(frames[name]) for name in (carrier, body_name)]
+    moved = [np.abs(model.frame_jacobian(i)).max(axis=0) > 1e-12 for i in ids]
+    axes = model.frame_jacobian(ids[1])[3:, moved[1] & ~moved[0]]
+    if axes.shape[1] == 0:
+        return None
+    axes = axes / np.linalg.norm(axes, axis=0, keepdims=True)
+    if np.linalg.norm(np.cross(axes[:, :1].T, axes.T), axis=1).max() > SAME_AXIS:
+        return None
+    carrier_rotation = model.frame_pose(ids[0]).rotation
+    axis = carrier_rotation.T @ axes[:, 0]
+    return axis, carrier_rotation.T @ model.frame_pose(ids[1]).rotation
+
+
+def upper_body_within_joints(
+    model: Any, frames: dict[str, str], reference: np.ndarray, targets: BodyTargets
+) -> BodyTargets:
+    """Torso and head orientation targets turned relative to the pelvis target only about the axis
+    of the joints between them where those turn about one axis (H1's torso yaw;
+    ``retarget.mapping.upper_body``); other targets unchanged."""
+    from retarget.mapping.upper_body import within_single_axis
+
+    for name in (TORSO, HEAD):
+        found = single_joint_axis(model, frames, reference, name, PELVIS)
+        if found is not None:
+            targets = within_single_axis(targets, name, found[0], found[1], PELVIS)
+    return targets
+
+
 def retarget_motion(
     motion: Any,
     robot: Any,
@@ -249,6 +310,9 @@ def retarget_motion(
     t0 = time.perf_counter()
     targets = compute_targets(
         motion, body_dimensions(robot), calibration_motion=whole_clip(motion, options)
+    )
+    targets = upper_body_within_joints(
+        robot.model, robot.frames, robot.reference_configuration, targets
     )
     timings["targets"] = time.perf_counter() - t0
     if targets.frame_count < 2:

@@ -398,6 +398,9 @@ def targets_from_calibration(
                     robot.ankle_height[foot],
                     robot.foot_length,
                 ),
+                rest_rotation,
+                rest_hip[_SIDES[foot][0]],
+                robot.folded_leg_length if settings.keep_legs_foldable else None,
             )
 
     for name, carrier in (
@@ -771,6 +774,9 @@ def _swing_foot_within_roll(
     yaw_range: tuple[float, float] | None,
     settings: MappingSettings,
     sole_corners: FloatArray,
+    rest_rotation: FloatArray,
+    hip_joint: FloatArray,
+    shortest: float | None,
 ) -> FloatArray:
     """A swing foot's positions kept where its hip yaw and roll can put it below the pelvis target.
 
@@ -783,6 +789,14 @@ def _swing_foot_within_roll(
     coordinate and ``ρ`` kept). The moves are smoothed (``ROLL_MOVE_SMOOTHING``) and faded next
     to contacts (``ROLL_MOVE_FADE``), and never take the lowest sole corner below its own height or
     ``swing_lift_clearance``, whichever is lower, nor below ``swing_clearance`` [m].
+
+    Of the yaws needing the least roll beyond the range the one nearest the foot target's own yaw
+    below the pelvis is taken, and with ``shortest`` the foot is also kept that far [m] from the
+    hip pitch joint as that yaw and roll place it (``hip_joint``: its (3,) rest position [m]), moved
+    away from it in the leg's plane: turned about the roll axis, which the pitch joint is
+    ``plane.offset`` beside, a foot comes nearer that joint than the rest hip says (H1, LAFAN1's
+    high kicks: 0.38-0.41 m with the knee folding to 0.41 m at its stop, the swing foot up to
+    43 mm out of reach with the pelvis on its target).
     """
     out = positions.copy()
     swing = np.flatnonzero(~contact)
@@ -815,18 +829,40 @@ def _swing_foot_within_roll(
     roll = np.angle(np.exp(1j * (np.arctan2(local[..., 2], local[..., 1]) - rest)))
     excess = np.abs(roll - np.clip(roll, low, high))
     excess[rho <= abs(plane.offset) + 1e-6] = 0.0
-    best = np.argmin(excess, axis=1)
+    relative = transposed(frame) @ rotations[swing] @ rest_rotation.T  # Rz(ψ) Rx(φ) Ry(θ)
+    foot_yaw = np.arctan2(-relative[:, 0, 1], relative[:, 1, 1])
+    least = excess.min(axis=1, keepdims=True)
+    score = np.where(excess <= least + 1e-12, np.abs(yaws[None, :] - foot_yaw[:, None]), np.inf)
+    best = np.argmin(score, axis=1)
     rows = np.arange(swing.size)
-    moved = excess[rows, best] > 0.0
+    rolled = excess[rows, best] > 0.0
+    chosen = local[rows, best]
+    phi = np.clip(roll[rows, best], low, high)
+    new_alpha = rest[rows, best] + phi
+    chosen[rolled, 1] = (rho[rows, best] * np.cos(new_alpha))[rolled]
+    chosen[rolled, 2] = (rho[rows, best] * np.sin(new_alpha))[rolled]
+    moved = rolled.copy()
+    if shortest is not None:
+        arm = hip_joint - plane.roll_origin  # the pitch joint seen from the roll joint, at rest
+        pitch_joint = np.column_stack(
+            [
+                np.full(phi.shape, arm[0]),
+                np.cos(phi) * arm[1] - np.sin(phi) * arm[2],
+                np.sin(phi) * arm[1] + np.cos(phi) * arm[2],
+            ]
+        )
+        leg = chosen - pitch_joint
+        length = np.linalg.norm(leg, axis=1)
+        short = length < shortest
+        chosen[short] = (
+            pitch_joint[short] + leg[short] * (shortest / np.maximum(length[short], 1e-9))[:, None]
+        )
+        moved |= short
     if not moved.any():
         return out
     frames = swing[moved]
     k = best[moved]
-    chosen = local[rows[moved], k]
-    new_alpha = rest[rows[moved], k] + np.clip(roll[rows[moved], k], low, high)
-    chosen[:, 1] = rho[rows[moved], k] * np.cos(new_alpha)
-    chosen[:, 2] = rho[rows[moved], k] * np.sin(new_alpha)
-    chosen += drop
+    chosen = chosen[moved] + drop
     ck, sk = c[k], s[k]
     back = np.column_stack(
         [ck * chosen[:, 0] - sk * chosen[:, 1], sk * chosen[:, 0] + ck * chosen[:, 1], chosen[:, 2]]

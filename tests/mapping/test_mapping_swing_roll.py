@@ -45,7 +45,24 @@ def _best_plane_residual(
     return best
 
 
-def _moved(h1: RobotBodyDimensions, foot: np.ndarray) -> np.ndarray:
+def _pitch_joint_distances(
+    foot: np.ndarray, plane: LegPlane, yaw_range: tuple[float, float], hip: np.ndarray
+) -> np.ndarray:
+    """Distances [m] from ``foot`` to the hip pitch joint (rest position ``hip``) over the hip yaws
+    and rolls in their ranges that put ``foot`` on the leg's plane (within 2 mm)."""
+    out = []
+    for yaw in np.linspace(*yaw_range, 61):
+        turn = _rz(yaw)
+        roll_origin = plane.yaw_origin + turn @ (plane.roll_origin - plane.yaw_origin)
+        for roll in np.linspace(*plane.roll_range, 241):
+            normal = turn @ _rx(roll) @ plane.pitch_axis
+            if abs(float(normal @ (foot - roll_origin)) - plane.offset) < 2e-3:
+                joint = roll_origin + turn @ _rx(roll) @ (hip - plane.roll_origin)
+                out.append(float(np.linalg.norm(foot - joint)))
+    return np.array(out)
+
+
+def _moved(h1: RobotBodyDimensions, foot: np.ndarray, shortest: float | None = None) -> np.ndarray:
     plane, frames = h1.leg_planes[FOOT], 9
     _, rest_rotation = _rest(h1, FOOT)
     corners = sole_corners_of(
@@ -61,6 +78,9 @@ def _moved(h1: RobotBodyDimensions, foot: np.ndarray) -> np.ndarray:
         h1.leg_yaw_ranges[FOOT],
         MappingSettings(),
         corners,
+        rest_rotation,
+        _rest(h1, body.RIGHT_HIP)[0],
+        shortest,
     )
     return np.asarray(out[frames // 2])
 
@@ -80,6 +100,25 @@ def test_a_side_kick_beyond_the_hip_roll_is_brought_within_it(h1: RobotBodyDimen
     # turned about the (yawed) roll axis, not dropped to the rest stance
     assert np.linalg.norm(moved - kick) < 0.3
     assert moved[2] > _rest(h1, FOOT)[0][2] + 0.1
+
+
+def test_a_kick_is_kept_as_far_from_the_hip_pitch_joint_as_the_knee_folds(
+    h1: RobotBodyDimensions,
+) -> None:
+    """Turned about the roll axis the pitch joint moves: a foot the rest hip finds far enough is
+    nearer the joint the leg must reach it from (LAFAN1's kicks: 0.38-0.41 m against 0.45)."""
+    plane, yaw_range = h1.leg_planes[FOOT], h1.leg_yaw_ranges[FOOT]
+    shortest = h1.folded_leg_length
+    assert shortest is not None
+    hip = _rest(h1, body.RIGHT_HIP)[0]
+    kick = hip + np.array([0.35, 0.2, -0.2])  # a high kick across the body, the knee folded
+    assert np.linalg.norm(kick - hip) > shortest  # the rest hip finds it far enough
+    assert _pitch_joint_distances(kick, plane, yaw_range, hip).max() < shortest - 0.01
+    moved = _moved(h1, kick, shortest)
+    distances = _pitch_joint_distances(moved, plane, yaw_range, hip)
+    assert distances.size and distances.max() > shortest - 2e-3
+    # without the fold the roll move alone leaves it out of the knee's reach
+    assert _pitch_joint_distances(_moved(h1, kick), plane, yaw_range, hip).max() < shortest - 0.01
 
 
 def test_lafan1_swing_feet_are_not_brought_nearer_the_ground(h1: RobotBodyDimensions) -> None:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-import pytest
 from pipeline_cases import LAFAN, RUN, WALK, retargeted
 
 from retarget import body
@@ -87,18 +86,16 @@ def test_g1_run_standing_feet_do_not_drift_inside_long_steps() -> None:
     assert result.quality.foot_skating_mean < 1.5  # mm/s
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 4 bar not met: with the kick's swing foot kept within the hip roll, level 1 no "
-    "longer falls back (feet 0.008 mm), but a standing foot sinks 3.5 mm (frame 2229)",
-)
 def test_h1_lafan1_touch_downs_do_not_sink_the_feet() -> None:
     """H1 on LAFAN1: swings arrive at their touch-downs up to 0.2 rad off their locks (no ankle
     roll, a narrow ankle pitch range) and the touch-down step's correction (up to 0.86 rad) bent
     the step so far that the output rows left the standing foot 14.7 mm below the floor; solved
     as sub-steps (``pipeline.SPLIT_BEND``) the feet stay above it. The stance check's precision
     (1e-4) took the kick landing's 6 fallback steps away, the lift-off peel (``LIFT_OFF_PEEL``)
-    the lunge's last one."""
+    the lunge's last one. Swing feet kept within the hip roll and the knee's fold from the pitch
+    joint (``targets._swing_foot_within_roll``) and the torso target kept to H1's torso yaw
+    (``pipeline.upper_body_within_joints``) took the high kicks' fallbacks away (3 steps, feet
+    10 mm off, 76 mm penetration after the hand tasks moved to the forearm ends)."""
     result = retargeted(LAFAN, "h1", end=None)
     assert result.quality.ground_penetration < 1e-3  # m
     assert result.report["level1_fallback_steps"] == 0
