@@ -151,9 +151,10 @@ class RetargetingProblem:
 SOLE_INFLUENCE = 0.15
 SOLE_SECURITY = -0.0001
 SOLE_DAMPING = 0.5
-#: Soft clearance of a swinging foot's sole corners on the steps of a swing that are neither its
-#: lift-off nor its landing: a velocity damper (level 2) keeps the corners above d_s [m], active
-#: below d_i = d_s + ``SWING_CLEARANCE_BAND`` [m], ξ [m/s], its slack weighing
+#: Soft clearance of a swinging foot's sole corners on every step of a swing but its lift-off (the
+#: landing steps too: its floor follows the target down to the touch-down): a velocity damper
+#: (level 2) keeps the corners above d_s [m], active below d_i = d_s + ``SWING_CLEARANCE_BAND``
+#: [m], ξ [m/s], its slack weighing
 #: ``SWING_CLEARANCE_WEIGHT`` [-]. Where the swing target itself passes lower (a foot skimming the
 #: floor), d_s follows it: the target's lowest corner at the step's end less
 #: ``SWING_CLEARANCE_MARGIN`` [m]. Without it, a robot whose ankle stops before the performer's (H1:
@@ -381,7 +382,7 @@ def build_problem(
             soft.append(feet_landing[foot] if state == LANDING else feet_swing[foot])
             if foot in dampers:
                 ground.append(dampers[foot])
-            if state == SWING and foot in clearances:
+            if state in (SWING, LANDING) and foot in clearances:
                 clear.append(clearances[foot])
         modes.append(TaskSet(hard, soft + level2, ground, clear))
     contacts = [

@@ -114,6 +114,9 @@ class MappingSettings:
         swing_lift_clearance: the floor of the lowest sole corner away from the transitions,
             reached while the lift-off pin fades (``feet.foot_track``) [m]: the margin for a swing
             foot whose orientation the robot does not follow exactly; None: ``swing_clearance``.
+            20 / 30 mm (were 10 / 25): H1's short, fast LAFAN1 swings 10 mm up and its landing
+            foot pitched past its target ran through the 5 mm band (skating 3.79 -> 1.93 mm/s,
+            with the soft swing clearance on landing steps; benchmarks/quality.py).
         split_contacts: split contacts whose foot drifts into small steps.
         max_leg_extension: hip -> ankle target distance is kept under this fraction of the robot's
             leg length, by lowering the hips [-].
@@ -156,8 +159,8 @@ class MappingSettings:
     contacts: ContactSettings = field(default_factory=ContactSettings)
     blend_time: float = 0.1
     lift_time: float = 0.1
-    swing_clearance: float = 0.01
-    swing_lift_clearance: float | None = 0.025
+    swing_clearance: float = 0.02
+    swing_lift_clearance: float | None = 0.03
     split_contacts: bool = True
     max_leg_extension: float = 0.98
     reachable_stances: bool = True

@@ -106,8 +106,9 @@ def test_peer_tracks_the_targets_within_limits(peer: str, bench_problem: PeerPro
     assert row.frames == n
     assert row.position_violations == 0
     assert row.time_dilation == pytest.approx(1.0)
-    # a walk's first frames are easy: every peer follows the feet and the hands closely
-    assert row.feet_error_max_m < 5e-3
+    # a walk's first frames are easy: every peer follows the feet and the hands closely (placo on
+    # JVRC-1: 5.7 mm since swing soles are kept 20 mm up, a faster first lift than at 10 mm)
+    assert row.feet_error_max_m < 1e-2
     assert row.hands_error_mean_m < 2e-2
     assert row.pelvis_error_mean_m < 2e-2
     assert row.frames_per_second > 0.0

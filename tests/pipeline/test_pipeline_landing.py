@@ -95,8 +95,13 @@ def test_h1_lafan1_touch_downs_do_not_sink_the_feet() -> None:
     the lunge's last one. Swing feet kept within the hip roll and the knee's fold from the pitch
     joint (``targets._swing_foot_within_roll``) and the torso target kept to H1's torso yaw
     (``pipeline.upper_body_within_joints``) took the high kicks' fallbacks away (3 steps, feet
-    10 mm off, 76 mm penetration after the hand tasks moved to the forearm ends)."""
+    10 mm off, 76 mm penetration after the hand tasks moved to the forearm ends). Swing soles
+    kept 20 mm up (30 mm away from the transitions, ``MappingSettings.swing_clearance``,
+    ``swing_lift_clearance``) and the soft swing clearance active on landing steps too brought
+    skating (soles moving inside SPEC §5's 5 mm band: short fast swings 10 mm up, a landing foot
+    pitched past its target) from 3.79 to 1.93 mm/s, under the issue's 2 mm/s."""
     result = retargeted(LAFAN, "h1", end=None)
+    assert result.quality.foot_skating_mean < 2.0  # mm/s
     assert result.quality.ground_penetration < 1e-3  # m
     assert result.report["level1_fallback_steps"] == 0
     assert result.quality.limit_violations == 0
