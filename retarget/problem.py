@@ -346,7 +346,16 @@ def build_problem(
         name: increments[name][step_frame_start] / substeps[step_frame_start][:, None]
         for name in positions
     }
-    bound = [(t, *refined[body_of[id(t)]], step_increments[body_of[id(t)]]) for t in frame_tasks]
+    # per body: its target arrays and the set_target_increment of every task that follows it
+    # (several tasks follow one body: a step indexes each body's arrays once)
+    bound = [
+        (
+            *refined[body],
+            step_increments[body],
+            [t.set_target_increment for t in frame_tasks if body_of[id(t)] == body],
+        )
+        for body in bodies
+    ]
     # the swing clearance of each step: below the target's own lowest sole corner at its end
     clearance_floor = {
         foot: np.minimum(
@@ -359,8 +368,17 @@ def build_problem(
     clearance_bound = [(clearances[foot], floor) for foot, floor in clearance_floor.items()]
 
     def set_targets(step: int) -> None:
-        for task, p, R, inc in bound:
-            task.set_target_increment(p[step], R[step], p[step + 1], R[step + 1], inc[step])
+        following = step + 1
+        for p, R, inc, setters in bound:
+            p_now, R_now, p_next, R_next, increment = (
+                p[step],
+                R[step],
+                p[following],
+                R[following],
+                inc[step],
+            )
+            for set_target in setters:
+                set_target(p_now, R_now, p_next, R_next, increment)
         for damper, floor in clearance_bound:
             damper.security_distance = floor[step]
             damper.influence_distance = floor[step] + SWING_CLEARANCE_BAND

@@ -109,6 +109,8 @@ def track_path(
     used: list[int] = []  # solver of each solved step
     epsilons: list[float] = []
     errors: dict[str, list[float]] = {n: [] for n in names}
+    columns = list(errors.items())
+    nan = np.nan
     q = np.asarray(q0, dtype=float).copy()
     qs = [q]
     for k in range(S):
@@ -119,8 +121,9 @@ def track_path(
         mode = int(modes[k])
         if results:  # errors after the previous solved step, for the tasks its solver had
             previous = solver_names[used[-1]]
-            for n in names:
-                errors[n].append(res.errors[n] if n in previous and n in res.errors else np.nan)
+            found = res.errors.get
+            for n, column in columns:
+                column.append(found(n, nan) if n in previous else nan)
         retry = -1 if retry_modes is None else int(retry_modes[k])
         if res.fallback and retry >= 0:
             again = solvers[retry].step(q, epsilon)
