@@ -98,7 +98,7 @@ def solve(problem: QPProblem, solver: str = DEFAULT_QP_SOLVER) -> QPSolution:
     else:
         x, status = _solve_qpsolvers(problem, solver)
     elapsed = time.perf_counter() - start
-    found = x is not None and bool(np.isfinite(x).all())
+    found = x is not None and np.count_nonzero(np.isfinite(x)) == x.size
     return QPSolution(x if found else None, found, elapsed, status)
 
 

@@ -51,6 +51,9 @@ FloatArray = npt.NDArray[np.float64]
 Method = Literal["decoupled", "conventional", "pseudoinverse"]
 METHODS: tuple[str, ...] = ("decoupled", "conventional", "pseudoinverse")
 _INF = math.inf
+#: C-level reductions (ndarray.all/any/max go through Python wrappers; same results)
+_count = np.count_nonzero
+_max = np.maximum.reduce
 #: Bound excess accepted (then clipped) in the closed-form corrective step [rad].
 _BOUND_TOLERANCE = 1e-10
 #: Rounds of holding joints at their bounds in the closed-form corrective step.
@@ -213,18 +216,31 @@ class StepResult:
     midpoint: FloatArray | None = None
 
 
-@dataclass
 class _Level:
-    """Stacked rows of one level at the current configuration."""
+    """Stacked rows of one level at the current configuration (a slotted class: built 3-4 times a
+    step)."""
 
-    J: FloatArray  # (m, nv)
-    increment: FloatArray  # Δr (m,)
-    feedback: FloatArray  # K e (m,) [per second]
-    weights: FloatArray  # (m,)
-    A: FloatArray  # (p, nv) inequality rows A Δq ≤ b T + c
-    b: FloatArray  # (p,)
-    error: FloatArray | None = None  # e (m,)
-    c: FloatArray | None = None  # (p,) constant part of the bound (None: 0)
+    __slots__ = ("J", "increment", "feedback", "weights", "A", "b", "error", "c")
+
+    def __init__(
+        self,
+        J: FloatArray,
+        increment: FloatArray,
+        feedback: FloatArray,
+        weights: FloatArray,
+        A: FloatArray,
+        b: FloatArray,
+        error: FloatArray | None = None,
+        c: FloatArray | None = None,
+    ) -> None:
+        self.J = J  # (m, nv)
+        self.increment = increment  # Δr (m,)
+        self.feedback = feedback  # K e (m,) [per second]
+        self.weights = weights  # (m,)
+        self.A = A  # (p, nv) inequality rows A Δq ≤ b T + c
+        self.b = b  # (p,)
+        self.error = error  # e (m,)
+        self.c = c  # (p,) constant part of the bound (None: 0)
 
 
 @dataclass
@@ -375,7 +391,7 @@ class PrioritizedIK:
                 qp_count += 1
                 # Newton converges quadratically: after a correction this small the remainder is
                 # far below the tolerance, and checking it would cost another FK pass
-                if float(np.abs(correction).max()) < self.settings.corrective_converged_step:
+                if float(_max(np.abs(correction))) < self.settings.corrective_converged_step:
                     converged = True
                     break
             miss = self.settings.level1_miss
@@ -404,7 +420,7 @@ class PrioritizedIK:
                     m = midpoint[self._v_index]
                     peak = np.maximum(np.abs(4.0 * m - a), np.abs(3.0 * a - 4.0 * m))
                 needed = peak / self.model.limits.velocity
-                duration = max(duration, float(needed.max()) if needed.size else duration)
+                duration = max(duration, float(_max(needed)) if needed.size else duration)
             solve_time = time.perf_counter() - start
             return StepResult(
                 applied, T, duration, ticks, fallback, errors, solve_time, qp_count, midpoint
@@ -458,8 +474,8 @@ class PrioritizedIK:
                 lim = self.model.limits
                 theta = q[self._q_index] + midpoint[self._v_index]
                 if (
-                    (theta >= lim.lower).all()
-                    and (theta <= lim.upper).all()
+                    _count(theta >= lim.lower) == theta.size
+                    and _count(theta <= lim.upper) == theta.size
                     and (
                         not (start.A.shape[0] or end.A.shape[0])
                         or self._clear_of_floor(q, midpoint)
@@ -553,16 +569,7 @@ class PrioritizedIK:
             A = np.vstack(As) if As else np.zeros((0, nv))
             b = np.concatenate(bs) if bs else np.zeros(0)
             c = np.concatenate(cs) if cs else np.zeros(0)
-        return _Level(
-            J=J,
-            increment=r,
-            feedback=lay.gains * e,
-            weights=lay.weights,
-            A=A,
-            b=b,
-            error=e,
-            c=c,
-        )
+        return _Level(J, r, lay.gains * e, lay.weights, A, b, e, c)
 
     def _position_bounds(
         self, theta: FloatArray, gain: float, trust: float = 1.0
@@ -719,10 +726,13 @@ class PrioritizedIK:
         dtheta = dq[self._v_index]
         reach = self._qp_velocity * epsilon
         if not (
-            (dtheta >= lower).all()
-            and (dtheta <= upper).all()
-            and (np.abs(dtheta) <= reach).all()
-            and (not l1.A.shape[0] or (l1.A @ dq <= l1.b * epsilon + _constant(l1)).all())
+            _count(dtheta >= lower) == dtheta.size
+            and _count(dtheta <= upper) == dtheta.size
+            and _count(np.abs(dtheta) <= reach) == dtheta.size
+            and (
+                not l1.A.shape[0]
+                or _count(l1.A @ dq <= l1.b * epsilon + _constant(l1)) == l1.A.shape[0]
+            )
         ):
             return None
         self._velocity_watch = np.abs(dtheta) > _WATCH_FRACTION * reach
@@ -763,7 +773,7 @@ class PrioritizedIK:
             speed = np.abs(x[self._v_index])
             reach = self._qp_velocity * x[nv]
             violated = (speed > reach * (1.0 + 1e-9)) & ~watch
-            if not violated.any():
+            if not _count(violated):
                 self._velocity_watch = speed > _WATCH_FRACTION * reach
                 return x, count
             watch = watch | violated
@@ -850,7 +860,7 @@ class PrioritizedIK:
         assert l1.error is not None
         # the last step-end evaluation, for the midpoint (exact: no correction follows it)
         self._end_level = l1 if fraction == 1.0 else None
-        largest = float(np.abs(l1.error).max()) if l1.error.size else 0.0
+        largest = float(_max(np.abs(l1.error))) if l1.error.size else 0.0
         self._level1_error = largest
         self._end_level_exact = True
         if not include_soft and largest < s.corrective_tolerance:
@@ -876,14 +886,14 @@ class PrioritizedIK:
             budget = lim.velocity * duration
             joint_lower = np.maximum(joint_lower, -budget - dtheta)
             joint_upper = np.minimum(joint_upper, budget - dtheta)
-            if (joint_lower > joint_upper).any():
+            if _count(joint_lower > joint_upper):
                 return None
         m1 = l1.J.shape[0]
         p1 = l1.A.shape[0]
         # damper rows (b ≠ 0): what is left of this step's budget; geometric rows: the gap at q'
         if not p1:
             ineq_upper = np.zeros(0)
-        elif l1.b.any():
+        elif _count(l1.b):
             ineq_upper = np.where(
                 l1.b != 0.0,
                 np.maximum(0.0, l1.b * (duration or 0.0) - l1.A @ applied),
@@ -912,10 +922,11 @@ class PrioritizedIK:
                 inside = True
             else:
                 slack = _BOUND_TOLERANCE * (1.0 + np.abs(dj))
-                inside = bool(
-                    (dj >= joint_lower - slack).all() and (dj <= joint_upper + slack).all()
+                inside = (
+                    _count(dj >= joint_lower - slack) == dj.size
+                    and _count(dj <= joint_upper + slack) == dj.size
                 )
-            if inside and (not p1 or (l1.A @ delta <= ineq_upper + 1e-12).all()):
+            if inside and (not p1 or _count(l1.A @ delta <= ineq_upper + 1e-12) == p1):
                 delta[vi] = np.minimum(np.maximum(dj, joint_lower), joint_upper)
                 return delta
         except np.linalg.LinAlgError:
@@ -961,7 +972,7 @@ class PrioritizedIK:
         dj = delta[vi]
         slack = _BOUND_TOLERANCE * (1.0 + np.abs(dj))
         # accept bound excesses at rounding level (the caller clips them)
-        if (dj >= lower - slack).all() and (dj <= upper + slack).all():
+        if _count(dj >= lower - slack) == dj.size and _count(dj <= upper + slack) == dj.size:
             return np.asarray(delta)
         held_low = dj < lower - slack
         held_high = dj > upper + slack
@@ -980,7 +991,7 @@ class PrioritizedIK:
             slack = _BOUND_TOLERANCE * (1.0 + np.abs(dj))
             below = (dj < lower - slack) & ~held
             above = (dj > upper + slack) & ~held
-            if not (below.any() or above.any()):
+            if not (_count(below) or _count(above)):
                 return delta
             held_low |= below
             held_high |= above
@@ -1063,13 +1074,14 @@ def _speed_rows(
         The first row after them.
     """
     k = columns.size
-    idx = np.arange(k)
-    for sign, bounds in ((-1.0, upper), (1.0, lower)):
-        C[row + idx, columns] = 1.0
-        C[row : row + k, time_column] = sign * limit
-        bounds[row : row + k] = 0.0
-        row += k
-    return row
+    middle = row + k
+    end = middle + k
+    C[np.arange(row, end), np.concatenate((columns, columns))] = 1.0
+    C[row:middle, time_column] = -1.0 * limit
+    C[middle:end, time_column] = limit
+    upper[row:middle] = 0.0
+    lower[middle:end] = 0.0
+    return end
 
 
 def _constant(level: _Level) -> FloatArray:

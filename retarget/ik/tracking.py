@@ -207,7 +207,7 @@ def _split_count(
     """
     if split_bend is None or res.midpoint is None or not solver.level1:
         return 1
-    bend = float(np.abs(res.midpoint - 0.5 * res.increment).max(initial=0.0))
+    bend = float(np.maximum.reduce(np.abs(res.midpoint - 0.5 * res.increment), initial=0.0))
     if bend <= split_bend:
         return 1
     model = solver.model
