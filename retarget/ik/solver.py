@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -254,6 +254,8 @@ class _Layout:
     gains: FloatArray
     group_starts: npt.NDArray[np.intp]
     group_names: tuple[str, ...]
+    #: (task.write_rows, offset) per task, bound once
+    writers: list[tuple[Callable[..., None], int]]
 
 
 class PrioritizedIK:
@@ -526,6 +528,7 @@ class PrioritizedIK:
             gains=np.concatenate([np.full(t.dim, t.gain) for t in tasks]) if tasks else np.zeros(0),
             group_starts=np.asarray(group_starts, dtype=np.intp),
             group_names=tuple(group_names),
+            writers=[(t.write_rows, off) for t, off in zip(tasks, offsets, strict=True)],
         )
         self._layouts[key] = layout
         return layout
@@ -549,8 +552,8 @@ class PrioritizedIK:
         J = np.empty((lay.size, nv))
         e = np.empty(lay.size)
         r = np.empty(lay.size)
-        for task, off in zip(lay.tasks, lay.offsets, strict=True):
-            task.write_rows(model, J, e, r, off, fraction)
+        for write_rows, off in lay.writers:
+            write_rows(model, J, e, r, off, fraction)
         if errors is not None and lay.size and lay.group_starts.size:
             sq = np.add.reduceat(e * e, lay.group_starts)
             errors.update(zip(lay.group_names, np.sqrt(sq).tolist(), strict=True))
