@@ -17,6 +17,7 @@ from retarget.body import FEET, HANDS, HEAD, PELVIS, TORSO, BodyTargets
 from retarget.ik.constraints import FramePointHeightDamper, InequalityConstraint
 from retarget.ik.model import KinematicModel
 from retarget.ik.tasks import FrameTask, OrientationTask, PostureTask, Task
+from retarget.mapping.feet import lowest_corner_heights
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -360,7 +361,7 @@ def build_problem(
     clearance_floor = {
         foot: np.minimum(
             SWING_CLEARANCE,
-            _lowest_corner(*refined[foot], sole_corners[foot])[1:] - SWING_CLEARANCE_MARGIN,
+            lowest_corner_heights(*refined[foot], sole_corners[foot])[1:] - SWING_CLEARANCE_MARGIN,
         ).tolist()
         for foot in clearances
         if sole_corners is not None and foot in refined
@@ -465,13 +466,6 @@ def _substep_counts(
         if name in oriented:
             need = np.maximum(need, np.linalg.norm(inc[:, 3:], axis=1) / MAX_STEP_ROTATION)
     return np.ceil(need - 1e-9).astype(np.int64)
-
-
-def _lowest_corner(positions: FloatArray, rotations: FloatArray, corners: FloatArray) -> FloatArray:
-    """(K,) height of the lowest of a foot's (C, 3) sole corners at (K, 3) positions, (K, 3, 3)
-    rotations [m]."""
-    heights = positions[:, 2:3] + np.einsum("kj,cj->kc", rotations[:, 2, :], corners)
-    return np.asarray(heights.min(axis=1))
 
 
 def _refine(

@@ -96,6 +96,21 @@ def lowest_corner_heights(
     return np.asarray(corner_heights.min(axis=1))
 
 
+def lift_soles_to(
+    positions: FloatArray, rotations: FloatArray, corners: FloatArray, floor: FloatArray | float
+) -> None:
+    """Raise each foot pose (in place) until its lowest sole corner is at least ``floor`` high [m].
+
+    Args:
+        positions: (N, 3) foot frame positions [m], changed in place.
+        rotations: (N, 3, 3) foot frame orientations.
+        corners: (C, 3) sole corners in the foot frame [m].
+        floor: (N,) or scalar lowest allowed corner height [m].
+    """
+    needed = floor - lowest_corner_heights(positions, rotations, corners)
+    positions[:, 2] += np.maximum(needed, 0.0)
+
+
 def contact_locks(
     free_positions: FloatArray,
     free_rotations: FloatArray,
@@ -234,8 +249,9 @@ def foot_track(
         if swing_clearance is not None:
             floor = swing_clearance + (clearance - swing_clearance) * weight
     swing = ~contact
-    needed = floor[swing] - lowest_corner_heights(positions[swing], rotations[swing], sole_corners)
-    positions[swing, 2] += np.maximum(needed, 0.0)
+    lifted = positions[swing]
+    lift_soles_to(lifted, rotations[swing], sole_corners, floor[swing])
+    positions[swing] = lifted
     return FootTrack(positions, rotations, contact.copy())
 
 

@@ -60,6 +60,7 @@ from retarget.mapping.feet import (
     SwingReach,
     contact_locks,
     foot_track,
+    lift_soles_to,
     lowest_corner_heights,
     smoothstep,
     sole_corners_of,
@@ -761,9 +762,9 @@ def _swing_foot_unfolded(
     if not short.any():
         return out
     frames = swing[short]
-    out[frames] = hip[frames] + leg[short] * (shortest / np.maximum(length[short], 1e-9))[:, None]
-    needed = clearance - lowest_corner_heights(out[frames], rotations[frames], sole_corners)
-    out[frames, 2] += np.maximum(needed, 0.0)
+    moved = hip[frames] + leg[short] * (shortest / np.maximum(length[short], 1e-9))[:, None]
+    lift_soles_to(moved, rotations[frames], sole_corners, clearance)
+    out[frames] = moved
     return out
 
 
@@ -888,8 +889,9 @@ def _swing_foot_within_roll(
     lift = settings.swing_lift_clearance
     lift = settings.swing_clearance if lift is None else lift
     floor = np.maximum(np.minimum(before, lift), settings.swing_clearance)
-    needed = floor - lowest_corner_heights(out[frames], rotations[frames], sole_corners)
-    out[frames, 2] += np.maximum(needed, 0.0)
+    moved = out[frames]
+    lift_soles_to(moved, rotations[frames], sole_corners, floor)
+    out[frames] = moved
     return out
 
 

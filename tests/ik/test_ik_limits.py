@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from ik_cases import crouched
 
 from retarget.ik.constraints import SegmentSphereDamper
 from retarget.ik.model import JointLimits, KinematicModel
@@ -15,21 +16,11 @@ from retarget.ik.tracking import PathSolution, track_path
 FRAME_PERIOD = 1 / 30
 
 
-def _crouched(model: KinematicModel) -> np.ndarray:
-    q = model.neutral_configuration()
-    for name, value in (("R_KNEE", 0.6), ("L_KNEE", 0.6), ("R_HIP_P", -0.3), ("L_HIP_P", -0.3)):
-        q[model.joint_q_index[model.joint_index(name)]] = value
-    for name in ("R_ANKLE_P", "L_ANKLE_P"):
-        q[model.joint_q_index[model.joint_index(name)]] = -0.3
-    q[2] = 1.0
-    return q
-
-
 def _hand_circle(model: KinematicModel, velocity_scale: float, control_period: float | None):
     """JVRC-1: feet fixed (level 1), pelvis fixed + right hand on a 0.94 m/s circle (level 2)."""
     lim = model.limits
     model.with_limits(JointLimits(lim.lower, lim.upper, lim.velocity * velocity_scale))
-    q0 = _crouched(model)
+    q0 = crouched(model)
     model.update(q0)
     feet = [FrameTask(n, model, n) for n in ("l_ankle", "r_ankle")]
     pelvis = FrameTask("pelvis", model, "PELVIS_S")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-from test_ik_split import SETTINGS, _standing
+from ik_cases import SETTINGS, crouched
 
 from retarget.ik.model import KinematicModel
 from retarget.ik.solver import PrioritizedIK
@@ -12,7 +12,7 @@ from retarget.ik.tracking import track_path
 
 
 def test_a_step_out_of_reach_is_kept_from_the_retry_solver(jvrc1: KinematicModel) -> None:
-    q0 = _standing(jvrc1)
+    q0 = crouched(jvrc1)
     jvrc1.update(q0)
     left, right = (FrameTask(n, jvrc1, n, gain=10.0) for n in ("l_ankle", "r_ankle"))
     posture = PostureTask("posture", jvrc1, jvrc1.joint_positions(q0), weight=1e-3)

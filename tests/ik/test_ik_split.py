@@ -5,29 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
+from ik_cases import FRAME_PERIOD, SETTINGS, crouched
 
 from retarget.ik.model import KinematicModel
-from retarget.ik.solver import PrioritizedIK, SolverSettings
+from retarget.ik.solver import PrioritizedIK
 from retarget.ik.tasks import FrameTask, PostureTask
 from retarget.ik.timing import resample_to_grid
 from retarget.ik.tracking import PathSolution, track_path
-
-FRAME_PERIOD = 1 / 30
-#: The retargeting's solver settings that matter here (``retarget.pipeline.solver_settings``):
-#: Newton corrections that extend the step, and a corrected midpoint for the output rows.
-SETTINGS = SolverSettings(
-    min_step_duration=FRAME_PERIOD,
-    corrective_iterations=6,
-    corrective_tolerance=1e-6,
-    corrective_extends_time=True,
-    corrective_converged_step=2e-3,
-    midpoint_correction=True,
-    level1_miss=1e-4,
-    feedback="epsilon",
-    max_joint_step=0.25,
-    regularization=1e-2,
-    position_limit_gain=0.95,
-)
 
 
 def test_narrowed_targets_are_the_targets_at_the_fractions(jvrc1: KinematicModel) -> None:
@@ -51,21 +35,11 @@ def test_narrowed_targets_are_the_targets_at_the_fractions(jvrc1: KinematicModel
     np.testing.assert_allclose(task.path_increment()[:3], [0.2, -0.2, 0.1])
 
 
-def _standing(model: KinematicModel) -> np.ndarray:
-    q = model.neutral_configuration()
-    for name, value in (("R_KNEE", 0.6), ("L_KNEE", 0.6), ("R_HIP_P", -0.3), ("L_HIP_P", -0.3)):
-        q[model.joint_q_index[model.joint_index(name)]] = value
-    for name in ("R_ANKLE_P", "L_ANKLE_P"):
-        q[model.joint_q_index[model.joint_index(name)]] = -0.3
-    q[2] = 1.0
-    return q
-
-
 def _touch_down(model: KinematicModel, split_bend: float | None) -> tuple[PathSolution, float]:
     """JVRC-1 standing on its right foot; the left foot's target (hard, 6-D) is its pose turned
     0.2 rad about +Z, as a swing arriving off its lock: one step. Returns the solution and how far
     the standing foot leaves its pose on the output rows [m]."""
-    q0 = _standing(model)
+    q0 = crouched(model)
     model.update(q0)
     feet = [FrameTask(n, model, n, gain=10.0) for n in ("l_ankle", "r_ankle")]
     pelvis = FrameTask("pelvis", model, "PELVIS_S", gain=30.0)

@@ -6,6 +6,7 @@ import numpy as np
 from pipeline_cases import LAFAN, RUN, WALK, retargeted
 
 from retarget import body
+from retarget.body import BodyTargets
 from retarget.ik.tasks import OrientationTask
 from retarget.mapping.targets import compute_targets
 from retarget.mocap.motion import load_motion
@@ -17,12 +18,14 @@ from retarget.problem import (
     MODE_STATES,
     SWING,
     SWING_ORIENTATION_WEIGHT,
+    RetargetingProblem,
     build_problem,
 )
 from retarget.robot import body_dimensions, load_robot
 
 
-def test_swing_steps_just_before_a_contact_weigh_the_foot_orientation_more() -> None:
+def _walk_problem() -> tuple[BodyTargets, RetargetingProblem]:
+    """JVRC-1's problem on the Bandai walk's first 150 frames (no sole dampers)."""
     robot = load_robot("jvrc1")
     targets = compute_targets(load_motion(WALK, end=150), body_dimensions(robot))
     problem = build_problem(
@@ -32,6 +35,11 @@ def test_swing_steps_just_before_a_contact_weigh_the_foot_orientation_more() -> 
         robot.model.joint_positions(robot.reference_configuration),
         robot.settings.weights,
     )
+    return targets, problem
+
+
+def test_swing_steps_just_before_a_contact_weigh_the_foot_orientation_more() -> None:
+    targets, problem = _walk_problem()
     assert [MODE_STATES[i] for i in range(4)] == [(0, 0), (0, 1), (1, 0), (1, 1)]
     landing_frames = int(round(LANDING_TIME / targets.frame_period))
     assert landing_frames >= 2
@@ -114,15 +122,7 @@ def test_h1_lafan1_touch_downs_do_not_sink_the_feet() -> None:
 
 
 def test_a_lift_off_step_may_be_solved_again_with_the_lifting_foot_peeling() -> None:
-    robot = load_robot("jvrc1")
-    targets = compute_targets(load_motion(WALK, end=150), body_dimensions(robot))
-    problem = build_problem(
-        robot.model,
-        robot.frames,
-        targets,
-        robot.model.joint_positions(robot.reference_configuration),
-        robot.settings.weights,
-    )
+    targets, problem = _walk_problem()
     assert problem.step_peel_modes is not None
     end = problem.step_frames
     start = end - 1
