@@ -1,0 +1,10 @@
+#include <pybind11/pybind11.h>
+#include <pybind11/numpy.h>
+extern "C" {
+#include "api.h"
+}
+namespace py = pybind11;
+PYBIND11_MODULE(_native, m) {
+    m.doc() = "Compiled IK step of retarget";
+    m.def("version", []() { return 1; });
+}
