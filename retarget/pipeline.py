@@ -20,6 +20,7 @@ import numpy as np
 
 from retarget.body import HEAD, PELVIS, TORSO, BodyTargets
 from retarget.errors import ConfigurationError
+from retarget.ik.native_step import native_stepper
 from retarget.ik.solver import PrioritizedIK, SolverSettings
 from retarget.ik.timing import to_trajectory
 from retarget.ik.tracking import PathSolution, track_path
@@ -356,6 +357,7 @@ def retarget_motion(
         retry_modes=problem.step_peel_modes if LIFT_OFF_PEEL else None,
         progress=(lambda done: progress(done, steps)) if progress else None,
         split_bend=SPLIT_BEND,
+        native=native_stepper(solvers, problem.target_tables, problem.clearance_floors),
     )
     # a split path step is several solved steps, of the same source frame
     step_frames = (

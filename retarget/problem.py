@@ -138,6 +138,16 @@ class RetargetingProblem:
     modes: list[TaskSet]
     step_modes: npt.NDArray[np.int64]
     step_peel_modes: npt.NDArray[np.int64] | None = None
+    #: per body: (positions (S+1, 3), rotations (S+1, 3, 3), increments (S, 6), its frame tasks),
+    #: what ``set_targets`` loads (for the compiled step, ``retarget.ik.native_step``)
+    target_tables: list[tuple[FloatArray, FloatArray, FloatArray, list[FrameTask]]] = field(
+        default_factory=list
+    )
+    #: per swing-clearance damper: (damper, (S,) security distances [m], band [m]) as
+    #: ``set_targets`` sets them
+    clearance_floors: list[tuple[FramePointHeightDamper, FloatArray, float]] = field(
+        default_factory=list
+    )
 
     @property
     def step_count(self) -> int:
@@ -438,6 +448,18 @@ def build_problem(
         modes=modes,
         step_modes=step_modes,
         step_peel_modes=step_peel_modes,
+        target_tables=[
+            (
+                *refined[body],
+                step_increments[body],
+                [t for t in frame_tasks if body_of[id(t)] == body],
+            )
+            for body in bodies
+        ],
+        clearance_floors=[
+            (clearances[foot], np.asarray(floor, dtype=float), SWING_CLEARANCE_BAND)
+            for foot, floor in clearance_floor.items()
+        ],
     )
 
 

@@ -4,12 +4,16 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
 
 from retarget.ik.solver import PrioritizedIK, StepResult
 from retarget.ik.tasks import FrameTask
+
+if TYPE_CHECKING:
+    from retarget.ik.native_step import NativeStepper
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -73,6 +77,7 @@ def track_path(
     progress: Callable[[int], None] | None = None,
     split_bend: float | None = None,
     retry_modes: npt.NDArray[np.int64] | None = None,
+    native: NativeStepper | None = None,
 ) -> PathSolution:
     """Run ``step_count`` IK steps from ``q0``.
 
@@ -93,6 +98,9 @@ def track_path(
             again as ``n = ⌈bend / split_bend⌉`` sub-steps (at most ``MAX_SPLIT``), each ``ε / n``
             long and moving every frame target ``1 / n`` of the way, the hard (level-1) ones from
             where their frames are at the step's start (see :func:`_split_step`). None: never.
+        native: the compiled mirror of ``ik`` (``retarget.ik.native_step``): it solves the steps it
+            can, reading their targets itself; ``set_targets`` and the Python step then run only
+            for the steps it declines, the retried and the split ones. None: Python only.
     """
     solvers = [ik] if isinstance(ik, PrioritizedIK) else list(ik)
     modes = np.zeros(int(step_count), dtype=np.int64) if step_modes is None else step_modes
@@ -113,12 +121,31 @@ def track_path(
     nan = np.nan
     q = np.asarray(q0, dtype=float).copy()
     qs = [q]
+    loaded = -1  # the step whose targets the Python tasks hold
+
+    def load(k: int) -> None:
+        nonlocal loaded
+        if loaded != k:
+            set_targets(k)
+            loaded = k
+
+    def solve(mode: int, k: int, q: FloatArray, epsilon: float | None) -> StepResult:
+        if native is not None:
+            res = native.step(mode, k, q, epsilon)
+            if res is not None:
+                return res
+            native.to_python(mode)
+        load(k)
+        res = solvers[mode].step(q, epsilon)
+        if native is not None:
+            native.from_python(mode)
+        return res
+
     for k in range(S):
-        set_targets(k)
-        solver = solvers[int(modes[k])]
-        epsilon = None if min_step_durations is None else float(min_step_durations[k])
-        res = solver.step(q, epsilon)
         mode = int(modes[k])
+        solver = solvers[mode]
+        epsilon = None if min_step_durations is None else float(min_step_durations[k])
+        res = solve(mode, k, q, epsilon)
         if results:  # errors after the previous solved step, for the tasks its solver had
             previous = solver_names[used[-1]]
             found = res.errors.get
@@ -126,12 +153,19 @@ def track_path(
                 column.append(found(n, nan) if n in previous else nan)
         retry = -1 if retry_modes is None else int(retry_modes[k])
         if res.fallback and retry >= 0:
-            again = solvers[retry].step(q, epsilon)
+            again = solve(retry, k, q, epsilon)
             if not again.fallback:
                 res, mode, solver = again, retry, solvers[retry]
+        if native is not None and split_bend is not None and _bend(res) > split_bend:
+            load(k)  # the split check reads the Python tasks' targets
         count = _split_count(solver, q, res, split_bend)
         if count > 1:
+            if native is not None:
+                native.to_python(mode)
             steps, qs_split, inner = _split_step(solver, q, k, count, set_targets, epsilon)
+            loaded = -1  # the sub-steps narrowed the targets
+            if native is not None:
+                native.from_python(mode)
             if any(r.fallback for r in steps) and not res.fallback:
                 count = 1  # the sub-steps' level 1 is out of reach: the step stays as it was
         if count > 1:
@@ -152,6 +186,7 @@ def track_path(
             progress(k + 1)
     final: dict[str, float] = {}
     if S:
+        load(S - 1)
         model.update(q)
         for task in solvers[used[-1]].tasks:
             if hasattr(task, "observe"):
@@ -207,7 +242,7 @@ def _split_count(
     """
     if split_bend is None or res.midpoint is None or not solver.level1:
         return 1
-    bend = float(np.maximum.reduce(np.abs(res.midpoint - 0.5 * res.increment), initial=0.0))
+    bend = _bend(res)
     if bend <= split_bend:
         return 1
     model = solver.model
@@ -222,6 +257,13 @@ def _split_count(
             if float(np.abs(off).max(initial=0.0)) > SPLIT_TOLERANCE:
                 return min(MAX_SPLIT, int(np.ceil(bend / split_bend - 1e-9)))
     return 1
+
+
+def _bend(res: StepResult) -> float:
+    """Largest tangent entry of ``midpoint − increment / 2`` [rad or m] (0: no midpoint)."""
+    if res.midpoint is None:
+        return 0.0
+    return float(np.maximum.reduce(np.abs(res.midpoint - 0.5 * res.increment), initial=0.0))
 
 
 def _split_step(

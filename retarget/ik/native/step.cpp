@@ -1,0 +1,825 @@
+// The compiled IK step (see step.hpp); each function mirrors the retarget/ik/solver.py function
+// of the same name, whose docstrings give the maths.
+#include "step.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include "so3.hpp"
+
+extern "C" {
+#include "api.h"
+}
+
+namespace rt {
+
+namespace {
+
+constexpr double INF = std::numeric_limits<double>::infinity();
+constexpr double BIG = 1e30;               // qp._BIG
+constexpr double BOUND_TOLERANCE = 1e-10;  // solver._BOUND_TOLERANCE
+constexpr int BOUND_ROUNDS = 3;            // solver._BOUND_ROUNDS
+constexpr double WATCH_FRACTION = 0.25;    // solver._WATCH_FRACTION
+constexpr double TRUST_WIDENING = 4.0;     // solver._TRUST_WIDENING
+
+/// In-place lower Cholesky of the (n, n) row-major SPD matrix A (upper triangle ignored).
+bool cholesky(double* A, int n) {
+    for (int j = 0; j < n; ++j) {
+        double d = A[j * n + j];
+        for (int k = 0; k < j; ++k) d -= A[j * n + k] * A[j * n + k];
+        if (!(d > 0.0)) return false;
+        d = std::sqrt(d);
+        A[j * n + j] = d;
+        for (int i = j + 1; i < n; ++i) {
+            double v = A[i * n + j];
+            for (int k = 0; k < j; ++k) v -= A[i * n + k] * A[j * n + k];
+            A[i * n + j] = v / d;
+        }
+    }
+    return true;
+}
+
+/// Solve L Lᵀ x = b in place (b: (n, k) row-major, k right-hand sides).
+void cholesky_solve(const double* L, int n, double* b, int k) {
+    for (int c = 0; c < k; ++c) {
+        for (int i = 0; i < n; ++i) {
+            double v = b[i * k + c];
+            for (int j = 0; j < i; ++j) v -= L[i * n + j] * b[j * k + c];
+            b[i * k + c] = v / L[i * n + i];
+        }
+        for (int i = n - 1; i >= 0; --i) {
+            double v = b[i * k + c];
+            for (int j = i + 1; j < n; ++j) v -= L[j * n + i] * b[j * k + c];
+            b[i * k + c] = v / L[i * n + i];
+        }
+    }
+}
+
+/// qp._solve_daqp: min ½xᵀHx + fᵀx, row_lower ≤ C x ≤ row_upper, x_lower ≤ x ≤ x_upper.
+bool daqp_solve(const double* H, const double* f, const double* C, int n, int m,
+                const double* row_lower, const double* row_upper, const double* x_lower,
+                const double* x_upper, double* x) {
+    std::vector<double> upper(n + m), lower(n + m), lam(n + m);
+    std::vector<int> sense(n + m, 0);
+    for (int i = 0; i < n; ++i) {
+        upper[i] = std::min(x_upper[i], BIG);
+        lower[i] = std::max(x_lower[i], -BIG);
+    }
+    for (int i = 0; i < m; ++i) {
+        upper[n + i] = std::min(row_upper[i], BIG);
+        lower[n + i] = std::max(row_lower[i], -BIG);
+        if (row_lower[i] == row_upper[i]) sense[n + i] = 5;
+    }
+    DAQPProblem qp = {n,
+                      n + m,
+                      n,
+                      const_cast<double*>(H),
+                      const_cast<double*>(f),
+                      m ? const_cast<double*>(C) : nullptr,
+                      upper.data(),
+                      lower.data(),
+                      sense.data(),
+                      nullptr,
+                      0,
+                      0};
+    DAQPSettings settings;
+    daqp_default_settings(&settings);
+    DAQPResult res;
+    res.x = x;
+    res.lam = lam.data();
+    res.fval = 0;
+    res.soft_slack = 0;
+    res.exitflag = 0;
+    res.iter = 0;
+    res.nodes = 0;
+    res.solve_time = 0;
+    res.setup_time = 0;
+    daqp_quadprog(&res, &qp, &settings);
+    if (res.exitflag <= 0) return false;
+    for (int i = 0; i < n; ++i)
+        if (!std::isfinite(x[i])) return false;
+    return true;
+}
+
+double max_abs(const double* v, int n) {
+    double m = 0.0;
+    for (int i = 0; i < n; ++i) m = std::max(m, std::abs(v[i]));
+    return m;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------- Native
+Native::Native(std::shared_ptr<Kinematics> kin_, Settings settings, std::vector<int> q_index,
+               std::vector<int> v_index, std::vector<double> lower_,
+               std::vector<double> upper_, std::vector<double> velocity_,
+               std::vector<double> qp_velocity_)
+    : kin(std::move(kin_)),
+      s(std::move(settings)),
+      qi(std::move(q_index)),
+      vi(std::move(v_index)),
+      lower(std::move(lower_)),
+      upper(std::move(upper_)),
+      velocity(std::move(velocity_)),
+      qp_velocity(std::move(qp_velocity_)) {
+    nq = kin->nq();
+    nv = kin->nv();
+    nj = static_cast<int>(qi.size());
+    Qinv.resize(nv);
+    for (int i = 0; i < nv; ++i) Qinv[i] = 1.0 / s.Q[i];
+    observed.assign(nq, 0.0);
+    const int frames = kin->nframes();
+    jac_cache.assign(frames, std::vector<double>(6 * nv, 0.0));
+    jac_stamp.assign(frames, -1);
+}
+
+void Native::forward(const double* q) {
+    kin->forward(q);
+    ++stamp;
+}
+
+const double* Native::jacobian(int frame) {
+    if (jac_stamp[frame] != stamp) {
+        kin->frame_jacobian(frame, jac_cache[frame].data());
+        jac_stamp[frame] = stamp;
+    }
+    return jac_cache[frame].data();
+}
+
+// ---------------------------------------------------------------------------------- ModeSolver
+ModeSolver::ModeSolver(Native* owner, LevelSpec level1, LevelSpec level2,
+                       std::vector<int> inequalities, std::vector<int> soft_inequalities,
+                       bool heights)
+    : o(owner), l1spec(std::move(level1)), l2spec(std::move(level2)), heights_checkable(heights) {
+    l1spec.dampers = std::move(inequalities);
+    l2spec.dampers = std::move(soft_inequalities);
+    velocity_watch.assign(o->nj, 1);
+    corrected_at.assign(o->nq, 0.0);
+}
+
+void ModeSolver::frame_target(const TaskSpec& t, double fraction, const double*& p,
+                              const double*& R, double p_buf[3], double R_buf[9]) const {
+    const int k = o->step_index;
+    const double* p_now = o->body_p[t.body] + 3 * k;
+    const double* R_now = o->body_R[t.body] + 9 * k;
+    if (fraction < 0.0 || fraction == 0.0) {
+        p = p_now;
+        R = R_now;
+        return;
+    }
+    const double* p_next = p_now + 3;
+    const double* R_next = R_now + 9;
+    if (fraction == 1.0) {
+        p = p_next;
+        R = R_next;
+        return;
+    }
+    const double* inc = o->body_inc[t.body] + 6 * k;
+    for (int i = 0; i < 3; ++i) p_buf[i] = p_now[i] + fraction * (p_next[i] - p_now[i]);
+    const double w[3] = {fraction * inc[3], fraction * inc[4], fraction * inc[5]};
+    double E[9];
+    exp3(w, E);
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) {
+            double v = 0.0;
+            for (int l = 0; l < 3; ++l) v += E[3 * i + l] * R_now[3 * l + j];
+            R_buf[3 * i + j] = v;
+        }
+    p = p_buf;
+    R = R_buf;
+}
+
+void ModeSolver::stack(const LevelSpec& spec, double fraction, Rows& out,
+                       std::vector<double>* errors) {
+    const int nv = o->nv;
+    const int m = spec.size;
+    const int k = o->step_index;
+    out.m = m;
+    out.J.assign(static_cast<size_t>(m) * nv, 0.0);
+    out.r.assign(m, 0.0);
+    out.e.assign(m, 0.0);
+    for (const TaskSpec& t : spec.tasks) {
+        const int off = t.offset;
+        if (t.kind == 0) {
+            const double* jac = o->jacobian(t.frame);
+            const double* inc = o->body_inc[t.body] + 6 * k;
+            const double* p;
+            const double* Rd;
+            double p_buf[3], R_buf[9];
+            frame_target(t, fraction, p, Rd, p_buf, R_buf);
+            const double* pf = o->kin->frame_translation(t.frame);
+            const double* Rf = o->kin->frame_rotation(t.frame);
+            int row = off;
+            if (t.position) {
+                std::copy(jac, jac + 3 * nv, out.J.begin() + static_cast<size_t>(row) * nv);
+                for (int i = 0; i < 3; ++i) {
+                    out.r[row + i] = inc[i];
+                    out.e[row + i] = p[i] - pf[i];
+                }
+                row += 3;
+            }
+            if (t.orientation) {
+                std::copy(jac + 3 * nv, jac + 6 * nv,
+                          out.J.begin() + static_cast<size_t>(row) * nv);
+                double M[9];  // R_d R_fᵀ
+                for (int i = 0; i < 3; ++i)
+                    for (int j = 0; j < 3; ++j) {
+                        double v = 0.0;
+                        for (int l = 0; l < 3; ++l) v += Rd[3 * i + l] * Rf[3 * j + l];
+                        M[3 * i + j] = v;
+                    }
+                double lg[3];
+                log3(M, lg);
+                for (int i = 0; i < 3; ++i) {
+                    out.r[row + i] = inc[3 + i];
+                    out.e[row + i] = lg[i];
+                }
+            }
+        } else {
+            const int n = o->nj;
+            for (int i = 0; i < n; ++i) {
+                out.J[static_cast<size_t>(off + i) * nv + o->vi[i]] = 1.0;
+                double e = t.posture_target[i] - o->observed[o->qi[i]];
+                if (fraction >= 0.0) e += fraction * t.posture_increment[i];
+                out.e[off + i] = e;
+                out.r[off + i] = t.posture_increment[i];
+            }
+        }
+    }
+    out.fb.resize(m);
+    for (int i = 0; i < m; ++i) out.fb[i] = spec.gains[i] * out.e[i];
+    out.w = spec.weights;
+    if (errors != nullptr) {
+        const int g = static_cast<int>(spec.group_starts.size());
+        for (int i = 0; i < g; ++i) {
+            const int a = spec.group_starts[i];
+            const int b = i + 1 < g ? spec.group_starts[i + 1] : m;
+            double sq = 0.0;
+            for (int r = a; r < b; ++r) sq += out.e[r] * out.e[r];
+            errors->push_back(std::sqrt(sq));
+        }
+    }
+    // inequalities: FramePointHeightDamper rows
+    out.p = 0;
+    out.A.clear();
+    out.b.clear();
+    out.c.clear();
+    for (int di : spec.dampers) {
+        const DamperSpec& d = o->dampers[di];
+        double security = d.security, influence = d.influence;
+        if (d.floor >= 0) {
+            security = o->floors[d.floor][k];
+            influence = security + d.band;
+        }
+        const double* Rf = o->kin->frame_rotation(d.frame);
+        const double* pf = o->kin->frame_translation(d.frame);
+        const int P = static_cast<int>(d.points.size() / 3);
+        const double* jac = nullptr;
+        for (int i = 0; i < P; ++i) {
+            const double* pt = &d.points[3 * i];
+            double arm[3];
+            for (int r = 0; r < 3; ++r)
+                arm[r] = Rf[3 * r] * pt[0] + Rf[3 * r + 1] * pt[1] + Rf[3 * r + 2] * pt[2];
+            const double h = arm[2] + (pf[2] - d.plane);
+            if (!(h < influence)) continue;
+            if (jac == nullptr) jac = o->jacobian(d.frame);
+            // -(J_z + a_y J_wx - a_x J_wy), scaled
+            const size_t base = out.A.size();
+            out.A.resize(base + nv);
+            for (int c = 0; c < nv; ++c) {
+                double v = -1.0 * jac[2 * nv + c] + (-arm[1]) * jac[3 * nv + c] +
+                           arm[0] * jac[4 * nv + c];
+                out.A[base + c] = d.scale != 1.0 ? v * d.scale : v;
+            }
+            if (d.geometric) {
+                out.b.push_back(0.0);
+                out.c.push_back(d.scale * (h - security));
+            } else {
+                out.b.push_back(d.scale * d.damping * (h - security) / (influence - security));
+                out.c.push_back(0.0);
+            }
+            ++out.p;
+        }
+    }
+}
+
+void ModeSolver::position_bounds(const double* theta, double trust, std::vector<double>& lo,
+                                 std::vector<double>& hi) const {
+    const int n = o->nj;
+    const double gain = o->s.position_limit_gain;
+    lo.resize(n);
+    hi.resize(n);
+    for (int i = 0; i < n; ++i) {
+        double l = gain * (o->lower[i] - theta[i]);
+        double u = gain * (o->upper[i] - theta[i]);
+        if (o->s.max_joint_step >= 0.0) {
+            const double step = o->s.max_joint_step * trust;
+            const double l2 = std::min(std::max(l, -step), std::max(u, -step));
+            u = std::max(std::min(u, step), l2);
+            l = l2;
+        }
+        lo[i] = l;
+        hi[i] = u;
+    }
+}
+
+bool ModeSolver::solve_nominal(const std::vector<double>& H, int n, const std::vector<double>& f,
+                               const Rows& l1, const std::vector<double>& lo,
+                               const std::vector<double>& hi, double eps,
+                               std::vector<double>& dq) {
+    const int nv = o->nv;
+    const int m1 = l1.m;
+    std::vector<double> L(static_cast<size_t>(nv) * nv);
+    for (int i = 0; i < nv; ++i)
+        for (int j = 0; j < nv; ++j) L[i * nv + j] = H[static_cast<size_t>(i) * n + j];
+    if (!cholesky(L.data(), nv)) return false;
+    const int k = 1 + m1;
+    std::vector<double> X(static_cast<size_t>(nv) * k);
+    for (int i = 0; i < nv; ++i) {
+        X[i * k] = -f[i];
+        for (int r = 0; r < m1; ++r) X[i * k + 1 + r] = l1.J[static_cast<size_t>(r) * nv + i];
+    }
+    cholesky_solve(L.data(), nv, X.data(), k);
+    dq.assign(nv, 0.0);
+    for (int i = 0; i < nv; ++i) dq[i] = X[i * k];
+    if (m1) {
+        // (J1 H⁻¹J1ᵀ) λ = target − J1 free
+        std::vector<double> G(static_cast<size_t>(m1) * m1), rhs(m1);
+        for (int a = 0; a < m1; ++a) {
+            const double* Ja = &l1.J[static_cast<size_t>(a) * nv];
+            for (int b = 0; b < m1; ++b) {
+                double v = 0.0;
+                for (int i = 0; i < nv; ++i) v += Ja[i] * X[i * k + 1 + b];
+                G[a * m1 + b] = v;
+            }
+            double jf = 0.0;
+            for (int i = 0; i < nv; ++i) jf += Ja[i] * X[i * k];
+            rhs[a] = l1.r[a] + l1.fb[a] * eps - jf;
+        }
+        if (!cholesky(G.data(), m1)) return false;
+        cholesky_solve(G.data(), m1, rhs.data(), 1);
+        for (int i = 0; i < nv; ++i) {
+            double v = 0.0;
+            for (int b = 0; b < m1; ++b) v += X[i * k + 1 + b] * rhs[b];
+            dq[i] += v;
+        }
+    }
+    const int nj = o->nj;
+    for (int j = 0; j < nj; ++j) {
+        const double d = dq[o->vi[j]];
+        const double reach = o->qp_velocity[j] * eps;
+        if (!(d >= lo[j] && d <= hi[j] && std::abs(d) <= reach)) return false;
+    }
+    for (int r = 0; r < l1.p; ++r) {
+        double v = 0.0;
+        for (int i = 0; i < nv; ++i) v += l1.A[static_cast<size_t>(r) * nv + i] * dq[i];
+        if (!(v <= l1.b[r] * eps + l1.c[r])) return false;
+    }
+    for (int j = 0; j < nj; ++j)
+        velocity_watch[j] = std::abs(dq[o->vi[j]]) > WATCH_FRACTION * o->qp_velocity[j] * eps;
+    return true;
+}
+
+bool ModeSolver::solve_screened(const std::vector<double>& H, const std::vector<double>& f,
+                                int n, const Rows& l1, const Rows& l2,
+                                const std::vector<double>& xl, const std::vector<double>& xu,
+                                double eps, std::vector<double>& x, int& count) {
+    const int nv = o->nv, nj = o->nj, iT = nv;
+    const int m1 = l1.m, p1 = l1.p, p2 = l2.p;
+    std::vector<unsigned char> watch = velocity_watch;
+    std::vector<double> C, lower, upper;
+    x.assign(n, 0.0);
+    while (true) {
+        int w = 0;
+        for (int j = 0; j < nj; ++j) w += watch[j] ? 1 : 0;
+        const int m = m1 + 2 * w + p1 + p2;
+        C.assign(static_cast<size_t>(m) * n, 0.0);
+        lower.assign(m, -INF);
+        upper.assign(m, INF);
+        for (int r = 0; r < m1; ++r) {
+            std::copy(&l1.J[static_cast<size_t>(r) * nv], &l1.J[static_cast<size_t>(r) * nv] + nv,
+                      &C[static_cast<size_t>(r) * n]);
+            const double rhs = l1.r[r] + l1.fb[r] * eps;
+            lower[r] = rhs;
+            upper[r] = rhs;
+        }
+        int row = m1, mid = m1 + w;
+        for (int j = 0; j < nj; ++j) {
+            if (!watch[j]) continue;
+            C[static_cast<size_t>(row) * n + o->vi[j]] = 1.0;
+            C[static_cast<size_t>(row) * n + iT] = -1.0 * o->qp_velocity[j];
+            upper[row] = 0.0;
+            C[static_cast<size_t>(mid) * n + o->vi[j]] = 1.0;
+            C[static_cast<size_t>(mid) * n + iT] = o->qp_velocity[j];
+            lower[mid] = 0.0;
+            ++row;
+            ++mid;
+        }
+        row = m1 + 2 * w;
+        for (int r = 0; r < p1; ++r, ++row) {
+            std::copy(&l1.A[static_cast<size_t>(r) * nv], &l1.A[static_cast<size_t>(r) * nv] + nv,
+                      &C[static_cast<size_t>(row) * n]);
+            C[static_cast<size_t>(row) * n + iT] = -l1.b[r];
+            upper[row] = l1.c[r];
+        }
+        for (int r = 0; r < p2; ++r, ++row) {
+            std::copy(&l2.A[static_cast<size_t>(r) * nv], &l2.A[static_cast<size_t>(r) * nv] + nv,
+                      &C[static_cast<size_t>(row) * n]);
+            C[static_cast<size_t>(row) * n + iT] = -l2.b[r];
+            C[static_cast<size_t>(row) * n + nv + 1 + r] = -1.0;
+            upper[row] = l2.c[r];
+        }
+        const bool found = daqp_solve(H.data(), f.data(), C.data(), n, m, lower.data(),
+                                      upper.data(), xl.data(), xu.data(), x.data());
+        ++count;
+        if (!found) return false;
+        bool any = false;
+        for (int j = 0; j < nj; ++j) {
+            const double speed = std::abs(x[o->vi[j]]);
+            const double reach = o->qp_velocity[j] * x[nv];
+            if (speed > reach * (1.0 + 1e-9) && !watch[j]) {
+                watch[j] = 1;
+                any = true;
+            }
+        }
+        if (!any) {
+            for (int j = 0; j < nj; ++j)
+                velocity_watch[j] =
+                    std::abs(x[o->vi[j]]) > WATCH_FRACTION * o->qp_velocity[j] * x[nv];
+            return true;
+        }
+    }
+}
+
+int ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* theta, double eps,
+                                std::vector<double>& dq, double& T, int& extra) {
+    const Settings& s = o->s;
+    const int nv = o->nv, nj = o->nj;
+    const int p2 = l2.p;
+    const int n = nv + 1 + p2;
+    const int iT = nv;
+    std::vector<double> H(static_cast<size_t>(n) * n, 0.0), f(n, 0.0);
+    for (int i = 0; i < nv; ++i) H[static_cast<size_t>(i) * n + i] = s.Q[i];
+    H[static_cast<size_t>(iT) * n + iT] = s.time_weight;
+    const int m2 = l2.m;
+    if (m2) {
+        std::vector<double> WJ(static_cast<size_t>(m2) * nv), rhs(m2);
+        for (int r = 0; r < m2; ++r) {
+            const double W = s.slack_weight * l2.w[r];
+            for (int c = 0; c < nv; ++c)
+                WJ[static_cast<size_t>(r) * nv + c] = W * l2.J[static_cast<size_t>(r) * nv + c];
+            rhs[r] = l2.r[r] + l2.fb[r] * eps;
+        }
+        // H[:nv,:nv] += J2ᵀ W J2 (upper triangle, mirrored); f -= (WJ)ᵀ rhs
+        for (int a = 0; a < nv; ++a)
+            for (int b = a; b < nv; ++b) {
+                double v = 0.0;
+                for (int r = 0; r < m2; ++r)
+                    v += l2.J[static_cast<size_t>(r) * nv + a] * WJ[static_cast<size_t>(r) * nv + b];
+                H[static_cast<size_t>(a) * n + b] += v;
+                if (b != a) H[static_cast<size_t>(b) * n + a] += v;
+            }
+        for (int c = 0; c < nv; ++c) {
+            double v = 0.0;
+            for (int r = 0; r < m2; ++r) v += WJ[static_cast<size_t>(r) * nv + c] * rhs[r];
+            f[c] -= v;
+        }
+    }
+    for (int i = nv + 1; i < n; ++i) H[static_cast<size_t>(i) * n + i] += s.slack_weight;
+    std::vector<double> xl(n), xu(n), lo, hi;
+    for (int i = 0; i < nv; ++i) {
+        xl[i] = -INF;
+        xu[i] = INF;
+    }
+    position_bounds(theta, 1.0, lo, hi);
+    for (int j = 0; j < nj; ++j) {
+        xl[o->vi[j]] = lo[j];
+        xu[o->vi[j]] = hi[j];
+    }
+    xl[iT] = eps;
+    xu[iT] = std::max(s.max_step_duration, eps);
+    for (int i = nv + 1; i < n; ++i) {
+        xl[i] = 0.0;
+        xu[i] = INF;
+    }
+    extra = 0;
+    if (try_nominal && !p2) {
+        if (solve_nominal(H, n, f, l1, lo, hi, eps, dq)) {
+            T = eps;
+            return 0;
+        }
+    }
+    std::vector<double> x;
+    int count = 0;
+    const bool found = solve_screened(H, f, n, l1, l2, xl, xu, eps, x, count);
+    try_nominal = found && x[iT] <= eps * (1.0 + 1e-9);
+    if (found) {
+        dq.assign(x.begin(), x.begin() + nv);
+        T = x[iT];
+        extra = count - 1;
+        return 0;
+    }
+    if (s.max_joint_step >= 0.0) {
+        position_bounds(theta, TRUST_WIDENING, lo, hi);
+        for (int j = 0; j < nj; ++j) {
+            xl[o->vi[j]] = lo[j];
+            xu[o->vi[j]] = hi[j];
+        }
+        int more = 0;
+        if (solve_screened(H, f, n, l1, l2, xl, xu, eps, x, more)) {
+            count += more;
+            dq.assign(x.begin(), x.begin() + nv);
+            T = x[iT];
+            extra = count - 1;
+            return 0;
+        }
+    }
+    return 1;  // level 1 out of reach: the Python step's level-1 slack fallback
+}
+
+bool ModeSolver::min_norm(const double* J, int m, int ncols, const double* error,
+                          const double* Qinv, double* out) const {
+    // Q⁻¹Jᵀ(JQ⁻¹Jᵀ)⁻¹ e
+    std::vector<double> G(static_cast<size_t>(m) * m), y(error, error + m);
+    for (int a = 0; a < m; ++a)
+        for (int b = 0; b <= a; ++b) {
+            double v = 0.0;
+            for (int c = 0; c < ncols; ++c)
+                v += J[static_cast<size_t>(a) * ncols + c] * Qinv[c] *
+                     J[static_cast<size_t>(b) * ncols + c];
+            G[a * m + b] = v;
+            G[b * m + a] = v;
+        }
+    if (!cholesky(G.data(), m)) return false;
+    cholesky_solve(G.data(), m, y.data(), 1);
+    for (int c = 0; c < ncols; ++c) {
+        double v = 0.0;
+        for (int a = 0; a < m; ++a) v += J[static_cast<size_t>(a) * ncols + c] * y[a];
+        out[c] = Qinv[c] * v;
+    }
+    return true;
+}
+
+bool ModeSolver::min_norm_within_bounds(const Rows& l1, const std::vector<double>& lower,
+                                        const std::vector<double>& upper,
+                                        std::vector<double>& delta) {
+    const int nv = o->nv, nj = o->nj, m = l1.m;
+    delta.assign(nv, 0.0);
+    if (!min_norm(l1.J.data(), m, nv, l1.e.data(), o->Qinv.data(), delta.data())) return false;
+    std::vector<unsigned char> held_low(nj, 0), held_high(nj, 0);
+    bool inside = true;
+    for (int j = 0; j < nj; ++j) {
+        const double dj = delta[o->vi[j]];
+        const double slack = BOUND_TOLERANCE * (1.0 + std::abs(dj));
+        held_low[j] = dj < lower[j] - slack;
+        held_high[j] = dj > upper[j] + slack;
+        if (!(dj >= lower[j] - slack) || !(dj <= upper[j] + slack)) inside = false;
+    }
+    if (inside) return true;
+    std::vector<unsigned char> free(nv);
+    std::vector<int> cols;
+    std::vector<double> Jf, Qf, rest, err(m);
+    for (int round = 0; round < BOUND_ROUNDS; ++round) {
+        std::fill(free.begin(), free.end(), 1);
+        std::fill(delta.begin(), delta.end(), 0.0);
+        for (int j = 0; j < nj; ++j) {
+            if (held_low[j] || held_high[j]) free[o->vi[j]] = 0;
+            if (held_low[j]) delta[o->vi[j]] = lower[j];
+            if (held_high[j]) delta[o->vi[j]] = upper[j];
+        }
+        cols.clear();
+        for (int c = 0; c < nv; ++c)
+            if (free[c]) cols.push_back(c);
+        const int nf = static_cast<int>(cols.size());
+        Jf.assign(static_cast<size_t>(m) * nf, 0.0);
+        Qf.assign(nf, 0.0);
+        for (int a = 0; a < m; ++a) {
+            double v = 0.0;
+            for (int c = 0; c < nv; ++c) v += l1.J[static_cast<size_t>(a) * nv + c] * delta[c];
+            err[a] = l1.e[a] - v;
+            for (int i = 0; i < nf; ++i)
+                Jf[static_cast<size_t>(a) * nf + i] = l1.J[static_cast<size_t>(a) * nv + cols[i]];
+        }
+        for (int i = 0; i < nf; ++i) Qf[i] = o->Qinv[cols[i]];
+        rest.assign(nf, 0.0);
+        if (!min_norm(Jf.data(), m, nf, err.data(), Qf.data(), rest.data())) return false;
+        for (int i = 0; i < nf; ++i) delta[cols[i]] = rest[i];
+        bool more = false;
+        for (int j = 0; j < nj; ++j) {
+            const double dj = delta[o->vi[j]];
+            const double slack = BOUND_TOLERANCE * (1.0 + std::abs(dj));
+            const bool held = held_low[j] || held_high[j];
+            const bool below = (dj < lower[j] - slack) && !held;
+            const bool above = (dj > upper[j] + slack) && !held;
+            if (below) held_low[j] = 1;
+            if (above) held_high[j] = 1;
+            more = more || below || above;
+        }
+        if (!more) return true;
+    }
+    return false;
+}
+
+bool ModeSolver::correct(const double* q, const std::vector<double>& applied, double fraction,
+                         std::vector<double>& delta) {
+    const int nv = o->nv, nj = o->nj;
+    o->kin->integrate(q, applied.data(), corrected_at.data());
+    o->forward(corrected_at.data());
+    Rows l1;
+    stack(l1spec, fraction, l1, nullptr);
+    const double largest = max_abs(l1.e.data(), l1.m);
+    has_end_level = fraction == 1.0;
+    if (has_end_level) end_level = l1;
+    level1_error = largest;
+    end_level_exact = true;
+    if (largest < o->s.corrective_tolerance) return false;
+    std::vector<double> jl(nj), ju(nj);
+    for (int j = 0; j < nj; ++j) {
+        const double th = corrected_at[o->qi[j]];
+        jl[j] = o->lower[j] - th;
+        ju[j] = o->upper[j] - th;
+    }
+    const int p1 = l1.p;
+    std::vector<double> ineq_upper(p1);
+    bool any_b = false;
+    for (int r = 0; r < p1; ++r) any_b = any_b || l1.b[r] != 0.0;
+    for (int r = 0; r < p1; ++r) {
+        if (any_b && l1.b[r] != 0.0) {
+            double v = 0.0;
+            for (int c = 0; c < nv; ++c) v += l1.A[static_cast<size_t>(r) * nv + c] * applied[c];
+            ineq_upper[r] = std::max(0.0, l1.b[r] * 0.0 - v);
+        } else {
+            ineq_upper[r] = l1.c[r];
+        }
+    }
+    if (min_norm_within_bounds(l1, jl, ju, delta)) {
+        bool ok = true;
+        for (int r = 0; r < p1 && ok; ++r) {
+            double v = 0.0;
+            for (int c = 0; c < nv; ++c) v += l1.A[static_cast<size_t>(r) * nv + c] * delta[c];
+            ok = v <= ineq_upper[r] + 1e-12;
+        }
+        if (ok) {
+            for (int j = 0; j < nj; ++j) {
+                double& d = delta[o->vi[j]];
+                d = std::min(std::max(d, jl[j]), ju[j]);
+            }
+            return true;
+        }
+    }
+    // the QP: min δᵀQδ s.t. J₁δ = e₁, A₁δ ≤ ineq_upper, joints within bounds
+    std::vector<double> H(static_cast<size_t>(nv) * nv, 0.0), f(nv, 0.0), xl(nv, -INF),
+        xu(nv, INF);
+    for (int i = 0; i < nv; ++i) H[static_cast<size_t>(i) * nv + i] = o->s.Q[i];
+    for (int j = 0; j < nj; ++j) {
+        xl[o->vi[j]] = jl[j];
+        xu[o->vi[j]] = ju[j];
+    }
+    const int m = l1.m + p1;
+    std::vector<double> C(static_cast<size_t>(m) * nv), lower(m), upper(m);
+    std::copy(l1.J.begin(), l1.J.end(), C.begin());
+    std::copy(l1.A.begin(), l1.A.end(), C.begin() + static_cast<size_t>(l1.m) * nv);
+    for (int r = 0; r < l1.m; ++r) lower[r] = upper[r] = l1.e[r];
+    for (int r = 0; r < p1; ++r) {
+        lower[l1.m + r] = -INF;
+        upper[l1.m + r] = ineq_upper[r];
+    }
+    delta.assign(nv, 0.0);
+    return daqp_solve(H.data(), f.data(), C.data(), nv, m, lower.data(), upper.data(), xl.data(),
+                      xu.data(), delta.data());
+}
+
+void ModeSolver::compose(const double* q, const double* at, const double* correction,
+                         double* out) {
+    std::vector<double> moved(o->nq);
+    o->kin->integrate(at, correction, moved.data());
+    o->kin->difference(q, moved.data(), out);
+}
+
+bool ModeSolver::clear_of_floor(const double* q, const double* tangent) {
+    std::vector<double> at(o->nq);
+    o->kin->integrate(q, tangent, at.data());
+    o->forward(at.data());
+    for (int di : l1spec.dampers) {
+        const DamperSpec& d = o->dampers[di];
+        const double* Rf = o->kin->frame_rotation(d.frame);
+        const double* pf = o->kin->frame_translation(d.frame);
+        const int P = static_cast<int>(d.points.size() / 3);
+        double lowest = INF;
+        for (int i = 0; i < P; ++i) {
+            const double* pt = &d.points[3 * i];
+            const double z = pf[2] + Rf[6] * pt[0] + Rf[7] * pt[1] + Rf[8] * pt[2] - d.plane;
+            lowest = std::min(lowest, z);
+        }
+        double security = d.security;
+        if (d.floor >= 0) security = o->floors[d.floor][o->step_index];
+        if (!(lowest >= security)) return false;
+    }
+    return true;
+}
+
+void ModeSolver::midpoint(const double* q, const Rows& start, const std::vector<double>& applied,
+                          std::vector<double>& out, int& qp_extra) {
+    const int nv = o->nv, nj = o->nj;
+    std::vector<double> half(nv);
+    for (int i = 0; i < nv; ++i) half[i] = 0.5 * applied[i];
+    out.assign(nv, 0.0);
+    if (has_end_level && end_level.m == start.m && heights_checkable) {
+        const Rows& end = end_level;
+        const int m = start.m;
+        std::vector<double> e_mid(m), J(static_cast<size_t>(m) * nv), corr(nv);
+        for (int r = 0; r < m; ++r) {
+            double dj = 0.0;
+            for (int c = 0; c < nv; ++c) {
+                const size_t i = static_cast<size_t>(r) * nv + c;
+                dj += (start.J[i] - end.J[i]) * applied[c];
+                J[i] = 0.5 * (start.J[i] + end.J[i]);
+            }
+            const double e_end = end_level_exact ? end.e[r] : 0.0;
+            e_mid[r] = 0.5 * (start.e[r] + e_end) - 0.125 * dj;
+        }
+        if (min_norm(J.data(), m, nv, e_mid.data(), o->Qinv.data(), corr.data())) {
+            std::vector<double> at(o->nq);
+            o->kin->integrate(q, half.data(), at.data());
+            compose(q, at.data(), corr.data(), out.data());
+            bool within = true;
+            for (int j = 0; j < nj && within; ++j) {
+                const double th = q[o->qi[j]] + out[o->vi[j]];
+                within = th >= o->lower[j] && th <= o->upper[j];
+            }
+            if (within && (!(start.p || end.p) || clear_of_floor(q, out.data()))) {
+                qp_extra = 1;
+                return;
+            }
+        }
+    }
+    std::vector<double> delta;
+    qp_extra = 1;
+    if (!correct(q, half, 0.5, delta)) {
+        out = half;
+        return;
+    }
+    compose(q, corrected_at.data(), delta.data(), out.data());
+}
+
+bool ModeSolver::step(const double* q, double epsilon, StepOut& out) {
+    const int nv = o->nv, nj = o->nj;
+    const bool saved_nominal = try_nominal;
+    const std::vector<unsigned char> saved_watch = velocity_watch;
+    o->forward(q);
+    std::copy(q, q + o->nq, o->observed.begin());
+    out.errors.clear();
+    Rows l1, l2;
+    stack(l1spec, -1.0, l1, &out.errors);
+    stack(l2spec, -1.0, l2, &out.errors);
+    std::vector<double> theta(nj);
+    for (int j = 0; j < nj; ++j) theta[j] = q[o->qi[j]];
+    const auto start = std::chrono::steady_clock::now();
+    std::vector<double> dq;
+    double T = epsilon;
+    int extra = 0;
+    if (solve_decoupled(l1, l2, theta.data(), epsilon, dq, T, extra) != 0) {
+        try_nominal = saved_nominal;
+        velocity_watch = saved_watch;
+        return false;
+    }
+    int qp_count = 1 + extra;
+    bool fallback = false;
+    std::vector<double> applied = dq, correction, composed(nv);
+    has_end_level = false;
+    bool converged = false;
+    for (int it = 0; it < o->s.corrective_iterations; ++it) {
+        if (!correct(q, applied, 1.0, correction)) break;
+        end_level_exact = false;
+        compose(q, corrected_at.data(), correction.data(), composed.data());
+        applied = composed;
+        ++qp_count;
+        if (max_abs(correction.data(), nv) < o->s.corrective_converged_step) {
+            converged = true;
+            break;
+        }
+    }
+    if (o->s.level1_miss >= 0.0 && !converged && level1_error > o->s.level1_miss) fallback = true;
+    int mid_extra = 0;
+    midpoint(q, l1, applied, out.midpoint, mid_extra);
+    qp_count += mid_extra;
+    double duration = T;
+    for (int j = 0; j < nj; ++j) {
+        const double a = applied[o->vi[j]];
+        const double m = out.midpoint[o->vi[j]];
+        const double peak = std::max(std::abs(4.0 * m - a), std::abs(3.0 * a - 4.0 * m));
+        duration = std::max(duration, peak / o->velocity[j]);
+    }
+    const auto stop = std::chrono::steady_clock::now();
+    out.increment = applied;
+    out.step_duration_qp = T;
+    out.step_duration = duration;
+    out.fallback = fallback;
+    out.qp_count = qp_count;
+    out.solve_time = std::chrono::duration<double>(stop - start).count();
+    return true;
+}
+
+}  // namespace rt

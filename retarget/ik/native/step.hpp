@@ -1,0 +1,159 @@
+// The compiled IK step: retarget.ik.solver.PrioritizedIK.step for the retargeting settings
+// (decoupled method, K e epsilon feedback, continuous T, Newton corrections with the step extended
+// in time, corrected midpoints). Every rare branch (level 1 out of reach, nothing admissible) is
+// declined: the Python step then runs it, from the same state.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "kinematics.hpp"
+
+namespace rt {
+
+/// One task's rows in a level. kind 0: frame task (position and/or orientation rows, world
+/// aligned); kind 1: posture (the actuated joints towards reference angles).
+struct TaskSpec {
+    int kind = 0;
+    int frame = -1;  // registered kinematics frame (kind 0)
+    int body = -1;   // target table row (kind 0)
+    bool position = true;
+    bool orientation = true;
+    int offset = 0;
+    int dim = 0;
+    std::vector<double> posture_target;     // (J,) [rad] (kind 1)
+    std::vector<double> posture_increment;  // (J,) [rad] (kind 1)
+};
+
+/// A FramePointHeightDamper: points of a frame kept above a plane.
+struct DamperSpec {
+    int frame = -1;
+    std::vector<double> points;  // (P, 3) in the frame [m]
+    double plane = 0.0;
+    double influence = 0.02;
+    double security = 0.0;
+    double damping = 0.5;
+    double scale = 1.0;  // sqrt(weight)
+    bool geometric = false;
+    int floor = -1;       // per-step security distance table (-1: fixed)
+    double band = 0.0;    // influence = security + band with a floor table
+};
+
+struct LevelSpec {
+    std::vector<TaskSpec> tasks;
+    int size = 0;
+    std::vector<double> weights;  // (m,)
+    std::vector<double> gains;    // (m,)
+    std::vector<int> group_starts;
+    std::vector<int> dampers;  // indices into Native::dampers
+};
+
+/// Stacked rows of a level at one configuration (solver.py's _Level).
+struct Rows {
+    int m = 0, p = 0;
+    std::vector<double> J, r, fb, w, e;  // (m, nv), (m,) x4
+    std::vector<double> A, b, c;         // (p, nv), (p,), (p,)
+};
+
+struct Settings {
+    std::vector<double> Q;  // (nv,) regularisation
+    double time_weight = 1.0;
+    double slack_weight = 1e4;
+    double position_limit_gain = 0.5;
+    double max_joint_step = -1.0;  // < 0: none
+    double max_step_duration = 10.0;
+    int corrective_iterations = 1;
+    double corrective_tolerance = 1e-9;
+    double corrective_converged_step = 0.0;
+    double level1_miss = -1.0;  // < 0: none
+};
+
+/// Result of a step (StepResult's fields).
+struct StepOut {
+    std::vector<double> increment, midpoint, errors;
+    double step_duration_qp = 0.0, step_duration = 0.0, solve_time = 0.0;
+    bool fallback = false;
+    int qp_count = 0;
+};
+
+class Native;
+
+/// The solver of one foot-contact mode.
+class ModeSolver {
+public:
+    ModeSolver(Native* owner, LevelSpec level1, LevelSpec level2, std::vector<int> inequalities,
+               std::vector<int> soft_inequalities, bool heights_checkable);
+    /// Step from q; false: declined (state as before the call).
+    bool step(const double* q, double epsilon, StepOut& out);
+
+    bool try_nominal = true;
+    std::vector<unsigned char> velocity_watch;
+
+private:
+    Native* o;
+    LevelSpec l1spec, l2spec;
+    bool heights_checkable;
+    // per-step state
+    Rows end_level;
+    bool has_end_level = false, end_level_exact = false;
+    double level1_error = 0.0;
+    std::vector<double> corrected_at;
+
+    void stack(const LevelSpec& spec, double fraction, Rows& out, std::vector<double>* errors);
+    void frame_target(const TaskSpec& t, double fraction, const double*& p, const double*& R,
+                      double p_buf[3], double R_buf[9]) const;
+    void position_bounds(const double* theta, double trust, std::vector<double>& lo,
+                         std::vector<double>& hi) const;
+    // 0: solved, 1: declined
+    int solve_decoupled(const Rows& l1, const Rows& l2, const double* theta, double eps,
+                        std::vector<double>& dq, double& T, int& extra);
+    bool solve_nominal(const std::vector<double>& H, int n, const std::vector<double>& f,
+                       const Rows& l1, const std::vector<double>& lo,
+                       const std::vector<double>& hi, double eps, std::vector<double>& dq);
+    bool solve_screened(const std::vector<double>& H, const std::vector<double>& f, int n,
+                        const Rows& l1, const Rows& l2, const std::vector<double>& xl,
+                        const std::vector<double>& xu, double eps, std::vector<double>& x,
+                        int& count);
+    bool correct(const double* q, const std::vector<double>& applied, double fraction,
+                 std::vector<double>& delta);
+    bool min_norm(const double* J, int m, int ncols, const double* error, const double* Qinv,
+                  double* out) const;
+    bool min_norm_within_bounds(const Rows& l1, const std::vector<double>& lower,
+                                const std::vector<double>& upper, std::vector<double>& delta);
+    void compose(const double* q, const double* at, const double* correction, double* out);
+    void midpoint(const double* q, const Rows& start, const std::vector<double>& applied,
+                  std::vector<double>& out, int& qp_extra);
+    bool clear_of_floor(const double* q, const double* tangent);
+};
+
+/// The robot, its target tables and one solver per mode.
+class Native {
+public:
+    Native(std::shared_ptr<Kinematics> kin, Settings settings, std::vector<int> q_index,
+           std::vector<int> v_index, std::vector<double> lower, std::vector<double> upper,
+           std::vector<double> velocity, std::vector<double> qp_velocity);
+
+    std::shared_ptr<Kinematics> kin;
+    Settings s;
+    int nq, nv, nj;
+    std::vector<int> qi, vi;
+    std::vector<double> lower, upper, velocity, qp_velocity, Qinv;
+    std::vector<DamperSpec> dampers;
+    std::vector<const double*> body_p, body_R, body_inc;  // (S+1, 3), (S+1, 3, 3), (S, 6)
+    std::vector<const double*> floors;                    // (S,)
+    std::vector<std::unique_ptr<ModeSolver>> modes;
+    int step_index = 0;
+    /// posture task's observed configuration (q of the step's start)
+    std::vector<double> observed;
+
+    // frame Jacobians cached per kinematics pass
+    const double* jacobian(int frame);
+    void forward(const double* q);
+
+private:
+    std::vector<std::vector<double>> jac_cache;
+    std::vector<int> jac_stamp;
+    int stamp = 0;
+};
+
+}  // namespace rt

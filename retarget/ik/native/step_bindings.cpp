@@ -1,0 +1,143 @@
+// Python bindings of the compiled step (retarget/ik/native_step.py builds and drives them).
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include "step.hpp"
+
+namespace py = pybind11;
+using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+namespace {
+
+std::vector<double> to_vector(const Array& a) {
+    return std::vector<double>(a.data(), a.data() + a.size());
+}
+
+py::array_t<double> to_array(const std::vector<double>& v) {
+    py::array_t<double> out(static_cast<py::ssize_t>(v.size()));
+    std::copy(v.begin(), v.end(), out.mutable_data());
+    return out;
+}
+
+}  // namespace
+
+void bind_step(py::module_& m) {
+    using namespace rt;
+    py::class_<TaskSpec>(m, "TaskSpec")
+        .def(py::init<>())
+        .def_readwrite("kind", &TaskSpec::kind)
+        .def_readwrite("frame", &TaskSpec::frame)
+        .def_readwrite("body", &TaskSpec::body)
+        .def_readwrite("position", &TaskSpec::position)
+        .def_readwrite("orientation", &TaskSpec::orientation)
+        .def_readwrite("offset", &TaskSpec::offset)
+        .def_readwrite("dim", &TaskSpec::dim)
+        .def_readwrite("posture_target", &TaskSpec::posture_target)
+        .def_readwrite("posture_increment", &TaskSpec::posture_increment);
+    py::class_<DamperSpec>(m, "DamperSpec")
+        .def(py::init<>())
+        .def_readwrite("frame", &DamperSpec::frame)
+        .def_readwrite("points", &DamperSpec::points)
+        .def_readwrite("plane", &DamperSpec::plane)
+        .def_readwrite("influence", &DamperSpec::influence)
+        .def_readwrite("security", &DamperSpec::security)
+        .def_readwrite("damping", &DamperSpec::damping)
+        .def_readwrite("scale", &DamperSpec::scale)
+        .def_readwrite("geometric", &DamperSpec::geometric)
+        .def_readwrite("floor", &DamperSpec::floor)
+        .def_readwrite("band", &DamperSpec::band);
+    py::class_<LevelSpec>(m, "LevelSpec")
+        .def(py::init<>())
+        .def_readwrite("tasks", &LevelSpec::tasks)
+        .def_readwrite("size", &LevelSpec::size)
+        .def_readwrite("weights", &LevelSpec::weights)
+        .def_readwrite("gains", &LevelSpec::gains)
+        .def_readwrite("group_starts", &LevelSpec::group_starts);
+    py::class_<Settings>(m, "Settings")
+        .def(py::init<>())
+        .def_readwrite("Q", &Settings::Q)
+        .def_readwrite("time_weight", &Settings::time_weight)
+        .def_readwrite("slack_weight", &Settings::slack_weight)
+        .def_readwrite("position_limit_gain", &Settings::position_limit_gain)
+        .def_readwrite("max_joint_step", &Settings::max_joint_step)
+        .def_readwrite("max_step_duration", &Settings::max_step_duration)
+        .def_readwrite("corrective_iterations", &Settings::corrective_iterations)
+        .def_readwrite("corrective_tolerance", &Settings::corrective_tolerance)
+        .def_readwrite("corrective_converged_step", &Settings::corrective_converged_step)
+        .def_readwrite("level1_miss", &Settings::level1_miss);
+    py::class_<Native, std::shared_ptr<Native>>(m, "Native")
+        .def(py::init([](std::shared_ptr<Kinematics> kin, Settings settings,
+                         std::vector<int> q_index, std::vector<int> v_index, const Array& lower,
+                         const Array& upper, const Array& velocity, const Array& qp_velocity) {
+                 return std::make_shared<Native>(std::move(kin), std::move(settings),
+                                                 std::move(q_index), std::move(v_index),
+                                                 to_vector(lower), to_vector(upper),
+                                                 to_vector(velocity), to_vector(qp_velocity));
+             }),
+             "The compiled step over a kinematics model (see retarget/ik/native_step.py).")
+        .def(
+            "add_damper",
+            [](Native& n, DamperSpec d) {
+                n.dampers.push_back(std::move(d));
+                return static_cast<int>(n.dampers.size()) - 1;
+            },
+            "Register a height damper; returns its index.")
+        .def(
+            "add_body",
+            [](Native& n, const Array& p, const Array& R, const Array& inc) {
+                // the caller keeps these (C-contiguous float64) arrays alive
+                n.body_p.push_back(p.data());
+                n.body_R.push_back(R.data());
+                n.body_inc.push_back(inc.data());
+                return static_cast<int>(n.body_p.size()) - 1;
+            },
+            "Register a body's target table: (S+1, 3) positions, (S+1, 3, 3) rotations, (S, 6) "
+            "increments; returns its index. The arrays must stay alive and unchanged.")
+        .def(
+            "add_floor",
+            [](Native& n, const Array& floor) {
+                n.floors.push_back(floor.data());
+                return static_cast<int>(n.floors.size()) - 1;
+            },
+            "Register a per-step security distance table (S,); returns its index.")
+        .def(
+            "add_mode",
+            [](Native& n, LevelSpec l1, LevelSpec l2, std::vector<int> ineq,
+               std::vector<int> soft, bool heights) {
+                n.modes.push_back(std::make_unique<ModeSolver>(
+                    &n, std::move(l1), std::move(l2), std::move(ineq), std::move(soft), heights));
+                return static_cast<int>(n.modes.size()) - 1;
+            },
+            "Add the solver of one mode; returns its index.")
+        .def(
+            "step",
+            [](Native& n, int mode, int k, const Array& q, double epsilon) -> py::object {
+                StepOut out;
+                n.step_index = k;
+                if (!n.modes.at(mode)->step(q.data(), epsilon, out)) return py::none();
+                return py::make_tuple(to_array(out.increment), out.step_duration_qp,
+                                      out.step_duration, out.fallback, to_array(out.errors),
+                                      out.solve_time, out.qp_count, to_array(out.midpoint));
+            },
+            "Step k of mode `mode` from q: (increment, T, duration, fallback, errors, solve_time, "
+            "qp_count, midpoint), or None when declined (the Python step is to run it).")
+        .def(
+            "state",
+            [](Native& n, int mode) {
+                const ModeSolver& s = *n.modes.at(mode);
+                py::array_t<bool> watch(static_cast<py::ssize_t>(s.velocity_watch.size()));
+                std::copy(s.velocity_watch.begin(), s.velocity_watch.end(), watch.mutable_data());
+                return py::make_tuple(s.try_nominal, watch);
+            },
+            "(try_nominal, velocity_watch) of a mode.")
+        .def(
+            "set_state",
+            [](Native& n, int mode, bool try_nominal,
+               const py::array_t<bool, py::array::c_style | py::array::forcecast>& watch) {
+                ModeSolver& s = *n.modes.at(mode);
+                s.try_nominal = try_nominal;
+                std::copy(watch.data(), watch.data() + watch.size(), s.velocity_watch.begin());
+            },
+            "Set (try_nominal, velocity_watch) of a mode.");
+}

@@ -1,0 +1,276 @@
+"""The compiled IK step (``retarget.ik._native``), driven like :meth:`PrioritizedIK.step`.
+
+:func:`native_stepper` mirrors a set of :class:`~retarget.ik.solver.PrioritizedIK` solvers (one per
+foot-contact mode) in C++ when their settings and tasks are the retargeting ones (decoupled method,
+``K e ε`` feedback, continuous ``T``, Newton corrections extending the step, corrected midpoints;
+frame, posture and sole-height tasks). The compiled step reads each step's targets from the
+problem's target tables itself, so the Python targets are loaded only for the steps it declines:
+the rare ones whose level 1 is out of reach, which the Python step then solves from the same state
+(:class:`NativeStepper` keeps the two solvers' carried state, ``_try_nominal`` and
+``_velocity_watch``, in step).
+
+Where the extension is not built (no compiler at install time) or a solver is not of that form,
+:func:`native_stepper` returns None and the Python step runs everything: same maths, about 3x
+slower.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from retarget.ik.constraints import FramePointHeightDamper
+from retarget.ik.solver import PrioritizedIK, StepResult
+from retarget.ik.tasks import FrameTask, PostureTask, Task
+
+try:  # the compiled extension is optional (setup.py)
+    from retarget.ik import _native
+except ImportError:  # pragma: no cover - exercised only where the build failed
+    _native = None
+
+FloatArray = np.ndarray
+
+#: Set ``RETARGET_NATIVE=0`` to run the pure-Python step (for comparisons and debugging).
+ENV_SWITCH = "RETARGET_NATIVE"
+
+
+def native_available() -> bool:
+    """True when the compiled step is built (and not switched off by ``RETARGET_NATIVE=0``)."""
+    return _native is not None and os.environ.get(ENV_SWITCH, "1") != "0"
+
+
+class NativeStepper:
+    """Compiled steps of several mode solvers over one model, with the Python solvers as fallback.
+
+    Args:
+        native: the ``_native.Native`` object.
+        solvers: the Python solvers, one per mode (same order as the native modes).
+        names: per mode, the error names of its levels in row-group order.
+        keep: arrays the native object reads (kept alive here).
+    """
+
+    def __init__(
+        self,
+        native: Any,
+        solvers: Sequence[PrioritizedIK],
+        names: list[tuple[str, ...]],
+        keep: list[FloatArray],
+    ) -> None:
+        self._native = native
+        self._solvers = list(solvers)
+        self._names = names
+        self._keep = keep
+        #: steps solved by the compiled step, and declined to the Python step
+        self.native_steps = 0
+        self.declined_steps = 0
+
+    def step(self, mode: int, k: int, q: FloatArray, epsilon: float | None) -> StepResult | None:
+        """Path step ``k`` of ``mode`` from ``q`` (None: declined; run the Python step)."""
+        solver = self._solvers[mode]
+        eps = solver.settings.min_step_duration if epsilon is None else epsilon
+        out = self._native.step(mode, k, q, eps)
+        if out is None:
+            self.declined_steps += 1
+            return None
+        self.native_steps += 1
+        increment, T, duration, fallback, errors, solve_time, qp_count, midpoint = out
+        return StepResult(
+            increment,
+            T,
+            duration,
+            1,
+            fallback,
+            dict(zip(self._names[mode], errors.tolist(), strict=True)),
+            solve_time,
+            qp_count,
+            midpoint,
+        )
+
+    def to_python(self, mode: int) -> None:
+        """Give the Python solver of ``mode`` the compiled one's carried state (before it steps)."""
+        solver = self._solvers[mode]
+        try_nominal, watch = self._native.state(mode)
+        solver._try_nominal = bool(try_nominal)
+        solver._velocity_watch = np.asarray(watch, dtype=bool)
+
+    def from_python(self, mode: int) -> None:
+        """Give the compiled solver of ``mode`` the Python one's carried state (after it stepped)."""
+        solver = self._solvers[mode]
+        self._native.set_state(
+            mode, bool(solver._try_nominal), np.ascontiguousarray(solver._velocity_watch)
+        )
+
+
+def _eligible(solver: PrioritizedIK) -> bool:
+    s = solver.settings
+    return (
+        s.method == "decoupled"
+        and s.feedback == "epsilon"
+        and s.control_period is None
+        and s.corrective_solve
+        and s.corrective_extends_time
+        and s.midpoint_correction
+        and not s.soft_correction
+        and s.root_velocity_limit is None
+        and s.qp_solver == "daqp"
+        and bool(solver.level1)
+        and all(_task_supported(t) for t in solver.tasks)
+        and all(
+            type(c) is FramePointHeightDamper
+            for c in solver.inequalities + solver.soft_inequalities
+        )
+    )
+
+
+def _task_supported(task: Task) -> bool:
+    if isinstance(task, FrameTask):
+        return bool(task._blocks)
+    return type(task) is PostureTask
+
+
+def native_stepper(
+    solvers: Sequence[PrioritizedIK],
+    tables: Sequence[tuple[FloatArray, FloatArray, FloatArray, Sequence[Task]]],
+    floors: Sequence[tuple[FramePointHeightDamper, FloatArray, float]],
+) -> NativeStepper | None:
+    """The compiled mirror of ``solvers`` (one per mode), or None where it cannot run them.
+
+    Args:
+        solvers: the Python solvers, over one model, with shared settings.
+        tables: per body: ``(positions (S+1, 3) [m], rotations (S+1, 3, 3), increments (S, 6),
+            the frame tasks that follow it)``; step ``k`` targets rows ``k`` and ``k + 1``.
+        floors: per damper whose security distance changes every step: ``(damper, (S,) security
+            distances [m], band [m])`` with the influence distance ``security + band``.
+    """
+    if not native_available() or not solvers:
+        return None
+    from retarget.ik.native_model import native_kinematics
+
+    first = solvers[0]
+    model = first.model
+    if any(s.model is not model or s.settings != first.settings for s in solvers):
+        return None
+    if not all(_eligible(s) for s in solvers):
+        return None
+    body_of: dict[int, int] = {}
+    keep: list[FloatArray] = []
+    arrays = []
+    for b, (p, R, inc, tasks) in enumerate(tables):
+        arrays.append(
+            tuple(np.ascontiguousarray(a, dtype=float) for a in (p, R, inc))  # type: ignore[arg-type]
+        )
+        for t in tasks:
+            body_of[id(t)] = b
+    frame_ids: list[int] = []
+
+    def frame_index(fid: int) -> int:
+        if fid not in frame_ids:
+            frame_ids.append(fid)
+        return frame_ids.index(fid)
+
+    for solver in solvers:
+        for t in solver.tasks:
+            if isinstance(t, FrameTask):
+                if id(t) not in body_of:
+                    return None
+                frame_index(t.frame_id)
+        for c in solver.inequalities + solver.soft_inequalities:
+            frame_index(c.frame_id)  # type: ignore[attr-defined]
+    try:
+        kinematics = native_kinematics(model, frame_ids)
+    except NotImplementedError:
+        return None
+    s = first.settings
+    settings = _native.Settings()
+    settings.Q = first._Q.tolist()
+    settings.time_weight = float(s.time_weight)
+    settings.slack_weight = float(s.slack_weight)
+    settings.position_limit_gain = float(s.position_limit_gain)
+    settings.max_joint_step = -1.0 if s.max_joint_step is None else float(s.max_joint_step)
+    settings.max_step_duration = float(s.max_step_duration)
+    settings.corrective_iterations = int(s.corrective_iterations)
+    settings.corrective_tolerance = float(s.corrective_tolerance)
+    settings.corrective_converged_step = float(s.corrective_converged_step)
+    settings.level1_miss = -1.0 if s.level1_miss is None else float(s.level1_miss)
+    lim = model.limits
+    native = _native.Native(
+        kinematics,
+        settings,
+        model.joint_q_index.tolist(),
+        model.joint_v_index.tolist(),
+        lim.lower,
+        lim.upper,
+        lim.velocity,
+        first._qp_velocity,
+    )
+    for p, R, inc in arrays:
+        native.add_body(p, R, inc)
+        keep += [p, R, inc]
+    floor_of: dict[int, tuple[int, float]] = {}
+    for damper, floor, band in floors:
+        table = np.ascontiguousarray(floor, dtype=float)
+        keep.append(table)
+        floor_of[id(damper)] = (native.add_floor(table), float(band))
+    damper_index: dict[int, int] = {}
+
+    def damper(c: FramePointHeightDamper) -> int:
+        if id(c) not in damper_index:
+            spec = _native.DamperSpec()
+            spec.frame = frame_index(c.frame_id)
+            spec.points = np.asarray(c.points, dtype=float).ravel().tolist()
+            spec.plane = c.plane_height
+            spec.influence = c.influence_distance
+            spec.security = c.security_distance
+            spec.damping = c.damping
+            spec.scale = c._scale
+            spec.geometric = c.geometric
+            spec.floor, spec.band = floor_of.get(id(c), (-1, 0.0))
+            damper_index[id(c)] = native.add_damper(spec)
+        return damper_index[id(c)]
+
+    names: list[tuple[str, ...]] = []
+    for solver in solvers:
+        levels = []
+        mode_names: tuple[str, ...] = ()
+        for tasks in (solver.level1, solver.level2):
+            lay = solver._layout(tasks)
+            spec = _native.LevelSpec()
+            specs = []
+            for t, off in zip(lay.tasks, lay.offsets, strict=True):
+                ts = _native.TaskSpec()
+                ts.offset = off
+                ts.dim = t.dim
+                if isinstance(t, FrameTask):
+                    ts.kind = 0
+                    ts.frame = frame_index(t.frame_id)
+                    ts.body = body_of[id(t)]
+                    ts.position = t.has_position
+                    ts.orientation = t.has_orientation
+                else:
+                    assert isinstance(t, PostureTask)
+                    ts.kind = 1
+                    ts.posture_target = np.asarray(t.target, dtype=float).tolist()
+                    ts.posture_increment = np.asarray(t.path_increment(), dtype=float).tolist()
+                specs.append(ts)
+            spec.tasks = specs
+            spec.size = lay.size
+            spec.weights = lay.weights.tolist()
+            spec.gains = lay.gains.tolist()
+            spec.group_starts = lay.group_starts.tolist()
+            levels.append(spec)
+            mode_names += lay.group_names
+        native.add_mode(
+            levels[0],
+            levels[1],
+            [damper(c) for c in solver.inequalities],  # type: ignore[arg-type]
+            [damper(c) for c in solver.soft_inequalities],  # type: ignore[arg-type]
+            bool(solver._heights_checkable),
+        )
+        names.append(mode_names)
+    stepper = NativeStepper(native, solvers, names, keep)
+    for mode in range(len(solvers)):
+        stepper.from_python(mode)
+    return stepper
