@@ -4,7 +4,9 @@ extern "C" {
 #include "api.h"
 }
 namespace py = pybind11;
+void bind_kinematics(py::module_& m);
 PYBIND11_MODULE(_native, m) {
     m.doc() = "Compiled IK step of retarget";
     m.def("version", []() { return 1; });
+    bind_kinematics(m);
 }
