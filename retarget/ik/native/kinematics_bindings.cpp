@@ -56,7 +56,7 @@ void check_frame(const rt::Kinematics& k, int f) {
 }  // namespace
 
 void bind_kinematics(py::module_& m) {
-  py::class_<rt::Kinematics>(m, "Kinematics",
+  py::class_<rt::Kinematics, std::shared_ptr<rt::Kinematics>>(m, "Kinematics",
                              "Forward kinematics, LOCAL_WORLD_ALIGNED frame Jacobians, integrate "
                              "and difference of a pinocchio model (see kinematics.hpp).")
       .def(py::init(&make), py::arg("parents"), py::arg("types"), py::arg("axes"),
