@@ -347,6 +347,7 @@ def retarget_motion(
     first = solvers[int(problem.step_modes[0])] if problem.step_count else solvers[3]
     q_start = settle(first, _start_configuration(robot, targets), problem)
     steps = problem.step_count
+    stepper = native_stepper(solvers, problem.target_tables, problem.clearance_floors)
     solution = track_path(
         solvers,
         q_start,
@@ -357,7 +358,7 @@ def retarget_motion(
         retry_modes=problem.step_peel_modes if LIFT_OFF_PEEL else None,
         progress=(lambda done: progress(done, steps)) if progress else None,
         split_bend=SPLIT_BEND,
-        native=native_stepper(solvers, problem.target_tables, problem.clearance_floors),
+        native=stepper,
     )
     # a split path step is several solved steps, of the same source frame
     step_frames = (
@@ -394,6 +395,7 @@ def retarget_motion(
         options,
         timings,
         step_min_durations=step_epsilons,
+        compiled_steps=stepper.native_steps if stepper is not None else 0,
     )
     return RetargetResult(trajectory, targets, quality, report, timings)
 
@@ -462,8 +464,12 @@ def build_report(
     timings: dict[str, float],
     *,
     step_min_durations: np.ndarray | None = None,
+    compiled_steps: int = 0,
 ) -> dict[str, Any]:
     """The report (SPEC §4): frames, durations, dilation, errors, violations, fallbacks, skating.
+
+    ``compiled_steps``: how many steps the compiled step solved (``retarget.ik.native_step``; the
+    others ran in Python).
 
     A step is *slowed* when its ``T`` exceeds its ``ε`` (the performer's pace) by more than 0.1 %.
     """
@@ -506,6 +512,7 @@ def build_report(
             {int(f) for f in trajectory.step_frames[trajectory.fallback_steps]}
         )[:1000],
         "soft_task_give_way": soft_task_give_way(trajectory),
+        "compiled_steps": compiled_steps,
         "solve_time_per_step_mean_s": float(solution.solve_times.mean()),
         "solve_time_per_step_max_s": float(solution.solve_times.max()),
         "timings_s": dict(timings),

@@ -27,7 +27,7 @@ from retarget.ik.solver import PrioritizedIK, StepResult
 from retarget.ik.tasks import FrameTask, PostureTask, Task
 
 try:  # the compiled extension is optional (setup.py)
-    from retarget.ik import _native
+    from retarget.ik import _native  # type: ignore[attr-defined]  # compiled (setup.py)
 except ImportError:  # pragma: no cover - exercised only where the build failed
     _native = None
 
@@ -210,13 +210,13 @@ def native_stepper(
         native.add_body(p, R, inc)
         keep += [p, R, inc]
     floor_of: dict[int, tuple[int, float]] = {}
-    for damper, floor, band in floors:
+    for clearance, floor, band in floors:
         table = np.ascontiguousarray(floor, dtype=float)
         keep.append(table)
-        floor_of[id(damper)] = (native.add_floor(table), float(band))
+        floor_of[id(clearance)] = (native.add_floor(table), float(band))
     damper_index: dict[int, int] = {}
 
-    def damper(c: FramePointHeightDamper) -> int:
+    def damper_of(c: FramePointHeightDamper) -> int:
         if id(c) not in damper_index:
             spec = _native.DamperSpec()
             spec.frame = frame_index(c.frame_id)
@@ -265,8 +265,8 @@ def native_stepper(
         native.add_mode(
             levels[0],
             levels[1],
-            [damper(c) for c in solver.inequalities],  # type: ignore[arg-type]
-            [damper(c) for c in solver.soft_inequalities],  # type: ignore[arg-type]
+            [damper_of(c) for c in solver.inequalities],  # type: ignore[arg-type]
+            [damper_of(c) for c in solver.soft_inequalities],  # type: ignore[arg-type]
             bool(solver._heights_checkable),
         )
         names.append(mode_names)
