@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -22,7 +23,11 @@ def test_a_signal_stops_the_batch_without_partial_files(
     truncated_copy(GENO, library / "geno.bvh", 2)  # done within a second or two
     command = [sys.executable, "-m", "retarget.cli", "batch", str(library), "--robot", "g1"]
     command += ["-o", str(out), "-j", "2", "--format", "csv,mcap"]
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # the Python step (3x slower than the compiled one) keeps the long clip busy for seconds
+    env = {**os.environ, "RETARGET_NATIVE": "0"}
+    process = subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+    )
     deadline = time.monotonic() + 60.0
     while not (out / "geno.report.json").exists():
         assert process.poll() is None, process.communicate()

@@ -118,7 +118,7 @@ def test_a_clip_over_the_time_limit_fails_alone_and_writes_nothing(tmp_path: Pat
     from batch_library import GENO, LAFAN, truncated_copy
 
     library, out = tmp_path / "lib", tmp_path / "out"
-    truncated_copy(LAFAN, library / "long.bvh", 600)  # ~1 s of solving, far over the limit
+    truncated_copy(LAFAN, library / "long.bvh", 3000)  # ~1 s of solving, far over the limit
     truncated_copy(GENO, library / "short.bvh", 2)  # 1 IK step: done before any check
     summary = run_batch(
         library, out, RunOptions(robot="jvrc1"), formats=("csv",), jobs=1, timeout=0.2

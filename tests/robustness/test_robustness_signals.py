@@ -32,7 +32,8 @@ def start_run(out: Path) -> subprocess.Popen[str]:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+        # the Python step (3x slower than the compiled one) keeps the solve going for seconds
+        env={**os.environ, "PYTHONUNBUFFERED": "1", "RETARGET_NATIVE": "0"},
     )
 
 
