@@ -41,19 +41,27 @@ bool cholesky(double* A, int n) {
     return true;
 }
 
-/// Solve L Lᵀ x = b in place (b: (n, k) row-major, k right-hand sides).
+/// Solve L Lᵀ x = b in place (b: (n, k) row-major, k right-hand sides), all columns at once.
 void cholesky_solve(const double* L, int n, double* b, int k) {
-    for (int c = 0; c < k; ++c) {
-        for (int i = 0; i < n; ++i) {
-            double v = b[i * k + c];
-            for (int j = 0; j < i; ++j) v -= L[i * n + j] * b[j * k + c];
-            b[i * k + c] = v / L[i * n + i];
+    for (int i = 0; i < n; ++i) {
+        double* bi = b + static_cast<size_t>(i) * k;
+        for (int j = 0; j < i; ++j) {
+            const double l = L[i * n + j];
+            const double* bj = b + static_cast<size_t>(j) * k;
+            for (int c = 0; c < k; ++c) bi[c] -= l * bj[c];
         }
-        for (int i = n - 1; i >= 0; --i) {
-            double v = b[i * k + c];
-            for (int j = i + 1; j < n; ++j) v -= L[j * n + i] * b[j * k + c];
-            b[i * k + c] = v / L[i * n + i];
+        const double d = L[i * n + i];
+        for (int c = 0; c < k; ++c) bi[c] /= d;
+    }
+    for (int i = n - 1; i >= 0; --i) {
+        double* bi = b + static_cast<size_t>(i) * k;
+        for (int j = i + 1; j < n; ++j) {
+            const double l = L[j * n + i];
+            const double* bj = b + static_cast<size_t>(j) * k;
+            for (int c = 0; c < k; ++c) bi[c] -= l * bj[c];
         }
+        const double d = L[i * n + i];
+        for (int c = 0; c < k; ++c) bi[c] /= d;
     }
 }
 
@@ -472,19 +480,26 @@ int ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* th
                 WJ[static_cast<size_t>(r) * nv + c] = W * l2.J[static_cast<size_t>(r) * nv + c];
             rhs[r] = l2.r[r] + l2.fb[r] * eps;
         }
-        // H[:nv,:nv] += J2ᵀ W J2 (upper triangle, mirrored); f -= (WJ)ᵀ rhs
-        for (int a = 0; a < nv; ++a)
-            for (int b = a; b < nv; ++b) {
-                double v = 0.0;
-                for (int r = 0; r < m2; ++r)
-                    v += l2.J[static_cast<size_t>(r) * nv + a] * WJ[static_cast<size_t>(r) * nv + b];
-                H[static_cast<size_t>(a) * n + b] += v;
-                if (b != a) H[static_cast<size_t>(b) * n + a] += v;
+        // H[:nv,:nv] += J2ᵀ W J2; f -= (WJ)ᵀ rhs. Row by row (contiguous), skipping the zero
+        // entries of J2 (a posture row has one): each sum still runs over the rows in order.
+        std::vector<double> JtWJ(static_cast<size_t>(nv) * nv, 0.0), fsum(nv, 0.0);
+        for (int r = 0; r < m2; ++r) {
+            const double* Jr = &l2.J[static_cast<size_t>(r) * nv];
+            const double* WJr = &WJ[static_cast<size_t>(r) * nv];
+            for (int a = 0; a < nv; ++a) {
+                const double Ja = Jr[a];
+                if (Ja == 0.0) continue;
+                double* row = &JtWJ[static_cast<size_t>(a) * nv];
+                for (int b = 0; b < nv; ++b) row[b] += Ja * WJr[b];
             }
-        for (int c = 0; c < nv; ++c) {
-            double v = 0.0;
-            for (int r = 0; r < m2; ++r) v += WJ[static_cast<size_t>(r) * nv + c] * rhs[r];
-            f[c] -= v;
+            const double rr = rhs[r];
+            for (int c = 0; c < nv; ++c) fsum[c] += WJr[c] * rr;
+        }
+        for (int a = 0; a < nv; ++a) {
+            double* Ha = &H[static_cast<size_t>(a) * n];
+            const double* Sa = &JtWJ[static_cast<size_t>(a) * nv];
+            for (int b = 0; b < nv; ++b) Ha[b] += Sa[b];
+            f[a] -= fsum[a];
         }
     }
     for (int i = nv + 1; i < n; ++i) H[static_cast<size_t>(i) * n + i] += s.slack_weight;
