@@ -92,7 +92,7 @@ def _checked_run(monkeypatch: pytest.MonkeyPatch, clip: Path, robot: str, **slic
     [
         (WALK, "jvrc1", {"end": 150}),
         # the kick, crouch and lunge of LAFAN1 on H1 (landings, sole constraints, slowed steps)
-        (LAFAN, "h1", {"start": 2000, "end": 2300}),
+        (LAFAN, "h1", {"start": 2200, "end": 2500}),
         (LAFAN, "g1", {"start": 3150, "end": 3400}),
     ],
 )
@@ -100,6 +100,8 @@ def test_every_compiled_step_matches_the_python_step_from_the_same_state(
     monkeypatch: pytest.MonkeyPatch, clip: Path, robot: str, slice_: dict[str, int]
 ) -> None:
     result, checker = _checked_run(monkeypatch, clip, robot, **slice_)
+    # (a step whose level 1 is out of reach has no unique answer: the slices have none)
+    assert result.report["level1_fallback_steps"] == 0
     assert len(checker.pairs) >= 0.95 * result.report["steps"]
     for k, (compiled, python, same_state) in enumerate(checker.pairs):
         assert np.abs(compiled.increment - python.increment).max() < 1e-8, k
