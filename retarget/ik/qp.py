@@ -30,6 +30,12 @@ _BIG = 1e30
 _FAR = 1e4
 #: Backend used when none is named: fastest measured here (benchmarks/README.md).
 DEFAULT_QP_SOLVER = "daqp"
+#: DAQP's equality reduction (-1: off, 0: auto, 1: on). Off: the level-1 rows are handled as active
+#: constraints of the dual active set instead of being eliminated by a QR first, which is faster
+#: on these QPs (12 equality rows, ~45 variables): LAFAN1 on jvrc1, compiled step, solve 0.73 ->
+#: 0.64 s, every figure of the run unchanged (the same optimum). The compiled step
+#: (retarget/ik/native/step.cpp) uses the same setting.
+DAQP_EQ_REDUCTION = -1
 
 
 @dataclass
@@ -121,7 +127,9 @@ def _solve_daqp(problem: QPProblem) -> tuple[FloatArray | None, int]:
     np.maximum(problem.row_lower, -_BIG, out=lower[n:])
     sense = np.zeros(n + m, dtype=np.intc)
     sense[n:][problem.row_lower == problem.row_upper] = 5
-    x, _, exitflag, _ = _daqp_solve(problem.H, problem.f, problem.C, upper, lower, sense)
+    x, _, exitflag, _ = _daqp_solve(
+        problem.H, problem.f, problem.C, upper, lower, sense, eq_reduction=DAQP_EQ_REDUCTION
+    )
     return (np.asarray(x) if exitflag > 0 else None), int(exitflag)
 
 

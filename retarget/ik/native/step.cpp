@@ -69,8 +69,13 @@ void cholesky_solve(const double* L, int n, double* b, int k) {
 bool daqp_solve(const double* H, const double* f, const double* C, int n, int m,
                 const double* row_lower, const double* row_upper, const double* x_lower,
                 const double* x_upper, double* x) {
-    std::vector<double> upper(n + m), lower(n + m), lam(n + m);
-    std::vector<int> sense(n + m, 0);
+    // workspace kept between calls (no allocation per QP)
+    static thread_local std::vector<double> upper, lower, lam;
+    static thread_local std::vector<int> sense;
+    upper.assign(n + m, 0.0);
+    lower.assign(n + m, 0.0);
+    lam.assign(n + m, 0.0);
+    sense.assign(n + m, 0);
     for (int i = 0; i < n; ++i) {
         upper[i] = std::min(x_upper[i], BIG);
         lower[i] = std::max(x_lower[i], -BIG);
@@ -94,6 +99,7 @@ bool daqp_solve(const double* H, const double* f, const double* C, int n, int m,
                       0};
     DAQPSettings settings;
     daqp_default_settings(&settings);
+    settings.eq_reduction = DAQP_EQ_REDUCTION_OFF;  // as qp.DAQP_EQ_REDUCTION
     DAQPResult res;
     res.x = x;
     res.lam = lam.data();
@@ -339,12 +345,13 @@ bool ModeSolver::solve_nominal(const std::vector<double>& H, int n, const std::v
                                std::vector<double>& dq) {
     const int nv = o->nv;
     const int m1 = l1.m;
-    std::vector<double> L(static_cast<size_t>(nv) * nv);
+    static thread_local std::vector<double> L, X, G, rhs;
+    L.assign(static_cast<size_t>(nv) * nv, 0.0);
     for (int i = 0; i < nv; ++i)
         for (int j = 0; j < nv; ++j) L[i * nv + j] = H[static_cast<size_t>(i) * n + j];
     if (!cholesky(L.data(), nv)) return false;
     const int k = 1 + m1;
-    std::vector<double> X(static_cast<size_t>(nv) * k);
+    X.assign(static_cast<size_t>(nv) * k, 0.0);
     for (int i = 0; i < nv; ++i) {
         X[i * k] = -f[i];
         for (int r = 0; r < m1; ++r) X[i * k + 1 + r] = l1.J[static_cast<size_t>(r) * nv + i];
@@ -354,7 +361,8 @@ bool ModeSolver::solve_nominal(const std::vector<double>& H, int n, const std::v
     for (int i = 0; i < nv; ++i) dq[i] = X[i * k];
     if (m1) {
         // (J1 H⁻¹J1ᵀ) λ = target − J1 free
-        std::vector<double> G(static_cast<size_t>(m1) * m1), rhs(m1);
+        G.assign(static_cast<size_t>(m1) * m1, 0.0);
+        rhs.assign(m1, 0.0);
         for (int a = 0; a < m1; ++a) {
             const double* Ja = &l1.J[static_cast<size_t>(a) * nv];
             for (int b = 0; b < m1; ++b) {
@@ -396,8 +404,9 @@ bool ModeSolver::solve_screened(const std::vector<double>& H, const std::vector<
                                 double eps, std::vector<double>& x, int& count) {
     const int nv = o->nv, nj = o->nj, iT = nv;
     const int m1 = l1.m, p1 = l1.p, p2 = l2.p;
-    std::vector<unsigned char> watch = velocity_watch;
-    std::vector<double> C, lower, upper;
+    static thread_local std::vector<unsigned char> watch;
+    static thread_local std::vector<double> C, lower, upper;
+    watch = velocity_watch;
     x.assign(n, 0.0);
     while (true) {
         int w = 0;
@@ -468,12 +477,15 @@ int ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* th
     const int p2 = l2.p;
     const int n = nv + 1 + p2;
     const int iT = nv;
-    std::vector<double> H(static_cast<size_t>(n) * n, 0.0), f(n, 0.0);
+    static thread_local std::vector<double> H, f, WJ, rhs, JtWJ, fsum, xl, xu, lo, hi, x;
+    H.assign(static_cast<size_t>(n) * n, 0.0);
+    f.assign(n, 0.0);
     for (int i = 0; i < nv; ++i) H[static_cast<size_t>(i) * n + i] = s.Q[i];
     H[static_cast<size_t>(iT) * n + iT] = s.time_weight;
     const int m2 = l2.m;
     if (m2) {
-        std::vector<double> WJ(static_cast<size_t>(m2) * nv), rhs(m2);
+        WJ.assign(static_cast<size_t>(m2) * nv, 0.0);
+        rhs.assign(m2, 0.0);
         for (int r = 0; r < m2; ++r) {
             const double W = s.slack_weight * l2.w[r];
             for (int c = 0; c < nv; ++c)
@@ -482,7 +494,8 @@ int ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* th
         }
         // H[:nv,:nv] += J2ᵀ W J2; f -= (WJ)ᵀ rhs. Row by row (contiguous), skipping the zero
         // entries of J2 (a posture row has one): each sum still runs over the rows in order.
-        std::vector<double> JtWJ(static_cast<size_t>(nv) * nv, 0.0), fsum(nv, 0.0);
+        JtWJ.assign(static_cast<size_t>(nv) * nv, 0.0);
+        fsum.assign(nv, 0.0);
         for (int r = 0; r < m2; ++r) {
             const double* Jr = &l2.J[static_cast<size_t>(r) * nv];
             const double* WJr = &WJ[static_cast<size_t>(r) * nv];
@@ -503,7 +516,8 @@ int ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* th
         }
     }
     for (int i = nv + 1; i < n; ++i) H[static_cast<size_t>(i) * n + i] += s.slack_weight;
-    std::vector<double> xl(n), xu(n), lo, hi;
+    xl.assign(n, 0.0);
+    xu.assign(n, 0.0);
     for (int i = 0; i < nv; ++i) {
         xl[i] = -INF;
         xu[i] = INF;
@@ -526,7 +540,6 @@ int ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* th
             return 0;
         }
     }
-    std::vector<double> x;
     int count = 0;
     const bool found = solve_screened(H, f, n, l1, l2, xl, xu, eps, x, count);
     try_nominal = found && x[iT] <= eps * (1.0 + 1e-9);
@@ -557,7 +570,9 @@ int ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* th
 bool ModeSolver::min_norm(const double* J, int m, int ncols, const double* error,
                           const double* Qinv, double* out) const {
     // Q⁻¹Jᵀ(JQ⁻¹Jᵀ)⁻¹ e
-    std::vector<double> G(static_cast<size_t>(m) * m), y(error, error + m);
+    static thread_local std::vector<double> G, y;
+    G.assign(static_cast<size_t>(m) * m, 0.0);
+    y.assign(error, error + m);
     for (int a = 0; a < m; ++a)
         for (int b = 0; b <= a; ++b) {
             double v = 0.0;
@@ -642,7 +657,7 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
     const int nv = o->nv, nj = o->nj;
     o->kin->integrate(q, applied.data(), corrected_at.data());
     o->forward(corrected_at.data());
-    Rows l1;
+    static thread_local Rows l1;
     stack(l1spec, fraction, l1, nullptr);
     const double largest = max_abs(l1.e.data(), l1.m);
     has_end_level = fraction == 1.0;
@@ -708,7 +723,8 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
 
 void ModeSolver::compose(const double* q, const double* at, const double* correction,
                          double* out) {
-    std::vector<double> moved(o->nq);
+    static thread_local std::vector<double> moved;
+    moved.assign(o->nq, 0.0);
     o->kin->integrate(at, correction, moved.data());
     o->kin->difference(q, moved.data(), out);
 }
@@ -786,7 +802,7 @@ bool ModeSolver::step(const double* q, double epsilon, StepOut& out) {
     o->forward(q);
     std::copy(q, q + o->nq, o->observed.begin());
     out.errors.clear();
-    Rows l1, l2;
+    static thread_local Rows l1, l2;
     stack(l1spec, -1.0, l1, &out.errors);
     stack(l2spec, -1.0, l2, &out.errors);
     std::vector<double> theta(nj);
