@@ -76,7 +76,7 @@ class NativeStepper:
             self.declined_steps += 1
             return None
         self.native_steps += 1
-        increment, T, duration, fallback, errors, solve_time, qp_count, midpoint = out
+        increment, T, duration, fallback, errors, solve_time, qp_count, midpoint, after, bend = out
         return StepResult(
             increment,
             T,
@@ -87,6 +87,8 @@ class NativeStepper:
             solve_time,
             qp_count,
             midpoint,
+            after,
+            bend,
         )
 
     def to_python(self, mode: int) -> None:

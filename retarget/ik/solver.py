@@ -214,6 +214,10 @@ class StepResult:
     solve_time: float
     qp_count: int
     midpoint: FloatArray | None = None
+    #: the configuration after the step, ``q ⊕ increment`` (None: not computed by the solver)
+    configuration: FloatArray | None = None
+    #: largest entry of ``midpoint − increment / 2`` [rad or m] (None: not computed)
+    bend: float | None = None
 
 
 class _Level:

@@ -156,9 +156,10 @@ def track_path(
             again = solve(retry, k, q, epsilon)
             if not again.fallback:
                 res, mode, solver = again, retry, solvers[retry]
-        if native is not None and split_bend is not None and _bend(res) > split_bend:
+        bend = _bend(res)
+        if native is not None and split_bend is not None and bend > split_bend:
             load(k)  # the split check reads the Python tasks' targets
-        count = _split_count(solver, q, res, split_bend)
+        count = _split_count(solver, q, res, split_bend, bend)
         if count > 1:
             if native is not None:
                 native.to_python(mode)
@@ -174,7 +175,8 @@ def track_path(
                 for n in names:
                     errors[n].append(e[n] if n in own and n in e else np.nan)
         else:
-            steps, qs_split = [res], [model.integrate(q, res.increment)]
+            after = res.configuration
+            steps, qs_split = [res], [model.integrate(q, res.increment) if after is None else after]
         for r, q_next in zip(steps, qs_split, strict=True):
             results.append(r)
             owners.append(k)
@@ -231,7 +233,11 @@ SPLIT_TOLERANCE = 1e-4
 
 
 def _split_count(
-    solver: PrioritizedIK, q: FloatArray, res: StepResult, split_bend: float | None
+    solver: PrioritizedIK,
+    q: FloatArray,
+    res: StepResult,
+    split_bend: float | None,
+    bend: float | None = None,
 ) -> int:
     """Sub-steps a solved step is to be split into (1: kept as it is).
 
@@ -242,7 +248,7 @@ def _split_count(
     """
     if split_bend is None or res.midpoint is None or not solver.level1:
         return 1
-    bend = _bend(res)
+    bend = _bend(res) if bend is None else bend
     if bend <= split_bend:
         return 1
     model = solver.model
@@ -261,6 +267,8 @@ def _split_count(
 
 def _bend(res: StepResult) -> float:
     """Largest tangent entry of ``midpoint − increment / 2`` [rad or m] (0: no midpoint)."""
+    if res.bend is not None:
+        return res.bend
     if res.midpoint is None:
         return 0.0
     return float(np.maximum.reduce(np.abs(res.midpoint - 0.5 * res.increment), initial=0.0))

@@ -844,6 +844,11 @@ bool ModeSolver::step(const double* q, double epsilon, StepOut& out) {
         duration = std::max(duration, peak / o->velocity[j]);
     }
     const auto stop = std::chrono::steady_clock::now();
+    out.bend = 0.0;
+    for (int i = 0; i < nv; ++i)
+        out.bend = std::max(out.bend, std::abs(out.midpoint[i] - 0.5 * applied[i]));
+    out.configuration.assign(o->nq, 0.0);
+    o->kin->integrate(q, applied.data(), out.configuration.data());
     out.increment = applied;
     out.step_duration_qp = T;
     out.step_duration = duration;

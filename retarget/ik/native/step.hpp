@@ -70,8 +70,9 @@ struct Settings {
 
 /// Result of a step (StepResult's fields).
 struct StepOut {
-    std::vector<double> increment, midpoint, errors;
+    std::vector<double> increment, midpoint, errors, configuration;
     double step_duration_qp = 0.0, step_duration = 0.0, solve_time = 0.0;
+    double bend = 0.0;  // max |midpoint − increment / 2|
     bool fallback = false;
     int qp_count = 0;
 };

@@ -118,10 +118,12 @@ void bind_step(py::module_& m) {
                 if (!n.modes.at(mode)->step(q.data(), epsilon, out)) return py::none();
                 return py::make_tuple(to_array(out.increment), out.step_duration_qp,
                                       out.step_duration, out.fallback, to_array(out.errors),
-                                      out.solve_time, out.qp_count, to_array(out.midpoint));
+                                      out.solve_time, out.qp_count, to_array(out.midpoint),
+                                      to_array(out.configuration), out.bend);
             },
             "Step k of mode `mode` from q: (increment, T, duration, fallback, errors, solve_time, "
-            "qp_count, midpoint), or None when declined (the Python step is to run it).")
+            "qp_count, midpoint, configuration after the step, bend), or None when declined (the "
+            "Python step is to run it).")
         .def(
             "state",
             [](Native& n, int mode) {
