@@ -30,8 +30,6 @@ def measure(clip: Path, robot_name: str, profile: bool) -> str:
     from retarget.pipeline import RunOptions, retarget_motion, write_outputs
     from retarget.robot import load_robot
 
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     t0 = time.perf_counter()
     robot = load_robot(robot_name)
     t1 = time.perf_counter()
@@ -68,7 +66,8 @@ def measure(clip: Path, robot_name: str, profile: bool) -> str:
         "",
         f"Retargeting {frames / (t3 - t2):,.0f} frames/s (targets + solve + quality); solver alone "
         f"{(frames - 1) / r['timings_s']['solve']:,.0f} frames/s; whole run {frames / (t4 - t0):,.0f} "
-        f"frames/s. Mean step {r['solve_time_per_step_mean_s'] * 1e3:.3f} ms of QP work.",
+        f"frames/s. Mean step {r['solve_time_per_step_mean_s'] * 1e3:.3f} ms of QP work; "
+        f"{r.get('compiled_steps', 0):,} of {r['steps']:,} steps solved by the compiled step.",
         f"Quality: {q['position_violations']} position / {q['velocity_violations']} velocity "
         f"violations, level-1 fallbacks {r['level1_fallback_steps']}, time dilation "
         f"{r['time_dilation']:.3f}, skating {q['foot_skating_mean']:.2f} mm/s.",
@@ -89,6 +88,9 @@ def main() -> None:
     parser.add_argument("--clip", type=Path, default=LAFAN)
     parser.add_argument("--profile", action="store_true")
     args = parser.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        # before numpy is imported: its BLAS threads then see one core too
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     text = measure(args.clip, args.robot, args.profile)
     print(text)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
