@@ -1,8 +1,9 @@
-"""Build of the compiled IK step (``retarget.ik._native``); everything else is in pyproject.toml.
+"""Build of the compiled IK step and stance solve (``retarget.ik._native``); everything else is in
+pyproject.toml.
 
-The step is C++ (``retarget/ik/native/``) over a vendored copy of the DAQP QP solver (MIT,
+They are C++ (``retarget/ik/native/``) over a vendored copy of the DAQP QP solver (MIT,
 ``retarget/ik/native/daqp/LICENSE``), the same version the ``daqp`` package wraps. The extension is
-optional: where it cannot be compiled the pure-Python step runs instead (slower, same results).
+optional: where it cannot be compiled the pure-Python code runs instead (slower, same results).
 """
 
 from glob import glob

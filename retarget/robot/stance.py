@@ -19,11 +19,21 @@ height, roll and pitch and the standing foot's whole pose kept hard. The landing
 reach is reachable by construction and, of those near the solve's path, the nearest to the wanted
 one: a *projection* on the thin set of stances such legs have, which a blend towards the reference
 stance meets only at its far end.
+
+The Gauss-Newton iterations of :meth:`StanceCheck.solve` run compiled
+(``retarget/ik/native/stance.cpp``: the same formulas and stopping rules, the same DAQP solve) when
+the extension is built (``retarget.ik.native_step.native_available``) and the model's joints are
+ones the compiled kinematics cover; otherwise, or with ``RETARGET_NATIVE=0``, in Python (about 10x
+slower: H1 on LAFAN1 spends 1.6 s in these solves in Python, 0.15 s compiled). The two differ by
+roundings only (numpy's BLAS sums its products in another order), which the steps' small damping
+magnifies along the redundant (root and legs) directions: configurations agree to ~2e-10 on a
+stance reached, ~1e-8 on one out of reach (``tests/robot/test_stance_native.py``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -52,6 +62,8 @@ STANCE_TOLERANCE = 1e-3
 CHECK_TOLERANCE = 1e-4
 #: Largest joint change of one iteration [rad].
 _MAX_STEP = 0.5
+#: Regularisation of the iterations' QP Hessian ``JᵀJ + _DAMPING I`` [-].
+_DAMPING = 1e-6
 #: Weight of the landing foot's horizontal position rows in a projection, relative to the hard
 #: rows' 1 [-]: small, so that the hard rows' residual at the optimum (≈ weight² x the pull's
 #: distance) stays far below ``STANCE_TOLERANCE``.
@@ -113,6 +125,48 @@ class StanceCheck:
         self._rest = [self._data.oMf[fid].homogeneous.copy() for fid in self.foot_ids]
         #: rows of the solve: 6 per foot, then 2 (pelvis roll and pitch) with ``level_pelvis``
         self.rows = 12 + (2 if level_pelvis else 0)
+        #: the compiled solve (``_native.StanceSolver``), built on the first solve that may use it
+        self._native: Any = None
+        #: the compiled kinematics do not cover this model (the Python loop runs)
+        self._native_unsupported = False
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled without the compiled solver (rebuilt on the next solve)."""
+        state = self.__dict__.copy()
+        state["_native"] = None
+        return state
+
+    def _native_solver(self) -> Any:
+        """The compiled solve, or None where the Python loop runs (module docstring)."""
+        # imported here: retarget.ik.native_step imports the IK solver (and scipy), which
+        # ``import retarget.robot`` does not need otherwise (0.16 s)
+        from retarget.ik.native_step import native_available
+
+        if not native_available() or self._native_unsupported:
+            return None
+        if self._native is None:
+            from retarget.ik import _native  # type: ignore[attr-defined]  # compiled (setup.py)
+            from retarget.ik.native_model import native_kinematics
+
+            frames = self.foot_ids + ([] if self.pelvis_id is None else [self.pelvis_id])
+            try:
+                kinematics = native_kinematics(self.model, frames)
+            except NotImplementedError:
+                self._native_unsupported = True
+                return None
+            self._native = _native.StanceSolver(
+                kinematics,
+                -1 if self.pelvis_id is None else 2,
+                self._columns.tolist(),
+                self._q_index.tolist(),
+                self._lower.tolist(),
+                self._upper.tolist(),
+                self._root,
+                STANCE_ITERATIONS,
+                _MAX_STEP,
+                _DAMPING,
+            )
+        return self._native
 
     def _start(self, targets: list[FloatArray]) -> FloatArray:
         """The reference configuration moved so that its feet sit on the targets on average."""
@@ -165,6 +219,9 @@ class StanceCheck:
     ) -> tuple[FloatArray, float]:
         """The legs' inverse kinematics towards two foot poses, joints inside their ranges.
 
+        The iterations run compiled where they can, else in Python (module docstring); either way
+        the model data (``_data``) is left at the returned configuration (``project`` reads it).
+
         Args:
             left: (4, 4) left foot frame pose in the world.
             right: (4, 4) right foot frame pose in the world.
@@ -183,6 +240,11 @@ class StanceCheck:
         targets = [np.asarray(left, dtype=float), np.asarray(right, dtype=float)]
         w = np.ones(self.rows) if weights is None else np.asarray(weights, dtype=float)
         q = self._start(targets)
+        native = self._native_solver()
+        if native is not None:
+            q, error = native.solve(q, targets[0], targets[1], w, float(enough), float(converged))
+            pin.framesForwardKinematics(pm, data, q)  # the placements the Python loop leaves
+            return q, float(error)
         n = self._columns.size
         root = self._root
         for _ in range(STANCE_ITERATIONS):
@@ -198,7 +260,7 @@ class StanceCheck:
             x_lower[root:] = np.maximum(np.minimum(self._lower - theta, 0.0), -_MAX_STEP)
             x_upper[root:] = np.minimum(np.maximum(self._upper - theta, 0.0), _MAX_STEP)
             problem = qp.QPProblem(
-                J.T @ J + 1e-6 * np.eye(n),
+                J.T @ J + _DAMPING * np.eye(n),
                 -J.T @ error,
                 np.zeros((0, n)),
                 np.zeros(0),

@@ -1,13 +1,18 @@
-// The compiled part of retarget: kinematics (kinematics.hpp) and the IK step (step.hpp).
+// The compiled part of retarget: kinematics (kinematics.hpp), the IK step (step.hpp) and the
+// stance solve (stance.hpp).
 #include <pybind11/pybind11.h>
 
 namespace py = pybind11;
 
 void bind_kinematics(py::module_& m);
 void bind_step(py::module_& m);
+void bind_stance(py::module_& m);
 
 PYBIND11_MODULE(_native, m) {
-    m.doc() = "Compiled kinematics and IK step of retarget (see retarget/ik/native_step.py)";
+    m.doc() =
+        "Compiled kinematics, IK step and stance solve of retarget "
+        "(retarget/ik/native_step.py, retarget/robot/stance.py)";
     bind_kinematics(m);
     bind_step(m);
+    bind_stance(m);
 }

@@ -1,0 +1,55 @@
+// The compiled stance solve: retarget.robot.stance.StanceCheck.solve (the legs' inverse kinematics
+// towards two foot poses, bounded Gauss-Newton steps, one small QP each). The start configuration
+// (StanceCheck._start) is computed in Python and passed in.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "kinematics.hpp"
+
+namespace rt {
+
+class StanceSolver {
+public:
+    /// `kin`'s registered frames 0 and 1 are the left and right foot frames, `pelvis` (2, or -1:
+    /// none) the pelvis frame whose roll and pitch are rows too (StanceCheck's level_pelvis).
+    /// `columns`: the solve's variables, tangent indices, the `root` root ones first
+    /// (StanceCheck._columns); `q_index`, `lower`, `upper`: per leg joint variable
+    /// (columns[root:]), its q index and its range shrunk by the margin [rad]
+    /// (StanceCheck._q_index, _lower, _upper). `iterations` (STANCE_ITERATIONS), `max_step` (_MAX_STEP [rad]) and `damping` (the
+    /// Hessian's regularisation, _DAMPING) are stance.py's constants.
+    StanceSolver(std::shared_ptr<Kinematics> kin, int pelvis, std::vector<int> columns,
+                 std::vector<int> q_index, std::vector<double> lower, std::vector<double> upper,
+                 int root, int iterations, double max_step, double damping);
+
+    /// StanceCheck.solve from q (its _start, overwritten with the configuration reached) towards
+    /// the (4, 4) row-major foot poses; `weights` (rows()). Returns the weighted error reached
+    /// [m and rad, Euclidean]. Afterwards the kinematics are at the returned q.
+    double solve(double* q, const double* left, const double* right, const double* weights,
+                 double enough, double converged);
+
+    int rows() const { return rows_; }
+    int nq() const { return kin_->nq(); }
+    /// Gauss-Newton iterations of the last solve (QPs solved).
+    int last_iterations() const { return last_iterations_; }
+
+private:
+    /// StanceCheck._error at the kinematics' current placements, weighted (rows_ values).
+    void weighted_error(const double* const targets[2], const double* w, double* out) const;
+    /// StanceCheck._jacobian, weighted: J_ (rows_, n_) row-major.
+    void weighted_jacobian(const double* w);
+
+    std::shared_ptr<Kinematics> kin_;
+    int pelvis_;
+    std::vector<int> columns_, q_index_;
+    std::vector<double> lower_, upper_;
+    int root_, iterations_;
+    double max_step_, damping_;
+    int rows_, n_, nv_;
+    int last_iterations_ = 0;
+    // workspaces (sized by the constructor; the iterations do not allocate)
+    std::vector<double> error_, full_, J_, H_, f_, x_lower_, x_upper_, x_, step_;
+};
+
+}  // namespace rt

@@ -1,0 +1,63 @@
+// Python binding of rt::StanceSolver (retarget/robot/stance.py builds and calls it).
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <algorithm>
+#include <string>
+
+#include "stance.hpp"
+
+namespace py = pybind11;
+
+namespace {
+
+using DArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+void check_size(const DArray& a, py::ssize_t expected, const char* what) {
+    if (a.size() != expected)
+        throw py::value_error(std::string(what) + ": expected " + std::to_string(expected) +
+                              " values, got " + std::to_string(a.size()));
+}
+
+}  // namespace
+
+void bind_stance(py::module_& m) {
+    using rt::StanceSolver;
+    py::class_<StanceSolver>(m, "StanceSolver",
+                             "StanceCheck.solve of retarget/robot/stance.py (see stance.hpp).")
+        .def(py::init([](std::shared_ptr<rt::Kinematics> kin, int pelvis, std::vector<int> columns,
+                         std::vector<int> q_index, std::vector<double> lower,
+                         std::vector<double> upper, int root, int iterations, double max_step,
+                         double damping) {
+                 try {
+                     return std::make_unique<StanceSolver>(
+                         std::move(kin), pelvis, std::move(columns), std::move(q_index),
+                         std::move(lower), std::move(upper), root, iterations, max_step, damping);
+                 } catch (const std::invalid_argument& e) {
+                     throw py::value_error(e.what());
+                 }
+             }),
+             py::arg("kinematics"), py::arg("pelvis"), py::arg("columns"), py::arg("q_index"),
+             py::arg("lower"), py::arg("upper"), py::arg("root"), py::arg("iterations"),
+             py::arg("max_step"), py::arg("damping"))
+        .def_property_readonly("rows", &StanceSolver::rows)
+        .def_property_readonly("last_iterations", &StanceSolver::last_iterations)
+        .def(
+            "solve",
+            [](StanceSolver& s, const DArray& start, const DArray& left, const DArray& right,
+               const DArray& weights, double enough, double converged) {
+                check_size(start, s.nq(), "start");
+                check_size(left, 16, "left");
+                check_size(right, 16, "right");
+                check_size(weights, s.rows(), "weights");
+                py::array_t<double> q(s.nq());
+                std::copy(start.data(), start.data() + s.nq(), q.mutable_data());
+                const double error = s.solve(q.mutable_data(), left.data(), right.data(),
+                                             weights.data(), enough, converged);
+                return py::make_tuple(q, error);
+            },
+            py::arg("start"), py::arg("left"), py::arg("right"), py::arg("weights"),
+            py::arg("enough"), py::arg("converged"),
+            "(q, error): StanceCheck.solve from `start` towards the (4, 4) foot poses.");
+}
