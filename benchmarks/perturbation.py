@@ -1,14 +1,15 @@
 """How robust is a run to a tiny change? The same clip from start poses 1e-9 rad apart.
 
-    python benchmarks/perturbation.py [--clip PATH] [--robots jvrc1,g1,h1] [--seeds 20]
-                                      [--velocity-scales 1,0.2] [-j 2]
+    python benchmarks/perturbation.py [--clip PATH | --all-clips] [--robots jvrc1,g1,h1]
+                                      [--seeds 20] [--velocity-scales 1,0.2] [-j 2]
 
 A long, fast clip retargeted step by step is chaotic: differences of 1e-10 in one step (a
 different summation order, the compiled step against the Python one) grow until the runs visibly
 differ, and one run meeting every bar says little about the next. This retargets the clip
 ``--seeds`` times per robot and velocity scale, the settled start pose's joints moved by normal
 noise of 1e-9 rad (seed 0: unmoved), and counts the runs with level-1 fallbacks and their worst
-figures. Appends a table to ``benchmarks/results/perturbation.md``.
+figures (``--all-clips``: every shipped motion clip, one row per clip, robot and scale). Appends
+a table to ``benchmarks/results/perturbation.md``.
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ def run_one(clip: Path, robot_name: str, scale: float, seed: int) -> dict[str, o
         pipeline.settle = settle  # type: ignore[assignment]
     r, q = result.report, result.report["quality"]
     return {
+        "clip": clip.name,
         "robot": robot_name,
         "scale": scale,
         "seed": seed,
@@ -70,6 +72,7 @@ def run_one(clip: Path, robot_name: str, scale: float, seed: int) -> dict[str, o
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--clip", type=Path, default=LAFAN)
+    parser.add_argument("--all-clips", action="store_true", help="every shipped motion clip")
     parser.add_argument("--robots", default="jvrc1,g1,h1")
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--velocity-scales", default="1,0.2")
@@ -77,36 +80,49 @@ def main() -> None:
     args = parser.parse_args()
     robots = args.robots.split(",")
     scales = [float(s) for s in args.velocity_scales.split(",")]
-    work = [(r, s, seed) for r in robots for s in scales for seed in range(args.seeds)]
+    if args.all_clips:
+        from quality import clips  # benchmarks/quality.py: the shipped motion clips
+
+        chosen = clips()
+    else:
+        chosen = [args.clip]
+    work = [
+        (c, r, s, seed)
+        for c in chosen
+        for r in robots
+        for s in scales
+        for seed in range(args.seeds)
+    ]
     start = time.perf_counter()
     with ProcessPoolExecutor(args.jobs) as pool:
-        runs = list(pool.map(run_one, *zip(*[(args.clip, *w) for w in work], strict=True)))
+        runs = list(pool.map(run_one, *zip(*work, strict=True)))
     elapsed = time.perf_counter() - start
     lines = [
-        f"## {args.clip.name}, {args.seeds} start poses per row — {time.strftime('%Y-%m-%d %H:%M')}",
+        f"## {'every shipped clip' if args.all_clips else args.clip.name}, {args.seeds} start poses "
+        f"per row — {time.strftime('%Y-%m-%d %H:%M')}",
         "",
-        f"Command: `python benchmarks/perturbation.py --robots {args.robots} --seeds {args.seeds} "
+        f"Command: `python benchmarks/perturbation.py{' --all-clips' if args.all_clips else ''} "
+        f"--robots {args.robots} --seeds {args.seeds} "
         f"--velocity-scales {args.velocity_scales}`; {platform.machine()}, Python "
         f"{platform.python_version()}, {args.jobs} processes, {elapsed:.0f} s. Joint noise "
         f"{NOISE:g} rad on the settled start pose (seed 0: none).",
         "",
-        "| robot | velocity scale | runs with fallbacks | worst feet error [mm] | skating "
+        "| clip | robot | velocity scale | runs with fallbacks | worst feet error [mm] | skating "
         "max [mm/s] | violations | dilation range | fallback frames seen |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
-    for robot in robots:
-        for scale in scales:
-            rows = [x for x in runs if x["robot"] == robot and x["scale"] == scale]
-            bad = [x for x in rows if x["fallbacks"]]
-            frames = sorted({f for x in bad for f in x["frames"]})  # type: ignore[attr-defined]
-            dil = [float(x["dilation"]) for x in rows]  # type: ignore[arg-type]
-            lines.append(
-                f"| {robot} | {scale:g} | {len(bad)} of {len(rows)} | "
-                f"{max(float(x['feet_mm']) for x in rows):.4g} | "  # type: ignore[arg-type]
-                f"{max(float(x['skating']) for x in rows):.2f} | "  # type: ignore[arg-type]
-                f"{sum(int(x['violations']) for x in rows)} | "  # type: ignore[call-overload]
-                f"{min(dil):.3f}-{max(dil):.3f} | {frames} |"
-            )
+    for clip, robot, scale in dict.fromkeys((c.name, r, s) for c, r, s, _ in work):
+        rows = [x for x in runs if (x["clip"], x["robot"], x["scale"]) == (clip, robot, scale)]
+        bad = [x for x in rows if x["fallbacks"]]
+        frames = sorted({f for x in bad for f in x["frames"]})  # type: ignore[attr-defined]
+        dil = [float(x["dilation"]) for x in rows]  # type: ignore[arg-type]
+        lines.append(
+            f"| {clip} | {robot} | {scale:g} | {len(bad)} of {len(rows)} | "
+            f"{max(float(x['feet_mm']) for x in rows):.4g} | "  # type: ignore[arg-type]
+            f"{max(float(x['skating']) for x in rows):.2f} | "  # type: ignore[arg-type]
+            f"{sum(int(x['violations']) for x in rows)} | "  # type: ignore[call-overload]
+            f"{min(dil):.3f}-{max(dil):.3f} | {frames} |"
+        )
     text = "\n".join(lines) + "\n"
     print(text)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
