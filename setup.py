@@ -10,10 +10,23 @@ from glob import glob
 
 from pybind11.setup_helpers import Pybind11Extension, build_ext
 from setuptools import setup
+from setuptools.command.build_clib import build_clib
 
 DAQP = "retarget/ik/native/daqp"
 #: the flags the daqp package's own build uses
 DAQP_FLAGS = ["-O3", "-fassociative-math", "-fno-signed-zeros", "-fno-trapping-math"]
+
+
+class optional_build_clib(build_clib):  # noqa: N801 (a setuptools command name)
+    """Builds the DAQP library; where it cannot (no C compiler), says so and lets the install go
+    on: the extension, which links it, is optional too and is then skipped."""
+
+    def run(self) -> None:
+        try:
+            super().run()
+        except Exception as error:  # any compiler or distutils failure
+            print(f"warning: DAQP not compiled ({error}); retarget will use its Python IK step")
+
 
 setup(
     libraries=[
@@ -36,5 +49,5 @@ setup(
             optional=True,
         )
     ],
-    cmdclass={"build_ext": build_ext},
+    cmdclass={"build_ext": build_ext, "build_clib": optional_build_clib},
 )
