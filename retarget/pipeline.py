@@ -20,7 +20,7 @@ import numpy as np
 
 from retarget.body import HEAD, PELVIS, TORSO, BodyTargets
 from retarget.errors import ConfigurationError
-from retarget.ik.native_step import native_stepper
+from retarget.ik.native_step import native_available, native_stepper
 from retarget.ik.solver import PrioritizedIK, SolverSettings
 from retarget.ik.timing import to_trajectory
 from retarget.ik.tracking import PathSolution, track_path
@@ -567,9 +567,24 @@ def format_summary(report: dict[str, Any]) -> str:
         f"Level-1 fallbacks: {report['level1_fallback_steps']}. Foot skating "
         f"{q['foot_skating_mean']:.2f} mm/s mean, ground penetration "
         f"{q['ground_penetration'] * 1e3:.2f} mm. "
-        + (f"{fps:,.0f} frames/s." if fps else "")
+        + (f"{fps:,.0f} frames/s{_step_note(report)}." if fps else "")
         + gave
     )
+
+
+def _step_note(report: dict[str, Any]) -> str:
+    """Which IK step ran, when it was not the compiled one for every step."""
+    compiled, steps = int(report.get("compiled_steps", 0)), int(report["steps"])
+    if compiled == steps or report.get("method") != "decoupled":
+        return ""
+    if compiled == 0:
+        if native_available():
+            return " (Python IK step: these settings are not the compiled step's)"
+        return (
+            " (Python IK step: the compiled one is not built or RETARGET_NATIVE=0; "
+            "reinstall with a C++ compiler for ~4x the speed)"
+        )
+    return f" ({steps - compiled:,} of {steps:,} steps in the Python IK step)"
 
 
 def run_clip(

@@ -18,7 +18,7 @@ from retarget.ik import native_step
 from retarget.ik.native_step import NativeStepper, native_available, native_stepper
 from retarget.ik.solver import StepResult
 from retarget.mocap.motion import load_motion
-from retarget.pipeline import RunOptions, retarget_motion
+from retarget.pipeline import RunOptions, format_summary, retarget_motion
 from retarget.robot import load_robot
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -166,6 +166,10 @@ def test_the_python_step_runs_when_the_compiled_one_is_switched_off(
     result = retarget_motion(load_motion(WALK, end=40), robot, RunOptions(robot="jvrc1"))
     assert result.report["compiled_steps"] == 0
     assert result.report["quality"]["level1_error_max"] < 1e-4
+    # the summary tells the user, who would otherwise not know why the run is slow
+    assert "frames/s (Python IK step: the compiled one is not built" in format_summary(
+        result.report
+    )
 
 
 @needs_native
