@@ -18,9 +18,10 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 
 from retarget.ik.constraints import FramePointHeightDamper
 from retarget.ik.solver import PrioritizedIK, StepResult
@@ -91,6 +92,43 @@ class NativeStepper:
             bend,
         )
 
+    def set_path(
+        self,
+        modes: npt.NDArray[np.int64],
+        epsilons: FloatArray | None,
+        retry_modes: npt.NDArray[np.int64] | None,
+        split_bend: float | None,
+        names: Sequence[str],
+    ) -> None:
+        """The path :meth:`run` follows: per step its mode, ``ε`` [s] (None: the settings') and
+        retry mode (None: none), the split bend [rad or m] (None: none), and the error names of
+        :meth:`run`'s error columns."""
+        S = int(modes.shape[0])
+        eps = (
+            np.full(S, self._solvers[0].settings.min_step_duration)
+            if epsilons is None
+            else np.asarray(epsilons, dtype=float)
+        )
+        retry = np.full(S, -1) if retry_modes is None else np.asarray(retry_modes)
+        column = {n: i for i, n in enumerate(names)}
+        self._native.set_path(
+            np.asarray(modes).tolist(),
+            eps.tolist(),
+            retry.tolist(),
+            -1.0 if split_bend is None else float(split_bend),
+            [[column[n] for n in mode_names] for mode_names in self._names],
+            len(names),
+        )
+
+    def run(self, k0: int, q: FloatArray, max_steps: int) -> PlainSteps:
+        """Steps ``k0, k0 + 1, ...`` of the path (:meth:`set_path`) from ``q``, at most
+        ``max_steps``, while each is plain: solved here, not falling back where it has a retry mode,
+        not bending beyond the split bend. Step ``k0 + count`` (if any) is then the caller's."""
+        start = np.array(q, dtype=float)  # updated in place by the compiled loop
+        count, inc, mid, qs, T, dur, st, fb, qp, err = self._native.run(k0, max_steps, start)
+        self.native_steps += int(count)
+        return PlainSteps(int(count), inc, mid, qs, T, dur, st, fb, qp, err)
+
     def to_python(self, mode: int) -> None:
         """Give the Python solver of ``mode`` the compiled one's carried state (before it steps)."""
         solver = self._solvers[mode]
@@ -104,6 +142,21 @@ class NativeStepper:
         self._native.set_state(
             mode, bool(solver._try_nominal), np.ascontiguousarray(solver._velocity_watch)
         )
+
+
+class PlainSteps(NamedTuple):
+    """Consecutive steps solved by :meth:`NativeStepper.run` (row ``j``: step ``k0 + j``)."""
+
+    solved: int  # steps solved
+    increments: FloatArray  # (count, nv)
+    midpoints: FloatArray  # (count, nv)
+    configurations: FloatArray  # (count, nq) after each step
+    step_durations_qp: FloatArray  # (count,) [s]
+    step_durations: FloatArray  # (count,) [s]
+    solve_times: FloatArray  # (count,) [s]
+    fallback: npt.NDArray[np.bool_]  # (count,)
+    qp_counts: npt.NDArray[np.int64]  # (count,)
+    start_errors: FloatArray  # (count, names): errors at each step's start, NaN where absent
 
 
 def _eligible(solver: PrioritizedIK) -> bool:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import numpy.typing as npt
@@ -13,7 +13,7 @@ from retarget.ik.solver import PrioritizedIK, StepResult
 from retarget.ik.tasks import FrameTask
 
 if TYPE_CHECKING:
-    from retarget.ik.native_step import NativeStepper
+    from retarget.ik.native_step import NativeStepper, PlainSteps
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -112,15 +112,10 @@ def track_path(
     solver_names = [set(solver.task_levels()) for solver in solvers]
     for solver in solvers:
         names += [n for n in solver.task_levels() if n not in names]
-    results: list[StepResult] = []
-    owners: list[int] = []  # path step of each solved step
-    used: list[int] = []  # solver of each solved step
-    epsilons: list[float] = []
-    errors: dict[str, list[float]] = {n: [] for n in names}
-    columns = list(errors.items())
+    steps_out = _Steps(model.nq, model.nv, names, [solver_names[i] for i in range(len(solvers))])
     nan = np.nan
     q = np.asarray(q0, dtype=float).copy()
-    qs = [q]
+    steps_out.start(q)
     loaded = -1  # the step whose targets the Python tasks hold
 
     def load(k: int) -> None:
@@ -141,16 +136,29 @@ def track_path(
             native.from_python(mode)
         return res
 
-    for k in range(S):
+    if native is not None:
+        native.set_path(modes, min_step_durations, retry_modes, split_bend, names)
+    k = 0
+    while k < S:
+        if native is not None:
+            # the plain steps in one compiled call (up to the progress interval: a time limit or
+            # Ctrl-C is seen between calls); the first other step is solved below
+            chunk = native.run(k, q, _PROGRESS_EVERY - k % _PROGRESS_EVERY)
+            if chunk.solved:
+                steps_out.add_block(chunk, k, modes, min_step_durations)
+                q = steps_out.last_configuration()
+                k += chunk.solved
+                if progress is not None and k % _PROGRESS_EVERY == 0 and k < S:
+                    progress(k)
+                if k >= S:
+                    break
+                if k % _PROGRESS_EVERY == 0:
+                    continue  # the chunk ended at the interval, not at a step of its own
         mode = int(modes[k])
         solver = solvers[mode]
         epsilon = None if min_step_durations is None else float(min_step_durations[k])
         res = solve(mode, k, q, epsilon)
-        if results:  # errors after the previous solved step, for the tasks its solver had
-            previous = solver_names[used[-1]]
-            found = res.errors.get
-            for n, column in columns:
-                column.append(found(n, nan) if n in previous else nan)
+        start_errors = res.errors  # the first attempt's: what the previous step left
         retry = -1 if retry_modes is None else int(retry_modes[k])
         if res.fallback and retry >= 0:
             again = solve(retry, k, q, epsilon)
@@ -170,60 +178,160 @@ def track_path(
             if any(r.fallback for r in steps) and not res.fallback:
                 count = 1  # the sub-steps' level 1 is out of reach: the step stays as it was
         if count > 1:
-            own = solver_names[mode]
-            for e in inner:
-                for n in names:
-                    errors[n].append(e[n] if n in own and n in e else np.nan)
+            starts = [start_errors, *inner]
         else:
             after = res.configuration
             steps, qs_split = [res], [model.integrate(q, res.increment) if after is None else after]
-        for r, q_next in zip(steps, qs_split, strict=True):
-            results.append(r)
-            owners.append(k)
-            used.append(mode)
-            epsilons.append(np.nan if epsilon is None else epsilon / (count if count > 1 else 1))
-            qs.append(q_next)
-        q = qs[-1]
-        if progress is not None and (k + 1) % 64 == 0:
-            progress(k + 1)
+            starts = [start_errors]
+        for r, q_next, e in zip(steps, qs_split, starts, strict=True):
+            share = nan if epsilon is None else epsilon / (count if count > 1 else 1)
+            steps_out.add(r, k, mode, share, q_next, e)
+        q = qs_split[-1]
+        k += 1
+        if progress is not None and k % _PROGRESS_EVERY == 0:
+            progress(k)
     final: dict[str, float] = {}
     if S:
         load(S - 1)
         model.update(q)
-        for task in solvers[used[-1]].tasks:
+        for task in solvers[steps_out.last_mode()].tasks:
             if hasattr(task, "observe"):
                 task.observe(q)
             final.update(task.error_norms(task.compute_error_to_next(model)))
-        for n in names:
-            errors[n].append(final.get(n, np.nan))
     if progress is not None:
         progress(S)
-    has_midpoints = any(r.midpoint is not None for r in results)
-    nv = model.nv
-    split = len(results) != S
-    return PathSolution(
-        configurations=np.array(qs, dtype=float).reshape(len(qs), model.nq),
-        increments=np.array([r.increment for r in results], dtype=float).reshape(-1, nv),
-        step_durations=np.array([r.step_duration for r in results], dtype=float),
-        step_durations_qp=np.array([r.step_duration_qp for r in results], dtype=float),
-        ticks=np.array([r.ticks for r in results], dtype=np.int64),
-        fallback=np.array([r.fallback for r in results], dtype=bool),
-        task_errors={n: np.array(v, dtype=float) for n, v in errors.items()},
-        solve_times=np.array([r.solve_time for r in results], dtype=float),
-        qp_counts=np.array([r.qp_count for r in results], dtype=np.int64),
-        midpoints=(
-            np.array(
-                [r.midpoint if r.midpoint is not None else 0.5 * r.increment for r in results],
-                dtype=float,
-            ).reshape(-1, nv)
-            if has_midpoints
-            else None
-        ),
-        steps=np.array(owners, dtype=np.int64) if split else None,
-        min_step_durations=(
-            np.array(epsilons, dtype=float) if split and min_step_durations is not None else None
-        ),
-    )
+    return steps_out.solution(S, final, min_step_durations is not None)
+
+
+#: Steps between progress calls (and the longest run of compiled steps in one call).
+_PROGRESS_EVERY = 64
+
+
+class _Steps:
+    """The solved steps of a path, in order: Python steps one by one, compiled ones in blocks."""
+
+    def __init__(self, nq: int, nv: int, names: list[str], mode_names: list[set[str]]) -> None:
+        self._nq, self._nv, self._names = nq, nv, names
+        #: per mode, which of ``names`` its solver has
+        self._has = np.array([[n in own for n in names] for own in mode_names], dtype=bool)
+        self._configurations: list[FloatArray] = []
+        self._increments: list[FloatArray] = []
+        self._midpoints: list[FloatArray] = []
+        self._any_midpoint = False
+        self._scalars: dict[str, list[Any]] = {
+            key: []
+            for key in ("T", "duration", "ticks", "fallback", "solve", "qp", "owner", "mode", "eps")
+        }
+        self._errors: list[FloatArray] = []
+
+    def start(self, q: FloatArray) -> None:
+        self._configurations.append(q[None, :])
+
+    def add(
+        self,
+        r: StepResult,
+        owner: int,
+        mode: int,
+        eps: float,
+        q_next: FloatArray,
+        errors: dict[str, float],
+    ) -> None:
+        """One solved step; ``errors`` are the task errors at its start (absent names: NaN)."""
+        self._configurations.append(np.asarray(q_next, dtype=float)[None, :])
+        self._increments.append(np.asarray(r.increment, dtype=float)[None, :])
+        if r.midpoint is not None:
+            self._any_midpoint = True
+        mid = r.midpoint if r.midpoint is not None else 0.5 * r.increment
+        self._midpoints.append(np.asarray(mid, dtype=float)[None, :])
+        values = (
+            r.step_duration_qp,
+            r.step_duration,
+            r.ticks,
+            r.fallback,
+            r.solve_time,
+            r.qp_count,
+            owner,
+            mode,
+            eps,
+        )
+        for column, value in zip(self._scalars.values(), values, strict=True):
+            column.append(value)
+        found = errors.get
+        self._errors.append(np.array([found(n, np.nan) for n in self._names], dtype=float)[None, :])
+
+    def add_block(
+        self,
+        chunk: PlainSteps,
+        k0: int,
+        modes: npt.NDArray[np.int64],
+        epsilons: FloatArray | None,
+    ) -> None:
+        """The compiled steps ``k0 .. k0 + chunk.solved - 1`` (one solved step each)."""
+        c = chunk.solved
+        self._configurations.append(chunk.configurations)
+        self._increments.append(chunk.increments)
+        self._midpoints.append(chunk.midpoints)
+        self._any_midpoint = True
+        owners = range(k0, k0 + c)
+        eps = (
+            [np.nan] * c
+            if epsilons is None
+            else np.asarray(epsilons[k0 : k0 + c], dtype=float).tolist()
+        )
+        columns = (
+            chunk.step_durations_qp.tolist(),
+            chunk.step_durations.tolist(),
+            [1] * c,
+            chunk.fallback.tolist(),
+            chunk.solve_times.tolist(),
+            chunk.qp_counts.tolist(),
+            list(owners),
+            modes[k0 : k0 + c].tolist(),
+            eps,
+        )
+        for column, values in zip(self._scalars.values(), columns, strict=True):
+            column.extend(values)
+        self._errors.append(chunk.start_errors)
+
+    def last_configuration(self) -> FloatArray:
+        return np.array(self._configurations[-1][-1], dtype=float)
+
+    def last_mode(self) -> int:
+        return int(self._scalars["mode"][-1])
+
+    def solution(self, S: int, final: dict[str, float], has_epsilons: bool) -> PathSolution:
+        """The :class:`PathSolution`; ``final``: the task errors after the last step."""
+        sc = self._scalars
+        J = len(sc["T"])
+        nv = self._nv
+        starts = np.concatenate(self._errors) if self._errors else np.zeros((0, len(self._names)))
+        # the errors after step j are those at the start of step j + 1, for the tasks step j had
+        after = np.full((J, len(self._names)), np.nan)
+        if J:
+            modes = np.asarray(sc["mode"], dtype=np.int64)
+            after[:-1] = np.where(self._has[modes[:-1]], starts[1:], np.nan)
+            after[-1] = [final.get(n, np.nan) for n in self._names]
+        split = J != S
+        return PathSolution(
+            configurations=np.concatenate(self._configurations).reshape(J + 1, self._nq),
+            increments=(np.concatenate(self._increments) if J else np.zeros((0, nv))).reshape(
+                -1, nv
+            ),
+            step_durations=np.array(sc["duration"], dtype=float),
+            step_durations_qp=np.array(sc["T"], dtype=float),
+            ticks=np.array(sc["ticks"], dtype=np.int64),
+            fallback=np.array(sc["fallback"], dtype=bool),
+            task_errors={n: after[:, i].copy() for i, n in enumerate(self._names)},
+            solve_times=np.array(sc["solve"], dtype=float),
+            qp_counts=np.array(sc["qp"], dtype=np.int64),
+            midpoints=(
+                np.concatenate(self._midpoints).reshape(-1, nv)
+                if self._any_midpoint and J
+                else None
+            ),
+            steps=np.array(sc["owner"], dtype=np.int64) if split else None,
+            min_step_durations=np.array(sc["eps"], dtype=float) if split and has_epsilons else None,
+        )
 
 
 #: A bent step is split only when its output rows leave a level-1 target by more than this inside

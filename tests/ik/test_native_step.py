@@ -15,7 +15,7 @@ import pytest
 import retarget.pipeline as pipeline
 import retarget.problem as problem_module
 from retarget.ik import native_step
-from retarget.ik.native_step import NativeStepper, native_available, native_stepper
+from retarget.ik.native_step import NativeStepper, PlainSteps, native_available, native_stepper
 from retarget.ik.solver import StepResult
 from retarget.mocap.motion import load_motion
 from retarget.pipeline import RunOptions, format_summary, retarget_motion
@@ -44,6 +44,9 @@ class _Checking(NativeStepper):
         super().__init__(stepper._native, stepper._solvers, stepper._names, stepper._keep)
         self.set_targets = set_targets
         self.pairs: list[tuple[StepResult, StepResult, bool]] = []
+
+    def run(self, k0: int, q: np.ndarray, max_steps: int) -> PlainSteps:
+        return super().run(k0, q, 0)  # no block of steps: every one through step() below
 
     def step(self, mode: int, k: int, q: np.ndarray, epsilon: float | None) -> StepResult | None:
         before = self._native.state(mode)
@@ -119,8 +122,21 @@ def test_every_compiled_step_matches_the_python_step_from_the_same_state(
         assert result.report["slowed_steps"], "the slice should include steps a limit slowed"
 
 
-def _run(monkeypatch: pytest.MonkeyPatch, *, compiled: bool, decline_every: int = 0):
+def _run(
+    monkeypatch: pytest.MonkeyPatch,
+    *,
+    compiled: bool,
+    decline_every: int = 0,
+    one_by_one: bool = False,
+):
     monkeypatch.setenv(native_step.ENV_SWITCH, "1" if compiled else "0")
+    if decline_every or one_by_one:
+        real_run = NativeStepper.run
+
+        def no_blocks(self, k0, q, max_steps):  # type: ignore[no-untyped-def]
+            return real_run(self, k0, q, 0)
+
+        monkeypatch.setattr(NativeStepper, "run", no_blocks)
     if decline_every:
         real = NativeStepper.step
 
@@ -155,6 +171,21 @@ def test_whole_runs_with_and_without_the_compiled_step_agree(
         assert qb["position_violations"] == qa["position_violations"] == 0
         assert qb["velocity_violations"] == qa["velocity_violations"] == 0
         assert qb["level1_error_max"] == pytest.approx(qa["level1_error_max"], abs=1e-9)
+
+
+@needs_native
+def test_blocks_of_compiled_steps_give_the_same_run_as_one_step_at_a_time(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # track_path hands runs of plain steps to the compiled loop (NativeStepper.run)
+    blocks = _run(monkeypatch, compiled=True)
+    single = _run(monkeypatch, compiled=True, one_by_one=True)
+    a, b = blocks.trajectory, single.trajectory
+    for name in ("times", "base_positions", "base_quaternions", "joint_positions"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+    assert blocks.report["compiled_steps"] == single.report["compiled_steps"]
+    qa, qb = blocks.report["quality"]["task_errors"], single.report["quality"]["task_errors"]
+    assert qa == qb
 
 
 def test_the_python_step_runs_when_the_compiled_one_is_switched_off(

@@ -100,6 +100,43 @@ const double* Native::jacobian(int frame) {
     return jac_cache[frame].data();
 }
 
+void Native::run(int k0, int max_steps, double* q, RunOut& out) {
+    const int S = std::min(static_cast<int>(path_modes.size()), k0 + max_steps);
+    out = RunOut();
+    StepOut step_out;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    for (int k = k0; k < S; ++k) {
+        ModeSolver& solver = *modes.at(path_modes[k]);
+        const bool saved_nominal = solver.try_nominal;
+        const std::vector<unsigned char> saved_watch = solver.velocity_watch;
+        step_index = k;
+        if (!solver.step(q, path_epsilon[k], step_out)) return;  // declined (state restored)
+        if ((step_out.fallback && path_retry[k] >= 0) ||
+            (split_bend > 0.0 && step_out.bend > split_bend)) {
+            solver.try_nominal = saved_nominal;  // the caller solves this step again
+            solver.velocity_watch = saved_watch;
+            return;
+        }
+        out.increments.insert(out.increments.end(), step_out.increment.begin(),
+                              step_out.increment.end());
+        out.midpoints.insert(out.midpoints.end(), step_out.midpoint.begin(),
+                             step_out.midpoint.end());
+        out.configurations.insert(out.configurations.end(), step_out.configuration.begin(),
+                                  step_out.configuration.end());
+        out.T.push_back(step_out.step_duration_qp);
+        out.duration.push_back(step_out.step_duration);
+        out.solve_time.push_back(step_out.solve_time);
+        out.fallback.push_back(step_out.fallback ? 1 : 0);
+        out.qp_count.push_back(step_out.qp_count);
+        const size_t base = out.errors.size();
+        out.errors.resize(base + error_width, nan);
+        const std::vector<int>& columns = error_columns.at(path_modes[k]);
+        for (size_t g = 0; g < columns.size(); ++g) out.errors[base + columns[g]] = step_out.errors[g];
+        std::copy(step_out.configuration.begin(), step_out.configuration.end(), q);
+        ++out.count;
+    }
+}
+
 // ---------------------------------------------------------------------------------- ModeSolver
 ModeSolver::ModeSolver(Native* owner, LevelSpec level1, LevelSpec level2,
                        std::vector<int> inequalities, std::vector<int> soft_inequalities,

@@ -77,6 +77,16 @@ struct StepOut {
     int qp_count = 0;
 };
 
+/// Consecutive steps solved by Native::run, row j for step k0 + j.
+struct RunOut {
+    int count = 0;
+    std::vector<double> increments, midpoints, configurations;  // (count, nv), (count, nv), (count, nq)
+    std::vector<double> T, duration, solve_time;                // (count,)
+    std::vector<double> errors;  // (count, error width): each step's start errors, NaN if absent
+    std::vector<unsigned char> fallback;
+    std::vector<int> qp_count;
+};
+
 class Native;
 
 /// The solver of one foot-contact mode.
@@ -146,6 +156,19 @@ public:
     int step_index = 0;
     /// posture task's observed configuration (q of the step's start)
     std::vector<double> observed;
+
+    // the path (Native::run): per step its mode, ε [s], retry mode (-1: none); split_bend (<= 0:
+    // none); per mode the column of each of its error groups among error_width names
+    std::vector<int> path_modes, path_retry;
+    std::vector<double> path_epsilon;
+    double split_bend = 0.0;
+    std::vector<std::vector<int>> error_columns;
+    int error_width = 0;
+
+    /// Solve steps k0, k0 + 1, ... (at most max_steps) from q (updated) while each is plain: solved here (not
+    /// declined), not a fallback with a retry mode, not bending beyond split_bend. The first step
+    /// that is not is left unsolved (its mode's state as before it) for the caller's own step.
+    void run(int k0, int max_steps, double* q, RunOut& out);
 
     // frame Jacobians cached per kinematics pass
     const double* jacobian(int frame);

@@ -3,6 +3,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <cstdint>
+
 #include "step.hpp"
 
 namespace py = pybind11;
@@ -124,6 +126,45 @@ void bind_step(py::module_& m) {
             "Step k of mode `mode` from q: (increment, T, duration, fallback, errors, solve_time, "
             "qp_count, midpoint, configuration after the step, bend), or None when declined (the "
             "Python step is to run it).")
+        .def(
+            "set_path",
+            [](Native& n, std::vector<int> modes, std::vector<double> epsilon,
+               std::vector<int> retry, double split_bend, std::vector<std::vector<int>> columns,
+               int width) {
+                n.path_modes = std::move(modes);
+                n.path_epsilon = std::move(epsilon);
+                n.path_retry = std::move(retry);
+                n.split_bend = split_bend;
+                n.error_columns = std::move(columns);
+                n.error_width = width;
+            },
+            "The path for run(): per step its mode, ε [s] and retry mode (-1: none), the split "
+            "bend (<= 0: none), per mode the column of each error group among `width` names.")
+        .def(
+            "run",
+            [](Native& n, int k0, int max_steps, py::array_t<double, py::array::c_style> q) {
+                RunOut out;
+                n.run(k0, max_steps, q.mutable_data(), out);
+                const py::ssize_t c = out.count;
+                auto block = [c](const std::vector<double>& v, py::ssize_t width) {
+                    py::array_t<double> a({c, width});
+                    std::copy(v.begin(), v.end(), a.mutable_data());
+                    return a;
+                };
+                py::array_t<bool> fallback(c);
+                std::copy(out.fallback.begin(), out.fallback.end(), fallback.mutable_data());
+                py::array_t<std::int64_t> qp_count(c);
+                std::copy(out.qp_count.begin(), out.qp_count.end(), qp_count.mutable_data());
+                return py::make_tuple(
+                    c, block(out.increments, n.nv), block(out.midpoints, n.nv),
+                    block(out.configurations, n.nq), to_array(out.T), to_array(out.duration),
+                    to_array(out.solve_time), fallback, qp_count,
+                    block(out.errors, n.error_width));
+            },
+            "Solve the path's plain steps from k0 on (at most max_steps), q (float64, C order) "
+            "updated in place: (count, increments, "
+            "midpoints, configurations after each, T, durations, solve times, fallback, QP counts, "
+            "start errors); the step k0 + count (if any) is the caller's.")
         .def(
             "state",
             [](Native& n, int mode) {
