@@ -76,7 +76,11 @@ def expand_to_grid(
         p = configurations[:, :3]
         R = quaternion_to_matrix(configurations[:, 3:7])
         # local twist of each step: pinocchio difference (log6 of M_s^-1 M_{s+1})
-        twists = _base_twists(model, configurations)
+        twists = (
+            _base_twists(model, configurations)
+            if increments is None
+            else np.asarray(increments, dtype=float)[:, :6]
+        )
         bp, bR = integrate_base_batch(
             p[step_of_row], R[step_of_row], frac[:, None] * twists[step_of_row]
         )
@@ -104,6 +108,7 @@ def resample_to_grid(
     step_durations: FloatArray,
     control_period: float,
     midpoints: FloatArray | None = None,
+    increments: FloatArray | None = None,
 ) -> GridSamples:
     """Sample the piecewise-linear motion through the step ends at ``k T_s``.
 
@@ -114,6 +119,8 @@ def resample_to_grid(
         control_period: ``T_s`` [s].
         midpoints: (S, nv) tangent from each step's start to its midpoint: the motion within a step
             is then the quadratic ``L(τ) = 4τ(1−τ) m + τ(2τ−1) Δq`` through it (None: straight).
+        increments: (S, nv) each step's tangent ``Δq`` with ``q_{s+1} = q_s ⊕ Δq`` (the solver's,
+            equal to ``q_{s+1} ⊖ q_s`` to rounding); None: taken from the configurations.
 
     Returns:
         As :func:`expand_to_grid`; the last row is the final configuration, at the first grid time at
@@ -147,7 +154,11 @@ def resample_to_grid(
     if model.floating_base and S:
         p = configurations[:, :3]
         R = quaternion_to_matrix(configurations[:, 3:7])
-        twists = _base_twists(model, configurations)
+        twists = (
+            _base_twists(model, configurations)
+            if increments is None
+            else np.asarray(increments, dtype=float)[:, :6]
+        )
         base_twist = shape_full[:, None] * twists[step]
         if midpoints is not None:
             base_twist = base_twist + shape_mid[:, None] * midpoints[step][:, :6]
@@ -191,6 +202,7 @@ def to_trajectory(
             solution.step_durations,
             control_period,
             midpoints=solution.midpoints,
+            increments=solution.increments,
         )
         Ts = control_period
     elif control_period is None:
