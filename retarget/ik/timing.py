@@ -76,11 +76,7 @@ def expand_to_grid(
         p = configurations[:, :3]
         R = quaternion_to_matrix(configurations[:, 3:7])
         # local twist of each step: pinocchio difference (log6 of M_s^-1 M_{s+1})
-        twists = (
-            _base_twists(model, configurations)
-            if increments is None
-            else np.asarray(increments, dtype=float)[:, :6]
-        )
+        twists = _base_twists(model, configurations)
         bp, bR = integrate_base_batch(
             p[step_of_row], R[step_of_row], frac[:, None] * twists[step_of_row]
         )
