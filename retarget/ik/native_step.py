@@ -10,8 +10,8 @@ the rare ones whose level 1 is out of reach, which the Python step then solves f
 ``_velocity_watch``, in step).
 
 Where the extension is not built (no compiler at install time) or a solver is not of that form,
-:func:`native_stepper` returns None and the Python step runs everything: same maths, about 3x
-slower.
+:func:`native_stepper` returns None and the Python step runs everything: same maths, about 6x
+slower a step (~0.4 against ~0.06 ms on LAFAN1/jvrc1).
 """
 
 from __future__ import annotations
