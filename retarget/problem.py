@@ -359,14 +359,15 @@ def build_problem(
     }
     # per body: its target arrays and the set_target_increment of every task that follows it
     # (several tasks follow one body: a step indexes each body's arrays once)
-    bound = [
+    tables = [
         (
             *refined[body],
             step_increments[body],
-            [t.set_target_increment for t in frame_tasks if body_of[id(t)] == body],
+            [t for t in frame_tasks if body_of[id(t)] == body],
         )
         for body in bodies
     ]
+    bound = [(p, R, inc, [t.set_target_increment for t in tasks]) for p, R, inc, tasks in tables]
     # the swing clearance of each step: below the target's own lowest sole corner at its end
     clearance_floor = {
         foot: np.minimum(
@@ -448,14 +449,7 @@ def build_problem(
         modes=modes,
         step_modes=step_modes,
         step_peel_modes=step_peel_modes,
-        target_tables=[
-            (
-                *refined[body],
-                step_increments[body],
-                [t for t in frame_tasks if body_of[id(t)] == body],
-            )
-            for body in bodies
-        ],
+        target_tables=tables,
         clearance_floors=[
             (clearances[foot], np.asarray(floor, dtype=float), SWING_CLEARANCE_BAND)
             for foot, floor in clearance_floor.items()

@@ -12,6 +12,23 @@ inline double taylor_precision(int degree) {
     return std::pow(std::numeric_limits<double>::epsilon(), 1.0 / (degree + 1));
 }
 
+/// out = A Bᵀ for 3x3 blocks whose rows start every sa / sb entries (numpy's ``A @ B.T``; the sum
+/// of each entry runs left to right, as Eigen's 3x3 product does).
+inline void mul_transposed(const double* A, int sa, const double* B, int sb, double* out) {
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+            out[3 * i + j] = (A[sa * i] * B[sb * j] + A[sa * i + 1] * B[sb * j + 1]) +
+                             A[sa * i + 2] * B[sb * j + 2];
+}
+
+/// out = A B for row-major 3x3 matrices (sums left to right).
+inline void mul(const double A[9], const double B[9], double out[9]) {
+    for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j)
+            out[3 * i + j] =
+                (A[3 * i] * B[j] + A[3 * i + 1] * B[3 + j]) + A[3 * i + 2] * B[6 + j];
+}
+
 /// R = exp([v]x) (pinocchio::exp3).
 inline void exp3(const double v[3], double R[9]) {
     static const double eps = std::numeric_limits<double>::epsilon();

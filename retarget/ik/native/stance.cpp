@@ -14,15 +14,6 @@ namespace rt {
 
 namespace {
 
-/// out = A Bᵀ for 3x3 rotations given as rows of a row-major block with row stride sa / sb
-/// (numpy's `A @ B.T`).
-void mul_transposed(const double* A, int sa, const double* B, int sb, double* out) {
-    for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j)
-            out[3 * i + j] = (A[sa * i] * B[sb * j] + A[sa * i + 1] * B[sb * j + 1]) +
-                             A[sa * i + 2] * B[sb * j + 2];
-}
-
 /// pin.rpy.rpyToMatrix(0, 0, yaw): Eigen's AngleAxis(yaw, Z) * AngleAxis(0, Y) * AngleAxis(0, X)
 /// as a quaternion (the two identity factors leave (0, 0, sin(yaw/2), cos(yaw/2)) exact), then
 /// Quaternion::toRotationMatrix.

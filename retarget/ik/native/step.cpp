@@ -61,6 +61,11 @@ void cholesky_solve(const double* L, int n, double* b, int k) {
     }
 }
 
+/// A damper point's world offset R p from its frame's origin (constraints.py's ``arms``).
+void corner_arm(const double R[9], const double p[3], double arm[3]) {
+    for (int r = 0; r < 3; ++r) arm[r] = R[3 * r] * p[0] + R[3 * r + 1] * p[1] + R[3 * r + 2] * p[2];
+}
+
 }  // namespace
 
 // ---------------------------------------------------------------------------------- Native
@@ -107,14 +112,11 @@ void Native::run(int k0, int max_steps, double* q, RunOut& out) {
     const double nan = std::numeric_limits<double>::quiet_NaN();
     for (int k = k0; k < S; ++k) {
         ModeSolver& solver = *modes.at(path_modes[k]);
-        const bool saved_nominal = solver.try_nominal;
-        const std::vector<unsigned char> saved_watch = solver.velocity_watch;
         step_index = k;
         if (!solver.step(q, path_epsilon[k], step_out)) return;  // declined (state restored)
         if ((step_out.fallback && path_retry[k] >= 0) ||
             (split_bend > 0.0 && step_out.bend > split_bend)) {
-            solver.try_nominal = saved_nominal;  // the caller solves this step again
-            solver.velocity_watch = saved_watch;
+            solver.restore_state();  // the caller solves this step again
             return;
         }
         out.increments.insert(out.increments.end(), step_out.increment.begin(),
@@ -170,12 +172,7 @@ void ModeSolver::frame_target(const TaskSpec& t, double fraction, const double*&
     const double w[3] = {fraction * inc[3], fraction * inc[4], fraction * inc[5]};
     double E[9];
     exp3(w, E);
-    for (int i = 0; i < 3; ++i)
-        for (int j = 0; j < 3; ++j) {
-            double v = 0.0;
-            for (int l = 0; l < 3; ++l) v += E[3 * i + l] * R_now[3 * l + j];
-            R_buf[3 * i + j] = v;
-        }
+    mul(E, R_now, R_buf);
     p = p_buf;
     R = R_buf;
 }
@@ -213,12 +210,7 @@ void ModeSolver::stack(const LevelSpec& spec, double fraction, Rows& out,
                 std::copy(jac + 3 * nv, jac + 6 * nv,
                           out.J.begin() + static_cast<size_t>(row) * nv);
                 double M[9];  // R_d R_fᵀ
-                for (int i = 0; i < 3; ++i)
-                    for (int j = 0; j < 3; ++j) {
-                        double v = 0.0;
-                        for (int l = 0; l < 3; ++l) v += Rd[3 * i + l] * Rf[3 * j + l];
-                        M[3 * i + j] = v;
-                    }
+                mul_transposed(Rd, 3, Rf, 3, M);
                 double lg[3];
                 log3(M, lg);
                 for (int i = 0; i < 3; ++i) {
@@ -267,10 +259,8 @@ void ModeSolver::stack(const LevelSpec& spec, double fraction, Rows& out,
         const int P = static_cast<int>(d.points.size() / 3);
         const double* jac = nullptr;
         for (int i = 0; i < P; ++i) {
-            const double* pt = &d.points[3 * i];
             double arm[3];
-            for (int r = 0; r < 3; ++r)
-                arm[r] = Rf[3 * r] * pt[0] + Rf[3 * r + 1] * pt[1] + Rf[3 * r + 2] * pt[2];
+            corner_arm(Rf, &d.points[3 * i], arm);
             const double h = arm[2] + (pf[2] - d.plane);
             if (!(h < influence)) continue;
             if (jac == nullptr) jac = o->jacobian(d.frame);
@@ -715,9 +705,9 @@ bool ModeSolver::clear_of_floor(const double* q, const double* tangent) {
         const int P = static_cast<int>(d.points.size() / 3);
         double lowest = INF;
         for (int i = 0; i < P; ++i) {
-            const double* pt = &d.points[3 * i];
-            const double z = pf[2] + Rf[6] * pt[0] + Rf[7] * pt[1] + Rf[8] * pt[2] - d.plane;
-            lowest = std::min(lowest, z);
+            double arm[3];
+            corner_arm(Rf, &d.points[3 * i], arm);
+            lowest = std::min(lowest, pf[2] + arm[2] - d.plane);
         }
         double security = d.security;
         if (d.floor >= 0) security = o->floors[d.floor][o->step_index];
@@ -770,10 +760,15 @@ void ModeSolver::midpoint(const double* q, const Rows& start, const std::vector<
     compose(q, corrected_at.data(), delta.data(), out.data());
 }
 
+void ModeSolver::restore_state() {
+    try_nominal = saved_nominal_;
+    velocity_watch = saved_watch_;
+}
+
 bool ModeSolver::step(const double* q, double epsilon, StepOut& out) {
     const int nv = o->nv, nj = o->nj;
-    const bool saved_nominal = try_nominal;
-    const std::vector<unsigned char> saved_watch = velocity_watch;
+    saved_nominal_ = try_nominal;
+    saved_watch_ = velocity_watch;  // (assigned: its capacity is kept)
     o->forward(q);
     std::copy(q, q + o->nq, o->observed.begin());
     out.errors.clear();
@@ -787,8 +782,7 @@ bool ModeSolver::step(const double* q, double epsilon, StepOut& out) {
     double T = epsilon;
     int extra = 0;
     if (solve_decoupled(l1, l2, theta.data(), epsilon, dq, T, extra) != 0) {
-        try_nominal = saved_nominal;
-        velocity_watch = saved_watch;
+        restore_state();
         return false;
     }
     int qp_count = 1 + extra;

@@ -96,6 +96,8 @@ public:
                std::vector<int> soft_inequalities, bool heights_checkable);
     /// Step from q; false: declined (state as before the call).
     bool step(const double* q, double epsilon, StepOut& out);
+    /// Back to the carried state (try_nominal, velocity_watch) the last step started from.
+    void restore_state();
 
     bool try_nominal = true;
     std::vector<unsigned char> velocity_watch;
@@ -103,6 +105,8 @@ public:
 private:
     Native* o;
     LevelSpec l1spec, l2spec;
+    bool saved_nominal_ = true;                // the carried state at the last step's start
+    std::vector<unsigned char> saved_watch_;
     bool heights_checkable;
     // per-step state
     Rows end_level;
