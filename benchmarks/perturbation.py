@@ -32,12 +32,12 @@ def run_one(clip: Path, robot_name: str, scale: float, seed: int) -> dict[str, o
     """One run with the start pose moved by seed ``seed``'s noise; its figures."""
     import numpy as np
 
-    import retarget.pipeline as pipeline
+    import retarget.pipeline.solve as solve_stage
     from retarget.mocap.motion import load_motion
     from retarget.pipeline import RunOptions, retarget_motion
     from retarget.robot import load_robot
 
-    settle = pipeline.settle
+    settle = solve_stage.settle
     rng = np.random.default_rng(seed)
 
     def moved(*args, **kwargs):  # type: ignore[no-untyped-def]
@@ -46,14 +46,14 @@ def run_one(clip: Path, robot_name: str, scale: float, seed: int) -> dict[str, o
             q[7:] += rng.normal(0.0, NOISE, q.size - 7)
         return q
 
-    pipeline.settle = moved  # type: ignore[assignment]
+    solve_stage.settle = moved  # type: ignore[assignment]
     try:
         robot = load_robot(robot_name, velocity_scale=scale)
         result = retarget_motion(
             load_motion(clip), robot, RunOptions(robot=robot_name, velocity_scale=scale)
         )
     finally:
-        pipeline.settle = settle  # type: ignore[assignment]
+        solve_stage.settle = settle  # type: ignore[assignment]
     r, q = result.report, result.report["quality"]
     return {
         "clip": clip.name,

@@ -39,7 +39,9 @@ def _time(function: Callable[[], None], repeat: int) -> tuple[float, float, floa
 def run(clip: Path, robot_name: str, repeat: int) -> str:
     """Retarget ``clip`` once and time the writers on the result; returns a markdown table."""
     from retarget.mocap.motion import load_motion
-    from retarget.pipeline import RunOptions, _jsonable, _root_link, retarget_motion, write_outputs
+    from retarget.pipeline import RunOptions, retarget_motion, write_outputs
+    from retarget.pipeline import jsonable as _jsonable
+    from retarget.pipeline import root_link as _root_link
     from retarget.robot import load_robot
     from retarget.writers.csv import write_csv
     from retarget.writers.mcap import write_mcap

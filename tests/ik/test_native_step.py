@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import retarget.pipeline as pipeline
+import retarget.pipeline.solve as solve_stage
 import retarget.problem as problem_module
 from retarget.ik import native_step
 from retarget.ik.native_step import NativeStepper, PlainSteps, native_available, native_stepper
@@ -82,8 +82,8 @@ def _checked_run(monkeypatch: pytest.MonkeyPatch, clip: Path, robot: str, **slic
         checkers.append(_Checking(stepper, built["problem"].set_targets))  # type: ignore[attr-defined]
         return checkers[-1]
 
-    monkeypatch.setattr(pipeline, "build_problem", keep_problem)
-    monkeypatch.setattr(pipeline, "native_stepper", checking_stepper)
+    monkeypatch.setattr(solve_stage, "build_problem", keep_problem)
+    monkeypatch.setattr(solve_stage, "native_stepper", checking_stepper)
     motion = load_motion(clip, **slice_)
     result = retarget_motion(motion, load_robot(robot), RunOptions(robot=robot))
     return result, checkers[0]

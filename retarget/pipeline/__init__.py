@@ -1,0 +1,45 @@
+"""One clip end to end, one module per stage:
+
+BVH -> ``Motion`` (``retarget.mocap``) -> ``BodyTargets`` (:mod:`.targets`) ->
+``RetargetingProblem`` -> ``PathSolution`` (:mod:`.solve`) -> ``Trajectory`` and
+``QualityMetrics`` (:mod:`.trajectory`) -> files (:mod:`.outputs`).
+
+:mod:`.options` holds the run options, :mod:`.report` the report, :mod:`.run` the stages in
+order. Data flows one way; the writers see only the finished :class:`~retarget.trajectory.Trajectory`.
+"""
+
+from retarget.pipeline.options import DEFAULT_DEVIATION_COST, OUTPUT_FORMATS, RunOptions
+from retarget.pipeline.outputs import root_link, write_outputs
+from retarget.pipeline.report import build_report, format_summary, jsonable, report_json
+from retarget.pipeline.result import RetargetResult
+from retarget.pipeline.run import retarget_motion, run_clip
+from retarget.pipeline.solve import SolvedPath, settle, solve_path, solver_settings
+from retarget.pipeline.targets import (
+    body_targets,
+    single_joint_axis,
+    upper_body_within_joints,
+    whole_clip,
+)
+
+__all__ = [
+    "DEFAULT_DEVIATION_COST",
+    "OUTPUT_FORMATS",
+    "RetargetResult",
+    "RunOptions",
+    "SolvedPath",
+    "body_targets",
+    "build_report",
+    "format_summary",
+    "jsonable",
+    "report_json",
+    "retarget_motion",
+    "root_link",
+    "run_clip",
+    "settle",
+    "single_joint_axis",
+    "solve_path",
+    "solver_settings",
+    "upper_body_within_joints",
+    "whole_clip",
+    "write_outputs",
+]

@@ -1,0 +1,179 @@
+"""The run's report (SPEC §4): built from the stages' results, summarised, written as JSON."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from retarget.body import BodyTargets
+from retarget.ik.native_step import native_available
+from retarget.ik.tracking import PathSolution
+from retarget.mocap.motion import Motion
+from retarget.pipeline.options import RunOptions
+from retarget.quality import QualityMetrics, soft_task_give_way
+from retarget.robot import Robot
+from retarget.trajectory import Trajectory
+
+#: The report: a JSON document (str keys; numbers, strings, lists and nested reports as values).
+Report = dict[str, Any]
+
+
+def build_report(
+    motion: Motion,
+    robot: Robot,
+    targets: BodyTargets,
+    trajectory: Trajectory,
+    solution: PathSolution,
+    quality: QualityMetrics,
+    options: RunOptions,
+    timings: dict[str, float],
+    *,
+    step_min_durations: np.ndarray | None = None,
+    compiled_steps: int = 0,
+) -> Report:
+    """The report (SPEC §4): frames, durations, dilation, errors, violations, fallbacks, skating.
+
+    ``compiled_steps``: how many steps the compiled step solved (``retarget.ik.native_step``; the
+    others ran in Python).
+
+    A step is *slowed* when its ``T`` exceeds its ``ε`` (the performer's pace) by more than 0.1 %.
+    """
+    q = quality.as_dict()
+    epsilon = (
+        np.asarray(step_min_durations, dtype=float)
+        if step_min_durations is not None
+        else np.full(trajectory.step_count, targets.frame_period)
+    )
+    step_dilation = trajectory.step_durations_qp / epsilon
+    frames_in = targets.frame_count
+    duration_in = (frames_in - 1) * targets.frame_period
+    solve_seconds = timings.get("solve", float("nan"))
+    return {
+        "clip": str(motion.source),
+        "robot": robot.name,
+        "method": options.method,
+        "options": options.signature(),
+        "frames_in": frames_in,
+        "first_frame": int(motion.start_frame),
+        "leading_poses_skipped": int(motion.leading_poses_skipped),
+        "frames_out": trajectory.sample_count,
+        "steps": trajectory.step_count,
+        "frame_period_in": targets.frame_period,
+        "control_period": trajectory.control_period,
+        "duration_in": duration_in,
+        "duration_out": trajectory.duration,
+        "time_dilation": trajectory.duration / duration_in if duration_in > 0 else 1.0,
+        "max_step_dilation": float(step_dilation.max()) if step_dilation.size else 1.0,
+        "slowed_steps": int(np.count_nonzero(step_dilation > 1.001)),
+        "slowed_frames": sorted({int(f) for f in trajectory.step_frames[step_dilation > 1.001]})[
+            :1000
+        ],
+        "leg_scale": targets.leg_scale,
+        "arm_scale": targets.arm_scale,
+        "convention": motion.convention,
+        "quality": q,
+        "level1_fallback_steps": int(solution.fallback.sum()),
+        "level1_fallback_frames": sorted(
+            {int(f) for f in trajectory.step_frames[trajectory.fallback_steps]}
+        )[:1000],
+        "soft_task_give_way": soft_task_give_way(trajectory),
+        "compiled_steps": compiled_steps,
+        "solve_time_per_step_mean_s": float(solution.solve_times.mean()),
+        "solve_time_per_step_max_s": float(solution.solve_times.max()),
+        "timings_s": dict(timings),
+        "frames_per_second": (frames_in - 1) / solve_seconds if solve_seconds > 0 else None,
+    }
+
+
+def format_summary(report: Report) -> str:
+    """One paragraph for the terminal."""
+    q = report["quality"]
+    errors = q.get("task_errors", {})
+
+    def worst(level: int, kind: str) -> str:
+        items = [
+            (name, stats["max"])
+            for name, stats in errors.items()
+            if stats["level"] == level and name.endswith(kind)
+        ]
+        if not items:
+            return "n/a"
+        name, value = max(items, key=lambda x: x[1])
+        unit = "mm" if kind == "position" else "mrad"
+        return f"{value * 1e3:.3g} {unit} ({name.split('.')[0]})"
+
+    fps = report.get("frames_per_second")
+    give_way = report.get("soft_task_give_way") or {}
+    gave = ""
+    if give_way:
+        name, worst_task = max(give_way.items(), key=lambda item: item[1]["max"])
+        spans = worst_task["intervals"]
+        at = max(spans, key=lambda span: span["max"])["at_s"] if spans else 0.0
+        unit = "mm" if name.endswith("position") else "mrad"
+        scale = 1e3
+        gave = (
+            f" Soft tasks gave way in {len(give_way)} task(s); worst {name.split('.')[0]} "
+            f"{worst_task['max'] * scale:.0f} {unit} at {at:.2f} s (report: soft_task_give_way)."
+        )
+    skipped = report.get("leading_poses_skipped", 0)
+    skip_note = (
+        " (frame 0 skipped: the performer leaves it faster than a person moves: a calibration pose)"
+        if skipped == 1
+        else (f" (frames 0-{skipped - 1} skipped: calibration poses)" if skipped else "")
+    )
+    return (
+        f"{report['robot']} <- {Path(report['clip']).name}: {report['frames_in']} frames "
+        f"({report['duration_in']:.2f} s){skip_note} -> {report['frames_out']} rows at "
+        f"{report['control_period'] * 1e3:g} ms ({report['duration_out']:.2f} s, time dilation "
+        f"{report['time_dilation']:.3f}, {report['slowed_steps']} steps slowed, up to "
+        f"{report['max_step_dilation']:.2f}x). Worst errors: feet {worst(1, 'position')}, "
+        f"soft tasks {worst(2, 'position')}. Limit violations: {q['position_violations']} position, "
+        f"{q['velocity_violations']} velocity (max speed/limit {q['worst_velocity_ratio']:.3f}). "
+        f"Level-1 fallbacks: {report['level1_fallback_steps']}. Foot skating "
+        f"{q['foot_skating_mean']:.2f} mm/s mean, ground penetration "
+        f"{q['ground_penetration'] * 1e3:.2f} mm. "
+        + (f"{fps:,.0f} frames/s{_step_note(report)}." if fps else "")
+        + gave
+    )
+
+
+def _step_note(report: Report) -> str:
+    """Which IK step ran, when it was not the compiled one for every step."""
+    compiled, steps = int(report.get("compiled_steps", 0)), int(report["steps"])
+    if compiled == steps or report.get("method") != "decoupled":
+        return ""
+    if compiled == 0:
+        if native_available():
+            return " (Python IK step: these settings are not the compiled step's)"
+        return (
+            " (Python IK step: the compiled one is not built or RETARGET_NATIVE=0; "
+            "reinstall with a C++ compiler for ~4x the speed)"
+        )
+    return f" ({steps - compiled:,} of {steps:,} steps in the Python IK step)"
+
+
+def report_json(report: Report) -> str:
+    """The report as indented JSON text (numpy values as plain numbers, NaN and inf as null)."""
+    return json.dumps(jsonable(report), indent=2) + "\n"
+
+
+def jsonable(value: object) -> object:
+    """``value`` with numpy arrays and scalars, tuples and paths turned into JSON types."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        f = float(value)
+        return f if math.isfinite(f) else None
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, Path):
+        return str(value)
+    return value

@@ -1,0 +1,34 @@
+"""What one retargeting produced, in memory (before any file is written)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from retarget.body import BodyTargets
+from retarget.pipeline.report import Report, format_summary
+from retarget.quality import QualityMetrics
+from retarget.trajectory import Trajectory
+
+
+@dataclass
+class RetargetResult:
+    """Everything one retargeting produced (in memory).
+
+    Attributes:
+        trajectory: the robot's motion on the output grid.
+        targets: the body targets it followed.
+        quality: its SPEC §5 figures.
+        report: the SPEC §4 report (JSON document).
+        timings: stage name -> wall time [s].
+    """
+
+    trajectory: Trajectory
+    targets: BodyTargets
+    quality: QualityMetrics
+    report: Report
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def summary(self) -> str:
+        """The one-paragraph summary printed at the end of ``retarget run``."""
+        return format_summary(self.report)

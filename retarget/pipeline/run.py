@@ -1,0 +1,119 @@
+"""One clip end to end: the stages in order, and ``retarget run``'s loading and writing."""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from tqdm import tqdm
+
+from retarget.mocap.motion import Motion, load_motion
+from retarget.pipeline.options import OUTPUT_FORMATS, RunOptions
+from retarget.pipeline.outputs import write_outputs
+from retarget.pipeline.report import build_report
+from retarget.pipeline.result import RetargetResult
+from retarget.pipeline.solve import robot_problem, solve_path, solver_settings
+from retarget.pipeline.targets import body_targets
+from retarget.pipeline.trajectory import measure, output_control_period, sample_trajectory
+from retarget.robot import Robot, load_robot
+from retarget.writers.atomic import OutputSet
+
+
+def retarget_motion(
+    motion: Motion,
+    robot: Robot,
+    options: RunOptions,
+    *,
+    progress: Callable[[int, int], None] | None = None,
+) -> RetargetResult:
+    """Retarget a loaded motion onto a loaded robot (no files).
+
+    Args:
+        motion: the performer's motion.
+        robot: the robot (its limits already derated by ``velocity_scale``).
+        options: run options.
+        progress: ``progress(done, total)`` in solver steps.
+    """
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    targets = body_targets(motion, robot, options)
+    timings["targets"] = time.perf_counter() - t0
+    control_period = output_control_period(options, robot)
+    settings = solver_settings(
+        options, frame_period=targets.frame_period, control_period=control_period
+    )
+    problem = robot_problem(robot, targets)
+    path = solve_path(problem, robot, targets, settings, progress)
+    step_min_durations = path.step_min_durations(problem)
+    timings["solve"] = time.perf_counter() - path.started
+    t2 = time.perf_counter()
+    trajectory = sample_trajectory(
+        motion, robot, targets, problem, path, options, control_period=control_period
+    )
+    quality = measure(robot, trajectory)
+    timings["quality"] = time.perf_counter() - t2
+    report = build_report(
+        motion,
+        robot,
+        targets,
+        trajectory,
+        path.solution,
+        quality,
+        options,
+        timings,
+        step_min_durations=step_min_durations,
+        compiled_steps=path.compiled_steps,
+    )
+    return RetargetResult(trajectory, targets, quality, report, timings)
+
+
+def run_clip(
+    clip: Path,
+    output_dir: Path,
+    options: RunOptions,
+    *,
+    formats: Sequence[str] = OUTPUT_FORMATS,
+    verbose: bool = True,
+    progress: Callable[[int, int], None] | None = None,
+) -> RetargetResult:
+    """``retarget run``: load, retarget, write ``<clip>.csv``, ``.mcap``, ``.rrd``, ``.report.json``.
+
+    Raises:
+        RetargetError: bad input or options; nothing is written then.
+    """
+    notes: list[str] = []
+    robot = load_robot(options.robot, velocity_scale=options.velocity_scale, report=notes.append)
+    if verbose:
+        for note in notes:
+            print(note, file=sys.stderr)
+    motion = load_motion(
+        clip,
+        units=options.units,
+        up_axis=options.up_axis,
+        start=options.start,
+        end=options.end,
+        mapping_file=options.mapping_file,
+    )
+    outputs = OutputSet(output_dir)  # checks the directory can be written before the work
+    bar = None
+    if verbose and progress is None and sys.stderr.isatty():
+        bar = tqdm(total=None, unit="frame", desc=clip.stem, leave=False)
+
+        def progress(done: int, total: int) -> None:
+            assert bar is not None
+            bar.total = total
+            bar.n = done
+            bar.refresh()
+
+    try:
+        result = retarget_motion(motion, robot, options, progress=progress)
+    except BaseException:  # a failure or Ctrl-C during the solve: no empty output directory left
+        outputs.abandon()
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    write_outputs(result, robot, output_dir, clip.stem, formats, outputs=outputs)
+    return result

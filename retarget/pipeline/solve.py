@@ -1,0 +1,258 @@
+"""Stages 2 and 3: ``BodyTargets`` -> ``RetargetingProblem`` -> ``PathSolution``.
+
+The problem holds the robot's tasks per foot-contact mode and loads each step's targets; the
+solve settles the robot on frame 0's targets, then tracks the path step by step with the
+prioritized IK (``retarget.ik``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from retarget.body import BodyTargets
+from retarget.ik.integration import matrix_to_quaternion, quaternion_to_matrix, so3_exp
+from retarget.ik.native_step import NativeStepper, native_stepper
+from retarget.ik.solver import PrioritizedIK, SolverSettings
+from retarget.ik.tasks import FrameTask
+from retarget.ik.tracking import PathSolution, track_path
+from retarget.pipeline.options import DEFAULT_DEVIATION_COST, RunOptions
+from retarget.problem import LIFT_OFF_PEEL, RetargetingProblem, build_problem, rotation_log_batch
+from retarget.robot import Robot
+
+FloatArray = npt.NDArray[np.float64]
+
+#: Trust region of one IK step [rad] (see SolverSettings.max_joint_step).
+MAX_JOINT_STEP = 0.25
+#: A step whose corrected midpoint bends further than this from the straight step [rad or m] is
+#: solved again as sub-steps (``retarget.ik.tracking.track_path``). Measured on H1 LAFAN1: a
+#: touch-down step whose landing foot arrives 0.2 rad off its lock needs a correction of up to
+#: 0.86 rad, its midpoint bends 0.52 rad, and the quadratic output rows through it left the standing
+#: foot 14.7 mm below the floor (SPEC §5 penetration; 0.91 mm split). The steps of an ordinary
+#: motion bend by less than 0.01; on LAFAN1 43 of 8131 steps bend more than 0.05 on H1, 0 of 7113
+#: on JVRC-1, 4 of 6218 on G1. With 0.02 (91, 9, 12 steps) one G1 step of CMU 131_01 was split
+#: (bend 0.028), the run took another course from there (hands 12 -> 17 mm mean), every bar met.
+SPLIT_BEND = 0.05
+#: Q on the joints: damping that keeps arms near singularities from large motions for tiny gains.
+JOINT_REGULARIZATION = 1e-2
+#: IK steps that bring the robot from its reference pose to the first frame's targets (not output).
+SETTLE_STEPS = 30
+#: Newton iterations that then converge on the first frame's targets.
+SETTLE_ITERATIONS = 20
+
+
+@dataclass(frozen=True)
+class SolvedPath:
+    """What the solve produced.
+
+    Attributes:
+        solvers: the IK solver of each foot-contact mode (``problem.modes`` order).
+        solution: per solved step, configurations, durations, errors, fallbacks.
+        stepper: the compiled step that ran (None: every step in Python).
+        started: ``time.perf_counter()`` when the settling began [s].
+    """
+
+    solvers: list[PrioritizedIK]
+    solution: PathSolution
+    stepper: NativeStepper | None
+    started: float
+
+    @property
+    def compiled_steps(self) -> int:
+        """How many steps the compiled step solved (the others ran in Python)."""
+        return self.stepper.native_steps if self.stepper is not None else 0
+
+    def task_levels(self) -> dict[str, int]:
+        """Task error name -> priority level (1: hard, 2: soft), over every mode."""
+        return {n: lvl for solver in self.solvers for n, lvl in solver.task_levels().items()}
+
+    def step_frames(self, problem: RetargetingProblem) -> npt.NDArray[np.int64]:
+        """Per solved step, the source frame it moves towards (a split step: several, one frame)."""
+        steps = self.solution.steps
+        return problem.step_frames if steps is None else problem.step_frames[steps]
+
+    def step_min_durations(self, problem: RetargetingProblem) -> FloatArray:
+        """Per solved step, its ``ε`` [s]."""
+        if self.solution.min_step_durations is None:
+            return problem.step_min_durations
+        return self.solution.min_step_durations
+
+
+def solver_settings(
+    options: RunOptions, *, frame_period: float, control_period: float
+) -> SolverSettings:
+    """Solver parameters for retargeting a clip sampled every ``frame_period`` seconds."""
+    alpha = options.deviation_cost if options.deviation_cost is not None else DEFAULT_DEVIATION_COST
+    epsilon = control_period if options.as_fast_as_possible else frame_period
+    return SolverSettings(
+        method=options.method,  # type: ignore[arg-type]
+        qp_solver=options.qp_solver,
+        min_step_duration=epsilon,
+        max_step_duration=max(2.0, 100.0 * frame_period),
+        fixed_step_duration=frame_period,
+        time_weight=1.0,
+        slack_weight=alpha,
+        level1_slack_weight=1e3 * alpha,
+        # offline: T stays continuous and the exact motion is sampled on the grid afterwards
+        # (retarget.ik.timing.resample_to_grid), so no eq. 11 stretch can push past a limit
+        control_period=None,
+        corrective_solve=True,
+        corrective_iterations=6,
+        corrective_tolerance=1e-6,
+        corrective_extends_time=True,
+        # with the corrections composed on the free-flyer (PrioritizedIK._compose) Newton converges
+        # quadratically: after a correction below 2 mrad / 2 mm the remainder is µm-level (LAFAN1 on
+        # jvrc1: feet ≤ 0.010 mm, 1.65 corrections a step instead of 2.0)
+        corrective_converged_step=2e-3,
+        midpoint_correction=True,
+        soft_correction=False,
+        # a step that leaves level 1 > 0.1 mm off (corrections not converging) counts as a fallback
+        level1_miss=1e-4,
+        feedback="epsilon",
+        max_joint_step=MAX_JOINT_STEP,
+        regularization=JOINT_REGULARIZATION,
+        position_limit_gain=0.95,
+    )
+
+
+def robot_problem(robot: Robot, targets: BodyTargets) -> RetargetingProblem:
+    """The robot's tasks and constraints per foot-contact mode, loaded with ``targets``."""
+    model = robot.model
+    return build_problem(
+        model,
+        robot.frames,
+        targets,
+        model.joint_positions(robot.reference_configuration),
+        robot.settings.weights,
+        sole_corners={foot: sole.corners() for foot, sole in robot.soles.items()},
+    )
+
+
+def solve_path(
+    problem: RetargetingProblem,
+    robot: Robot,
+    targets: BodyTargets,
+    settings: SolverSettings,
+    progress: Callable[[int, int], None] | None = None,
+) -> SolvedPath:
+    """Settle on frame 0's targets, then track every step of ``problem``.
+
+    Args:
+        problem: the tasks and their per-step targets.
+        robot: the robot (its model and reference configuration).
+        targets: the body targets ``problem`` was built from (frame 0's pelvis places the start).
+        settings: the IK solver's settings.
+        progress: ``progress(done, total)`` in solver steps.
+    """
+    model = robot.model
+    solvers = [
+        PrioritizedIK(
+            model,
+            m.level1,
+            m.level2,
+            inequalities=m.inequalities,
+            soft_inequalities=m.soft_inequalities,
+            settings=settings,
+        )
+        for m in problem.modes
+    ]
+    t1 = time.perf_counter()
+    first = solvers[int(problem.step_modes[0])] if problem.step_count else solvers[3]
+    q_start = settle(first, _start_configuration(robot, targets), problem)
+    steps = problem.step_count
+    stepper = native_stepper(solvers, problem.target_tables, problem.clearance_floors)
+    solution = track_path(
+        solvers,
+        q_start,
+        steps,
+        problem.set_targets,
+        min_step_durations=problem.step_min_durations,
+        step_modes=problem.step_modes,
+        retry_modes=problem.step_peel_modes if LIFT_OFF_PEEL else None,
+        progress=(lambda done: progress(done, steps)) if progress else None,
+        split_bend=SPLIT_BEND,
+        native=stepper,
+    )
+    return SolvedPath(solvers, solution, stepper, started=t1)
+
+
+def settle(ik: PrioritizedIK, q0: FloatArray, problem: RetargetingProblem) -> FloatArray:
+    """Bring the robot from its start pose onto frame 0's targets (not part of the output).
+
+    The frames are first driven along straight paths from where they are to frame 0's targets
+    (``SETTLE_STEPS`` IK steps, so every step is small and admissible), then Newton iterations of the
+    corrective solve (soft tasks included) converge on the targets.
+    """
+    model = ik.model
+    problem.set_targets(0)
+    frame_tasks = [t for t in ik.level1 + ik.level2 if isinstance(t, FrameTask)]
+    goals = {t.name: t.target() for t in frame_tasks}
+    model.update_placements(q0)
+    starts = {
+        t.name: (
+            model.frame_pose(t.frame_id).translation.copy(),
+            model.frame_pose(t.frame_id).rotation.copy(),
+        )
+        for t in frame_tasks
+    }
+    fractions = np.linspace(0.0, 1.0, SETTLE_STEPS + 1)
+    paths = {}
+    for t in frame_tasks:
+        (p0, R0), (p1, R1) = starts[t.name], goals[t.name]
+        rotvec = rotation_log_batch((R1 @ R0.T)[None])[0]
+        positions = p0 + fractions[:, None] * (p1 - p0)
+        rotations = so3_exp(fractions[:, None] * rotvec) @ R0
+        paths[t.name] = (positions, rotations)
+    q = q0.copy()
+    for i in range(SETTLE_STEPS):
+        for t in frame_tasks:
+            positions, rotations = paths[t.name]
+            pose_now = np.eye(4)
+            pose_now[:3, :3], pose_now[:3, 3] = rotations[i], positions[i]
+            pose_next = np.eye(4)
+            pose_next[:3, :3], pose_next[:3, 3] = rotations[i + 1], positions[i + 1]
+            t.set_target(pose_now, pose_next)
+        q = model.integrate(q, ik.step(q).increment)
+    problem.set_targets(0)
+    for task in ik.level1 + ik.level2:
+        task.hold()
+    zero = np.zeros(model.nv)
+    for _ in range(SETTLE_ITERATIONS):
+        delta = ik.correct(q, zero, 1.0, include_soft=True)
+        if delta is None:
+            break
+        q = model.integrate(q, delta)
+        if float(np.abs(delta).max()) < 1e-10:
+            break
+    return q
+
+
+def _start_configuration(robot: Robot, targets: BodyTargets) -> FloatArray:
+    """The reference configuration moved under frame 0's pelvis target (position and yaw)."""
+    q = np.array(robot.reference_configuration, dtype=float)
+    if not robot.model.floating_base:
+        return q
+    pelvis = targets.positions.get("pelvis")
+    if pelvis is None:
+        return q
+    R_target = targets.rotations["pelvis"][0]
+    robot.model.update_placements(q)
+    fid = robot.model.frame_id(robot.frames["pelvis"])
+    pose = robot.model.frame_pose(fid)
+    # yaw of the pelvis target relative to the reference pelvis
+    R_rel = R_target @ pose.rotation.T
+    yaw = math.atan2(R_rel[1, 0], R_rel[0, 0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    R_yaw = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    R_base = quaternion_to_matrix(q[3:7])
+    p_base = q[:3]
+    offset = p_base - pose.translation
+    new_pelvis = np.array([pelvis[0][0], pelvis[0][1], pose.translation[2]])
+    q[:3] = new_pelvis + R_yaw @ offset
+    q[3:7] = matrix_to_quaternion(R_yaw @ R_base)
+    return q

@@ -1,0 +1,53 @@
+"""Stage 4: the ``PathSolution`` sampled on the output grid as a ``Trajectory``, and measured.
+
+The solved steps have continuous durations ``T``; the exact motion is sampled every
+``control_period`` (``retarget.ik.timing``), then measured against SPEC §5
+(``retarget.quality``).
+"""
+
+from __future__ import annotations
+
+from retarget.body import BodyTargets
+from retarget.ik.timing import to_trajectory
+from retarget.mocap.motion import Motion
+from retarget.pipeline.options import RunOptions
+from retarget.pipeline.solve import SolvedPath
+from retarget.problem import RetargetingProblem
+from retarget.quality import QualityMetrics, evaluate_trajectory
+from retarget.robot import Robot
+from retarget.trajectory import Trajectory
+
+
+def output_control_period(options: RunOptions, robot: Robot) -> float:
+    """The output grid ``T_s`` [s]: ``--control-period``, else the robot's default."""
+    return options.control_period or robot.settings.control_period
+
+
+def sample_trajectory(
+    motion: Motion,
+    robot: Robot,
+    targets: BodyTargets,
+    problem: RetargetingProblem,
+    path: SolvedPath,
+    options: RunOptions,
+    *,
+    control_period: float,
+) -> Trajectory:
+    """The solved path on the grid ``k · control_period`` (rows, task errors, step frames)."""
+    return to_trajectory(
+        robot.model,
+        path.solution,
+        control_period=control_period,
+        source_frame_period=targets.frame_period,
+        task_levels=path.task_levels(),
+        robot_name=robot.name,
+        method=options.method,
+        metadata={"clip": str(motion.source), "robot_urdf": str(robot.urdf_path)},
+        step_frames=path.step_frames(problem),
+        resample=True,
+    )
+
+
+def measure(robot: Robot, trajectory: Trajectory) -> QualityMetrics:
+    """The trajectory's quality figures (SPEC §5), contacts detected from the motion itself."""
+    return evaluate_trajectory(robot, trajectory, contacts=None)
