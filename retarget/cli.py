@@ -18,6 +18,7 @@ from typing import Any, TypeVar
 import click
 
 from retarget import __version__
+from retarget.defaults import DEFAULT_DEVIATION_COST
 from retarget.errors import RetargetError
 
 F = TypeVar("F", bound=Callable[..., Any])
@@ -104,10 +105,12 @@ def _run_options(func: F) -> F:
             "--solver", "qp_solver", default="daqp", show_default=True, help="QP backend."
         ),
         click.option(
+            "--output-period",
             "--control-period",
+            "output_period",
             type=float,
             default=None,
-            help="Output grid / control period T_s [s] (default: the robot's).",
+            help="Output grid T_s [s] (default: the robot's control period).",
         ),
         click.option(
             "--velocity-scale",
@@ -124,9 +127,10 @@ def _run_options(func: F) -> F:
         click.option(
             "--deviation-cost",
             type=float,
-            default=None,
+            default=DEFAULT_DEVIATION_COST,
+            show_default=True,
             help="α/β: cost of leaving the soft tasks' path relative to slowing down "
-            "(default 1e4: slow down rather than deviate).",
+            "(high: slow down rather than deviate).",
         ),
         click.option("--units", default=None, help="Override BVH units: m, cm, mm, inch, cmu."),
         click.option("--up-axis", default=None, help="Override BVH up axis: y or z."),

@@ -29,7 +29,7 @@ from retarget.batch.outcome import ClipOutcome
 from retarget.batch.summary import CSV_NAME, JSON_NAME, BatchSummary
 from retarget.batch.worker import ClipTask
 from retarget.errors import ConfigurationError, MappingFileError
-from retarget.pipeline import OUTPUT_FORMATS, RunOptions
+from retarget.pipeline import OUTPUT_FORMATS, RunOptions, load_run_robot
 from retarget.writers.atomic import OutputSet, TerminatedError
 
 ENGINES: tuple[str, ...] = ("local", "ray")
@@ -232,10 +232,8 @@ def prepare(
     Returns:
         The options with absolute paths (workers may run elsewhere), and a clip's fingerprint.
     """
-    from retarget.robot import load_robot
-
     notes: list[str] = []
-    robot = load_robot(options.robot, velocity_scale=options.velocity_scale, report=notes.append)
+    robot = load_run_robot(options, report=notes.append)
     if show_notes:
         for note in notes:
             print(note, file=sys.stderr)

@@ -65,12 +65,12 @@ def initialize_worker() -> None:
 
 def loaded_robot(options: Any) -> Any:
     """The robot of ``options``, loaded on first use in this process and kept."""
-    from retarget.robot import load_robot
+    from retarget.pipeline import load_run_robot
 
     key = (str(options.robot), float(options.velocity_scale))
     robot = _ROBOTS.get(key)
     if robot is None:
-        robot = load_robot(options.robot, velocity_scale=options.velocity_scale)
+        robot = load_run_robot(options)
         _ROBOTS[key] = robot
     return robot
 

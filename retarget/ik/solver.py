@@ -40,6 +40,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.linalg.lapack import dposv, dpotrf, dpotrs
 
+from retarget.defaults import DEFAULT_DEVIATION_COST
 from retarget.errors import ConfigurationError
 from retarget.ik import qp
 from retarget.ik.constraints import FramePointHeightDamper, InequalityConstraint
@@ -121,7 +122,7 @@ class SolverSettings:
     regularization: float = 1e-4
     root_regularization: float = 1e-4
     time_weight: float = 1.0
-    slack_weight: float = 1e4
+    slack_weight: float = DEFAULT_DEVIATION_COST  # α/β with β = time_weight = 1
     level1_slack_weight: float = 1e8
     position_limit_gain: float = 0.5
     root_velocity_limit: float | None = None

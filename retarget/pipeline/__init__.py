@@ -8,7 +8,8 @@ BVH -> ``Motion`` (``retarget.mocap``) -> ``BodyTargets`` (:mod:`.targets`) ->
 order. Data flows one way; the writers see only the finished :class:`~retarget.trajectory.Trajectory`.
 """
 
-from retarget.pipeline.options import DEFAULT_DEVIATION_COST, OUTPUT_FORMATS, RunOptions
+from retarget.pipeline.inputs import load_run_motion, load_run_robot
+from retarget.pipeline.options import OUTPUT_FORMATS, RunOptions
 from retarget.pipeline.outputs import root_link, write_outputs
 from retarget.pipeline.report import build_report, format_summary, jsonable, report_json
 from retarget.pipeline.result import RetargetResult
@@ -22,7 +23,6 @@ from retarget.pipeline.targets import (
 )
 
 __all__ = [
-    "DEFAULT_DEVIATION_COST",
     "OUTPUT_FORMATS",
     "RetargetResult",
     "RunOptions",
@@ -31,6 +31,8 @@ __all__ = [
     "build_report",
     "format_summary",
     "jsonable",
+    "load_run_motion",
+    "load_run_robot",
     "report_json",
     "retarget_motion",
     "root_link",

@@ -9,15 +9,16 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from retarget.mocap.motion import Motion, load_motion
+from retarget.mocap.motion import Motion
+from retarget.pipeline.inputs import check_robot_derating, load_run_motion, load_run_robot
 from retarget.pipeline.options import OUTPUT_FORMATS, RunOptions
 from retarget.pipeline.outputs import write_outputs
 from retarget.pipeline.report import build_report
 from retarget.pipeline.result import RetargetResult
 from retarget.pipeline.solve import robot_problem, solve_path, solver_settings
 from retarget.pipeline.targets import body_targets
-from retarget.pipeline.trajectory import measure, output_control_period, sample_trajectory
-from retarget.robot import Robot, load_robot
+from retarget.pipeline.trajectory import measure, output_period, sample_trajectory
+from retarget.robot import Robot
 from retarget.writers.atomic import OutputSet
 
 
@@ -32,26 +33,27 @@ def retarget_motion(
 
     Args:
         motion: the performer's motion.
-        robot: the robot (its limits already derated by ``velocity_scale``).
+        robot: the robot, loaded with ``options.velocity_scale`` (:func:`load_run_robot`).
         options: run options.
         progress: ``progress(done, total)`` in solver steps.
+
+    Raises:
+        ConfigurationError: the robot was loaded with another velocity scale, or the clip is too
+            short.
     """
+    check_robot_derating(robot, options)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     targets = body_targets(motion, robot, options)
     timings["targets"] = time.perf_counter() - t0
-    control_period = output_control_period(options, robot)
-    settings = solver_settings(
-        options, frame_period=targets.frame_period, control_period=control_period
-    )
+    period = output_period(options, robot)
+    settings = solver_settings(options, frame_period=targets.frame_period, output_period=period)
     problem = robot_problem(robot, targets)
     path = solve_path(problem, robot, targets, settings, progress)
     step_min_durations = path.step_min_durations(problem)
     timings["solve"] = time.perf_counter() - path.started
     t2 = time.perf_counter()
-    trajectory = sample_trajectory(
-        motion, robot, targets, problem, path, options, control_period=control_period
-    )
+    trajectory = sample_trajectory(motion, robot, targets, problem, path, options, period=period)
     quality = measure(robot, trajectory)
     timings["quality"] = time.perf_counter() - t2
     report = build_report(
@@ -84,18 +86,11 @@ def run_clip(
         RetargetError: bad input or options; nothing is written then.
     """
     notes: list[str] = []
-    robot = load_robot(options.robot, velocity_scale=options.velocity_scale, report=notes.append)
+    robot = load_run_robot(options, report=notes.append)
     if verbose:
         for note in notes:
             print(note, file=sys.stderr)
-    motion = load_motion(
-        clip,
-        units=options.units,
-        up_axis=options.up_axis,
-        start=options.start,
-        end=options.end,
-        mapping_file=options.mapping_file,
-    )
+    motion = load_run_motion(clip, options)
     outputs = OutputSet(output_dir)  # checks the directory can be written before the work
     bar = None
     if verbose and progress is None and sys.stderr.isatty():

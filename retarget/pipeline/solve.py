@@ -21,7 +21,7 @@ from retarget.ik.native_step import NativeStepper, native_stepper
 from retarget.ik.solver import PrioritizedIK, SolverSettings
 from retarget.ik.tasks import FrameTask
 from retarget.ik.tracking import PathSolution, track_path
-from retarget.pipeline.options import DEFAULT_DEVIATION_COST, RunOptions
+from retarget.pipeline.options import RunOptions
 from retarget.problem import LIFT_OFF_PEEL, RetargetingProblem, build_problem, rotation_log_batch
 from retarget.robot import Robot
 
@@ -84,11 +84,14 @@ class SolvedPath:
 
 
 def solver_settings(
-    options: RunOptions, *, frame_period: float, control_period: float
+    options: RunOptions, *, frame_period: float, output_period: float
 ) -> SolverSettings:
-    """Solver parameters for retargeting a clip sampled every ``frame_period`` seconds."""
-    alpha = options.deviation_cost if options.deviation_cost is not None else DEFAULT_DEVIATION_COST
-    epsilon = control_period if options.as_fast_as_possible else frame_period
+    """Solver parameters for retargeting a clip sampled every ``frame_period`` seconds.
+
+    ``output_period`` [s]: the output grid (the step's ``ε`` with ``as_fast_as_possible``).
+    """
+    alpha = options.deviation_cost  # α/β with β = time_weight = 1
+    epsilon = output_period if options.as_fast_as_possible else frame_period
     return SolverSettings(
         method=options.method,  # type: ignore[arg-type]
         qp_solver=options.qp_solver,

@@ -1,7 +1,7 @@
 """Stage 4: the ``PathSolution`` sampled on the output grid as a ``Trajectory``, and measured.
 
 The solved steps have continuous durations ``T``; the exact motion is sampled every
-``control_period`` (``retarget.ik.timing``), then measured against SPEC §5
+``output_period`` (``retarget.ik.timing``), then measured against SPEC §5
 (``retarget.quality``).
 """
 
@@ -18,9 +18,9 @@ from retarget.robot import Robot
 from retarget.trajectory import Trajectory
 
 
-def output_control_period(options: RunOptions, robot: Robot) -> float:
-    """The output grid ``T_s`` [s]: ``--control-period``, else the robot's default."""
-    return options.control_period or robot.settings.control_period
+def output_period(options: RunOptions, robot: Robot) -> float:
+    """The output grid ``T_s`` [s]: ``--output-period``, else the robot's control period."""
+    return options.output_period or robot.settings.control_period
 
 
 def sample_trajectory(
@@ -31,13 +31,13 @@ def sample_trajectory(
     path: SolvedPath,
     options: RunOptions,
     *,
-    control_period: float,
+    period: float,
 ) -> Trajectory:
-    """The solved path on the grid ``k · control_period`` (rows, task errors, step frames)."""
+    """The solved path on the output grid ``k · period`` [s] (rows, task errors, step frames)."""
     return to_trajectory(
         robot.model,
         path.solution,
-        control_period=control_period,
+        control_period=period,
         source_frame_period=targets.frame_period,
         task_levels=path.task_levels(),
         robot_name=robot.name,

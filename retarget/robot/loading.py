@@ -48,6 +48,7 @@ class Robot:
         frames: semantic body or landmark -> frame name, as used.
         reference_configuration: (nq,) standing reference: soles flat on ``z = 0``, pelvis above
             ``x = y = 0``, facing ``+X``.
+        velocity_scale: the factor every velocity limit was derated by when loading.
     """
 
     name: str
@@ -56,6 +57,7 @@ class Robot:
     urdf_path: Path
     frames: dict[str, str]
     reference_configuration: FloatArray
+    velocity_scale: float = 1.0
 
     @property
     def soles(self) -> dict[str, Sole]:
@@ -283,6 +285,7 @@ def load_robot(
         urdf_path=settings.urdf,
         frames=frames,
         reference_configuration=reference,
+        velocity_scale=float(velocity_scale),
     )
 
 

@@ -56,7 +56,7 @@ def test_bad_inputs_are_one_line_errors_with_status_2(tmp_path: Path) -> None:
     cases = [
         (["run", str(tmp_path / "missing.bvh"), "-o", str(tmp_path / "o1")], "missing.bvh"),
         (["run", str(WALK), "--robot", "nosuchrobot", "-o", str(tmp_path / "o2")], "nosuchrobot"),
-        (["run", str(WALK), "--control-period", "0", "-o", str(tmp_path / "o3")], "control-period"),
+        (["run", str(WALK), "--control-period", "0", "-o", str(tmp_path / "o3")], "output-period"),
         (["run", str(WALK), "--velocity-scale", "1.5", "-o", str(tmp_path / "o4")], "velocity"),
         (["run", str(WALK), "--solver", "nosuch", "-o", str(tmp_path / "o5")], "nosuch"),
         (

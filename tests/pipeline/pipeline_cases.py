@@ -5,8 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from retarget.mocap.motion import load_motion
-from retarget.pipeline import RetargetResult, RunOptions, retarget_motion
-from retarget.robot import load_robot
+from retarget.pipeline import RetargetResult, RunOptions, load_run_robot, retarget_motion
 
 ROOT = Path(__file__).resolve().parents[2]
 DATA = ROOT / "data"
@@ -27,8 +26,6 @@ def retargeted(
     key = (str(clip), robot, velocity_scale, end, start)
     if key not in _cache:
         motion = load_motion(clip, start=start, end=end)
-        loaded = load_robot(robot, velocity_scale=velocity_scale)
-        _cache[key] = retarget_motion(
-            motion, loaded, RunOptions(robot=robot, velocity_scale=velocity_scale)
-        )
+        options = RunOptions(robot=robot, velocity_scale=velocity_scale)
+        _cache[key] = retarget_motion(motion, load_run_robot(options), options)
     return _cache[key]

@@ -98,12 +98,13 @@ def test_h1_lafan1_touch_downs_do_not_sink_the_feet() -> None:
     """H1 on LAFAN1: swings arrive at their touch-downs up to 0.2 rad off their locks (no ankle
     roll, a narrow ankle pitch range) and the touch-down step's correction (up to 0.86 rad) bent
     the step so far that the output rows left the standing foot 14.7 mm below the floor; solved
-    as sub-steps (``retarget.pipeline.solve.SPLIT_BEND``) the feet stay above it. The stance check's precision
-    (1e-4) took the kick landing's 6 fallback steps away, the lift-off peel (``LIFT_OFF_PEEL``)
-    the lunge's last one. Swing feet kept within the hip roll and the knee's fold from the pitch
-    joint (``targets._swing_foot_within_roll``) and the torso target kept to H1's torso yaw
-    (``retarget.pipeline.targets.upper_body_within_joints``) took the high kicks' fallbacks away (3 steps, feet
-    10 mm off, 76 mm penetration after the hand tasks moved to the forearm ends). Swing soles
+    as sub-steps (``retarget.pipeline.solve.SPLIT_BEND``) the feet stay above it. The stance
+    check's precision (1e-4) took the kick landing's 6 fallback steps away, the lift-off peel
+    (``LIFT_OFF_PEEL``) the lunge's last one. Swing feet kept within the hip roll and the knee's
+    fold from the pitch joint (``targets._swing_foot_within_roll``) and the torso target kept to
+    H1's torso yaw (``retarget.pipeline.targets.upper_body_within_joints``) took the high kicks'
+    fallbacks away (3 steps, feet 10 mm off, 76 mm penetration after the hand tasks moved to the
+    forearm ends). Swing soles
     kept 20 mm up (30 mm away from the transitions, ``MappingSettings.swing_clearance``,
     ``swing_lift_clearance``) and the soft swing clearance active on landing steps too brought
     skating (soles moving inside SPEC §5's 5 mm band: short fast swings 10 mm up, a landing foot
