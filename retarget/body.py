@@ -100,7 +100,7 @@ class RobotBodyDimensions:
             target's yaw is kept within them from the feet on the ground.
         leg_planes: foot -> its leg's ``LegPlane``, for legs without an ankle roll built as it
             describes (H1); empty otherwise. A pelvis target above a standing foot is moved onto
-            that leg's plane (``retarget.mapping.targets``).
+            that leg's plane (``retarget.mapping.trunk``).
         folded_leg_length: hip-to-ankle distance [m] with the knee (the second pitch joint up from
             the foot) ``KNEE_FOLD_MARGIN`` inside its upper limit (H1: 0.43 m, its knee stops at
             2.05 rad): targets keep each leg at least this long; None: unknown.

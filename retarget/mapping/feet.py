@@ -210,7 +210,7 @@ def foot_track(
         swing_clearance: lowest sole corner height kept in swing away from the transitions [m]
             (the floor rises from ``clearance`` as the pin fades); None: ``clearance``.
         within_reach: ``within_reach(rotations, frames)``: the swing orientations the robot's leg
-            can take at those frames (``retarget.mapping.targets._swing_reach``), applied after
+            can take at those frames (``retarget.mapping.legs._swing_reach``), applied after
             the join and before the pin (so the pin still lands the foot in its lock); None: the
             performer's, joined.
 

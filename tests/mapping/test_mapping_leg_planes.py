@@ -191,7 +191,7 @@ def test_the_pelvis_turns_within_a_landing_foots_hip_yaw_before_it_lands(h1: Rob
 
 
 def test_a_touch_downs_plane_move_is_ramped_in_before_it() -> None:
-    from retarget.mapping.targets import _landing_frames, _ramp_into_landings
+    from retarget.mapping.trunk import _landing_frames, _ramp_into_landings
 
     contact = np.zeros(12, dtype=bool)
     contact[6:9] = True

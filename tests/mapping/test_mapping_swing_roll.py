@@ -8,7 +8,9 @@ import pytest
 from retarget import body
 from retarget.body import LegPlane, RobotBodyDimensions
 from retarget.mapping.feet import sole_corners_of
-from retarget.mapping.targets import MappingSettings, _rest, _swing_foot_within_roll
+from retarget.mapping.legs import _swing_foot_within_roll
+from retarget.mapping.rest import rest_pose
+from retarget.mapping.settings import MappingSettings
 from retarget.robot import body_dimensions, load_robot
 
 FOOT = body.RIGHT_FOOT
@@ -64,7 +66,7 @@ def _pitch_joint_distances(
 
 def _moved(h1: RobotBodyDimensions, foot: np.ndarray, shortest: float | None = None) -> np.ndarray:
     plane, frames = h1.leg_planes[FOOT], 9
-    _, rest_rotation = _rest(h1, FOOT)
+    _, rest_rotation = rest_pose(h1, FOOT)
     corners = sole_corners_of(
         h1.sole_corners.get(FOOT), rest_rotation, h1.ankle_height[FOOT], h1.foot_length
     )
@@ -79,27 +81,27 @@ def _moved(h1: RobotBodyDimensions, foot: np.ndarray, shortest: float | None = N
         MappingSettings(),
         corners,
         rest_rotation,
-        _rest(h1, body.RIGHT_HIP)[0],
+        rest_pose(h1, body.RIGHT_HIP)[0],
         shortest,
     )
     return np.asarray(out[frames // 2])
 
 
 def test_a_foot_the_hip_reaches_stays(h1: RobotBodyDimensions) -> None:
-    rest_foot = _rest(h1, FOOT)[0] + np.array([0.15, 0.0, 0.2])  # a forward swing
+    rest_foot = rest_pose(h1, FOOT)[0] + np.array([0.15, 0.0, 0.2])  # a forward swing
     np.testing.assert_allclose(_moved(h1, rest_foot), rest_foot, atol=1e-9)
 
 
 def test_a_side_kick_beyond_the_hip_roll_is_brought_within_it(h1: RobotBodyDimensions) -> None:
     plane, yaw_range = h1.leg_planes[FOOT], h1.leg_yaw_ranges[FOOT]
     # outward and up, as LAFAN1's high kick asks: a roll beyond H1's 0.43 rad whatever the yaw
-    kick = _rest(h1, FOOT)[0] + np.array([0.1, -0.45, 0.35])
+    kick = rest_pose(h1, FOOT)[0] + np.array([0.1, -0.45, 0.35])
     assert _best_plane_residual(kick, plane, yaw_range) > 0.02
     moved = _moved(h1, kick)
     assert _best_plane_residual(moved, plane, yaw_range) < 2e-3
     # turned about the (yawed) roll axis, not dropped to the rest stance
     assert np.linalg.norm(moved - kick) < 0.3
-    assert moved[2] > _rest(h1, FOOT)[0][2] + 0.1
+    assert moved[2] > rest_pose(h1, FOOT)[0][2] + 0.1
 
 
 def test_a_kick_is_kept_as_far_from_the_hip_pitch_joint_as_the_knee_folds(
@@ -110,7 +112,7 @@ def test_a_kick_is_kept_as_far_from_the_hip_pitch_joint_as_the_knee_folds(
     plane, yaw_range = h1.leg_planes[FOOT], h1.leg_yaw_ranges[FOOT]
     shortest = h1.folded_leg_length
     assert shortest is not None
-    hip = _rest(h1, body.RIGHT_HIP)[0]
+    hip = rest_pose(h1, body.RIGHT_HIP)[0]
     kick = hip + np.array([0.35, 0.2, -0.2])  # a high kick across the body, the knee folded
     assert np.linalg.norm(kick - hip) > shortest  # the rest hip finds it far enough
     assert _pitch_joint_distances(kick, plane, yaw_range, hip).max() < shortest - 0.01
@@ -143,7 +145,7 @@ def test_lafan1_swing_feet_are_not_brought_nearer_the_ground(h1: RobotBodyDimens
     assert lift is not None
     moved_any = False
     for foot in body.FEET:
-        _, rest_rotation = _rest(h1, foot)
+        _, rest_rotation = rest_pose(h1, foot)
         corners = sole_corners_of(
             h1.sole_corners.get(foot), rest_rotation, h1.ankle_height[foot], h1.foot_length
         )

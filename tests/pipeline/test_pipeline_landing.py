@@ -101,7 +101,7 @@ def test_h1_lafan1_touch_downs_do_not_sink_the_feet() -> None:
     as sub-steps (``retarget.pipeline.solve.SPLIT_BEND``) the feet stay above it. The stance
     check's precision (1e-4) took the kick landing's 6 fallback steps away, the lift-off peel
     (``LIFT_OFF_PEEL``) the lunge's last one. Swing feet kept within the hip roll and the knee's
-    fold from the pitch joint (``targets._swing_foot_within_roll``) and the torso target kept to
+    fold from the pitch joint (``mapping.legs._swing_foot_within_roll``) and the torso target kept to
     H1's torso yaw (``retarget.pipeline.targets.upper_body_within_joints``) took the high kicks'
     fallbacks away (3 steps, feet 10 mm off, 76 mm penetration after the hand tasks moved to the
     forearm ends). Swing soles

@@ -1,0 +1,89 @@
+"""Settings of the performer -> robot mapping (one frozen dataclass, read by every body part)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from retarget.mapping.contacts import ContactSettings
+
+
+@dataclass(frozen=True)
+class MappingSettings:
+    """Settings of the performer -> robot mapping.
+
+    Attributes:
+        contacts: foot contact detection thresholds.
+        blend_time: fade-out of the lock offset before the first and after the last contact [s]
+            (between two contacts the offset is spread over the whole swing).
+        lift_time: a swing foot is pinned above its lock (horizontal position and orientation)
+            on the first / last swing frame, the pin fading out over this time [s].
+        swing_clearance: the lowest sole corner of a swing foot stays this high at lift-off and
+            touch-down (first / last swing frame) [m]; above SPEC §5's 5 mm contact band so that a
+            moving swing foot is never counted as skating.
+        swing_lift_clearance: the floor of the lowest sole corner away from the transitions,
+            reached while the lift-off pin fades (``feet.foot_track``) [m]: the margin for a swing
+            foot whose orientation the robot does not follow exactly; None: ``swing_clearance``.
+            20 / 30 mm (were 10 / 25): H1's short, fast LAFAN1 swings 10 mm up and its landing
+            foot pitched past its target ran through the 5 mm band (skating 3.79 -> 1.93 mm/s,
+            with the soft swing clearance on landing steps; benchmarks/quality.py).
+        split_contacts: split contacts whose foot drifts into small steps.
+        max_leg_extension: hip -> ankle target distance is kept under this fraction of the robot's
+            leg length, by lowering the hips [-].
+        reachable_stances: feet on the ground together are kept where the robot can stand
+            (``stance.reachable_locks``): relative yaw within the hip yaw range, a stance the legs
+            reach (``RobotBodyDimensions.stance_check``).
+        pelvis_yaw_from_feet: the pelvis target's yaw is kept within the hip yaw ranges of the
+            legs whose feet are on the ground (``RobotBodyDimensions.leg_yaw_ranges``).
+        pelvis_yaw_smoothing_time: moving average of that pelvis turn [s].
+        pelvis_on_leg_planes: the hip centre above standing feet is moved onto the planes that
+            legs without an ankle roll reach flat feet on (``RobotBodyDimensions.leg_planes``,
+            ``trunk._shift_onto_leg_planes``).
+        leg_plane_smoothing_time: moving average of that move [s] (a contact beginning or ending
+            changes it at once; measured on H1, 0.1 s against none: LAFAN1 91 -> 17 level-1
+            fallbacks, CMU 131_01 time dilation 1.48 -> 1.22).
+        landing_anticipation_time: over this time before a contact begins the pelvis target
+            anticipates the landing foot's lock: the leg-plane move the touch-down brings is
+            ramped in (``trunk._ramp_into_landings``) and the pelvis yaw kept within the landing leg's
+            hip yaw range (``trunk._pelvis_turn``) [s] (0: from the touch-down on; measured on H1,
+            LAFAN1, 0.1 s against 0: level-1 fallbacks 11 -> 10, none at the landings of frames
+            640 and 1439).
+        swing_within_leg_range: a swing foot's orientation target is kept within the yaw and
+            roll a leg without an ankle roll can take below the pelvis target
+            (``RobotBodyDimensions.leg_planes``, ``legs._swing_reach``).
+        keep_legs_foldable: no leg is asked to be shorter than the robot's knee range folds it
+            (``RobotBodyDimensions.folded_leg_length``): the hip centre is raised above standing
+            feet, swing feet are moved away from their hips.
+        swing_within_hip_roll: a swing foot of a leg without an ankle roll is kept where its hip
+            yaw and roll can put it below the pelvis target (``legs._swing_foot_within_roll``;
+            measured on H1, LAFAN1: the high kick asked for the hip roll past its 0.43 rad stop,
+            3 level-1 fallbacks at scale 1 and 6 at 0.2, feet 10 / 491 mm off, against none).
+        foot_yaw_margin: feet on the ground together keep their relative yaw this far inside the
+            range the robot's hip yaw joints allow (``RobotBodyDimensions.foot_yaw_range``) [rad].
+        max_arm_correction: largest rest-arm correction [rad] (0: none).
+        hand_smoothing_time: width of the moving average applied to hand orientations [s]
+            (0: none).
+        reference_frame: standing frame for calibration; automatic when None.
+    """
+
+    contacts: ContactSettings = field(default_factory=ContactSettings)
+    blend_time: float = 0.1
+    lift_time: float = 0.1
+    swing_clearance: float = 0.02
+    swing_lift_clearance: float | None = 0.03
+    split_contacts: bool = True
+    max_leg_extension: float = 0.98
+    reachable_stances: bool = True
+    pelvis_yaw_from_feet: bool = True
+    pelvis_yaw_smoothing_time: float = 0.2
+    pelvis_on_leg_planes: bool = True
+    leg_plane_smoothing_time: float = 0.1
+    landing_anticipation_time: float = 0.1
+    swing_within_leg_range: bool = True
+    keep_legs_foldable: bool = True
+    swing_within_hip_roll: bool = True
+    foot_yaw_margin: float = float(np.radians(10.0))
+    max_arm_correction: float = float(np.radians(30.0))
+    hand_smoothing_time: float = 0.0
+    reference_frame: int | None = None
