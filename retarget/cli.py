@@ -25,6 +25,9 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 #: Exit status for a user error (bad input, bad option).
 EXIT_USAGE = 2
+#: Exit status of a run that missed a hard task (feet off their targets, under the ground, or a
+#: level-1 fallback); its outputs and report are written.
+EXIT_HARD_TASK_FAILED = 3
 
 
 def _user_errors(func: F) -> F:
@@ -178,7 +181,13 @@ def run(
     formats: str,
     **options: Any,
 ) -> None:
-    """Retarget one BVH CLIP onto a robot and write CSV, MCAP, rerun recording and report."""
+    """Retarget one BVH CLIP onto a robot and write CSV, MCAP, rerun recording and report.
+
+    \b
+    Exit status: 0 done; 2 bad input or options (nothing written); 3 done and written, but a
+    hard task failed: the feet off their targets by more than 0.1 mm, more than 5 mm under the
+    ground, or a level-1 fallback (the summary and the report's hard_tasks name the frames).
+    """
     from retarget.pipeline import RunOptions, run_clip
 
     opts = RunOptions.from_cli(start=start, end=end, **options)
@@ -186,6 +195,9 @@ def run(
     result = run_clip(clip, out, opts, formats=_formats(formats), verbose=not quiet)
     if not quiet:
         click.echo(result.summary)
+    if not result.hard_tasks.met:
+        click.echo(f"error: {clip.name}: {result.hard_tasks.describe()}", err=True)
+        sys.exit(EXIT_HARD_TASK_FAILED)
 
 
 @main.command()
@@ -220,7 +232,8 @@ def batch(
     formats: str,
     **options: Any,
 ) -> None:
-    """Retarget every clip under MOCAP_DIR (resumable; exit 1 if some clips failed)."""
+    """Retarget every clip under MOCAP_DIR (resumable; exit 1 if some clips failed, a clip whose
+    hard tasks failed included: its outputs are written, its row says what failed where)."""
     from retarget.batch import run_batch
     from retarget.pipeline import RunOptions
 

@@ -65,12 +65,18 @@ class ClipOutcome:
     def from_report(
         cls, clip: str, status: Status, report: dict[str, Any], seconds: float | None
     ) -> ClipOutcome:
-        """The row of a clip whose run wrote ``report`` (``retarget.pipeline.build_report``)."""
+        """The row of a clip whose run wrote ``report`` (``retarget.pipeline.build_report``).
+
+        A run that missed a hard task (``report["hard_tasks"]["met"]`` false) is ``failed``, with
+        its figures and what failed where as its error.
+        """
         quality = report.get("quality", {})
         errors = quality.get("task_errors", {})
+        hard_tasks = report.get("hard_tasks") or {}
+        missed = not hard_tasks.get("met", True)  # a hard task that failed fails the clip
         return cls(
             clip=clip,
-            status=status,
+            status="failed" if missed else status,
             frames_in=_int(report.get("frames_in")),
             frames_out=_int(report.get("frames_out")),
             duration_in=_float(report.get("duration_in")),
@@ -83,6 +89,7 @@ class ClipOutcome:
             foot_skating_mean=_float(quality.get("foot_skating_mean")),
             ground_penetration=_float(quality.get("ground_penetration")),
             seconds=seconds,
+            error=one_line(str(hard_tasks.get("description", ""))) if missed else "",
         )
 
     @classmethod

@@ -8,12 +8,13 @@ BVH -> ``Motion`` (``retarget.mocap``) -> ``BodyTargets`` (:mod:`.targets`) ->
 order. Data flows one way; the writers see only the finished :class:`~retarget.trajectory.Trajectory`.
 """
 
+from retarget.pipeline.hard_tasks import HardTaskCheck, HardTaskFailure, check_hard_tasks
 from retarget.pipeline.inputs import load_run_motion, load_run_robot
 from retarget.pipeline.options import OUTPUT_FORMATS, RunOptions
 from retarget.pipeline.outputs import root_link, write_outputs
 from retarget.pipeline.report import build_report, format_summary, jsonable, report_json
 from retarget.pipeline.result import RetargetResult
-from retarget.pipeline.run import retarget_motion, run_clip
+from retarget.pipeline.run import retarget_motion, retarget_targets, run_clip
 from retarget.pipeline.solve import SolvedPath, settle, solve_path, solver_settings
 from retarget.pipeline.targets import (
     body_targets,
@@ -23,18 +24,22 @@ from retarget.pipeline.targets import (
 )
 
 __all__ = [
+    "HardTaskCheck",
+    "HardTaskFailure",
     "OUTPUT_FORMATS",
     "RetargetResult",
     "RunOptions",
     "SolvedPath",
     "body_targets",
     "build_report",
+    "check_hard_tasks",
     "format_summary",
     "jsonable",
     "load_run_motion",
     "load_run_robot",
     "report_json",
     "retarget_motion",
+    "retarget_targets",
     "root_link",
     "run_clip",
     "settle",

@@ -13,6 +13,7 @@ from retarget.body import BodyTargets
 from retarget.ik.native_step import native_available
 from retarget.ik.tracking import PathSolution
 from retarget.mocap.motion import Motion
+from retarget.pipeline.hard_tasks import HardTaskCheck
 from retarget.pipeline.options import RunOptions
 from retarget.quality import QualityMetrics, soft_task_give_way
 from retarget.robot import Robot
@@ -34,11 +35,13 @@ def build_report(
     *,
     step_min_durations: np.ndarray | None = None,
     compiled_steps: int = 0,
+    hard_tasks: HardTaskCheck | None = None,
 ) -> Report:
     """The report (SPEC §4): frames, durations, dilation, errors, violations, fallbacks, skating.
 
     ``compiled_steps``: how many steps the compiled step solved (``retarget.ik.native_step``; the
-    others ran in Python).
+    others ran in Python). ``hard_tasks``: the hard-task verdict (``hard_tasks``: ``met``, what
+    failed at which source frames).
 
     A step is *slowed* when its ``T`` exceeds its ``ε`` (the performer's pace) by more than 0.1 %.
     """
@@ -86,6 +89,7 @@ def build_report(
         "solve_time_per_step_max_s": float(solution.solve_times.max()),
         "timings_s": dict(timings),
         "frames_per_second": (frames_in - 1) / solve_seconds if solve_seconds > 0 else None,
+        "hard_tasks": hard_tasks.as_dict() if hard_tasks is not None else None,
     }
 
 
@@ -138,7 +142,16 @@ def format_summary(report: Report) -> str:
         f"{q['ground_penetration'] * 1e3:.2f} mm. "
         + (f"{fps:,.0f} frames/s{_step_note(report)}." if fps else "")
         + gave
+        + _hard_task_note(report)
     )
+
+
+def _hard_task_note(report: Report) -> str:
+    """`` FAILED: hard tasks failed: ...`` when the run missed a hard task; else nothing."""
+    verdict = report.get("hard_tasks") or {}
+    if verdict.get("met", True):
+        return ""
+    return f" FAILED: {verdict['description']}."
 
 
 def _step_note(report: Report) -> str:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from retarget.body import BodyTargets
+from retarget.pipeline.hard_tasks import HardTaskCheck
 from retarget.pipeline.report import Report, format_summary
 from retarget.quality import QualityMetrics
 from retarget.trajectory import Trajectory
@@ -18,6 +19,7 @@ class RetargetResult:
         trajectory: the robot's motion on the output grid.
         targets: the body targets it followed.
         quality: its SPEC §5 figures.
+        hard_tasks: whether it met its hard tasks on every frame (else: a failed run).
         report: the SPEC §4 report (JSON document).
         timings: stage name -> wall time [s].
     """
@@ -25,6 +27,7 @@ class RetargetResult:
     trajectory: Trajectory
     targets: BodyTargets
     quality: QualityMetrics
+    hard_tasks: HardTaskCheck
     report: Report
     timings: dict[str, float] = field(default_factory=dict)
 

@@ -1,4 +1,8 @@
-"""One clip end to end: the stages in order, and ``retarget run``'s loading and writing."""
+"""One clip end to end: the stages in order, and ``retarget run``'s loading and writing.
+
+A run whose hard tasks failed (``hard_tasks``) still returns its result and writes its outputs:
+the caller decides (``retarget run`` exits with ``EXIT_HARD_TASK_FAILED``).
+"""
 
 from __future__ import annotations
 
@@ -9,7 +13,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from retarget.body import BodyTargets
 from retarget.mocap.motion import Motion
+from retarget.pipeline.hard_tasks import check_hard_tasks
 from retarget.pipeline.inputs import check_robot_derating, load_run_motion, load_run_robot
 from retarget.pipeline.options import OUTPUT_FORMATS, RunOptions
 from retarget.pipeline.outputs import write_outputs
@@ -42,10 +48,35 @@ def retarget_motion(
             short.
     """
     check_robot_derating(robot, options)
-    timings: dict[str, float] = {}
     t0 = time.perf_counter()
     targets = body_targets(motion, robot, options)
-    timings["targets"] = time.perf_counter() - t0
+    seconds = time.perf_counter() - t0
+    return retarget_targets(
+        motion, robot, targets, options, progress=progress, targets_seconds=seconds
+    )
+
+
+def retarget_targets(
+    motion: Motion,
+    robot: Robot,
+    targets: BodyTargets,
+    options: RunOptions,
+    *,
+    progress: Callable[[int, int], None] | None = None,
+    targets_seconds: float = 0.0,
+) -> RetargetResult:
+    """The stages after the targets: problem, solve, trajectory, quality, hard tasks, report.
+
+    Args:
+        motion: the performer's motion ``targets`` were computed from.
+        robot: the robot, loaded with ``options.velocity_scale``.
+        targets: the robot's body targets, one per source frame (:func:`body_targets`).
+        options: run options.
+        progress: ``progress(done, total)`` in solver steps.
+        targets_seconds: time the targets took, for the report [s].
+    """
+    check_robot_derating(robot, options)
+    timings: dict[str, float] = {"targets": targets_seconds}
     period = output_period(options, robot)
     settings = solver_settings(options, frame_period=targets.frame_period, output_period=period)
     problem = robot_problem(robot, targets)
@@ -55,6 +86,7 @@ def retarget_motion(
     t2 = time.perf_counter()
     trajectory = sample_trajectory(motion, robot, targets, problem, path, options, period=period)
     quality = measure(robot, trajectory)
+    hard_tasks = check_hard_tasks(robot, trajectory, quality, first_frame=motion.start_frame)
     timings["quality"] = time.perf_counter() - t2
     report = build_report(
         motion,
@@ -67,8 +99,9 @@ def retarget_motion(
         timings,
         step_min_durations=step_min_durations,
         compiled_steps=path.compiled_steps,
+        hard_tasks=hard_tasks,
     )
-    return RetargetResult(trajectory, targets, quality, report, timings)
+    return RetargetResult(trajectory, targets, quality, hard_tasks, report, timings)
 
 
 def run_clip(
