@@ -32,16 +32,9 @@ def read_bvh_motion(path: Path, options: Any) -> Any:
     Raises:
         RetargetError: the file cannot be read or its skeleton is not recognised.
     """
-    from retarget.mocap.motion import load_motion
+    from retarget.pipeline import load_run_motion
 
-    return load_motion(
-        path,
-        units=options.units,
-        up_axis=options.up_axis,
-        start=options.start,
-        end=options.end,
-        mapping_file=options.mapping_file,
-    )
+    return load_run_motion(path, options)
 
 
 @dataclass(frozen=True)

@@ -187,9 +187,7 @@ def foot_tracks(
             contacts[foot],
             rest_rotation=rest_rotation,
             ankle_height=ankle_height,
-            sole_corners=sole_corners_of(
-                robot.sole_corners.get(foot), rest_rotation, ankle_height, robot.foot_length
-            ),
+            sole_corners=_sole_corners(robot, foot),
             blend_frames=blend_frames,
             lift_frames=settings.lift_time / motion.frame_period,
             clearance=settings.swing_clearance,
@@ -236,19 +234,13 @@ def swing_feet_within_legs(
         for foot, (hip, _, _) in LEG_SIDES.items():
             if foot not in positions:
                 continue
-            _, rest_rotation = rest_pose(robot, foot)
             positions[foot] = _swing_foot_unfolded(
                 positions[foot],
                 target_rotations[foot],
                 contacts[foot],
                 centre + rotate(pelvis, rest_hip[hip] - rest_centre),
                 robot.folded_leg_length,
-                sole_corners_of(
-                    robot.sole_corners.get(foot),
-                    rest_rotation,
-                    robot.ankle_height[foot],
-                    robot.foot_length,
-                ),
+                _sole_corners(robot, foot),
                 settings.swing_clearance,
             )
     if settings.swing_within_hip_roll and robot.leg_planes:
@@ -265,17 +257,20 @@ def swing_feet_within_legs(
                 plane,
                 robot.leg_yaw_ranges.get(foot),
                 settings,
-                sole_corners_of(
-                    robot.sole_corners.get(foot),
-                    rest_rotation,
-                    robot.ankle_height[foot],
-                    robot.foot_length,
-                ),
+                _sole_corners(robot, foot),
                 rest_rotation,
                 rest_hip[LEG_SIDES[foot][0]],
                 robot.folded_leg_length if settings.keep_legs_foldable else None,
             )
     return positions
+
+
+def _sole_corners(robot: RobotBodyDimensions, foot: str) -> FloatArray:
+    """(4, 3) ``foot``'s sole corners in its frame [m] (``feet.sole_corners_of``)."""
+    _, rest_rotation = rest_pose(robot, foot)
+    return sole_corners_of(
+        robot.sole_corners.get(foot), rest_rotation, robot.ankle_height[foot], robot.foot_length
+    )
 
 
 def _within_lateral_reach(

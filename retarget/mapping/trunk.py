@@ -294,6 +294,22 @@ def _scaled_hip_centre(
     return target
 
 
+def _hip_to_foot(
+    centre: FloatArray,
+    pelvis_rotations: FloatArray,
+    rest_hip: dict[str, FloatArray],
+    rest_centre: FloatArray,
+    foot_positions: dict[str, FloatArray],
+) -> dict[str, FloatArray]:
+    """Foot -> (N, 3) vector from its foot target up to its hip [m], the hips carried by the hip
+    centre and the pelvis rotations, for the feet with targets."""
+    return {
+        foot: centre + rotate(pelvis_rotations, rest_hip[hip] - rest_centre) - foot_positions[foot]
+        for foot, (hip, _, _) in LEG_SIDES.items()
+        if foot in foot_positions
+    }
+
+
 def _raise_over_folded_legs(
     centre: FloatArray,
     pelvis_rotations: FloatArray,
@@ -309,11 +325,9 @@ def _raise_over_folded_legs(
     assert robot.folded_leg_length is not None
     shortest = robot.folded_leg_length
     lift = np.zeros(centre.shape[0])
-    for foot, (hip, _, _) in LEG_SIDES.items():
-        if foot not in foot_positions:
-            continue
+    legs = _hip_to_foot(centre, pelvis_rotations, rest_hip, rest_centre, foot_positions)
+    for foot, leg in legs.items():
         down = contacts[foot]
-        leg = centre + rotate(pelvis_rotations, rest_hip[hip] - rest_centre) - foot_positions[foot]
         horizontal = np.linalg.norm(leg[:, :2], axis=1)
         needed = np.sqrt(np.maximum(shortest**2 - horizontal**2, 0.0))
         lift = np.where(down, np.maximum(lift, needed - leg[:, 2]), lift)
@@ -334,11 +348,9 @@ def _limit_leg_extension(
     """Lower the hip centre where a robot leg would be stretched beyond the allowed extension."""
     reach = settings.max_leg_extension * robot.leg_length
     drop = np.zeros(centre.shape[0])
-    for foot, (hip, _, _) in LEG_SIDES.items():
-        if foot not in foot_positions:
-            continue
-        hip_position = centre + rotate(pelvis_rotations, rest_hip[hip] - rest_centre)
-        leg = hip_position - foot_positions[foot]
+    for leg in _hip_to_foot(
+        centre, pelvis_rotations, rest_hip, rest_centre, foot_positions
+    ).values():
         # Lowering cannot shorten a leg whose horizontal span alone is too long: there the
         # hips drop only as far as for 90 % of the reach, and the soft pelvis task gives way.
         horizontal = np.minimum(np.linalg.norm(leg[:, :2], axis=1), 0.9 * reach)
