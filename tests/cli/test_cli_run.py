@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from retarget.cli import main
@@ -49,6 +50,17 @@ def test_run_writes_csv_report_mcap_rrd(tmp_path: Path) -> None:
     assert report["quality"]["position_violations"] == 0
     assert report["quality"]["velocity_violations"] == 0
     assert "time dilation" in result.output  # the summary paragraph
+
+
+@pytest.mark.parametrize("flag", ["--output-period", "--control-period"])
+def test_output_period_sets_the_grid_under_either_name(flag: str, tmp_path: Path) -> None:
+    args = ["run", str(WALK), "--end", "20", flag, "0.01", "-o", str(tmp_path), "--format", "csv"]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    _, data = read_csv(tmp_path / f"{WALK.stem}.csv")
+    np.testing.assert_allclose(np.diff(data[:, 0]), 0.01, atol=1e-9)
+    report = json.loads((tmp_path / f"{WALK.stem}.report.json").read_text())
+    assert report["options"]["output_period"] == 0.01 and report["control_period"] == 0.01
 
 
 def test_bad_inputs_are_one_line_errors_with_status_2(tmp_path: Path) -> None:
