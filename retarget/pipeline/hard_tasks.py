@@ -43,20 +43,23 @@ class HardTaskFailure:
         frames: the source frames (BVH file indices) where it happened, ascending.
         worst: the largest error [m or rad], the deepest penetration [m], or the fallback steps.
         tolerance: the bar it went over [m or rad; 0 for fallbacks].
+        task: the level-1 task of the largest error (``level1_error``; else "").
     """
 
     kind: FailureKind
     frames: tuple[int, ...]
     worst: float
     tolerance: float
+    task: str = ""
 
     def describe(self) -> str:
         """One clause for the summary, e.g. ``feet 12.3 mm under the ground at frames 40-52``."""
         at = f"at frame{'s' if len(self.frames) > 1 else ''} {frame_ranges(self.frames)}"
         if self.kind == "level1_error":
+            unit = "mrad" if self.task.endswith("orientation") else "mm"
             return (
-                f"level-1 (feet) error up to {self.worst * 1e3:.3g} mm or mrad "
-                f"(tolerance {self.tolerance * 1e3:g}) {at}"
+                f"level-1 error up to {self.worst * 1e3:.3g} {unit} ({self.task}; tolerance "
+                f"{self.tolerance * 1e3:g} {unit}) {at}"
             )
         if self.kind == "ground_penetration":
             return (
@@ -94,6 +97,7 @@ class HardTaskCheck:
                     "frame_count": len(f.frames),
                     "worst": f.worst,
                     "tolerance": f.tolerance,
+                    **({"task": f.task} if f.task else {}),
                 }
                 for f in self.failures
             },
@@ -113,18 +117,24 @@ def check_hard_tasks(
     """
     step_frames = np.asarray(trajectory.step_frames, dtype=np.int64) + int(first_frame)
     failures = []
-    level1 = [
-        np.nan_to_num(np.asarray(errors, dtype=float), nan=0.0)
+    level1 = {
+        name: np.nan_to_num(np.asarray(errors, dtype=float), nan=0.0)
         for name, errors in trajectory.task_errors.items()
         if trajectory.task_levels.get(name) == 1
-    ]
+    }
     if level1:
-        worst = np.max(np.vstack(level1), axis=0)
-        over = worst > LEVEL1_TOLERANCE
+        names = list(level1)
+        errors = np.vstack([level1[name] for name in names])  # (tasks, S)
+        over = errors.max(axis=0) > LEVEL1_TOLERANCE
         if over.any():
+            task, step = np.unravel_index(int(np.argmax(errors)), errors.shape)
             failures.append(
                 HardTaskFailure(
-                    "level1_error", _frames(step_frames[over]), float(worst.max()), LEVEL1_TOLERANCE
+                    "level1_error",
+                    _frames(step_frames[over]),
+                    float(errors[task, step]),
+                    LEVEL1_TOLERANCE,
+                    task=names[int(task)],
                 )
             )
     if quality.ground_penetration > PENETRATION_TOLERANCE:
