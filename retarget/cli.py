@@ -18,12 +18,16 @@ from typing import Any, TypeVar
 import click
 
 from retarget import __version__
+from retarget.defaults import DEFAULT_DEVIATION_COST
 from retarget.errors import RetargetError
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 #: Exit status for a user error (bad input, bad option).
 EXIT_USAGE = 2
+#: Exit status of a run that missed a hard task (feet off their targets, under the ground, or a
+#: level-1 fallback); its outputs and report are written.
+EXIT_HARD_TASK_FAILED = 3
 
 
 def _user_errors(func: F) -> F:
@@ -104,10 +108,12 @@ def _run_options(func: F) -> F:
             "--solver", "qp_solver", default="daqp", show_default=True, help="QP backend."
         ),
         click.option(
+            "--output-period",
             "--control-period",
+            "output_period",
             type=float,
             default=None,
-            help="Output grid / control period T_s [s] (default: the robot's).",
+            help="Output grid T_s [s] (default: the robot's control period).",
         ),
         click.option(
             "--velocity-scale",
@@ -124,9 +130,10 @@ def _run_options(func: F) -> F:
         click.option(
             "--deviation-cost",
             type=float,
-            default=None,
+            default=DEFAULT_DEVIATION_COST,
+            show_default=True,
             help="α/β: cost of leaving the soft tasks' path relative to slowing down "
-            "(default 1e4: slow down rather than deviate).",
+            "(high: slow down rather than deviate).",
         ),
         click.option("--units", default=None, help="Override BVH units: m, cm, mm, inch, cmu."),
         click.option("--up-axis", default=None, help="Override BVH up axis: y or z."),
@@ -174,7 +181,13 @@ def run(
     formats: str,
     **options: Any,
 ) -> None:
-    """Retarget one BVH CLIP onto a robot and write CSV, MCAP, rerun recording and report."""
+    """Retarget one BVH CLIP onto a robot and write CSV, MCAP, rerun recording and report.
+
+    \b
+    Exit status: 0 done; 2 bad input or options (nothing written); 3 done and written, but a
+    hard task failed: the feet off their targets by more than 0.1 mm, more than 5 mm under the
+    ground, or a level-1 fallback (the summary and the report's hard_tasks name the frames).
+    """
     from retarget.pipeline import RunOptions, run_clip
 
     opts = RunOptions.from_cli(start=start, end=end, **options)
@@ -182,6 +195,9 @@ def run(
     result = run_clip(clip, out, opts, formats=_formats(formats), verbose=not quiet)
     if not quiet:
         click.echo(result.summary)
+    if not result.hard_tasks.met:
+        click.echo(f"error: {clip.name}: {result.hard_tasks.describe()}", err=True)
+        sys.exit(EXIT_HARD_TASK_FAILED)
 
 
 @main.command()
@@ -216,7 +232,8 @@ def batch(
     formats: str,
     **options: Any,
 ) -> None:
-    """Retarget every clip under MOCAP_DIR (resumable; exit 1 if some clips failed)."""
+    """Retarget every clip under MOCAP_DIR (resumable; exit 1 if some clips failed, a clip whose
+    hard tasks failed included: its outputs are written, its row says what failed where)."""
     from retarget.batch import run_batch
     from retarget.pipeline import RunOptions
 

@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from retarget.cli import main
@@ -51,12 +52,23 @@ def test_run_writes_csv_report_mcap_rrd(tmp_path: Path) -> None:
     assert "time dilation" in result.output  # the summary paragraph
 
 
+@pytest.mark.parametrize("flag", ["--output-period", "--control-period"])
+def test_output_period_sets_the_grid_under_either_name(flag: str, tmp_path: Path) -> None:
+    args = ["run", str(WALK), "--end", "20", flag, "0.01", "-o", str(tmp_path), "--format", "csv"]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    _, data = read_csv(tmp_path / f"{WALK.stem}.csv")
+    np.testing.assert_allclose(np.diff(data[:, 0]), 0.01, atol=1e-9)
+    report = json.loads((tmp_path / f"{WALK.stem}.report.json").read_text())
+    assert report["options"]["output_period"] == 0.01 and report["control_period"] == 0.01
+
+
 def test_bad_inputs_are_one_line_errors_with_status_2(tmp_path: Path) -> None:
     runner = CliRunner()
     cases = [
         (["run", str(tmp_path / "missing.bvh"), "-o", str(tmp_path / "o1")], "missing.bvh"),
         (["run", str(WALK), "--robot", "nosuchrobot", "-o", str(tmp_path / "o2")], "nosuchrobot"),
-        (["run", str(WALK), "--control-period", "0", "-o", str(tmp_path / "o3")], "control-period"),
+        (["run", str(WALK), "--control-period", "0", "-o", str(tmp_path / "o3")], "output-period"),
         (["run", str(WALK), "--velocity-scale", "1.5", "-o", str(tmp_path / "o4")], "velocity"),
         (["run", str(WALK), "--solver", "nosuch", "-o", str(tmp_path / "o5")], "nosuch"),
         (
