@@ -1,4 +1,4 @@
-"""Quality of a retargeted trajectory, measured the same way everywhere (SPEC §5).
+"""Limits, feet and task errors of a retargeted trajectory (SPEC §5).
 
 Everything is computed on the output rows by forward kinematics of the robot's URDF model:
 
