@@ -144,8 +144,12 @@ class QualityMetrics:
         return data
 
 
-def _check_joints(robot: Robot, trajectory: Trajectory) -> FloatArray:
-    """Trajectory joint columns in ``robot.model.joint_names`` order."""
+def joint_columns(robot: Robot, trajectory: Trajectory) -> FloatArray:
+    """(K, J) trajectory joint columns in ``robot.model.joint_names`` order.
+
+    Raises:
+        ConfigurationError: the trajectory lacks some of the robot's joints.
+    """
     names = robot.model.joint_names
     if tuple(trajectory.joint_names) == tuple(names):
         return np.asarray(trajectory.joint_positions, dtype=float)
@@ -277,7 +281,7 @@ def evaluate_trajectory(
         ConfigurationError: the trajectory's joints are not the robot's, or contact flags have a
             length that fits neither rows nor source frames.
     """
-    theta = _check_joints(robot, trajectory)
+    theta = joint_columns(robot, trajectory)
     times = np.asarray(trajectory.times, dtype=float)
     limits = robot.model.limits
     pos_count, pos_worst, pos_joint = _position_violations(theta, limits.lower, limits.upper)

@@ -26,6 +26,7 @@ import numpy.typing as npt
 from retarget import body
 from retarget.errors import ConfigurationError
 from retarget.mocap.motion import Motion
+from retarget.quality.metrics import joint_columns
 from retarget.quality.segments import (
     LIMB_SEGMENTS,
     SEGMENTS,
@@ -199,7 +200,7 @@ def measure_pose(robot: Robot, motion: Motion, trajectory: Trajectory) -> PoseMe
     """
     if trajectory.sample_count == 0:
         raise ConfigurationError("pose fidelity: the trajectory has no rows")
-    theta = _joint_columns(robot, trajectory)
+    theta = joint_columns(robot, trajectory)
     stride = max(1, int(round(SAMPLE_PERIOD / trajectory.control_period)))
     stride = stride if trajectory.control_period > 0 else 1
     rows = np.arange(0, trajectory.sample_count, stride)
@@ -260,20 +261,6 @@ def measure_pose(robot: Robot, motion: Motion, trajectory: Trajectory) -> PoseMe
         angles=angles,
         source_times=source,
     )
-
-
-def _joint_columns(robot: Robot, trajectory: Trajectory) -> FloatArray:
-    names = robot.model.joint_names
-    if tuple(trajectory.joint_names) == tuple(names):
-        return np.asarray(trajectory.joint_positions, dtype=float)
-    missing = sorted(set(names) - set(trajectory.joint_names))
-    if missing:
-        raise ConfigurationError(
-            f"trajectory of robot '{trajectory.robot_name}' lacks joints of robot '{robot.name}': "
-            f"{', '.join(missing[:5])}"
-        )
-    columns = [trajectory.joint_names.index(n) for n in names]
-    return np.asarray(trajectory.joint_positions, dtype=float)[:, columns]
 
 
 def _interpolate(motion: Motion, source_times: FloatArray) -> FloatArray:

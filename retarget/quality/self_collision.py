@@ -1,0 +1,300 @@
+"""Self-collision along the output: does a link pass through another? (SPEC §5, issue 17 item 3)
+
+For every output row and every pair of :func:`retarget.quality.collision_model.collision_model`:
+
+1. broad phase, vectorised over rows: the distance between the two links' bounding spheres; rows
+   where they stay apart cannot be in contact;
+2. narrow phase, on the rows left: the signed distance between the links' convex pieces (coal; <= 0:
+   they overlap, minus the penetration depth). A pair's distance changes from one row to the next by
+   at most how far its two links move (centre displacement + radius x rotation angle), so after a
+   row at distance ``d`` the rows until the links may have moved ``d - NEAR_DISTANCE`` closer are
+   skipped: every row closer than :data:`NEAR_DISTANCE` is measured;
+3. each overlap of the convexes is tested again on the exact shapes (meshes): a row is in contact
+   for a pair only when these intersect. Its depth is the convexes' penetration depth.
+
+A link wholly inside another link's mesh without their surfaces crossing is not seen by the exact
+test (meshes are surfaces); with convex pieces of limbs it does not happen short of tens of cm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Final
+
+import coal
+import numpy as np
+import numpy.typing as npt
+
+from retarget.mocap.motion import Motion
+from retarget.quality.collision_model import (
+    CollisionModel,
+    LinkGeometry,
+    Shape,
+    collision_model,
+    link_poses,
+    sphere_gaps,
+)
+from retarget.quality.metrics import joint_columns
+from retarget.robot.kinematics import FramePoses
+from retarget.robot.loading import Robot
+from retarget.trajectory import Trajectory
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+IntArray = npt.NDArray[np.int64]
+
+#: Rows closer than this are all measured; a pair's least distance is exact below it [m].
+NEAR_DISTANCE: Final = 0.005
+#: Pairs listed in the report (the deepest first).
+REPORTED_PAIRS: Final = 20
+
+
+@dataclass(frozen=True)
+class PairContact:
+    """One pair of links along the output.
+
+    Attributes:
+        links: the two link names.
+        rows_in_contact: output rows where their exact shapes intersect.
+        deepest: deepest penetration of their convex pieces at those rows [m] (0 if none).
+        deepest_time: robot time of it [s] (NaN if none).
+        first_time: robot time of the first row in contact [s] (NaN if none).
+        min_distance: least signed distance of the convex pieces measured [m] (every row closer
+            than ``NEAR_DISTANCE`` is measured).
+    """
+
+    links: tuple[str, str]
+    rows_in_contact: int
+    deepest: float
+    deepest_time: float
+    first_time: float
+    min_distance: float
+
+
+@dataclass(frozen=True)
+class SelfCollisionMeasure:
+    """Self-collision of one trajectory.
+
+    Attributes:
+        sample_count: output rows K.
+        pairs_checked: pairs of links checked.
+        contact_rows: (K,) True where some pair's exact shapes intersect.
+        pairs: pair -> contact record, for the pairs in contact at least once.
+        measured_distances: pair distance evaluations done (narrow phase) [-].
+        model: the collision model used.
+    """
+
+    sample_count: int
+    pairs_checked: int
+    contact_rows: BoolArray
+    pairs: dict[tuple[str, str], PairContact]
+    measured_distances: int
+    model: CollisionModel
+
+    @property
+    def contact_share(self) -> float:
+        """Share of the output rows with a contact [-]."""
+        return float(self.contact_rows.mean()) if self.sample_count else 0.0
+
+    @property
+    def deepest(self) -> float:
+        """Deepest penetration over all pairs [m] (0 if none)."""
+        return max((p.deepest for p in self.pairs.values()), default=0.0)
+
+    @property
+    def deepest_pair(self) -> tuple[str, str] | None:
+        """The pair of the deepest penetration (None if no contact)."""
+        if not self.pairs:
+            return None
+        return max(self.pairs.values(), key=lambda p: p.deepest).links
+
+    @property
+    def first_row_in_contact(self) -> bool:
+        """Whether the first output row is in contact."""
+        return bool(self.contact_rows[0]) if self.sample_count else False
+
+    def to_report(self) -> dict[str, object]:
+        """The ``self_collision`` section of the report (JSON-ready)."""
+        ordered = sorted(self.pairs.values(), key=lambda p: -p.deepest)
+        return {
+            "pairs_checked": self.pairs_checked,
+            "pairs_in_contact": len(self.pairs),
+            "samples": self.sample_count,
+            "samples_in_contact": int(self.contact_rows.sum()),
+            "samples_in_contact_share": self.contact_share,
+            "first_row_in_contact": self.first_row_in_contact,
+            "deepest_mm": self.deepest * 1e3,
+            "deepest_pair": list(self.deepest_pair) if self.deepest_pair else None,
+            "pairs": [
+                {
+                    "links": list(p.links),
+                    "samples_in_contact": p.rows_in_contact,
+                    "deepest_mm": p.deepest * 1e3,
+                    "deepest_s": p.deepest_time,
+                    "first_s": p.first_time,
+                }
+                for p in ordered[:REPORTED_PAIRS]
+            ],
+            "geometry": self.model.to_report(),
+        }
+
+    def summary(self) -> str:
+        """One line: share of rows in contact, pairs, the deepest."""
+        if not self.pairs:
+            return f"Self-collision: none ({self.pairs_checked} pairs checked on every row)."
+        a, b = self.deepest_pair or ("", "")
+        return (
+            f"Self-collision: {self.contact_share * 100:.1f} % of rows in contact, "
+            f"{len(self.pairs)} of {self.pairs_checked} pairs; deepest {self.deepest * 1e3:.0f} mm "
+            f"({a} / {b})"
+            + ("; the first row is in contact." if self.first_row_in_contact else ".")
+        )
+
+
+def measure_self_collision(
+    robot: Robot, motion: Motion | None, trajectory: Trajectory
+) -> SelfCollisionMeasure:
+    """Self-collision of ``trajectory`` on every output row (module docstring).
+
+    Args:
+        robot: the robot the trajectory was made for.
+        motion: unused (the measures share one signature); may be None.
+        trajectory: the output trajectory.
+
+    Raises:
+        ConfigurationError: the trajectory's joints are not the robot's.
+    """
+    del motion
+    model = collision_model(robot)
+    theta = joint_columns(robot, trajectory)
+    k = trajectory.sample_count
+    names = sorted({name for pair in model.pairs for name in pair})
+    contact_rows = np.zeros(k, dtype=bool)
+    if k == 0 or not model.pairs:
+        return SelfCollisionMeasure(k, len(model.pairs), contact_rows, {}, 0, model)
+    poses = link_poses(robot, names, trajectory.base_positions, trajectory.base_quaternions, theta)
+    links = model.links
+    gaps = sphere_gaps({n: links[n] for n in names}, poses, model.pairs)
+    travel = {n: _travel(poses[n], links[n].radius, links[n].centre) for n in names}
+    times = np.asarray(trajectory.times, dtype=float)
+    pairs: dict[tuple[str, str], PairContact] = {}
+    evaluations = 0
+    for i, (a, b) in enumerate(model.pairs):
+        candidates = np.flatnonzero(gaps[:, i] <= NEAR_DISTANCE)
+        if candidates.size == 0:
+            continue
+        placed = _relative_placements(links[a], poses[a], links[b], poses[b], candidates)
+        moved = travel[a] + travel[b]
+        in_contact: list[int] = []
+        depth, depth_row, least = 0.0, -1, np.inf
+        c = 0
+        while c < candidates.size:
+            row = int(candidates[c])
+            d = placed.distance(c)
+            evaluations += 1
+            least = min(least, d)
+            if d <= 0.0 and placed.exact_contact(c):
+                in_contact.append(row)
+                if -d > depth:
+                    depth, depth_row = -d, row
+            if d > NEAR_DISTANCE:
+                # the next row at which the links may have closed to NEAR_DISTANCE
+                reach = np.searchsorted(moved, moved[row] + d - NEAR_DISTANCE, side="left")
+                c = max(c + 1, int(np.searchsorted(candidates, reach, side="left")))
+            else:
+                c += 1
+        if in_contact:
+            rows = np.asarray(in_contact, dtype=np.int64)
+            contact_rows[rows] = True
+            pairs[(a, b)] = PairContact(
+                links=(a, b),
+                rows_in_contact=int(rows.size),
+                deepest=depth,
+                deepest_time=float(times[depth_row]) if depth_row >= 0 else float("nan"),
+                first_time=float(times[rows[0]]),
+                min_distance=float(least),
+            )
+    return SelfCollisionMeasure(k, len(model.pairs), contact_rows, pairs, evaluations, model)
+
+
+class _PairPlacements:
+    """One pair's shapes placed relative to each other at a pair's candidate rows (vectorised):
+    the distance between two shapes depends only on ``(T_a S_a)^-1 (T_b S_b)``."""
+
+    def __init__(
+        self,
+        shape_pairs: list[tuple[Shape, Shape]],
+        rotations: list[FloatArray],
+        translations: list[FloatArray],
+    ) -> None:
+        self.shape_pairs = shape_pairs
+        self.rotations = rotations
+        self.translations = translations
+        self.identity = coal.Transform3s()
+        self.transform = coal.Transform3s()
+        self.request = coal.DistanceRequest()
+        self.result = coal.DistanceResult()
+        self.collision_request = coal.CollisionRequest()
+
+    def _place(self, s: int, c: int) -> None:
+        self.transform.setRotation(self.rotations[s][c])
+        self.transform.setTranslation(self.translations[s][c])
+
+    def distance(self, c: int) -> float:
+        """Signed distance of the convex pieces at candidate ``c`` [m]."""
+        best = np.inf
+        for s, (sa, sb) in enumerate(self.shape_pairs):
+            self._place(s, c)
+            self.result.clear()
+            d = coal.distance(
+                sa.convex, self.identity, sb.convex, self.transform, self.request, self.result
+            )
+            best = min(best, float(d))
+        return float(best)
+
+    def exact_contact(self, c: int) -> bool:
+        """Whether the exact shapes intersect at candidate ``c``."""
+        for s, (sa, sb) in enumerate(self.shape_pairs):
+            self._place(s, c)
+            result = coal.CollisionResult()
+            if coal.collide(
+                sa.exact, self.identity, sb.exact, self.transform, self.collision_request, result
+            ):
+                return True
+        return False
+
+
+def _relative_placements(
+    a: LinkGeometry, pose_a: FramePoses, b: LinkGeometry, pose_b: FramePoses, rows: IntArray
+) -> _PairPlacements:
+    shape_pairs, rotations, translations = [], [], []
+    ra, pa = pose_a.rotations[rows], pose_a.positions[rows]
+    rb, pb = pose_b.rotations[rows], pose_b.positions[rows]
+    for sa in a.shapes:
+        world_ra = ra @ sa.rotation
+        world_pa = np.einsum("kij,j->ki", ra, sa.translation) + pa
+        for sb in b.shapes:
+            world_rb = rb @ sb.rotation
+            world_pb = np.einsum("kij,j->ki", rb, sb.translation) + pb
+            shape_pairs.append((sa, sb))
+            rotations.append(np.ascontiguousarray(np.einsum("kji,kjl->kil", world_ra, world_rb)))
+            translations.append(
+                np.ascontiguousarray(np.einsum("kji,kj->ki", world_ra, world_pb - world_pa))
+            )
+    return _PairPlacements(shape_pairs, rotations, translations)
+
+
+def _travel(pose: FramePoses, radius: float, centre: FloatArray) -> FloatArray:
+    """(K,) cumulative bound on how far any point of a link has moved since row 0 [m]: per row,
+    its bounding-sphere centre's displacement plus its radius times the rotation angle."""
+    k = pose.positions.shape[0]
+    out = np.zeros(k)
+    if k < 2:
+        return out
+    centres = np.einsum("kij,j->ki", pose.rotations, centre) + pose.positions
+    shift = np.linalg.norm(np.diff(centres, axis=0), axis=1)
+    relative = np.einsum("kji,kjl->kil", pose.rotations[:-1], pose.rotations[1:])
+    cos = np.clip((np.trace(relative, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos)
+    out[1:] = np.cumsum(shift + radius * angle)
+    return out

@@ -1,0 +1,123 @@
+"""Self-collision on known answers (two boxes driven into each other) and on real robots."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from quality_cases import PERIOD, WALK, trajectory_of
+
+from retarget.ik.model import KinematicModel
+from retarget.mocap.motion import load_motion
+from retarget.pipeline import RunOptions, retarget_motion
+from retarget.quality.collision_model import collision_model
+from retarget.quality.self_collision import measure_self_collision
+from retarget.robot import Robot, RobotSettings, load_robot
+
+BOXES_URDF = """<?xml version="1.0"?>
+<robot name="boxes">
+  <link name="base"/>
+  <link name="link_a">
+    <collision><geometry><box size="0.1 0.1 0.1"/></geometry></collision>
+  </link>
+  <link name="link_b">
+    <collision><origin xyz="0 0 0"/><geometry><box size="0.1 0.1 0.1"/></geometry></collision>
+  </link>
+  <joint name="slide_a" type="prismatic">
+    <parent link="base"/><child link="link_a"/><axis xyz="1 0 0"/>
+    <limit lower="-0.2" upper="0.2" effort="1" velocity="1"/>
+  </joint>
+  <joint name="slide_b" type="prismatic">
+    <parent link="base"/><child link="link_b"/><origin xyz="0.2 0 0"/><axis xyz="1 0 0"/>
+    <limit lower="-0.2" upper="0.2" effort="1" velocity="1"/>
+  </joint>
+</robot>
+"""
+
+
+@pytest.fixture(scope="module")
+def boxes(tmp_path_factory: pytest.TempPathFactory) -> Robot:
+    """Two 10 cm cubes on parallel slides, 10 cm apart at zero (fixed base)."""
+    path = Path(tmp_path_factory.mktemp("boxes")) / "boxes.urdf"
+    path.write_text(BOXES_URDF, encoding="utf-8")
+    model = KinematicModel.from_urdf(path, floating_base=False)
+    settings = RobotSettings(name="boxes", urdf=path, frames={}, soles={})
+    return Robot("boxes", settings, model, path, {}, np.zeros(model.nq))
+
+
+def test_two_boxes_10_mm_into_each_other(boxes: Robot) -> None:
+    model = collision_model(boxes)
+    assert model.pairs == (("link_a", "link_b"),)
+    assert model.links["link_a"].source == "collision"
+    # link_a slides towards link_b: they touch at 100 mm, 10.3 mm inside at 110.3 mm
+    slide = np.linspace(0.0, 0.1103, 200)  # never exactly touching
+    q = np.zeros((slide.size, 2))
+    q[:, model_index(boxes, "slide_a")] = slide
+    measure = measure_self_collision(boxes, None, trajectory_of(boxes, q))
+    assert measure.deepest == pytest.approx(slide[-1] - 0.1, abs=1e-9)
+    assert measure.deepest * 1e3 == pytest.approx(10.3, abs=1e-6)
+    inside = slide > 0.1
+    np.testing.assert_array_equal(measure.contact_rows, inside)
+    pair = measure.pairs[("link_a", "link_b")]
+    assert pair.rows_in_contact == int(inside.sum())
+    assert pair.first_time == pytest.approx(np.argmax(inside) * PERIOD)
+    assert measure.contact_share == pytest.approx(inside.mean())
+    json.dumps(measure.to_report())
+    assert "10 mm" in measure.summary() or "11 mm" in measure.summary()
+
+
+def test_boxes_apart_are_measured_at_few_rows(boxes: Robot) -> None:
+    q = np.zeros((500, 2))
+    q[:, model_index(boxes, "slide_b")] = np.linspace(0.0, 0.05, 500)  # moving away
+    measure = measure_self_collision(boxes, None, trajectory_of(boxes, q))
+    assert not measure.contact_rows.any()
+    assert measure.summary().startswith("Self-collision: none")
+    assert measure.measured_distances == 0  # bounding spheres never within reach
+
+
+def model_index(robot: Robot, joint: str) -> int:
+    return robot.model.joint_names.index(joint)
+
+
+@pytest.mark.parametrize("name", ["jvrc1", "g1", "h1"])
+def test_shipped_robots_have_geometry_and_pairs(name: str) -> None:
+    robot = load_robot(name)
+    model = collision_model(robot)
+    assert len(model.links) >= 20
+    assert len(model.pairs) >= 50
+    assert model.excluded["adjacent"] and model.excluded["never in contact"]
+    kept = set(model.pairs)
+    assert not kept & {p for pairs in model.excluded.values() for p in pairs}
+    # the feet can meet (legs crossing): their links' pair is checked
+    pm = robot.model.model
+
+    def foot_links(foot: str) -> set[str]:
+        joint = pm.frames[robot.model.frame_id(robot.frames[foot])].parentJoint
+        return {name for name, g in model.links.items() if g.joint == joint}
+
+    feet = {
+        tuple(sorted((a, b))) for a in foot_links("left_foot") for b in foot_links("right_foot")
+    }
+    assert feet and feet <= kept
+
+
+def test_h1_torso_is_its_visual_hull() -> None:
+    """H1's collision box (8 x 16 x 10 cm) covers little of its torso: the visual hull is used."""
+    model = collision_model(load_robot("h1"))
+    torso = model.links["torso_link"]
+    assert torso.source == "visual" and torso.coverage < 0.5
+
+
+def test_self_collision_of_a_real_walk() -> None:
+    robot = load_robot("jvrc1")
+    motion = load_motion(WALK, end=90)
+    result = retarget_motion(motion, robot, RunOptions(robot="jvrc1"))
+    measure = measure_self_collision(robot, motion, result.trajectory)
+    assert measure.sample_count == result.trajectory.sample_count
+    assert 0.0 <= measure.contact_share <= 1.0
+    assert measure.measured_distances < measure.sample_count * measure.pairs_checked / 5
+    report = measure.to_report()
+    json.dumps(report)
+    assert report["pairs_checked"] == measure.pairs_checked
