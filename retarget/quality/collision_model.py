@@ -154,8 +154,7 @@ def collision_model(robot: Robot) -> CollisionModel:
         ConfigurationError: a pair named by the settings is not a pair of links with geometry.
     """
     settings = robot.settings
-    add = tuple(getattr(settings, "self_collision_add", ()))
-    drop = tuple(getattr(settings, "self_collision_drop", ()))
+    add, drop = settings.self_collision_add, settings.self_collision_drop
     key = (robot.name, str(robot.urdf_path), tuple(robot.model.joint_names), add, drop)
     if key not in _MODELS:
         _MODELS[key] = select_pairs(robot, read_link_geometry(robot), add=add, drop=drop)

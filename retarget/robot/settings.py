@@ -23,6 +23,9 @@ The file is declarative; every key is explained in ``robots/README.md``. Example
     [velocity_limits]     # joint -> operating velocity limit [rad/s], overrides the URDF
     [position_limits]     # joint -> [lower, upper] operating range [rad], within the URDF's
     [weights]             # task weights
+    [self_collision]      # link pairs to check or not, beside the automatic choice
+    add = [["left_hand_link", "torso_link"]]
+    drop = [["left_knee_link", "right_knee_link"]]
 
 Names of frames and joints are checked against the URDF when the robot is loaded
 (``retarget.robot.loading``), not here.
@@ -73,6 +76,7 @@ _TOP_KEYS: Final = frozenset(
         "velocity_limits",
         "position_limits",
         "weights",
+        "self_collision",
     }
 )
 _SOLE_KEYS: Final = frozenset({"offset", "length", "width"})
@@ -99,6 +103,8 @@ class RobotSettings:
             replacing the URDF's (checked to lie within it when the robot is loaded).
         weights: task weights (keys from ``WEIGHT_KEYS``).
         description: one line for ``retarget robots``.
+        self_collision_add: link pairs the self-collision check checks beside its automatic choice.
+        self_collision_drop: link pairs it leaves out (``retarget.quality.collision_model``).
         source: the settings file, or ``None`` when the settings were made by detection.
     """
 
@@ -115,6 +121,8 @@ class RobotSettings:
     weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
     description: str = ""
     source: Path | None = None
+    self_collision_add: tuple[tuple[str, str], ...] = ()
+    self_collision_drop: tuple[tuple[str, str], ...] = ()
 
 
 def find_key_line(text: str, key: str, table: str | None = None) -> int | None:
@@ -173,6 +181,19 @@ class _Reader:
             name: self.number(v, name, positive=positive)
             for name, v in self.table(data, key).items()
         }
+
+    def pairs(self, data: dict[str, Any], key: str, entry: str) -> tuple[tuple[str, str], ...]:
+        """``[key] entry = [["a", "b"], ...]``: pairs of names."""
+        value = self.table(data, key).get(entry, [])
+        bad = f"'{entry}' in [{key}] must be a list of [name, name] pairs"
+        if not isinstance(value, list):
+            raise self.fail(entry, f"{bad}, got {value!r}")
+        out = []
+        for pair in value:
+            if not isinstance(pair, list) or len(pair) != 2:
+                raise self.fail(entry, f"{bad}, got {pair!r}")
+            out.append((self.string(pair[0], entry), self.string(pair[1], entry)))
+        return tuple(out)
 
     def ranges(self, data: dict[str, Any], key: str) -> dict[str, tuple[float, float]]:
         out = {}
@@ -280,6 +301,12 @@ def parse_settings(path: str | Path, *, urdf: str | Path | None = None) -> Robot
     if negative:
         raise reader.fail(negative[0], f"weight '{negative[0]}' must be >= 0")
     weights.update(given_weights)
+    unknown_collision = sorted(set(reader.table(data, "self_collision")) - {"add", "drop"})
+    if unknown_collision:
+        raise reader.fail(
+            unknown_collision[0],
+            f"unknown key '{unknown_collision[0]}' in [self_collision]; allowed: add, drop",
+        )
 
     return RobotSettings(
         name=name,
@@ -297,4 +324,6 @@ def parse_settings(path: str | Path, *, urdf: str | Path | None = None) -> Robot
         if "description" in data
         else "",
         source=path.resolve(),
+        self_collision_add=reader.pairs(data, "self_collision", "add"),
+        self_collision_drop=reader.pairs(data, "self_collision", "drop"),
     )

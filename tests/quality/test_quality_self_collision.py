@@ -121,3 +121,39 @@ def test_self_collision_of_a_real_walk() -> None:
     report = measure.to_report()
     json.dumps(report)
     assert report["pairs_checked"] == measure.pairs_checked
+
+
+def test_settings_add_and_drop_pairs(tmp_path: Path) -> None:
+    """``[self_collision]`` in a robot's settings adds a pair the sampling left out, drops another."""
+    from retarget.robot.settings import parse_settings
+
+    source = load_robot("jvrc1").settings.source
+    assert source is not None
+    automatic = collision_model(load_robot("jvrc1"))
+    never = automatic.excluded["never in contact"][0]
+    dropped = automatic.pairs[0]
+    text = source.read_text(encoding="utf-8").replace('urdf = "', f'urdf = "{source.parent}/', 1)
+    text += (
+        f'\n[self_collision]\nadd = [["{never[1]}", "{never[0]}"]]\n'
+        f'drop = [["{dropped[0]}", "{dropped[1]}"]]\n'
+    )
+    path = tmp_path / "retarget.toml"
+    path.write_text(text, encoding="utf-8")
+    settings = parse_settings(path)
+    assert settings.self_collision_add == ((never[1], never[0]),)
+    robot = load_robot("jvrc1")
+    robot.settings = settings
+    model = collision_model(robot)
+    assert never in model.pairs and dropped not in model.pairs
+    assert model.excluded["dropped by the settings"] == (dropped,)
+    assert len(model.pairs) == len(automatic.pairs)
+
+
+def test_settings_reject_a_bad_pair(tmp_path: Path) -> None:
+    from retarget.errors import RobotModelError
+    from retarget.robot.settings import parse_settings
+
+    path = tmp_path / "retarget.toml"
+    path.write_text('urdf = "robot.urdf"\n[self_collision]\nadd = [["only_one"]]\n', "utf-8")
+    with pytest.raises(RobotModelError, match=r"\[name, name\] pairs"):
+        parse_settings(path)
