@@ -4,7 +4,10 @@
 
 Writes `benchmarks/results/quality[_vs<scale>].md` and `.json`: per clip and robot, frames, time
 dilation, limit violations, level-1 fallbacks, feet (level-1) error, hands/pelvis errors, foot skating
-and ground penetration, as measured by `retarget.quality` on the output rows.
+and ground penetration, as measured by `retarget.quality` on the output rows; pose fidelity
+(`retarget.quality.pose`: segment angles to the performer, mean / p95 / unlike share, root speed and
+hip path against the performer's scaled ones) and self-collision (`retarget.quality.self_collision`:
+share of rows in contact, deepest penetration), with the time each measure took.
 """
 
 from __future__ import annotations
@@ -28,6 +31,9 @@ def evaluate(clip: Path, robot_name: str, velocity_scale: float) -> dict[str, ob
     """Retarget one clip and return its row."""
     from retarget.mocap.motion import load_motion
     from retarget.pipeline import RunOptions, retarget_motion
+    from retarget.quality.collision_model import collision_model
+    from retarget.quality.pose import measure_pose
+    from retarget.quality.self_collision import measure_self_collision
     from retarget.robot import load_robot
 
     robot = load_robot(robot_name, velocity_scale=velocity_scale)
@@ -37,6 +43,13 @@ def evaluate(clip: Path, robot_name: str, velocity_scale: float) -> dict[str, ob
         motion, robot, RunOptions(robot=robot_name, velocity_scale=velocity_scale)
     )
     seconds = time.perf_counter() - start
+    t0 = time.perf_counter()
+    pose = measure_pose(robot, motion, result.trajectory)
+    t1 = time.perf_counter()
+    collision_model(robot)  # built once per robot and process: not part of the check's time
+    t2 = time.perf_counter()
+    contact = measure_self_collision(robot, motion, result.trajectory)
+    t3 = time.perf_counter()
     r = result.report
     q = r["quality"]
     errors = q["task_errors"]
@@ -62,8 +75,24 @@ def evaluate(clip: Path, robot_name: str, velocity_scale: float) -> dict[str, ob
         "pelvis_error_mean_m": mean(("pelvis.position",)),
         "skate_mean_mm_s": q["foot_skating_mean"],
         "penetration_max_m": q["ground_penetration"],
+        "pose_mean_deg": pose.mean,
+        "pose_p95_deg": pose.p95,
+        "pose_unlike_share": pose.unlike_share,
+        "pose_worst_segment": max(pose.segments, key=lambda n: pose.segments[n].mean),
+        "root_speed_ratio": pose.root_speed_ratio,
+        "hip_path_ratio": pose.path_ratio,
+        "contact_share": contact.contact_share,
+        "contact_deepest_m": contact.deepest,
+        "contact_deepest_pair": list(contact.deepest_pair or ()),
+        "contact_first_row": contact.first_row_in_contact,
+        "contact_pairs": len(contact.pairs),
+        "pairs_checked": contact.pairs_checked,
         "seconds": seconds,
         "frames_per_second": r["frames_in"] / seconds,
+        "pose_seconds": t1 - t0,
+        "collision_model_seconds": t2 - t1,
+        "self_collision_seconds": t3 - t2,
+        "output_rows": result.trajectory.sample_count,
     }
 
 
@@ -83,17 +112,27 @@ def main() -> None:
     (RESULTS / f"quality{suffix}.json").write_text(json.dumps(rows, indent=2) + "\n")
     header = (
         "| robot | clip | frames | dilation | pos/vel violations | fallbacks | feet max [mm] | "
-        "hands mean [mm] | pelvis mean [mm] | skating [mm/s] | penetration [mm] | frames/s |"
+        "hands mean [mm] | pelvis mean [mm] | skating [mm/s] | penetration [mm] | frames/s | "
+        "pose mean / p95 [deg] | unlike | root speed | hip path | in contact | deepest [mm] |"
     )
     lines = [
         f"# Quality on every shipped clip (velocity scale {args.velocity_scale:g})",
         "",
-        f"Command: `python benchmarks/quality.py --velocity-scale {args.velocity_scale:g}` — "
+        f"Command: `python benchmarks/quality.py --velocity-scale {args.velocity_scale:g} "
+        f"--robots {args.robots}` — "
         f"{time.strftime('%Y-%m-%d %H:%M')}, {platform.machine()}, Python "
         f"{platform.python_version()} (2-core machine, other work running).",
         "",
+        "Pose: angle between each robot segment (thighs, shins, upper arms, forearms, trunk) and "
+        "the performer's at the same source time, every 20 ms of robot time; *unlike*: some limb "
+        "> 45 deg or the trunk > 30 deg; root speed: the root link's fastest speed / the "
+        "performer's fastest hip speed scaled by leg length; hip path: the hip centre's path / the "
+        "performer's scaled path (`retarget.quality.pose`). In contact: share of output rows where "
+        "two links' exact shapes intersect; deepest: the deepest penetration of their convex "
+        "pieces (`retarget.quality.self_collision`).",
+        "",
         header,
-        "|" + "---|" * 12,
+        "|" + "---|" * 18,
     ]
     for r in rows:
         lines.append(
@@ -101,11 +140,47 @@ def main() -> None:
             f"{r['position_violations']}/{r['velocity_violations']} | {r['fallback_steps']} | "
             f"{r['feet_error_max_m'] * 1e3:.4g} | {r['hands_error_mean_m'] * 1e3:.1f} | "
             f"{r['pelvis_error_mean_m'] * 1e3:.1f} | {r['skate_mean_mm_s']:.2f} | "
-            f"{r['penetration_max_m'] * 1e3:.2f} | {r['frames_per_second']:.0f} |"
+            f"{r['penetration_max_m'] * 1e3:.2f} | {r['frames_per_second']:.0f} | "
+            f"{r['pose_mean_deg']:.1f} / {r['pose_p95_deg']:.1f} | "
+            f"{r['pose_unlike_share'] * 100:.0f} % | {r['root_speed_ratio']:.1f}x | "
+            f"{r['hip_path_ratio']:.2f}x | {r['contact_share'] * 100:.1f} % | "
+            f"{r['contact_deepest_m'] * 1e3:.0f} |"
         )
+    lines += ["", *_robot_summary(rows)]
     text = "\n".join(lines) + "\n"
     (RESULTS / f"quality{suffix}.md").write_text(text)
     print(text)
+
+
+def _robot_summary(rows: list[dict[str, object]]) -> list[str]:
+    """Per robot: mean of the pose means, unlike range, contact share over all rows, deepest, and
+    the measures' time against the retargeting time."""
+    out = [
+        "| robot | pose mean of means [deg] | unlike [%] min-max | rows in contact (all clips) | "
+        "clips with contact | deepest [mm] | retarget [s] | pose [s] | self-collision [s] |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for robot in sorted({str(r["robot"]) for r in rows}):
+        mine = [r for r in rows if r["robot"] == robot]
+
+        def total(key: str, of: list[dict[str, object]] = mine) -> float:
+            return sum(float(r[key]) for r in of)  # type: ignore[arg-type]
+
+        unlike = [float(r["pose_unlike_share"]) * 100 for r in mine]  # type: ignore[arg-type]
+        rows_in_contact = sum(
+            float(r["contact_share"]) * float(r["output_rows"])  # type: ignore[arg-type]
+            for r in mine
+        )
+        out.append(
+            f"| {robot} | {total('pose_mean_deg') / len(mine):.1f} | "
+            f"{min(unlike):.0f}-{max(unlike):.0f} | "
+            f"{rows_in_contact / total('output_rows') * 100:.1f} % | "
+            f"{sum(1 for r in mine if float(r['contact_share']) > 0)} / {len(mine)} | "  # type: ignore[arg-type]
+            f"{max(float(r['contact_deepest_m']) for r in mine) * 1e3:.0f} | "  # type: ignore[arg-type]
+            f"{total('seconds'):.1f} | {total('pose_seconds'):.1f} | "
+            f"{total('self_collision_seconds'):.1f} |"
+        )
+    return out
 
 
 if __name__ == "__main__":

@@ -10,7 +10,8 @@ For every output row and every pair of :func:`retarget.quality.collision_model.c
    row at distance ``d`` the rows until the links may have moved ``d - NEAR_DISTANCE`` closer are
    skipped: every row closer than :data:`NEAR_DISTANCE` is measured;
 3. each overlap of the convexes is tested again on the exact shapes (meshes): a row is in contact
-   for a pair only when these intersect. Its depth is the convexes' penetration depth.
+   for a pair only when these intersect. Its depth is the convexes' penetration depth (an upper
+   bound of the exact shapes' where a link is concave: G1's and H1's torso hulls fill the chest).
 
 A link wholly inside another link's mesh without their surfaces crossing is not seen by the exact
 test (meshes are surfaces); with convex pieces of limbs it does not happen short of tens of cm.
@@ -80,7 +81,8 @@ class SelfCollisionMeasure:
         pairs_checked: pairs of links checked.
         contact_rows: (K,) True where some pair's exact shapes intersect.
         pairs: pair -> contact record, for the pairs in contact at least once.
-        measured_distances: pair distance evaluations done (narrow phase) [-].
+        measured_distances: convex-piece distances measured (narrow phase) [-].
+        exact_tests: exact-shape re-tests of overlapping convexes [-].
         model: the collision model used.
     """
 
@@ -89,6 +91,7 @@ class SelfCollisionMeasure:
     contact_rows: BoolArray
     pairs: dict[tuple[str, str], PairContact]
     measured_distances: int
+    exact_tests: int
     model: CollisionModel
 
     @property
@@ -171,14 +174,14 @@ def measure_self_collision(
     names = sorted({name for pair in model.pairs for name in pair})
     contact_rows = np.zeros(k, dtype=bool)
     if k == 0 or not model.pairs:
-        return SelfCollisionMeasure(k, len(model.pairs), contact_rows, {}, 0, model)
+        return SelfCollisionMeasure(k, len(model.pairs), contact_rows, {}, 0, 0, model)
     poses = link_poses(robot, names, trajectory.base_positions, trajectory.base_quaternions, theta)
     links = model.links
     gaps = sphere_gaps({n: links[n] for n in names}, poses, model.pairs)
     travel = {n: _travel(poses[n], links[n].radius, links[n].centre) for n in names}
     times = np.asarray(trajectory.times, dtype=float)
     pairs: dict[tuple[str, str], PairContact] = {}
-    evaluations = 0
+    evaluations = exact_tests = 0
     for i, (a, b) in enumerate(model.pairs):
         candidates = np.flatnonzero(gaps[:, i] <= NEAR_DISTANCE)
         if candidates.size == 0:
@@ -193,10 +196,12 @@ def measure_self_collision(
             d = placed.distance(c)
             evaluations += 1
             least = min(least, d)
-            if d <= 0.0 and placed.exact_contact(c):
-                in_contact.append(row)
-                if -d > depth:
-                    depth, depth_row = -d, row
+            if d <= 0.0:
+                exact_tests += 1
+                if placed.exact_contact(c):
+                    in_contact.append(row)
+                    if -d > depth:
+                        depth, depth_row = -d, row
             if d > NEAR_DISTANCE:
                 # the next row at which the links may have closed to NEAR_DISTANCE
                 reach = np.searchsorted(moved, moved[row] + d - NEAR_DISTANCE, side="left")
@@ -214,7 +219,9 @@ def measure_self_collision(
                 first_time=float(times[rows[0]]),
                 min_distance=float(least),
             )
-    return SelfCollisionMeasure(k, len(model.pairs), contact_rows, pairs, evaluations, model)
+    return SelfCollisionMeasure(
+        k, len(model.pairs), contact_rows, pairs, evaluations, exact_tests, model
+    )
 
 
 class _PairPlacements:
