@@ -6,18 +6,24 @@ A peer's output (one configuration per source frame) is wrapped into a
 foot skating. Task errors of a peer are measured by forward kinematics at every frame against that
 frame's targets; ours are the solver's own record after the last (sub-)step into every frame (the
 same quantity: the pose reached at the frame's instant against the frame's target).
+
+Pose fidelity (:func:`retarget.quality.pose.measure_pose`) and self-collision
+(:func:`retarget.quality.self_collision.measure_self_collision`) are measured on every method's
+trajectory the same way too (:func:`fidelity_extras`): a peer's rows are its frames, ours the output
+grid; both compare with the performer at the same source time.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 import numpy.typing as npt
 
 from peers_lib.problem import PeerProblem, PeerRun
 from retarget.body import FEET, HANDS, PELVIS, BodyTargets
+from retarget.mocap.motion import Motion
 from retarget.quality import VELOCITY_TOLERANCE, evaluate_trajectory
 from retarget.robot import Robot
 from retarget.robot.kinematics import frame_trajectories
@@ -199,10 +205,43 @@ def _row(
     )
 
 
-def peer_row(problem: PeerProblem, run: PeerRun, clip: str) -> BenchmarkRow:
-    """Measure a peer's run."""
+#: The pose and self-collision figures of :func:`fidelity_extras`: key, label, unit scale, format.
+FIDELITY_KEYS: Final = (
+    ("pose_mean_deg", "pose mean [deg]", 1.0, ".1f"),
+    ("pose_p95_deg", "pose p95 [deg]", 1.0, ".1f"),
+    ("pose_unlike_share", "unlike [%]", 100.0, ".0f"),
+    ("root_speed_ratio", "root speed [x]", 1.0, ".1f"),
+    ("hip_path_ratio", "hip path [x]", 1.0, ".2f"),
+    ("contact_share", "rows in contact [%]", 100.0, ".1f"),
+    ("contact_deepest_m", "deepest contact [mm]", 1000.0, ".0f"),
+)
+
+
+def fidelity_extras(robot: Robot, motion: Motion, trajectory: Trajectory) -> dict[str, float]:
+    """Pose fidelity and self-collision of a trajectory against its performer (``FIDELITY_KEYS``)."""
+    from retarget.quality.pose import measure_pose
+    from retarget.quality.self_collision import measure_self_collision
+
+    pose = measure_pose(robot, motion, trajectory)
+    contact = measure_self_collision(robot, motion, trajectory)
+    return {
+        "pose_mean_deg": pose.mean,
+        "pose_p95_deg": pose.p95,
+        "pose_unlike_share": pose.unlike_share,
+        "root_speed_ratio": pose.root_speed_ratio,
+        "hip_path_ratio": pose.path_ratio,
+        "contact_share": contact.contact_share,
+        "contact_deepest_m": contact.deepest,
+    }
+
+
+def peer_row(
+    problem: PeerProblem, run: PeerRun, clip: str, motion: Motion | None = None
+) -> BenchmarkRow:
+    """Measure a peer's run (with ``motion``, the performer: pose and self-collision too)."""
     trajectory = peer_trajectory(problem, run)
     quality = evaluate_trajectory(problem.robot, trajectory)
+    fidelity = {} if motion is None else fidelity_extras(problem.robot, motion, trajectory)
     return _row(
         run.method,
         problem.robot.name,
@@ -211,7 +250,7 @@ def peer_row(problem: PeerProblem, run: PeerRun, clip: str) -> BenchmarkRow:
         run.solve_seconds,
         quality,
         trajectory.task_errors,
-        {"qp_failures": float(run.failed_frames)},
+        {"qp_failures": float(run.failed_frames), **fidelity},
     )
 
 
@@ -243,9 +282,13 @@ def velocity_violations_at_rate(trajectory: Trajectory, period: float) -> tuple[
     return int(np.count_nonzero(ratio > 1.0 + VELOCITY_TOLERANCE)), float(ratio.max())
 
 
-def ours_row(result: Any, robot: Robot, clip: str, method: str) -> BenchmarkRow:
-    """Measure one of our runs (a ``retarget.pipeline.RetargetResult``)."""
+def ours_row(
+    result: Any, robot: Robot, clip: str, method: str, motion: Motion | None = None
+) -> BenchmarkRow:
+    """Measure one of our runs (a ``retarget.pipeline.RetargetResult``; with ``motion``, the
+    performer: pose and self-collision too)."""
     trajectory: Trajectory = result.trajectory
+    fidelity = {} if motion is None else fidelity_extras(robot, motion, trajectory)
     quality = result.quality
     at_rate, at_rate_ratio = velocity_violations_at_rate(trajectory, result.targets.frame_period)
     return _row(
@@ -260,5 +303,6 @@ def ours_row(result: Any, robot: Robot, clip: str, method: str) -> BenchmarkRow:
             "velocity_violations_at_clip_rate": float(at_rate),
             "worst_velocity_ratio_at_clip_rate": at_rate_ratio,
             "level1_fallback_steps": float(quality.fallback_steps),
+            **fidelity,
         },
     )

@@ -17,7 +17,7 @@ from typing import Any, Final, Protocol
 
 import numpy as np
 
-from peers_lib.metrics import BenchmarkRow
+from peers_lib.metrics import FIDELITY_KEYS, BenchmarkRow
 
 #: Packages whose versions the section states.
 PACKAGES: Final = (
@@ -208,6 +208,35 @@ def _extras(rows: Sequence[BenchmarkRow]) -> list[str]:
     return lines
 
 
+def _fidelity_table(rows: Sequence[BenchmarkRow]) -> list[str]:
+    """Pose fidelity and self-collision per run, where they were measured."""
+    measured = [r for r in rows if all(key in r.extras for key, *_ in FIDELITY_KEYS)]
+    if not measured:
+        return []
+    lines = [
+        "| robot | clip | method | " + " | ".join(label for _, label, _, _ in FIDELITY_KEYS) + " |",
+        "|---|---|---|" + "---|" * len(FIDELITY_KEYS),
+    ]
+    for r in measured:
+        cells = [f"{r.extras[key] * scale:{fmt}}" for key, _, scale, fmt in FIDELITY_KEYS]
+        lines.append(f"| {r.robot} | {r.clip} | {r.method} | " + " | ".join(cells) + " |")
+    return [
+        "### Pose fidelity and self-collision",
+        "",
+        "Measured alike on every method's output (`retarget.quality.pose`, "
+        "`retarget.quality.self_collision`): the angle between each robot segment (thighs, shins, "
+        "upper arms, forearms, trunk) and the performer's at the same source time, every 20 ms of "
+        "robot time (a peer's every frame); unlike = some limb > 45 deg or the trunk > 30 deg; root "
+        "speed = the root link's fastest speed / the performer's fastest hip speed scaled by leg "
+        "length; hip path = the hip centre's path / the performer's scaled path; rows in contact = "
+        "share of output rows where two links' exact shapes intersect; deepest = the deepest "
+        "penetration of their convex pieces.",
+        "",
+        *lines,
+        "",
+    ]
+
+
 def markdown(
     rows: Sequence[BenchmarkRow],
     *,
@@ -254,7 +283,8 @@ def markdown(
     lines += _medians(rows)
     lines += ["", f"### Where a peer beats `{REFERENCE_METHOD}`", ""]
     lines += wins if wins else ["No peer beats it on any figure of any run."]
-    lines += ["", "### Further figures", ""]
+    lines += ["", *_fidelity_table(rows)]
+    lines += ["### Further figures", ""]
     lines += _extras(rows)
     lines += ["", "Plot: `benchmarks/results/peers.png` (speed and errors per method).", ""]
     return "\n".join(lines)

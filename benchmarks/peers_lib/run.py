@@ -99,14 +99,14 @@ def run_clip(robot: Robot, clip: ClipSpec, methods: Sequence[str]) -> list[Bench
     for method in methods:
         if method in OURS:
             result = retarget_motion(motion, robot, RunOptions(robot=robot.name, method=method))
-            rows.append(ours_row(result, robot, clip.label, method))
+            rows.append(ours_row(result, robot, clip.label, method, motion))
         else:
             # the targets `retarget run` uses: a slice calibrated on its whole clip
             targets = compute_targets(
                 motion, body_dimensions(robot), calibration_motion=whole_clip(motion, RunOptions())
             )
             problem = PeerProblem(robot, targets, start_configuration(robot, targets))
-            rows.append(peer_row(problem, peer_solver(method)(problem), clip.label))
+            rows.append(peer_row(problem, peer_solver(method)(problem), clip.label, motion))
         print(_progress_line(rows[-1]), file=sys.stderr)
     return rows
 

@@ -159,3 +159,25 @@ def test_ours_row_and_report(
     )
     assert f"| {bench_robot.name} | smoke | decoupled | {row.frames} |" in text
     assert "pin-pink" in text and "python benchmarks/peers.py" in text
+
+
+def test_pose_and_self_collision_are_measured_alike(
+    bench_robot: Robot, bench_motion: Motion, bench_problem: PeerProblem
+) -> None:
+    """Ours and the mink peer get the same pose and self-collision figures, in the section too."""
+    _require("mink")
+    from peers_lib.metrics import FIDELITY_KEYS
+
+    result = retarget_motion(bench_motion, bench_robot, RunOptions(robot=bench_robot.name))
+    ours = ours_row(result, bench_robot, "smoke", "decoupled", bench_motion)
+    peer = peer_row(bench_problem, peer_solver("mink")(bench_problem), "smoke", bench_motion)
+    for row in (ours, peer):
+        for key, *_ in FIDELITY_KEYS:
+            assert np.isfinite(row.extras[key]), (row.method, key)
+        # a walk's first frames: both stay near the performer's pose (degrees, not tens)
+        assert 0.0 < row.extras["pose_mean_deg"] < 30.0
+        assert 0.0 <= row.extras["contact_share"] <= 1.0
+    assert list(peer.as_json()) == list(JSON_KEYS)  # the issue's keys stay as they are
+    text = markdown([ours, peer], command="python benchmarks/peers.py", clips=CLIPS, notes={})
+    assert "### Pose fidelity and self-collision" in text
+    assert f"| {bench_robot.name} | smoke | mink | {peer.extras['pose_mean_deg']:.1f} |" in text
