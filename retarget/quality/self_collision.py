@@ -26,6 +26,7 @@ import coal
 import numpy as np
 import numpy.typing as npt
 
+from retarget.errors import ConfigurationError
 from retarget.mocap.motion import Motion
 from retarget.quality.collision_model import (
     CollisionModel,
@@ -77,9 +78,9 @@ class SelfCollisionMeasure:
     """Self-collision of one trajectory.
 
     Attributes:
-        sample_count: output rows K.
+        sample_count: output rows checked (K, or every ``row_stride``-th).
         pairs_checked: pairs of links checked.
-        contact_rows: (K,) True where some pair's exact shapes intersect.
+        contact_rows: (sample_count,) True where some pair's exact shapes intersect.
         pairs: pair -> contact record, for the pairs in contact at least once.
         measured_distances: convex-piece distances measured (narrow phase) [-].
         exact_tests: exact-shape re-tests of overlapping convexes [-].
@@ -155,7 +156,7 @@ class SelfCollisionMeasure:
 
 
 def measure_self_collision(
-    robot: Robot, motion: Motion | None, trajectory: Trajectory
+    robot: Robot, motion: Motion | None, trajectory: Trajectory, *, row_stride: int = 1
 ) -> SelfCollisionMeasure:
     """Self-collision of ``trajectory`` on every output row (module docstring).
 
@@ -163,23 +164,34 @@ def measure_self_collision(
         robot: the robot the trajectory was made for.
         motion: unused (the measures share one signature); may be None.
         trajectory: the output trajectory.
+        row_stride: check every ``row_stride``-th row only (1: every row, the measure; 2 on a
+            5 ms grid: every 10 ms, as issue 17 measured, about half the time).
 
     Raises:
-        ConfigurationError: the trajectory's joints are not the robot's.
+        ConfigurationError: the trajectory's joints are not the robot's, or ``row_stride`` < 1.
     """
     del motion
+    if row_stride < 1:
+        raise ConfigurationError(f"self-collision: row_stride must be >= 1, got {row_stride}")
     model = collision_model(robot)
-    theta = joint_columns(robot, trajectory)
-    k = trajectory.sample_count
+    checked = np.arange(0, trajectory.sample_count, row_stride)
+    theta = joint_columns(robot, trajectory)[checked]
+    k = int(checked.size)
     names = sorted({name for pair in model.pairs for name in pair})
     contact_rows = np.zeros(k, dtype=bool)
     if k == 0 or not model.pairs:
         return SelfCollisionMeasure(k, len(model.pairs), contact_rows, {}, 0, 0, model)
-    poses = link_poses(robot, names, trajectory.base_positions, trajectory.base_quaternions, theta)
+    poses = link_poses(
+        robot,
+        names,
+        trajectory.base_positions[checked],
+        trajectory.base_quaternions[checked],
+        theta,
+    )
     links = model.links
     gaps = sphere_gaps({n: links[n] for n in names}, poses, model.pairs)
     travel = {n: _travel(poses[n], links[n].radius, links[n].centre) for n in names}
-    times = np.asarray(trajectory.times, dtype=float)
+    times = np.asarray(trajectory.times, dtype=float)[checked]
     pairs: dict[tuple[str, str], PairContact] = {}
     evaluations = exact_tests = 0
     for i, (a, b) in enumerate(model.pairs):

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from quality_cases import PERIOD, WALK, trajectory_of
 
+from retarget.errors import ConfigurationError
 from retarget.ik.model import KinematicModel
 from retarget.mocap.motion import load_motion
 from retarget.pipeline import RunOptions, retarget_motion
@@ -66,6 +67,18 @@ def test_two_boxes_10_mm_into_each_other(boxes: Robot) -> None:
     assert measure.contact_share == pytest.approx(inside.mean())
     json.dumps(measure.to_report())
     assert "10 mm" in measure.summary() or "11 mm" in measure.summary()
+
+
+def test_every_other_row(boxes: Robot) -> None:
+    slide = np.linspace(0.0, 0.1103, 200)
+    q = np.zeros((slide.size, 2))
+    q[:, model_index(boxes, "slide_a")] = slide
+    trajectory = trajectory_of(boxes, q)
+    measure = measure_self_collision(boxes, None, trajectory, row_stride=2)
+    assert measure.sample_count == 100
+    np.testing.assert_array_equal(measure.contact_rows, slide[::2] > 0.1)
+    with pytest.raises(ConfigurationError, match="row_stride"):
+        measure_self_collision(boxes, None, trajectory, row_stride=0)
 
 
 def test_boxes_apart_are_measured_at_few_rows(boxes: Robot) -> None:
