@@ -22,6 +22,8 @@ from retarget.quality.metrics import (
     interval_contacts,
     soft_task_give_way,
 )
+from retarget.quality.pose import PoseMeasure, measure_pose
+from retarget.quality.self_collision import SelfCollisionMeasure, measure_self_collision
 
 __all__ = [
     "CONTACT_HEIGHT",
@@ -31,9 +33,13 @@ __all__ = [
     "POSITION_TOLERANCE",
     "VELOCITY_TOLERANCE",
     "ErrorStatistics",
+    "PoseMeasure",
     "QualityMetrics",
+    "SelfCollisionMeasure",
     "SkatingStatistics",
     "evaluate_trajectory",
     "interval_contacts",
+    "measure_pose",
+    "measure_self_collision",
     "soft_task_give_way",
 ]
