@@ -74,7 +74,8 @@ def body_frame_trajectories(
         rotation, position = poses[int(pm.parents[j])]
         placement = pm.jointPlacements[j]
         position = position + _times(rotation, placement.translation)
-        rotation = _times(rotation, placement.rotation)
+        if not _is_identity(placement.rotation):
+            rotation = _times(rotation, placement.rotation)
         kind, axis = motions[j]  # type: ignore[misc]
         angles = q[:, pm.joints[j].idx_q]
         if kind == "revolute":
@@ -86,7 +87,16 @@ def body_frame_trajectories(
     for name, frame in frames.items():
         rotation, position = poses[int(frame.parentJoint)]
         result[name] = FramePoses(
-            rotations=_times(rotation, frame.placement.rotation),
+            rotations=(
+                rotation
+                if _is_identity(frame.placement.rotation)
+                else _times(rotation, frame.placement.rotation)
+            ),
             positions=position + _times(rotation, frame.placement.translation),
         )
     return result
+
+
+def _is_identity(rotation: FloatArray) -> bool:
+    """Whether a placement's rotation is exactly the identity (most URDF joints): no product."""
+    return bool(np.array_equal(np.asarray(rotation), np.eye(3)))

@@ -8,7 +8,8 @@ For every output row and every pair of :func:`retarget.quality.collision_model.c
    they overlap, minus the penetration depth). A pair's distance changes from one row to the next by
    at most how far its two links move (centre displacement + radius x rotation angle), so after a
    row at distance ``d`` the rows until the links may have moved ``d - NEAR_DISTANCE`` closer are
-   skipped: every row closer than :data:`NEAR_DISTANCE` is measured;
+   skipped: every row closer than :data:`NEAR_DISTANCE` (0: every row where they may touch) is
+   measured;
 3. each overlap of the convexes is tested again on the exact shapes (meshes): a row is in contact
    for a pair only when these intersect. Its depth is the convexes' penetration depth (an upper
    bound of the exact shapes' where a link is concave: G1's and H1's torso hulls fill the chest).
@@ -45,8 +46,10 @@ FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int64]
 
-#: Rows closer than this are all measured; a pair's least distance is exact below it [m].
-NEAR_DISTANCE: Final = 0.005
+#: Rows closer than this are all measured; a pair's least distance is exact below it [m]. 0: only
+#: the rows where the pair may touch (the contacts are the same; 12 % fewer distances on LAFAN1 ->
+#: JVRC-1 than with 5 mm).
+NEAR_DISTANCE: Final = 0.0
 #: Pairs listed in the report (the deepest first).
 REPORTED_PAIRS: Final = 20
 

@@ -110,3 +110,26 @@ def test_pose_of_a_real_walk() -> None:
     json.dumps(report)
     assert set(report["segments"]) == set(SEGMENTS)  # type: ignore[arg-type]
     assert measure.summary().startswith("Pose: ")
+
+
+def test_link_poses_equal_the_per_frame_kinematics(robot: Robot) -> None:
+    """The tree walked once gives every link's pose exactly as ``frame_trajectories`` does."""
+    import pinocchio as pin
+
+    from retarget.quality.link_kinematics import body_frame_trajectories
+    from retarget.robot.kinematics import frame_trajectories
+
+    model = robot.model
+    rng = np.random.default_rng(0)
+    low = np.maximum(model.limits.lower, -3.0)
+    high = np.minimum(model.limits.upper, 3.0)
+    theta = rng.uniform(low, high, (40, low.size))
+    base_q = rng.normal(size=(40, 4))
+    base_q /= np.linalg.norm(base_q, axis=1, keepdims=True)
+    base_p = rng.normal(size=(40, 3))
+    names = [f.name for f in model.model.frames if f.type == pin.FrameType.BODY]
+    tree = body_frame_trajectories(model, base_p, base_q, theta, names)
+    chains = frame_trajectories(model, base_p, base_q, theta, names)
+    for name in names:
+        np.testing.assert_allclose(tree[name].positions, chains[name].positions, atol=1e-12)
+        np.testing.assert_allclose(tree[name].rotations, chains[name].rotations, atol=1e-12)
