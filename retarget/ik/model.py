@@ -105,6 +105,7 @@ class KinematicModel:
         *,
         floating_base: bool = True,
         locked_joints: Mapping[str, float] | None = None,
+        text: str | None = None,
     ) -> KinematicModel:
         """Load a URDF (no meshes needed).
 
@@ -112,6 +113,8 @@ class KinematicModel:
             urdf_path: the URDF file.
             floating_base: add a free-flyer root joint (humanoids) or keep the base fixed.
             locked_joints: joint name -> locked position [rad or m]; removed from the model.
+            text: the URDF's text when it differs from the file's (a repaired copy:
+                ``retarget.robot.urdf_text``); ``urdf_path`` still names the file.
 
         Raises:
             RobotModelError: the file is missing or does not parse.
@@ -121,7 +124,8 @@ class KinematicModel:
         if not path.is_file():
             raise RobotModelError(path, "URDF file not found (give the path to a .urdf file)")
         try:
-            text = path.read_text(encoding="utf-8", errors="replace")
+            if text is None:
+                text = path.read_text(encoding="utf-8", errors="replace")
             urdf_order = _urdf_joint_order(text)
         except ET.ParseError as e:
             line = e.position[0] if getattr(e, "position", None) else None

@@ -21,6 +21,7 @@ from retarget.robot.dimensions import joint_configuration, measure_body_dimensio
 from retarget.robot.geometry import Sole, measure_sole
 from retarget.robot.settings import SETTINGS_FILE_NAME, RobotSettings, find_key_line, parse_settings
 from retarget.robot.structure import check_urdf_tree
+from retarget.robot.urdf_text import CleanedUrdf, clean_urdf
 
 FloatArray = npt.NDArray[np.float64]
 Reporter = Callable[[str], None]
@@ -111,12 +112,19 @@ def _in_settings(
     return UnknownNameError(error.kind, error.name, error.available, where=where)
 
 
-def _build_model(settings: RobotSettings, report: Reporter) -> KinematicModel:
+def _build_model(
+    settings: RobotSettings,
+    cleaned: CleanedUrdf,
+    report: Reporter,
+    extra_locked: Mapping[str, float] | None = None,
+) -> KinematicModel:
+    """The kinematic model: the settings' locked joints (for a bare URDF: the mimic joints and
+    the joints they follow, and ``extra_locked``) removed."""
     locked = dict(settings.locked_joints)
     if settings.source is None:
         mimics = mimic_joints(settings.urdf)
         if mimics:
-            full = KinematicModel.from_urdf(settings.urdf)
+            full = KinematicModel.from_urdf(settings.urdf, text=cleaned.text)
             names = sorted(set(mimics) | set(mimics.values()))
             for name in names:
                 if name in full.joint_names:
@@ -125,8 +133,11 @@ def _build_model(settings: RobotSettings, report: Reporter) -> KinematicModel:
             report(
                 f"locked {len(locked)} mimic joints and the joints they follow: {', '.join(names)}"
             )
+        locked.update(extra_locked or {})
     try:
-        return KinematicModel.from_urdf(settings.urdf, floating_base=True, locked_joints=locked)
+        return KinematicModel.from_urdf(
+            settings.urdf, floating_base=True, locked_joints=locked, text=cleaned.text
+        )
     except UnknownNameError as e:
         raise _in_settings(settings, e.name, e, "locked_joints") from None
 
@@ -195,6 +206,19 @@ def _complete_frames(
     return frames
 
 
+def _joints_off_the_body(
+    model: KinematicModel, frames: Mapping[str, str], joints: tuple[str, ...]
+) -> list[str]:
+    """Those of ``joints`` that move none of the chosen frames (e.g. a spinning lidar)."""
+    on_body: set[str] = set()
+    for frame in frames.values():
+        joint = int(model.model.frames[model.frame_id(frame)].parentJoint)
+        while joint > 0:
+            on_body.add(str(model.model.names[joint]))
+            joint = int(model.model.parents[joint])
+    return [j for j in joints if j in model.joint_names and j not in on_body]
+
+
 def _complete_soles(
     model: KinematicModel, settings: RobotSettings, frames: Mapping[str, str], report: Reporter
 ) -> dict[str, Sole]:
@@ -255,9 +279,20 @@ def load_robot(
     notes: Reporter = report or (lambda _message: None)
     settings = _settings_for(robot)
     check_urdf_tree(settings.urdf)  # pinocchio's URDF parser crashes on a cycle
-    model = _build_model(settings, notes)
+    cleaned = clean_urdf(settings.urdf)
+    for note in cleaned.notes:
+        notes(f"robot '{settings.name}': {note}")
+    model = _build_model(settings, cleaned, notes)
     model.with_limits(_operating_limits(model, settings, float(velocity_scale)))
     frames = _complete_frames(model, settings, notes)
+    spinning = _joints_off_the_body(model, frames, cleaned.continuous)
+    if spinning:
+        notes(
+            f"robot '{settings.name}': locked the continuous joints off the body chains at 0: "
+            + ", ".join(spinning)
+        )
+        model = _build_model(settings, cleaned, lambda _m: None, dict.fromkeys(spinning, 0.0))
+        model.with_limits(_operating_limits(model, settings, float(velocity_scale)))
     for body, offset in settings.frame_offsets.items():
         if body not in frames:
             raise RobotModelError(

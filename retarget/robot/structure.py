@@ -49,11 +49,14 @@ def _read_structure(path: Path, data: bytes) -> _Structure:
     parser = xml.parsers.expat.ParserCreate()
     found = _Structure()
     depth = 0
+    in_joint = False  # inside a top-level <joint> (not a <sensor>, <gazebo>, <transmission>...)
 
     def start(tag: str, attributes: dict[str, str]) -> None:
-        nonlocal depth
+        nonlocal depth, in_joint
         depth += 1
         line = parser.CurrentLineNumber
+        if depth == 2:
+            in_joint = tag == "joint"
         if depth == 1:
             found.root_tag, found.root_line = tag, line
         elif depth == 2 and tag == "link":
@@ -65,10 +68,10 @@ def _read_structure(path: Path, data: bytes) -> _Structure:
             found.joints.append(
                 _Joint(attributes.get("name", ""), line, attributes.get("type", ""))
             )
-        elif depth == 3 and tag in _NUMBERS and found.joints:
+        elif depth == 3 and tag in _NUMBERS and in_joint:
             found.joints[-1].has_limit |= tag == "limit"
             _check_numbers(path, found.joints[-1].name, tag, attributes, line)
-        elif depth == 3 and tag in ("parent", "child") and found.joints:
+        elif depth == 3 and tag in ("parent", "child") and in_joint:
             joint = found.joints[-1]
             if tag == "parent":
                 joint.parent, joint.parent_line = attributes.get("link"), line
