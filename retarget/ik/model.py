@@ -232,14 +232,17 @@ class KinematicModel:
         return tuple(f.name for f in self.model.frames)
 
     def frame_id(self, name: str) -> int:
-        """Index of a frame by name.
+        """Index of a frame by name (the body frame where a link and a joint share the name).
 
         Raises:
             UnknownNameError: the model has no such frame (lists the body/joint frames it has).
         """
         if not self.model.existFrame(name):
             raise UnknownNameError("frame", name, set(self.frame_names), where=self.name)
-        return int(self.model.getFrameId(name))
+        try:
+            return int(self.model.getFrameId(name))
+        except ValueError:  # a link and a joint of the same name: the link's body frame
+            return int(self.model.getFrameId(name, pin.FrameType.BODY))
 
     def add_point_frame(self, name: str, parent: str, offset: FloatArray) -> str:
         """Add a frame ``name`` at ``offset`` [m] in frame ``parent`` (same orientation).

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import re
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Final
 
@@ -51,6 +51,15 @@ FloatArray = npt.NDArray[np.float64]
 MIRROR_TOLERANCE: Final = 0.05
 #: The feet must be at least this much lower than every other leaf joint [m].
 FOOT_CLEARANCE: Final = 0.05
+#: A knee's range is centred at least this far from 0 [rad] (it bends one way).
+KNEE_ONE_SIDED: Final = 0.2
+#: A frame is upright when its z axis is within ~15° of the vertical (cosine).
+UPRIGHT_COSINE: Final = 0.96
+#: Upright foot frames this close in height to the lowest one are ties [m].
+SOLE_HEIGHT_TIE: Final = 0.005
+#: A hand frame's origin is an elbow when its geometry reaches farther than this times its
+#: distance to the shoulder.
+ELBOW_REACH_RATIO: Final = 0.5
 #: A second arm-like pair at least this fraction of the best pair's length makes the arms ambiguous.
 ARM_AMBIGUITY_RATIO: Final = 0.8
 
@@ -69,11 +78,16 @@ class Detection:
 
     Attributes:
         frames: semantic body or landmark -> frame name.
-        notes: one human-readable line per choice.
+        notes: one human-readable line per choice, saying why.
+        forward: (3,) the robot's forward direction in the pelvis frame (unit).
+        hand_points: hand body -> (3,) offset of the hand point in its frame [m], where the
+            frame's origin is not at the hand (an elbow).
     """
 
     frames: dict[str, str]
     notes: tuple[str, ...]
+    forward: FloatArray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
+    hand_points: dict[str, FloatArray] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -100,6 +114,9 @@ class _Tree:
         self.joint_positions = np.array(
             [data.oMi[j].translation for j in range(self.model.njoints)]
         )
+        self.rotations = np.array([data.oMi[j].rotation for j in range(self.model.njoints)])
+        self.frame_positions = np.array([f.translation for f in data.oMf])
+        self.frame_rotations = np.array([f.rotation for f in data.oMf])
         self.root = 1 if model.floating_base else 0
         self.children: dict[int, list[int]] = {j: [] for j in range(self.model.njoints)}
         for j in range(1, self.model.njoints):
@@ -150,29 +167,44 @@ class _Tree:
         ]
         return own + [i for i in ids if i not in own]
 
-    def pick_frame(self, joint: int, words: re.Pattern[str] | None = None) -> str:
-        """The best-named body frame on ``joint`` (see module docstring)."""
+    def pick_frame(
+        self,
+        joint: int,
+        words: re.Pattern[str] | None = None,
+        *,
+        among: list[int] | None = None,
+        prefer: set[str] | None = None,
+    ) -> str:
+        """The best body frame on ``joint`` (of ``among``): a leaf whose name says what it is,
+        else one named in ``prefer``, else the best-named (see module docstring)."""
         frames = self.body_frames(joint)
+        candidates = among if among else frames
 
-        def rank(i: int) -> tuple[int, int]:
-            named = words is not None and bool(words.search(self.model.frames[i].name))
+        def rank(i: int) -> tuple[int, int, int]:
+            name = str(self.model.frames[i].name)
+            named = words is not None and bool(words.search(name))
             leaf = i in self.leaf_frames
-            return (0 if named and leaf else 1 if named else 2, frames.index(i))
+            preferred = 0 if prefer and name in prefer else 1
+            kind = 0 if named and leaf else 1 if preferred == 0 else 2 if named else 3
+            return (kind, preferred, frames.index(i))
 
-        return str(self.model.frames[min(frames, key=rank)].name)
-
-
-def _mirrored(a: FloatArray, b: FloatArray) -> bool:
-    return bool(
-        a[1] * b[1] < 0.0
-        and abs(a[0] - b[0]) < MIRROR_TOLERANCE
-        and abs(a[2] - b[2]) < MIRROR_TOLERANCE
-        and abs(a[1] + b[1]) < MIRROR_TOLERANCE
-    )
+        return str(self.model.frames[min(candidates, key=rank)].name)
 
 
-def _left_right(tree: _Tree, a: _Segment, b: _Segment) -> tuple[_Segment, _Segment]:
-    return (a, b) if tree.position(a.end)[1] > tree.position(b.end)[1] else (b, a)
+def _mirrored(a: FloatArray, b: FloatArray, *, on_midplane: bool = False) -> bool:
+    """Whether ``a`` and ``b`` are mirror images in y (with ``on_midplane``: or both on the
+    mid-plane ``y = 0`` at the same place, as shoulder joints inside the chest may be)."""
+    same = abs(a[0] - b[0]) < MIRROR_TOLERANCE and abs(a[2] - b[2]) < MIRROR_TOLERANCE
+    if on_midplane and same and max(abs(a[1]), abs(b[1])) < MIRROR_TOLERANCE / 2:
+        return True
+    return bool(a[1] * b[1] < 0.0 and same and abs(a[1] + b[1]) < MIRROR_TOLERANCE)
+
+
+def _left_right(
+    tree: _Tree, a: _Segment, b: _Segment, left: FloatArray
+) -> tuple[_Segment, _Segment]:
+    """``(left, right)`` of two mirror chains, by their ends' side along ``left``."""
+    return (a, b) if tree.position(a.end) @ left > tree.position(b.end) @ left else (b, a)
 
 
 def _ambiguous(urdf: Path | str, what: str, candidates: list[str]) -> RobotModelError:
@@ -196,27 +228,111 @@ def _find_legs(tree: _Tree, urdf: Path | str) -> tuple[_Segment, _Segment]:
         )
     if len(leaves) > 2 and tree.position(leaves[2].end)[2] < max(pa[2], pb[2]) + FOOT_CLEARANCE:
         raise _ambiguous(urdf, "feet: more than two chain ends at the lowest level", names)
-    return _left_right(tree, a, b)
+    return a, b
+
+
+def _forward(tree: _Tree, legs: tuple[_Segment, _Segment]) -> tuple[FloatArray, str]:
+    """The robot's forward (a horizontal unit vector, root frame) from its knees, and why.
+
+    A knee is a joint in the middle third of a leg's height with a horizontal axis and a range
+    mostly on one side of 0 (it bends one way); bending it to the middle of its range swings the
+    foot backwards. Without such a joint: the root's x axis.
+    """
+    votes, knees = [], []
+    for leg in legs:
+        hip, foot = tree.position(leg.start), tree.position(leg.end)
+        span = hip[2] - foot[2]
+        best: tuple[float, int] | None = None
+        for joint in leg.joints:
+            z = tree.position(joint)[2]
+            name = tree.joint_name(joint)
+            if (
+                not (foot[2] + span / 3 <= z <= hip[2] - span / 3)
+                or name not in tree.kin.joint_names
+            ):
+                continue
+            axis = _joint_axis(tree, joint)
+            if axis is None or abs(float(axis[2])) > 0.3:
+                continue
+            i = tree.kin.joint_index(name)
+            low, high = float(tree.kin.limits.lower[i]), float(tree.kin.limits.upper[i])
+            middle = 0.5 * (low + high)
+            if abs(middle) >= KNEE_ONE_SIDED and (best is None or abs(middle) > best[0]):
+                best = (abs(middle), joint)
+        if best is None:
+            continue
+        name = tree.joint_name(best[1])
+        i = tree.kin.joint_index(name)
+        q = tree.kin.neutral_configuration()
+        q[tree.kin.joint_q_index[i]] = 0.5 * (tree.kin.limits.lower[i] + tree.kin.limits.upper[i])
+        data = tree.model.createData()
+        pin.forwardKinematics(tree.model, data, q)
+        swing = np.array(data.oMi[leg.end].translation) - foot
+        swing[2] = 0.0
+        if float(np.linalg.norm(swing)) > 1e-3:
+            votes.append(-swing / np.linalg.norm(swing))
+            knees.append(name)
+    if votes:
+        forward = np.sum(votes, axis=0)
+        if float(np.linalg.norm(forward)) > 1e-6:
+            forward = forward / np.linalg.norm(forward)
+            return forward, (
+                f"forward ({forward[0]:+.2f}, {forward[1]:+.2f}, {forward[2]:+.2f}) in the root "
+                f"frame: the feet swing back when the knees ({', '.join(knees)}) bend"
+            )
+    return np.array([1.0, 0.0, 0.0]), "forward = the root's x axis (no one-way knee found)"
+
+
+def _joint_axis(tree: _Tree, joint: int) -> FloatArray | None:
+    """World direction of a 1-DoF revolute joint's axis in the neutral pose (None otherwise)."""
+    shortname = tree.model.joints[joint].shortname()
+    local: tuple[float, ...] | None = {
+        "JointModelRX": (1.0, 0.0, 0.0),
+        "JointModelRY": (0.0, 1.0, 0.0),
+        "JointModelRZ": (0.0, 0.0, 1.0),
+    }.get(shortname)
+    if local is None:
+        local = joint_axis_local(tree.model.joints[joint])
+        if local is None:
+            return None
+    return np.asarray(tree.rotations[joint] @ np.asarray(local, dtype=float))
+
+
+def _cut_at_hands(tree: _Tree, hand_links: set[str]) -> list[_Segment]:
+    """The segments, each cut at its first joint past the first that carries a hand link (the
+    body the locked fingers hang from): a finger joint left free after it is no arm."""
+    cut = []
+    for segment in tree.segments:
+        joints = list(segment.joints)
+        for k, joint in enumerate(joints[1:], start=1):
+            names = {str(tree.model.frames[i].name) for i in tree.body_frames(joint)}
+            if names & hand_links:
+                joints = joints[: k + 1]
+                break
+        cut.append(_Segment(tuple(joints)))
+    return cut
 
 
 def _find_arms(
-    tree: _Tree, legs: tuple[_Segment, ...], urdf: Path | str
-) -> tuple[_Segment, _Segment]:
-    rest = [s for s in tree.segments if s not in legs and len(s.joints) >= 2]
+    tree: _Tree, segments: list[_Segment], legs: tuple[_Segment, ...], urdf: Path | str
+) -> tuple[_Segment, _Segment] | None:
+    """The longest mirror pair of chains that are not legs; None when there is none (no arms)."""
+    rest = [s for s in segments if s.start not in {leg.start for leg in legs}]
+    rest = [s for s in rest if len(s.joints) >= 2]
     pairs = []
     for i, a in enumerate(rest):
         for b in rest[i + 1 :]:
             if _mirrored(tree.position(a.end), tree.position(b.end)) and _mirrored(
-                tree.position(a.start), tree.position(b.start)
+                tree.position(a.start), tree.position(b.start), on_midplane=True
             ):
                 pairs.append((min(tree.length(a), tree.length(b)), a, b))
     pairs.sort(key=lambda p: -p[0])
     names = [tree.pick_frame(s.end, _HAND_WORDS) for p in pairs[:3] for s in p[1:]]
     if not pairs or pairs[0][0] <= 0.0:
-        raise _ambiguous(urdf, "hands: no left/right pair of arm chains", names)
+        return None
     if len(pairs) > 1 and pairs[1][0] >= ARM_AMBIGUITY_RATIO * pairs[0][0]:
         raise _ambiguous(urdf, "hands: several left/right pairs of arm chains", names)
-    return _left_right(tree, pairs[0][1], pairs[0][2])
+    return pairs[0][1], pairs[0][2]
 
 
 def _find_head(tree: _Tree, torso: int, arms: tuple[_Segment, _Segment]) -> int | None:
@@ -233,40 +349,155 @@ def _find_head(tree: _Tree, torso: int, arms: tuple[_Segment, _Segment]) -> int 
     return found[0] if len(found) == 1 else None
 
 
-def detect_frames(model: KinematicModel) -> Detection:
-    """Choose the frames of the semantic bodies from the kinematic tree of ``model``.
+def _sole_frame(tree: _Tree, joint: int) -> tuple[str, str]:
+    """The frame of a foot: among the bodies on the leg's last joint, those whose z axis points
+    up in the neutral pose (a sole's normal; a force-sensor frame with z down is not one), the
+    lowest of them (within ``SOLE_HEIGHT_TIE``), then the best-named; and why."""
+    frames = tree.body_frames(joint)
+    up = {i: float(tree.frame_rotations[i][2, 2]) for i in frames}
+    upright = [i for i in frames if up[i] > UPRIGHT_COSINE]
+    rejected = [
+        f"{tree.model.frames[i].name} (z {'down' if up[i] < -UPRIGHT_COSINE else 'not up'})"
+        for i in frames
+        if i not in upright
+    ]
+    if not upright:
+        name = tree.pick_frame(joint, _FOOT_WORDS)
+        return name, f"{name}: no frame on the foot has z up; took the best-named"
+    lowest = min(float(tree.frame_positions[i][2]) for i in upright)
+    low = [i for i in upright if float(tree.frame_positions[i][2]) < lowest + SOLE_HEIGHT_TIE]
+    name = tree.pick_frame(joint, _FOOT_WORDS, among=low)
+    why = f"{name}: z up, the lowest of {len(upright)} upright frames on the foot"
+    if rejected:
+        why += "; not " + ", ".join(rejected)
+    return name, why
+
+
+def _hand_point(tree: _Tree, frame: str, shoulder: FloatArray) -> tuple[FloatArray | None, str]:
+    """Where a hand frame's origin is at the elbow (its link's geometry reaches farther from it
+    than ``ELBOW_REACH_RATIO`` times the shoulder-to-origin distance): the offset of the far end
+    of that geometry in the frame [m]; else None. And why."""
+    from retarget.robot.geometry import link_points  # geometry imports the model only
+
+    origin = tree.frame_positions[tree.model.getFrameId(frame)]
+    span = float(np.linalg.norm(origin - shoulder))
+    for kind in ("visual", "collision"):
+        points, _ = link_points(tree.kin, frame, kind=kind)  # type: ignore[arg-type]
+        if points.shape[0] < 3:
+            continue
+        reach = np.linalg.norm(points, axis=1)
+        far = float(reach.max())
+        if far <= ELBOW_REACH_RATIO * span:
+            return None, f"{frame}: its {kind} geometry reaches {far:.3f} m (a hand)"
+        tip = points[reach >= 0.9 * far].mean(axis=0)
+        return np.asarray(tip, dtype=float), (
+            f"{frame}: its origin is an elbow ({span:.3f} m from the shoulder, its {kind} "
+            f"geometry reaches {far:.3f} m beyond): the hand point is the geometry's far end "
+            f"({tip[0]:+.3f}, {tip[1]:+.3f}, {tip[2]:+.3f}) in the frame"
+        )
+    return None, f"{frame}: no readable geometry (the frame origin is the hand)"
+
+
+def joint_axis_local(joint: pin.JointModel) -> tuple[float, ...] | None:
+    """The axis of a revolute pinocchio joint in its own frame (any variant), else None."""
+    concrete = joint.extract() if hasattr(joint, "extract") else joint
+    if "Revolute" not in concrete.shortname() and not hasattr(concrete, "axis"):
+        return None
+    axis = getattr(concrete, "axis", None)
+    return None if axis is None else tuple(float(a) for a in np.asarray(axis).ravel())
+
+
+def finger_bases(urdf_path: Path, joints: set[str]) -> set[str]:
+    """The parent links of ``joints`` in a URDF (the bodies locked fingers hang from).
 
     Raises:
-        RobotModelError: feet or hands are ambiguous or missing; the message lists the candidate
-            frames and says how to write the settings file.
+        RobotModelError: the URDF does not parse.
+    """
+    try:
+        root = ET.fromstring(urdf_path.read_text(encoding="utf-8", errors="replace"))
+    except (OSError, ET.ParseError) as e:
+        raise RobotModelError(urdf_path, f"URDF cannot be read: {e}") from e
+    found = set()
+    for joint in root.findall("joint"):
+        parent = joint.find("parent")
+        if joint.get("name") in joints and parent is not None and parent.get("link"):
+            found.add(str(parent.get("link")))
+    return found
+
+
+def detect_frames(model: KinematicModel, *, hand_links: set[str] | None = None) -> Detection:
+    """Choose the frames of the semantic bodies from the kinematic tree of ``model``.
+
+    Args:
+        model: the robot model (neutral pose: root at the origin).
+        hand_links: links that locked finger joints hang from (the hands: an arm ends there).
+
+    Raises:
+        RobotModelError: feet are ambiguous or missing, or arms are ambiguous; the message lists
+            the candidate frames and says how to write the settings file.
     """
     urdf = model.urdf_path or model.name
     tree = _Tree(model)
-    left_leg, right_leg = _find_legs(tree, urdf)
-    left_arm, right_arm = _find_arms(tree, (left_leg, right_leg), urdf)
-    root_frames = tree.body_frames(tree.root)
-    if not root_frames:
-        raise RobotModelError(urdf, f"the root joint carries no link; {_SETTINGS_HINT}")
-    frames = {
-        PELVIS: str(tree.model.frames[root_frames[0]].name),
-        LEFT_FOOT: tree.pick_frame(left_leg.end, _FOOT_WORDS),
-        RIGHT_FOOT: tree.pick_frame(right_leg.end, _FOOT_WORDS),
-        LEFT_HAND: tree.pick_frame(left_arm.end, _HAND_WORDS),
-        RIGHT_HAND: tree.pick_frame(right_arm.end, _HAND_WORDS),
-        LEFT_HIP: tree.pick_frame(left_leg.start),
-        RIGHT_HIP: tree.pick_frame(right_leg.start),
-        LEFT_SHOULDER: tree.pick_frame(left_arm.start),
-        RIGHT_SHOULDER: tree.pick_frame(right_arm.start),
-    }
-    left_line = set(tree.ancestors(left_arm.start))
-    common = next(j for j in tree.ancestors(right_arm.start) if j in left_line)
-    if common not in (tree.root, 0):
-        frames[TORSO] = tree.pick_frame(common)
-        head = _find_head(tree, common, (left_arm, right_arm))
-        if head is not None:
-            frames[HEAD] = tree.pick_frame(head)
-    notes = tuple(f"{body}: {frame}" for body, frame in frames.items())
-    return Detection(frames=frames, notes=notes)
+    legs = _find_legs(tree, urdf)
+    forward, forward_why = _forward(tree, legs)
+    left = np.cross([0.0, 0.0, 1.0], forward)
+    left_leg, right_leg = _left_right(tree, legs[0], legs[1], left)
+    notes = [forward_why]
+    segments = _cut_at_hands(tree, hand_links or set())
+    arms = _find_arms(tree, segments, (left_leg, right_leg), urdf)
+    leg_line = set(tree.ancestors(left_leg.start))
+    hips = next(j for j in tree.ancestors(right_leg.start) if j in leg_line)
+    body = tree.body_frames(hips)
+    if not body:
+        raise RobotModelError(
+            urdf, f"the joint the legs hang from carries no link; {_SETTINGS_HINT}"
+        )
+    frames = {PELVIS: str(tree.model.frames[body[0]].name)}
+    notes.append(f"pelvis: {frames[PELVIS]} (the body both legs hang from)")
+    for side, leg in ((LEFT_FOOT, left_leg), (RIGHT_FOOT, right_leg)):
+        frames[side], why = _sole_frame(tree, leg.end)
+        notes.append(f"{side}: {why}")
+    frames[LEFT_HIP] = tree.pick_frame(left_leg.start)
+    frames[RIGHT_HIP] = tree.pick_frame(right_leg.start)
+    hand_points: dict[str, FloatArray] = {}
+    if arms is None:
+        notes.append("no arms: no left/right pair of movable chains besides the legs")
+    else:
+        left_arm, right_arm = _left_right(tree, arms[0], arms[1], left)
+        for side, shoulder, arm in (
+            (LEFT_HAND, LEFT_SHOULDER, left_arm),
+            (RIGHT_HAND, RIGHT_SHOULDER, right_arm),
+        ):
+            frames[shoulder] = tree.pick_frame(arm.start)
+            frames[side] = tree.pick_frame(arm.end, _HAND_WORDS, prefer=hand_links)
+            point, why = _hand_point(tree, frames[side], tree.position(arm.start))
+            if point is not None:
+                hand_points[side] = point
+            ends = (
+                "where the fingers hang" if hand_links and arm != _whole(tree, arm) else "its end"
+            )
+            notes.append(f"{side}: {frames[side]} on the arm chain's last joint ({ends}); {why}")
+        arm_line = set(tree.ancestors(left_arm.start))
+        common = next(j for j in tree.ancestors(right_arm.start) if j in arm_line)
+        if common not in (hips, 0):
+            frames[TORSO] = tree.pick_frame(common)
+            notes.append(f"torso: {frames[TORSO]} (where the arms meet)")
+            head = _find_head(tree, common, (left_arm, right_arm))
+            if head is not None:
+                frames[HEAD] = tree.pick_frame(head)
+                notes.append(f"head: {frames[HEAD]} (the one chain above the shoulders)")
+    forward_in_pelvis = tree.frame_rotations[body[0]].T @ forward
+    return Detection(
+        frames=frames,
+        notes=tuple(notes),
+        forward=np.asarray(forward_in_pelvis, dtype=float),
+        hand_points=hand_points,
+    )
+
+
+def _whole(tree: _Tree, segment: _Segment) -> _Segment:
+    """The uncut segment that starts where ``segment`` starts."""
+    return next((s for s in tree.segments if s.start == segment.start), segment)
 
 
 def mimic_joints(urdf_path: Path) -> dict[str, str]:

@@ -30,6 +30,7 @@ from retarget.body import (
     RobotBodyDimensions,
 )
 from retarget.ik.model import KinematicModel
+from retarget.robot.detection import joint_axis_local
 from retarget.robot.geometry import Sole
 from retarget.robot.stance import StanceCheck
 
@@ -73,6 +74,8 @@ def place_on_ground(
     q: FloatArray,
     frames: Mapping[str, str],
     soles: Mapping[str, Sole],
+    *,
+    forward: FloatArray | None = None,
 ) -> FloatArray:
     """Move the free-flyer root of ``q`` so the robot stands on ``z = 0`` (see module docstring).
 
@@ -81,6 +84,7 @@ def place_on_ground(
         q: configuration whose joint angles are kept (its root pose is replaced).
         frames: semantic body -> frame; needs ``pelvis``, ``left_foot``, ``right_foot``.
         soles: foot body -> sole.
+        forward: (3,) the robot's forward in the pelvis frame (None: the pelvis frame's x axis).
 
     Returns:
         The new configuration.
@@ -93,7 +97,11 @@ def place_on_ground(
     feet = [model.frame_pose(model.frame_id(frames[f])) for f in FEET]
     normal = sum(foot.rotation[:, 2] for foot in feet)
     tilt = _rotation_between(normal / np.linalg.norm(normal), np.array([0.0, 0.0, 1.0]))
-    heading = tilt @ model.frame_pose(model.frame_id(frames[PELVIS])).rotation[:, 0]
+    pelvis_rotation = model.frame_pose(model.frame_id(frames[PELVIS])).rotation
+    if forward is None:
+        heading = tilt @ pelvis_rotation[:, 0]
+    else:
+        heading = tilt @ pelvis_rotation @ np.asarray(forward, dtype=float)
     yaw = np.arctan2(heading[1], heading[0])
     rotation = pin.rpy.rpyToMatrix(0.0, 0.0, -yaw) @ tilt
     sole_centres = [
@@ -130,7 +138,12 @@ def measure_body_dimensions(
         return float(np.linalg.norm(rest[a][:3, 3] - rest[b][:3, 3]))
 
     leg = (distance(LEFT_HIP, LEFT_FOOT) + distance(RIGHT_HIP, RIGHT_FOOT)) / 2.0
-    arm = (distance(LEFT_SHOULDER, LEFT_HAND) + distance(RIGHT_SHOULDER, RIGHT_HAND)) / 2.0
+    arms = [
+        distance(shoulder, hand)
+        for shoulder, hand in ((LEFT_SHOULDER, LEFT_HAND), (RIGHT_SHOULDER, RIGHT_HAND))
+        if shoulder in rest and hand in rest
+    ]
+    arm = float(np.mean(arms)) if arms else 0.0  # a legs-only robot
     return RobotBodyDimensions(
         rest_transforms=rest,
         leg_length=leg,
@@ -298,12 +311,13 @@ def _ankle_roll_range(model: KinematicModel, foot_frame: str, depth: int = 3) ->
 def _joint_axis_world(model: KinematicModel, joint: int) -> FloatArray | None:
     """World direction of a 1-DoF revolute joint's axis (None for other joints)."""
     shortname = model.model.joints[joint].shortname()
-    local = {"JointModelRX": (1.0, 0.0, 0.0), "JointModelRY": (0.0, 1.0, 0.0)}.get(shortname)
+    local: tuple[float, ...] | None = {
+        "JointModelRX": (1.0, 0.0, 0.0),
+        "JointModelRY": (0.0, 1.0, 0.0),
+    }.get(shortname)
     local = local or {"JointModelRZ": (0.0, 0.0, 1.0)}.get(shortname)
     if local is None:
-        model_joint = model.model.joints[joint]
-        if hasattr(model_joint, "axis"):
-            local = tuple(np.asarray(model_joint.axis, dtype=float))
-        else:
+        local = joint_axis_local(model.model.joints[joint])
+        if local is None:
             return None
     return np.asarray(model.data.oMi[joint].rotation @ np.asarray(local, dtype=float))

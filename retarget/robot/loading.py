@@ -16,7 +16,7 @@ from retarget.body import FEET, HANDS, LANDMARKS, PELVIS, RobotBodyDimensions
 from retarget.errors import ConfigurationError, RobotModelError, UnknownNameError, UnknownRobotError
 from retarget.ik.model import JointLimits, KinematicModel
 from retarget.paths import robots_dir
-from retarget.robot.detection import detect_frames, mimic_joints
+from retarget.robot.detection import Detection, detect_frames, finger_bases, mimic_joints
 from retarget.robot.dimensions import joint_configuration, measure_body_dimensions, place_on_ground
 from retarget.robot.geometry import Sole, measure_sole
 from retarget.robot.settings import SETTINGS_FILE_NAME, RobotSettings, find_key_line, parse_settings
@@ -30,7 +30,8 @@ Reporter = Callable[[str], None]
 ROBOTS_DIR: Final = robots_dir()
 #: Robot used when none is given.
 DEFAULT_ROBOT: Final = "jvrc1"
-#: Frames every robot must map (the rest, torso and head, are optional).
+#: Frames every robot must map (the rest, torso and head, are optional; a robot detected without
+#: arms maps no hands and no shoulders).
 REQUIRED_FRAMES: Final = (PELVIS, *FEET, *HANDS, *LANDMARKS)
 #: Sole assumed for a foot with no settings and no readable geometry [m].
 FALLBACK_SOLE: Final = Sole(offset=np.zeros(3), length=0.2, width=0.1)
@@ -57,6 +58,11 @@ class Robot:
     urdf_path: Path
     frames: dict[str, str]
     reference_configuration: FloatArray
+
+    @property
+    def hands(self) -> tuple[str, ...]:
+        """The hand bodies the robot maps (``()`` for a legs-only robot: no hand tasks)."""
+        return tuple(hand for hand in HANDS if hand in self.frames)
 
     @property
     def soles(self) -> dict[str, Sole]:
@@ -179,12 +185,18 @@ def _operating_limits(
 
 def _complete_frames(
     model: KinematicModel, settings: RobotSettings, report: Reporter
-) -> dict[str, str]:
+) -> tuple[dict[str, str], Detection | None]:
+    """The settings' frames, completed by detection where they are silent (and the detection)."""
     frames = dict(settings.frames)
     missing = [b for b in REQUIRED_FRAMES if b not in frames]
+    detection = None
     if missing:
+        hand_links: set[str] = set()
+        if settings.source is None:
+            fingers = mimic_joints(settings.urdf)
+            hand_links = finger_bases(settings.urdf, set(fingers) | set(fingers.values()))
         try:
-            detection = detect_frames(model)
+            detection = detect_frames(model, hand_links=hand_links)
         except RobotModelError as e:
             if settings.source is None:
                 raise
@@ -199,11 +211,18 @@ def _complete_frames(
         report(
             f"robot '{settings.name}': frames detected from the kinematic tree ({origin}): {chosen}"
         )
+        for note in detection.notes:
+            report(f"detection: {note}")
+        if not any(hand in frames for hand in HANDS):
+            report(
+                f"robot '{settings.name}' has no arms: legs, pelvis and torso are retargeted, "
+                "no hands"
+            )
     for body, frame in frames.items():
         if not model.model.existFrame(frame):
             error = UnknownNameError("frame", frame, set(model.frame_names))
             raise _in_settings(settings, body, error, "frames")
-    return frames
+    return frames, detection
 
 
 def _joints_off_the_body(
@@ -284,7 +303,7 @@ def load_robot(
         notes(f"robot '{settings.name}': {note}")
     model = _build_model(settings, cleaned, notes)
     model.with_limits(_operating_limits(model, settings, float(velocity_scale)))
-    frames = _complete_frames(model, settings, notes)
+    frames, detection = _complete_frames(model, settings, notes)
     spinning = _joints_off_the_body(model, frames, cleaned.continuous)
     if spinning:
         notes(
@@ -293,6 +312,13 @@ def load_robot(
         )
         model = _build_model(settings, cleaned, lambda _m: None, dict.fromkeys(spinning, 0.0))
         model.with_limits(_operating_limits(model, settings, float(velocity_scale)))
+    for body, frame in list(frames.items()):
+        if sum(f.name == frame for f in model.model.frames) > 1 and body not in settings.frames:
+            frames[body] = model.add_point_frame(f"retarget_{body}", frame, np.zeros(3))
+            notes(f"{body}: {frame} names a link and a joint; the link's frame is '{frames[body]}'")
+    for body, point in (detection.hand_points if detection else {}).items():
+        if frames.get(body) == detection.frames[body] and body not in settings.frames:  # type: ignore[union-attr]
+            frames[body] = model.add_point_frame(f"retarget_{body}", frames[body], point)
     for body, offset in settings.frame_offsets.items():
         if body not in frames:
             raise RobotModelError(
@@ -309,7 +335,8 @@ def load_robot(
         notes(
             f"robot '{settings.name}': reference pose = neutral configuration (no [reference_pose])"
         )
-    reference = place_on_ground(model, q, frames, soles)
+    forward = detection.forward if detection is not None else None
+    reference = place_on_ground(model, q, frames, soles, forward=forward)
     settings = dataclasses.replace(settings, frames=frames, soles=soles)
     return Robot(
         name=settings.name,

@@ -37,12 +37,19 @@ def test_detection_chooses_the_feet_and_hands_of_the_settings(name: str, tmp_pat
     notes: list[str] = []
     robot = load_robot(urdf, report=notes.append)
     settings = parse_settings(ROBOTS_DIR / name / "retarget.toml")
+    model = robot.model
     for body in (*FEET, *HANDS):
-        assert robot.frames[body] == settings.frames[body]
+        frame = robot.frames[body]
+        if frame.startswith("retarget_"):  # a point of a frame (H1's forearm end): its frame
+            fid = model.frame_id(frame)
+            frame = model.model.frames[model.model.frames[fid].parentFrame].name
+            # the point the settings measured from the same mesh (1 mm)
+            offset = model.model.frames[fid].placement.translation
+            np.testing.assert_allclose(offset, settings.frame_offsets[body], atol=1e-3)
+        assert frame == settings.frames[body]
     assert "torso" in robot.frames
     assert any("frames detected from the kinematic tree" in n for n in notes)
     # The pelvis is the root link: same place as the settings' pelvis frame.
-    model = robot.model
     model.update_placements(model.neutral_configuration())
     detected = model.frame_pose(model.frame_id(robot.frames["pelvis"]))
     chosen = model.frame_pose(model.frame_id(settings.frames["pelvis"]))
@@ -117,11 +124,14 @@ def test_four_legs_are_ambiguous_and_the_error_lists_candidates(tmp_path: Path) 
     assert "retarget.toml" in message
 
 
-def test_a_robot_without_arms_is_reported(tmp_path: Path) -> None:
+def test_a_robot_without_arms_is_a_legs_only_robot(tmp_path: Path) -> None:
     legs = _limb("l", "base", 0.1, 0.8, 3) + _limb("r", "base", -0.1, 0.8, 3)
     path = _write_urdf(tmp_path, legs)
-    with pytest.raises(RobotModelError, match="hands"):
-        load_robot(path)
+    notes: list[str] = []
+    robot = load_robot(path, report=notes.append)
+    assert robot.hands == ()
+    assert not any(body in robot.frames for body in (*HANDS, "left_shoulder", "right_shoulder"))
+    assert any("has no arms" in n for n in notes)
 
 
 def test_a_simple_humanoid_is_detected(tmp_path: Path) -> None:
