@@ -19,6 +19,7 @@ from retarget.paths import robots_dir
 from retarget.robot.detection import Detection, detect_frames, finger_bases, mimic_joints
 from retarget.robot.dimensions import joint_configuration, measure_body_dimensions, place_on_ground
 from retarget.robot.geometry import Sole, measure_sole
+from retarget.robot.reference import find_reference_pose
 from retarget.robot.settings import SETTINGS_FILE_NAME, RobotSettings, find_key_line, parse_settings
 from retarget.robot.structure import check_urdf_tree
 from retarget.robot.urdf_text import CleanedUrdf, clean_urdf
@@ -327,15 +328,19 @@ def load_robot(
             )
         frames[body] = model.add_point_frame(f"retarget_{body}", frames[body], offset)
     soles = _complete_soles(model, settings, frames, notes)
+    forward = detection.forward if detection is not None else None
+    pose = dict(settings.reference_pose)
+    if not pose:  # no [reference_pose]: found (every shipped robot has one)
+        found = find_reference_pose(model, frames, forward)
+        pose = found.pose
+        for note in found.notes:
+            notes(f"reference pose: {note}")
     try:
-        q = joint_configuration(model, settings.reference_pose)
+        q = joint_configuration(model, pose)
     except UnknownNameError as e:
         raise _in_settings(settings, e.name, e, "reference_pose") from None
-    if not settings.reference_pose:
-        notes(
-            f"robot '{settings.name}': reference pose = neutral configuration (no [reference_pose])"
-        )
-    forward = detection.forward if detection is not None else None
+    if not pose:
+        notes(f"robot '{settings.name}': reference pose = neutral configuration (found natural)")
     reference = place_on_ground(model, q, frames, soles, forward=forward)
     settings = dataclasses.replace(settings, frames=frames, soles=soles)
     return Robot(

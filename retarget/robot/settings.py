@@ -92,7 +92,8 @@ class RobotSettings:
         soles: foot body -> sole in the foot frame.
         locked_joints: joint -> locked position [rad or m] (removed from the model).
         reference_pose: joint -> angle of the standing reference [rad]; joints not named are at 0
-            (clipped into their limits).
+            (clipped into their limits). Empty: a natural stance is found from the neutral one
+            (``retarget.robot.reference``).
         control_period: default output grid period T_s [s].
         velocity_limits: joint -> operating velocity limit [rad/s], replacing the URDF's.
         position_limits: joint -> ``(lower, upper)`` operating position range [rad or m],

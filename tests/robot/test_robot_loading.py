@@ -34,9 +34,11 @@ def robots() -> dict[str, Robot]:
     return {name: load_robot(name) for name in SHIPPED}
 
 
-def _pose(robot: Robot, body: str) -> tuple[np.ndarray, np.ndarray]:
+def _pose(
+    robot: Robot, body: str, q: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     model = robot.model
-    model.update_placements(robot.reference_configuration)
+    model.update_placements(robot.reference_configuration if q is None else q)
     pose = model.frame_pose(model.frame_id(robot.frames[body]))
     return np.array(pose.rotation), np.array(pose.translation)
 
@@ -193,7 +195,8 @@ def test_a_frame_offset_puts_the_task_on_a_point_of_its_frame(g1_copy: Path) -> 
     moved = load_robot(g1_copy)
     assert moved.frames["left_hand"] == "retarget_left_hand"
     R0, p0 = _pose(plain, "left_hand")
-    R1, p1 = _pose(moved, "left_hand")
+    # (in the same configuration: the reference found depends on where the hand point is)
+    R1, p1 = _pose(moved, "left_hand", plain.reference_configuration)
     np.testing.assert_allclose(R1, R0, atol=1e-12)
     np.testing.assert_allclose(p1, p0 + R0 @ np.array([0.05, -0.02, 0.1]), atol=1e-12)
     assert body_dimensions(moved).arm_length != body_dimensions(plain).arm_length

@@ -1,0 +1,282 @@
+"""A standing reference pose found, not assumed: arms down, elbows and knees as straight as the
+joint limits allow.
+
+A URDF's zero configuration is often no natural stance: G1-23's elbows are bent 90° (forearms
+forward), T1's arms stretch out sideways, some legs are crouched. Calibration measures the arm and
+leg lengths in the reference pose and the posture task pulls towards it, so such a zero pose makes
+the arms short and bent. :func:`find_reference_pose` checks each limb in the neutral configuration
+(root at the origin) and, where it is not natural, solves the limb's inverse kinematics for it:
+
+* an **arm**'s hand is pulled straight down beside the body (tilted ``ARM_OUTWARD`` outwards), to
+  twice the arm's chain length: the arm stretches as far as its limits allow;
+* a **leg**'s foot is pulled straight down the same way, its orientation kept (flat, as in the
+  neutral pose).
+
+Each solve is a damped Gauss-Newton on the limb's joints alone, every joint kept ``LIMIT_MARGIN``
+inside its range. The limb takes the pose found only when it reaches ``LONGER`` farther than in the
+neutral pose, or (an arm) hangs ``LOWER`` nearer to straight down: a limb already natural keeps
+its neutral angles.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+import numpy.typing as npt
+import pinocchio as pin
+
+from retarget.body import (
+    LEFT_FOOT,
+    LEFT_HAND,
+    LEFT_HIP,
+    LEFT_SHOULDER,
+    RIGHT_FOOT,
+    RIGHT_HAND,
+    RIGHT_HIP,
+    RIGHT_SHOULDER,
+)
+from retarget.ik.model import KinematicModel
+
+FloatArray = npt.NDArray[np.float64]
+
+#: A found arm pose hangs this far outwards from the vertical [rad].
+ARM_OUTWARD: Final = np.radians(6.0)
+#: A limb is not natural when the found pose reaches this fraction farther [-] ...
+LONGER: Final = 0.03
+#: ... or (an arm) hangs this much nearer to straight down [deg].
+LOWER: Final = 15.0
+#: Joints of a found pose stay this far inside their ranges [rad].
+LIMIT_MARGIN: Final = 0.02
+#: Seeded random starts of an arm solve (besides the neutral pose).
+RANDOM_STARTS: Final = 12
+#: A joint goes back to its neutral angle where that moves the hand less than this [m].
+KEEP_TOLERANCE: Final = 0.005
+#: Gauss-Newton iterations of a limb solve.
+ITERATIONS: Final = 200
+#: Damping of the limb solves [m²].
+DAMPING: Final = 1e-4
+#: Largest joint change of one iteration [rad].
+MAX_STEP: Final = 0.2
+
+
+@dataclass(frozen=True)
+class ReferencePose:
+    """A found reference pose.
+
+    Attributes:
+        pose: actuated joint name -> angle [rad] of every joint a solve moved.
+        notes: one line per limb, saying whether it was natural and what was found.
+    """
+
+    pose: dict[str, float]
+    notes: tuple[str, ...]
+
+
+def _chain(model: KinematicModel, top: str, bottom: str) -> list[int]:
+    """Pinocchio joint ids from the joint carrying frame ``top`` down to the one carrying
+    ``bottom`` (both included, root side first); empty when ``top`` is not above ``bottom``."""
+    first = int(model.model.frames[model.frame_id(top)].parentJoint)
+    joint = int(model.model.frames[model.frame_id(bottom)].parentJoint)
+    chain = []
+    while joint > 0:
+        chain.append(joint)
+        if joint == first:
+            return chain[::-1]
+        joint = int(model.model.parents[joint])
+    return []
+
+
+def _chain_length(model: KinematicModel, data: pin.Data, chain: list[int], end: int) -> float:
+    """Sum of the distances between consecutive joint origins of ``chain`` and on to frame
+    ``end`` (the limb's length when straight) [m]."""
+    points = [np.asarray(data.oMi[j].translation) for j in chain]
+    points.append(np.asarray(data.oMf[end].translation))
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+
+
+def _solve(
+    model: KinematicModel,
+    q: FloatArray,
+    chain: list[int],
+    frame: int,
+    target: FloatArray,
+    rotation: FloatArray | None,
+) -> FloatArray:
+    """Damped Gauss-Newton of the ``chain`` joints taking ``frame`` to ``target`` (and to
+    ``rotation``, when given), joints ``LIMIT_MARGIN`` inside their ranges."""
+    pm = model.model
+    data = pm.createData()
+    names = model.joint_names
+    actuated = [names.index(pm.names[j]) for j in chain if pm.names[j] in names]
+    if not actuated:
+        return q
+    columns = [int(model.joint_v_index[i]) for i in actuated]
+    rows = [int(model.joint_q_index[i]) for i in actuated]
+    lower = np.array([model.limits.lower[i] for i in actuated]) + LIMIT_MARGIN
+    upper = np.array([model.limits.upper[i] for i in actuated]) - LIMIT_MARGIN
+    q = np.array(q, dtype=float)
+    q[rows] = np.clip(q[rows], np.minimum(lower, upper), np.maximum(lower, upper))
+    for _ in range(ITERATIONS):
+        pin.computeJointJacobians(pm, data, q)
+        pin.updateFramePlacements(pm, data)
+        pose = data.oMf[frame]
+        error = [target - pose.translation]
+        J = pin.getFrameJacobian(pm, data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        if rotation is not None:
+            error.append(pin.log3(rotation @ pose.rotation.T))  # 1 m per rad
+            J = np.vstack([J[:3], J[3:]])
+        else:
+            J = J[:3]
+        e = np.concatenate(error)
+        if float(np.linalg.norm(e)) < 1e-6:
+            break
+        Jc = J[:, columns]
+        step = Jc.T @ np.linalg.solve(Jc @ Jc.T + DAMPING * np.eye(Jc.shape[0]), e)
+        step = np.clip(step, -MAX_STEP, MAX_STEP)
+        q[rows] = np.clip(q[rows] + step, np.minimum(lower, upper), np.maximum(lower, upper))
+    return q
+
+
+def _error(model: KinematicModel, q: FloatArray, frame: int, target: FloatArray) -> float:
+    """Distance [m] of ``frame`` from ``target`` at ``q``."""
+    data = model.model.createData()
+    pin.framesForwardKinematics(model.model, data, q)
+    return float(np.linalg.norm(target - data.oMf[frame].translation))
+
+
+def _best_solve(
+    model: KinematicModel,
+    q: FloatArray,
+    chain: list[int],
+    frame: int,
+    target: FloatArray,
+    rotation: FloatArray | None,
+    *,
+    starts: bool,
+) -> FloatArray:
+    """:func:`_solve` from ``q`` and (``starts``) from ``RANDOM_STARTS`` seeded starts within the
+    limits, the best kept; then each joint put back to its value in ``q`` where that costs less
+    than ``KEEP_TOLERANCE`` (a wrist left twisted by a start is untwisted)."""
+    names = model.joint_names
+    rows = [
+        int(model.joint_q_index[names.index(model.model.names[j])])
+        for j in chain
+        if model.model.names[j] in names
+    ]
+    low = np.array(
+        [
+            model.limits.lower[names.index(model.model.names[j])]
+            for j in chain
+            if model.model.names[j] in names
+        ]
+    )
+    high = np.array(
+        [
+            model.limits.upper[names.index(model.model.names[j])]
+            for j in chain
+            if model.model.names[j] in names
+        ]
+    )
+    candidates = [_solve(model, q, chain, frame, target, rotation)]
+    if starts:
+        generator = np.random.default_rng(0)
+        for _ in range(RANDOM_STARTS):
+            start = np.array(q, dtype=float)
+            start[rows] = generator.uniform(low, high)
+            candidates.append(_solve(model, start, chain, frame, target, rotation))
+    errors = [_error(model, c, frame, target) for c in candidates]
+    best = candidates[int(np.argmin(errors))]
+    best_error = min(errors)
+    for row in reversed(rows):
+        trial = best.copy()
+        trial[row] = q[row]
+        trial = _solve(model, trial, chain, frame, target, rotation)
+        if _error(model, trial, frame, target) < best_error + KEEP_TOLERANCE:
+            best = trial
+    return best
+
+
+def _reach(data: pin.Data, frame: int, start: FloatArray) -> tuple[float, float]:
+    """Distance [m] from ``start`` to ``frame`` and its angle from straight down [deg]."""
+    reach = np.asarray(data.oMf[frame].translation) - start
+    distance = float(np.linalg.norm(reach))
+    cosine = float(np.clip(-reach[2] / max(distance, 1e-9), -1.0, 1.0))
+    return distance, float(np.degrees(np.arccos(cosine)))
+
+
+def find_reference_pose(
+    model: KinematicModel, frames: Mapping[str, str], forward: FloatArray | None = None
+) -> ReferencePose:
+    """The joint angles of a natural stance where the neutral one is not (module docstring).
+
+    Args:
+        model: the robot model (neutral configuration: root at the origin, upright).
+        frames: semantic body -> frame (feet, hips; hands and shoulders where the robot has arms).
+        forward: (3,) the robot's forward in the pelvis frame (None: the pelvis frame's x axis).
+
+    Returns:
+        The angles of the joints moved (empty when every limb was natural) and a note per limb.
+    """
+    pm = model.model
+    q = model.neutral_configuration()
+    data = pm.createData()
+    pin.framesForwardKinematics(pm, data, q)
+    pelvis_rotation = np.asarray(data.oMf[model.frame_id(frames["pelvis"])].rotation)
+    ahead = pelvis_rotation @ (np.array([1.0, 0.0, 0.0]) if forward is None else forward)
+    ahead[2] = 0.0
+    ahead = ahead / np.linalg.norm(ahead)
+    left = np.cross([0.0, 0.0, 1.0], ahead)
+    notes = []
+    moved: set[int] = set()
+    limbs = [
+        (LEFT_SHOULDER, LEFT_HAND, 1.0, "arm"),
+        (RIGHT_SHOULDER, RIGHT_HAND, -1.0, "arm"),
+        (LEFT_HIP, LEFT_FOOT, 1.0, "leg"),
+        (RIGHT_HIP, RIGHT_FOOT, -1.0, "leg"),
+    ]
+    for top, end, side, kind in limbs:
+        if top not in frames or end not in frames:
+            continue
+        chain = _chain(model, frames[top], frames[end])
+        if not chain:
+            continue
+        pin.framesForwardKinematics(pm, data, q)
+        fid = model.frame_id(frames[end])
+        start = np.asarray(data.oMi[chain[0]].translation)
+        length = _chain_length(model, data, chain, fid)
+        before = _reach(data, fid, start)
+        if kind == "arm":
+            direction = np.cos(ARM_OUTWARD) * np.array([0.0, 0.0, -1.0])
+            direction = direction + side * np.sin(ARM_OUTWARD) * left
+            target, rotation = start + 2.0 * length * direction, None
+        else:
+            offset = np.asarray(data.oMf[fid].translation) - start
+            target = start + np.array([offset[0], offset[1], -2.0 * length])
+            rotation = np.asarray(data.oMf[fid].rotation).copy()
+        found = _best_solve(model, q, chain, fid, target, rotation, starts=kind == "arm")
+        pin.framesForwardKinematics(pm, data, found)
+        after = _reach(data, fid, start)
+        label = f"{end.replace('_hand', ' arm').replace('_foot', ' leg')}"
+        longer = after[0] > (1.0 + LONGER) * before[0]
+        lower = kind == "arm" and after[1] < before[1] - LOWER
+        shown = f"{before[0]:.3f} m, {before[1]:.0f}° from straight down"
+        if not (longer or lower):
+            notes.append(f"{label}: natural in the neutral pose ({shown})")
+            pin.framesForwardKinematics(pm, data, q)
+            continue
+        q = found
+        moved.update(chain)
+        notes.append(
+            f"{label}: not natural in the neutral pose ({shown}); found "
+            f"{after[0]:.3f} m, {after[1]:.0f}° from straight down, within the limits"
+        )
+    names = model.joint_names
+    pose = {
+        str(pm.names[j]): float(q[model.joint_q_index[names.index(pm.names[j])]])
+        for j in sorted(moved)
+        if pm.names[j] in names
+    }
+    return ReferencePose(pose=pose, notes=tuple(notes))
