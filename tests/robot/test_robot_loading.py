@@ -34,9 +34,7 @@ def robots() -> dict[str, Robot]:
     return {name: load_robot(name) for name in SHIPPED}
 
 
-def _pose(
-    robot: Robot, body: str, q: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray]:
+def _pose(robot: Robot, body: str, q: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     model = robot.model
     model.update_placements(robot.reference_configuration if q is None else q)
     pose = model.frame_pose(model.frame_id(robot.frames[body]))
