@@ -53,6 +53,8 @@ MIRROR_TOLERANCE: Final = 0.05
 FOOT_CLEARANCE: Final = 0.05
 #: A knee's range is centred at least this far from 0 [rad] (it bends one way).
 KNEE_ONE_SIDED: Final = 0.2
+#: The hip joint is within this horizontal distance of the knee [m].
+HIP_ALIGNMENT: Final = 0.05
 #: A frame is upright when its z axis is within ~15° of the vertical (cosine).
 UPRIGHT_COSINE: Final = 0.96
 #: Upright foot frames this close in height to the lowest one are ties [m].
@@ -231,37 +233,63 @@ def _find_legs(tree: _Tree, urdf: Path | str) -> tuple[_Segment, _Segment]:
     return a, b
 
 
+def _knee(tree: _Tree, leg: _Segment, *, one_way: bool = True) -> int | None:
+    """A leg's knee: a joint in the middle third of the leg's height with a horizontal axis and
+    (``one_way``) a range mostly on one side of 0 (it bends one way), the most one-sided; None
+    if there is none."""
+    hip, foot = tree.position(leg.start), tree.position(leg.end)
+    span = hip[2] - foot[2]
+    best: tuple[float, int] | None = None
+    for joint in leg.joints:
+        z = tree.position(joint)[2]
+        name = tree.joint_name(joint)
+        if not (foot[2] + span / 3 <= z <= hip[2] - span / 3) or name not in tree.kin.joint_names:
+            continue
+        axis = _joint_axis(tree, joint)
+        if axis is None or abs(float(axis[2])) > 0.3:
+            continue
+        i = tree.kin.joint_index(name)
+        low, high = float(tree.kin.limits.lower[i]), float(tree.kin.limits.upper[i])
+        middle = 0.5 * (low + high)
+        if (abs(middle) >= KNEE_ONE_SIDED or not one_way) and (
+            best is None or abs(middle) > best[0]
+        ):
+            best = (abs(middle), joint)
+    return None if best is None else best[1]
+
+
+def _hip(tree: _Tree, leg: _Segment) -> tuple[int, str]:
+    """The joint the leg hangs below: the highest joint above the knee that is within
+    ``HIP_ALIGNMENT`` of it horizontally (the leg's first joint where no knee is found); why."""
+    knee = _knee(tree, leg)
+    if knee is None:
+        knee = _knee(tree, leg, one_way=False)
+    if knee is None:
+        return leg.start, "the leg's first joint (no knee found)"
+    below = tree.position(knee)
+    above = [j for j in leg.joints[: leg.joints.index(knee)]]
+    aligned = [
+        j for j in above if float(np.linalg.norm((tree.position(j) - below)[:2])) < HIP_ALIGNMENT
+    ]
+    if not aligned:
+        return leg.start, "the leg's first joint (no joint above the knee)"
+    hip = max(aligned, key=lambda j: (round(float(tree.position(j)[2]), 4), -leg.joints.index(j)))
+    return hip, f"the leg hangs below joint {tree.joint_name(hip)} (above the knee)"
+
+
 def _forward(tree: _Tree, legs: tuple[_Segment, _Segment]) -> tuple[FloatArray, str]:
     """The robot's forward (a horizontal unit vector, root frame) from its knees, and why.
 
-    A knee is a joint in the middle third of a leg's height with a horizontal axis and a range
-    mostly on one side of 0 (it bends one way); bending it to the middle of its range swings the
-    foot backwards. Without such a joint: the root's x axis.
+    Bending a knee (:func:`_knee`) to the middle of its range swings the foot backwards. Without
+    knees: the root's x axis.
     """
     votes, knees = [], []
     for leg in legs:
-        hip, foot = tree.position(leg.start), tree.position(leg.end)
-        span = hip[2] - foot[2]
-        best: tuple[float, int] | None = None
-        for joint in leg.joints:
-            z = tree.position(joint)[2]
-            name = tree.joint_name(joint)
-            if (
-                not (foot[2] + span / 3 <= z <= hip[2] - span / 3)
-                or name not in tree.kin.joint_names
-            ):
-                continue
-            axis = _joint_axis(tree, joint)
-            if axis is None or abs(float(axis[2])) > 0.3:
-                continue
-            i = tree.kin.joint_index(name)
-            low, high = float(tree.kin.limits.lower[i]), float(tree.kin.limits.upper[i])
-            middle = 0.5 * (low + high)
-            if abs(middle) >= KNEE_ONE_SIDED and (best is None or abs(middle) > best[0]):
-                best = (abs(middle), joint)
-        if best is None:
+        foot = tree.position(leg.end)
+        knee = _knee(tree, leg)
+        if knee is None:
             continue
-        name = tree.joint_name(best[1])
+        name = tree.joint_name(knee)
         i = tree.kin.joint_index(name)
         q = tree.kin.neutral_configuration()
         q[tree.kin.joint_q_index[i]] = 0.5 * (tree.kin.limits.lower[i] + tree.kin.limits.upper[i])
@@ -457,8 +485,10 @@ def detect_frames(model: KinematicModel, *, hand_links: set[str] | None = None) 
     for side, leg in ((LEFT_FOOT, left_leg), (RIGHT_FOOT, right_leg)):
         frames[side], why = _sole_frame(tree, leg.end)
         notes.append(f"{side}: {why}")
-    frames[LEFT_HIP] = tree.pick_frame(left_leg.start)
-    frames[RIGHT_HIP] = tree.pick_frame(right_leg.start)
+    for hip_body, leg in ((LEFT_HIP, left_leg), (RIGHT_HIP, right_leg)):
+        joint, why = _hip(tree, leg)
+        frames[hip_body] = tree.pick_frame(joint)
+        notes.append(f"{hip_body}: {frames[hip_body]} ({why})")
     hand_points: dict[str, FloatArray] = {}
     if arms is None:
         notes.append("no arms: no left/right pair of movable chains besides the legs")

@@ -47,6 +47,10 @@ def test_detection_chooses_the_feet_and_hands_of_the_settings(name: str, tmp_pat
             offset = model.model.frames[fid].placement.translation
             np.testing.assert_allclose(offset, settings.frame_offsets[body], atol=1e-3)
         assert frame == settings.frames[body]
+    # the hips where the settings put them: the joint each leg hangs below
+    assert [robot.frames[h] for h in ("left_hip", "right_hip")] == [
+        settings.frames[h] for h in ("left_hip", "right_hip")
+    ]
     assert "torso" in robot.frames
     assert any("frames detected from the kinematic tree" in n for n in notes)
     # The pelvis is the root link: same place as the settings' pelvis frame.
