@@ -226,6 +226,10 @@ def _complete_frames(
     return frames, detection
 
 
+def _quiet(_message: str) -> None:
+    """A reporter that drops its notes (a step repeated: only the last one is reported)."""
+
+
 def _joints_off_the_body(
     model: KinematicModel, frames: Mapping[str, str], joints: tuple[str, ...]
 ) -> list[str]:
@@ -302,17 +306,23 @@ def load_robot(
     cleaned = clean_urdf(settings.urdf)
     for note in cleaned.notes:
         notes(f"robot '{settings.name}': {note}")
-    model = _build_model(settings, cleaned, notes)
-    model.with_limits(_operating_limits(model, settings, float(velocity_scale)))
-    frames, detection = _complete_frames(model, settings, notes)
-    spinning = _joints_off_the_body(model, frames, cleaned.continuous)
-    if spinning:
-        notes(
-            f"robot '{settings.name}': locked the continuous joints off the body chains at 0: "
-            + ", ".join(spinning)
-        )
-        model = _build_model(settings, cleaned, lambda _m: None, dict.fromkeys(spinning, 0.0))
-        model.with_limits(_operating_limits(model, settings, float(velocity_scale)))
+    limits = float(velocity_scale)
+    continuous = cleaned.continuous if settings.source is None else ()
+    # continuous joints locked for detection; those on the chains to the chosen frames then freed
+    model = _build_model(settings, cleaned, notes, dict.fromkeys(continuous, 0.0))
+    model.with_limits(_operating_limits(model, settings, limits))
+    frames, detection = _complete_frames(model, settings, notes if not continuous else _quiet)
+    if continuous:
+        free = _build_model(settings, cleaned, _quiet)
+        spinning = _joints_off_the_body(free, frames, continuous)
+        if spinning:
+            notes(
+                f"robot '{settings.name}': locked the continuous joints off the body chains at "
+                f"0: {', '.join(spinning)}"
+            )
+        model = _build_model(settings, cleaned, _quiet, dict.fromkeys(spinning, 0.0))
+        model.with_limits(_operating_limits(model, settings, limits))
+        frames, detection = _complete_frames(model, settings, notes)
     for body, frame in list(frames.items()):
         if sum(f.name == frame for f in model.model.frames) > 1 and body not in settings.frames:
             frames[body] = model.add_point_frame(f"retarget_{body}", frame, np.zeros(3))

@@ -1,0 +1,241 @@
+"""A small humanoid URDF, written by a test, with one off-spec or unusual feature switched on.
+
+The body (metres, root link ``base`` at the pelvis, facing +x, left on +y): legs of hip yaw, roll,
+pitch, knee (bends one way: [0, 2.2] rad), ankle pitch and roll, thigh and shank 0.4 m, a box foot
+0.2 x 0.1 m whose sole is 0.05 m below the ankle; a waist yaw joint to the chest; arms of shoulder
+pitch and roll, elbow, wrist, upper arm and forearm 0.25 m, a 0.08 m box hand; a neck to the head.
+Each keyword of :func:`humanoid_urdf` reproduces one failure class of issue 19.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+LIMIT = 'effort="10" velocity="5"'
+
+
+def _joint(
+    name: str,
+    parent: str,
+    child: str,
+    xyz: str,
+    axis: str = "0 1 0",
+    lower: float = -1.5,
+    upper: float = 1.5,
+    kind: str = "revolute",
+    rpy: str = "0 0 0",
+    extra: str = "",
+) -> str:
+    limit = f'<limit lower="{lower}" upper="{upper}" {LIMIT}/>' if kind == "revolute" else ""
+    axis_tag = f'<axis xyz="{axis}"/>' if kind != "fixed" else ""
+    return (
+        f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>'
+        f'<origin xyz="{xyz}" rpy="{rpy}"/>{axis_tag}{limit}{extra}</joint>\n'
+    )
+
+
+def _link(name: str, geometry: str = "", origin: str = "0 0 0", visual: str = "") -> str:
+    body = ""
+    if geometry:
+        body += f'<collision><origin xyz="{origin}"/><geometry>{geometry}</geometry></collision>'
+    body += visual
+    return f'<link name="{name}">{body}</link>\n'
+
+
+def humanoid_urdf(
+    path: Path,
+    *,
+    unnamed_material: bool = False,
+    empty_texture: bool = False,
+    sensor_with_parent_joint: bool = False,
+    world_floating_joint: bool = False,
+    continuous_wrist: bool = False,
+    continuous_lidar: bool = False,
+    fixed_arms: bool = False,
+    sensor_frames_under_feet: bool = False,
+    facing_minus_x: bool = False,
+    hand_link_at_elbow: bool = False,
+    free_thumb: bool = False,
+    bent_elbows: bool = False,
+) -> Path:
+    """Write the humanoid (module docstring) to ``path`` with the features asked for; ``path``."""
+    parts = []
+    visual = ""
+    if unnamed_material:
+        visual += (
+            '<visual><geometry><box size="0.2 0.3 0.1"/></geometry>'
+            '<material><color rgba="1 0 0 1"/></material></visual>'
+        )
+    if empty_texture:
+        visual += (
+            '<visual><geometry><box size="0.2 0.3 0.1"/></geometry>'
+            '<material name="skin"><color rgba="1 1 1 1"/><texture/></material></visual>'
+        )
+    parts.append(_link("base", '<box size="0.2 0.3 0.1"/>', visual=visual))
+    if world_floating_joint:
+        parts.append('<link name="world"/>\n')
+        parts.append(_joint("floating_base_joint", "world", "base", "0 0 1", kind="floating"))
+    # A root facing -x: every joint from the root turned half a turn about z.
+    turn = "0 0 3.141592653589793" if facing_minus_x else "0 0 0"
+
+    def from_root(x: float, y: float, z: float) -> str:
+        return f"{-x} {-y} {z}" if facing_minus_x else f"{x} {y} {z}"
+
+    for side, s in (("l", 1.0), ("r", -1.0)):
+        hip = from_root(0.0, 0.1 * s, -0.05)
+        parts += [
+            _joint(f"{side}_hip_yaw", "base", f"{side}_hip_y", hip, "0 0 1", rpy=turn),
+            _link(f"{side}_hip_y"),
+            _joint(f"{side}_hip_roll", f"{side}_hip_y", f"{side}_hip_r", "0 0 0", "1 0 0"),
+            _link(f"{side}_hip_r"),
+            _joint(f"{side}_hip_pitch", f"{side}_hip_r", f"{side}_thigh", "0 0 0", lower=-2.0),
+            _link(f"{side}_thigh", '<cylinder radius="0.04" length="0.4"/>', "0 0 -0.2"),
+            _joint(
+                f"{side}_knee", f"{side}_thigh", f"{side}_shank", "0 0 -0.4", lower=0.0, upper=2.2
+            ),
+            _link(f"{side}_shank", '<cylinder radius="0.04" length="0.4"/>', "0 0 -0.2"),
+            _joint(
+                f"{side}_ankle_pitch",
+                f"{side}_shank",
+                f"{side}_ankle_p",
+                "0 0 -0.4",
+                lower=-1.0,
+                upper=1.0,
+            ),
+            _link(f"{side}_ankle_p"),
+            _joint(
+                f"{side}_ankle_roll",
+                f"{side}_ankle_p",
+                f"{side}_foot",
+                "0 0 0",
+                "1 0 0",
+                lower=-0.5,
+                upper=0.5,
+            ),
+            _link(f"{side}_foot", '<box size="0.2 0.1 0.02"/>', "0.03 0 -0.04"),
+        ]
+        if sensor_frames_under_feet:
+            # a force-sensor frame with z down at the ankle, listed first, and the sole (z up)
+            parts += [
+                _joint(
+                    f"{side}_ft_joint",
+                    f"{side}_foot",
+                    f"{side}_ft",
+                    "0 0 0",
+                    kind="fixed",
+                    rpy="3.141592653589793 0 0",
+                ),
+                _link(f"{side}_ft"),
+                _joint(
+                    f"{side}_sole_joint",
+                    f"{side}_foot",
+                    f"{side}_sole",
+                    "0.03 0 -0.05",
+                    kind="fixed",
+                ),
+                _link(f"{side}_sole"),
+            ]
+    parts += [
+        _joint("waist", "base", "chest", from_root(0, 0, 0.1), "0 0 1", rpy=turn),
+        _link("chest", '<box size="0.2 0.3 0.3"/>', "0 0 0.15"),
+        _joint("neck", "chest", "head", "0 0 0.35", "0 0 1"),
+        _link("head", '<sphere radius="0.1"/>', "0 0 0.1"),
+    ]
+    if continuous_lidar:
+        parts += [
+            '<joint name="lidar_spin" type="continuous"><parent link="head"/>'
+            '<child link="lidar"/><origin xyz="0 0 0.2"/><axis xyz="0 0 1"/></joint>\n',
+            _link("lidar", '<cylinder radius="0.03" length="0.05"/>'),
+        ]
+    arm_kind = "fixed" if fixed_arms else "revolute"
+    for side, s in (("l", 1.0), ("r", -1.0)):
+        # bent elbows: the forearm points forward at q = 0; straight down at elbow = pi/2
+        elbow_rpy = f"0 {-math.pi / 2} 0" if bent_elbows else "0 0 0"
+        forearm = "forearm" if not hand_link_at_elbow else "hand"
+        parts += [
+            _joint(
+                f"{side}_shoulder_pitch",
+                "chest",
+                f"{side}_shoulder_p",
+                f"0 {0.2 * s} 0.25",
+                kind=arm_kind,
+                lower=-3.0,
+                upper=3.0,
+            ),
+            _link(f"{side}_shoulder_p"),
+            _joint(
+                f"{side}_shoulder_roll",
+                f"{side}_shoulder_p",
+                f"{side}_upper_arm",
+                "0 0 0",
+                "1 0 0",
+                kind=arm_kind,
+                lower=-1.5 if s > 0 else -0.3,
+                upper=0.3 if s > 0 else 1.5,
+            ),
+            _link(f"{side}_upper_arm", '<cylinder radius="0.03" length="0.25"/>', "0 0 -0.125"),
+            _joint(
+                f"{side}_elbow",
+                f"{side}_upper_arm",
+                f"{side}_{forearm}",
+                "0 0 -0.25",
+                kind=arm_kind,
+                lower=-0.2,
+                upper=2.0,
+                rpy=elbow_rpy,
+            ),
+        ]
+        if hand_link_at_elbow:
+            # the hand link is the forearm: its origin at the elbow, its geometry to the hand
+            parts.append(_link(f"{side}_hand", '<box size="0.05 0.05 0.33"/>', "0 0 -0.165"))
+            continue
+        parts += [
+            _link(f"{side}_forearm", '<cylinder radius="0.03" length="0.25"/>', "0 0 -0.125"),
+            _joint(
+                f"{side}_wrist",
+                f"{side}_forearm",
+                f"{side}_hand",
+                "0 0 -0.25",
+                "0 0 1",
+                kind="continuous" if continuous_wrist else arm_kind,
+            ),
+            _link(f"{side}_hand", '<box size="0.03 0.06 0.08"/>', "0 0 -0.04"),
+        ]
+        if free_thumb:
+            # fingers: a mimic group (locked by the loader) and a thumb joint that stays free
+            parts += [
+                _joint(f"{side}_index_1", f"{side}_hand", f"{side}_index_a", "0 0 -0.08"),
+                _link(f"{side}_index_a"),
+                _joint(
+                    f"{side}_index_2",
+                    f"{side}_index_a",
+                    f"{side}_index_b",
+                    "0 0 -0.03",
+                    extra=f'<mimic joint="{side}_index_1" multiplier="1"/>',
+                ),
+                _link(f"{side}_index_b"),
+                _joint(
+                    f"{side}_thumb_yaw",
+                    f"{side}_hand",
+                    f"{side}_thumb_base",
+                    f"0.02 {0.02 * s} -0.02",
+                    "0 0 1",
+                ),
+                _link(f"{side}_thumb_base"),
+                _joint(
+                    f"{side}_thumb_pitch",
+                    f"{side}_thumb_base",
+                    f"{side}_thumb_tip",
+                    "0 0 -0.03",
+                    extra=f'<mimic joint="{side}_index_1" multiplier="1"/>',
+                ),
+                _link(f"{side}_thumb_tip"),
+            ]
+    if sensor_with_parent_joint:
+        parts.append(
+            '<sensor name="l_leg_ft" type="force_torque"><parent joint="l_knee"/>'
+            '<origin xyz="0 0 0" rpy="0 0 0"/></sensor>\n'
+        )
+    path.write_text('<robot name="tiny">\n' + "".join(parts) + "</robot>\n", encoding="utf-8")
+    return path

@@ -1,0 +1,210 @@
+"""Any humanoid URDF with no settings file (issue 19): one test per failure class, each on a small
+URDF written by the test (``humanoid_urdf``) that reproduces it, and the training robots of
+``../shared/data/robots`` as bare paths."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from retarget.body import FEET, HANDS, LEFT_FOOT, LEFT_HAND, RIGHT_FOOT, RIGHT_HAND
+from retarget.robot import Robot, body_dimensions, describe_robot, load_robot
+from tests.robot.humanoid_urdf import humanoid_urdf
+
+#: ../shared/data/robots from the repository root (or from a folder above it: a worktree)
+SHARED_ROBOTS = next(
+    (
+        d / "shared" / "data" / "robots"
+        for d in Path(__file__).resolve().parents[2].parents
+        if (d / "shared" / "data" / "robots").is_dir()
+    ),
+    Path(__file__).resolve().parents[3] / "shared" / "data" / "robots",
+)
+
+
+def _load(tmp_path: Path, **features: bool) -> tuple[Robot, list[str]]:
+    notes: list[str] = []
+    robot = load_robot(humanoid_urdf(tmp_path / "tiny.urdf", **features), report=notes.append)
+    return robot, notes
+
+
+def _position(robot: Robot, body: str) -> np.ndarray:
+    model = robot.model
+    model.update_placements(robot.reference_configuration)
+    return np.array(model.frame_pose(model.frame_id(robot.frames[body])).translation)
+
+
+def test_the_plain_humanoid_is_detected_and_stands(tmp_path: Path) -> None:
+    robot, _ = _load(tmp_path)
+    assert robot.frames[LEFT_FOOT] == "l_foot" and robot.frames[RIGHT_FOOT] == "r_foot"
+    assert robot.frames[LEFT_HAND] == "l_hand" and robot.frames[RIGHT_HAND] == "r_hand"
+    assert robot.frames["left_hip"] == "l_hip_y"  # the three hip axes meet there
+    assert _position(robot, LEFT_FOOT)[1] > 0.05 > -0.05 > _position(robot, RIGHT_FOOT)[1]
+
+
+def test_an_unnamed_material_is_a_warning(tmp_path: Path) -> None:
+    robot, notes = _load(tmp_path, unnamed_material=True)
+    assert any("<material> without a name" in n for n in notes)
+    assert robot.frames[LEFT_FOOT] == "l_foot"
+
+
+def test_an_empty_texture_is_a_warning(tmp_path: Path) -> None:
+    _, notes = _load(tmp_path, empty_texture=True)
+    assert any("empty <texture>" in n for n in notes)
+
+
+def test_a_sensor_with_a_parent_joint_is_a_warning(tmp_path: Path) -> None:
+    """The structure check used to credit the sensor's <parent joint=...> to the last joint."""
+    robot, notes = _load(tmp_path, sensor_with_parent_joint=True)
+    assert any("top-level <sensor> (l_leg_ft)" in n for n in notes)
+    assert "l_knee" in robot.model.joint_names
+
+
+def test_a_floating_joint_from_a_world_link_is_the_free_flyer(tmp_path: Path) -> None:
+    robot, notes = _load(tmp_path, world_floating_joint=True)
+    assert any("'floating_base_joint' from link 'world' is the free flyer" in n for n in notes)
+    assert "floating_base_joint" not in robot.model.joint_names
+    assert robot.frames["pelvis"] == "base"
+    assert robot.model.nq == 7 + len(robot.model.joint_names)
+
+
+def test_a_continuous_body_joint_is_an_unbounded_revolute_one(tmp_path: Path) -> None:
+    robot, notes = _load(tmp_path, continuous_wrist=True)
+    i = robot.model.joint_index("l_wrist")
+    assert robot.model.limits.lower[i] == pytest.approx(-2 * np.pi)
+    assert robot.model.limits.upper[i] == pytest.approx(2 * np.pi)
+    assert any("continuous joints l_wrist, r_wrist" in n for n in notes)
+
+
+def test_a_continuous_joint_off_the_body_is_locked_with_a_note(tmp_path: Path) -> None:
+    robot, notes = _load(tmp_path, continuous_lidar=True)
+    assert "lidar_spin" not in robot.model.joint_names
+    assert any(
+        "locked the continuous joints off the body chains at 0: lidar_spin" in n for n in notes
+    )
+
+
+def test_fixed_joint_arms_make_a_legs_only_robot(tmp_path: Path) -> None:
+    robot, notes = _load(tmp_path, fixed_arms=True)
+    assert robot.hands == ()
+    assert not any(hand in robot.frames for hand in HANDS)
+    assert robot.frames[LEFT_FOOT] == "l_foot" and "pelvis" in robot.frames
+    assert any("has no arms" in n for n in notes)
+    assert body_dimensions(robot).arm_length == 0.0
+
+
+def test_a_sole_frame_with_z_up_is_chosen_over_a_sensor_frame_with_z_down(tmp_path: Path) -> None:
+    robot, notes = _load(tmp_path, sensor_frames_under_feet=True)
+    assert robot.frames[LEFT_FOOT] == "l_sole" and robot.frames[RIGHT_FOOT] == "r_sole"
+    assert any("not" in n and "l_ft (z down)" in n for n in notes)
+    # standing on it: the sole frame on the ground, the robot upright (head above the pelvis)
+    assert _position(robot, LEFT_FOOT)[2] == pytest.approx(0.0, abs=1e-9)
+    assert _position(robot, "head")[2] > _position(robot, "pelvis")[2] > 0.5
+
+
+def test_a_root_facing_minus_x_faces_plus_x_with_left_on_plus_y(tmp_path: Path) -> None:
+    robot, notes = _load(tmp_path, facing_minus_x=True)
+    assert any("forward (-1.00, +0.00, +0.00)" in n for n in notes)
+    assert robot.frames[LEFT_FOOT] == "l_foot" and robot.frames[LEFT_HAND] == "l_hand"
+    for side, sign in ((LEFT_FOOT, 1.0), (RIGHT_FOOT, -1.0), (LEFT_HAND, 1.0)):
+        assert sign * _position(robot, side)[1] > 0.05
+    # the toes (the sole's centre, 3 cm ahead of the ankle) point to +x
+    model = robot.model
+    foot = model.frame_pose(model.frame_id(robot.frames[LEFT_FOOT]))
+    assert foot.act(robot.soles[LEFT_FOOT].offset)[0] > foot.translation[0] + 0.02
+
+
+def test_a_hand_link_whose_origin_is_the_elbow_gets_its_hand_point(tmp_path: Path) -> None:
+    robot, notes = _load(tmp_path, hand_link_at_elbow=True)
+    assert robot.frames[LEFT_HAND] == "retarget_left_hand"
+    assert any("its origin is an elbow" in n for n in notes)
+    model = robot.model
+    model.update_placements(robot.reference_configuration)
+    hand = _position(robot, LEFT_HAND)
+    elbow = np.array(model.frame_pose(model.frame_id("l_hand")).translation)
+    assert float(np.linalg.norm(hand - elbow)) == pytest.approx(0.33, abs=0.01)
+
+
+def test_a_free_thumb_joint_is_not_part_of_the_arm(tmp_path: Path) -> None:
+    robot, notes = _load(tmp_path, free_thumb=True)
+    assert robot.frames[LEFT_HAND] == "l_hand" and robot.frames[RIGHT_HAND] == "r_hand"
+    assert "l_thumb_yaw" in robot.model.joint_names  # still a joint, just not the arm's end
+    assert any("where the fingers hang" in n for n in notes)
+
+
+def test_bent_elbows_at_zero_give_a_reference_with_the_arms_down(tmp_path: Path) -> None:
+    bent, notes = _load(tmp_path, bent_elbows=True)
+    assert any("left arm: not natural" in n for n in notes)
+    model = bent.model
+    elbow = bent.reference_configuration[model.joint_q_index[model.joint_index("l_elbow")]]
+    assert elbow == pytest.approx(np.pi / 2, abs=0.1)
+    hand = _position(bent, LEFT_HAND)  # (placements at the reference)
+    shoulder = np.array(model.frame_pose(model.frame_id("l_shoulder_p")).translation)
+    reach = hand - shoulder
+    assert np.degrees(np.arccos(-reach[2] / np.linalg.norm(reach))) < 10.0
+    # the arm measured as long as on the same robot built straight (0.5 m to the hand frame)
+    straight = load_robot(humanoid_urdf(tmp_path / "straight.urdf"))
+    assert body_dimensions(bent).arm_length == pytest.approx(
+        body_dimensions(straight).arm_length, abs=0.01
+    )
+    np.testing.assert_array_less(np.abs(bent.reference_configuration[7:]), np.pi)
+
+
+def test_inspect_shows_each_choice_and_why(tmp_path: Path) -> None:
+    path = humanoid_urdf(tmp_path / "tiny.urdf", sensor_frames_under_feet=True, bent_elbows=True)
+    text = describe_robot(path)
+    for words in ("forward", "z up", "the leg hangs below", "reference pose: left arm"):
+        assert words in text
+
+
+ROBOT_URDFS = {
+    "unitree_h1_2": "h1_2_description/h1_2.urdf",
+    "unitree_g1_23": "g1_description/g1_23dof.urdf",
+    "booster_t1": "T1/T1_serial.urdf",
+    "hightorque_hi": "hightorque_hi/hi_25dof.urdf",
+    "icub": "example-robot-data/robots/icub_description/robots/icub.urdf",
+}
+
+
+@pytest.mark.skipif(not SHARED_ROBOTS.is_dir(), reason="../shared/data/robots is absent")
+@pytest.mark.parametrize("name", sorted(ROBOT_URDFS))
+def test_every_training_robot_loads_as_a_bare_urdf_and_stands(name: str) -> None:
+    robot = load_robot(SHARED_ROBOTS / name / ROBOT_URDFS[name])
+    dims = body_dimensions(robot)
+    assert set(robot.hands) == set(HANDS)
+    left, right = (_position(robot, foot) for foot in FEET)
+    assert left[1] > right[1] + 0.05  # left on +y
+    for foot in FEET:  # soles flat on the ground
+        model = robot.model
+        pose = model.frame_pose(model.frame_id(robot.frames[foot]))
+        corners = np.array([pose.act(c) for c in robot.soles[foot].corners()])
+        np.testing.assert_allclose(corners[:, 2], 0.0, atol=1e-5)  # iCub's rpy: 1e-6 digits
+    assert _position(robot, "pelvis")[2] > 0.4
+    # arms down in the reference, measured there: hands well below the shoulders, each arm at
+    # least as long as in the neutral pose where that bends the elbows (G1-23: 0.233 m there,
+    # 0.296 found) and not much shorter where it stretches them sideways (T1: 0.491, 0.439 down)
+    for hand, shoulder in ((LEFT_HAND, "left_shoulder"), (RIGHT_HAND, "right_shoulder")):
+        drop = _position(robot, shoulder)[2] - _position(robot, hand)[2]
+        assert drop > 0.75 * dims.arm_length
+    model = robot.model
+    model.update_placements(model.neutral_configuration())
+    neutral = np.linalg.norm(
+        np.array(model.frame_pose(model.frame_id(robot.frames[LEFT_HAND])).translation)
+        - model.frame_pose(model.frame_id(robot.frames["left_shoulder"])).translation
+    )
+    assert dims.arm_length >= 0.85 * neutral
+
+
+@pytest.mark.skipif(not SHARED_ROBOTS.is_dir(), reason="../shared/data/robots is absent")
+def test_the_training_robots_hard_choices() -> None:
+    icub = load_robot(SHARED_ROBOTS / "icub" / ROBOT_URDFS["icub"])
+    assert icub.frames[LEFT_FOOT] == "l_sole" and icub.frames[RIGHT_FOOT] == "r_sole"
+    h1_2 = load_robot(SHARED_ROBOTS / "unitree_h1_2" / ROBOT_URDFS["unitree_h1_2"])
+    assert h1_2.frames[LEFT_HAND] == "L_hand_base_link"
+    t1 = load_robot(SHARED_ROBOTS / "booster_t1" / ROBOT_URDFS["booster_t1"])
+    model = t1.model
+    hand = model.model.frames[model.frame_id(t1.frames[LEFT_HAND])]
+    assert model.model.frames[hand.parentFrame].name == "left_hand_link"
+    assert float(np.linalg.norm(hand.placement.translation)) > 0.2  # at the hand, not the elbow
