@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 
 from retarget.body import FEET, HANDS, LEFT_FOOT, LEFT_HAND, RIGHT_FOOT, RIGHT_HAND
+from retarget.mocap.motion import load_motion
+from retarget.pipeline import RetargetResult, RunOptions, retarget_motion
 from retarget.robot import Robot, body_dimensions, describe_robot, load_robot
 from tests.robot.humanoid_urdf import humanoid_urdf
 
@@ -208,3 +210,48 @@ def test_the_training_robots_hard_choices() -> None:
     hand = model.model.frames[model.frame_id(t1.frames[LEFT_HAND])]
     assert model.model.frames[hand.parentFrame].name == "left_hand_link"
     assert float(np.linalg.norm(hand.placement.translation)) > 0.2  # at the hand, not the elbow
+
+
+WALK = (
+    Path(__file__).resolve().parents[2]
+    / "data/bandai_namco/dataset-2/dataset-2_walk_normal_001.bvh"
+)
+
+
+def _walk(robot: Robot, path: Path) -> RetargetResult:
+    return retarget_motion(load_motion(WALK), robot, RunOptions(robot=str(path)))
+
+
+def test_a_legs_only_robot_and_a_robot_facing_minus_x_walk_like_the_plain_one(
+    tmp_path: Path,
+) -> None:
+    """Retargeted end to end (a Bandai walk): the legs-only robot has no hand tasks; the robot
+    whose root faces -x walks the same path as the plain one (its pelvis within 1 cm); all meet
+    the bars of issue 19."""
+    runs = {}
+    for name, features in (
+        ("plain", {}),
+        ("legs_only", {"fixed_arms": True}),
+        ("minus_x", {"facing_minus_x": True}),
+        ("sole_frames", {"sensor_frames_under_feet": True}),
+    ):
+        path = humanoid_urdf(tmp_path / f"{name}.urdf", **features)
+        runs[name] = _walk(load_robot(path), path)
+    for result in runs.values():
+        quality = result.report["quality"]
+        assert result.report["level1_fallback_steps"] == 0
+        assert quality["position_violations"] == 0 and quality["velocity_violations"] == 0
+        assert quality["ground_penetration"] <= 0.005
+    assert not any("hand" in task for task in runs["legs_only"].trajectory.task_errors)
+    assert any("hand" in task for task in runs["plain"].trajectory.task_errors)
+    plain, turned = runs["plain"].trajectory, runs["minus_x"].trajectory
+    # the base is the root link, at the pelvis on both: the same path walked (each point of one
+    # within 1 cm of the other's path; the rows differ by a few where the solver slowed down)
+    travel = plain.base_positions[-1, :2] - plain.base_positions[0, :2]
+    assert float(np.linalg.norm(travel)) > 0.5
+    a, b = plain.base_positions[::10, :2], turned.base_positions[::10, :2]
+    nearest = np.min(np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2), axis=1)
+    assert float(nearest.max()) < 0.01
+    np.testing.assert_allclose(
+        turned.base_positions[-1, :2], plain.base_positions[-1, :2], atol=0.01
+    )
