@@ -1,20 +1,30 @@
 """Find a humanoid's feet, hands, pelvis (and torso, head, hips, shoulders) from its kinematic tree.
 
-Used for a URDF that has no ``retarget.toml`` beside it. The tree is cut into *segments*: maximal
-chains of joints in which every joint but the last has exactly one child joint. In the neutral pose
-(root at the origin):
+Used for a URDF that has no ``retarget.toml`` beside it; every choice comes from the geometry in the
+neutral pose (root at the origin, its z up), not from names or conventions. The tree is cut into
+*segments*: maximal chains of joints in which every joint but the last has exactly one child joint.
 
 * **legs** are the segments that end at the two lowest leaf joints (mirror images in y, clearly
-  below every other leaf); a foot is a body on the leg's last joint;
-* **arms** are the longest mirror pair of the remaining segments; a hand is a body on the arm's
-  last joint (where fingers branch off, or the chain ends);
-* the **pelvis** is the root link; the **torso** is the joint where the two arms meet (if it is
-  not the root); the **head** is a single leaf segment above the shoulders in the middle, growing
-  from the torso.
+  below every other leaf); **forward** comes from their knees (a joint in the middle third of the
+  leg with a horizontal axis and a one-sided range: bending it swings the foot backwards), so a
+  root facing -x is recognised; **left** is up x forward;
+* a **foot** is, among the bodies on the leg's last joint, the lowest whose z axis points up (a
+  sole; a force-sensor frame with z down is none); a **hip** the highest joint above the knee in
+  line with it (where the leg hangs);
+* **arms** are the longest mirror pair of the other segments (shoulder joints on the mid-plane
+  count as mirrored), each cut at the body locked fingers hang from (a thumb joint left free after
+  the mimic groups are locked is no arm); no pair: a legs-only robot, without hands;
+* a **hand** is a body on the arm's last joint; where its origin is an elbow (its geometry reaches
+  farther than ``ELBOW_REACH_RATIO`` of the shoulder distance) the hand point is the far end of
+  that geometry (``Detection.hand_points``);
+* the **pelvis** is the body both legs hang from; the **torso** is the joint where the two arms
+  meet (if not the pelvis's); the **head** is a single leaf segment above the shoulders in the
+  middle, growing from the torso.
 
-Among the bodies rigidly attached to a chosen joint, a leaf link whose name says what it is
-(``foot``/``ankle``/``sole``, ``hand``/``wrist``/``palm``) is preferred over the joint's own link,
-so that e.g. JVRC-1's ``l_ankle`` is chosen over ``L_ANKLE_P_S`` (the same place).
+Among equal candidates a leaf link whose name says what it is (``foot``/``ankle``/``sole``,
+``hand``/``wrist``/``palm``) is preferred over the joint's own link, so that e.g. JVRC-1's
+``l_ankle`` is chosen over ``L_ANKLE_P_S`` (the same place). ``Detection.notes`` says why each
+choice was made (``retarget inspect`` prints them).
 """
 
 from __future__ import annotations
