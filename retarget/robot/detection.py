@@ -268,6 +268,14 @@ def _knee(tree: _Tree, leg: _Segment, *, one_way: bool = True) -> int | None:
     return None if best is None else best[1]
 
 
+def knee_joint(model: KinematicModel, chain: list[int]) -> int | None:
+    """The knee (:func:`_knee`: one way, else any) of a leg given as pinocchio joint ids, hip
+    first."""
+    tree, leg = _Tree(model), _Segment(tuple(chain))
+    knee = _knee(tree, leg)
+    return knee if knee is not None else _knee(tree, leg, one_way=False)
+
+
 def _hip(tree: _Tree, leg: _Segment) -> tuple[int, str]:
     """The joint the leg hangs below: the highest joint above the knee that is within
     ``HIP_ALIGNMENT`` of it horizontally (the leg's first joint where no knee is found); why."""

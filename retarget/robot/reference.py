@@ -39,6 +39,7 @@ from retarget.body import (
     RIGHT_SHOULDER,
 )
 from retarget.ik.model import KinematicModel
+from retarget.robot.detection import knee_joint
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -50,6 +51,8 @@ LONGER: Final = 0.03
 LOWER: Final = 15.0
 #: Joints of a found pose stay this far inside their ranges [rad].
 LIMIT_MARGIN: Final = 0.02
+#: The reference's knees are bent this much into their range [rad] (as the shipped robots').
+KNEE_BEND: Final = 0.4
 #: Seeded random starts of an arm solve (besides the neutral pose).
 RANDOM_STARTS: Final = 12
 #: A joint goes back to its neutral angle where that moves the hand less than this [m].
@@ -104,9 +107,12 @@ def _solve(
     frame: int,
     target: FloatArray,
     rotation: FloatArray | None,
+    *,
+    free_height: bool = False,
 ) -> FloatArray:
     """Damped Gauss-Newton of the ``chain`` joints taking ``frame`` to ``target`` (and to
-    ``rotation``, when given), joints ``LIMIT_MARGIN`` inside their ranges."""
+    ``rotation``, when given; with ``free_height`` the height is free), joints ``LIMIT_MARGIN``
+    inside their ranges."""
     pm = model.model
     data = pm.createData()
     names = model.joint_names
@@ -131,6 +137,8 @@ def _solve(
         else:
             J = J[:3]
         e = np.concatenate(error)
+        if free_height:
+            e, J = np.delete(e, 2), np.delete(J, 2, axis=0)
         if float(np.linalg.norm(e)) < 1e-6:
             break
         Jc = J[:, columns]
@@ -197,6 +205,64 @@ def _best_solve(
         if _error(model, trial, frame, target) < best_error + KEEP_TOLERANCE:
             best = trial
     return best
+
+
+def _bend_knees(
+    model: KinematicModel,
+    frames: Mapping[str, str],
+    q: FloatArray,
+    ahead: FloatArray,
+    notes: list[str],
+    moved: set[int],
+) -> FloatArray:
+    """Each leg's knee bent ``KNEE_BEND`` the way that swings the foot backwards (``ahead``: the
+    robot's forward, world), within its range, the leg's other joints solved so that
+    the foot stays flat and under the hip (its height free): a stance with room to stretch and
+    to crouch, away from the straight knee's singularity (and its stop, where the range starts
+    at straight)."""
+    pm = model.model
+    data = pm.createData()
+    names = model.joint_names
+    for hip, foot in ((LEFT_HIP, LEFT_FOOT), (RIGHT_HIP, RIGHT_FOOT)):
+        chain = _chain(model, frames[hip], frames[foot])
+        knee = knee_joint(model, chain) if chain else None
+        # every leg joint: those below the pelvis's own joint
+        chain = _chain(model, frames["pelvis"], frames[foot])[1:] or chain
+        if knee is None or pm.names[knee] not in names:
+            continue
+        i = names.index(pm.names[knee])
+        low, high = float(model.limits.lower[i]), float(model.limits.upper[i])
+        pin.framesForwardKinematics(pm, data, q)
+        fid = model.frame_id(frames[foot])
+        target = np.array(data.oMf[fid].translation)
+        rotation = np.array(data.oMf[fid].rotation)
+        # the way that swings the foot backwards (a knee's way)
+        trial = np.array(q, dtype=float)
+        trial[model.joint_q_index[i]] += KNEE_BEND
+        pin.framesForwardKinematics(pm, data, trial)
+        back = float((data.oMf[fid].translation - target) @ ahead) < 0.0
+        bend = q[model.joint_q_index[i]] + (KNEE_BEND if back else -KNEE_BEND)
+        angle = float(np.clip(bend, low + LIMIT_MARGIN, high - LIMIT_MARGIN))
+        bent = np.array(q, dtype=float)
+        bent[model.joint_q_index[i]] = angle
+        rest = [j for j in chain if j != knee]
+        bent = _solve(model, bent, rest, fid, target, rotation, free_height=True)
+        pin.framesForwardKinematics(pm, data, bent)
+        tilt = float(np.linalg.norm(pin.log3(rotation @ data.oMf[fid].rotation.T)))
+        shift = float(np.linalg.norm((data.oMf[fid].translation - target)[:2]))
+        if tilt > 1e-3 or shift > 1e-3:
+            notes.append(
+                f"{foot.replace('_foot', ' leg')}: knee {pm.names[knee]} left as it was (bent, "
+                f"the foot would tilt {tilt:.3f} rad and move {shift * 1e3:.1f} mm)"
+            )
+            continue
+        q = bent
+        moved.update(chain)
+        notes.append(
+            f"{foot.replace('_foot', ' leg')}: knee {pm.names[knee]} bent {angle:+.2f} rad, the "
+            "foot kept flat under the hip"
+        )
+    return q
 
 
 def _reach(data: pin.Data, frame: int, start: FloatArray) -> tuple[float, float]:
@@ -273,6 +339,7 @@ def find_reference_pose(
             f"{label}: not natural in the neutral pose ({shown}); found "
             f"{after[0]:.3f} m, {after[1]:.0f}° from straight down, within the limits"
         )
+    q = _bend_knees(model, frames, q, ahead, notes, moved)
     names = model.joint_names
     pose = {
         str(pm.names[j]): float(q[model.joint_q_index[names.index(pm.names[j])]])

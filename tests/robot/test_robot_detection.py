@@ -157,4 +157,5 @@ def test_a_simple_humanoid_is_detected(tmp_path: Path) -> None:
     notes: list[str] = []
     robot = load_robot(path, report=notes.append)  # no geometry: the fallback sole, reported
     assert any("no readable foot geometry" in n for n in notes)
-    assert robot.reference_configuration[2] == pytest.approx(0.8 * 2 / 3)  # hip to last joint
+    # hip to last joint 0.8 * 2 / 3 m straight; the reference bends the knee (the middle joint)
+    assert 0.45 < robot.reference_configuration[2] < 0.8 * 2 / 3 - 0.005
