@@ -67,6 +67,8 @@ KNEE_ONE_SIDED: Final = 0.2
 HIP_ALIGNMENT: Final = 0.05
 #: A frame is upright when its z axis is within ~15° of the vertical (cosine).
 UPRIGHT_COSINE: Final = 0.96
+#: A foot frame is under the ankle when this close to it horizontally [m].
+SOLE_UNDER_ANKLE: Final = 0.05
 #: Upright foot frames this close in height to the lowest one are ties [m].
 SOLE_HEIGHT_TIE: Final = 0.005
 #: A hand frame's origin is an elbow when its geometry reaches farther than this times its
@@ -397,8 +399,9 @@ def _find_head(tree: _Tree, torso: int, arms: tuple[_Segment, _Segment]) -> int 
 
 def _sole_frame(tree: _Tree, joint: int) -> tuple[str, str]:
     """The frame of a foot: among the bodies on the leg's last joint, those whose z axis points
-    up in the neutral pose (a sole's normal; a force-sensor frame with z down is not one), the
-    lowest of them (within ``SOLE_HEIGHT_TIE``), then the best-named; and why."""
+    up in the neutral pose (a sole's normal; a force-sensor frame with z down is not one) and,
+    where some are, within ``SOLE_UNDER_ANKLE`` of the ankle horizontally (not a toe or heel),
+    the lowest of them (within ``SOLE_HEIGHT_TIE``), then the best-named; and why."""
     frames = tree.body_frames(joint)
     up = {i: float(tree.frame_rotations[i][2, 2]) for i in frames}
     upright = [i for i in frames if up[i] > UPRIGHT_COSINE]
@@ -410,6 +413,13 @@ def _sole_frame(tree: _Tree, joint: int) -> tuple[str, str]:
     if not upright:
         name = tree.pick_frame(joint, _FOOT_WORDS)
         return name, f"{name}: no frame on the foot has z up; took the best-named"
+    ankle = tree.position(joint)
+    under = [
+        i
+        for i in upright
+        if float(np.linalg.norm((tree.frame_positions[i] - ankle)[:2])) < SOLE_UNDER_ANKLE
+    ]
+    upright = under or upright  # a toe or heel frame is no foot frame
     lowest = min(float(tree.frame_positions[i][2]) for i in upright)
     low = [i for i in upright if float(tree.frame_positions[i][2]) < lowest + SOLE_HEIGHT_TIE]
     name = tree.pick_frame(joint, _FOOT_WORDS, among=low)

@@ -26,6 +26,8 @@ GeometryKind = Literal["visual", "collision"]
 
 #: Vertices within this height of a foot's lowest point belong to its sole [m].
 SOLE_BAND = 0.005
+#: Frames below a foot spanning less than this give no sole length or width [m].
+MIN_FRAME_SOLE = 0.03
 
 
 @dataclass(frozen=True)
@@ -197,3 +199,36 @@ def measure_sole(
         sole = Sole(offset=np.array([centre[0], centre[1], bottom]), length=length, width=width)
         return SoleMeasurement(sole=sole, source=f"{kind} geometry ({', '.join(labels)})")
     return None
+
+
+def sole_from_frames(model: KinematicModel, foot_frame: str) -> SoleMeasurement | None:
+    """A sole from the frames fixed below a foot frame (toe, heel, contact or sole links) when the
+    foot has no readable geometry: at the height of the lowest of those at least ``SOLE_BAND``
+    below the foot frame; its rectangle is their x-y bounding box, where that is at least
+    ``MIN_FRAME_SOLE`` long and wide (else ``length``/``width`` are 0: unknown).
+
+    Returns:
+        The measurement, or ``None`` when no frame sits below the foot frame.
+    """
+    fid = model.frame_id(foot_frame)
+    target = model.model.frames[fid]
+    inverse = target.placement.inverse()
+    below = []
+    for frame in model.model.frames:
+        kinds = (pin.FrameType.BODY, pin.FrameType.OP_FRAME)
+        if frame.parentJoint != target.parentJoint or frame.type not in kinds:
+            continue
+        point = np.asarray((inverse * frame.placement).translation, dtype=float)
+        if point[2] < -SOLE_BAND:
+            below.append((str(frame.name), point))
+    if not below:
+        return None
+    bottom = min(p[2] for _, p in below)
+    low = [(n, p) for n, p in below if p[2] <= bottom + SOLE_BAND]
+    points = np.array([p for _, p in low])
+    lo, hi = points[:, :2].min(axis=0), points[:, :2].max(axis=0)
+    centre = (lo + hi) / 2.0
+    length, width = (float(v) if v >= MIN_FRAME_SOLE else 0.0 for v in hi - lo)
+    sole = Sole(offset=np.array([centre[0], centre[1], bottom]), length=length, width=width)
+    names = ", ".join(n for n, _ in low)
+    return SoleMeasurement(sole=sole, source=f"the frames fixed below the foot ({names})")

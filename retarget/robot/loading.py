@@ -18,7 +18,7 @@ from retarget.ik.model import JointLimits, KinematicModel
 from retarget.paths import robots_dir
 from retarget.robot.detection import Detection, detect_frames, finger_bases, mimic_joints
 from retarget.robot.dimensions import joint_configuration, measure_body_dimensions, place_on_ground
-from retarget.robot.geometry import Sole, measure_sole
+from retarget.robot.geometry import Sole, measure_sole, sole_from_frames
 from retarget.robot.reference import find_reference_pose
 from retarget.robot.settings import SETTINGS_FILE_NAME, RobotSettings, find_key_line, parse_settings
 from retarget.robot.structure import check_urdf_tree
@@ -251,6 +251,15 @@ def _complete_soles(
         if foot in soles:
             continue
         measured = measure_sole(model, frames[foot])
+        if measured is None:
+            measured = sole_from_frames(model, frames[foot])
+            if measured is not None:
+                s = measured.sole
+                length = s.length if s.length > 0.0 else FALLBACK_SOLE.length
+                width = s.width if s.width > 0.0 else FALLBACK_SOLE.width
+                measured = dataclasses.replace(
+                    measured, sole=Sole(offset=s.offset, length=length, width=width)
+                )
         if measured is None:
             soles[foot] = FALLBACK_SOLE
             report(

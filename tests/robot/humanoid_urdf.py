@@ -58,6 +58,7 @@ def humanoid_urdf(
     hand_link_at_elbow: bool = False,
     free_thumb: bool = False,
     bent_elbows: bool = False,
+    feet_without_geometry: bool = False,
 ) -> Path:
     """Write the humanoid (module docstring) to ``path`` with the features asked for; ``path``."""
     parts = []
@@ -113,8 +114,25 @@ def humanoid_urdf(
                 lower=-0.5,
                 upper=0.5,
             ),
-            _link(f"{side}_foot", '<box size="0.2 0.1 0.02"/>', "0.03 0 -0.04"),
+            _link(
+                f"{side}_foot",
+                "" if feet_without_geometry else '<box size="0.2 0.1 0.02"/>',
+                "0.03 0 -0.04",
+            ),
         ]
+        if feet_without_geometry:
+            # no geometry (meshes missing), but toe and heel contact links on the sole
+            for name, x in (("toe", 0.13), ("heel", -0.07)):
+                parts += [
+                    _joint(
+                        f"{side}_{name}_joint",
+                        f"{side}_foot",
+                        f"{side}_{name}",
+                        f"{x} 0 -0.05",
+                        kind="fixed",
+                    ),
+                    _link(f"{side}_{name}"),
+                ]
         if sensor_frames_under_feet:
             # a force-sensor frame with z down at the ankle, listed first, and the sole (z up)
             parts += [

@@ -106,6 +106,17 @@ def test_a_sole_frame_with_z_up_is_chosen_over_a_sensor_frame_with_z_down(tmp_pa
     assert _position(robot, "head")[2] > _position(robot, "pelvis")[2] > 0.5
 
 
+def test_a_foot_without_geometry_gets_its_sole_from_the_frames_below_it(tmp_path: Path) -> None:
+    """Meshes missing: the sole is not assumed at the ankle but at the toe and heel frames."""
+    robot, notes = _load(tmp_path, feet_without_geometry=True)
+    assert robot.frames[LEFT_FOOT] == "l_foot"  # the toe and heel are not under the ankle
+    sole = robot.soles[LEFT_FOOT]
+    np.testing.assert_allclose(sole.offset, [0.03, 0.0, -0.05], atol=1e-9)
+    assert sole.length == pytest.approx(0.2)
+    assert any("the frames fixed below the foot (l_heel, l_toe)" in n for n in notes)
+    assert _position(robot, LEFT_FOOT)[2] == pytest.approx(0.05, abs=1e-9)
+
+
 def test_a_root_facing_minus_x_faces_plus_x_with_left_on_plus_y(tmp_path: Path) -> None:
     robot, notes = _load(tmp_path, facing_minus_x=True)
     assert any("forward (-1.00, +0.00, +0.00)" in n for n in notes)
