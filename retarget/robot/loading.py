@@ -332,12 +332,13 @@ def load_robot(
         model = _build_model(settings, cleaned, _quiet, dict.fromkeys(spinning, 0.0))
         model.with_limits(_operating_limits(model, settings, limits))
         frames, detection = _complete_frames(model, settings, notes)
+    own = set(settings.frames) | set(settings.frame_offsets)  # what the settings say stays
     for body, frame in list(frames.items()):
-        if sum(f.name == frame for f in model.model.frames) > 1 and body not in settings.frames:
+        if sum(f.name == frame for f in model.model.frames) > 1 and body not in own:
             frames[body] = model.add_point_frame(f"retarget_{body}", frame, np.zeros(3))
             notes(f"{body}: {frame} names a link and a joint; the link's frame is '{frames[body]}'")
     for body, point in (detection.hand_points if detection else {}).items():
-        if frames.get(body) == detection.frames[body] and body not in settings.frames:  # type: ignore[union-attr]
+        if frames.get(body) == detection.frames[body] and body not in own:  # type: ignore[union-attr]
             frames[body] = model.add_point_frame(f"retarget_{body}", frames[body], point)
     for body, offset in settings.frame_offsets.items():
         if body not in frames:
