@@ -105,6 +105,7 @@ class KinematicModel:
         *,
         floating_base: bool = True,
         locked_joints: Mapping[str, float] | None = None,
+        text: str | None = None,
     ) -> KinematicModel:
         """Load a URDF (no meshes needed).
 
@@ -112,6 +113,8 @@ class KinematicModel:
             urdf_path: the URDF file.
             floating_base: add a free-flyer root joint (humanoids) or keep the base fixed.
             locked_joints: joint name -> locked position [rad or m]; removed from the model.
+            text: the URDF's text when it differs from the file's (a repaired copy:
+                ``retarget.robot.urdf_text``); ``urdf_path`` still names the file.
 
         Raises:
             RobotModelError: the file is missing or does not parse.
@@ -121,7 +124,8 @@ class KinematicModel:
         if not path.is_file():
             raise RobotModelError(path, "URDF file not found (give the path to a .urdf file)")
         try:
-            text = path.read_text(encoding="utf-8", errors="replace")
+            if text is None:
+                text = path.read_text(encoding="utf-8", errors="replace")
             urdf_order = _urdf_joint_order(text)
         except ET.ParseError as e:
             line = e.position[0] if getattr(e, "position", None) else None
@@ -228,14 +232,17 @@ class KinematicModel:
         return tuple(f.name for f in self.model.frames)
 
     def frame_id(self, name: str) -> int:
-        """Index of a frame by name.
+        """Index of a frame by name (the body frame where a link and a joint share the name).
 
         Raises:
             UnknownNameError: the model has no such frame (lists the body/joint frames it has).
         """
         if not self.model.existFrame(name):
             raise UnknownNameError("frame", name, set(self.frame_names), where=self.name)
-        return int(self.model.getFrameId(name))
+        try:
+            return int(self.model.getFrameId(name))
+        except ValueError:  # a link and a joint of the same name: the link's body frame
+            return int(self.model.getFrameId(name, pin.FrameType.BODY))
 
     def add_point_frame(self, name: str, parent: str, offset: FloatArray) -> str:
         """Add a frame ``name`` at ``offset`` [m] in frame ``parent`` (same orientation).

@@ -16,11 +16,13 @@ from retarget.body import FEET, HANDS, LANDMARKS, PELVIS, RobotBodyDimensions
 from retarget.errors import ConfigurationError, RobotModelError, UnknownNameError, UnknownRobotError
 from retarget.ik.model import JointLimits, KinematicModel
 from retarget.paths import robots_dir
-from retarget.robot.detection import detect_frames, mimic_joints
+from retarget.robot.detection import Detection, detect_frames, finger_bases, mimic_joints
 from retarget.robot.dimensions import joint_configuration, measure_body_dimensions, place_on_ground
-from retarget.robot.geometry import Sole, measure_sole
+from retarget.robot.geometry import Sole, measure_sole, sole_from_frames
+from retarget.robot.reference import find_reference_pose
 from retarget.robot.settings import SETTINGS_FILE_NAME, RobotSettings, find_key_line, parse_settings
 from retarget.robot.structure import check_urdf_tree
+from retarget.robot.urdf_text import CleanedUrdf, clean_urdf
 
 FloatArray = npt.NDArray[np.float64]
 Reporter = Callable[[str], None]
@@ -29,7 +31,8 @@ Reporter = Callable[[str], None]
 ROBOTS_DIR: Final = robots_dir()
 #: Robot used when none is given.
 DEFAULT_ROBOT: Final = "jvrc1"
-#: Frames every robot must map (the rest, torso and head, are optional).
+#: Frames every robot must map (the rest, torso and head, are optional; a robot detected without
+#: arms maps no hands and no shoulders).
 REQUIRED_FRAMES: Final = (PELVIS, *FEET, *HANDS, *LANDMARKS)
 #: Sole assumed for a foot with no settings and no readable geometry [m].
 FALLBACK_SOLE: Final = Sole(offset=np.zeros(3), length=0.2, width=0.1)
@@ -58,6 +61,11 @@ class Robot:
     frames: dict[str, str]
     reference_configuration: FloatArray
     velocity_scale: float = 1.0
+
+    @property
+    def hands(self) -> tuple[str, ...]:
+        """The hand bodies the robot maps (``()`` for a legs-only robot: no hand tasks)."""
+        return tuple(hand for hand in HANDS if hand in self.frames)
 
     @property
     def soles(self) -> dict[str, Sole]:
@@ -113,12 +121,19 @@ def _in_settings(
     return UnknownNameError(error.kind, error.name, error.available, where=where)
 
 
-def _build_model(settings: RobotSettings, report: Reporter) -> KinematicModel:
+def _build_model(
+    settings: RobotSettings,
+    cleaned: CleanedUrdf,
+    report: Reporter,
+    extra_locked: Mapping[str, float] | None = None,
+) -> KinematicModel:
+    """The kinematic model: the settings' locked joints (for a bare URDF: the mimic joints and
+    the joints they follow, and ``extra_locked``) removed."""
     locked = dict(settings.locked_joints)
     if settings.source is None:
         mimics = mimic_joints(settings.urdf)
         if mimics:
-            full = KinematicModel.from_urdf(settings.urdf)
+            full = KinematicModel.from_urdf(settings.urdf, text=cleaned.text)
             names = sorted(set(mimics) | set(mimics.values()))
             for name in names:
                 if name in full.joint_names:
@@ -127,8 +142,11 @@ def _build_model(settings: RobotSettings, report: Reporter) -> KinematicModel:
             report(
                 f"locked {len(locked)} mimic joints and the joints they follow: {', '.join(names)}"
             )
+        locked.update(extra_locked or {})
     try:
-        return KinematicModel.from_urdf(settings.urdf, floating_base=True, locked_joints=locked)
+        return KinematicModel.from_urdf(
+            settings.urdf, floating_base=True, locked_joints=locked, text=cleaned.text
+        )
     except UnknownNameError as e:
         raise _in_settings(settings, e.name, e, "locked_joints") from None
 
@@ -170,12 +188,18 @@ def _operating_limits(
 
 def _complete_frames(
     model: KinematicModel, settings: RobotSettings, report: Reporter
-) -> dict[str, str]:
+) -> tuple[dict[str, str], Detection | None]:
+    """The settings' frames, completed by detection where they are silent (and the detection)."""
     frames = dict(settings.frames)
     missing = [b for b in REQUIRED_FRAMES if b not in frames]
+    detection = None
     if missing:
+        hand_links: set[str] = set()
+        if settings.source is None:
+            fingers = mimic_joints(settings.urdf)
+            hand_links = finger_bases(settings.urdf, set(fingers) | set(fingers.values()))
         try:
-            detection = detect_frames(model)
+            detection = detect_frames(model, hand_links=hand_links)
         except RobotModelError as e:
             if settings.source is None:
                 raise
@@ -190,11 +214,35 @@ def _complete_frames(
         report(
             f"robot '{settings.name}': frames detected from the kinematic tree ({origin}): {chosen}"
         )
+        for note in detection.notes:
+            report(f"detection: {note}")
+        if not any(hand in frames for hand in HANDS):
+            report(
+                f"robot '{settings.name}' has no arms: legs, pelvis and torso are retargeted, "
+                "no hands"
+            )
     for body, frame in frames.items():
         if not model.model.existFrame(frame):
             error = UnknownNameError("frame", frame, set(model.frame_names))
             raise _in_settings(settings, body, error, "frames")
-    return frames
+    return frames, detection
+
+
+def _quiet(_message: str) -> None:
+    """A reporter that drops its notes (a step repeated: only the last one is reported)."""
+
+
+def _joints_off_the_body(
+    model: KinematicModel, frames: Mapping[str, str], joints: tuple[str, ...]
+) -> list[str]:
+    """Those of ``joints`` that move none of the chosen frames (e.g. a spinning lidar)."""
+    on_body: set[str] = set()
+    for frame in frames.values():
+        joint = int(model.model.frames[model.frame_id(frame)].parentJoint)
+        while joint > 0:
+            on_body.add(str(model.model.names[joint]))
+            joint = int(model.model.parents[joint])
+    return [j for j in joints if j in model.joint_names and j not in on_body]
 
 
 def _complete_soles(
@@ -205,6 +253,15 @@ def _complete_soles(
         if foot in soles:
             continue
         measured = measure_sole(model, frames[foot])
+        if measured is None:
+            measured = sole_from_frames(model, frames[foot])
+            if measured is not None:
+                s = measured.sole
+                length = s.length if s.length > 0.0 else FALLBACK_SOLE.length
+                width = s.width if s.width > 0.0 else FALLBACK_SOLE.width
+                measured = dataclasses.replace(
+                    measured, sole=Sole(offset=s.offset, length=length, width=width)
+                )
         if measured is None:
             soles[foot] = FALLBACK_SOLE
             report(
@@ -257,9 +314,34 @@ def load_robot(
     notes: Reporter = report or (lambda _message: None)
     settings = _settings_for(robot)
     check_urdf_tree(settings.urdf)  # pinocchio's URDF parser crashes on a cycle
-    model = _build_model(settings, notes)
-    model.with_limits(_operating_limits(model, settings, float(velocity_scale)))
-    frames = _complete_frames(model, settings, notes)
+    cleaned = clean_urdf(settings.urdf)
+    for note in cleaned.notes:
+        notes(f"robot '{settings.name}': {note}")
+    limits = float(velocity_scale)
+    continuous = cleaned.continuous if settings.source is None else ()
+    # continuous joints locked for detection; those on the chains to the chosen frames then freed
+    model = _build_model(settings, cleaned, notes, dict.fromkeys(continuous, 0.0))
+    model.with_limits(_operating_limits(model, settings, limits))
+    frames, detection = _complete_frames(model, settings, notes if not continuous else _quiet)
+    if continuous:
+        free = _build_model(settings, cleaned, _quiet)
+        spinning = _joints_off_the_body(free, frames, continuous)
+        if spinning:
+            notes(
+                f"robot '{settings.name}': locked the continuous joints off the body chains at "
+                f"0: {', '.join(spinning)}"
+            )
+        model = _build_model(settings, cleaned, _quiet, dict.fromkeys(spinning, 0.0))
+        model.with_limits(_operating_limits(model, settings, limits))
+        frames, detection = _complete_frames(model, settings, notes)
+    own = set(settings.frames) | set(settings.frame_offsets)  # what the settings say stays
+    for body, frame in list(frames.items()):
+        if sum(f.name == frame for f in model.model.frames) > 1 and body not in own:
+            frames[body] = model.add_point_frame(f"retarget_{body}", frame, np.zeros(3))
+            notes(f"{body}: {frame} names a link and a joint; the link's frame is '{frames[body]}'")
+    for body, point in (detection.hand_points if detection else {}).items():
+        if frames.get(body) == detection.frames[body] and body not in own:  # type: ignore[union-attr]
+            frames[body] = model.add_point_frame(f"retarget_{body}", frames[body], point)
     for body, offset in settings.frame_offsets.items():
         if body not in frames:
             raise RobotModelError(
@@ -268,15 +350,20 @@ def load_robot(
             )
         frames[body] = model.add_point_frame(f"retarget_{body}", frames[body], offset)
     soles = _complete_soles(model, settings, frames, notes)
+    forward = detection.forward if detection is not None else None
+    pose = dict(settings.reference_pose)
+    if not pose:  # no [reference_pose]: found (every shipped robot has one)
+        found = find_reference_pose(model, frames, forward)
+        pose = found.pose
+        for note in found.notes:
+            notes(f"reference pose: {note}")
     try:
-        q = joint_configuration(model, settings.reference_pose)
+        q = joint_configuration(model, pose)
     except UnknownNameError as e:
         raise _in_settings(settings, e.name, e, "reference_pose") from None
-    if not settings.reference_pose:
-        notes(
-            f"robot '{settings.name}': reference pose = neutral configuration (no [reference_pose])"
-        )
-    reference = place_on_ground(model, q, frames, soles)
+    if not pose:
+        notes(f"robot '{settings.name}': reference pose = neutral configuration (found natural)")
+    reference = place_on_ground(model, q, frames, soles, forward=forward)
     settings = dataclasses.replace(settings, frames=frames, soles=soles)
     return Robot(
         name=settings.name,
