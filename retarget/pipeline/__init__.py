@@ -15,7 +15,7 @@ from retarget.pipeline.outputs import root_link, write_outputs
 from retarget.pipeline.report import build_report, format_summary, jsonable, report_json
 from retarget.pipeline.result import RetargetResult
 from retarget.pipeline.run import retarget_motion, retarget_targets, run_clip
-from retarget.pipeline.solve import SolvedPath, settle, solve_path, solver_settings
+from retarget.pipeline.solve import SolvedPath, settle, solve_problem, solver_settings
 from retarget.pipeline.targets import (
     body_targets,
     single_joint_axis,
@@ -44,7 +44,7 @@ __all__ = [
     "run_clip",
     "settle",
     "single_joint_axis",
-    "solve_path",
+    "solve_problem",
     "solver_settings",
     "upper_body_within_joints",
     "whole_clip",

@@ -21,7 +21,7 @@ from retarget.pipeline.options import OUTPUT_FORMATS, RunOptions
 from retarget.pipeline.outputs import write_outputs
 from retarget.pipeline.report import build_report
 from retarget.pipeline.result import RetargetResult
-from retarget.pipeline.solve import robot_problem, solve_path, solver_settings
+from retarget.pipeline.solve import robot_problem, solve_problem, solver_settings
 from retarget.pipeline.targets import body_targets
 from retarget.pipeline.trajectory import measure, output_period, sample_trajectory
 from retarget.robot import Robot
@@ -80,7 +80,7 @@ def retarget_targets(
     period = output_period(options, robot)
     settings = solver_settings(options, frame_period=targets.frame_period, output_period=period)
     problem = robot_problem(robot, targets)
-    path = solve_path(problem, robot, targets, settings, progress)
+    path = solve_problem(problem, robot, targets, settings, progress)
     step_min_durations = path.step_min_durations(problem)
     timings["solve"] = time.perf_counter() - path.started
     t2 = time.perf_counter()

@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from retarget.body import BodyTargets
 from retarget.ik.integration import matrix_to_quaternion, quaternion_to_matrix, so3_exp
-from retarget.ik.native_step import NativeStepper, native_stepper
+from retarget.ik.native_step import native_stepper
 from retarget.ik.solver import PrioritizedIK, SolverSettings
 from retarget.ik.tasks import FrameTask
 from retarget.ik.tracking import PathSolution, track_path
@@ -53,19 +53,14 @@ class SolvedPath:
     Attributes:
         solvers: the IK solver of each foot-contact mode (``problem.modes`` order).
         solution: per solved step, configurations, durations, errors, fallbacks.
-        stepper: the compiled step that ran (None: every step in Python).
+        compiled_steps: how many steps the compiled step solved (the others ran in Python).
         started: ``time.perf_counter()`` when the settling began [s].
     """
 
     solvers: list[PrioritizedIK]
     solution: PathSolution
-    stepper: NativeStepper | None
+    compiled_steps: int
     started: float
-
-    @property
-    def compiled_steps(self) -> int:
-        """How many steps the compiled step solved (the others ran in Python)."""
-        return self.stepper.native_steps if self.stepper is not None else 0
 
     def task_levels(self) -> dict[str, int]:
         """Task error name -> priority level (1: hard, 2: soft), over every mode."""
@@ -136,7 +131,7 @@ def robot_problem(robot: Robot, targets: BodyTargets) -> RetargetingProblem:
     )
 
 
-def solve_path(
+def solve_problem(
     problem: RetargetingProblem,
     robot: Robot,
     targets: BodyTargets,
@@ -181,7 +176,8 @@ def solve_path(
         split_bend=SPLIT_BEND,
         native=stepper,
     )
-    return SolvedPath(solvers, solution, stepper, started=t1)
+    compiled_steps = stepper.native_steps if stepper is not None else 0
+    return SolvedPath(solvers, solution, compiled_steps, started=t1)
 
 
 def settle(ik: PrioritizedIK, q0: FloatArray, problem: RetargetingProblem) -> FloatArray:
