@@ -5,7 +5,8 @@ tree is intact. Each is repaired in a copy of the text (the file is left alone) 
 
 * a ``<material>`` without a ``name`` (urdfdom drops every ``<visual>`` of the file): removed;
 * a ``<texture>`` without a ``filename``: removed;
-* a top-level ``<sensor>`` (e.g. ``<parent joint=...>``: a Gazebo/SDF sensor): removed;
+* a top-level ``<sensor>`` with a ``<parent joint=...>`` (a Gazebo/SDF sensor): left to pinocchio,
+  which ignores sensors, with a warning (the structure check reads joints' parents only);
 * a ``floating`` joint from a root link without mass or geometry (``world``): the joint and that
   link are removed, so that the robot's own root is the free flyer the IK adds;
 * a ``continuous`` joint: made a revolute joint with the range ``±CONTINUOUS_RANGE`` (pinocchio
@@ -87,13 +88,19 @@ def clean_urdf(path: Path) -> CleanedUrdf:
         changed = True
         notes.append(f"warning: ignored {textures} empty <texture> (visual only)")
 
-    sensors = root.findall("sensor")
-    for sensor in sensors:
-        root.remove(sensor)
+    # pinocchio ignores sensors; only the structure check had to learn that a sensor's <parent>
+    # is not a joint's (retarget.robot.structure): say so for the off-spec ones only
+    sensors = [
+        sensor
+        for sensor in root.findall("sensor")
+        if sensor.find("parent") is not None and sensor.find("parent").get("joint")  # type: ignore[union-attr]
+    ]
     if sensors:
-        changed = True
         names = [s.get("name", "?") for s in sensors]
-        notes.append(f"warning: ignored {len(sensors)} top-level <sensor> ({_named(names)})")
+        notes.append(
+            f"warning: ignored {len(sensors)} top-level <sensor> with a <parent joint=...> "
+            f"({_named(names)})"
+        )
 
     free_flyer_link = _remove_world_link(path, root, notes)
     changed |= free_flyer_link is not None

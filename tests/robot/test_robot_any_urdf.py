@@ -60,7 +60,7 @@ def test_an_empty_texture_is_a_warning(tmp_path: Path) -> None:
 def test_a_sensor_with_a_parent_joint_is_a_warning(tmp_path: Path) -> None:
     """The structure check used to credit the sensor's <parent joint=...> to the last joint."""
     robot, notes = _load(tmp_path, sensor_with_parent_joint=True)
-    assert any("top-level <sensor> (l_leg_ft)" in n for n in notes)
+    assert any("top-level <sensor> with a <parent joint=...> (l_leg_ft)" in n for n in notes)
     assert "l_knee" in robot.model.joint_names
 
 
