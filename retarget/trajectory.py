@@ -84,3 +84,38 @@ class Trajectory:
     def duration(self) -> float:
         """Duration of the output motion [s]."""
         return float(self.times[-1] - self.times[0]) if self.sample_count else 0.0
+
+    def source_times(self) -> FloatArray:
+        """(K,) source (performer) time of every output row [s of source time].
+
+        Robot time maps to source time through the solver steps: step ``s`` moves from the source
+        frame the previous step reached (the first step: from ``step_frames[0] - 1``) to
+        ``step_frames[s]``; the steps that move to the same frame (sub-steps of one frame, split
+        steps) share that frame interval equally, and within a step source time advances with the
+        fraction of its duration elapsed. Times are relative to the clip's first frame (frame 0),
+        so a run of the whole clip starts at 0 and ends at its duration ``(N - 1) * frame period``;
+        where a step is not dilated (duration = its share of the frame period), source time
+        advances as fast as robot time.
+        """
+        frames = np.asarray(self.step_frames, dtype=np.float64)
+        S = frames.shape[0]
+        if S == 0:
+            return np.zeros(self.sample_count)
+        # the boundaries of runs of steps that move to the same frame
+        new_run = np.concatenate([[True], frames[1:] != frames[:-1]])
+        run_id = np.cumsum(new_run) - 1
+        run_first = np.flatnonzero(new_run)
+        run_length = np.diff(np.concatenate([run_first, [S]]))
+        run_frame = frames[run_first]
+        run_start = np.concatenate([[run_frame[0] - 1.0], run_frame[:-1]])
+        position = np.arange(S) - run_first[run_id] + 1  # 1..m within the run
+        step_end = run_start[run_id] + position / run_length[run_id] * (
+            run_frame[run_id] - run_start[run_id]
+        )
+        boundary_frames = np.concatenate([[run_start[0]], step_end])
+        knots = np.concatenate(
+            [[self.step_start_times[0]], self.step_start_times + self.step_durations]
+        )
+        frame_at_row = np.interp(self.times, knots, boundary_frames)
+        result: FloatArray = frame_at_row * float(self.source_frame_period)
+        return result
