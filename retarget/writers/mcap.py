@@ -9,6 +9,8 @@ Topics (log time = publish time = header stamp = trajectory time, in nanoseconds
 - ``/retarget/step_duration`` and ``/retarget/step_duration_qp`` (``std_msgs/msg/Float64``), one per
   solver step at its start: the grid duration ``n T_s`` and the QP's ``T`` [s];
   ``/retarget/time_dilation``: step duration / source time covered by the step [-].
+- ``/retarget/source_time`` (``std_msgs/msg/Float64``), one per grid sample: the source (performer)
+  time the robot is at [s from the clip's first frame] (``Trajectory.source_times``).
 - ``/retarget/task_error/<task>`` (``std_msgs/msg/Float64``), one per step at its end, with ``.`` in
   task names made a ``/`` (``left_foot.position`` -> ``/retarget/task_error/left_foot/position``),
   [m] or [rad].
@@ -320,6 +322,9 @@ def write_mcap(
             ),
         )
         float64 = "std_msgs/msg/Float64"
+        topics.write(
+            "/retarget/source_time", float64, ns, encode_float64s(trajectory.source_times())
+        )
         topics.write(
             "/retarget/step_duration",
             float64,

@@ -120,6 +120,21 @@ def test_step_topics_and_robot_description(decoded: Any, jvrc1_trajectory: Traje
     assert "/retarget/task_error/left_foot/position" in topics
 
 
+def test_source_time_is_the_performer_time_of_every_sample(
+    decoded: Any, jvrc1_trajectory: Trajectory
+) -> None:
+    topics, schemas, (_, table) = decoded
+    assert schemas["/retarget/source_time"] == "std_msgs/msg/Float64"
+    messages = topics["/retarget/source_time"]
+    assert len(messages) == table.shape[0]
+    np.testing.assert_array_equal([t for t, _ in messages], to_nanoseconds(table[:, 0]))
+    source = np.array([m.data for _, m in messages])
+    np.testing.assert_array_equal(source, jvrc1_trajectory.source_times())
+    assert np.all(np.diff(source) >= 0)
+    # the synthetic clip slows down in its middle: the robot's time runs ahead of the source's
+    assert table[-1, 0] - table[0, 0] > 1.3 * (source[-1] - source[0]) > 0
+
+
 def _reference_bytes(datatype: str, message: dict[str, Any]) -> bytes:
     return serialize_dynamic(datatype, MESSAGE_DEFINITIONS[datatype])[datatype](message)
 
