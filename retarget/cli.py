@@ -17,13 +17,14 @@ from typing import Any, TypeVar
 
 import click
 
-from retarget import __version__
 from retarget.errors import RetargetError
 
 F = TypeVar("F", bound=Callable[..., Any])
 
 #: Exit status for a user error (bad input, bad option).
 EXIT_USAGE = 2
+#: Exit status when a writer failed: the other outputs and the report were written.
+EXIT_INCOMPLETE = 1
 
 
 def _user_errors(func: F) -> F:
@@ -39,6 +40,9 @@ def _user_errors(func: F) -> F:
         try:
             return func(*args, **kwargs)
         except RetargetError as e:
+            if type(e).__name__ == "OutputsIncompleteError":  # not imported: numpy at start-up
+                click.echo(f"error: {e}", err=True)
+                sys.exit(EXIT_INCOMPLETE)
             click.echo(f"error: {e}", err=True)
             sys.exit(EXIT_USAGE)
         except KeyboardInterrupt:
@@ -62,19 +66,37 @@ def _terminate(signum: int, frame: Any) -> None:
 
 
 def _formats(value: str) -> tuple[str, ...]:
-    from retarget.pipeline import OUTPUT_FORMATS
+    """The ``--format`` list, checked (``retarget.writers.outputs.parse_format``)."""
+    from retarget.errors import ConfigurationError
+    from retarget.writers.outputs import parse_formats
 
     chosen = tuple(f.strip().lower() for f in value.split(",") if f.strip())
-    unknown = [f for f in chosen if f not in OUTPUT_FORMATS]
-    if unknown or not chosen:
-        raise click.BadParameter(
-            f"unknown format {', '.join(unknown) or '(none)'}; choose from {', '.join(OUTPUT_FORMATS)}"
-        )
+    try:
+        parse_formats(chosen)
+    except ConfigurationError as error:
+        raise click.BadParameter(str(error)) from error
     return chosen
 
 
+def _print_version(context: click.Context, _parameter: click.Parameter, value: bool) -> None:
+    """``--version``: the installed package's version (read only when asked for)."""
+    if not value or context.resilient_parsing:
+        return
+    from retarget import __version__
+
+    click.echo(f"retarget, version {__version__}")
+    context.exit()
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(__version__, prog_name="retarget")
+@click.option(
+    "--version",
+    is_flag=True,
+    expose_value=False,
+    is_eager=True,
+    callback=_print_version,
+    help="Show the version and exit.",
+)
 def main() -> None:
     """Retarget human motion capture (BVH) onto humanoid robots (URDF).
 
@@ -142,7 +164,9 @@ def _run_options(func: F) -> F:
             "formats",
             default="csv,mcap,rrd",
             show_default=True,
-            help="Comma-separated outputs: csv, mcap, rrd (the report is always written).",
+            help="Comma-separated outputs: csv, mcap, rrd (the report is always written). The "
+            "recording shows the robot, performer and targets at 30 Hz (plots per solver step); "
+            "rrd:HZ for another rate, rrd:all for every sample.",
         ),
     ]
     for decorator in reversed(decorators):

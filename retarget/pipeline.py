@@ -7,7 +7,6 @@ leaves no file behind.
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 import time
@@ -652,72 +651,10 @@ def write_outputs(
     *,
     outputs: Any = None,
 ) -> dict[str, Path]:
-    """Write the chosen formats and the report, all or nothing."""
-    from retarget.writers.atomic import OutputSet
+    """Write the chosen formats and the report (``retarget.writers.outputs.write_outputs``)."""
+    from retarget.writers.outputs import write_outputs as write_all
 
-    written: dict[str, Path] = {}
-    t0 = time.perf_counter()
-    out = outputs if outputs is not None else OutputSet(output_dir)
-    with out:
-        if "csv" in formats:
-            from retarget.writers.csv import write_csv
-
-            write_csv(result.trajectory, out.path(f"{stem}.csv"))
-            written["csv"] = output_dir / f"{stem}.csv"
-        if "mcap" in formats:
-            from retarget.writers.mcap import write_mcap
-
-            write_mcap(
-                result.trajectory,
-                out.path(f"{stem}.mcap"),
-                urdf_text=Path(robot.urdf_path).read_text(encoding="utf-8", errors="replace"),
-                root_link=_root_link(robot),
-            )
-            written["mcap"] = output_dir / f"{stem}.mcap"
-        if "rrd" in formats:
-            from retarget.writers.rerun import write_recording
-
-            write_recording(
-                result.trajectory,
-                out.path(f"{stem}.rrd"),
-                urdf_path=Path(robot.urdf_path),
-                targets=result.targets,
-                application_id="retarget",
-            )
-            written["rrd"] = output_dir / f"{stem}.rrd"
-        result.timings["write"] = time.perf_counter() - t0
-        result.report["timings_s"] = dict(result.timings)
-        report_path = out.path(f"{stem}.report.json")
-        report_path.write_text(json.dumps(_jsonable(result.report), indent=2) + "\n")
-        written["report"] = output_dir / f"{stem}.report.json"
-    return written
-
-
-def _root_link(robot: Any) -> str:
-    model = robot.model.model
-    if robot.model.floating_base and model.njoints > 1:
-        # the first body frame attached to the free-flyer joint
-        for frame in model.frames:
-            if frame.parentJoint == 1 and str(frame.type).endswith("BODY"):
-                return str(frame.name)
-    return "base_link"
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, (np.floating, float)):
-        f = float(value)
-        return f if math.isfinite(f) else None
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, Path):
-        return str(value)
-    return value
+    return write_all(result, robot, output_dir, stem, formats, outputs=outputs)
 
 
 __all__ = [

@@ -19,6 +19,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from retarget.writers.outputs import output_suffix
+
 #: Key of the fingerprint block inside a clip's report.
 REPORT_KEY = "batch"
 _CHUNK = 1 << 20
@@ -90,7 +92,7 @@ def is_up_to_date(report_path: Path, fingerprint: Fingerprint, formats: Sequence
     Args:
         report_path: the clip's ``<stem>.report.json``.
         fingerprint: the fingerprint the outputs must have been made from.
-        formats: output formats that must exist beside the report (``csv``, ``mcap``, ``rrd``).
+        formats: output formats whose files must exist beside the report (``csv``, ``rrd:50``).
 
     Returns:
         True when the report exists, parses, carries ``fingerprint`` and every requested
@@ -100,7 +102,7 @@ def is_up_to_date(report_path: Path, fingerprint: Fingerprint, formats: Sequence
     if report is None or report.get(REPORT_KEY, {}).get("fingerprint") != fingerprint.as_dict():
         return False
     stem = report_path.name.removesuffix(".report.json")
-    return all((report_path.parent / f"{stem}.{fmt}").is_file() for fmt in formats)
+    return all((report_path.parent / f"{stem}.{output_suffix(f)}").is_file() for f in formats)
 
 
 def read_report(report_path: Path) -> dict[str, Any] | None:

@@ -29,8 +29,9 @@ from retarget.batch.outcome import ClipOutcome
 from retarget.batch.summary import CSV_NAME, JSON_NAME, BatchSummary
 from retarget.batch.worker import ClipTask
 from retarget.errors import ConfigurationError, MappingFileError
-from retarget.pipeline import OUTPUT_FORMATS, RunOptions
+from retarget.pipeline import RunOptions
 from retarget.writers.atomic import OutputSet, TerminatedError
+from retarget.writers.outputs import DEFAULT_FORMATS, parse_formats
 
 ENGINES: tuple[str, ...] = ("local", "ray")
 
@@ -40,7 +41,7 @@ def run_batch(
     output_dir: Path,
     options: RunOptions,
     *,
-    formats: Sequence[str] = OUTPUT_FORMATS,
+    formats: Sequence[str] = DEFAULT_FORMATS,
     jobs: int | None = None,
     engine: str = "local",
     address: str | None = None,
@@ -63,7 +64,8 @@ def run_batch(
         mocap_dir: the library's root folder (searched recursively).
         output_dir: where the outputs go (created if missing).
         options: run options, the same for every clip.
-        formats: output formats among ``csv``, ``mcap``, ``rrd`` (the report is always written).
+        formats: output formats (``retarget.writers.outputs.parse_format``; the report is always
+            written).
         jobs: local worker processes (default: every core this process may use).
         engine: ``local`` (a process pool) or ``ray``.
         address: Ray cluster address (``engine="ray"`` only; ``None`` starts a local Ray).
@@ -206,11 +208,7 @@ def _check_arguments(
         raise ConfigurationError(f"--engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     if address is not None and engine != "ray":
         raise ConfigurationError("--address is for --engine ray; add --engine ray or drop it")
-    unknown = [f for f in formats if f not in OUTPUT_FORMATS]
-    if unknown:
-        raise ConfigurationError(
-            f"unknown output format {', '.join(unknown)}; choose from {', '.join(OUTPUT_FORMATS)}"
-        )
+    parse_formats(formats)
     if jobs is not None and jobs < 1:
         raise ConfigurationError(f"-j/--jobs must be at least 1, got {jobs}")
     if engine == "ray":

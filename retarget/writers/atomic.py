@@ -4,11 +4,13 @@ Every writer writes to a temporary file next to its final name (same directory, 
 ``os.replace`` is an atomic rename on the same file system). When the ``with`` block ends normally
 the temporary files are flushed to disk and renamed into place; when it ends by an exception,
 ``KeyboardInterrupt`` or ``SIGTERM`` they are deleted. A failed or interrupted run therefore leaves
-no partial file and never clobbers the previous outputs of the same name.
+no partial file and never clobbers the previous outputs of the same name. One output can be
+given up alone (:meth:`OutputSet.drop`, a writer that failed) without losing the others.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import threading
@@ -50,6 +52,7 @@ class OutputSet:
     def __init__(self, directory: Path) -> None:
         self.directory = Path(directory)
         self._temporary: dict[str, Path] = {}
+        self._asked = 0  # temporary names handed out (unique even after a drop)
         self._previous_handler: Any = None
         self._handler_installed = False
         #: directories this set created (deepest first), removed again if the set is abandoned
@@ -92,9 +95,21 @@ class OutputSet:
         if final_name in self._temporary:
             raise ValueError(f"output {final_name!r} requested twice")
         stem, suffix = os.path.splitext(final_name)
-        temporary = self.directory / f".{stem}.partial-{os.getpid()}-{len(self._temporary)}{suffix}"
+        temporary = self.directory / f".{stem}.partial-{os.getpid()}-{self._asked}{suffix}"
+        self._asked += 1
         self._temporary[final_name] = temporary
         return temporary
+
+    def drop(self, final_name: str) -> None:
+        """Give up one output (its writer failed): its temporary file is removed now and it is
+        left out when the set is published; the other outputs are not affected.
+
+        Raises:
+            KeyError: ``final_name`` was never asked for with :meth:`path`.
+        """
+        temporary = self._temporary.pop(final_name)
+        with contextlib.suppress(FileNotFoundError):
+            temporary.unlink()
 
     def final_path(self, final_name: str) -> Path:
         """Where ``final_name`` will be once the set is published."""

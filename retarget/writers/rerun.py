@@ -19,6 +19,15 @@ Layout of the recording (timeline ``time``, a duration in seconds on the output 
   per joint, limits at +-1; Fig. 5), ``/plots/task_error/level_<L>/<task>`` [m or rad] (Fig. 3),
   ``/plots/fallback`` (1 where level 1 needed its slack fallback).
 
+What is logged at which rate (``write_recording``'s ``display_rate``; ``retarget run --format
+rrd:HZ`` or ``rrd:all``): the robot, the performer, the targets and the contacts at the display
+rate (``retarget.writers.outputs.DISPLAY_RATE`` by default: the output grid sample or source frame
+at or after each display tick, the last one always included), enough to watch the motion; the
+plots of per-step figures at step rate (every step: ``T``, time dilation, fallbacks, task errors)
+and the joint velocities as their per-step peak (the grid sample of largest
+``|velocity / limit|`` in each step), so that no limit touch is hidden. The full-rate motion is
+in the CSV and the MCAP.
+
 Everything time-varying is sent with ``send_columns`` (one call per entity for the whole clip).
 """
 
@@ -73,15 +82,22 @@ class ResolvedUrdf:
         text: the URDF text (collision elements and visuals with missing meshes removed).
         mesh_count: number of mesh visuals in the original URDF.
         missing: mesh file names that could not be found.
+        repairs: off-spec visual details made loadable, one phrase each with a count (e.g.
+            ``"28 empty <texture/> removed"``); rerun's URDF parser rejects them.
     """
 
     text: str
     mesh_count: int
     missing: tuple[str, ...]
+    repairs: tuple[str, ...] = ()
 
 
 def resolve_urdf(urdf_path: Path, package_dirs: Sequence[Path] = ()) -> ResolvedUrdf:
     """Read ``urdf_path`` and make its visual meshes loadable (see ``ResolvedUrdf``).
+
+    Off-spec visual details that pinocchio accepts but rerun's URDF parser does not are repaired:
+    a ``<texture>`` without ``filename`` is removed, a ``<material>`` without ``name`` gets one
+    (``retarget_material_<n>``).
 
     Raises:
         InputFileError: the URDF cannot be read or parsed.
@@ -111,7 +127,29 @@ def resolve_urdf(urdf_path: Path, package_dirs: Sequence[Path] = ()) -> Resolved
             else:
                 missing.append(filename)
                 link.remove(visual)
-    return ResolvedUrdf(ET.tostring(root, encoding="unicode"), mesh_count, tuple(missing))
+    repairs = _repair_visuals(root)
+    return ResolvedUrdf(ET.tostring(root, encoding="unicode"), mesh_count, tuple(missing), repairs)
+
+
+def _repair_visuals(root: ET.Element) -> tuple[str, ...]:
+    """Remove empty textures and name unnamed materials in place; returns what was done."""
+    empty_textures = 0
+    for parent in root.iter():
+        for texture in parent.findall("texture"):
+            if not texture.get("filename"):
+                parent.remove(texture)
+                empty_textures += 1
+    unnamed = 0
+    for material in root.iter("material"):
+        if not material.get("name"):
+            material.set("name", f"retarget_material_{unnamed}")
+            unnamed += 1
+    repairs = []
+    if empty_textures:
+        repairs.append(f"{empty_textures} empty <texture/> removed")
+    if unnamed:
+        repairs.append(f"{unnamed} unnamed <material> named")
+    return tuple(repairs)
 
 
 def source_frame_times(trajectory: Trajectory) -> tuple[npt.NDArray[np.int64], FloatArray]:
@@ -130,6 +168,53 @@ def source_frame_times(trajectory: Trajectory) -> tuple[npt.NDArray[np.int64], F
     all_times = np.concatenate(([float(trajectory.times[0])], ends))
     keep = np.concatenate(([True], np.diff(all_times) > 0))
     return all_frames[keep], all_times[keep]
+
+
+def display_indices(times: FloatArray, rate: float | None) -> npt.NDArray[np.int64]:
+    """Indices of the samples of ``times`` shown at ``rate``: the first sample at or after each
+    display tick ``times[0] + k / rate``, and the last sample.
+
+    Args:
+        times: (K,) non-decreasing sample times [s].
+        rate: display rate [Hz]; None (or not positive) keeps every sample.
+
+    Returns:
+        Strictly increasing sample indices (all of ``range(K)`` when ``rate`` is None).
+    """
+    count = int(np.asarray(times).shape[0])
+    if rate is None or rate <= 0 or count <= 2:
+        return np.arange(count, dtype=np.int64)
+    times = np.asarray(times, dtype=np.float64)
+    ticks = times[0] + np.arange(int(np.floor((times[-1] - times[0]) * rate)) + 1) / rate
+    # a tick within 1 ns of a sample is that sample (the grid k T_s against k / rate)
+    picked = np.searchsorted(times, ticks - 1e-9, side="left")
+    picked = np.unique(np.concatenate((np.clip(picked, 0, count - 1), [count - 1])))
+    return picked.astype(np.int64)
+
+
+def step_peaks(
+    sample_times: FloatArray, values: FloatArray, step_starts: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Per step, the sample of each column with the largest magnitude, at the step's start time.
+
+    Args:
+        sample_times: (K,) sample times [s].
+        values: (K, J) values at the samples.
+        step_starts: (S,) start times of the steps [s], increasing.
+
+    Returns:
+        (S',) times [s] and (S', J) peak values (signed), one row per step holding samples.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    if values.shape[0] == 0 or len(step_starts) == 0:
+        return np.asarray(sample_times, dtype=np.float64), values
+    first = np.searchsorted(sample_times, np.asarray(step_starts) - 1e-9, side="left")
+    first = np.unique(np.clip(first, 0, values.shape[0] - 1))
+    first[0] = 0
+    highest = np.maximum.reduceat(values, first, axis=0)
+    lowest = np.minimum.reduceat(values, first, axis=0)
+    peaks = np.where(np.abs(highest) >= np.abs(lowest), highest, lowest)
+    return np.asarray(sample_times, dtype=np.float64)[first], peaks
 
 
 def infer_bones(joint_positions: FloatArray) -> list[tuple[int, int]]:
@@ -166,6 +251,7 @@ def write_recording(
     obstacles: list[tuple[FloatArray, float]] | None = None,
     application_id: str = "retarget",
     package_dirs: Sequence[Path] = (),
+    display_rate: float | None = None,
 ) -> None:
     """Write the rerun recording of a retargeted motion (layout in the module docstring).
 
@@ -178,6 +264,9 @@ def write_recording(
         obstacles: (centre (3,) [m], radius [m]) spheres drawn static.
         application_id: rerun application id (groups recordings in the viewer).
         package_dirs: extra folders holding ``package://`` packages.
+        display_rate: rate of the robot, performer and targets [Hz] (the runs' default is
+            ``retarget.writers.outputs.DISPLAY_RATE``); None logs every grid sample and source
+            frame.
 
     Raises:
         InputFileError: the URDF cannot be read.
@@ -190,25 +279,26 @@ def write_recording(
         rr.Transform3D(parent_frame=ROOT_FRAME, child_frame=WORLD_FRAME),
         static=True,
     )
-    times = rr.TimeColumn(TIMELINE, duration=np.asarray(trajectory.times, dtype=np.float64))
+    shown = display_indices(trajectory.times, display_rate)
+    times = rr.TimeColumn(TIMELINE, duration=np.asarray(trajectory.times, dtype=np.float64)[shown])
     root_link = WORLD_FRAME + "_base"
     if urdf_path is not None:
-        root_link = _log_robot(recording, trajectory, Path(urdf_path), times, package_dirs)
+        root_link = _log_robot(recording, trajectory, Path(urdf_path), times, shown, package_dirs)
     recording.send_columns(
         "/robot_motion/base",
         indexes=[times],
         columns=rr.Transform3D.columns(
-            translation=trajectory.base_positions,
-            quaternion=trajectory.base_quaternions,
-            parent_frame=_repeat(WORLD_FRAME, trajectory.sample_count),
-            child_frame=_repeat(root_link, trajectory.sample_count),
+            translation=np.asarray(trajectory.base_positions)[shown],
+            quaternion=np.asarray(trajectory.base_quaternions)[shown],
+            parent_frame=_repeat(WORLD_FRAME, len(shown)),
+            child_frame=_repeat(root_link, len(shown)),
         ),
     )
     if urdf_path is None:
         recording.log("/robot_motion/base_axes", rr.CoordinateFrame(root_link), static=True)
         recording.log("/robot_motion/base_axes", rr.TransformAxes3D(0.2), static=True)
     if targets is not None:
-        _log_targets(recording, trajectory, targets)
+        _log_targets(recording, trajectory, targets, display_rate)
     for name, polyline in (extra_paths or {}).items():
         recording.log(
             f"/paths/{name}",
@@ -226,7 +316,7 @@ def write_recording(
             ),
             static=True,
         )
-    _log_plots(recording, trajectory)
+    _log_plots(recording, trajectory, step_rate_velocities=display_rate is not None)
     recording.flush()
     recording.disconnect()
 
@@ -236,16 +326,29 @@ def _log_robot(
     trajectory: Trajectory,
     urdf_path: Path,
     times: rr.TimeColumn,
+    shown: npt.NDArray[np.int64],
     package_dirs: Sequence[Path],
 ) -> str:
-    """Log the URDF (static) and one transform column per moving joint; returns the root link."""
+    """Log the URDF (static) and one transform column per moving joint, at the samples ``shown``;
+    returns the root link."""
     resolved = resolve_urdf(urdf_path, package_dirs)
     with tempfile.TemporaryDirectory(prefix="retarget-urdf-") as folder:
         resolved_path = Path(folder) / urdf_path.name
         resolved_path.write_text(resolved.text, encoding="utf-8")
-        tree = rr.urdf.UrdfTree.from_file_path(resolved_path, _ROBOT)
+        try:
+            tree = rr.urdf.UrdfTree.from_file_path(resolved_path, _ROBOT)
+        except RuntimeError as error:  # rerun's parser: what the repairs above did not cover
+            raise InputFileError(
+                urdf_path, f"rerun cannot read this URDF for the recording ({error})"
+            ) from error
         # Geometry only: every joint's transform is logged below, on its own entity.
         recording.send_chunks(tree.stream(include_joint_transforms=False))
+    if resolved.repairs:
+        print(
+            f"{urdf_path}: off-spec visual details ignored in the recording "
+            f"({'; '.join(resolved.repairs)})",
+            file=sys.stderr,
+        )
     if resolved.missing:
         print(
             f"{urdf_path}: {len(resolved.missing)} of {resolved.mesh_count} meshes not found "
@@ -258,7 +361,8 @@ def _log_robot(
     unknown = [name for name in trajectory.joint_names if name not in known]
     if unknown:
         raise InputFileError(urdf_path, f"has no joint '{unknown[0]}' of the trajectory")
-    count = trajectory.sample_count
+    count = len(shown)
+    joint_positions = np.asarray(trajectory.joint_positions)[shown]
     for joint in tree.joints():
         entity = f"/robot_motion/joints/{joint.name}"
         origin = Rotation.from_euler("xyz", joint.origin_rpy)
@@ -269,7 +373,7 @@ def _log_robot(
                 np.asarray(joint.origin_xyz, dtype=np.float64),
                 origin,
                 np.asarray(joint.axis, dtype=np.float64),
-                trajectory.joint_positions[:, columns[joint.name]],
+                joint_positions[:, columns[joint.name]],
             )
         if motion is None:
             recording.log(
@@ -357,10 +461,15 @@ def _log_link_sticks(recording: rr.RecordingStream, tree: rr.urdf.UrdfTree) -> N
 
 
 def _log_targets(
-    recording: rr.RecordingStream, trajectory: Trajectory, targets: BodyTargets
+    recording: rr.RecordingStream,
+    trajectory: Trajectory,
+    targets: BodyTargets,
+    display_rate: float | None,
 ) -> None:
-    """Log the performer, the task targets and the contacts per source frame."""
+    """Log the performer, the task targets and the contacts per shown source frame."""
     frames, frame_times = source_frame_times(trajectory)
+    kept = display_indices(frame_times, display_rate)
+    frames, frame_times = frames[kept], frame_times[kept]
     frames = np.clip(frames, 0, targets.frame_count - 1)
     index = [rr.TimeColumn(TIMELINE, duration=frame_times)]
     shown = len(frames)
@@ -474,8 +583,11 @@ def _send_series(
     )
 
 
-def _log_plots(recording: rr.RecordingStream, trajectory: Trajectory) -> None:
-    """Log the time series: step durations, time dilation, joint velocities, task errors."""
+def _log_plots(
+    recording: rr.RecordingStream, trajectory: Trajectory, *, step_rate_velocities: bool
+) -> None:
+    """Log the time series: step durations, time dilation, joint velocities (every grid sample, or
+    with ``step_rate_velocities`` each step's peak), task errors."""
     starts = np.asarray(trajectory.step_start_times, dtype=np.float64)
     ends = starts + np.asarray(trajectory.step_durations, dtype=np.float64)
     _send_series(
@@ -525,7 +637,10 @@ def _log_plots(recording: rr.RecordingStream, trajectory: Trajectory) -> None:
     )
     limits = np.asarray(trajectory.joint_velocity_limits, dtype=np.float64)
     safe_limits = np.where(limits > 0, limits, np.inf)
+    ratio_times = np.asarray(trajectory.times, dtype=np.float64)
     ratio = np.asarray(trajectory.joint_velocities, dtype=np.float64) / safe_limits
+    if step_rate_velocities:
+        ratio_times, ratio = step_peaks(ratio_times, ratio, starts)
     recording.log(
         "/plots/joint_velocity/ratio",
         rr.SeriesLines(names=list(trajectory.joint_names), interpolation_mode="StepAfter"),
@@ -533,7 +648,7 @@ def _log_plots(recording: rr.RecordingStream, trajectory: Trajectory) -> None:
     )
     recording.send_columns(
         "/plots/joint_velocity/ratio",
-        indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(trajectory.times, dtype=np.float64))],
+        indexes=[rr.TimeColumn(TIMELINE, duration=ratio_times)],
         columns=rr.Scalars.columns(scalars=ratio),
     )
     for sign, label in ((1.0, "upper"), (-1.0, "lower")):
