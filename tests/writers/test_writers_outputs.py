@@ -1,0 +1,286 @@
+"""A run's outputs on a real clip and robot: what each file holds, the recording's size at its
+display rate, and what a failing writer leaves (the others written, one line, exit status 1)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import xml.etree.ElementTree as ElementTree
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from test_writers_rerun import Recording
+
+from retarget.cli import main
+from retarget.errors import ConfigurationError
+from retarget.pipeline import RetargetResult, RunOptions, retarget_motion
+from retarget.writers.atomic import OutputSet
+from retarget.writers.csv import BASE_COLUMNS, read_csv
+from retarget.writers.outputs import (
+    DISPLAY_RATE,
+    OutputFormat,
+    OutputsIncompleteError,
+    parse_formats,
+    write_outputs,
+)
+from retarget.writers.rerun import display_indices, step_peaks
+
+ROOT = Path(__file__).resolve().parents[2]
+WALK = ROOT / "data" / "bandai_namco" / "dataset-2" / "dataset-2_walk_normal_001.bvh"
+FRAMES = 150  # 5 s of the walk at 30 Hz
+STEM = WALK.stem
+
+
+@pytest.fixture(scope="module")
+def walk() -> tuple[RetargetResult, object]:
+    """The first 5 s of a real walk retargeted onto JVRC-1 (result, robot)."""
+    from retarget.mocap.motion import load_motion
+    from retarget.robot import load_robot
+
+    robot = load_robot("jvrc1")
+    result = retarget_motion(load_motion(WALK, end=FRAMES), robot, RunOptions(robot="jvrc1"))
+    return result, robot
+
+
+@pytest.fixture(scope="module")
+def written(walk: tuple[RetargetResult, object], tmp_path_factory: pytest.TempPathFactory) -> Path:
+    result, robot = walk
+    folder = tmp_path_factory.mktemp("outputs")
+    paths = write_outputs(result, robot, folder, STEM, ("csv", "mcap", "rrd"))
+    assert set(paths) == {"csv", "mcap", "rrd", "report"}
+    return folder
+
+
+def test_formats_take_a_recording_rate() -> None:
+    assert parse_formats(["csv", "rrd"]) == (OutputFormat("csv"), OutputFormat("rrd", 30.0))
+    assert parse_formats(["rrd:50"]) == (OutputFormat("rrd", 50.0),)
+    assert parse_formats(["RRD:all"]) == (OutputFormat("rrd", None),)
+    for bad in (["rrd:0"], ["rrd:fast"], ["csv:10"], ["json"], [], ["rrd", "rrd:10"]):
+        with pytest.raises(ConfigurationError):
+            parse_formats(bad)
+
+
+def test_display_samples_keep_the_ends_and_the_rate() -> None:
+    times = np.arange(0, 2001) * 0.005  # 10 s on a 200 Hz grid
+    shown = display_indices(times, 30.0)
+    assert shown[0] == 0 and shown[-1] == 2000
+    assert len(shown) == 301  # ticks 0..10 s every 1/30 s (the last one is the last sample)
+    gaps = np.diff(times[shown])
+    assert gaps[:-1].min() >= 1 / 30 - 0.005 - 1e-12 and gaps.max() <= 1 / 30 + 0.005
+    np.testing.assert_array_equal(display_indices(times, None), np.arange(2001))
+
+
+def test_step_peaks_keep_every_limit_touch() -> None:
+    times = np.arange(10) * 0.1
+    values = np.zeros((10, 2))
+    values[3, 0], values[4, 0] = 0.2, -1.0  # step 1 (samples 2-5) touches -1 on joint 0
+    values[8, 1] = 0.9
+    peak_times, peaks = step_peaks(times, values, np.array([0.0, 0.2, 0.6]))
+    np.testing.assert_allclose(peak_times, [0.0, 0.2, 0.6])
+    np.testing.assert_array_equal(peaks, [[0.0, 0.0], [-1.0, 0.0], [0.0, 0.9]])
+
+
+def test_csv_contract_unchanged(written: Path, walk: tuple[RetargetResult, object]) -> None:
+    trajectory = walk[0].trajectory
+    header, table = read_csv(written / f"{STEM}.csv")
+    assert header == [*BASE_COLUMNS, *trajectory.joint_names]
+    assert table.shape == (trajectory.sample_count, 8 + len(trajectory.joint_names))
+    np.testing.assert_allclose(table[:, 0], np.arange(len(table)) * trajectory.control_period)
+    np.testing.assert_allclose(table[:, 8:], trajectory.joint_positions, rtol=1e-8, atol=1e-9)
+
+
+def test_mcap_reads_back_with_the_source_time(
+    written: Path, walk: tuple[RetargetResult, object]
+) -> None:
+    trajectory = walk[0].trajectory
+    counts: dict[str, int] = {}
+    source: list[float] = []
+    with (written / f"{STEM}.mcap").open("rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for _, channel, _, message in reader.iter_decoded_messages():
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+            if channel.topic == "/retarget/source_time":
+                source.append(message.data)
+    assert counts["/joint_states"] == counts["/tf"] == trajectory.sample_count  # full rate
+    assert counts["/retarget/source_time"] == trajectory.sample_count
+    assert source[0] == pytest.approx(0.0, abs=0.04)
+    assert source[-1] == pytest.approx((FRAMES - 1) * trajectory.source_frame_period, abs=1e-9)
+    assert np.all(np.diff(source) >= 0)
+
+
+def test_recording_holds_the_entities_at_display_and_step_rates(
+    written: Path, walk: tuple[RetargetResult, object]
+) -> None:
+    result, _ = walk
+    trajectory = result.trajectory
+    recording = Recording(written / f"{STEM}.rrd")
+    assert recording.time_range == pytest.approx(
+        (trajectory.times[0], trajectory.times[-1]), abs=1e-9
+    )
+    shown = len(display_indices(trajectory.times, DISPLAY_RATE))
+    assert trajectory.sample_count > 4 * shown  # 200 Hz grid, 30 Hz display
+    assert recording.rows["/robot_motion/base"] == shown
+    joints = [e for e in recording.rows if e.startswith("/robot_motion/joints/")]
+    assert len(joints) == len(trajectory.joint_names)
+    assert all(recording.rows[e] == shown for e in joints)
+    assert any("Asset3D:blob" in c for e, c in recording.static.items() if e.startswith("/robot"))
+    assert recording.rows["/performer/joints"] > 0 and recording.rows["/performer/bones"] > 0
+    assert recording.rows["/targets/left_foot"] > 0 and recording.rows["/targets/contacts"] > 0
+    steps = len(trajectory.step_durations)
+    assert recording.rows["/plots/step_duration/qp"] == steps
+    assert recording.rows["/plots/joint_velocity/ratio"] <= steps
+    assert any(e.startswith("/plots/task_error/level_1") for e in recording.rows)
+    ratio = recording.column("/plots/joint_velocity/ratio", "Scalars:scalars")
+    full = trajectory.joint_velocities / trajectory.joint_velocity_limits
+    assert np.abs(ratio).max() == pytest.approx(np.abs(full).max())  # the peak is kept
+
+
+def test_recording_grows_by_less_than_10_mb_per_minute_of_motion(
+    written: Path, walk: tuple[RetargetResult, object], tmp_path: Path
+) -> None:
+    """The size per minute of the part that grows with the clip (the meshes are logged once)."""
+    from retarget.mocap.motion import load_motion
+
+    result, robot = walk
+    short_frames = 40
+    short = retarget_motion(load_motion(WALK, end=short_frames), robot, RunOptions(robot="jvrc1"))
+    write_outputs(short, robot, tmp_path, STEM, ("rrd",))
+    grown = (written / f"{STEM}.rrd").stat().st_size - (tmp_path / f"{STEM}.rrd").stat().st_size
+    minutes = (FRAMES - short_frames) * result.trajectory.source_frame_period / 60.0
+    assert 0 < grown / minutes <= 10e6
+
+
+def test_report_names_every_output(written: Path) -> None:
+    report = json.loads((written / f"{STEM}.report.json").read_text())
+    assert report["outputs"] == {"csv": "ok", "mcap": "ok", "rrd": "ok"}
+    timings = report["timings_s"]
+    assert {"write", "write_csv", "write_mcap", "write_rrd"} <= set(timings)
+
+
+class _UnwritableMcap(OutputSet):
+    """An output set whose MCAP goes to a folder that does not exist (a real write failure)."""
+
+    def path(self, final_name: str) -> Path:
+        temporary = super().path(final_name)
+        if final_name.endswith(".mcap"):
+            self._temporary[final_name] = self.directory / "missing-folder" / final_name
+            return self._temporary[final_name]
+        return temporary
+
+
+@pytest.mark.parametrize("concurrent", [True, False])
+def test_a_failing_writer_leaves_the_others_written(
+    walk: tuple[RetargetResult, object], tmp_path: Path, concurrent: bool
+) -> None:
+    result, robot = walk
+    with pytest.raises(OutputsIncompleteError) as caught:
+        write_outputs(
+            result,
+            robot,
+            tmp_path,
+            STEM,
+            ("csv", "mcap", "rrd"),
+            outputs=_UnwritableMcap(tmp_path),
+            concurrent=concurrent,
+        )
+    message = str(caught.value)
+    assert "\n" not in message
+    assert f"{STEM}.mcap not written" in message and "No such file or directory" in message
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        f"{STEM}.csv",
+        f"{STEM}.report.json",
+        f"{STEM}.rrd",
+    ]
+    assert read_csv(tmp_path / f"{STEM}.csv")[1].shape[0] == result.trajectory.sample_count
+    assert Recording(tmp_path / f"{STEM}.rrd").rows["/robot_motion/base"] > 0
+    report = json.loads((tmp_path / f"{STEM}.report.json").read_text())
+    assert report["outputs"]["csv"] == "ok" and report["outputs"]["mcap"].startswith("failed:")
+
+
+def test_cli_run_with_a_urdf_rerun_cannot_read_keeps_csv_and_mcap(tmp_path: Path) -> None:
+    """A material colour without rgba: pinocchio loads the robot, rerun's URDF parser does not."""
+    robot = tmp_path / "jvrc1"
+    shutil.copytree(ROOT / "robots" / "jvrc1", robot)
+    urdf = robot / "jvrc_description" / "urdf" / "jvrc1.urdf"
+    tree = ElementTree.parse(urdf)
+    visual = tree.getroot().find("link/visual")
+    assert visual is not None
+    ElementTree.SubElement(ElementTree.SubElement(visual, "material", name="grey"), "color")
+    tree.write(urdf)
+    out = tmp_path / "out"
+    run = CliRunner().invoke(
+        main,
+        ["run", str(WALK), "--robot", str(urdf), "-o", str(out), "--end", "40", "--quiet"],
+    )
+    assert run.exit_code == 1, run.output
+    lines = [line for line in run.output.splitlines() if line.startswith("error:")]
+    assert len(lines) == 1 and f"{STEM}.rrd not written" in lines[0] and "rgba" in lines[0]
+    assert sorted(p.name for p in out.iterdir()) == [
+        f"{STEM}.csv",
+        f"{STEM}.mcap",
+        f"{STEM}.report.json",
+    ]
+    header, table = read_csv(out / f"{STEM}.csv")
+    assert table.shape[0] > 0 and header[:8] == list(BASE_COLUMNS)
+    with (out / f"{STEM}.mcap").open("rb") as stream:
+        summary = make_reader(stream).get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert summary.statistics.message_count > table.shape[0]
+
+
+ICUB = Path("/work/shared/data/robots/icub/example-robot-data/robots/icub_description/robots")
+H1_2 = Path("/work/shared/data/robots/unitree_h1_2/h1_2_description")
+
+
+@pytest.mark.parametrize(
+    ("urdf", "repair"),
+    [(ICUB / "icub.urdf", "empty <texture/>"), (H1_2 / "h1_2.urdf", "unnamed <material>")],
+)
+def test_off_spec_visuals_are_drawn_with_one_warning(
+    urdf: Path, repair: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    if not urdf.is_file():
+        pytest.skip(f"{urdf} not available")
+    from retarget.trajectory import Trajectory
+
+    moving = [
+        j.get("name", "")
+        for j in ElementTree.parse(urdf).getroot().iter("joint")
+        if j.get("type") in ("revolute", "continuous", "prismatic")
+    ]
+    count = 20
+    trajectory = Trajectory(
+        times=np.arange(count) * 0.01,
+        base_positions=np.tile([0.0, 0.0, 1.0], (count, 1)),
+        base_quaternions=np.tile([0.0, 0.0, 0.0, 1.0], (count, 1)),
+        joint_positions=np.linspace(0.0, 0.1, count)[:, None] * np.ones(len(moving)),
+        joint_velocities=np.full((count, len(moving)), 1.0),
+        joint_names=tuple(moving),
+        joint_velocity_limits=np.full(len(moving), 2.0),
+        control_period=0.01,
+        source_frame_period=0.01,
+        step_start_times=np.arange(count - 1) * 0.01,
+        step_durations=np.full(count - 1, 0.01),
+        step_durations_qp=np.full(count - 1, 0.01),
+        step_frames=np.arange(1, count),
+        fallback_steps=np.zeros(count - 1, dtype=bool),
+        task_errors={},
+        task_levels={},
+        solve_times=np.zeros(count - 1),
+        joint_lower_limits=np.full(len(moving), -3.0),
+        joint_upper_limits=np.full(len(moving), 3.0),
+        robot_name=urdf.stem,
+        method="decoupled",
+    )
+    from retarget.writers.rerun import write_recording
+
+    write_recording(trajectory, tmp_path / "robot.rrd", urdf_path=urdf)
+    warnings = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
+    assert len(warnings) == 1 and repair in warnings[0] and str(urdf) in warnings[0]
+    recording = Recording(tmp_path / "robot.rrd")
+    assert any("Asset3D:blob" in c for e, c in recording.static.items() if e.startswith("/robot"))
+    assert recording.rows["/robot_motion/base"] == count
