@@ -44,6 +44,22 @@ def read_bvh_motion(path: Path, options: Any) -> Any:
     )
 
 
+def count_bvh_frames(path: Path) -> int | None:
+    """The ``Frames:`` count of a BVH file's MOTION section, without parsing the motion.
+
+    Returns:
+        The frame count, or None when the file cannot be read or has no such line.
+    """
+    try:
+        with Path(path).open("rb") as stream:
+            for line in stream:
+                if line.lstrip().lower().startswith(b"frames:"):
+                    return int(line.split(b":", 1)[1])
+    except (OSError, ValueError):
+        return None
+    return None
+
+
 @dataclass(frozen=True)
 class ClipReader:
     """How to load one mocap format.
@@ -51,14 +67,17 @@ class ClipReader:
     Attributes:
         name: the format's name, for messages (e.g. ``"BVH"``).
         read: ``read(path, options) -> Motion``; a module-level function (picklable by reference).
+        count_frames: ``count_frames(path) -> frames or None``, cheap (for progress and ETA);
+            None when the format cannot tell before reading.
     """
 
     name: str
     read: ReadMotion
+    count_frames: Callable[[Path], int | None] | None = None
 
 
 #: File suffix (lower case, with the dot) -> reader. Extend with :func:`register_reader`.
-CLIP_READERS: dict[str, ClipReader] = {".bvh": ClipReader("BVH", read_bvh_motion)}
+CLIP_READERS: dict[str, ClipReader] = {".bvh": ClipReader("BVH", read_bvh_motion, count_bvh_frames)}
 
 
 def register_reader(suffix: str, reader: ClipReader) -> None:
@@ -89,6 +108,12 @@ class LibraryClip:
     def name(self) -> str:
         """The relative path with forward slashes, the clip's key in batch tables."""
         return self.relative.as_posix()
+
+    def frame_count(self) -> int | None:
+        """Frames in the clip as its header says (None: the reader cannot tell cheaply)."""
+        if self.reader.count_frames is None:
+            return None
+        return self.reader.count_frames(self.source)
 
     def output_dir(self, output_root: Path) -> Path:
         """Directory of this clip's outputs: the clip's folder mirrored under ``output_root``."""

@@ -114,7 +114,7 @@ def run_batch(
         return BatchSummary(rows, output_dir, seconds, engine, jobs_used, settings)
 
     try:
-        with _progress_bar(len(tasks), show_progress) as record, _sigterm_raises():
+        with _progress_bar(tasks, show_progress) as record, _sigterm_raises():
 
             def on_outcome(outcome: ClipOutcome) -> None:
                 outcomes[outcome.clip] = outcome
@@ -276,27 +276,40 @@ def _run_engine(
 
 
 @contextmanager
-def _progress_bar(total: int, enabled: bool) -> Iterator[Callable[[ClipOutcome], None]]:
-    """One bar for the whole batch: clips done, source frames per second, ETA, failures."""
-    if not enabled or total == 0:
+def _progress_bar(
+    tasks: Sequence[ClipTask], enabled: bool
+) -> Iterator[Callable[[ClipOutcome], None]]:
+    """One bar for the whole batch over source frames (rate, ETA), with clips done and failures.
+
+    The total is the frames the clips' headers announce (a clip whose reader cannot tell counts
+    as the mean of the others); a clip advances the bar by that count when it ends, ok or not.
+    """
+    if not enabled or not tasks:
         yield lambda _outcome: None
         return
     from tqdm import tqdm
 
-    bar = tqdm(total=total, unit="clip", desc="retarget batch", dynamic_ncols=True)
-    started = time.perf_counter()
-    frames = 0
+    counts = {task.clip.name: task.clip.frame_count() for task in tasks}
+    known = [c for c in counts.values() if c is not None]
+    fallback = round(sum(known) / len(known)) if known else 1
+    expected = {name: count if count is not None else fallback for name, count in counts.items()}
+    bar = tqdm(
+        total=sum(expected.values()),
+        unit="frame",
+        desc="retarget batch",
+        dynamic_ncols=True,
+    )
+    done = 0
     failed = 0
 
     def record(outcome: ClipOutcome) -> None:
-        nonlocal frames, failed
-        frames += outcome.frames_in or 0
+        nonlocal done, failed
+        done += 1
         if not outcome.succeeded:
             failed += 1
             bar.write(f"failed: {outcome.clip}: {outcome.error}", file=sys.stderr)
-        elapsed = max(time.perf_counter() - started, 1e-9)
-        bar.set_postfix_str(f"{frames / elapsed:,.0f} frames/s, {failed} failed", refresh=False)
-        bar.update(1)
+        bar.set_postfix_str(f"{done}/{len(tasks)} clips, {failed} failed", refresh=False)
+        bar.update(expected.get(outcome.clip, 0))
 
     try:
         yield record

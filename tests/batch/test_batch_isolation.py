@@ -54,5 +54,7 @@ def test_a_worker_killed_mid_clip_fails_that_clip_and_the_rest_go_on(
         assert (tmp_path / "out" / f"{stem}.csv").is_file()
     assert not list((tmp_path / "out").glob(".*partial*"))
     err = capsys.readouterr().err
-    assert "retarget batch" in err and "6/6" in err and "frames/s" in err
+    assert "retarget batch" in err and "6/6 clips" in err and "frame/s" in err
+    # progress over frames: 20 + 2 + 16 from the BVH headers, the mean (13) for each of the others
+    assert "77/77" in err
     assert "failed: d_killer.crash:" in err
