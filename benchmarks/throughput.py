@@ -12,6 +12,9 @@ Runs, as subprocesses of the installed command line (``python -m retarget.cli``)
   (``timings_s``: targets, solve, quality, each writer) and from ``python -X importtime`` (one more
   run: the imports of the command, of the pipeline and of each writer).
 
+- start-up: ``retarget --help`` and ``retarget robots`` (``--startup-repeat`` times each, and
+  ``python -c pass`` as the interpreter's own floor under the same load): min and median wall.
+
 Prints a markdown section and appends it to ``benchmarks/results/throughput.md``. The load
 average at the start and the end is printed with it: timings on a shared machine are only
 comparable at a similar load.
@@ -24,6 +27,7 @@ import json
 import os
 import platform
 import re
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -50,6 +54,7 @@ BATCH_BAR = 5000.0  # frames/s, default outputs, 2 cores
 CSV_RATIO_BAR = 0.8
 SIZE_BAR = 40e6  # bytes, the 19 files' outputs
 RUN_BAR = 3000.0  # frames/s, whole run including start-up
+STARTUP_BAR = 0.3  # s, `retarget --help` and `retarget robots`
 
 
 def _command(*arguments: str) -> list[str]:
@@ -144,11 +149,31 @@ def measure_run(repeat: int, clip: Path) -> dict[str, object]:
     return {"walls": walls, "frames": frames, "stages": stages, "imports": imports}
 
 
+def measure_startup(repeat: int) -> dict[str, list[float]]:
+    """Wall times [s] of the light commands and of a bare interpreter, ``repeat`` times each."""
+    commands = {
+        "retarget --help": _command("--help"),
+        "retarget robots": _command("robots"),
+        "python -c pass": [sys.executable, "-c", "pass"],
+    }
+    walls: dict[str, list[float]] = {name: [] for name in commands}
+    for _ in range(repeat):
+        for name, command in commands.items():
+            walls[name].append(_timed(command))
+    return walls
+
+
 def _mb(value: float) -> str:
     return f"{value / 1e6:.1f}"
 
 
-def report(batch: dict | None, csv_batch: dict | None, run: dict | None, jobs: int) -> str:
+def report(
+    batch: dict | None,
+    csv_batch: dict | None,
+    run: dict | None,
+    startup: dict[str, list[float]] | None,
+    jobs: int,
+) -> str:
     """The markdown section of one measurement."""
     lines = [
         f"## Throughput — {time.strftime('%Y-%m-%d %H:%M')}",
@@ -222,6 +247,18 @@ def report(batch: dict | None, csv_batch: dict | None, run: dict | None, jobs: i
             "rerun` includes `rerun`); stages from the last timed run's report.",
             "",
         ]
+    if startup is not None:
+        lines += [
+            f"### Start-up ({len(next(iter(startup.values())))} runs each; bar {STARTUP_BAR} s)",
+            "",
+            "| command | min [s] | median [s] |",
+            "|---|---|---|",
+        ]
+        lines += [
+            f"| `{name}` | {min(walls):.3f} | {statistics.median(walls):.3f} |"
+            for name, walls in startup.items()
+        ]
+        lines.append("")
     return "\n".join(lines)
 
 
@@ -236,14 +273,17 @@ def main() -> None:
     parser.add_argument("--skip-batch", action="store_true")
     parser.add_argument("--skip-run", action="store_true")
     parser.add_argument("--clip", type=Path, default=LAFAN)
+    parser.add_argument("--startup-repeat", type=int, default=10)
     args = parser.parse_args()
-    batch = csv_batch = run = None
+    batch = csv_batch = run = startup = None
     if not args.skip_batch:
         batch = measure_batch(args.repeat, args.jobs, None)
         csv_batch = measure_batch(args.repeat, args.jobs, "csv")
     if not args.skip_run:
         run = measure_run(args.repeat, args.clip)
-    text = report(batch, csv_batch, run, args.jobs)
+    if args.startup_repeat > 0:
+        startup = measure_startup(args.startup_repeat)
+    text = report(batch, csv_batch, run, startup, args.jobs)
     print(text)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     with RESULTS.open("a") as stream:

@@ -283,9 +283,52 @@ def inspect(target: str, units: str | None, up_axis: str | None, mapping_file: P
 @_user_errors
 def robots() -> None:
     """List the shipped robots."""
-    from retarget.robot import list_robots
+    click.echo(shipped_robots_text())
 
-    click.echo(list_robots())
+
+#: The robot used when ``--robot`` is not given (``retarget.robot.DEFAULT_ROBOT``; a test checks).
+DEFAULT_ROBOT = "jvrc1"
+
+
+def shipped_robots_text() -> str:
+    """The text of ``retarget robots``, read from the settings files' ``description`` and ``urdf``
+    keys without importing numpy or pinocchio (a start-up under 0.3 s).
+
+    The same text as ``retarget.robot.list_robots`` (a test compares them); any settings file this
+    light reading cannot take (not TOML, keys missing or not strings) is left to that function,
+    which says what is wrong.
+    """
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover - Python 3.10
+        import tomli as tomllib
+
+    from retarget.paths import robots_dir
+
+    directory = robots_dir()
+    lines = []
+    for settings_path in sorted(directory.glob("*/retarget.toml")) if directory.is_dir() else []:
+        name = settings_path.parent.name
+        try:
+            data = tomllib.loads(settings_path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            data = {}
+        description, urdf = data.get("description", ""), data.get("urdf")
+        if not isinstance(description, str) or not isinstance(urdf, str):
+            from retarget.robot import list_robots
+
+            return list_robots()
+        resolved = (settings_path.parent / urdf).resolve()
+        try:
+            shown = str(resolved.relative_to(directory.parent))
+        except ValueError:
+            shown = str(resolved)
+        mark = " (default)" if name == DEFAULT_ROBOT else ""
+        lines.append(f"{name}{mark}: {description or '-'} [{shown}]")
+    if not lines:
+        return f"no shipped robots found in {directory}"
+    lines.append("Any other robot: --robot path/to/robot.urdf (see `retarget inspect PATH`).")
+    return "\n".join(lines)
 
 
 @main.command()
