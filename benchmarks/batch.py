@@ -1,9 +1,16 @@
-"""Benchmark: ``retarget batch`` throughput with 1 and with 2 worker processes (target: ~2x).
+"""Benchmark: ``retarget batch`` throughput with 1 and with 2 worker processes (target: ~2x), and
+the Ray engine against the local one.
 
 Run (from the repository root)::
 
-    /work/venv/bin/python benchmarks/batch.py                      # data/ onto g1
-    /work/venv/bin/python benchmarks/batch.py /path/to/library --robot g1 --repeats 2
+    python benchmarks/batch.py                      # data/ onto g1
+    python benchmarks/batch.py /path/to/library --robot g1 --repeats 2
+    python benchmarks/batch.py --robot jvrc1 --engines local,ray --jobs 2
+
+With ``--engines local,ray`` each repeat converts the library with both engines, interleaved; the
+Ray instance is started once in this process first (its start-up is timed and printed apart: the
+command pays it once per batch when no ``--address`` is given) and the batch then runs on it as
+``retarget batch --engine ray --address auto`` would on a running cluster.
 
 Each configuration converts the whole library into a fresh temporary folder (nothing skipped),
 through ``retarget.batch.run_batch`` exactly as the command does; the wall time includes starting
@@ -28,7 +35,9 @@ from retarget.pipeline import RunOptions
 DATA = Path(__file__).resolve().parents[1] / "data"
 
 
-def convert(library: Path, robot: str, jobs: int, formats: tuple[str, ...]) -> dict[str, float]:
+def convert(
+    library: Path, robot: str, jobs: int, formats: tuple[str, ...], engine: str = "local"
+) -> dict[str, float]:
     """Convert the library once with ``jobs`` workers.
 
     Returns:
@@ -39,7 +48,13 @@ def convert(library: Path, robot: str, jobs: int, formats: tuple[str, ...]) -> d
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         started = time.perf_counter()
         summary = run_batch(
-            library, Path(out), RunOptions(robot=robot), formats=formats, jobs=jobs, progress=False
+            library,
+            Path(out),
+            RunOptions(robot=robot),
+            formats=formats,
+            jobs=jobs,
+            engine=engine,
+            progress=False,
         )
         wall = time.perf_counter() - started
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -84,8 +99,12 @@ def main() -> None:
     parser.add_argument("--format", default="csv,mcap,rrd")
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--jobs", default="1,2", help="comma-separated worker counts")
+    parser.add_argument("--engines", default=None, help="e.g. local,ray: compare the engines")
     args = parser.parse_args()
     formats = tuple(args.format.split(","))
+    if args.engines:
+        compare_engines(args.library, args.robot, formats, args)
+        return
     runs: dict[int, list[dict[str, float]]] = {}
     for _ in range(args.repeats):  # interleaved, so load from others hits both alike
         for jobs in (int(j) for j in args.jobs.split(",")):
@@ -118,6 +137,40 @@ def main() -> None:
         print(
             f"| {jobs} | {best:.1f} ({listed}) | {fps:,.0f} | {base / best:.2f}x | "
             f"{best_run['worker_cpu']:.1f} | {best_run['worker_cpu'] / best:.2f} | {clip_time:.1f} |"
+        )
+
+
+def compare_engines(
+    library: Path, robot: str, formats: tuple[str, ...], args: argparse.Namespace
+) -> None:
+    """Convert the library with each engine of ``--engines`` (``--jobs`` workers / Ray CPUs)."""
+    engines = args.engines.split(",")
+    jobs = int(args.jobs.split(",")[-1])
+    ray_start = None
+    if "ray" in engines:
+        import ray
+
+        started = time.perf_counter()
+        ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
+        ray_start = time.perf_counter() - started
+    runs: dict[str, list[dict[str, float]]] = {}
+    for _ in range(args.repeats):
+        for engine in engines:
+            runs.setdefault(engine, []).append(convert(library, robot, jobs, formats, engine))
+    print(f"library: {library}, robot: {robot}, formats: {','.join(formats)}, {jobs} CPUs")
+    print(f"load average {os.getloadavg()[0]:.2f}; Python {platform.python_version()}")
+    if ray_start is not None:
+        print(f"Ray local instance start-up (once, not in the walls below): {ray_start:.1f} s")
+    print()
+    print("| engine | wall [s] (best; all) | frames/s (best) | against local |")
+    print("|---|---|---|---|")
+    local_best = min(r["wall"] for r in runs.get("local", runs[engines[0]]))
+    for engine, results in runs.items():
+        best_run = min(results, key=lambda r: r["wall"])
+        listed = ", ".join(f"{r['wall']:.1f}" for r in results)
+        print(
+            f"| {engine} | {best_run['wall']:.1f} ({listed}) | "
+            f"{best_run['frames'] / best_run['wall']:,.0f} | {local_best / best_run['wall']:.2f}x |"
         )
 
 

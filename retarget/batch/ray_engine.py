@@ -41,6 +41,8 @@ def run_ray(
     tasks: Iterable[ClipTask],
     address: str | None,
     on_outcome: Callable[[ClipOutcome], None],
+    *,
+    num_cpus: int | None = None,
 ) -> None:
     """Convert ``tasks`` as Ray tasks, reporting each clip's outcome as it ends.
 
@@ -52,6 +54,8 @@ def run_ray(
         tasks: the clips to convert.
         address: Ray cluster address, or ``None``.
         on_outcome: called in this process with every clip's outcome, in completion order.
+        num_cpus: CPUs of a local instance started here (``-j``; None: every core); unused when
+            connecting to a running cluster.
 
     Raises:
         ConfigurationError: Ray is not installed or the cluster cannot be reached.
@@ -61,7 +65,12 @@ def run_ray(
     connected_here = not ray.is_initialized()
     if connected_here:
         try:
-            ray.init(address=address, include_dashboard=False, log_to_driver=False)
+            ray.init(
+                address=address,
+                num_cpus=num_cpus if address is None else None,
+                include_dashboard=False,
+                log_to_driver=False,
+            )
         except (ConnectionError, RuntimeError, ValueError) as error:
             raise ConfigurationError(
                 f"cannot connect to the Ray cluster at {address!r} ({error}); "

@@ -66,7 +66,8 @@ def run_batch(
         options: run options, the same for every clip.
         formats: output formats (``retarget.writers.outputs.parse_format``; the report is always
             written).
-        jobs: local worker processes (default: every core this process may use).
+        jobs: local worker processes, or the CPUs of the Ray instance started when ``address``
+            is None (default: every core this process may use).
         engine: ``local`` (a process pool) or ``ray``.
         address: Ray cluster address (``engine="ray"`` only; ``None`` starts a local Ray).
         readers: file suffix -> reader (default ``retarget.batch.discovery.CLIP_READERS``).
@@ -268,7 +269,7 @@ def _run_engine(
     if engine == "ray":
         from retarget.batch.ray_engine import run_ray
 
-        run_ray(tasks, address, on_outcome)
+        run_ray(tasks, address, on_outcome, num_cpus=workers)
     else:
         from retarget.batch.local import run_local
 
