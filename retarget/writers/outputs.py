@@ -164,30 +164,32 @@ def describe_failure(error: BaseException) -> str:
 def _writers(
     result: Any, robot: Any, formats: Sequence[OutputFormat]
 ) -> dict[str, Callable[[Path], None]]:
-    """The writer of each format, as ``write(path)``; the format modules imported here only."""
+    """The writer of each format, as ``write(path)``.
+
+    Each writer imports its format module itself, in the thread it runs in: the import of rerun
+    (~0.4 s) then overlaps the CSV's formatting and the MCAP's compression.
+    """
     writers: dict[str, Callable[[Path], None]] = {}
     urdf_path = Path(robot.urdf_path)
     for output in formats:
         if output.name == "csv":
-            from retarget.writers.csv import write_csv
-
-            writers["csv"] = functools.partial(write_csv, result.trajectory)
+            writers["csv"] = functools.partial(_write_csv, result.trajectory)
         elif output.name == "mcap":
             writers["mcap"] = functools.partial(
                 _write_mcap, result.trajectory, urdf_path, root_link(robot)
             )
         elif output.name == "rrd":
-            from retarget.writers.rerun import write_recording
-
             writers["rrd"] = functools.partial(
-                write_recording,
-                result.trajectory,
-                urdf_path=urdf_path,
-                targets=result.targets,
-                application_id="retarget",
-                display_rate=output.rate,
+                _write_recording, result.trajectory, result.targets, urdf_path, output.rate
             )
     return writers
+
+
+def _write_csv(trajectory: Any, path: Path) -> None:
+    """The CSV (SPEC section 4)."""
+    from retarget.writers.csv import write_csv
+
+    write_csv(trajectory, path)
 
 
 def _write_mcap(trajectory: Any, urdf_path: Path, link: str, path: Path) -> None:
@@ -196,6 +198,22 @@ def _write_mcap(trajectory: Any, urdf_path: Path, link: str, path: Path) -> None
 
     text = urdf_path.read_text(encoding="utf-8", errors="replace")
     write_mcap(trajectory, path, urdf_text=text, root_link=link)
+
+
+def _write_recording(
+    trajectory: Any, targets: Any, urdf_path: Path, rate: float | None, path: Path
+) -> None:
+    """The rerun recording with the robot, performer and targets at ``rate`` [Hz] (None: all)."""
+    from retarget.writers.rerun import write_recording
+
+    write_recording(
+        trajectory,
+        path,
+        urdf_path=urdf_path,
+        targets=targets,
+        application_id="retarget",
+        display_rate=rate,
+    )
 
 
 def write_outputs(

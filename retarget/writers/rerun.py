@@ -33,6 +33,7 @@ Everything time-varying is sent with ``send_columns`` (one call per entity for t
 
 from __future__ import annotations
 
+import functools
 import shutil
 import subprocess
 import sys
@@ -129,6 +130,13 @@ def resolve_urdf(urdf_path: Path, package_dirs: Sequence[Path] = ()) -> Resolved
                 link.remove(visual)
     repairs = _repair_visuals(root)
     return ResolvedUrdf(ET.tostring(root, encoding="unicode"), mesh_count, tuple(missing), repairs)
+
+
+@functools.lru_cache(maxsize=16)
+def _resolved_urdf(urdf_path: Path, package_dirs: tuple[Path, ...], stamp: int) -> ResolvedUrdf:
+    """``resolve_urdf``, kept per process for a URDF file as it was at ``stamp`` (its mtime): a
+    batch worker writes one recording per clip of the same robot."""
+    return resolve_urdf(urdf_path, package_dirs)
 
 
 def _repair_visuals(root: ET.Element) -> tuple[str, ...]:
@@ -331,7 +339,11 @@ def _log_robot(
 ) -> str:
     """Log the URDF (static) and one transform column per moving joint, at the samples ``shown``;
     returns the root link."""
-    resolved = resolve_urdf(urdf_path, package_dirs)
+    try:
+        stamp = urdf_path.stat().st_mtime_ns
+    except OSError:
+        stamp = -1  # resolve_urdf says what is wrong
+    resolved = _resolved_urdf(urdf_path, tuple(Path(p) for p in package_dirs), stamp)
     with tempfile.TemporaryDirectory(prefix="retarget-urdf-") as folder:
         resolved_path = Path(folder) / urdf_path.name
         resolved_path.write_text(resolved.text, encoding="utf-8")
