@@ -149,7 +149,7 @@ def _repair_visuals(root: ET.Element) -> tuple[str, ...]:
                 empty_textures += 1
     unnamed = 0
     for material in root.iter("material"):
-        if not material.get("name"):
+        if material.get("name") is None:  # name="" is accepted
             material.set("name", f"retarget_material_{unnamed}")
             unnamed += 1
     repairs = []
