@@ -2,10 +2,13 @@
 
 Usage (one core, as ``benchmarks/run.py``)::
 
-    python benchmarks/writers_lafan.py [--repeat 5] [--robot jvrc1] [--clip PATH]
+    python benchmarks/writers_lafan.py [--repeat 5] [--robot jvrc1] [--clip PATH] [--all-cores]
 
-Retargets the clip once (~5 s), then times ``write_csv``, ``write_mcap``, ``write_recording``, the
-JSON report and the whole ``write_outputs`` (all formats, atomic publish) on that result. Prints
+Retargets the clip once (~5 s), then times ``write_csv``, ``write_mcap``, ``write_recording`` (at
+the default 30 Hz display rate, and ``rrd:all``), the JSON report and the whole ``write_outputs``
+(all formats, atomic publish) on that result, its writers one after the other and side by side in
+threads (``--all-cores`` lets the threads use every core: the comparison that decides whether
+``retarget.writers.outputs`` runs them concurrently). Prints
 the best and median wall time and the best process CPU time [s] of ``--repeat`` runs (the machine
 may be shared: CPU time counts the rerun sink's threads but not other processes).
 """
@@ -36,16 +39,17 @@ def _time(function: Callable[[], None], repeat: int) -> tuple[float, float, floa
     return min(walls), statistics.median(walls), min(cpus)
 
 
-def run(clip: Path, robot_name: str, repeat: int) -> str:
+def run(clip: Path, robot_name: str, repeat: int, all_cores: bool = False) -> str:
     """Retarget ``clip`` once and time the writers on the result; returns a markdown table."""
     from retarget.mocap.motion import load_motion
-    from retarget.pipeline import RunOptions, _jsonable, _root_link, retarget_motion, write_outputs
+    from retarget.pipeline import RunOptions, retarget_motion
     from retarget.robot import load_robot
     from retarget.writers.csv import write_csv
     from retarget.writers.mcap import write_mcap
+    from retarget.writers.outputs import DISPLAY_RATE, jsonable, root_link, write_outputs
     from retarget.writers.rerun import write_recording
 
-    if hasattr(os, "sched_setaffinity"):
+    if hasattr(os, "sched_setaffinity") and not all_cores:
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     robot = load_robot(robot_name)
     result = retarget_motion(load_motion(clip), robot, RunOptions(robot=robot_name))
@@ -55,7 +59,8 @@ def run(clip: Path, robot_name: str, repeat: int) -> str:
     lines = [
         f"{clip.name} on {robot_name}: {trajectory.sample_count} rows, "
         f"{trajectory.step_count} steps, {len(trajectory.joint_names)} joints; "
-        f"best of {repeat}, one core.",
+        f"best of {repeat}, {'every core' if all_cores else 'one core'}, load average "
+        f"{os.getloadavg()[0]:.2f}.",
         "",
         "| writer | best wall [s] | median wall [s] | best CPU [s] | file [MB] |",
         "|---|---|---|---|---|",
@@ -67,26 +72,48 @@ def run(clip: Path, robot_name: str, repeat: int) -> str:
             "mcap": (
                 out / "a.mcap",
                 lambda: write_mcap(
-                    trajectory, out / "a.mcap", urdf_text=urdf_text, root_link=_root_link(robot)
+                    trajectory, out / "a.mcap", urdf_text=urdf_text, root_link=root_link(robot)
                 ),
             ),
-            "rrd": (
+            "rrd (30 Hz display)": (
                 out / "a.rrd",
                 lambda: write_recording(
-                    trajectory, out / "a.rrd", urdf_path=urdf, targets=result.targets
+                    trajectory,
+                    out / "a.rrd",
+                    urdf_path=urdf,
+                    targets=result.targets,
+                    display_rate=DISPLAY_RATE,
+                ),
+            ),
+            "rrd:all": (
+                out / "b.rrd",
+                lambda: write_recording(
+                    trajectory, out / "b.rrd", urdf_path=urdf, targets=result.targets
                 ),
             ),
             "report": (
                 out / "a.json",
                 lambda: (out / "a.json").write_text(
-                    json.dumps(_jsonable(result.report), indent=2) + "\n"
+                    json.dumps(jsonable(result.report), indent=2) + "\n"
                 ),
             ),
         }
         runs = iter(range(10**6))
-        writers["write_outputs (all, atomic)"] = (
+        writers["write_outputs, one after the other"] = (
             None,
-            lambda: write_outputs(result, robot, out / f"run{next(runs)}", "clip", OUTPUTS),
+            lambda: _quiet(
+                write_outputs,
+                result,
+                robot,
+                out / f"run{next(runs)}",
+                "clip",
+                OUTPUTS,
+                concurrent=False,
+            ),
+        )
+        writers["write_outputs, side by side (threads)"] = (
+            None,
+            lambda: _quiet(write_outputs, result, robot, out / f"run{next(runs)}", "clip", OUTPUTS),
         )
         for name, (path, function) in writers.items():
             best, median, cpu = _time(function, repeat)
@@ -98,14 +125,20 @@ def run(clip: Path, robot_name: str, repeat: int) -> str:
 OUTPUTS = ("csv", "mcap", "rrd")
 
 
+def _quiet(function: Callable[..., object], *args: object, **kwargs: object) -> None:
+    """Call ``function`` and drop its result (the timed callables return nothing)."""
+    function(*args, **kwargs)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Command line entry: print the table."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--robot", default="jvrc1")
     parser.add_argument("--clip", type=Path, default=LAFAN)
+    parser.add_argument("--all-cores", action="store_true", help="do not pin to one core")
     arguments = parser.parse_args(argv)
-    print(run(arguments.clip, arguments.robot, arguments.repeat))
+    print(run(arguments.clip, arguments.robot, arguments.repeat, arguments.all_cores))
 
 
 if __name__ == "__main__":

@@ -4,8 +4,12 @@ Formats (``--format``, comma-separated): ``csv``, ``mcap``, and ``rrd`` (the rer
 the robot, performer and targets at ``DISPLAY_RATE`` Hz), ``rrd:HZ`` (at ``HZ``) or ``rrd:all``
 (every grid sample and source frame). The report (``<stem>.report.json``) is always written.
 
-The writers run concurrently in threads: the MCAP's zstd compression, rerun's chunk encoding and
-the file writes release the GIL. Each writer writes a temporary file of the run's ``OutputSet``. A
+The writers can run side by side in threads (``concurrent``: the MCAP's zstd compression, rerun's
+chunk encoding and the file writes release the GIL); by default (``CONCURRENT``) they run one
+after the other, as measured on the project's 2-core machine under load (2026-12-22, load average
+4.5: 0.83 s one after the other against 0.86 s side by side for LAFAN1 -> JVRC-1,
+``python benchmarks/writers_lafan.py --all-cores``). Each writer writes a temporary file of the
+run's ``OutputSet``. A
 writer that raises loses only its own file: the others and the report are published, the report
 names the failure (``outputs``), and :class:`OutputsIncompleteError` says which output is missing
 and why in one line, after the others are in place. An interruption (Ctrl-C, ``SIGTERM``) still
@@ -36,6 +40,8 @@ FORMAT_NAMES: Final = ("csv", "mcap", "rrd")
 DISPLAY_RATE: Final = 30.0
 #: The value of ``rrd:...`` that keeps every sample.
 FULL_RATE: Final = "all"
+#: Whether the writers of a run run side by side in threads by default (see the module docstring).
+CONCURRENT: Final = False
 
 
 @dataclass(frozen=True)
@@ -224,7 +230,7 @@ def write_outputs(
     formats: Sequence[str],
     *,
     outputs: OutputSet | None = None,
-    concurrent: bool = True,
+    concurrent: bool = CONCURRENT,
 ) -> dict[str, Path]:
     """Write the chosen formats of a retargeting and its report into ``output_dir``.
 
@@ -237,7 +243,8 @@ def write_outputs(
         stem: file name stem (``<stem>.csv``, ...).
         formats: see :func:`parse_format`.
         outputs: the run's ``OutputSet`` if it already made one (it checked the folder).
-        concurrent: run the writers in threads (False: one after the other, in this thread).
+        concurrent: run the writers side by side in threads (False: one after the other, in this
+            thread).
 
     Returns:
         Kind (``csv``, ``mcap``, ``rrd``, ``report``) -> final path of every written file.
@@ -299,6 +306,7 @@ def write_outputs(
 
 __all__ = [
     "DEFAULT_FORMATS",
+    "CONCURRENT",
     "DISPLAY_RATE",
     "FORMAT_NAMES",
     "OutputFormat",
