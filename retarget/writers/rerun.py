@@ -132,11 +132,31 @@ def resolve_urdf(urdf_path: Path, package_dirs: Sequence[Path] = ()) -> Resolved
     return ResolvedUrdf(ET.tostring(root, encoding="unicode"), mesh_count, tuple(missing), repairs)
 
 
-@functools.lru_cache(maxsize=16)
-def _resolved_urdf(urdf_path: Path, package_dirs: tuple[Path, ...], stamp: int) -> ResolvedUrdf:
-    """``resolve_urdf``, kept per process for a URDF file as it was at ``stamp`` (its mtime): a
-    batch worker writes one recording per clip of the same robot."""
-    return resolve_urdf(urdf_path, package_dirs)
+@functools.lru_cache(maxsize=8)
+def _urdf_geometry(
+    urdf_path: Path, package_dirs: tuple[Path, ...], stamp: int
+) -> tuple[ResolvedUrdf, rr.urdf.UrdfTree, list[rr.chunk.Chunk]]:
+    """The resolved URDF, rerun's tree of it and the static chunks of its visual geometry.
+
+    Kept per process for a URDF file as it was at ``stamp`` (its mtime): a batch worker writes one
+    recording per clip of the same robot, and the meshes are read and encoded once.
+
+    Raises:
+        InputFileError: the URDF cannot be read, or rerun's parser rejects it.
+    """
+    resolved = resolve_urdf(urdf_path, package_dirs)
+    with tempfile.TemporaryDirectory(prefix="retarget-urdf-") as folder:
+        resolved_path = Path(folder) / urdf_path.name
+        resolved_path.write_text(resolved.text, encoding="utf-8")
+        try:
+            tree = rr.urdf.UrdfTree.from_file_path(resolved_path, _ROBOT)
+        except RuntimeError as error:  # rerun's parser: what the repairs did not cover
+            raise InputFileError(
+                urdf_path, f"rerun cannot read this URDF for the recording ({error})"
+            ) from error
+        # Geometry only: every joint's transform is logged by _log_robot, on its own entity.
+        geometry = tree.stream(include_joint_transforms=False).to_chunks()
+    return resolved, tree, list(geometry)
 
 
 def _repair_visuals(root: ET.Element) -> tuple[str, ...]:
@@ -343,18 +363,10 @@ def _log_robot(
         stamp = urdf_path.stat().st_mtime_ns
     except OSError:
         stamp = -1  # resolve_urdf says what is wrong
-    resolved = _resolved_urdf(urdf_path, tuple(Path(p) for p in package_dirs), stamp)
-    with tempfile.TemporaryDirectory(prefix="retarget-urdf-") as folder:
-        resolved_path = Path(folder) / urdf_path.name
-        resolved_path.write_text(resolved.text, encoding="utf-8")
-        try:
-            tree = rr.urdf.UrdfTree.from_file_path(resolved_path, _ROBOT)
-        except RuntimeError as error:  # rerun's parser: what the repairs above did not cover
-            raise InputFileError(
-                urdf_path, f"rerun cannot read this URDF for the recording ({error})"
-            ) from error
-        # Geometry only: every joint's transform is logged below, on its own entity.
-        recording.send_chunks(tree.stream(include_joint_transforms=False))
+    resolved, tree, geometry = _urdf_geometry(
+        urdf_path, tuple(Path(p) for p in package_dirs), stamp
+    )
+    recording.send_chunks(geometry)
     if resolved.repairs:
         print(
             f"{urdf_path}: off-spec visual details ignored in the recording "
