@@ -33,6 +33,10 @@ def test_a_signal_stops_the_batch_without_partial_files(
         assert process.poll() is None, process.communicate()
         assert time.monotonic() < deadline, "the short clip never finished"
         time.sleep(0.05)
+    # the report is published before the worker hands the clip's outcome to the coordinator: give
+    # that hand-over time (a loaded machine took longer than the 50 ms poll), the long clip has
+    # seconds of work left
+    time.sleep(0.5)
     process.send_signal(signum)
     _, err = process.communicate(timeout=60)
     assert process.returncode == status, err
