@@ -212,8 +212,8 @@ def report(
             f"Bars: {best:,.0f} frames/s against {BATCH_BAR:,.0f}; {_mb(total)} MB against "
             f"{_mb(SIZE_BAR)} MB.",
             "",
-            "Where the time goes, summed over the clips' reports (worker CPU time, both workers; "
-            "the writers of a clip run side by side, so their sum exceeds `write`): "
+            "Where the time goes, summed over the clips' reports (wall time inside the workers, "
+            "both workers; `write` is all writers of a clip and its report): "
             + ", ".join(f"{k} {v:.2f} s" for k, v in sorted(stages.items())),
             "",
         ]
@@ -240,7 +240,7 @@ def report(
             if name in stages
         ]
         lines += [
-            f"| all writers side by side (+ report) | {stages.get('write', 0.0):.3f} |",
+            f"| all writers (+ report) | {stages.get('write', 0.0):.3f} |",
             f"| retargeting (targets + solve + quality) | {retargeting:.3f} |",
             "",
             "Imports from one more run under `python -X importtime` (nested: `retarget.writers."
