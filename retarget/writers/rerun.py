@@ -40,7 +40,7 @@ import sys
 import tempfile
 import uuid
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
@@ -301,11 +301,12 @@ def write_recording(
     """
     recording = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
     recording.save(path, default_blueprint=_blueprint(trajectory))
-    recording.log("/", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-    recording.log(
+    _log_static(recording, "/", ("z-up",), lambda: rr.ViewCoordinates.RIGHT_HAND_Z_UP)
+    _log_static(
+        recording,
         "/world_frame",
-        rr.Transform3D(parent_frame=ROOT_FRAME, child_frame=WORLD_FRAME),
-        static=True,
+        (ROOT_FRAME, WORLD_FRAME),
+        lambda: rr.Transform3D(parent_frame=ROOT_FRAME, child_frame=WORLD_FRAME),
     )
     shown = display_indices(trajectory.times, display_rate)
     times = rr.TimeColumn(TIMELINE, duration=np.asarray(trajectory.times, dtype=np.float64)[shown])
@@ -400,15 +401,18 @@ def _log_robot(
                 joint_positions[:, columns[joint.name]],
             )
         if motion is None:
-            recording.log(
+            fixed = (tuple(joint.origin_xyz), tuple(joint.origin_rpy), joint.parent_link)
+            _log_static(
+                recording,
                 entity,
-                rr.Transform3D(
+                (*fixed, joint.child_link),
+                functools.partial(
+                    rr.Transform3D,
                     translation=joint.origin_xyz,
                     quaternion=origin.as_quat(),
                     parent_frame=joint.parent_link,
                     child_frame=joint.child_link,
                 ),
-                static=True,
             )
             continue
         # Every row must be a whole transform (rerun resets the fields a row leaves out), and
@@ -506,9 +510,12 @@ def _log_targets(
             indexes=index,
             columns=rr.Transform3D.columns(translation=positions, quaternion=quaternions),
         )
-        recording.log(entity, rr.TransformAxes3D(TARGET_AXIS_LENGTH), static=True)
-        recording.log(
-            entity, rr.Points3D([(0.0, 0.0, 0.0)], radii=0.015, colors=[_ORANGE]), static=True
+        _log_static(recording, entity, ("axes",), lambda: rr.TransformAxes3D(TARGET_AXIS_LENGTH))
+        _log_static(
+            recording,
+            entity,
+            ("point",),
+            lambda: rr.Points3D([(0.0, 0.0, 0.0)], radii=0.015, colors=[_ORANGE]),
         )
     feet = [foot for foot in targets.contacts if foot in targets.positions]
     if feet:
@@ -539,7 +546,9 @@ def _log_performer(
     names = list(targets.source_positions)
     joints = np.stack([targets.source_positions[n] for n in names], axis=1)  # (N, J, 3)
     bones = infer_bones(joints)
-    recording.log("/performer", rr.Transform3D(translation=PERFORMER_OFFSET), static=True)
+    _log_static(
+        recording, "/performer", ("offset",), lambda: rr.Transform3D(translation=PERFORMER_OFFSET)
+    )
     shown = joints[frames]
     recording.send_columns(
         "/performer/joints",
@@ -548,8 +557,11 @@ def _log_performer(
             [len(names)] * len(frames)
         ),
     )
-    recording.log(
-        "/performer/joints", rr.Points3D.from_fields(radii=0.015, colors=_GREY), static=True
+    _log_static(
+        recording,
+        "/performer/joints",
+        ("style",),
+        lambda: rr.Points3D.from_fields(radii=0.015, colors=_GREY),
     )
     if bones:
         pairs = np.array(bones)
@@ -561,9 +573,38 @@ def _log_performer(
                 strips=_segments_array(strips.reshape(-1, 2, 3))
             ).partition([len(bones)] * len(frames)),
         )
-        recording.log(
-            "/performer/bones", rr.LineStrips3D.from_fields(radii=0.008, colors=_GREY), static=True
+        _log_static(
+            recording,
+            "/performer/bones",
+            ("style",),
+            lambda: rr.LineStrips3D.from_fields(radii=0.008, colors=_GREY),
         )
+
+
+#: Static chunks built once per process, by (entity, what was logged): a batch worker writes one
+#: recording per clip, and most static data (styles, fixed joints, frames) is the same in each.
+_STATIC_CHUNKS: dict[tuple[str, Hashable], rr.chunk.Chunk] = {}
+_STATIC_CHUNKS_MAX: Final = 4096
+
+
+def _log_static(
+    recording: rr.RecordingStream,
+    entity: str,
+    key: Hashable,
+    make: Callable[[], rr.AsComponents],
+) -> None:
+    """Log ``make()`` at ``entity`` as static data; ``key`` names what ``make`` builds (its
+    arguments), so the chunk is built once per process and sent as is afterwards."""
+    chunk = _STATIC_CHUNKS.get((entity, key))
+    if chunk is None:
+        columns = []
+        for batch in make().as_component_batches():
+            count = len(batch.as_arrow_array())
+            columns.append(rr.ComponentColumn(batch.component_descriptor(), batch, lengths=[count]))
+        chunk = rr.chunk.Chunk.from_columns(entity, [], columns)
+        if len(_STATIC_CHUNKS) < _STATIC_CHUNKS_MAX:
+            _STATIC_CHUNKS[(entity, key)] = chunk
+    recording.send_chunks(chunk)
 
 
 def _repeat(text: str, count: int) -> pa.Array:
@@ -591,14 +632,15 @@ def _send_series(
     step: bool = False,
 ) -> None:
     """One scalar time series (static style + one column)."""
-    recording.log(
+    _log_static(
+        recording,
         entity,
-        rr.SeriesLines(
+        (name, color, step),
+        lambda: rr.SeriesLines(
             names=name,
             colors=color,
             interpolation_mode="StepAfter" if step else None,
         ),
-        static=True,
     )
     recording.send_columns(
         entity,
@@ -665,10 +707,11 @@ def _log_plots(
     ratio = np.asarray(trajectory.joint_velocities, dtype=np.float64) / safe_limits
     if step_rate_velocities:
         ratio_times, ratio = step_peaks(ratio_times, ratio, starts)
-    recording.log(
+    _log_static(
+        recording,
         "/plots/joint_velocity/ratio",
-        rr.SeriesLines(names=list(trajectory.joint_names), interpolation_mode="StepAfter"),
-        static=True,
+        tuple(trajectory.joint_names),
+        lambda: rr.SeriesLines(names=list(trajectory.joint_names), interpolation_mode="StepAfter"),
     )
     recording.send_columns(
         "/plots/joint_velocity/ratio",
