@@ -390,7 +390,7 @@ def _log_robot(
     joint_positions = np.asarray(trajectory.joint_positions)[shown]
     for joint in tree.joints():
         entity = f"/robot_motion/joints/{joint.name}"
-        origin = Rotation.from_euler("xyz", joint.origin_rpy)
+        origin = _origin_rotation(tuple(joint.origin_rpy))
         motion = None
         if joint.name in columns:
             motion = joint_motion(
@@ -429,6 +429,12 @@ def _log_robot(
             ),
         )
     return tree.root_link().name
+
+
+@functools.lru_cache(maxsize=4096)
+def _origin_rotation(rpy: tuple[float, ...]) -> Rotation:
+    """A URDF origin's rotation (fixed-axis roll, pitch, yaw [rad]); kept per process."""
+    return Rotation.from_euler("xyz", rpy)
 
 
 def joint_motion(
