@@ -17,7 +17,6 @@ from typing import Any, TypeVar
 
 import click
 
-from retarget import __version__
 from retarget.defaults import DEFAULT_DEVIATION_COST
 from retarget.errors import RetargetError
 
@@ -28,6 +27,8 @@ EXIT_USAGE = 2
 #: Exit status of a run that missed a hard task (feet off their targets, under the ground, or a
 #: level-1 fallback); its outputs and report are written.
 EXIT_HARD_TASK_FAILED = 3
+#: Exit status when a writer failed: the other outputs and the report were written.
+EXIT_INCOMPLETE = 1
 
 
 def _user_errors(func: F) -> F:
@@ -43,6 +44,9 @@ def _user_errors(func: F) -> F:
         try:
             return func(*args, **kwargs)
         except RetargetError as e:
+            if type(e).__name__ == "OutputsIncompleteError":  # not imported: numpy at start-up
+                click.echo(f"error: {e}", err=True)
+                sys.exit(EXIT_INCOMPLETE)
             click.echo(f"error: {e}", err=True)
             sys.exit(EXIT_USAGE)
         except KeyboardInterrupt:
@@ -66,19 +70,37 @@ def _terminate(signum: int, frame: Any) -> None:
 
 
 def _formats(value: str) -> tuple[str, ...]:
-    from retarget.pipeline import OUTPUT_FORMATS
+    """The ``--format`` list, checked (``retarget.writers.outputs.parse_format``)."""
+    from retarget.errors import ConfigurationError
+    from retarget.writers.outputs import parse_formats
 
     chosen = tuple(f.strip().lower() for f in value.split(",") if f.strip())
-    unknown = [f for f in chosen if f not in OUTPUT_FORMATS]
-    if unknown or not chosen:
-        raise click.BadParameter(
-            f"unknown format {', '.join(unknown) or '(none)'}; choose from {', '.join(OUTPUT_FORMATS)}"
-        )
+    try:
+        parse_formats(chosen)
+    except ConfigurationError as error:
+        raise click.BadParameter(str(error)) from error
     return chosen
 
 
+def _print_version(context: click.Context, _parameter: click.Parameter, value: bool) -> None:
+    """``--version``: the installed package's version (read only when asked for)."""
+    if not value or context.resilient_parsing:
+        return
+    from retarget import __version__
+
+    click.echo(f"retarget, version {__version__}")
+    context.exit()
+
+
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
-@click.version_option(__version__, prog_name="retarget")
+@click.option(
+    "--version",
+    is_flag=True,
+    expose_value=False,
+    is_eager=True,
+    callback=_print_version,
+    help="Show the version and exit.",
+)
 def main() -> None:
     """Retarget human motion capture (BVH) onto humanoid robots (URDF).
 
@@ -149,7 +171,9 @@ def _run_options(func: F) -> F:
             "formats",
             default="csv,mcap,rrd",
             show_default=True,
-            help="Comma-separated outputs: csv, mcap, rrd (the report is always written).",
+            help="Comma-separated outputs: csv, mcap, rrd (the report is always written). The "
+            "recording shows the robot, performer and targets at 30 Hz (plots per solver step); "
+            "rrd:HZ for another rate, rrd:all for every sample.",
         ),
     ]
     for decorator in reversed(decorators):
@@ -184,7 +208,8 @@ def run(
     """Retarget one BVH CLIP onto a robot and write CSV, MCAP, rerun recording and report.
 
     \b
-    Exit status: 0 done; 2 bad input or options (nothing written); 3 done and written, but a
+    Exit status: 0 done; 1 a writer failed (the other outputs and the report are written; the
+    error names it); 2 bad input or options (nothing written); 3 done and written, but a
     hard task failed: the feet off their targets by more than 0.1 mm, more than 5 mm under the
     ground, or a level-1 fallback (the summary and the report's hard_tasks name the frames).
     """
@@ -276,9 +301,52 @@ def inspect(target: str, units: str | None, up_axis: str | None, mapping_file: P
 @_user_errors
 def robots() -> None:
     """List the shipped robots."""
-    from retarget.robot import list_robots
+    click.echo(shipped_robots_text())
 
-    click.echo(list_robots())
+
+#: The robot used when ``--robot`` is not given (``retarget.robot.DEFAULT_ROBOT``; a test checks).
+DEFAULT_ROBOT = "jvrc1"
+
+
+def shipped_robots_text() -> str:
+    """The text of ``retarget robots``, read from the settings files' ``description`` and ``urdf``
+    keys without importing numpy or pinocchio (a start-up under 0.3 s).
+
+    The same text as ``retarget.robot.list_robots`` (a test compares them); any settings file this
+    light reading cannot take (not TOML, keys missing or not strings) is left to that function,
+    which says what is wrong.
+    """
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:  # pragma: no cover - Python 3.10
+        import tomli as tomllib
+
+    from retarget.paths import robots_dir
+
+    directory = robots_dir()
+    lines = []
+    for settings_path in sorted(directory.glob("*/retarget.toml")) if directory.is_dir() else []:
+        name = settings_path.parent.name
+        try:
+            data = tomllib.loads(settings_path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            data = {}
+        description, urdf = data.get("description", ""), data.get("urdf")
+        if not isinstance(description, str) or not isinstance(urdf, str):
+            from retarget.robot import list_robots
+
+            return list_robots()
+        resolved = (settings_path.parent / urdf).resolve()
+        try:
+            shown = str(resolved.relative_to(directory.parent))
+        except ValueError:
+            shown = str(resolved)
+        mark = " (default)" if name == DEFAULT_ROBOT else ""
+        lines.append(f"{name}{mark}: {description or '-'} [{shown}]")
+    if not lines:
+        return f"no shipped robots found in {directory}"
+    lines.append("Any other robot: --robot path/to/robot.urdf (see `retarget inspect PATH`).")
+    return "\n".join(lines)
 
 
 @main.command()

@@ -29,8 +29,9 @@ from retarget.batch.outcome import ClipOutcome
 from retarget.batch.summary import CSV_NAME, JSON_NAME, BatchSummary
 from retarget.batch.worker import ClipTask
 from retarget.errors import ConfigurationError, MappingFileError
-from retarget.pipeline import OUTPUT_FORMATS, RunOptions, load_run_robot
+from retarget.pipeline import RunOptions, load_run_robot
 from retarget.writers.atomic import OutputSet, TerminatedError
+from retarget.writers.outputs import DEFAULT_FORMATS, parse_formats
 
 ENGINES: tuple[str, ...] = ("local", "ray")
 
@@ -40,7 +41,7 @@ def run_batch(
     output_dir: Path,
     options: RunOptions,
     *,
-    formats: Sequence[str] = OUTPUT_FORMATS,
+    formats: Sequence[str] = DEFAULT_FORMATS,
     jobs: int | None = None,
     engine: str = "local",
     address: str | None = None,
@@ -63,8 +64,10 @@ def run_batch(
         mocap_dir: the library's root folder (searched recursively).
         output_dir: where the outputs go (created if missing).
         options: run options, the same for every clip.
-        formats: output formats among ``csv``, ``mcap``, ``rrd`` (the report is always written).
-        jobs: local worker processes (default: every core this process may use).
+        formats: output formats (``retarget.writers.outputs.parse_format``; the report is always
+            written).
+        jobs: local worker processes, or the CPUs of the Ray instance started when ``address``
+            is None (default: every core this process may use).
         engine: ``local`` (a process pool) or ``ray``.
         address: Ray cluster address (``engine="ray"`` only; ``None`` starts a local Ray).
         readers: file suffix -> reader (default ``retarget.batch.discovery.CLIP_READERS``).
@@ -112,7 +115,7 @@ def run_batch(
         return BatchSummary(rows, output_dir, seconds, engine, jobs_used, settings)
 
     try:
-        with _progress_bar(len(tasks), show_progress) as record, _sigterm_raises():
+        with _progress_bar(tasks, show_progress) as record, _sigterm_raises():
 
             def on_outcome(outcome: ClipOutcome) -> None:
                 outcomes[outcome.clip] = outcome
@@ -206,11 +209,7 @@ def _check_arguments(
         raise ConfigurationError(f"--engine must be one of {', '.join(ENGINES)}, got {engine!r}")
     if address is not None and engine != "ray":
         raise ConfigurationError("--address is for --engine ray; add --engine ray or drop it")
-    unknown = [f for f in formats if f not in OUTPUT_FORMATS]
-    if unknown:
-        raise ConfigurationError(
-            f"unknown output format {', '.join(unknown)}; choose from {', '.join(OUTPUT_FORMATS)}"
-        )
+    parse_formats(formats)
     if jobs is not None and jobs < 1:
         raise ConfigurationError(f"-j/--jobs must be at least 1, got {jobs}")
     if engine == "ray":
@@ -268,7 +267,7 @@ def _run_engine(
     if engine == "ray":
         from retarget.batch.ray_engine import run_ray
 
-        run_ray(tasks, address, on_outcome)
+        run_ray(tasks, address, on_outcome, num_cpus=workers)
     else:
         from retarget.batch.local import run_local
 
@@ -276,27 +275,40 @@ def _run_engine(
 
 
 @contextmanager
-def _progress_bar(total: int, enabled: bool) -> Iterator[Callable[[ClipOutcome], None]]:
-    """One bar for the whole batch: clips done, source frames per second, ETA, failures."""
-    if not enabled or total == 0:
+def _progress_bar(
+    tasks: Sequence[ClipTask], enabled: bool
+) -> Iterator[Callable[[ClipOutcome], None]]:
+    """One bar for the whole batch over source frames (rate, ETA), with clips done and failures.
+
+    The total is the frames the clips' headers announce (a clip whose reader cannot tell counts
+    as the mean of the others); a clip advances the bar by that count when it ends, ok or not.
+    """
+    if not enabled or not tasks:
         yield lambda _outcome: None
         return
     from tqdm import tqdm
 
-    bar = tqdm(total=total, unit="clip", desc="retarget batch", dynamic_ncols=True)
-    started = time.perf_counter()
-    frames = 0
+    counts = {task.clip.name: task.clip.frame_count() for task in tasks}
+    known = [c for c in counts.values() if c is not None]
+    fallback = round(sum(known) / len(known)) if known else 1
+    expected = {name: count if count is not None else fallback for name, count in counts.items()}
+    bar = tqdm(
+        total=sum(expected.values()),
+        unit="frame",
+        desc="retarget batch",
+        dynamic_ncols=True,
+    )
+    done = 0
     failed = 0
 
     def record(outcome: ClipOutcome) -> None:
-        nonlocal frames, failed
-        frames += outcome.frames_in or 0
+        nonlocal done, failed
+        done += 1
         if not outcome.succeeded:
             failed += 1
             bar.write(f"failed: {outcome.clip}: {outcome.error}", file=sys.stderr)
-        elapsed = max(time.perf_counter() - started, 1e-9)
-        bar.set_postfix_str(f"{frames / elapsed:,.0f} frames/s, {failed} failed", refresh=False)
-        bar.update(1)
+        bar.set_postfix_str(f"{done}/{len(tasks)} clips, {failed} failed", refresh=False)
+        bar.update(expected.get(outcome.clip, 0))
 
     try:
         yield record

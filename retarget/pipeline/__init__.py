@@ -10,7 +10,7 @@ order. Data flows one way; the writers see only the finished :class:`~retarget.t
 
 from retarget.pipeline.hard_tasks import HardTaskCheck, HardTaskFailure, check_hard_tasks
 from retarget.pipeline.inputs import load_run_motion, load_run_robot
-from retarget.pipeline.options import OUTPUT_FORMATS, RunOptions
+from retarget.pipeline.options import RunOptions
 from retarget.pipeline.outputs import root_link, write_outputs
 from retarget.pipeline.report import build_report, format_summary, jsonable, report_json
 from retarget.pipeline.result import RetargetResult
@@ -26,7 +26,6 @@ from retarget.pipeline.targets import (
 __all__ = [
     "HardTaskCheck",
     "HardTaskFailure",
-    "OUTPUT_FORMATS",
     "RetargetResult",
     "RunOptions",
     "SolvedPath",

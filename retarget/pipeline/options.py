@@ -10,10 +10,6 @@ from retarget.defaults import DEFAULT_DEVIATION_COST
 from retarget.errors import ConfigurationError
 from retarget.mocap.motion import ClipBound, parse_clip_bound
 
-#: The output formats ``retarget run`` writes (besides the report).
-OUTPUT_FORMATS: tuple[str, ...] = ("csv", "mcap", "rrd")
-
-
 @dataclass(frozen=True)
 class RunOptions:
     """Options of ``retarget run`` (and ``batch``), validated.

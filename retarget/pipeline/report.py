@@ -18,6 +18,7 @@ from retarget.pipeline.options import RunOptions
 from retarget.quality import QualityMetrics, soft_task_give_way
 from retarget.robot import Robot
 from retarget.trajectory import Trajectory
+from retarget.writers.outputs import jsonable
 
 #: The report: a JSON document (str keys; numbers, strings, lists and nested reports as values).
 Report = dict[str, Any]
@@ -172,21 +173,3 @@ def _step_note(report: Report) -> str:
 def report_json(report: Report) -> str:
     """The report as indented JSON text (numpy values as plain numbers, NaN and inf as null)."""
     return json.dumps(jsonable(report), indent=2) + "\n"
-
-
-def jsonable(value: object) -> object:
-    """``value`` with numpy arrays and scalars, tuples and paths turned into JSON types."""
-    if isinstance(value, dict):
-        return {str(k): jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return jsonable(value.tolist())
-    if isinstance(value, (np.floating, float)):
-        f = float(value)
-        return f if math.isfinite(f) else None
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, Path):
-        return str(value)
-    return value

@@ -17,7 +17,8 @@ from retarget.body import BodyTargets
 from retarget.mocap.motion import Motion
 from retarget.pipeline.hard_tasks import check_hard_tasks
 from retarget.pipeline.inputs import check_robot_derating, load_run_motion, load_run_robot
-from retarget.pipeline.options import OUTPUT_FORMATS, RunOptions
+from retarget.pipeline.options import RunOptions
+from retarget.writers.outputs import DEFAULT_FORMATS
 from retarget.pipeline.outputs import write_outputs
 from retarget.pipeline.report import build_report
 from retarget.pipeline.result import RetargetResult
@@ -109,7 +110,7 @@ def run_clip(
     output_dir: Path,
     options: RunOptions,
     *,
-    formats: Sequence[str] = OUTPUT_FORMATS,
+    formats: Sequence[str] = DEFAULT_FORMATS,
     verbose: bool = True,
     progress: Callable[[int, int], None] | None = None,
 ) -> RetargetResult:
