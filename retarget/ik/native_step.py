@@ -68,14 +68,11 @@ class NativeStepper:
         self.native_steps = 0
         self.declined_steps = 0
 
-    def step(self, mode: int, k: int, q: FloatArray, epsilon: float | None) -> StepResult | None:
-        """Path step ``k`` of ``mode`` from ``q`` (None: declined; run the Python step)."""
+    def step(self, mode: int, k: int, q: FloatArray, epsilon: float | None) -> StepResult:
+        """Path step ``k`` of ``mode`` from ``q`` (its own targets, no retry, no split)."""
         solver = self._solvers[mode]
         eps = solver.settings.min_step_duration if epsilon is None else epsilon
         out = self._native.step(mode, k, q, eps)
-        if out is None:
-            self.declined_steps += 1
-            return None
         self.native_steps += 1
         increment, T, duration, fallback, errors, solve_time, qp_count, midpoint, after, bend = out
         return StepResult(
@@ -118,16 +115,17 @@ class NativeStepper:
             -1.0 if split_bend is None else float(split_bend),
             [[column[n] for n in mode_names] for mode_names in self._names],
             len(names),
+            epsilons is not None,
         )
 
-    def run(self, k0: int, q: FloatArray, max_steps: int) -> PlainSteps:
-        """Steps ``k0, k0 + 1, ...`` of the path (:meth:`set_path`) from ``q``, at most
-        ``max_steps``, while each is plain: solved here, not falling back where it has a retry mode,
-        not bending beyond the split bend. Step ``k0 + count`` (if any) is then the caller's."""
+    def run(self, k0: int, q: FloatArray, max_steps: int) -> SolvedSteps:
+        """Path steps ``k0 .. k0 + max_steps - 1`` (fewer at the path's end) from ``q``: each in
+        its mode, solved again in its retry mode where it falls back, split into sub-steps where it
+        bends beyond the split bend (:meth:`set_path`)."""
         start = np.array(q, dtype=float)  # updated in place by the compiled loop
-        count, inc, mid, qs, T, dur, st, fb, qp, err = self._native.run(k0, max_steps, start)
-        self.native_steps += int(count)
-        return PlainSteps(int(count), inc, mid, qs, T, dur, st, fb, qp, err)
+        out = self._native.run(k0, max_steps, start)
+        self.native_steps += int(out[1])
+        return SolvedSteps(int(out[0]), int(out[1]), *out[2:])
 
     def to_python(self, mode: int) -> None:
         """Give the Python solver of ``mode`` the compiled one's carried state (before it steps)."""
@@ -144,19 +142,24 @@ class NativeStepper:
         )
 
 
-class PlainSteps(NamedTuple):
-    """Consecutive steps solved by :meth:`NativeStepper.run` (row ``j``: step ``k0 + j``)."""
+class SolvedSteps(NamedTuple):
+    """Path steps solved by :meth:`NativeStepper.run`, as solved rows (a split path step is
+    several rows of the same ``owners`` entry)."""
 
-    solved: int  # steps solved
-    increments: FloatArray  # (count, nv)
-    midpoints: FloatArray  # (count, nv)
-    configurations: FloatArray  # (count, nq) after each step
-    step_durations_qp: FloatArray  # (count,) [s]
-    step_durations: FloatArray  # (count,) [s]
-    solve_times: FloatArray  # (count,) [s]
-    fallback: npt.NDArray[np.bool_]  # (count,)
-    qp_counts: npt.NDArray[np.int64]  # (count,)
-    start_errors: FloatArray  # (count, names): errors at each step's start, NaN where absent
+    steps: int  # path steps done
+    solved: int  # solved rows
+    increments: FloatArray  # (solved, nv)
+    midpoints: FloatArray  # (solved, nv)
+    configurations: FloatArray  # (solved, nq) after each row
+    step_durations_qp: FloatArray  # (solved,) [s]
+    step_durations: FloatArray  # (solved,) [s]
+    solve_times: FloatArray  # (solved,) [s]
+    fallback: npt.NDArray[np.bool_]  # (solved,)
+    qp_counts: npt.NDArray[np.int64]  # (solved,)
+    start_errors: FloatArray  # (solved, names): errors at each row's start, NaN where absent
+    owners: npt.NDArray[np.int64]  # (solved,) path step of each row
+    modes: npt.NDArray[np.int64]  # (solved,) mode that solved it
+    epsilons: FloatArray  # (solved,) ε of each row [s] (NaN: the path has none of its own)
 
 
 def _eligible(solver: PrioritizedIK) -> bool:
@@ -250,6 +253,7 @@ def native_stepper(
     settings.corrective_tolerance = float(s.corrective_tolerance)
     settings.corrective_converged_step = float(s.corrective_converged_step)
     settings.level1_miss = -1.0 if s.level1_miss is None else float(s.level1_miss)
+    settings.level1_slack_weight = float(s.level1_slack_weight)
     lim = model.limits
     native = _native.Native(
         kinematics,

@@ -13,7 +13,7 @@ from retarget.ik.solver import PrioritizedIK, StepResult
 from retarget.ik.tasks import FrameTask
 
 if TYPE_CHECKING:
-    from retarget.ik.native_step import NativeStepper, PlainSteps
+    from retarget.ik.native_step import NativeStepper, SolvedSteps
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -125,35 +125,22 @@ def track_path(
             loaded = k
 
     def solve(mode: int, k: int, q: FloatArray, epsilon: float | None) -> StepResult:
-        if native is not None:
-            res = native.step(mode, k, q, epsilon)
-            if res is not None:
-                return res
-            native.to_python(mode)
         load(k)
-        res = solvers[mode].step(q, epsilon)
-        if native is not None:
-            native.from_python(mode)
-        return res
+        return solvers[mode].step(q, epsilon)
 
-    if native is not None:
-        native.set_path(modes, min_step_durations, retry_modes, split_bend, names)
     k = 0
-    while k < S:
-        if native is not None:
-            # the plain steps in one compiled call (up to the progress interval: a time limit or
-            # Ctrl-C is seen between calls); the first other step is solved below
+    if native is not None:
+        # every step in the compiled loop, in chunks up to the progress interval (a time limit or
+        # Ctrl-C is seen between calls)
+        native.set_path(modes, min_step_durations, retry_modes, split_bend, names)
+        while k < S:
             chunk = native.run(k, q, _PROGRESS_EVERY - k % _PROGRESS_EVERY)
-            if chunk.solved:
-                steps_out.add_block(chunk, k, modes, min_step_durations)
-                q = steps_out.last_configuration()
-                k += chunk.solved
-                if progress is not None and k % _PROGRESS_EVERY == 0 and k < S:
-                    progress(k)
-                if k >= S:
-                    break
-                if k % _PROGRESS_EVERY == 0:
-                    continue  # the chunk ended at the interval, not at a step of its own
+            steps_out.add_block(chunk)
+            q = steps_out.last_configuration()
+            k += chunk.steps
+            if progress is not None and k % _PROGRESS_EVERY == 0 and k < S:
+                progress(k)
+    while k < S:
         mode = int(modes[k])
         solver = solvers[mode]
         epsilon = None if min_step_durations is None else float(min_step_durations[k])
@@ -165,16 +152,10 @@ def track_path(
             if not again.fallback:
                 res, mode, solver = again, retry, solvers[retry]
         bend = _bend(res)
-        if native is not None and split_bend is not None and bend > split_bend:
-            load(k)  # the split check reads the Python tasks' targets
         count = _split_count(solver, q, res, split_bend, bend)
         if count > 1:
-            if native is not None:
-                native.to_python(mode)
             steps, qs_split, inner = _split_step(solver, q, k, count, set_targets, epsilon)
             loaded = -1  # the sub-steps narrowed the targets
-            if native is not None:
-                native.from_python(mode)
             if any(r.fallback for r in steps) and not res.fallback:
                 count = 1  # the sub-steps' level 1 is out of reach: the step stays as it was
         if count > 1:
@@ -259,25 +240,15 @@ class _Steps:
         found = errors.get
         self._errors.append(np.array([found(n, np.nan) for n in self._names], dtype=float)[None, :])
 
-    def add_block(
-        self,
-        chunk: PlainSteps,
-        k0: int,
-        modes: npt.NDArray[np.int64],
-        epsilons: FloatArray | None,
-    ) -> None:
-        """The compiled steps ``k0 .. k0 + chunk.solved - 1`` (one solved step each)."""
+    def add_block(self, chunk: SolvedSteps) -> None:
+        """The compiled loop's solved rows (:meth:`NativeStepper.run`)."""
         c = chunk.solved
+        if not c:
+            return
         self._configurations.append(chunk.configurations)
         self._increments.append(chunk.increments)
         self._midpoints.append(chunk.midpoints)
         self._any_midpoint = True
-        owners = range(k0, k0 + c)
-        eps = (
-            [np.nan] * c
-            if epsilons is None
-            else np.asarray(epsilons[k0 : k0 + c], dtype=float).tolist()
-        )
         columns = (
             chunk.step_durations_qp.tolist(),
             chunk.step_durations.tolist(),
@@ -285,9 +256,9 @@ class _Steps:
             chunk.fallback.tolist(),
             chunk.solve_times.tolist(),
             chunk.qp_counts.tolist(),
-            list(owners),
-            modes[k0 : k0 + c].tolist(),
-            eps,
+            chunk.owners.tolist(),
+            chunk.modes.tolist(),
+            chunk.epsilons.tolist(),
         )
         for column, values in zip(self._scalars.values(), columns, strict=True):
             column.extend(values)

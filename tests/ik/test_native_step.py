@@ -1,7 +1,7 @@
 """The compiled IK step (retarget.ik.native_step) against the Python step it mirrors, on real clips.
 
-Each compiled step is compared with the Python step solved from the same configuration, targets
-and carried solver state; then whole runs with and without it, and with steps declined to Python.
+Whole paths solved by the compiled loop (every step: plain, level-1 fallback, retried, split)
+are compared with the Python step's, on real clips and on a level 1 out of reach.
 """
 
 from __future__ import annotations
@@ -11,12 +11,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from ik_cases import SETTINGS, crouched
 
 import retarget.pipeline as pipeline
-import retarget.problem as problem_module
 from retarget.ik import native_step
-from retarget.ik.native_step import NativeStepper, PlainSteps, native_available, native_stepper
-from retarget.ik.solver import StepResult
+from retarget.ik.model import KinematicModel
+from retarget.ik.native_step import NativeStepper, native_available, native_stepper
+from retarget.ik.solver import PrioritizedIK
+from retarget.ik.tasks import FrameTask, PostureTask
+from retarget.ik.tracking import PathSolution, track_path
 from retarget.mocap.motion import load_motion
 from retarget.pipeline import RunOptions, format_summary, retarget_motion
 from retarget.robot import load_robot
@@ -37,113 +40,134 @@ def test_the_compiled_step_is_built_where_it_is_required() -> None:
         assert native_available(), "retarget.ik._native did not build: see the pip install log"
 
 
-class _Checking(NativeStepper):
-    """Runs the Python step beside every compiled one, from the same state, and records both."""
+def _both_runs(
+    monkeypatch: pytest.MonkeyPatch, clip: Path, robot: str, **slice_: int
+) -> tuple[PathSolution, PathSolution, dict[str, object]]:
+    """The path solution of one retargeting run with the Python step only, then compiled."""
+    solutions: list[PathSolution] = []
+    reports: list[dict[str, object]] = []
+    track = pipeline.track_path
 
-    def __init__(self, stepper: NativeStepper, set_targets: object) -> None:
-        super().__init__(stepper._native, stepper._solvers, stepper._names, stepper._keep)
-        self.set_targets = set_targets
-        self.pairs: list[tuple[StepResult, StepResult, bool]] = []
+    def keep(*args: object, **kwargs: object) -> PathSolution:
+        solutions.append(track(*args, **kwargs))  # type: ignore[arg-type]
+        return solutions[-1]
 
-    def run(self, k0: int, q: np.ndarray, max_steps: int) -> PlainSteps:
-        return super().run(k0, q, 0)  # no block of steps: every one through step() below
-
-    def step(self, mode: int, k: int, q: np.ndarray, epsilon: float | None) -> StepResult | None:
-        before = self._native.state(mode)
-        compiled = super().step(mode, k, q, epsilon)
-        if compiled is None:
-            return None
-        solver = self._solvers[mode]
-        solver._try_nominal = bool(before[0])
-        solver._velocity_watch = np.asarray(before[1], dtype=bool)
-        self.set_targets(k)  # type: ignore[operator]
-        python = solver.step(q, epsilon)
-        after = self._native.state(mode)
-        same_state = bool(after[0]) == solver._try_nominal and np.array_equal(
-            np.asarray(after[1], dtype=bool), solver._velocity_watch
-        )
-        self.pairs.append((compiled, python, same_state))
-        return compiled
-
-
-def _checked_run(monkeypatch: pytest.MonkeyPatch, clip: Path, robot: str, **slice_: int):
-    built: dict[str, object] = {}
-    build = problem_module.build_problem
-
-    def keep_problem(*args: object, **kwargs: object):  # type: ignore[no-untyped-def]
-        built["problem"] = build(*args, **kwargs)  # type: ignore[arg-type]
-        return built["problem"]
-
-    checkers: list[_Checking] = []
-
-    def checking_stepper(*args: object, **kwargs: object) -> NativeStepper | None:
-        stepper = native_stepper(*args, **kwargs)  # type: ignore[arg-type]
-        assert stepper is not None, "the retargeting solvers must be eligible for the compiled step"
-        checkers.append(_Checking(stepper, built["problem"].set_targets))  # type: ignore[attr-defined]
-        return checkers[-1]
-
-    monkeypatch.setattr(pipeline, "build_problem", keep_problem)
-    monkeypatch.setattr(pipeline, "native_stepper", checking_stepper)
-    motion = load_motion(clip, **slice_)
-    result = retarget_motion(motion, load_robot(robot), RunOptions(robot=robot))
-    return result, checkers[0]
+    monkeypatch.setattr(pipeline, "track_path", keep)
+    for compiled in (False, True):
+        monkeypatch.setenv(native_step.ENV_SWITCH, "1" if compiled else "0")
+        motion = load_motion(clip, **slice_)
+        result = retarget_motion(motion, load_robot(robot), RunOptions(robot=robot))
+        reports.append(result.report)
+    monkeypatch.undo()
+    assert reports[0]["compiled_steps"] == 0
+    assert reports[1]["compiled_steps"] == reports[1]["steps"], "every step compiled"
+    return solutions[0], solutions[1], reports[1]
 
 
 @needs_native
 @pytest.mark.parametrize(
-    ("clip", "robot", "slice_"),
+    ("clip", "robot", "slice_", "split"),
     [
-        (WALK, "jvrc1", {"end": 150}),
-        # the kick, crouch and lunge of LAFAN1 on H1 (landings, sole constraints, slowed steps)
-        (LAFAN, "h1", {"start": 2200, "end": 2500}),
-        (LAFAN, "g1", {"start": 3150, "end": 3400}),
+        (WALK, "jvrc1", {"end": 150}, False),
+        # the kick, crouch and lunge of LAFAN1 on H1 (landings, sole constraints, slowed steps,
+        # four split touch-downs) and a G1 touch-down split in two
+        (LAFAN, "h1", {"start": 2200, "end": 2500}, True),
+        (LAFAN, "g1", {"start": 980, "end": 1100}, True),
     ],
 )
-def test_every_compiled_step_matches_the_python_step_from_the_same_state(
-    monkeypatch: pytest.MonkeyPatch, clip: Path, robot: str, slice_: dict[str, int]
+def test_the_compiled_loop_solves_the_path_the_python_step_solves(
+    monkeypatch: pytest.MonkeyPatch, clip: Path, robot: str, slice_: dict[str, int], split: bool
 ) -> None:
-    result, checker = _checked_run(monkeypatch, clip, robot, **slice_)
-    # (a step whose level 1 is out of reach has no unique answer: the slices have none)
-    assert result.report["level1_fallback_steps"] == 0
-    assert len(checker.pairs) >= 0.95 * result.report["steps"]
-    for k, (compiled, python, same_state) in enumerate(checker.pairs):
-        assert np.abs(compiled.increment - python.increment).max() < 1e-8, k
-        assert compiled.midpoint is not None and python.midpoint is not None
-        assert np.abs(compiled.midpoint - python.midpoint).max() < 1e-8, k
-        assert compiled.step_duration == pytest.approx(python.step_duration, rel=1e-9, abs=1e-12)
-        assert compiled.step_duration_qp == pytest.approx(python.step_duration_qp, rel=1e-9)
-        assert compiled.fallback == python.fallback, k
-        assert compiled.qp_count == python.qp_count, k
-        assert same_state, f"step {k}: carried solver state differs"
-        assert compiled.errors.keys() == python.errors.keys()
-        for name, value in python.errors.items():
-            assert compiled.errors[name] == pytest.approx(value, abs=1e-12), (k, name)
+    python, compiled, report = _both_runs(monkeypatch, clip, robot, **slice_)
+    assert (python.steps is not None) == split == (compiled.steps is not None)
+    if split:
+        np.testing.assert_array_equal(python.steps, compiled.steps)
+        np.testing.assert_allclose(compiled.min_step_durations, python.min_step_durations)
+    assert python.configurations.shape == compiled.configurations.shape
+    assert np.abs(python.configurations - compiled.configurations).max() < 1e-7
+    assert python.midpoints is not None and compiled.midpoints is not None
+    assert np.abs(python.midpoints - compiled.midpoints).max() < 1e-7
+    np.testing.assert_allclose(compiled.step_durations, python.step_durations, rtol=1e-7)
+    np.testing.assert_array_equal(compiled.fallback, python.fallback)
+    np.testing.assert_array_equal(compiled.qp_counts, python.qp_counts)
+    assert compiled.task_errors.keys() == python.task_errors.keys()
+    for name, errors in python.task_errors.items():
+        np.testing.assert_allclose(compiled.task_errors[name], errors, atol=1e-8, err_msg=name)
     if robot != "jvrc1":
-        assert result.report["slowed_steps"], "the slice should include steps a limit slowed"
+        assert report["slowed_steps"], "the slice should include steps a limit slowed"
 
 
-def _run(
-    monkeypatch: pytest.MonkeyPatch,
-    *,
-    compiled: bool,
-    decline_every: int = 0,
-    one_by_one: bool = False,
-):
-    monkeypatch.setenv(native_step.ENV_SWITCH, "1" if compiled else "0")
-    if decline_every or one_by_one:
+def _reach_case(
+    jvrc1: KinematicModel,
+) -> tuple[list[PrioritizedIK], np.ndarray, object, list[tuple[np.ndarray, ...]]]:
+    """Two solvers of JVRC-1's feet, the left one's target 2 m aside (level 1 out of reach in the
+    first solver, where both feet are hard; the left foot soft in the second)."""
+    q0 = crouched(jvrc1)
+    jvrc1.update(q0)
+    left, right = (FrameTask(n, jvrc1, n, gain=10.0) for n in ("l_ankle", "r_ankle"))
+    posture = PostureTask("posture", jvrc1, jvrc1.joint_positions(q0), weight=1e-3)
+    far = jvrc1.frame_pose(left.frame_id).homogeneous.copy()
+    far[:3, 3] += [0.0, 2.0, 0.0]
+    here = jvrc1.frame_pose(right.frame_id).homogeneous.copy()
+
+    def set_targets(k: int) -> None:
+        left.set_target(far, far)
+        right.set_target(here, here)
+
+    strict = PrioritizedIK(jvrc1, [left, right], [posture], settings=SETTINGS)
+    loose = PrioritizedIK(jvrc1, [right], [left, posture], settings=SETTINGS)
+    tables = [
+        (
+            np.repeat(pose[None, :3, 3], 2, axis=0),
+            np.repeat(pose[None, :3, :3], 2, axis=0),
+            np.zeros((1, 6)),
+            [task],
+        )
+        for pose, task in ((far, left), (here, right))
+    ]
+    return [strict, loose], q0, set_targets, tables  # type: ignore[return-value]
+
+
+@needs_native
+@pytest.mark.parametrize("retry", [-1, 1])
+def test_level1_out_of_reach_falls_back_and_is_retried_in_the_compiled_loop(
+    jvrc1: KinematicModel, retry: int
+) -> None:
+    solvers, q0, set_targets, tables = _reach_case(jvrc1)
+    stepper = native_stepper(solvers, tables, [])  # type: ignore[arg-type]
+    assert stepper is not None
+    modes = np.zeros(1, dtype=np.int64)
+    retries = np.full(1, retry, dtype=np.int64)
+    python = track_path(solvers, q0, 1, set_targets, step_modes=modes, retry_modes=retries)  # type: ignore[arg-type]
+    solvers, q0, set_targets, tables = _reach_case(jvrc1)
+    stepper = native_stepper(solvers, tables, [])  # type: ignore[arg-type]
+    compiled = track_path(
+        solvers,
+        q0,
+        1,
+        set_targets,
+        step_modes=modes,
+        retry_modes=retries,
+        native=stepper,  # type: ignore[arg-type]
+    )
+    assert stepper is not None and stepper.native_steps == 1
+    # alone, level 1 falls back to its slack; retried with the left foot soft, it does not
+    assert bool(compiled.fallback[0]) == (retry < 0) == bool(python.fallback[0])
+    assert np.abs(compiled.increments - python.increments).max() < 1e-8
+    assert np.abs(compiled.configurations - python.configurations).max() < 1e-8
+    assert compiled.qp_counts[0] == python.qp_counts[0]
+    if retry >= 0:
+        assert compiled.task_errors["r_ankle.position"][-1] < 1e-6
+
+
+def _run(monkeypatch: pytest.MonkeyPatch, *, one_by_one: bool = False):  # type: ignore[no-untyped-def]
+    if one_by_one:
         real_run = NativeStepper.run
 
-        def no_blocks(self, k0, q, max_steps):  # type: ignore[no-untyped-def]
-            return real_run(self, k0, q, 0)
+        def single(self, k0, q, max_steps):  # type: ignore[no-untyped-def]
+            return real_run(self, k0, q, 1)
 
-        monkeypatch.setattr(NativeStepper, "run", no_blocks)
-    if decline_every:
-        real = NativeStepper.step
-
-        def sometimes_declined(self, mode, k, q, epsilon):  # type: ignore[no-untyped-def]
-            return None if k % decline_every == 0 else real(self, mode, k, q, epsilon)
-
-        monkeypatch.setattr(NativeStepper, "step", sometimes_declined)
+        monkeypatch.setattr(NativeStepper, "run", single)
     motion = load_motion(WALK, end=200)
     result = retarget_motion(motion, load_robot("jvrc1"), RunOptions(robot="jvrc1"))
     monkeypatch.undo()
@@ -151,35 +175,12 @@ def _run(
 
 
 @needs_native
-def test_whole_runs_with_and_without_the_compiled_step_agree(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
-    python = _run(monkeypatch, compiled=False)
-    compiled = _run(monkeypatch, compiled=True)
-    # steps the compiled step declines run in Python from its state, and hand their state back
-    mixed = _run(monkeypatch, compiled=True, decline_every=3)
-    assert python.report["compiled_steps"] == 0
-    assert compiled.report["compiled_steps"] == compiled.report["steps"]
-    assert 0 < mixed.report["compiled_steps"] < mixed.report["steps"]
-    for other in (compiled, mixed):
-        a, b = python.trajectory, other.trajectory
-        assert a.times.shape == b.times.shape
-        assert np.abs(a.joint_positions - b.joint_positions).max() < 1e-7
-        assert np.abs(a.base_positions - b.base_positions).max() < 1e-7
-        assert other.report["time_dilation"] == pytest.approx(python.report["time_dilation"])
-        qa, qb = python.report["quality"], other.report["quality"]
-        assert qb["position_violations"] == qa["position_violations"] == 0
-        assert qb["velocity_violations"] == qa["velocity_violations"] == 0
-        assert qb["level1_error_max"] == pytest.approx(qa["level1_error_max"], abs=1e-9)
-
-
-@needs_native
 def test_blocks_of_compiled_steps_give_the_same_run_as_one_step_at_a_time(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    # track_path hands runs of plain steps to the compiled loop (NativeStepper.run)
-    blocks = _run(monkeypatch, compiled=True)
-    single = _run(monkeypatch, compiled=True, one_by_one=True)
+    # track_path hands the compiled loop chunks of up to 64 steps (NativeStepper.run)
+    blocks = _run(monkeypatch)
+    single = _run(monkeypatch, one_by_one=True)
     a, b = blocks.trajectory, single.trajectory
     for name in ("times", "base_positions", "base_quaternions", "joint_positions"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name

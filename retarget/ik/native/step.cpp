@@ -19,6 +19,8 @@ constexpr double BOUND_TOLERANCE = 1e-10;  // solver._BOUND_TOLERANCE
 constexpr int BOUND_ROUNDS = 3;            // solver._BOUND_ROUNDS
 constexpr double WATCH_FRACTION = 0.25;    // solver._WATCH_FRACTION
 constexpr double TRUST_WIDENING = 4.0;     // solver._TRUST_WIDENING
+constexpr double SPLIT_TOLERANCE = 1e-4;   // tracking.SPLIT_TOLERANCE [m or rad]
+constexpr int MAX_SPLIT = 8;               // tracking.MAX_SPLIT
 
 /// In-place lower Cholesky of the (n, n) row-major SPD matrix A (upper triangle ignored).
 bool cholesky(double* A, int n) {
@@ -108,34 +110,64 @@ const double* Native::jacobian(int frame) {
 void Native::run(int k0, int max_steps, double* q, RunOut& out) {
     const int S = std::min(static_cast<int>(path_modes.size()), k0 + max_steps);
     out = RunOut();
-    StepOut step_out;
+    StepOut first, again;
+    std::vector<StepOut> subs;
     const double nan = std::numeric_limits<double>::quiet_NaN();
-    for (int k = k0; k < S; ++k) {
-        ModeSolver& solver = *modes.at(path_modes[k]);
-        step_index = k;
-        if (!solver.step(q, path_epsilon[k], step_out)) return;  // declined (state restored)
-        if ((step_out.fallback && path_retry[k] >= 0) ||
-            (split_bend > 0.0 && step_out.bend > split_bend)) {
-            solver.restore_state();  // the caller solves this step again
-            return;
-        }
-        out.increments.insert(out.increments.end(), step_out.increment.begin(),
-                              step_out.increment.end());
-        out.midpoints.insert(out.midpoints.end(), step_out.midpoint.begin(),
-                             step_out.midpoint.end());
-        out.configurations.insert(out.configurations.end(), step_out.configuration.begin(),
-                                  step_out.configuration.end());
-        out.T.push_back(step_out.step_duration_qp);
-        out.duration.push_back(step_out.step_duration);
-        out.solve_time.push_back(step_out.solve_time);
-        out.fallback.push_back(step_out.fallback ? 1 : 0);
-        out.qp_count.push_back(step_out.qp_count);
+    auto add = [&](const StepOut& r, int k, int mode, double eps, const std::vector<double>& errors,
+                   int error_mode) {
+        out.increments.insert(out.increments.end(), r.increment.begin(), r.increment.end());
+        out.midpoints.insert(out.midpoints.end(), r.midpoint.begin(), r.midpoint.end());
+        out.configurations.insert(out.configurations.end(), r.configuration.begin(),
+                                  r.configuration.end());
+        out.T.push_back(r.step_duration_qp);
+        out.duration.push_back(r.step_duration);
+        out.solve_time.push_back(r.solve_time);
+        out.fallback.push_back(r.fallback ? 1 : 0);
+        out.qp_count.push_back(r.qp_count);
+        out.owner.push_back(k);
+        out.mode.push_back(mode);
+        out.epsilon.push_back(eps);
         const size_t base = out.errors.size();
         out.errors.resize(base + error_width, nan);
-        const std::vector<int>& columns = error_columns.at(path_modes[k]);
-        for (size_t g = 0; g < columns.size(); ++g) out.errors[base + columns[g]] = step_out.errors[g];
-        std::copy(step_out.configuration.begin(), step_out.configuration.end(), q);
+        const std::vector<int>& columns = error_columns.at(error_mode);
+        for (size_t g = 0; g < columns.size(); ++g) out.errors[base + columns[g]] = errors[g];
         ++out.count;
+    };
+    for (int k = k0; k < S; ++k) {
+        step_index = k;
+        int mode = path_modes[k];
+        const double eps = path_epsilon[k];
+        modes.at(mode)->step(q, eps, first);
+        const StepOut* res = &first;
+        const int retry = path_retry[k];
+        if (first.fallback && retry >= 0) {
+            modes.at(retry)->step(q, eps, again);
+            if (!again.fallback) {
+                res = &again;
+                mode = retry;
+            }
+        }
+        ModeSolver& solver = *modes.at(mode);
+        int count = split_bend > 0.0 ? solver.split_count(q, *res, split_bend) : 1;
+        if (count > 1) {
+            solver.split_step(q, count, path_has_epsilon ? eps / count : eps, subs);
+            bool sub_fallback = false;
+            for (const StepOut& r : subs) sub_fallback = sub_fallback || r.fallback;
+            // the sub-steps' level 1 out of reach: the step stays as it was
+            if (sub_fallback && !res->fallback) count = 1;
+        }
+        const double share = path_has_epsilon ? eps / count : nan;
+        if (count > 1) {
+            for (int j = 0; j < count; ++j)
+                add(subs[j], k, mode, share, j ? subs[j].errors : first.errors,
+                    j ? mode : path_modes[k]);
+            const std::vector<double>& last = subs[count - 1].configuration;
+            std::copy(last.begin(), last.end(), q);
+        } else {
+            add(*res, k, mode, share, first.errors, path_modes[k]);
+            std::copy(res->configuration.begin(), res->configuration.end(), q);
+        }
+        ++out.steps;
     }
 }
 
@@ -150,24 +182,25 @@ ModeSolver::ModeSolver(Native* owner, LevelSpec level1, LevelSpec level2,
     corrected_at.assign(o->nq, 0.0);
 }
 
-void ModeSolver::frame_target(const TaskSpec& t, double fraction, const double*& p,
-                              const double*& R, double p_buf[3], double R_buf[9]) const {
+void ModeSolver::frame_target(const TaskSpec& t, const Target* nt, double fraction,
+                              const double*& p, const double*& R, double p_buf[3],
+                              double R_buf[9]) const {
     const int k = o->step_index;
-    const double* p_now = o->body_p[t.body] + 3 * k;
-    const double* R_now = o->body_R[t.body] + 9 * k;
+    const double* p_now = nt ? nt->p_now : o->body_p[t.body] + 3 * k;
+    const double* R_now = nt ? nt->R_now : o->body_R[t.body] + 9 * k;
     if (fraction < 0.0 || fraction == 0.0) {
         p = p_now;
         R = R_now;
         return;
     }
-    const double* p_next = p_now + 3;
-    const double* R_next = R_now + 9;
+    const double* p_next = nt ? nt->p_next : p_now + 3;
+    const double* R_next = nt ? nt->R_next : R_now + 9;
     if (fraction == 1.0) {
         p = p_next;
         R = R_next;
         return;
     }
-    const double* inc = o->body_inc[t.body] + 6 * k;
+    const double* inc = nt ? nt->inc : o->body_inc[t.body] + 6 * k;
     for (int i = 0; i < 3; ++i) p_buf[i] = p_now[i] + fraction * (p_next[i] - p_now[i]);
     const double w[3] = {fraction * inc[3], fraction * inc[4], fraction * inc[5]};
     double E[9];
@@ -175,6 +208,47 @@ void ModeSolver::frame_target(const TaskSpec& t, double fraction, const double*&
     mul(E, R_now, R_buf);
     p = p_buf;
     R = R_buf;
+}
+
+void ModeSolver::narrow(const LevelSpec& spec, std::vector<Target>& out, double start,
+                        double stop, const std::vector<std::vector<double>>* origins) {
+    // FrameTask.narrow on the table's targets of step k (origins: per task, the frame's pose
+    // [p (3), R (9)] the path starts from instead of the sample-k target; empty: none)
+    const int k = o->step_index;
+    out.resize(spec.tasks.size());
+    for (size_t i = 0; i < spec.tasks.size(); ++i) {
+        const TaskSpec& t = spec.tasks[i];
+        if (t.kind != 0) continue;
+        Target full;
+        const double* p_now = o->body_p[t.body] + 3 * k;
+        const double* R_now = o->body_R[t.body] + 9 * k;
+        std::copy(p_now, p_now + 3, full.p_now);
+        std::copy(R_now, R_now + 9, full.R_now);
+        std::copy(p_now + 3, p_now + 6, full.p_next);
+        std::copy(R_now + 9, R_now + 18, full.R_next);
+        const double* inc = o->body_inc[t.body] + 6 * k;
+        std::copy(inc, inc + 6, full.inc);
+        if (origins != nullptr && !(*origins)[i].empty()) {
+            const std::vector<double>& origin = (*origins)[i];
+            std::copy(origin.begin(), origin.begin() + 3, full.p_now);
+            std::copy(origin.begin() + 3, origin.begin() + 12, full.R_now);
+            for (int a = 0; a < 3; ++a) full.inc[a] = full.p_next[a] - full.p_now[a];
+            double M[9];  // R_next R_nowᵀ
+            mul_transposed(full.R_next, 3, full.R_now, 3, M);
+            log3(M, full.inc + 3);
+        }
+        Target& n = out[i];
+        const double* p;
+        const double* R;
+        double p_buf[3], R_buf[9];
+        frame_target(t, &full, start, p, R, p_buf, R_buf);
+        std::copy(p, p + 3, n.p_now);
+        std::copy(R, R + 9, n.R_now);
+        frame_target(t, &full, stop, p, R, p_buf, R_buf);
+        std::copy(p, p + 3, n.p_next);
+        std::copy(R, R + 9, n.R_next);
+        for (int a = 0; a < 6; ++a) n.inc[a] = (stop - start) * full.inc[a];
+    }
 }
 
 void ModeSolver::stack(const LevelSpec& spec, double fraction, Rows& out,
@@ -186,15 +260,19 @@ void ModeSolver::stack(const LevelSpec& spec, double fraction, Rows& out,
     out.J.assign(static_cast<size_t>(m) * nv, 0.0);
     out.r.assign(m, 0.0);
     out.e.assign(m, 0.0);
-    for (const TaskSpec& t : spec.tasks) {
+    const std::vector<Target>* targets =
+        narrowed ? (&spec == &l1spec ? &narrow1 : &narrow2) : nullptr;
+    for (size_t ti = 0; ti < spec.tasks.size(); ++ti) {
+        const TaskSpec& t = spec.tasks[ti];
         const int off = t.offset;
         if (t.kind == 0) {
             const double* jac = o->jacobian(t.frame);
-            const double* inc = o->body_inc[t.body] + 6 * k;
+            const Target* nt = targets ? &(*targets)[ti] : nullptr;
+            const double* inc = nt ? nt->inc : o->body_inc[t.body] + 6 * k;
             const double* p;
             const double* Rd;
             double p_buf[3], R_buf[9];
-            frame_target(t, fraction, p, Rd, p_buf, R_buf);
+            frame_target(t, nt, fraction, p, Rd, p_buf, R_buf);
             const double* pf = o->kin->frame_translation(t.frame);
             const double* Rf = o->kin->frame_rotation(t.frame);
             int row = off;
@@ -435,8 +513,8 @@ bool ModeSolver::solve_screened(const std::vector<double>& H, const std::vector<
     }
 }
 
-int ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* theta, double eps,
-                                std::vector<double>& dq, double& T, int& extra) {
+bool ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* theta,
+                                 double eps, std::vector<double>& dq, double& T, int& extra) {
     const Settings& s = o->s;
     const int nv = o->nv, nj = o->nj;
     const int p2 = l2.p;
@@ -502,34 +580,82 @@ int ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* th
     if (try_nominal && !p2) {
         if (solve_nominal(H, n, f, l1, lo, hi, eps, dq)) {
             T = eps;
-            return 0;
+            return false;
         }
     }
     int count = 0;
     const bool found = solve_screened(H, f, n, l1, l2, xl, xu, eps, x, count);
+    // a step slowed by a limit is mostly followed by another: try the closed form again only once
+    // the QP finds a step at the nominal pace
     try_nominal = found && x[iT] <= eps * (1.0 + 1e-9);
     if (found) {
         dq.assign(x.begin(), x.begin() + nv);
         T = x[iT];
         extra = count - 1;
-        return 0;
+        return false;
     }
     if (s.max_joint_step >= 0.0) {
+        // level 1 may be out of reach only within the trust region (a leg driven onto its stops
+        // that needs one larger move): meeting level 1 comes before the trust region
         position_bounds(theta, TRUST_WIDENING, lo, hi);
         for (int j = 0; j < nj; ++j) {
             xl[o->vi[j]] = lo[j];
             xu[o->vi[j]] = hi[j];
         }
         int more = 0;
-        if (solve_screened(H, f, n, l1, l2, xl, xu, eps, x, more)) {
-            count += more;
+        const bool widened = solve_screened(H, f, n, l1, l2, xl, xu, eps, x, more);
+        count += more;
+        if (widened) {
             dq.assign(x.begin(), x.begin() + nv);
             T = x[iT];
             extra = count - 1;
-            return 0;
+            return false;
         }
     }
-    return 1;  // level 1 out of reach: the Python step's level-1 slack fallback
+    // level 1 infeasible even with free T: level 1 as a heavily weighted slack,
+    // H[:nv+1, :nv+1] += M₁ᵀ W₁ M₁, f[:nv+1] -= (W₁M₁)ᵀ Δr₁ with M₁ = [J₁, −K₁e₁]
+    const int m1 = l1.m;
+    if (m1) {
+        std::vector<double> M(static_cast<size_t>(m1) * (nv + 1)), WM(M.size());
+        for (int r = 0; r < m1; ++r) {
+            const double W = s.level1_slack_weight * l1.w[r];
+            double* Mr = &M[static_cast<size_t>(r) * (nv + 1)];
+            std::copy(&l1.J[static_cast<size_t>(r) * nv], &l1.J[static_cast<size_t>(r) * nv] + nv,
+                      Mr);
+            Mr[nv] = -l1.fb[r];
+            for (int c = 0; c <= nv; ++c) WM[static_cast<size_t>(r) * (nv + 1) + c] = W * Mr[c];
+        }
+        for (int a = 0; a <= nv; ++a) {
+            double* Ha = &H[static_cast<size_t>(a) * n];
+            for (int b = 0; b <= nv; ++b) {
+                double v = 0.0;
+                for (int r = 0; r < m1; ++r)
+                    v += M[static_cast<size_t>(r) * (nv + 1) + a] *
+                         WM[static_cast<size_t>(r) * (nv + 1) + b];
+                Ha[b] += v;
+            }
+            double g = 0.0;
+            for (int r = 0; r < m1; ++r) g += WM[static_cast<size_t>(r) * (nv + 1) + a] * l1.r[r];
+            f[a] -= g;
+        }
+    }
+    static thread_local Rows soft;  // level 1's inequalities, no equality rows
+    soft.m = 0;
+    soft.p = l1.p;
+    soft.A = l1.A;
+    soft.b = l1.b;
+    soft.c = l1.c;
+    int more = 0;
+    const bool relaxed = solve_screened(H, f, n, soft, l2, xl, xu, eps, x, more);
+    extra = count + more - 1;
+    if (relaxed) {
+        dq.assign(x.begin(), x.begin() + nv);
+        T = x[iT];
+    } else {  // nothing admissible (inconsistent hard inequalities): stand still, slowest step
+        dq.assign(nv, 0.0);
+        T = eps;
+    }
+    return true;
 }
 
 bool ModeSolver::min_norm(const double* J, int m, int ncols, const double* error,
@@ -760,15 +886,8 @@ void ModeSolver::midpoint(const double* q, const Rows& start, const std::vector<
     compose(q, corrected_at.data(), delta.data(), out.data());
 }
 
-void ModeSolver::restore_state() {
-    try_nominal = saved_nominal_;
-    velocity_watch = saved_watch_;
-}
-
-bool ModeSolver::step(const double* q, double epsilon, StepOut& out) {
+void ModeSolver::step(const double* q, double epsilon, StepOut& out) {
     const int nv = o->nv, nj = o->nj;
-    saved_nominal_ = try_nominal;
-    saved_watch_ = velocity_watch;  // (assigned: its capacity is kept)
     o->forward(q);
     std::copy(q, q + o->nq, o->observed.begin());
     out.errors.clear();
@@ -781,12 +900,8 @@ bool ModeSolver::step(const double* q, double epsilon, StepOut& out) {
     std::vector<double> dq;
     double T = epsilon;
     int extra = 0;
-    if (solve_decoupled(l1, l2, theta.data(), epsilon, dq, T, extra) != 0) {
-        restore_state();
-        return false;
-    }
+    bool fallback = solve_decoupled(l1, l2, theta.data(), epsilon, dq, T, extra);
     int qp_count = 1 + extra;
-    bool fallback = false;
     std::vector<double> applied = dq, correction, composed(nv);
     has_end_level = false;
     bool converged = false;
@@ -824,7 +939,61 @@ bool ModeSolver::step(const double* q, double epsilon, StepOut& out) {
     out.fallback = fallback;
     out.qp_count = qp_count;
     out.solve_time = std::chrono::duration<double>(stop - start).count();
-    return true;
+}
+
+int ModeSolver::split_count(const double* q, const StepOut& res, double split_bend) {
+    // tracking._split_count: split when the quadratic through the midpoint takes a level-1 frame
+    // further than SPLIT_TOLERANCE from its target at τ plus the share of the start error left
+    if (!(res.bend > split_bend) || l1spec.tasks.empty()) return 1;
+    const int nv = o->nv;
+    static thread_local Rows rows;
+    o->forward(q);
+    stack(l1spec, -1.0, rows, nullptr);
+    const std::vector<double> initial = rows.e;
+    std::vector<double> path(nv), at(o->nq);
+    for (double tau : {0.25, 0.75}) {
+        for (int i = 0; i < nv; ++i)
+            path[i] = 4.0 * tau * (1.0 - tau) * res.midpoint[i] +
+                      tau * (2.0 * tau - 1.0) * res.increment[i];
+        o->kin->integrate(q, path.data(), at.data());
+        o->forward(at.data());
+        stack(l1spec, tau, rows, nullptr);
+        for (int r = 0; r < rows.m; ++r) {
+            const double off = rows.e[r] - (1.0 - tau) * initial[r];
+            if (std::abs(off) > SPLIT_TOLERANCE)
+                return std::min(MAX_SPLIT,
+                                static_cast<int>(std::ceil(res.bend / split_bend - 1e-9)));
+        }
+    }
+    return 1;
+}
+
+void ModeSolver::split_step(const double* q0, int count, double epsilon,
+                            std::vector<StepOut>& subs) {
+    // tracking._split_step: sub-step j moves every frame target from k + j / count to
+    // k + (j + 1) / count, the level-1 ones from where their frames are at q0
+    o->forward(q0);
+    std::vector<std::vector<double>> origins(l1spec.tasks.size());
+    for (size_t i = 0; i < l1spec.tasks.size(); ++i) {
+        const TaskSpec& t = l1spec.tasks[i];
+        if (t.kind != 0) continue;
+        const double* p = o->kin->frame_translation(t.frame);
+        const double* R = o->kin->frame_rotation(t.frame);
+        origins[i].assign(p, p + 3);
+        origins[i].insert(origins[i].end(), R, R + 9);
+    }
+    std::vector<double> q(q0, q0 + o->nq);
+    subs.resize(count);
+    for (int j = 0; j < count; ++j) {
+        const double start = static_cast<double>(j) / count;
+        const double stop = static_cast<double>(j + 1) / count;
+        narrow(l1spec, narrow1, start, stop, &origins);
+        narrow(l2spec, narrow2, start, stop, nullptr);
+        narrowed = true;
+        step(q.data(), epsilon, subs[j]);
+        narrowed = false;
+        q = subs[j].configuration;
+    }
 }
 
 }  // namespace rt

@@ -1,7 +1,8 @@
 // The compiled IK step: retarget.ik.solver.PrioritizedIK.step for the retargeting settings
 // (decoupled method, K e epsilon feedback, continuous T, Newton corrections with the step extended
-// in time, corrected midpoints). Every rare branch (level 1 out of reach, nothing admissible) is
-// declined: the Python step then runs it, from the same state.
+// in time, corrected midpoints), with its rare branches (level 1 out of reach: the trust region
+// widened, then level 1 as a heavily weighted slack; nothing admissible: standing still), and the
+// path loop of retarget.ik.tracking.track_path (retried steps, split steps).
 #pragma once
 
 #include <memory>
@@ -66,6 +67,13 @@ struct Settings {
     double corrective_tolerance = 1e-9;
     double corrective_converged_step = 0.0;
     double level1_miss = -1.0;  // < 0: none
+    double level1_slack_weight = 1e8;  // α₁ of the level-1 fallback
+};
+
+/// A frame task's targets for one (sub-)step when they are not the table's rows k and k + 1
+/// (FrameTask.narrow): positions [m], rotations (row-major), the 6-D increment [Δp, Δθ].
+struct Target {
+    double p_now[3], R_now[9], p_next[3], R_next[9], inc[6];
 };
 
 /// Result of a step (StepResult's fields).
@@ -77,9 +85,13 @@ struct StepOut {
     int qp_count = 0;
 };
 
-/// Consecutive steps solved by Native::run, row j for step k0 + j.
+/// Solved steps of Native::run: path steps k0 .. k0 + steps - 1, as `count` solved rows (a split
+/// path step is several rows, each with its path step in `owner`).
 struct RunOut {
     int count = 0;
+    int steps = 0;
+    std::vector<int> owner, mode;  // (count,) path step, mode that solved it
+    std::vector<double> epsilon;   // (count,) ε of the row [s] (NaN: the path has none)
     std::vector<double> increments, midpoints, configurations;  // (count, nv), (count, nv), (count, nq)
     std::vector<double> T, duration, solve_time;                // (count,)
     std::vector<double> errors;  // (count, error width): each step's start errors, NaN if absent
@@ -94,10 +106,13 @@ class ModeSolver {
 public:
     ModeSolver(Native* owner, LevelSpec level1, LevelSpec level2, std::vector<int> inequalities,
                std::vector<int> soft_inequalities, bool heights_checkable);
-    /// Step from q; false: declined (state as before the call).
-    bool step(const double* q, double epsilon, StepOut& out);
-    /// Back to the carried state (try_nominal, velocity_watch) the last step started from.
-    void restore_state();
+    /// Step from q (the step index and targets: Native::step_index, narrowed targets if set).
+    void step(const double* q, double epsilon, StepOut& out);
+    /// Sub-steps path step k is to be split into (1: kept), for a step `res` from q bending by
+    /// more than split_bend (tracking._split_count).
+    int split_count(const double* q, const StepOut& res, double split_bend);
+    /// Path step k from q as `count` sub-steps (tracking._split_step): their results in `subs`.
+    void split_step(const double* q, int count, double epsilon, std::vector<StepOut>& subs);
 
     bool try_nominal = true;
     std::vector<unsigned char> velocity_watch;
@@ -105,23 +120,26 @@ public:
 private:
     Native* o;
     LevelSpec l1spec, l2spec;
-    bool saved_nominal_ = true;                // the carried state at the last step's start
-    std::vector<unsigned char> saved_watch_;
     bool heights_checkable;
     // per-step state
     Rows end_level;
     bool has_end_level = false, end_level_exact = false;
     double level1_error = 0.0;
     std::vector<double> corrected_at;
+    // per task of level 1 / level 2: narrowed targets of a sub-step (used while `narrowed`)
+    bool narrowed = false;
+    std::vector<Target> narrow1, narrow2;
 
     void stack(const LevelSpec& spec, double fraction, Rows& out, std::vector<double>* errors);
-    void frame_target(const TaskSpec& t, double fraction, const double*& p, const double*& R,
-                      double p_buf[3], double R_buf[9]) const;
+    void frame_target(const TaskSpec& t, const Target* nt, double fraction, const double*& p,
+                      const double*& R, double p_buf[3], double R_buf[9]) const;
+    void narrow(const LevelSpec& spec, std::vector<Target>& out, double start, double stop,
+                const std::vector<std::vector<double>>* origins);
     void position_bounds(const double* theta, double trust, std::vector<double>& lo,
                          std::vector<double>& hi) const;
-    // 0: solved, 1: declined
-    int solve_decoupled(const Rows& l1, const Rows& l2, const double* theta, double eps,
-                        std::vector<double>& dq, double& T, int& extra);
+    // returns true when level 1 fell back to its slack
+    bool solve_decoupled(const Rows& l1, const Rows& l2, const double* theta, double eps,
+                         std::vector<double>& dq, double& T, int& extra);
     bool solve_nominal(const std::vector<double>& H, int n, const std::vector<double>& f,
                        const Rows& l1, const std::vector<double>& lo,
                        const std::vector<double>& hi, double eps, std::vector<double>& dq);
@@ -169,10 +187,11 @@ public:
     std::vector<std::vector<int>> error_columns;
     int error_width = 0;
 
-    /// Solve steps k0, k0 + 1, ... (at most max_steps) from q (updated) while each is plain: solved here (not
-    /// declined), not a fallback with a retry mode, not bending beyond split_bend. The first step
-    /// that is not is left unsolved (its mode's state as before it) for the caller's own step.
+    /// Solve path steps k0, k0 + 1, ... (at most max_steps) from q (updated): each in its mode,
+    /// again in its retry mode where it falls back, split into sub-steps where it bends beyond
+    /// split_bend and its output rows would leave level 1 (tracking.track_path).
     void run(int k0, int max_steps, double* q, RunOut& out);
+    bool path_has_epsilon = true;
 
     // frame Jacobians cached per kinematics pass
     const double* jacobian(int frame);

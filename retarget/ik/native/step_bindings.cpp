@@ -67,7 +67,8 @@ void bind_step(py::module_& m) {
         .def_readwrite("corrective_iterations", &Settings::corrective_iterations)
         .def_readwrite("corrective_tolerance", &Settings::corrective_tolerance)
         .def_readwrite("corrective_converged_step", &Settings::corrective_converged_step)
-        .def_readwrite("level1_miss", &Settings::level1_miss);
+        .def_readwrite("level1_miss", &Settings::level1_miss)
+        .def_readwrite("level1_slack_weight", &Settings::level1_slack_weight);
     py::class_<Native, std::shared_ptr<Native>>(m, "Native")
         .def(py::init([](std::shared_ptr<Kinematics> kin, Settings settings,
                          std::vector<int> q_index, std::vector<int> v_index, const Array& lower,
@@ -114,23 +115,23 @@ void bind_step(py::module_& m) {
             "Add the solver of one mode; returns its index.")
         .def(
             "step",
-            [](Native& n, int mode, int k, const Array& q, double epsilon) -> py::object {
+            [](Native& n, int mode, int k, const Array& q, double epsilon) {
                 StepOut out;
                 n.step_index = k;
-                if (!n.modes.at(mode)->step(q.data(), epsilon, out)) return py::none();
+                n.modes.at(mode)->step(q.data(), epsilon, out);
                 return py::make_tuple(to_array(out.increment), out.step_duration_qp,
                                       out.step_duration, out.fallback, to_array(out.errors),
                                       out.solve_time, out.qp_count, to_array(out.midpoint),
                                       to_array(out.configuration), out.bend);
             },
             "Step k of mode `mode` from q: (increment, T, duration, fallback, errors, solve_time, "
-            "qp_count, midpoint, configuration after the step, bend), or None when declined (the "
-            "Python step is to run it).")
+            "qp_count, midpoint, configuration after the step, bend).")
         .def(
             "set_path",
             [](Native& n, std::vector<int> modes, std::vector<double> epsilon,
                std::vector<int> retry, double split_bend, std::vector<std::vector<int>> columns,
-               int width) {
+               int width, bool has_epsilon) {
+                n.path_has_epsilon = has_epsilon;
                 n.path_modes = std::move(modes);
                 n.path_epsilon = std::move(epsilon);
                 n.path_retry = std::move(retry);
@@ -139,7 +140,8 @@ void bind_step(py::module_& m) {
                 n.error_width = width;
             },
             "The path for run(): per step its mode, ε [s] and retry mode (-1: none), the split "
-            "bend (<= 0: none), per mode the column of each error group among `width` names.")
+            "bend (<= 0: none), per mode the column of each error group among `width` names, "
+            "whether ε is the path's own (else the settings': not divided among sub-steps).")
         .def(
             "run",
             [](Native& n, int k0, int max_steps, py::array_t<double, py::array::c_style> q) {
@@ -153,18 +155,22 @@ void bind_step(py::module_& m) {
                 };
                 py::array_t<bool> fallback(c);
                 std::copy(out.fallback.begin(), out.fallback.end(), fallback.mutable_data());
-                py::array_t<std::int64_t> qp_count(c);
-                std::copy(out.qp_count.begin(), out.qp_count.end(), qp_count.mutable_data());
+                auto ints = [c](const std::vector<int>& v) {
+                    py::array_t<std::int64_t> a(c);
+                    std::copy(v.begin(), v.end(), a.mutable_data());
+                    return a;
+                };
                 return py::make_tuple(
-                    c, block(out.increments, n.nv), block(out.midpoints, n.nv),
+                    out.steps, c, block(out.increments, n.nv), block(out.midpoints, n.nv),
                     block(out.configurations, n.nq), to_array(out.T), to_array(out.duration),
-                    to_array(out.solve_time), fallback, qp_count,
-                    block(out.errors, n.error_width));
+                    to_array(out.solve_time), fallback, ints(out.qp_count),
+                    block(out.errors, n.error_width), ints(out.owner), ints(out.mode),
+                    to_array(out.epsilon));
             },
-            "Solve the path's plain steps from k0 on (at most max_steps), q (float64, C order) "
-            "updated in place: (count, increments, "
-            "midpoints, configurations after each, T, durations, solve times, fallback, QP counts, "
-            "start errors); the step k0 + count (if any) is the caller's.")
+            "Solve the path's steps from k0 on (at most max_steps), q (float64, C order) updated "
+            "in place: (path steps done, solved rows, increments, midpoints, configurations after "
+            "each, T, durations, solve times, fallback, QP counts, start errors, path step of "
+            "each row, its mode, its ε).")
         .def(
             "state",
             [](Native& n, int mode) {
