@@ -212,6 +212,11 @@ class FramePointHeightDamper(InequalityConstraint):
         self._bound_rotation_t = np.eye(3)
         self._empty: Inequality | None = None
 
+    @property
+    def scale(self) -> float:
+        """``√weight``, the factor of every row [-]."""
+        return self._scale
+
     def heights(self, model: KinematicModel) -> FloatArray:
         """Height of every point above the plane [m] (after ``model.update``)."""
         pose = model.frame_pose(self.frame_id)

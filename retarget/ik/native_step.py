@@ -1,29 +1,32 @@
-"""The compiled IK step (``retarget.ik._native``), driven like :meth:`PrioritizedIK.step`.
+"""The compiled IK step (``retarget.ik._native``) over a set of mode solvers.
 
-:func:`native_stepper` mirrors a set of :class:`~retarget.ik.solver.PrioritizedIK` solvers (one per
-foot-contact mode) in C++ when their settings and tasks are the retargeting ones (decoupled method,
-``K e ε`` feedback, continuous ``T``, Newton corrections extending the step, corrected midpoints;
-frame, posture and sole-height tasks). The compiled step reads each step's targets from the
-problem's target tables itself, so the Python targets are loaded only for the steps it declines:
-the rare ones whose level 1 is out of reach, which the Python step then solves from the same state
-(:class:`NativeStepper` keeps the two solvers' carried state, ``_try_nominal`` and
-``_velocity_watch``, in step).
+:func:`native_stepper` builds the compiled solvers of a set of
+:class:`~retarget.ik.solver.PrioritizedIK` (one per foot-contact mode) when their tasks and
+constraints are the kinds it has (frame tasks of whole position/orientation blocks, posture, sole
+height dampers) and their settings are ones it supports (``Settings.unsupported``: the retargeting
+ones, decoupled method with ``K e ε`` feedback, continuous ``T``, Newton corrections extending the
+step, corrected midpoints). The settings cross as one ``Settings`` object
+(:func:`native_settings`), each solver's carried state as one ``SolverState``
+(:func:`native_state`). The compiled loop (:meth:`NativeStepper.run`) then solves every step of
+the path, reading its targets from the problem's target tables: plain steps, level-1 fallbacks
+(heavily weighted slack), retried steps (``retry_modes``) and split steps (``split_bend``).
 
-Where the extension is not built (no compiler at install time) or a solver is not of that form,
-:func:`native_stepper` returns None and the Python step runs everything: same maths, about 6x
-slower a step (~0.4 against ~0.06 ms on LAFAN1/jvrc1).
+Where the extension is not built or the solvers are not of that form, :func:`native_stepper`
+returns None and the Python step runs everything.
 """
 
 from __future__ import annotations
 
 import os
 from collections.abc import Sequence
+from dataclasses import fields
 from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 
 from retarget.ik.constraints import FramePointHeightDamper
+from retarget.ik.settings import SolverSettings, SolverState
 from retarget.ik.solver import PrioritizedIK, StepResult
 from retarget.ik.tasks import FrameTask, PostureTask, Task
 
@@ -127,19 +130,13 @@ class NativeStepper:
         self.native_steps += int(out[1])
         return SolvedSteps(int(out[0]), int(out[1]), *out[2:])
 
-    def to_python(self, mode: int) -> None:
-        """Give the Python solver of ``mode`` the compiled one's carried state (before it steps)."""
-        solver = self._solvers[mode]
-        try_nominal, watch = self._native.state(mode)
-        solver._try_nominal = bool(try_nominal)
-        solver._velocity_watch = np.asarray(watch, dtype=bool)
+    def state(self, mode: int) -> SolverState:
+        """The carried state of the compiled solver of ``mode``."""
+        return python_state(self._native.state(mode))
 
-    def from_python(self, mode: int) -> None:
-        """Give the compiled solver of ``mode`` the Python one's carried state (after it stepped)."""
-        solver = self._solvers[mode]
-        self._native.set_state(
-            mode, bool(solver._try_nominal), np.ascontiguousarray(solver._velocity_watch)
-        )
+    def set_state(self, mode: int, state: SolverState) -> None:
+        """Set the carried state of the compiled solver of ``mode``."""
+        self._native.set_state(mode, native_state(state))
 
 
 class SolvedSteps(NamedTuple):
@@ -162,19 +159,38 @@ class SolvedSteps(NamedTuple):
     epsilons: FloatArray  # (solved,) ε of each row [s] (NaN: the path has none of its own)
 
 
+def native_settings(settings: SolverSettings) -> Any:
+    """The compiled step's ``Settings``, field for field from ``settings`` (None stays None)."""
+    out = _native.Settings()
+    for f in fields(settings):
+        setattr(out, f.name, getattr(settings, f.name))
+    return out
+
+
+def native_state(state: SolverState) -> Any:
+    """The compiled step's ``SolverState`` of ``state``."""
+    out = _native.SolverState()
+    out.try_nominal = state.try_nominal
+    out.velocity_watch = np.asarray(state.velocity_watch, dtype=bool).tolist()
+    out.qp_time = state.qp_time
+    out.grid_ticks = state.grid_ticks
+    return out
+
+
+def python_state(state: Any) -> SolverState:
+    """The :class:`SolverState` of the compiled step's ``state``."""
+    return SolverState(
+        bool(state.try_nominal),
+        np.asarray(state.velocity_watch, dtype=bool),
+        float(state.qp_time),
+        int(state.grid_ticks),
+    )
+
+
 def _eligible(solver: PrioritizedIK) -> bool:
-    s = solver.settings
+    """The solver's tasks and constraints are of the kinds the compiled step has."""
     return (
-        s.method == "decoupled"
-        and s.feedback == "epsilon"
-        and s.control_period is None
-        and s.corrective_solve
-        and s.corrective_extends_time
-        and s.midpoint_correction
-        and not s.soft_correction
-        and s.root_velocity_limit is None
-        and s.qp_solver == "daqp"
-        and bool(solver.level1)
+        bool(solver.level1)
         and all(_task_supported(t) for t in solver.tasks)
         and all(
             type(c) is FramePointHeightDamper
@@ -185,7 +201,7 @@ def _eligible(solver: PrioritizedIK) -> bool:
 
 def _task_supported(task: Task) -> bool:
     if isinstance(task, FrameTask):
-        return bool(task._blocks)
+        return task.whole_blocks
     return type(task) is PostureTask
 
 
@@ -241,19 +257,9 @@ def native_stepper(
         kinematics = native_kinematics(model, frame_ids)
     except NotImplementedError:
         return None
-    s = first.settings
-    settings = _native.Settings()
-    settings.Q = first._Q.tolist()
-    settings.time_weight = float(s.time_weight)
-    settings.slack_weight = float(s.slack_weight)
-    settings.position_limit_gain = float(s.position_limit_gain)
-    settings.max_joint_step = -1.0 if s.max_joint_step is None else float(s.max_joint_step)
-    settings.max_step_duration = float(s.max_step_duration)
-    settings.corrective_iterations = int(s.corrective_iterations)
-    settings.corrective_tolerance = float(s.corrective_tolerance)
-    settings.corrective_converged_step = float(s.corrective_converged_step)
-    settings.level1_miss = -1.0 if s.level1_miss is None else float(s.level1_miss)
-    settings.level1_slack_weight = float(s.level1_slack_weight)
+    settings = native_settings(first.settings)
+    if settings.unsupported():
+        return None
     lim = model.limits
     native = _native.Native(
         kinematics,
@@ -263,7 +269,6 @@ def native_stepper(
         lim.lower,
         lim.upper,
         lim.velocity,
-        first._qp_velocity,
     )
     for p, R, inc in arrays:
         native.add_body(p, R, inc)
@@ -284,7 +289,7 @@ def native_stepper(
             spec.influence = c.influence_distance
             spec.security = c.security_distance
             spec.damping = c.damping
-            spec.scale = c._scale
+            spec.scale = c.scale
             spec.geometric = c.geometric
             spec.floor, spec.band = floor_of.get(id(c), (-1, 0.0))
             damper_index[id(c)] = native.add_damper(spec)
@@ -295,7 +300,7 @@ def native_stepper(
         levels = []
         mode_names: tuple[str, ...] = ()
         for tasks in (solver.level1, solver.level2):
-            lay = solver._layout(tasks)
+            lay = solver.layout(tasks)
             spec = _native.LevelSpec()
             specs = []
             for t, off in zip(lay.tasks, lay.offsets, strict=True):
@@ -326,10 +331,9 @@ def native_stepper(
             levels[1],
             [damper_of(c) for c in solver.inequalities],  # type: ignore[arg-type]
             [damper_of(c) for c in solver.soft_inequalities],  # type: ignore[arg-type]
-            bool(solver._heights_checkable),
         )
         names.append(mode_names)
     stepper = NativeStepper(native, solvers, names, keep)
-    for mode in range(len(solvers)):
-        stepper.from_python(mode)
+    for mode, solver in enumerate(solvers):
+        stepper.set_state(mode, solver.state)
     return stepper

@@ -33,8 +33,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
-from typing import Literal
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -44,12 +43,20 @@ from retarget.errors import ConfigurationError
 from retarget.ik import qp
 from retarget.ik.constraints import FramePointHeightDamper, InequalityConstraint
 from retarget.ik.model import KinematicModel
+from retarget.ik.settings import METHODS, Method, SolverSettings, SolverState
 from retarget.ik.tasks import FrameTask, PostureTask, Task
 from retarget.ik.timing import discretize_step
 
+__all__ = [
+    "METHODS",
+    "Method",
+    "PrioritizedIK",
+    "SolverSettings",
+    "SolverState",
+    "StepResult",
+]
+
 FloatArray = npt.NDArray[np.float64]
-Method = Literal["decoupled", "conventional", "pseudoinverse"]
-METHODS: tuple[str, ...] = ("decoupled", "conventional", "pseudoinverse")
 _INF = math.inf
 #: C-level reductions (ndarray.all/any/max go through Python wrappers; same results)
 _count = np.count_nonzero
@@ -62,128 +69,6 @@ _BOUND_ROUNDS = 3
 _WATCH_FRACTION = 0.25
 #: Trust region, relative to ``max_joint_step``, of the retry of a step whose level 1 is out of reach.
 _TRUST_WIDENING = 4.0
-
-
-@dataclass(frozen=True)
-class SolverSettings:
-    """Parameters of the prioritized IK.
-
-    Attributes:
-        method: ``"decoupled"`` (eq. 7), ``"conventional"`` (eq. 6) or ``"pseudoinverse"`` (eq. 3).
-        qp_solver: QP backend name (any installed qpsolvers backend; ``daqp`` is the measured fastest).
-        min_step_duration: ``ε`` [s], lower bound of ``T`` (decoupled).
-        max_step_duration: ``T_max`` [s], safety upper bound of ``T`` (decoupled).
-        fixed_step_duration: ``T`` [s] of the fixed-time methods.
-        regularization: diagonal of ``Q`` on the joints [1/rad²].
-        root_regularization: diagonal of ``Q`` on the 6 free-flyer coordinates.
-        time_weight: ``β`` [1/s²].
-        slack_weight: ``α`` of the level-2 slack (and ``α₂`` of the conventional method).
-        level1_slack_weight: ``α₁`` of the conventional method and of the level-1 fallback.
-        position_limit_gain: ``γ`` in ``γ(θ⁻ − θ) ≤ Δθ ≤ γ(θ⁺ − θ)``, ``0 < γ ≤ 1``.
-        root_velocity_limit: bound on the free-flyer tangent per second [m/s, rad/s]; None: unbounded.
-        control_period: ``T_s`` [s]; None: no discretisation (``T`` is used as it is).
-        modulation: scale ``Δq`` by ``n T_s / T`` (eq. 11).
-        carry_rounding: round the *cumulative* QP time to the grid (the remainder carried to the next
-            step) instead of each step alone, so the average time dilation of an unconstrained motion is
-            exactly 1 (eq. 10 applied to cumulative time). Off for the paper's Scenario 3.
-        corrective_solve: run the corrective level-1 solve after each decoupled step.
-        corrective_iterations: corrective solves per step (Newton iterations; one leaves the
-            third-order remainder, ~1e-6 m on a 0.3 rad step, two reach solver precision).
-        corrective_extends_time: without a control period, let the corrective solve use the velocity
-            it needs and lengthen the step accordingly (instead of the fixed headroom), so level 1 is
-            met even where one linearised step falls far short.
-        corrective_converged_step: stop the corrective iterations after a correction whose largest
-            entry is below this [rad or m] (0: always check the remaining error).
-        soft_correction: end the corrective solves with one that also has the soft tasks in its
-            cost (their linearisation remainder removed too, as far as level 1 and the bounds allow).
-        midpoint_correction: (with ``corrective_extends_time``) also correct level 1 at every step's
-            midpoint, so the output grid can follow a quadratic through it (``StepResult.midpoint``).
-        corrective_tolerance: level-1 error [m or rad] below which no (further) corrective solve runs.
-        max_joint_step: trust region: no joint moves more than this in one step [rad] (None: no
-            bound). Keeps every step inside the region where the linearisation holds, so an arm near
-            a singularity cannot flip by several radians in one (slowed) step.
-        feedback: ``"T"``: error feedback ``K e T`` as in eq. 7; ``"epsilon"``: ``K e ε``, fixed per
-            step, so a persistent error (an unreachable hand, the posture, an unreachable foot)
-            cannot buy a longer step: ``T`` then grows only where the limits and dampers demand, and
-            an unreachable level-1 target is reported as a fallback instead of stalling the motion.
-        corrective_headroom: fraction of every velocity limit kept free by the main step for the
-            corrective solve (the main QP uses ``(1 − h) q̇±``; the whole step stays within ``q̇±``).
-        level1_miss: a step whose corrective solves end without converging while level 1 is still
-            further than this from its targets [m or rad] is flagged ``fallback`` too (None: only
-            steps whose main QP fell back).
-    """
-
-    method: Method = "decoupled"
-    qp_solver: str = qp.DEFAULT_QP_SOLVER
-    min_step_duration: float = 1e-3
-    max_step_duration: float = 10.0
-    fixed_step_duration: float = 1e-2
-    regularization: float = 1e-4
-    root_regularization: float = 1e-4
-    time_weight: float = 1.0
-    slack_weight: float = 1e4
-    level1_slack_weight: float = 1e8
-    position_limit_gain: float = 0.5
-    root_velocity_limit: float | None = None
-    control_period: float | None = None
-    modulation: bool = True
-    carry_rounding: bool = False
-    corrective_solve: bool = True
-    corrective_headroom: float = 0.02
-    corrective_iterations: int = 1
-    corrective_tolerance: float = 1e-9
-    corrective_extends_time: bool = False
-    corrective_converged_step: float = 0.0
-    midpoint_correction: bool = False
-    soft_correction: bool = False
-    feedback: Literal["T", "epsilon"] = "T"
-    max_joint_step: float | None = None
-    level1_miss: float | None = None
-
-    def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ConfigurationError(
-                f"unknown method '{self.method}'; choose one of {', '.join(METHODS)}"
-            )
-        if self.control_period is not None and not self.control_period > 0.0:
-            raise ConfigurationError(f"control period T_s must be > 0 s, got {self.control_period}")
-        if not self.min_step_duration > 0.0:
-            raise ConfigurationError(
-                f"ε (min step duration) must be > 0 s, got {self.min_step_duration}"
-            )
-        if not self.max_step_duration >= self.min_step_duration:
-            raise ConfigurationError("max step duration must be >= min step duration")
-        if not self.fixed_step_duration > 0.0:
-            raise ConfigurationError("fixed step duration must be > 0 s")
-        if self.feedback not in ("T", "epsilon"):
-            raise ConfigurationError("feedback must be 'T' or 'epsilon'")
-        if self.corrective_iterations < 1:
-            raise ConfigurationError("corrective iterations must be >= 1")
-        if not 0.0 <= self.corrective_headroom < 0.5:
-            raise ConfigurationError("corrective headroom must be in [0, 0.5)")
-        if not 0.0 < self.position_limit_gain <= 1.0:
-            raise ConfigurationError("position limit gain γ must be in (0, 1]")
-        for label, value in (
-            ("regularization", self.regularization),
-            ("time weight β", self.time_weight),
-            ("slack weight α", self.slack_weight),
-            ("level-1 slack weight", self.level1_slack_weight),
-        ):
-            if not value > 0.0:
-                raise ConfigurationError(f"{label} must be > 0, got {value}")
-
-    @classmethod
-    def paper(cls, regularization: float = 1.0, **overrides: object) -> SolverSettings:
-        """The paper's weights: ``Q = q I``, ``α = β = 10³ ‖Q‖``, ``α₁ = 10³ α₂``."""
-        alpha = 1e3 * regularization
-        base = cls(
-            regularization=regularization,
-            root_regularization=regularization,
-            time_weight=alpha,
-            slack_weight=alpha,
-            level1_slack_weight=1e3 * alpha,
-        )
-        return replace(base, **overrides)  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
@@ -248,7 +133,7 @@ class _Level:
 
 
 @dataclass
-class _Layout:
+class LevelLayout:
     """Constant structure of a level: where each task's rows go, weights, error groups."""
 
     tasks: list[Task]
@@ -304,8 +189,6 @@ class PrioritizedIK:
         self._Q[: model.root_nv] = float(self.settings.root_regularization)
         self._Qinv = 1.0 / self._Q
         self._end_level: _Level | None = None
-        #: try the closed-form nominal step first (see _solve_nominal, _solve_decoupled)
-        self._try_nominal = True
         #: the shortcut midpoint can verify every level-1 inequality (sole corners) cheaply
         self._heights_checkable = all(
             isinstance(c, FramePointHeightDamper) and c.geometric for c in self.inequalities
@@ -317,7 +200,7 @@ class PrioritizedIK:
         self._corrected_at = model.neutral_configuration()
         self._v_index = model.joint_v_index
         self._q_index = model.joint_q_index
-        self._layouts: dict[int, _Layout] = {}
+        self._layouts: dict[int, LevelLayout] = {}
         headroom = (
             self.settings.corrective_headroom
             if (self.settings.corrective_solve and self.level1)
@@ -325,16 +208,16 @@ class PrioritizedIK:
         )
         #: velocity limits the main QP uses (part of each kept free for the corrective solve) [rad/s]
         self._qp_velocity = model.limits.velocity * (1.0 - headroom)
-        #: joints whose velocity rows the next QP includes (see _solve_screened)
-        self._velocity_watch = np.ones(self._v_index.size, dtype=bool)
+        #: what the solver carries from one step to the next (see SolverState)
+        self.state = SolverState(velocity_watch=np.ones(self._v_index.size, dtype=bool))
         self._postures = [t for t in self.tasks if isinstance(t, PostureTask)]
         self.reset_timing()
 
     # ------------------------------------------------------------------ bookkeeping
     def reset_timing(self) -> None:
         """Forget the carried rounding remainder (start of a new path)."""
-        self._qp_time = 0.0
-        self._grid_ticks = 0
+        self.state.qp_time = 0.0
+        self.state.grid_ticks = 0
 
     @property
     def tasks(self) -> list[Task]:
@@ -500,8 +383,9 @@ class PrioritizedIK:
         )
 
     # ------------------------------------------------------------------ building blocks
-    def _layout(self, tasks: Sequence[Task]) -> _Layout:
-        """Row offsets, constant weights and error-norm groups of a level (computed once)."""
+    def layout(self, tasks: Sequence[Task]) -> LevelLayout:
+        """Row offsets, constant weights and error-norm groups of a level (computed once; the compiled
+        step is built from it)."""
         key = id(tasks)
         cached = self._layouts.get(key)
         if cached is not None and cached.tasks == tasks:
@@ -524,7 +408,7 @@ class PrioritizedIK:
                 group_starts.append(r)
                 group_names.append(task.name)
             r += task.dim
-        layout = _Layout(
+        layout = LevelLayout(
             tasks=list(tasks),
             offsets=offsets,
             size=r,
@@ -552,7 +436,7 @@ class PrioritizedIK:
         """
         model = self.model
         nv = self._nv
-        lay = self._layout(tasks)
+        lay = self.layout(tasks)
         J = np.empty((lay.size, nv))
         e = np.empty(lay.size)
         r = np.empty(lay.size)
@@ -598,10 +482,10 @@ class PrioritizedIK:
         if Ts is None:
             return 1, T, 1.0
         if self.settings.carry_rounding:
-            self._qp_time += T
-            target_ticks = discretize_step(self._qp_time, Ts, minimum=0)
-            ticks = max(1, target_ticks - self._grid_ticks)
-            self._grid_ticks += ticks
+            self.state.qp_time += T
+            target_ticks = discretize_step(self.state.qp_time, Ts, minimum=0)
+            ticks = max(1, target_ticks - self.state.grid_ticks)
+            self.state.grid_ticks += ticks
         else:
             ticks = discretize_step(T, Ts)
         duration = ticks * Ts
@@ -652,7 +536,7 @@ class PrioritizedIK:
         x_lower[nv + 1 :] = 0.0
         x_upper[nv + 1 :] = _INF
         if (
-            self._try_nominal
+            self.state.try_nominal
             and s.feedback == "epsilon"
             and not p2
             and s.root_velocity_limit is None
@@ -663,7 +547,7 @@ class PrioritizedIK:
         x, count = self._solve_screened(H, f, l1, l2, x_lower, x_upper, epsilon)
         # a step slowed by a limit is mostly followed by another: try the closed form again only
         # once the QP finds a step at the nominal pace
-        self._try_nominal = x is not None and float(x[iT]) <= epsilon * (1.0 + 1e-9)
+        self.state.try_nominal = x is not None and float(x[iT]) <= epsilon * (1.0 + 1e-9)
         if x is not None:
             return x[:nv], float(x[iT]), False, count - 1
         if s.max_joint_step is not None:
@@ -742,7 +626,7 @@ class PrioritizedIK:
             )
         ):
             return None
-        self._velocity_watch = np.abs(dtheta) > _WATCH_FRACTION * reach
+        self.state.velocity_watch = np.abs(dtheta) > _WATCH_FRACTION * reach
         return np.asarray(dq)
 
     def _solve_screened(
@@ -768,7 +652,7 @@ class PrioritizedIK:
         """
         s = self.settings
         nv = self._nv
-        watch = self._velocity_watch
+        watch = self.state.velocity_watch
         count = 0
         while True:
             rows, lower, upper = self._decoupled_rows(l1, l2, H.shape[0], epsilon, watch)
@@ -781,7 +665,7 @@ class PrioritizedIK:
             reach = self._qp_velocity * x[nv]
             violated = (speed > reach * (1.0 + 1e-9)) & ~watch
             if not _count(violated):
-                self._velocity_watch = speed > _WATCH_FRACTION * reach
+                self.state.velocity_watch = speed > _WATCH_FRACTION * reach
                 return x, count
             watch = watch | violated
 

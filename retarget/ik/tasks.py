@@ -190,6 +190,12 @@ class FrameTask(Task):
     def dim(self) -> int:
         return int(self.rows.size)
 
+    @property
+    def whole_blocks(self) -> bool:
+        """The mask keeps the whole position and/or the whole orientation (the fast path of
+        :meth:`write_rows`, and what the compiled step supports)."""
+        return self._blocks
+
     def set_target(self, current: FloatArray, following: FloatArray | None = None) -> None:
         """Targets at sample ``k`` (``current``) and ``k + 1`` (``following``; None: stay).
 

@@ -26,7 +26,7 @@ from retarget.ik.model import KinematicModel
 from retarget.trajectory import Trajectory
 
 if TYPE_CHECKING:  # pragma: no cover
-    from retarget.ik.tracking import PathSolution
+    from retarget.ik.path import PathSolution
 
 FloatArray = npt.NDArray[np.float64]
 GridSamples = tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]

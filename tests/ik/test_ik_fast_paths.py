@@ -129,9 +129,9 @@ def test_velocity_row_screening_finds_the_full_problems_optimum(jvrc1: Kinematic
     settings = SolverSettings(min_step_duration=1e-3, corrective_solve=False)
     screened = PrioritizedIK(jvrc1, [foot], [hand], settings=settings)
     full = PrioritizedIK(jvrc1, [foot], [hand], settings=settings)
-    screened._velocity_watch[:] = False  # start with no velocity rows at all
+    screened.state.velocity_watch[:] = False  # start with no velocity rows at all
     a = screened.step(q)
-    full._velocity_watch[:] = True
+    full.state.velocity_watch[:] = True
     b = full.step(q)
     assert a.step_duration_qp > 1e-3  # a velocity limit binds
     assert a.qp_count > b.qp_count  # rows were added and the QP solved again

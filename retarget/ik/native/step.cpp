@@ -6,6 +6,8 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <sstream>
+#include <stdexcept>
 
 #include "qp.hpp"
 #include "so3.hpp"
@@ -70,24 +72,51 @@ void corner_arm(const double R[9], const double p[3], double arm[3]) {
 
 }  // namespace
 
+// ---------------------------------------------------------------------------------- Settings
+std::string Settings::unsupported() const {
+    auto is = [](const char* name, const auto& value) {
+        std::ostringstream out;
+        out << name << "=" << value;
+        return out.str();
+    };
+    if (method != "decoupled") return is("method", method);
+    if (qp_solver != "daqp") return is("qp_solver", qp_solver);
+    if (feedback != "epsilon") return is("feedback", feedback);
+    if (control_period) return is("control_period", *control_period);
+    if (root_velocity_limit) return is("root_velocity_limit", *root_velocity_limit);
+    if (!corrective_solve) return is("corrective_solve", corrective_solve);
+    if (!corrective_extends_time) return is("corrective_extends_time", corrective_extends_time);
+    if (!midpoint_correction) return is("midpoint_correction", midpoint_correction);
+    if (soft_correction) return is("soft_correction", soft_correction);
+    return "";
+}
+
 // ---------------------------------------------------------------------------------- Native
 Native::Native(std::shared_ptr<Kinematics> kin_, Settings settings, std::vector<int> q_index,
                std::vector<int> v_index, std::vector<double> lower_,
-               std::vector<double> upper_, std::vector<double> velocity_,
-               std::vector<double> qp_velocity_)
+               std::vector<double> upper_, std::vector<double> velocity_)
     : kin(std::move(kin_)),
       s(std::move(settings)),
       qi(std::move(q_index)),
       vi(std::move(v_index)),
       lower(std::move(lower_)),
       upper(std::move(upper_)),
-      velocity(std::move(velocity_)),
-      qp_velocity(std::move(qp_velocity_)) {
+      velocity(std::move(velocity_)) {
+    const std::string reason = s.unsupported();
+    if (!reason.empty())
+        throw std::invalid_argument("the compiled IK step does not support " + reason);
     nq = kin->nq();
     nv = kin->nv();
     nj = static_cast<int>(qi.size());
+    // Q: the joints' regularisation, the root's on the other (free-flyer) coordinates
+    Q.assign(nv, s.root_regularization);
+    for (int j = 0; j < nj; ++j) Q[vi[j]] = s.regularization;
     Qinv.resize(nv);
-    for (int i = 0; i < nv; ++i) Qinv[i] = 1.0 / s.Q[i];
+    for (int i = 0; i < nv; ++i) Qinv[i] = 1.0 / Q[i];
+    // part of every velocity limit kept free for the corrective solve
+    const double headroom = s.corrective_solve ? s.corrective_headroom : 0.0;
+    qp_velocity.resize(nj);
+    for (int j = 0; j < nj; ++j) qp_velocity[j] = velocity[j] * (1.0 - headroom);
     observed.assign(nq, 0.0);
     const int frames = kin->nframes();
     jac_cache.assign(frames, std::vector<double>(6 * nv, 0.0));
@@ -173,12 +202,14 @@ void Native::run(int k0, int max_steps, double* q, RunOut& out) {
 
 // ---------------------------------------------------------------------------------- ModeSolver
 ModeSolver::ModeSolver(Native* owner, LevelSpec level1, LevelSpec level2,
-                       std::vector<int> inequalities, std::vector<int> soft_inequalities,
-                       bool heights)
-    : o(owner), l1spec(std::move(level1)), l2spec(std::move(level2)), heights_checkable(heights) {
+                       std::vector<int> inequalities, std::vector<int> soft_inequalities)
+    : o(owner), l1spec(std::move(level1)), l2spec(std::move(level2)) {
     l1spec.dampers = std::move(inequalities);
     l2spec.dampers = std::move(soft_inequalities);
-    velocity_watch.assign(o->nj, 1);
+    // the shortcut midpoint can verify every level-1 inequality (sole corners) cheaply
+    heights_checkable = true;
+    for (int d : l1spec.dampers) heights_checkable = heights_checkable && o->dampers.at(d).geometric;
+    state.velocity_watch.assign(o->nj, true);
     corrected_at.assign(o->nq, 0.0);
 }
 
@@ -371,8 +402,8 @@ void ModeSolver::position_bounds(const double* theta, double trust, std::vector<
     for (int i = 0; i < n; ++i) {
         double l = gain * (o->lower[i] - theta[i]);
         double u = gain * (o->upper[i] - theta[i]);
-        if (o->s.max_joint_step >= 0.0) {
-            const double step = o->s.max_joint_step * trust;
+        if (o->s.max_joint_step) {
+            const double step = *o->s.max_joint_step * trust;
             const double l2 = std::min(std::max(l, -step), std::max(u, -step));
             u = std::max(std::min(u, step), l2);
             l = l2;
@@ -437,7 +468,7 @@ bool ModeSolver::solve_nominal(const std::vector<double>& H, int n, const std::v
         if (!(v <= l1.b[r] * eps + l1.c[r])) return false;
     }
     for (int j = 0; j < nj; ++j)
-        velocity_watch[j] = std::abs(dq[o->vi[j]]) > WATCH_FRACTION * o->qp_velocity[j] * eps;
+        state.velocity_watch[j] = std::abs(dq[o->vi[j]]) > WATCH_FRACTION * o->qp_velocity[j] * eps;
     return true;
 }
 
@@ -449,7 +480,7 @@ bool ModeSolver::solve_screened(const std::vector<double>& H, const std::vector<
     const int m1 = l1.m, p1 = l1.p, p2 = l2.p;
     static thread_local std::vector<unsigned char> watch;
     static thread_local std::vector<double> C, lower, upper;
-    watch = velocity_watch;
+    watch.assign(state.velocity_watch.begin(), state.velocity_watch.end());
     x.assign(n, 0.0);
     while (true) {
         int w = 0;
@@ -506,7 +537,7 @@ bool ModeSolver::solve_screened(const std::vector<double>& H, const std::vector<
         }
         if (!any) {
             for (int j = 0; j < nj; ++j)
-                velocity_watch[j] =
+                state.velocity_watch[j] =
                     std::abs(x[o->vi[j]]) > WATCH_FRACTION * o->qp_velocity[j] * x[nv];
             return true;
         }
@@ -523,7 +554,7 @@ bool ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* t
     static thread_local std::vector<double> H, f, WJ, rhs, JtWJ, fsum, xl, xu, lo, hi, x;
     H.assign(static_cast<size_t>(n) * n, 0.0);
     f.assign(n, 0.0);
-    for (int i = 0; i < nv; ++i) H[static_cast<size_t>(i) * n + i] = s.Q[i];
+    for (int i = 0; i < nv; ++i) H[static_cast<size_t>(i) * n + i] = o->Q[i];
     H[static_cast<size_t>(iT) * n + iT] = s.time_weight;
     const int m2 = l2.m;
     if (m2) {
@@ -577,7 +608,7 @@ bool ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* t
         xu[i] = INF;
     }
     extra = 0;
-    if (try_nominal && !p2) {
+    if (state.try_nominal && !p2) {
         if (solve_nominal(H, n, f, l1, lo, hi, eps, dq)) {
             T = eps;
             return false;
@@ -587,14 +618,14 @@ bool ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* t
     const bool found = solve_screened(H, f, n, l1, l2, xl, xu, eps, x, count);
     // a step slowed by a limit is mostly followed by another: try the closed form again only once
     // the QP finds a step at the nominal pace
-    try_nominal = found && x[iT] <= eps * (1.0 + 1e-9);
+    state.try_nominal = found && x[iT] <= eps * (1.0 + 1e-9);
     if (found) {
         dq.assign(x.begin(), x.begin() + nv);
         T = x[iT];
         extra = count - 1;
         return false;
     }
-    if (s.max_joint_step >= 0.0) {
+    if (s.max_joint_step) {
         // level 1 may be out of reach only within the trust region (a leg driven onto its stops
         // that needs one larger move): meeting level 1 comes before the trust region
         position_bounds(theta, TRUST_WIDENING, lo, hi);
@@ -793,7 +824,7 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
     // the QP: min δᵀQδ s.t. J₁δ = e₁, A₁δ ≤ ineq_upper, joints within bounds
     std::vector<double> H(static_cast<size_t>(nv) * nv, 0.0), f(nv, 0.0), xl(nv, -INF),
         xu(nv, INF);
-    for (int i = 0; i < nv; ++i) H[static_cast<size_t>(i) * nv + i] = o->s.Q[i];
+    for (int i = 0; i < nv; ++i) H[static_cast<size_t>(i) * nv + i] = o->Q[i];
     for (int j = 0; j < nj; ++j) {
         xl[o->vi[j]] = jl[j];
         xu[o->vi[j]] = ju[j];
@@ -916,7 +947,7 @@ void ModeSolver::step(const double* q, double epsilon, StepOut& out) {
             break;
         }
     }
-    if (o->s.level1_miss >= 0.0 && !converged && level1_error > o->s.level1_miss) fallback = true;
+    if (o->s.level1_miss && !converged && level1_error > *o->s.level1_miss) fallback = true;
     int mid_extra = 0;
     midpoint(q, l1, applied, out.midpoint, mid_extra);
     qp_count += mid_extra;

@@ -6,6 +6,8 @@
 #pragma once
 
 #include <memory>
+#include <optional>
+#include <string>
 #include <vector>
 
 #include "kinematics.hpp"
@@ -56,18 +58,46 @@ struct Rows {
     std::vector<double> A, b, c;         // (p, nv), (p,), (p,)
 };
 
+/// retarget.ik.solver.SolverSettings, field for field (built from it by
+/// retarget.ik.native_step.native_settings); `unsupported` names what the compiled step does not do.
 struct Settings {
-    std::vector<double> Q;  // (nv,) regularisation
+    std::string method = "decoupled";
+    std::string qp_solver = "daqp";
+    double min_step_duration = 1e-3;  // ε [s]
+    double max_step_duration = 10.0;  // T_max [s]
+    double fixed_step_duration = 1e-2;
+    double regularization = 1e-4;
+    double root_regularization = 1e-4;
     double time_weight = 1.0;
     double slack_weight = 1e4;
+    double level1_slack_weight = 1e8;  // α₁ of the level-1 fallback
     double position_limit_gain = 0.5;
-    double max_joint_step = -1.0;  // < 0: none
-    double max_step_duration = 10.0;
+    std::optional<double> root_velocity_limit;
+    std::optional<double> control_period;
+    bool modulation = true;
+    bool carry_rounding = false;
+    bool corrective_solve = true;
+    double corrective_headroom = 0.02;
     int corrective_iterations = 1;
     double corrective_tolerance = 1e-9;
+    bool corrective_extends_time = false;
     double corrective_converged_step = 0.0;
-    double level1_miss = -1.0;  // < 0: none
-    double level1_slack_weight = 1e8;  // α₁ of the level-1 fallback
+    bool midpoint_correction = false;
+    bool soft_correction = false;
+    std::string feedback = "T";
+    std::optional<double> max_joint_step;
+    std::optional<double> level1_miss;
+
+    /// The first setting the compiled step does not support, as "name=value" (empty: none).
+    std::string unsupported() const;
+};
+
+/// What a mode's solver carries from one step to the next (retarget.ik.solver.SolverState).
+struct SolverState {
+    bool try_nominal = true;                  // try the closed-form nominal step first
+    std::vector<bool> velocity_watch;         // joints whose velocity rows the next QP includes
+    double qp_time = 0.0;                     // cumulative QP time (carry rounding) [s]
+    int grid_ticks = 0;                       // control ticks given so far (carry rounding)
 };
 
 /// A frame task's targets for one (sub-)step when they are not the table's rows k and k + 1
@@ -105,7 +135,7 @@ class Native;
 class ModeSolver {
 public:
     ModeSolver(Native* owner, LevelSpec level1, LevelSpec level2, std::vector<int> inequalities,
-               std::vector<int> soft_inequalities, bool heights_checkable);
+               std::vector<int> soft_inequalities);
     /// Step from q (the step index and targets: Native::step_index, narrowed targets if set).
     void step(const double* q, double epsilon, StepOut& out);
     /// Sub-steps path step k is to be split into (1: kept), for a step `res` from q bending by
@@ -114,8 +144,7 @@ public:
     /// Path step k from q as `count` sub-steps (tracking._split_step): their results in `subs`.
     void split_step(const double* q, int count, double epsilon, std::vector<StepOut>& subs);
 
-    bool try_nominal = true;
-    std::vector<unsigned char> velocity_watch;
+    SolverState state;
 
 private:
     Native* o;
@@ -162,15 +191,18 @@ private:
 /// The robot, its target tables and one solver per mode.
 class Native {
 public:
+    /// Throws std::invalid_argument naming a setting the compiled step does not support.
     Native(std::shared_ptr<Kinematics> kin, Settings settings, std::vector<int> q_index,
            std::vector<int> v_index, std::vector<double> lower, std::vector<double> upper,
-           std::vector<double> velocity, std::vector<double> qp_velocity);
+           std::vector<double> velocity);
 
     std::shared_ptr<Kinematics> kin;
     Settings s;
     int nq, nv, nj;
     std::vector<int> qi, vi;
-    std::vector<double> lower, upper, velocity, qp_velocity, Qinv;
+    std::vector<double> lower, upper, velocity;
+    std::vector<double> qp_velocity;  // velocity limits of the main QP, (1 − headroom) q̇± [rad/s]
+    std::vector<double> Q, Qinv;      // (nv,) regularisation diagonal and its inverse
     std::vector<DamperSpec> dampers;
     std::vector<const double*> body_p, body_R, body_inc;  // (S+1, 3), (S+1, 3, 3), (S, 6)
     std::vector<const double*> floors;                    // (S,)

@@ -4,6 +4,7 @@
 #include <pybind11/stl.h>
 
 #include <cstdint>
+#include <stdexcept>
 
 #include "step.hpp"
 
@@ -56,27 +57,51 @@ void bind_step(py::module_& m) {
         .def_readwrite("weights", &LevelSpec::weights)
         .def_readwrite("gains", &LevelSpec::gains)
         .def_readwrite("group_starts", &LevelSpec::group_starts);
-    py::class_<Settings>(m, "Settings")
+    py::class_<Settings>(m, "Settings", "retarget.ik.solver.SolverSettings, field for field.")
         .def(py::init<>())
-        .def_readwrite("Q", &Settings::Q)
+        .def_readwrite("method", &Settings::method)
+        .def_readwrite("qp_solver", &Settings::qp_solver)
+        .def_readwrite("min_step_duration", &Settings::min_step_duration)
+        .def_readwrite("max_step_duration", &Settings::max_step_duration)
+        .def_readwrite("fixed_step_duration", &Settings::fixed_step_duration)
+        .def_readwrite("regularization", &Settings::regularization)
+        .def_readwrite("root_regularization", &Settings::root_regularization)
         .def_readwrite("time_weight", &Settings::time_weight)
         .def_readwrite("slack_weight", &Settings::slack_weight)
+        .def_readwrite("level1_slack_weight", &Settings::level1_slack_weight)
         .def_readwrite("position_limit_gain", &Settings::position_limit_gain)
-        .def_readwrite("max_joint_step", &Settings::max_joint_step)
-        .def_readwrite("max_step_duration", &Settings::max_step_duration)
+        .def_readwrite("root_velocity_limit", &Settings::root_velocity_limit)
+        .def_readwrite("control_period", &Settings::control_period)
+        .def_readwrite("modulation", &Settings::modulation)
+        .def_readwrite("carry_rounding", &Settings::carry_rounding)
+        .def_readwrite("corrective_solve", &Settings::corrective_solve)
+        .def_readwrite("corrective_headroom", &Settings::corrective_headroom)
         .def_readwrite("corrective_iterations", &Settings::corrective_iterations)
         .def_readwrite("corrective_tolerance", &Settings::corrective_tolerance)
+        .def_readwrite("corrective_extends_time", &Settings::corrective_extends_time)
         .def_readwrite("corrective_converged_step", &Settings::corrective_converged_step)
+        .def_readwrite("midpoint_correction", &Settings::midpoint_correction)
+        .def_readwrite("soft_correction", &Settings::soft_correction)
+        .def_readwrite("feedback", &Settings::feedback)
+        .def_readwrite("max_joint_step", &Settings::max_joint_step)
         .def_readwrite("level1_miss", &Settings::level1_miss)
-        .def_readwrite("level1_slack_weight", &Settings::level1_slack_weight);
+        .def("unsupported", &Settings::unsupported,
+             "The first setting the compiled step does not support, as name=value ('': none).");
+    py::class_<SolverState>(m, "SolverState",
+                            "What a mode's solver carries from one step to the next.")
+        .def(py::init<>())
+        .def_readwrite("try_nominal", &SolverState::try_nominal)
+        .def_readwrite("velocity_watch", &SolverState::velocity_watch)
+        .def_readwrite("qp_time", &SolverState::qp_time)
+        .def_readwrite("grid_ticks", &SolverState::grid_ticks);
     py::class_<Native, std::shared_ptr<Native>>(m, "Native")
         .def(py::init([](std::shared_ptr<Kinematics> kin, Settings settings,
                          std::vector<int> q_index, std::vector<int> v_index, const Array& lower,
-                         const Array& upper, const Array& velocity, const Array& qp_velocity) {
+                         const Array& upper, const Array& velocity) {
                  return std::make_shared<Native>(std::move(kin), std::move(settings),
                                                  std::move(q_index), std::move(v_index),
                                                  to_vector(lower), to_vector(upper),
-                                                 to_vector(velocity), to_vector(qp_velocity));
+                                                 to_vector(velocity));
              }),
              "The compiled step over a kinematics model (see retarget/ik/native_step.py).")
         .def(
@@ -107,9 +132,9 @@ void bind_step(py::module_& m) {
         .def(
             "add_mode",
             [](Native& n, LevelSpec l1, LevelSpec l2, std::vector<int> ineq,
-               std::vector<int> soft, bool heights) {
+               std::vector<int> soft) {
                 n.modes.push_back(std::make_unique<ModeSolver>(
-                    &n, std::move(l1), std::move(l2), std::move(ineq), std::move(soft), heights));
+                    &n, std::move(l1), std::move(l2), std::move(ineq), std::move(soft)));
                 return static_cast<int>(n.modes.size()) - 1;
             },
             "Add the solver of one mode; returns its index.")
@@ -172,21 +197,15 @@ void bind_step(py::module_& m) {
             "each, T, durations, solve times, fallback, QP counts, start errors, path step of "
             "each row, its mode, its ε).")
         .def(
-            "state",
-            [](Native& n, int mode) {
-                const ModeSolver& s = *n.modes.at(mode);
-                py::array_t<bool> watch(static_cast<py::ssize_t>(s.velocity_watch.size()));
-                std::copy(s.velocity_watch.begin(), s.velocity_watch.end(), watch.mutable_data());
-                return py::make_tuple(s.try_nominal, watch);
-            },
-            "(try_nominal, velocity_watch) of a mode.")
+            "state", [](const Native& n, int mode) { return n.modes.at(mode)->state; },
+            "The carried state of a mode's solver (a copy).")
         .def(
             "set_state",
-            [](Native& n, int mode, bool try_nominal,
-               const py::array_t<bool, py::array::c_style | py::array::forcecast>& watch) {
-                ModeSolver& s = *n.modes.at(mode);
-                s.try_nominal = try_nominal;
-                std::copy(watch.data(), watch.data() + watch.size(), s.velocity_watch.begin());
+            [](Native& n, int mode, const SolverState& state) {
+                ModeSolver& solver = *n.modes.at(mode);
+                if (state.velocity_watch.size() != solver.state.velocity_watch.size())
+                    throw std::invalid_argument("velocity_watch must have one entry per joint");
+                solver.state = state;
             },
-            "Set (try_nominal, velocity_watch) of a mode.");
+            "Set the carried state of a mode's solver.");
 }
