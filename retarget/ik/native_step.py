@@ -130,6 +130,20 @@ class NativeStepper:
         self.native_steps += int(out[1])
         return SolvedSteps(int(out[0]), int(out[1]), *out[2:])
 
+    def rows(
+        self, mode: int, level: int, k: int, q: FloatArray, fraction: float | None = None
+    ) -> LevelRows:
+        """The stacked rows of ``level`` (1 or 2) of ``mode`` at ``q``, path step ``k``: what its
+        QP is built from (``fraction``: errors to the target at ``k + fraction``; None: to ``k``)."""
+        out = self._native.rows(
+            mode,
+            level,
+            k,
+            np.ascontiguousarray(q, dtype=float),
+            -1.0 if fraction is None else fraction,
+        )
+        return LevelRows(*out)
+
     def state(self, mode: int) -> SolverState:
         """The carried state of the compiled solver of ``mode``."""
         return python_state(self._native.state(mode))
@@ -137,6 +151,20 @@ class NativeStepper:
     def set_state(self, mode: int, state: SolverState) -> None:
         """Set the carried state of the compiled solver of ``mode``."""
         self._native.set_state(mode, native_state(state))
+
+
+class LevelRows(NamedTuple):
+    """A level's stacked rows at one configuration (``m`` task rows, ``p`` inequality rows):
+    ``J Δq = Δr + K e T`` and ``A Δq <= b T + c``."""
+
+    J: FloatArray  # (m, nv) task Jacobian (world-aligned frames)
+    error: FloatArray  # (m,) e [m or rad]
+    increment: FloatArray  # (m,) Δr [m or rad]
+    feedback: FloatArray  # (m,) K e [per second]
+    weights: FloatArray  # (m,) slack weights [-]
+    A: FloatArray  # (p, nv)
+    b: FloatArray  # (p,) [per second]
+    c: FloatArray  # (p,)
 
 
 class SolvedSteps(NamedTuple):

@@ -1027,4 +1027,10 @@ void ModeSolver::split_step(const double* q0, int count, double epsilon,
     }
 }
 
+void ModeSolver::rows(const double* q, int level, double fraction, Rows& out) {
+    o->forward(q);
+    std::copy(q, q + o->nq, o->observed.begin());
+    stack(level == 1 ? l1spec : l2spec, fraction, out, nullptr);
+}
+
 }  // namespace rt

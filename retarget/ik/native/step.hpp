@@ -143,6 +143,9 @@ public:
     int split_count(const double* q, const StepOut& res, double split_bend);
     /// Path step k from q as `count` sub-steps (tracking._split_step): their results in `subs`.
     void split_step(const double* q, int count, double epsilon, std::vector<StepOut>& subs);
+    /// The stacked rows of level 1 or 2 at q (targets of Native::step_index; fraction < 0: the
+    /// error to sample k, else to k + fraction): what a step's QP is built from.
+    void rows(const double* q, int level, double fraction, Rows& out);
 
     SolverState state;
 

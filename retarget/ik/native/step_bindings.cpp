@@ -197,6 +197,26 @@ void bind_step(py::module_& m) {
             "each, T, durations, solve times, fallback, QP counts, start errors, path step of "
             "each row, its mode, its ε).")
         .def(
+            "rows",
+            [](Native& n, int mode, int level, int k, const Array& q, double fraction) {
+                if (level != 1 && level != 2) throw std::invalid_argument("level must be 1 or 2");
+                if (q.size() != n.nq) throw std::invalid_argument("q must have nq entries");
+                Rows r;
+                n.step_index = k;
+                n.modes.at(mode)->rows(q.data(), level, fraction, r);
+                auto matrix = [&n](const std::vector<double>& v, py::ssize_t rows) {
+                    py::array_t<double> a({rows, static_cast<py::ssize_t>(n.nv)});
+                    std::copy(v.begin(), v.end(), a.mutable_data());
+                    return a;
+                };
+                return py::make_tuple(matrix(r.J, r.m), to_array(r.e), to_array(r.r),
+                                      to_array(r.fb), to_array(r.w), matrix(r.A, r.p),
+                                      to_array(r.b), to_array(r.c));
+            },
+            "Stacked rows of level 1 or 2 of a mode at q, path step k (fraction < 0: errors to "
+            "sample k, else to k + fraction): (J, e, dr, K e, weights, A, b, c) with the "
+            "inequalities A dq <= b T + c.")
+        .def(
             "state", [](const Native& n, int mode) { return n.modes.at(mode)->state; },
             "The carried state of a mode's solver (a copy).")
         .def(

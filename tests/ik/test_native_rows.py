@@ -1,0 +1,143 @@
+"""The compiled step's rows of every task and constraint kind against finite differences.
+
+Each kind is written once, in C++ (``retarget/ik/native/step.cpp``); its Jacobian is checked here
+through the binding (``NativeStepper.rows``): along random tangent directions ``δ`` the central
+difference of the error (or of the constraint's distance) is ``−J δ`` (``−A δ`` / the scaled
+distance), on JVRC-1 in a crouch with its joints off their zero.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from ik_cases import SETTINGS, crouched
+
+from retarget.ik.constraints import FramePointHeightDamper
+from retarget.ik.model import KinematicModel
+from retarget.ik.native_step import LevelRows, NativeStepper, native_available, native_stepper
+from retarget.ik.solver import PrioritizedIK
+from retarget.ik.tasks import FrameTask, PositionTask, PostureTask
+
+pytestmark = pytest.mark.skipif(not native_available(), reason="retarget.ik._native not built")
+
+#: tangent step of the central differences [rad or m]
+STEP = 1e-6
+#: sole corners of the left foot in its ankle frame [m]
+CORNERS = np.array(
+    [[0.12, 0.05, -0.1], [0.12, -0.05, -0.1], [-0.08, 0.05, -0.1], [-0.08, -0.05, -0.1]]
+)
+
+
+def _configuration(model: KinematicModel) -> np.ndarray:
+    q = crouched(model)
+    rng = np.random.default_rng(7)
+    q[model.joint_q_index] += rng.uniform(-0.2, 0.2, model.joint_q_index.size)
+    return q
+
+
+def _stepper(model: KinematicModel, *, geometric: bool) -> tuple[NativeStepper, np.ndarray]:
+    """One mode: level 1 the left ankle's position and the right ankle's orientation (targets at
+    their poses at q), level 2 a posture; the left sole's corners above the floor (level 1)."""
+    q = _configuration(model)
+    model.update(q)
+    position = PositionTask("left", model, "l_ankle")
+    orientation = FrameTask("right", model, "r_ankle", mask=(False,) * 3 + (True,) * 3)
+    posture = PostureTask("posture", model, np.linspace(-0.3, 0.3, len(model.joint_names)))
+    floor = FramePointHeightDamper(
+        "sole",
+        model,
+        "l_ankle",
+        geometric=geometric,
+        points=CORNERS,
+        plane_height=-1.0,
+        influence_distance=5.0,
+        security_distance=0.01,
+        damping=0.4,
+        weight=4.0,
+    )
+    solver = PrioritizedIK(
+        model, [position, orientation], [posture], inequalities=[floor], settings=SETTINGS
+    )
+    tables = []
+    for task in (position, orientation):
+        pose = model.frame_pose(task.frame_id)
+        tables.append(
+            (
+                np.repeat(np.asarray(pose.translation)[None], 2, axis=0),
+                np.repeat(np.asarray(pose.rotation)[None], 2, axis=0),
+                np.zeros((1, 6)),
+                [task],
+            )
+        )
+    stepper = native_stepper([solver], tables, [])  # type: ignore[arg-type]
+    assert stepper is not None
+    return stepper, q
+
+
+def _difference(
+    stepper: NativeStepper, model: KinematicModel, q: np.ndarray, delta: np.ndarray, level: int
+) -> tuple[LevelRows, LevelRows, LevelRows]:
+    at = stepper.rows(0, level, 0, q)
+    plus = stepper.rows(0, level, 0, model.integrate(q, STEP * delta))
+    minus = stepper.rows(0, level, 0, model.integrate(q, -STEP * delta))
+    return at, plus, minus
+
+
+def _directions(model: KinematicModel) -> np.ndarray:
+    return np.random.default_rng(3).normal(size=(4, model.nv))
+
+
+@pytest.mark.parametrize(
+    ("rows", "kind"), [(slice(0, 3), "frame position"), (slice(3, 6), "frame orientation")]
+)
+def test_frame_task_jacobian_matches_finite_differences(
+    jvrc1: KinematicModel, rows: slice, kind: str
+) -> None:
+    stepper, q = _stepper(jvrc1, geometric=True)
+    for delta in _directions(jvrc1):
+        at, plus, minus = _difference(stepper, jvrc1, q, delta, 1)
+        assert at.J.shape == (6, jvrc1.nv)
+        assert np.abs(at.error[rows]).max() < 1e-12  # the target is the pose at q
+        slope = (plus.error[rows] - minus.error[rows]) / (2.0 * STEP)
+        np.testing.assert_allclose(slope, -at.J[rows] @ delta, atol=1e-7, err_msg=kind)
+        np.testing.assert_allclose(at.feedback, 10.0 * at.error)  # K e, default gain
+
+
+def test_posture_task_jacobian_matches_finite_differences(jvrc1: KinematicModel) -> None:
+    stepper, q = _stepper(jvrc1, geometric=True)
+    for delta in _directions(jvrc1):
+        at, plus, minus = _difference(stepper, jvrc1, q, delta, 2)
+        slope = (plus.error - minus.error) / (2.0 * STEP)
+        np.testing.assert_allclose(slope, -at.J @ delta, atol=1e-8)
+    target = np.linspace(-0.3, 0.3, len(jvrc1.joint_names))
+    np.testing.assert_allclose(at.error, target - q[jvrc1.joint_q_index], atol=1e-15)
+
+
+@pytest.mark.parametrize("geometric", [True, False])
+def test_sole_height_damper_rows_match_finite_differences(
+    jvrc1: KinematicModel, geometric: bool
+) -> None:
+    stepper, q = _stepper(jvrc1, geometric=geometric)
+    scale, security, influence, damping = 2.0, 0.01, 5.0, 0.4
+    for delta in _directions(jvrc1):
+        at, plus, minus = _difference(stepper, jvrc1, q, delta, 1)
+        assert at.A.shape == (4, jvrc1.nv)  # every corner within the influence distance
+        # the corners' heights above the plane, from pinocchio (the Python constraint)
+        heights = []
+        for config in (q, jvrc1.integrate(q, STEP * delta), jvrc1.integrate(q, -STEP * delta)):
+            jvrc1.update(config)
+            damper = FramePointHeightDamper(
+                "check", jvrc1, "l_ankle", points=CORNERS, plane_height=-1.0, influence_distance=5.0
+            )
+            heights.append(damper.heights(jvrc1))
+        h, h_plus, h_minus = heights
+        if geometric:  # A Δq <= c: the scaled gap
+            np.testing.assert_allclose(at.c, scale * (h - security), atol=1e-12)
+            np.testing.assert_allclose(at.b, 0.0)
+        else:  # A Δq <= b T: the damped approach speed
+            np.testing.assert_allclose(
+                at.b, scale * damping * (h - security) / (influence - security), atol=1e-12
+            )
+            np.testing.assert_allclose(at.c, 0.0)
+        slope = scale * (h_plus - h_minus) / (2.0 * STEP)
+        np.testing.assert_allclose(at.A @ delta, -slope, atol=1e-7)
