@@ -288,6 +288,8 @@ def native_stepper(
     settings = native_settings(first.settings)
     if settings.unsupported():
         return None
+    if model.root_nv + model.joint_v_index.size != model.nv:
+        return None  # the compiled step takes every coordinate but the joints' for the root's
     lim = model.limits
     native = _native.Native(
         kinematics,

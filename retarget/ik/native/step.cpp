@@ -81,9 +81,8 @@ std::string Settings::unsupported() const {
     };
     if (method != "decoupled") return is("method", method);
     if (qp_solver != "daqp") return is("qp_solver", qp_solver);
-    if (feedback != "epsilon") return is("feedback", feedback);
+    if (feedback != "epsilon" && feedback != "T") return is("feedback", feedback);
     if (control_period) return is("control_period", *control_period);
-    if (root_velocity_limit) return is("root_velocity_limit", *root_velocity_limit);
     if (!corrective_solve) return is("corrective_solve", corrective_solve);
     if (!corrective_extends_time) return is("corrective_extends_time", corrective_extends_time);
     if (!midpoint_correction) return is("midpoint_correction", midpoint_correction);
@@ -481,20 +480,28 @@ bool ModeSolver::solve_screened(const std::vector<double>& H, const std::vector<
     static thread_local std::vector<unsigned char> watch;
     static thread_local std::vector<double> C, lower, upper;
     watch.assign(state.velocity_watch.begin(), state.velocity_watch.end());
+    const bool feedback_T = o->s.feedback == "T";
+    const int root = o->s.root_velocity_limit ? nv - nj : 0;
+    const double root_limit = o->s.root_velocity_limit.value_or(0.0);
     x.assign(n, 0.0);
     while (true) {
         int w = 0;
         for (int j = 0; j < nj; ++j) w += watch[j] ? 1 : 0;
-        const int m = m1 + 2 * w + p1 + p2;
+        const int m = m1 + 2 * (w + root) + p1 + p2;
         C.assign(static_cast<size_t>(m) * n, 0.0);
         lower.assign(m, -INF);
         upper.assign(m, INF);
         for (int r = 0; r < m1; ++r) {
             std::copy(&l1.J[static_cast<size_t>(r) * nv], &l1.J[static_cast<size_t>(r) * nv] + nv,
                       &C[static_cast<size_t>(r) * n]);
-            const double rhs = l1.r[r] + l1.fb[r] * eps;
-            lower[r] = rhs;
-            upper[r] = rhs;
+            if (feedback_T) {  // J₁Δq − K₁e₁T = Δr₁ (eq. 7 as written)
+                C[static_cast<size_t>(r) * n + iT] = -l1.fb[r];
+                lower[r] = upper[r] = l1.r[r];
+            } else {  // K₁e₁ε: an unreachable level-1 target is infeasible, never a reason to wait
+                const double rhs = l1.r[r] + l1.fb[r] * eps;
+                lower[r] = rhs;
+                upper[r] = rhs;
+            }
         }
         int row = m1, mid = m1 + w;
         for (int j = 0; j < nj; ++j) {
@@ -508,7 +515,18 @@ bool ModeSolver::solve_screened(const std::vector<double>& H, const std::vector<
             ++row;
             ++mid;
         }
+        // the floating base's tangent within ± root_velocity_limit T
         row = m1 + 2 * w;
+        mid = row + root;
+        for (int i = 0; i < root; ++i, ++row, ++mid) {
+            C[static_cast<size_t>(row) * n + i] = 1.0;
+            C[static_cast<size_t>(row) * n + iT] = -1.0 * root_limit;
+            upper[row] = 0.0;
+            C[static_cast<size_t>(mid) * n + i] = 1.0;
+            C[static_cast<size_t>(mid) * n + iT] = root_limit;
+            lower[mid] = 0.0;
+        }
+        row = m1 + 2 * (w + root);
         for (int r = 0; r < p1; ++r, ++row) {
             std::copy(&l1.A[static_cast<size_t>(r) * nv], &l1.A[static_cast<size_t>(r) * nv] + nv,
                       &C[static_cast<size_t>(row) * n]);
@@ -551,6 +569,7 @@ bool ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* t
     const int p2 = l2.p;
     const int n = nv + 1 + p2;
     const int iT = nv;
+    const bool feedback_T = s.feedback == "T";
     static thread_local std::vector<double> H, f, WJ, rhs, JtWJ, fsum, xl, xu, lo, hi, x;
     H.assign(static_cast<size_t>(n) * n, 0.0);
     f.assign(n, 0.0);
@@ -564,7 +583,9 @@ bool ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* t
             const double W = s.slack_weight * l2.w[r];
             for (int c = 0; c < nv; ++c)
                 WJ[static_cast<size_t>(r) * nv + c] = W * l2.J[static_cast<size_t>(r) * nv + c];
-            rhs[r] = l2.r[r] + l2.fb[r] * eps;
+            // eq. 7's K₂e₂T (its T terms below), or K₂e₂ε: the feedback of a step at the
+            // nominal pace, so a persistent soft-task error does not make a longer step cheaper
+            rhs[r] = feedback_T ? l2.r[r] : l2.r[r] + l2.fb[r] * eps;
         }
         // H[:nv,:nv] += J2ᵀ W J2; f -= (WJ)ᵀ rhs. Row by row (contiguous), skipping the zero
         // entries of J2 (a posture row has one): each sum still runs over the rows in order.
@@ -588,6 +609,24 @@ bool ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* t
             for (int b = 0; b < nv; ++b) Ha[b] += Sa[b];
             f[a] -= fsum[a];
         }
+        if (feedback_T) {  // J₂Δq = Δr₂ + K₂e₂T + w₀: T has the column −K₂e₂
+            double tt = 0.0, ft = 0.0;
+            for (int r = 0; r < m2; ++r) {
+                const double WKe = s.slack_weight * l2.w[r] * l2.fb[r];
+                tt += l2.fb[r] * WKe;
+                ft += WKe * l2.r[r];
+            }
+            for (int a = 0; a < nv; ++a) {
+                double cross = 0.0;
+                for (int r = 0; r < m2; ++r)
+                    cross += l2.J[static_cast<size_t>(r) * nv + a] * s.slack_weight * l2.w[r] *
+                             l2.fb[r];
+                H[static_cast<size_t>(a) * n + iT] -= cross;
+                H[static_cast<size_t>(iT) * n + a] -= cross;
+            }
+            H[static_cast<size_t>(iT) * n + iT] += tt;
+            f[iT] += ft;
+        }
     }
     for (int i = nv + 1; i < n; ++i) H[static_cast<size_t>(i) * n + i] += s.slack_weight;
     xl.assign(n, 0.0);
@@ -608,7 +647,8 @@ bool ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* t
         xu[i] = INF;
     }
     extra = 0;
-    if (state.try_nominal && !p2) {
+    // the closed form holds for K e ε feedback and joint bounds only
+    if (state.try_nominal && !p2 && !feedback_T && !s.root_velocity_limit) {
         if (solve_nominal(H, n, f, l1, lo, hi, eps, dq)) {
             T = eps;
             return false;
