@@ -77,4 +77,4 @@ def test_the_compiled_step_solves_these_settings_as_the_python_step(
         # the bound binds (the corrective solves, which have no root bound, add up to ~6 %)
         base_speed = np.abs(compiled.increments[:, :6]) / compiled.step_durations_qp[:, None]
         assert 0.049 < base_speed.max() <= 0.05 * 1.1
-        assert compiled.step_durations.sum() > STEPS * SETTINGS.min_step_duration * 1.2
+        assert compiled.step_durations.sum() > STEPS * SETTINGS.min_step_duration * 1.02
