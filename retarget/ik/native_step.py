@@ -20,14 +20,19 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from dataclasses import fields
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
-from retarget.ik.constraints import FramePointHeightDamper
+from retarget.ik.constraints import (
+    FramePointHeightDamper,
+    InequalityConstraint,
+    SegmentSphereDamper,
+)
+from retarget.ik.model import KinematicModel
+from retarget.ik.path import LevelLayout, StepResult
 from retarget.ik.settings import SolverSettings, SolverState
-from retarget.ik.solver import PrioritizedIK, StepResult
 from retarget.ik.tasks import FrameTask, PostureTask, Task
 
 try:  # the compiled extension is optional (setup.py)
@@ -59,7 +64,7 @@ class NativeStepper:
     def __init__(
         self,
         native: Any,
-        solvers: Sequence[PrioritizedIK],
+        solvers: Sequence[_Solver],
         names: list[tuple[str, ...]],
         keep: list[FloatArray],
     ) -> None:
@@ -77,12 +82,12 @@ class NativeStepper:
         eps = solver.settings.min_step_duration if epsilon is None else epsilon
         out = self._native.step(mode, k, q, eps)
         self.native_steps += 1
-        increment, T, duration, fallback, errors, solve_time, qp_count, midpoint, after, bend = out
+        increment, T, duration, fallback, errors, solve_time, qp_count, midpoint, after, bend, ticks = out
         return StepResult(
             increment,
             T,
             duration,
-            1,
+            ticks,
             fallback,
             dict(zip(self._names[mode], errors.tolist(), strict=True)),
             solve_time,
@@ -215,38 +220,58 @@ def python_state(state: Any) -> SolverState:
     )
 
 
-def _eligible(solver: PrioritizedIK) -> bool:
-    """The solver's tasks and constraints are of the kinds the compiled step has."""
+def _eligible(solver: _Solver, given: bool) -> bool:
+    """The solver's tasks and constraints are of the kinds the compiled step has (with targets
+    from tables: whole position/orientation blocks and sole-height dampers only)."""
+    constraints = solver.inequalities + solver.soft_inequalities
+    if given:
+        return all(
+            isinstance(t, FrameTask) or type(t) is PostureTask for t in solver.tasks
+        ) and all(type(c) in (FramePointHeightDamper, SegmentSphereDamper) for c in constraints)
     return (
         bool(solver.level1)
-        and all(_task_supported(t) for t in solver.tasks)
         and all(
-            type(c) is FramePointHeightDamper
-            for c in solver.inequalities + solver.soft_inequalities
+            t.whole_blocks if isinstance(t, FrameTask) else type(t) is PostureTask
+            for t in solver.tasks
         )
+        and all(type(c) is FramePointHeightDamper for c in constraints)
     )
 
 
-def _task_supported(task: Task) -> bool:
-    if isinstance(task, FrameTask):
-        return task.whole_blocks
-    return type(task) is PostureTask
+class _Solver(Protocol):
+    """What the compiled step is built from: a :class:`retarget.ik.solver.PrioritizedIK`."""
+
+    model: KinematicModel
+    level1: list[Task]
+    level2: list[Task]
+    inequalities: list[InequalityConstraint]
+    soft_inequalities: list[InequalityConstraint]
+    settings: SolverSettings
+    state: SolverState
+
+    @property
+    def tasks(self) -> list[Task]: ...
+
+    def layout(self, tasks: Sequence[Task]) -> LevelLayout: ...
 
 
-def native_stepper(
-    solvers: Sequence[PrioritizedIK],
+class _Built(NamedTuple):
+    native: Any
+    names: list[tuple[str, ...]]
+    keep: list[FloatArray]
+    #: per registered damper: the Python constraint
+    dampers: list[InequalityConstraint]
+
+
+def _build(
+    solvers: Sequence[_Solver],
     tables: Sequence[tuple[FloatArray, FloatArray, FloatArray, Sequence[Task]]],
     floors: Sequence[tuple[FramePointHeightDamper, FloatArray, float]],
-) -> NativeStepper | None:
-    """The compiled mirror of ``solvers`` (one per mode), or None where it cannot run them.
-
-    Args:
-        solvers: the Python solvers, over one model, with shared settings.
-        tables: per body: ``(positions (S+1, 3) [m], rotations (S+1, 3, 3), increments (S, 6),
-            the frame tasks that follow it)``; step ``k`` targets rows ``k`` and ``k + 1``.
-        floors: per damper whose security distance changes every step: ``(damper, (S,) security
-            distances [m], band [m])`` with the influence distance ``security + band``.
-    """
+    *,
+    given: bool,
+) -> _Built | None:
+    """The compiled solvers of ``solvers`` (None: a kind or setting it does not have). ``given``:
+    targets are given step by step (:class:`CompiledStep`), else read from ``tables``."""
     if not native_available() or not solvers:
         return None
     from retarget.ik.native_model import native_kinematics
@@ -255,7 +280,7 @@ def native_stepper(
     model = first.model
     if any(s.model is not model or s.settings != first.settings for s in solvers):
         return None
-    if not all(_eligible(s) for s in solvers):
+    if not all(_eligible(s, given) for s in solvers):
         return None
     body_of: dict[int, int] = {}
     keep: list[FloatArray] = []
@@ -276,11 +301,15 @@ def native_stepper(
     for solver in solvers:
         for t in solver.tasks:
             if isinstance(t, FrameTask):
-                if id(t) not in body_of:
+                if not given and id(t) not in body_of:
                     return None
                 frame_index(t.frame_id)
         for c in solver.inequalities + solver.soft_inequalities:
-            frame_index(c.frame_id)  # type: ignore[attr-defined]
+            if isinstance(c, SegmentSphereDamper):
+                frame_index(c.start_id)
+                frame_index(c.end_id)
+            else:
+                frame_index(c.frame_id)  # type: ignore[attr-defined]
     try:
         kinematics = native_kinematics(model, frame_ids)
     except NotImplementedError:
@@ -309,20 +338,30 @@ def native_stepper(
         keep.append(table)
         floor_of[id(clearance)] = (native.add_floor(table), float(band))
     damper_index: dict[int, int] = {}
+    dampers: list[InequalityConstraint] = []
 
-    def damper_of(c: FramePointHeightDamper) -> int:
+    def damper_of(c: InequalityConstraint) -> int:
         if id(c) not in damper_index:
             spec = _native.DamperSpec()
-            spec.frame = frame_index(c.frame_id)
-            spec.points = np.asarray(c.points, dtype=float).ravel().tolist()
-            spec.plane = c.plane_height
+            if isinstance(c, SegmentSphereDamper):
+                spec.kind = 1
+                spec.frame = frame_index(c.start_id)
+                spec.frame_end = frame_index(c.end_id)
+                spec.centre = np.asarray(c.centre, dtype=float).tolist()
+                spec.radius = c.radius
+            else:
+                assert isinstance(c, FramePointHeightDamper)
+                spec.frame = frame_index(c.frame_id)
+                spec.points = np.asarray(c.points, dtype=float).ravel().tolist()
+                spec.plane = c.plane_height
+                spec.scale = c.scale
+                spec.geometric = c.geometric
+                spec.floor, spec.band = floor_of.get(id(c), (-1, 0.0))
             spec.influence = c.influence_distance
             spec.security = c.security_distance
             spec.damping = c.damping
-            spec.scale = c.scale
-            spec.geometric = c.geometric
-            spec.floor, spec.band = floor_of.get(id(c), (-1, 0.0))
             damper_index[id(c)] = native.add_damper(spec)
+            dampers.append(c)
         return damper_index[id(c)]
 
     names: list[tuple[str, ...]] = []
@@ -340,9 +379,11 @@ def native_stepper(
                 if isinstance(t, FrameTask):
                     ts.kind = 0
                     ts.frame = frame_index(t.frame_id)
-                    ts.body = body_of[id(t)]
+                    ts.body = -1 if given else body_of[id(t)]
                     ts.position = t.has_position
                     ts.orientation = t.has_orientation
+                    if not t.whole_blocks:
+                        ts.rows = t.rows.tolist()
                 else:
                     assert isinstance(t, PostureTask)
                     ts.kind = 1
@@ -359,11 +400,85 @@ def native_stepper(
         native.add_mode(
             levels[0],
             levels[1],
-            [damper_of(c) for c in solver.inequalities],  # type: ignore[arg-type]
-            [damper_of(c) for c in solver.soft_inequalities],  # type: ignore[arg-type]
+            [damper_of(c) for c in solver.inequalities],
+            [damper_of(c) for c in solver.soft_inequalities],
         )
         names.append(mode_names)
-    stepper = NativeStepper(native, solvers, names, keep)
     for mode, solver in enumerate(solvers):
-        stepper.set_state(mode, solver.state)
-    return stepper
+        native.set_state(mode, native_state(solver.state))
+    return _Built(native, names, keep, dampers)
+
+
+def native_stepper(
+    solvers: Sequence[_Solver],
+    tables: Sequence[tuple[FloatArray, FloatArray, FloatArray, Sequence[Task]]],
+    floors: Sequence[tuple[FramePointHeightDamper, FloatArray, float]],
+) -> NativeStepper | None:
+    """The compiled mirror of ``solvers`` (one per mode) reading the targets of every path step
+    from ``tables``, or None where it cannot run them.
+
+    Args:
+        solvers: the Python solvers, over one model, with shared settings.
+        tables: per body: ``(positions (S+1, 3) [m], rotations (S+1, 3, 3), increments (S, 6),
+            the frame tasks that follow it)``; step ``k`` targets rows ``k`` and ``k + 1``.
+        floors: per damper whose security distance changes every step: ``(damper, (S,) security
+            distances [m], band [m])`` with the influence distance ``security + band``.
+    """
+    built = _build(solvers, tables, floors, given=False)
+    if built is None:
+        return None
+    return NativeStepper(built.native, solvers, built.names, built.keep)
+
+
+class CompiledStep:
+    """The compiled step of one solver, its targets read from its Python tasks at every step
+    (``task.set_target``), its carried state kept in ``solver.state``."""
+
+    def __init__(self, solver: _Solver, built: _Built) -> None:
+        self._solver = solver
+        self._native = built.native
+        self._names = built.names[0]
+        self._dampers = list(enumerate(built.dampers))
+        self._levels = [
+            (level, list(enumerate(solver.layout(tasks).tasks)))
+            for level, tasks in ((1, solver.level1), (2, solver.level2))
+        ]
+
+    def step(self, q: FloatArray, epsilon: float) -> StepResult:
+        """One step from ``q`` with ``ε = epsilon`` [s] to the tasks' current targets."""
+        native = self._native
+        for level, tasks in self._levels:
+            for i, task in tasks:
+                if isinstance(task, FrameTask):
+                    native.set_frame_target(0, level, i, *task.targets())
+                elif isinstance(task, PostureTask):
+                    native.set_posture_target(
+                        0, level, i, task.target.tolist(), task.path_increment().tolist()
+                    )
+        for index, damper in self._dampers:
+            native.set_damper_distances(
+                index, damper.security_distance, damper.influence_distance  # type: ignore[attr-defined]
+            )
+        native.set_state(0, native_state(self._solver.state))
+        out = native.step(0, 0, np.ascontiguousarray(q, dtype=float), float(epsilon))
+        self._solver.state = python_state(native.state(0))
+        increment, T, duration, fallback, errors, solve_time, qp_count, midpoint, after, bend, ticks = out
+        return StepResult(
+            increment,
+            T,
+            duration,
+            ticks,
+            fallback,
+            dict(zip(self._names, errors.tolist(), strict=True)),
+            solve_time,
+            qp_count,
+            midpoint,
+            after,
+            bend if midpoint is not None else None,
+        )
+
+
+def compiled_step(solver: _Solver) -> CompiledStep | None:
+    """The compiled step of ``solver`` (None: a task, constraint or setting it does not have)."""
+    built = _build([solver], [], [], given=True)
+    return None if built is None else CompiledStep(solver, built)

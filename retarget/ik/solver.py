@@ -32,8 +32,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -43,12 +42,15 @@ from retarget.errors import ConfigurationError
 from retarget.ik import qp
 from retarget.ik.constraints import FramePointHeightDamper, InequalityConstraint
 from retarget.ik.model import KinematicModel
+from retarget.ik.native_step import CompiledStep, compiled_step
+from retarget.ik.path import LevelLayout, StepResult
 from retarget.ik.settings import METHODS, Method, SolverSettings, SolverState
 from retarget.ik.tasks import FrameTask, PostureTask, Task
 from retarget.ik.timing import discretize_step
 
 __all__ = [
     "METHODS",
+    "LevelLayout",
     "Method",
     "PrioritizedIK",
     "SolverSettings",
@@ -69,40 +71,6 @@ _BOUND_ROUNDS = 3
 _WATCH_FRACTION = 0.25
 #: Trust region, relative to ``max_joint_step``, of the retry of a step whose level 1 is out of reach.
 _TRUST_WIDENING = 4.0
-
-
-@dataclass(frozen=True)
-class StepResult:
-    """What one step did.
-
-    Attributes:
-        increment: applied tangent increment ``Δq`` (modulated, corrected), (nv,).
-        step_duration_qp: ``T`` chosen by the QP (or the fixed ``T``) [s].
-        step_duration: duration actually given to the step, ``n T_s`` (or ``T``) [s].
-        ticks: ``n`` (1 when there is no control period).
-        fallback: level 1 was infeasible and its slack fallback was used, or (with
-            ``level1_miss``) the corrective solves left it unmet.
-        errors: task error norms at the *start* of the step (vs the sample-``k`` targets)
-            [m or rad].
-        solve_time: wall time of the QP solves [s].
-        qp_count: number of QPs solved.
-        midpoint: tangent from the start to the corrected midpoint of the step (None: the straight
-            midpoint ``increment / 2``).
-    """
-
-    increment: FloatArray
-    step_duration_qp: float
-    step_duration: float
-    ticks: int
-    fallback: bool
-    errors: dict[str, float]
-    solve_time: float
-    qp_count: int
-    midpoint: FloatArray | None = None
-    #: the configuration after the step, ``q ⊕ increment`` (None: not computed by the solver)
-    configuration: FloatArray | None = None
-    #: largest entry of ``midpoint − increment / 2`` [rad or m] (None: not computed)
-    bend: float | None = None
 
 
 class _Level:
@@ -130,21 +98,6 @@ class _Level:
         self.b = b  # (p,)
         self.error = error  # e (m,)
         self.c = c  # (p,) constant part of the bound (None: 0)
-
-
-@dataclass
-class LevelLayout:
-    """Constant structure of a level: where each task's rows go, weights, error groups."""
-
-    tasks: list[Task]
-    offsets: list[int]
-    size: int
-    weights: FloatArray
-    gains: FloatArray
-    group_starts: npt.NDArray[np.intp]
-    group_names: tuple[str, ...]
-    #: (task.write_rows, offset) per task, bound once
-    writers: list[tuple[Callable[..., None], int]]
 
 
 class PrioritizedIK:
@@ -211,6 +164,10 @@ class PrioritizedIK:
         #: what the solver carries from one step to the next (see SolverState)
         self.state = SolverState(velocity_watch=np.ones(self._v_index.size, dtype=bool))
         self._postures = [t for t in self.tasks if isinstance(t, PostureTask)]
+        #: the compiled step of this solver (built at the first decoupled step; None: not
+        #: available, the Python step runs)
+        self._compiled: CompiledStep | None = None
+        self._compiled_built = False
         self.reset_timing()
 
     # ------------------------------------------------------------------ bookkeeping
@@ -241,6 +198,17 @@ class PrioritizedIK:
             q: configuration at the start of the step.
             min_step_duration: ``ε`` for this step [s] (None: the settings' value).
         """
+        if self.settings.method == "decoupled":
+            if not self._compiled_built:
+                self._compiled = compiled_step(self)
+                self._compiled_built = True
+            if self._compiled is not None:
+                epsilon = (
+                    self.settings.min_step_duration
+                    if min_step_duration is None
+                    else min_step_duration
+                )
+                return self._compiled.step(q, epsilon)
         model = self.model
         model.update(q)
         for posture in self._postures:

@@ -260,6 +260,11 @@ class FrameTask(Task):
         """The sample-``k`` target: (position (3,) [m], rotation (3, 3))."""
         return self._p_now, self._R_now
 
+    def targets(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Both targets and the 6-D path increment: position [m] and rotation at ``k``, at
+        ``k + 1``, ``[Δp, Δθ]`` [m, rad] (what the compiled step reads)."""
+        return self._p_now, self._R_now, self._p_next, self._R_next, self._increment
+
     def hold(self) -> None:
         """Make the sample-``k`` target the ``k + 1`` target too (``Δr = 0``)."""
         self._p_next, self._R_next = self._p_now, self._R_now

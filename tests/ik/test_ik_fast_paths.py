@@ -186,9 +186,7 @@ def test_shortcut_midpoint_meets_level1_half_way(jvrc1: KinematicModel) -> None:
     assert shortcut < 1.2 * level1_error(0.5 * res.increment + newton)
 
 
-def test_nominal_pace_closed_form_is_the_qp_optimum(
-    jvrc1: KinematicModel, monkeypatch: pytest.MonkeyPatch
-) -> None:
+def test_nominal_pace_closed_form_is_the_qp_optimum(jvrc1: KinematicModel) -> None:
     """A step far from every limit is solved without the QP, and the QP agrees with it."""
     q = jvrc1.neutral_configuration()
     lim = jvrc1.limits
@@ -202,20 +200,14 @@ def test_nominal_pace_closed_form_is_the_qp_optimum(
     posture = PostureTask("posture", jvrc1, jvrc1.joint_positions(q), weight=1e-3)
     settings = SolverSettings(min_step_duration=1 / 30, corrective_solve=False, feedback="epsilon")
     closed = PrioritizedIK(jvrc1, [foot], [hand, posture], settings=settings)
-    used = []
-    nominal = PrioritizedIK._solve_nominal
-
-    def spy(self: PrioritizedIK, *args: object) -> object:
-        used.append(nominal(self, *args) is not None)  # type: ignore[arg-type]
-        return used[-1] and nominal(self, *args)  # type: ignore[arg-type]
-
-    monkeypatch.setattr(PrioritizedIK, "_solve_nominal", spy)
-    a = closed.step(q)
-    assert used == [True] and a.step_duration_qp == 1 / 30
-    monkeypatch.setattr(PrioritizedIK, "_solve_nominal", lambda self, *args: None)
-    b = PrioritizedIK(jvrc1, [foot], [hand, posture], settings=settings).step(q)
+    a = closed.step(q)  # the closed form: T is ε exactly
+    assert a.qp_count == 1 and a.step_duration_qp == 1 / 30
+    qp = PrioritizedIK(jvrc1, [foot], [hand, posture], settings=settings)
+    qp.state.try_nominal = False  # the carried state sends the step to the QP
+    b = qp.step(q)
     np.testing.assert_allclose(a.increment, b.increment, atol=1e-8)
     assert b.step_duration_qp == pytest.approx(1 / 30, rel=1e-9)
+    assert qp.state.try_nominal  # at the nominal pace: the closed form is tried next time
 
 
 def test_bounded_closed_form_correction_holds_joints_at_their_bounds(

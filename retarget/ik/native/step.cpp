@@ -24,6 +24,12 @@ constexpr double TRUST_WIDENING = 4.0;     // solver._TRUST_WIDENING
 constexpr double SPLIT_TOLERANCE = 1e-4;   // tracking.SPLIT_TOLERANCE [m or rad]
 constexpr int MAX_SPLIT = 8;               // tracking.MAX_SPLIT
 
+/// n of eq. 10 for a step duration T [s] and control period Ts [s] (timing.discretize_step).
+int discretize_step(double T, double Ts, int minimum) {
+    const int n = static_cast<int>(std::ceil(T / Ts - 0.5 - 1e-9));
+    return std::max(minimum, n);
+}
+
 /// In-place lower Cholesky of the (n, n) row-major SPD matrix A (upper triangle ignored).
 bool cholesky(double* A, int n) {
     for (int j = 0; j < n; ++j) {
@@ -82,10 +88,6 @@ std::string Settings::unsupported() const {
     if (method != "decoupled") return is("method", method);
     if (qp_solver != "daqp") return is("qp_solver", qp_solver);
     if (feedback != "epsilon" && feedback != "T") return is("feedback", feedback);
-    if (control_period) return is("control_period", *control_period);
-    if (!corrective_solve) return is("corrective_solve", corrective_solve);
-    if (!corrective_extends_time) return is("corrective_extends_time", corrective_extends_time);
-    if (!midpoint_correction) return is("midpoint_correction", midpoint_correction);
     if (soft_correction) return is("soft_correction", soft_correction);
     return "";
 }
@@ -112,10 +114,6 @@ Native::Native(std::shared_ptr<Kinematics> kin_, Settings settings, std::vector<
     for (int j = 0; j < nj; ++j) Q[vi[j]] = s.regularization;
     Qinv.resize(nv);
     for (int i = 0; i < nv; ++i) Qinv[i] = 1.0 / Q[i];
-    // part of every velocity limit kept free for the corrective solve
-    const double headroom = s.corrective_solve ? s.corrective_headroom : 0.0;
-    qp_velocity.resize(nj);
-    for (int j = 0; j < nj; ++j) qp_velocity[j] = velocity[j] * (1.0 - headroom);
     observed.assign(nq, 0.0);
     const int frames = kin->nframes();
     jac_cache.assign(frames, std::vector<double>(6 * nv, 0.0));
@@ -144,7 +142,10 @@ void Native::run(int k0, int max_steps, double* q, RunOut& out) {
     auto add = [&](const StepOut& r, int k, int mode, double eps, const std::vector<double>& errors,
                    int error_mode) {
         out.increments.insert(out.increments.end(), r.increment.begin(), r.increment.end());
-        out.midpoints.insert(out.midpoints.end(), r.midpoint.begin(), r.midpoint.end());
+        if (r.midpoint.empty())
+            for (double a : r.increment) out.midpoints.push_back(0.5 * a);
+        else
+            out.midpoints.insert(out.midpoints.end(), r.midpoint.begin(), r.midpoint.end());
         out.configurations.insert(out.configurations.end(), r.configuration.begin(),
                                   r.configuration.end());
         out.T.push_back(r.step_duration_qp);
@@ -207,8 +208,15 @@ ModeSolver::ModeSolver(Native* owner, LevelSpec level1, LevelSpec level2,
     l2spec.dampers = std::move(soft_inequalities);
     // the shortcut midpoint can verify every level-1 inequality (sole corners) cheaply
     heights_checkable = true;
-    for (int d : l1spec.dampers) heights_checkable = heights_checkable && o->dampers.at(d).geometric;
+    for (int d : l1spec.dampers)
+        heights_checkable = heights_checkable && o->dampers.at(d).kind == 0 &&
+                            o->dampers.at(d).geometric;
     state.velocity_watch.assign(o->nj, true);
+    // part of every velocity limit kept free for the corrective solve
+    const double headroom =
+        o->s.corrective_solve && !l1spec.tasks.empty() ? o->s.corrective_headroom : 0.0;
+    qp_velocity.resize(o->nj);
+    for (int j = 0; j < o->nj; ++j) qp_velocity[j] = o->velocity[j] * (1.0 - headroom);
     corrected_at.assign(o->nq, 0.0);
 }
 
@@ -290,8 +298,10 @@ void ModeSolver::stack(const LevelSpec& spec, double fraction, Rows& out,
     out.J.assign(static_cast<size_t>(m) * nv, 0.0);
     out.r.assign(m, 0.0);
     out.e.assign(m, 0.0);
-    const std::vector<Target>* targets =
-        narrowed ? (&spec == &l1spec ? &narrow1 : &narrow2) : nullptr;
+    const bool first = &spec == &l1spec;
+    const std::vector<Target>* targets = narrowed        ? (first ? &narrow1 : &narrow2)
+                                         : given_targets ? (first ? &given1 : &given2)
+                                                         : nullptr;
     for (size_t ti = 0; ti < spec.tasks.size(); ++ti) {
         const TaskSpec& t = spec.tasks[ti];
         const int off = t.offset;
@@ -305,6 +315,23 @@ void ModeSolver::stack(const LevelSpec& spec, double fraction, Rows& out,
             frame_target(t, nt, fraction, p, Rd, p_buf, R_buf);
             const double* pf = o->kin->frame_translation(t.frame);
             const double* Rf = o->kin->frame_rotation(t.frame);
+            if (!t.rows.empty()) {  // a mask keeping some axes: row by row
+                double lg[3] = {0.0, 0.0, 0.0};
+                if (t.orientation) {
+                    double M[9];  // R_d R_fᵀ
+                    mul_transposed(Rd, 3, Rf, 3, M);
+                    log3(M, lg);
+                }
+                for (size_t i = 0; i < t.rows.size(); ++i) {
+                    const int a = t.rows[i];
+                    const int row = off + static_cast<int>(i);
+                    std::copy(jac + a * nv, jac + (a + 1) * nv,
+                              out.J.begin() + static_cast<size_t>(row) * nv);
+                    out.r[row] = inc[a];
+                    out.e[row] = a < 3 ? p[a] - pf[a] : lg[a - 3];
+                }
+                continue;
+            }
             int row = off;
             if (t.position) {
                 std::copy(jac, jac + 3 * nv, out.J.begin() + static_cast<size_t>(row) * nv);
@@ -357,6 +384,45 @@ void ModeSolver::stack(const LevelSpec& spec, double fraction, Rows& out,
     out.c.clear();
     for (int di : spec.dampers) {
         const DamperSpec& d = o->dampers[di];
+        if (d.kind == 1) {  // segment between two frame origins against a sphere
+            const double* p0 = o->kin->frame_translation(d.frame);
+            const double* p1 = o->kin->frame_translation(d.frame_end);
+            double seg[3], rel[3];
+            for (int i = 0; i < 3; ++i) {
+                seg[i] = p1[i] - p0[i];
+                rel[i] = d.centre[i] - p0[i];
+            }
+            const double length2 = seg[0] * seg[0] + seg[1] * seg[1] + seg[2] * seg[2];
+            double t = 0.0;
+            if (!(length2 < 1e-18)) {
+                t = (rel[0] * seg[0] + rel[1] * seg[1] + rel[2] * seg[2]) / length2;
+                t = std::min(std::max(t, 0.0), 1.0);
+            }
+            double normal[3], dist2 = 0.0;
+            for (int i = 0; i < 3; ++i) {
+                normal[i] = p0[i] + t * seg[i] - d.centre[i];
+                dist2 += normal[i] * normal[i];
+            }
+            const double centre_distance = std::sqrt(dist2);
+            const double dist = centre_distance - d.radius;
+            if (dist >= d.influence) continue;
+            const double norm = std::max(centre_distance, 1e-12);
+            for (double& v : normal) v /= norm;
+            const double* J0 = o->jacobian(d.frame);
+            const double* J1 = o->jacobian(d.frame_end);
+            const size_t base = out.A.size();
+            out.A.resize(base + nv);
+            for (int c = 0; c < nv; ++c) {
+                double v = 0.0;  // normal · ((1 − t) J0 + t J1) (linear rows)
+                for (int i = 0; i < 3; ++i)
+                    v += normal[i] * ((1.0 - t) * J0[i * nv + c] + t * J1[i * nv + c]);
+                out.A[base + c] = -v;
+            }
+            out.b.push_back(d.damping * (dist - d.security) / (d.influence - d.security));
+            out.c.push_back(0.0);
+            ++out.p;
+            continue;
+        }
         double security = d.security, influence = d.influence;
         if (d.floor >= 0) {
             security = o->floors[d.floor][k];
@@ -458,7 +524,7 @@ bool ModeSolver::solve_nominal(const std::vector<double>& H, int n, const std::v
     const int nj = o->nj;
     for (int j = 0; j < nj; ++j) {
         const double d = dq[o->vi[j]];
-        const double reach = o->qp_velocity[j] * eps;
+        const double reach = qp_velocity[j] * eps;
         if (!(d >= lo[j] && d <= hi[j] && std::abs(d) <= reach)) return false;
     }
     for (int r = 0; r < l1.p; ++r) {
@@ -467,7 +533,7 @@ bool ModeSolver::solve_nominal(const std::vector<double>& H, int n, const std::v
         if (!(v <= l1.b[r] * eps + l1.c[r])) return false;
     }
     for (int j = 0; j < nj; ++j)
-        state.velocity_watch[j] = std::abs(dq[o->vi[j]]) > WATCH_FRACTION * o->qp_velocity[j] * eps;
+        state.velocity_watch[j] = std::abs(dq[o->vi[j]]) > WATCH_FRACTION * qp_velocity[j] * eps;
     return true;
 }
 
@@ -507,10 +573,10 @@ bool ModeSolver::solve_screened(const std::vector<double>& H, const std::vector<
         for (int j = 0; j < nj; ++j) {
             if (!watch[j]) continue;
             C[static_cast<size_t>(row) * n + o->vi[j]] = 1.0;
-            C[static_cast<size_t>(row) * n + iT] = -1.0 * o->qp_velocity[j];
+            C[static_cast<size_t>(row) * n + iT] = -1.0 * qp_velocity[j];
             upper[row] = 0.0;
             C[static_cast<size_t>(mid) * n + o->vi[j]] = 1.0;
-            C[static_cast<size_t>(mid) * n + iT] = o->qp_velocity[j];
+            C[static_cast<size_t>(mid) * n + iT] = qp_velocity[j];
             lower[mid] = 0.0;
             ++row;
             ++mid;
@@ -547,7 +613,7 @@ bool ModeSolver::solve_screened(const std::vector<double>& H, const std::vector<
         bool any = false;
         for (int j = 0; j < nj; ++j) {
             const double speed = std::abs(x[o->vi[j]]);
-            const double reach = o->qp_velocity[j] * x[nv];
+            const double reach = qp_velocity[j] * x[nv];
             if (speed > reach * (1.0 + 1e-9) && !watch[j]) {
                 watch[j] = 1;
                 any = true;
@@ -556,7 +622,7 @@ bool ModeSolver::solve_screened(const std::vector<double>& H, const std::vector<
         if (!any) {
             for (int j = 0; j < nj; ++j)
                 state.velocity_watch[j] =
-                    std::abs(x[o->vi[j]]) > WATCH_FRACTION * o->qp_velocity[j] * x[nv];
+                    std::abs(x[o->vi[j]]) > WATCH_FRACTION * qp_velocity[j] * x[nv];
             return true;
         }
     }
@@ -815,7 +881,7 @@ bool ModeSolver::min_norm_within_bounds(const Rows& l1, const std::vector<double
 }
 
 bool ModeSolver::correct(const double* q, const std::vector<double>& applied, double fraction,
-                         std::vector<double>& delta) {
+                         std::optional<double> duration, std::vector<double>& delta) {
     const int nv = o->nv, nj = o->nj;
     o->kin->integrate(q, applied.data(), corrected_at.data());
     o->forward(corrected_at.data());
@@ -833,6 +899,16 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
         jl[j] = o->lower[j] - th;
         ju[j] = o->upper[j] - th;
     }
+    if (duration) {  // what is left of the velocity budget over the step
+        for (int j = 0; j < nj; ++j) {
+            const double budget = o->velocity[j] * *duration;
+            const double dtheta = applied[o->vi[j]];
+            jl[j] = std::max(jl[j], -budget - dtheta);
+            ju[j] = std::min(ju[j], budget - dtheta);
+        }
+        for (int j = 0; j < nj; ++j)
+            if (jl[j] > ju[j]) return false;
+    }
     const int p1 = l1.p;
     std::vector<double> ineq_upper(p1);
     bool any_b = false;
@@ -841,7 +917,7 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
         if (any_b && l1.b[r] != 0.0) {
             double v = 0.0;
             for (int c = 0; c < nv; ++c) v += l1.A[static_cast<size_t>(r) * nv + c] * applied[c];
-            ineq_upper[r] = std::max(0.0, l1.b[r] * 0.0 - v);
+            ineq_upper[r] = std::max(0.0, l1.b[r] * duration.value_or(0.0) - v);
         } else {
             ineq_upper[r] = l1.c[r];
         }
@@ -950,7 +1026,7 @@ void ModeSolver::midpoint(const double* q, const Rows& start, const std::vector<
     }
     std::vector<double> delta;
     qp_extra = 1;
-    if (!correct(q, half, 0.5, delta)) {
+    if (!correct(q, half, 0.5, std::nullopt, delta)) {
         out = half;
         return;
     }
@@ -973,40 +1049,75 @@ void ModeSolver::step(const double* q, double epsilon, StepOut& out) {
     int extra = 0;
     bool fallback = solve_decoupled(l1, l2, theta.data(), epsilon, dq, T, extra);
     int qp_count = 1 + extra;
-    std::vector<double> applied = dq, correction, composed(nv);
-    has_end_level = false;
-    bool converged = false;
-    for (int it = 0; it < o->s.corrective_iterations; ++it) {
-        if (!correct(q, applied, 1.0, correction)) break;
-        end_level_exact = false;
-        compose(q, corrected_at.data(), correction.data(), composed.data());
-        applied = composed;
-        ++qp_count;
-        if (max_abs(correction.data(), nv) < o->s.corrective_converged_step) {
-            converged = true;
-            break;
+    const Settings& s = o->s;
+    // eqs. 10-11: T becomes n T_s, Δq is modulated by n T_s / T
+    int ticks = 1;
+    double duration = T, factor = 1.0;
+    if (s.control_period) {
+        const double Ts = *s.control_period;
+        if (s.carry_rounding) {  // the cumulative QP time rounded, the remainder carried
+            state.qp_time += T;
+            const int target = discretize_step(state.qp_time, Ts, 0);
+            ticks = std::max(1, target - state.grid_ticks);
+            state.grid_ticks += ticks;
+        } else {
+            ticks = discretize_step(T, Ts, 1);
         }
+        duration = ticks * Ts;
+        factor = s.modulation ? duration / T : 1.0;
     }
-    if (o->s.level1_miss && !converged && level1_error > *o->s.level1_miss) fallback = true;
-    int mid_extra = 0;
-    midpoint(q, l1, applied, out.midpoint, mid_extra);
-    qp_count += mid_extra;
-    double duration = T;
-    for (int j = 0; j < nj; ++j) {
-        const double a = applied[o->vi[j]];
-        const double m = out.midpoint[o->vi[j]];
-        const double peak = std::max(std::abs(4.0 * m - a), std::abs(3.0 * a - 4.0 * m));
-        duration = std::max(duration, peak / o->velocity[j]);
+    std::vector<double> applied(dq), correction, composed(nv);
+    for (double& a : applied) a *= factor;
+    out.midpoint.clear();
+    if (s.corrective_solve && !l1spec.tasks.empty()) {
+        const bool extend = s.corrective_extends_time && !s.control_period;
+        const std::optional<double> budget =
+            extend ? std::nullopt : std::optional<double>(duration);
+        has_end_level = false;
+        bool converged = false;
+        for (int it = 0; it < s.corrective_iterations; ++it) {
+            if (!correct(q, applied, 1.0, budget, correction)) break;
+            end_level_exact = false;  // a correction followed the last evaluation
+            compose(q, corrected_at.data(), correction.data(), composed.data());
+            applied = composed;
+            ++qp_count;
+            // Newton converges quadratically: after a correction this small the remainder is far
+            // below the tolerance, and checking it would cost another FK pass
+            if (max_abs(correction.data(), nv) < s.corrective_converged_step) {
+                converged = true;
+                break;
+            }
+        }
+        // the corrections did not converge: reported like a fallback
+        if (s.level1_miss && !converged && level1_error > *s.level1_miss) fallback = true;
+        if (extend && s.midpoint_correction) {
+            int mid_extra = 0;
+            midpoint(q, l1, applied, out.midpoint, mid_extra);
+            qp_count += mid_extra;
+        }
+        if (extend) {  // the time the corrected increment needs at the velocity limits
+            const bool mid = !out.midpoint.empty();
+            for (int j = 0; j < nj; ++j) {
+                const double a = applied[o->vi[j]];
+                double peak = std::abs(a);
+                if (mid) {  // quadratic through the midpoint: speed extremes at the step ends
+                    const double m = out.midpoint[o->vi[j]];
+                    peak = std::max(std::abs(4.0 * m - a), std::abs(3.0 * a - 4.0 * m));
+                }
+                duration = std::max(duration, peak / o->velocity[j]);
+            }
+        }
     }
     const auto stop = std::chrono::steady_clock::now();
     out.bend = 0.0;
-    for (int i = 0; i < nv; ++i)
+    for (int i = 0; i < static_cast<int>(out.midpoint.size()); ++i)
         out.bend = std::max(out.bend, std::abs(out.midpoint[i] - 0.5 * applied[i]));
     out.configuration.assign(o->nq, 0.0);
     o->kin->integrate(q, applied.data(), out.configuration.data());
     out.increment = applied;
     out.step_duration_qp = T;
     out.step_duration = duration;
+    out.ticks = ticks;
     out.fallback = fallback;
     out.qp_count = qp_count;
     out.solve_time = std::chrono::duration<double>(stop - start).count();

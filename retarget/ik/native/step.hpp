@@ -22,15 +22,21 @@ struct TaskSpec {
     int body = -1;   // target table row (kind 0)
     bool position = true;
     bool orientation = true;
+    std::vector<int> rows;  // kept rows of [x, y, z, rx, ry, rz] (empty: the whole blocks above)
     int offset = 0;
     int dim = 0;
     std::vector<double> posture_target;     // (J,) [rad] (kind 1)
     std::vector<double> posture_increment;  // (J,) [rad] (kind 1)
 };
 
-/// A FramePointHeightDamper: points of a frame kept above a plane.
+/// A velocity damper. kind 0, FramePointHeightDamper: points of a frame kept above a plane;
+/// kind 1, SegmentSphereDamper: the segment between two frames' origins kept off a sphere.
 struct DamperSpec {
+    int kind = 0;
     int frame = -1;
+    int frame_end = -1;           // kind 1: the segment's other end
+    std::vector<double> centre;   // kind 1: (3,) sphere centre [m]
+    double radius = 0.0;          // kind 1 [m]
     std::vector<double> points;  // (P, 3) in the frame [m]
     double plane = 0.0;
     double influence = 0.02;
@@ -113,6 +119,7 @@ struct StepOut {
     double bend = 0.0;  // max |midpoint − increment / 2|
     bool fallback = false;
     int qp_count = 0;
+    int ticks = 1;  // n of eq. 10 (1 without a control period)
 };
 
 /// Solved steps of Native::run: path steps k0 .. k0 + steps - 1, as `count` solved rows (a split
@@ -161,6 +168,16 @@ private:
     // per task of level 1 / level 2: narrowed targets of a sub-step (used while `narrowed`)
     bool narrowed = false;
     std::vector<Target> narrow1, narrow2;
+    std::vector<double> qp_velocity;  // velocity limits of the main QP, (1 − headroom) q̇± [rad/s]
+
+public:
+    /// Targets given from outside (set_frame_target) instead of the tables: then every step
+    /// reads its frame targets from `given1` / `given2` (per task of level 1 / 2).
+    bool given_targets = false;
+    std::vector<Target> given1, given2;
+    LevelSpec& level(int l) { return l == 1 ? l1spec : l2spec; }
+
+private:
 
     void stack(const LevelSpec& spec, double fraction, Rows& out, std::vector<double>* errors);
     void frame_target(const TaskSpec& t, const Target* nt, double fraction, const double*& p,
@@ -180,7 +197,7 @@ private:
                         const std::vector<double>& xu, double eps, std::vector<double>& x,
                         int& count);
     bool correct(const double* q, const std::vector<double>& applied, double fraction,
-                 std::vector<double>& delta);
+                 std::optional<double> duration, std::vector<double>& delta);
     bool min_norm(const double* J, int m, int ncols, const double* error, const double* Qinv,
                   double* out) const;
     bool min_norm_within_bounds(const Rows& l1, const std::vector<double>& lower,
@@ -204,7 +221,6 @@ public:
     int nq, nv, nj;
     std::vector<int> qi, vi;
     std::vector<double> lower, upper, velocity;
-    std::vector<double> qp_velocity;  // velocity limits of the main QP, (1 − headroom) q̇± [rad/s]
     std::vector<double> Q, Qinv;      // (nv,) regularisation diagonal and its inverse
     std::vector<DamperSpec> dampers;
     std::vector<const double*> body_p, body_R, body_inc;  // (S+1, 3), (S+1, 3, 3), (S, 6)

@@ -34,13 +34,18 @@ void bind_step(py::module_& m) {
         .def_readwrite("body", &TaskSpec::body)
         .def_readwrite("position", &TaskSpec::position)
         .def_readwrite("orientation", &TaskSpec::orientation)
+        .def_readwrite("rows", &TaskSpec::rows)
         .def_readwrite("offset", &TaskSpec::offset)
         .def_readwrite("dim", &TaskSpec::dim)
         .def_readwrite("posture_target", &TaskSpec::posture_target)
         .def_readwrite("posture_increment", &TaskSpec::posture_increment);
     py::class_<DamperSpec>(m, "DamperSpec")
         .def(py::init<>())
+        .def_readwrite("kind", &DamperSpec::kind)
         .def_readwrite("frame", &DamperSpec::frame)
+        .def_readwrite("frame_end", &DamperSpec::frame_end)
+        .def_readwrite("centre", &DamperSpec::centre)
+        .def_readwrite("radius", &DamperSpec::radius)
         .def_readwrite("points", &DamperSpec::points)
         .def_readwrite("plane", &DamperSpec::plane)
         .def_readwrite("influence", &DamperSpec::influence)
@@ -144,13 +149,15 @@ void bind_step(py::module_& m) {
                 StepOut out;
                 n.step_index = k;
                 n.modes.at(mode)->step(q.data(), epsilon, out);
+                py::object midpoint = py::none();
+                if (!out.midpoint.empty()) midpoint = to_array(out.midpoint);
                 return py::make_tuple(to_array(out.increment), out.step_duration_qp,
                                       out.step_duration, out.fallback, to_array(out.errors),
-                                      out.solve_time, out.qp_count, to_array(out.midpoint),
-                                      to_array(out.configuration), out.bend);
+                                      out.solve_time, out.qp_count, midpoint,
+                                      to_array(out.configuration), out.bend, out.ticks);
             },
             "Step k of mode `mode` from q: (increment, T, duration, fallback, errors, solve_time, "
-            "qp_count, midpoint, configuration after the step, bend).")
+            "qp_count, midpoint (None: not corrected), configuration after the step, bend, ticks).")
         .def(
             "set_path",
             [](Native& n, std::vector<int> modes, std::vector<double> epsilon,
@@ -196,6 +203,46 @@ void bind_step(py::module_& m) {
             "in place: (path steps done, solved rows, increments, midpoints, configurations after "
             "each, T, durations, solve times, fallback, QP counts, start errors, path step of "
             "each row, its mode, its ε).")
+        .def(
+            "set_frame_target",
+            [](Native& n, int mode, int level, int task, const Array& p_now, const Array& R_now,
+               const Array& p_next, const Array& R_next, const Array& inc) {
+                ModeSolver& solver = *n.modes.at(mode);
+                std::vector<Target>& given = level == 1 ? solver.given1 : solver.given2;
+                given.resize(solver.level(level).tasks.size());
+                Target& t = given.at(task);
+                if (p_now.size() != 3 || R_now.size() != 9 || p_next.size() != 3 ||
+                    R_next.size() != 9 || inc.size() != 6)
+                    throw std::invalid_argument("a frame target is (3,), (3, 3), (3,), (3, 3), (6,)");
+                std::copy(p_now.data(), p_now.data() + 3, t.p_now);
+                std::copy(R_now.data(), R_now.data() + 9, t.R_now);
+                std::copy(p_next.data(), p_next.data() + 3, t.p_next);
+                std::copy(R_next.data(), R_next.data() + 9, t.R_next);
+                std::copy(inc.data(), inc.data() + 6, t.inc);
+                solver.given_targets = true;
+            },
+            "Targets of frame task `task` of a mode's level for its next steps (instead of the "
+            "tables): position and rotation at k and k + 1, the 6-D increment [dp, dtheta].")
+        .def(
+            "set_posture_target",
+            [](Native& n, int mode, int level, int task, std::vector<double> target,
+               std::vector<double> increment) {
+                TaskSpec& t = n.modes.at(mode)->level(level).tasks.at(task);
+                if (t.kind != 1 || target.size() != t.posture_target.size() ||
+                    increment.size() != t.posture_target.size())
+                    throw std::invalid_argument("not a posture task, or not one angle per joint");
+                t.posture_target = std::move(target);
+                t.posture_increment = std::move(increment);
+            },
+            "Reference angles of posture task `task` at k and their increment to k + 1 [rad].")
+        .def(
+            "set_damper_distances",
+            [](Native& n, int damper, double security, double influence) {
+                DamperSpec& d = n.dampers.at(damper);
+                d.security = security;
+                d.influence = influence;
+            },
+            "Security and influence distances of a registered damper [m].")
         .def(
             "rows",
             [](Native& n, int mode, int level, int k, const Array& q, double fraction) {
