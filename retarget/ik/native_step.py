@@ -82,7 +82,19 @@ class NativeStepper:
         eps = solver.settings.min_step_duration if epsilon is None else epsilon
         out = self._native.step(mode, k, q, eps)
         self.native_steps += 1
-        increment, T, duration, fallback, errors, solve_time, qp_count, midpoint, after, bend, ticks = out
+        (
+            increment,
+            T,
+            duration,
+            fallback,
+            errors,
+            solve_time,
+            qp_count,
+            midpoint,
+            after,
+            bend,
+            ticks,
+        ) = out
         return StepResult(
             increment,
             T,
@@ -457,12 +469,26 @@ class CompiledStep:
                     )
         for index, damper in self._dampers:
             native.set_damper_distances(
-                index, damper.security_distance, damper.influence_distance  # type: ignore[attr-defined]
+                index,
+                damper.security_distance,
+                damper.influence_distance,  # type: ignore[attr-defined]
             )
         native.set_state(0, native_state(self._solver.state))
         out = native.step(0, 0, np.ascontiguousarray(q, dtype=float), float(epsilon))
         self._solver.state = python_state(native.state(0))
-        increment, T, duration, fallback, errors, solve_time, qp_count, midpoint, after, bend, ticks = out
+        (
+            increment,
+            T,
+            duration,
+            fallback,
+            errors,
+            solve_time,
+            qp_count,
+            midpoint,
+            after,
+            bend,
+            ticks,
+        ) = out
         return StepResult(
             increment,
             T,
