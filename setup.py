@@ -2,10 +2,12 @@
 pyproject.toml.
 
 They are C++ (``retarget/ik/native/``) over a vendored copy of the DAQP QP solver (MIT,
-``retarget/ik/native/daqp/LICENSE``), the same version the ``daqp`` package wraps. The extension is
-optional: where it cannot be compiled the pure-Python code runs instead (slower, same results).
+``retarget/ik/native/daqp/LICENSE``), the same version the ``daqp`` package wraps. The extension
+is required: the IK step has no other implementation. Where it cannot be compiled the install
+stops with one line saying what to install.
 """
 
+import sys
 from glob import glob
 
 from pybind11.setup_helpers import Pybind11Extension, build_ext
@@ -15,17 +17,35 @@ from setuptools.command.build_clib import build_clib
 DAQP = "retarget/ik/native/daqp"
 #: the flags the daqp package's own build uses
 DAQP_FLAGS = ["-O3", "-fassociative-math", "-fno-signed-zeros", "-fno-trapping-math"]
+#: what a failed build says
+NEEDS = (
+    "error: retarget's IK step (retarget.ik._native) did not compile: install a C++17 compiler "
+    "and the Python headers (e.g. apt install g++ python3-dev), then install retarget again"
+)
 
 
-class optional_build_clib(build_clib):  # noqa: N801 (a setuptools command name)
-    """Builds the DAQP library; where it cannot (no C compiler), says so and lets the install go
-    on: the extension, which links it, is optional too and is then skipped."""
+def _or_explain(run):  # type: ignore[no-untyped-def]
+    """A build command's run() that ends the install with NEEDS where it fails."""
 
-    def run(self) -> None:
+    def wrapped(self) -> None:  # type: ignore[no-untyped-def]
         try:
-            super().run()
+            run(self)
         except Exception as error:  # any compiler or distutils failure
-            print(f"warning: DAQP not compiled ({error}); retarget will use its Python IK step")
+            sys.exit(f"{NEEDS} ({type(error).__name__}: {error})")
+
+    return wrapped
+
+
+class required_build_clib(build_clib):  # noqa: N801 (a setuptools command name)
+    """Builds the DAQP library the extension links."""
+
+    run = _or_explain(build_clib.run)
+
+
+class required_build_ext(build_ext):  # noqa: N801 (a setuptools command name)
+    """Builds the extension."""
+
+    run = _or_explain(build_ext.run)
 
 
 setup(
@@ -46,8 +66,7 @@ setup(
             include_dirs=[f"{DAQP}/include", "retarget/ik/native"],
             cxx_std=17,
             extra_compile_args=["-O3"],
-            optional=True,
         )
     ],
-    cmdclass={"build_ext": build_ext, "build_clib": optional_build_clib},
+    cmdclass={"build_ext": required_build_ext, "build_clib": required_build_clib},
 )

@@ -3,9 +3,9 @@
     python benchmarks/primitives.py
 
 Times the calls one `retarget run` step is made of on the real JVRC-1 model (pinocchio's kinematics
-and Jacobians, an SO(3) log, one daqp solve of a QP captured from the LAFAN1 run, a small least-norm
-solve) and prints them with the step's measured mean, so the share of Python around them can be
-read off. Appends the table to ``benchmarks/results/primitives.md``.
+and Jacobians, an SO(3) log, one daqp solve of a QP captured from the LAFAN1 run, through the
+compiled step's QP backend hook, so that run's step times include the Python wrapper) and prints
+them with the step's measured mean. Appends the table to ``benchmarks/results/primitives.md``.
 """
 
 from __future__ import annotations
@@ -33,8 +33,8 @@ def main() -> None:
     import daqp
     import pinocchio as pin
 
+    import retarget.ik.native_step as native_step
     import retarget.ik.qp as qp
-    import retarget.ik.solver as solver
     from retarget.mocap.motion import load_motion
     from retarget.pipeline import RunOptions, retarget_motion
     from retarget.robot import load_robot
@@ -51,19 +51,26 @@ def main() -> None:
     rotation = data.oMf[frame].rotation.copy()
     # the QPs of 600 LAFAN1 frames, as the run builds them
     captured: list[qp.QPProblem] = []
-    original = solver.qp.solve
+    use_backend = native_step._use_backend
 
-    def capture(problem: qp.QPProblem, name: str = qp.DEFAULT_QP_SOLVER) -> qp.QPSolution:
-        captured.append(problem)
-        return original(problem, name)
+    def capturing(native: object, name: str) -> None:
+        """The compiled step's QPs through retarget.ik.qp (daqp), kept."""
 
-    solver.qp.solve = capture  # type: ignore[assignment]
+        def solve(*arrays: np.ndarray) -> np.ndarray | None:
+            problem = qp.QPProblem(*(np.array(a) for a in arrays))
+            captured.append(problem)
+            sol = qp.solve(problem, "daqp")
+            return sol.x if sol.found else None
+
+        native.set_qp_backend(solve)  # type: ignore[attr-defined]
+
+    native_step._use_backend = capturing  # type: ignore[assignment]
     try:
         start = time.perf_counter()
         result = retarget_motion(load_motion(LAFAN, end=600), robot, RunOptions(robot="jvrc1"))
         run_seconds = time.perf_counter() - start
     finally:
-        solver.qp.solve = original  # type: ignore[assignment]
+        native_step._use_backend = use_backend  # type: ignore[assignment]
     steps = result.report["steps"]
     step_us = result.report["timings_s"]["solve"] / max(steps, 1) * 1e6
     setup = solve = 0.0
@@ -81,10 +88,6 @@ def main() -> None:
     for problem in captured:
         qp.solve(problem, "daqp")
     wrapped = (time.perf_counter() - t0) / count * 1e6
-    J = kinematics.frame_jacobian(frame)[:, :]
-    J12 = np.vstack([J, J])
-    error = np.ones(12) * 1e-3
-    weights = np.ones(model.nv)
     namespace = {
         "pin": pin,
         "model": model,
@@ -93,10 +96,6 @@ def main() -> None:
         "frame": frame,
         "R": rotation,
         "LWA": pin.ReferenceFrame.LOCAL_WORLD_ALIGNED,
-        "min_norm": solver.PrioritizedIK._min_norm,
-        "J12": J12,
-        "error": error,
-        "weights": weights,
         "np": np,
     }
     rows = [
@@ -116,10 +115,6 @@ def main() -> None:
         (
             "q ⊕ Δq (pin.integrate)",
             _per_call("pin.integrate(model, q, np.zeros(model.nv))", namespace),
-        ),
-        (
-            "Q-weighted least-norm solve, 12 rows",
-            _per_call("min_norm(J12, error, weights)", namespace),
         ),
     ]
     lines = [

@@ -1,8 +1,9 @@
-"""Inequality constraints ``A Δq ≤ b T`` (SPEC §1), each evaluated at the current configuration.
+"""Inequality constraints ``A Δq ≤ b T`` (SPEC §1): their parameters, and their distances measured.
 
-Joint position and velocity limits are not here: the solver builds them from ``model.limits`` (the
-paper's generalized bounds). This module holds the geometric constraints in velocity-damper form
-(Kanehiro et al. 2008): for a distance ``d`` between two bodies, while ``d < d_i``,
+Joint position and velocity limits are not here: the compiled step builds them from
+``model.limits`` (the paper's generalized bounds). The rows of these constraints are written once,
+in the compiled step (``retarget/ik/native/step.cpp``), in velocity-damper form (Kanehiro et al.
+2008): for a distance ``d`` between two bodies, while ``d < d_i``,
 
     ḋ ≥ -ξ (d - d_s) / (d_i - d_s)   ⇔   -J_d Δq ≤ ξ (d - d_s) / (d_i - d_s) · T
 
@@ -10,9 +11,6 @@ so the bodies slow down as they approach and never come closer than ``d_s``.
 """
 
 from __future__ import annotations
-
-from abc import ABC, abstractmethod
-from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -23,54 +21,12 @@ from retarget.ik.model import KinematicModel
 FloatArray = npt.NDArray[np.float64]
 
 
-class Inequality(NamedTuple):
-    """Rows ``A Δq ≤ b T + c``: ``A`` is (m, nv), ``b`` (m,) [per second], ``c`` (m,) or None (0).
-
-    ``b T`` is the velocity-damper form (scaled with the step duration); ``c`` a geometric bound that
-    is not (like the position limits).
-    """
-
-    A: FloatArray
-    b: FloatArray
-    c: FloatArray | None = None
-
-
-class InequalityConstraint(ABC):
-    """A constraint that contributes rows ``A Δq ≤ b T`` to a level."""
+class InequalityConstraint:
+    """A constraint that contributes rows ``A Δq ≤ b T (+ c)`` to a level; its rows are written
+    once, in the compiled step (``retarget/ik/native/step.cpp``)."""
 
     def __init__(self, name: str) -> None:
         self.name = name
-
-    @abstractmethod
-    def compute(self, model: KinematicModel) -> Inequality:
-        """Rows at the configuration of the last ``model.update`` (may be empty: shape (0, nv))."""
-
-
-class LinearInequality(InequalityConstraint):
-    """Constant rows ``A Δq ≤ b T``.
-
-    Args:
-        name: constraint name.
-        A: (m, nv) matrix.
-        b: (m,) bound per unit of step duration [unit of ``A Δq`` per second].
-    """
-
-    def __init__(self, name: str, A: FloatArray, b: FloatArray) -> None:
-        super().__init__(name)
-        A = np.atleast_2d(np.asarray(A, dtype=float))
-        b = np.atleast_1d(np.asarray(b, dtype=float))
-        if A.shape[0] != b.shape[0]:
-            raise ConfigurationError(
-                f"constraint '{name}': A has {A.shape[0]} rows, b {b.shape[0]}"
-            )
-        self._rows = Inequality(A, b)
-
-    def compute(self, model: KinematicModel) -> Inequality:
-        if self._rows.A.shape[1] != model.nv:
-            raise ConfigurationError(
-                f"constraint '{self.name}': A has {self._rows.A.shape[1]} columns, model nv={model.nv}"
-            )
-        return self._rows
 
 
 class SegmentSphereDamper(InequalityConstraint):
@@ -135,23 +91,6 @@ class SegmentSphereDamper(InequalityConstraint):
         _, _, centre_distance = self._closest(model)
         return centre_distance - self.radius
 
-    def compute(self, model: KinematicModel) -> Inequality:
-        t, point, centre_distance = self._closest(model)
-        d = centre_distance - self.radius
-        if d >= self.influence_distance:
-            return Inequality(np.zeros((0, model.nv)), np.zeros(0))
-        normal = (point - self.centre) / max(centre_distance, 1e-12)
-        J0 = model.frame_jacobian(self.start_id)[:3]
-        J1 = model.frame_jacobian(self.end_id)[:3]
-        J_point = (1.0 - t) * J0 + t * J1
-        J_d = normal @ J_point
-        bound = (
-            self.damping
-            * (d - self.security_distance)
-            / (self.influence_distance - self.security_distance)
-        )
-        return Inequality(-J_d[None, :], np.array([bound]))
-
 
 class FramePointHeightDamper(InequalityConstraint):
     """Keeps points fixed on a frame above a horizontal plane (e.g. sole corners above ``z = 0``).
@@ -205,12 +144,6 @@ class FramePointHeightDamper(InequalityConstraint):
         self.security_distance = float(security_distance)
         self.damping = float(damping)
         self._scale = float(np.sqrt(weight))
-        #: ``model.data`` whose placement views are cached (see compute)
-        self._bound_data: object | None = None
-        self._bound_pose: object | None = None
-        self._bound_translation = np.zeros(3)
-        self._bound_rotation_t = np.eye(3)
-        self._empty: Inequality | None = None
 
     @property
     def scale(self) -> float:
@@ -226,41 +159,3 @@ class FramePointHeightDamper(InequalityConstraint):
     def distance(self, model: KinematicModel) -> float:
         """Height of the lowest point above the plane [m]."""
         return float(self.heights(model).min())
-
-    def compute(self, model: KinematicModel) -> Inequality:
-        data = model.data
-        if data is not self._bound_data:
-            # live views of the frame placement: valid across updates of this data
-            pose = data.oMf[self.frame_id]
-            self._bound_data = data
-            self._bound_pose = pose
-            self._bound_translation = pose.translation
-            self._bound_rotation_t = pose.rotation.T
-            self._empty = Inequality(np.zeros((0, model.nv)), np.zeros(0))
-        arms = np.dot(self.points, self._bound_rotation_t)  # (P, 3) world offsets R p
-        d = arms[:, 2] + (float(self._bound_translation[2]) - self.plane_height)
-        active = d < self.influence_distance
-        count = int(np.count_nonzero(active))
-        if not count:
-            assert self._empty is not None
-            return self._empty  # zero-size arrays: sharing them is safe
-        if count < d.size:
-            arms, d = arms[active], d[active]
-        J = model.frame_jacobian(self.frame_id)
-        # minus the z row of J_v - [a]^ J_ω, i.e. -(J_z + a_y J_ωx - a_x J_ωy), as one product
-        W = np.empty((count, 3))
-        W[:, 0] = -1.0
-        W[:, 1] = -arms[:, 1]
-        W[:, 2] = arms[:, 0]
-        A = W @ J[2:5]
-        if self._scale != 1.0:
-            A *= self._scale
-        if self.geometric:
-            return Inequality(A, np.zeros(count), self._scale * (d - self.security_distance))
-        bound = (
-            self._scale
-            * self.damping
-            * (d - self.security_distance)
-            / (self.influence_distance - self.security_distance)
-        )
-        return Inequality(A, bound)

@@ -19,12 +19,14 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from dataclasses import fields
+from dataclasses import fields, replace
 from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
+from retarget.errors import ConfigurationError
+from retarget.ik import qp
 from retarget.ik.constraints import (
     FramePointHeightDamper,
     InequalityConstraint,
@@ -35,20 +37,24 @@ from retarget.ik.path import LevelLayout, StepResult
 from retarget.ik.settings import SolverSettings, SolverState
 from retarget.ik.tasks import FrameTask, PostureTask, Task
 
-try:  # the compiled extension is optional (setup.py)
-    from retarget.ik import _native  # type: ignore[attr-defined]  # compiled (setup.py)
-except ImportError:  # pragma: no cover - exercised only where the build failed
-    _native = None
+try:  # the one implementation of the IK step (setup.py builds it)
+    from retarget.ik import _native  # type: ignore[attr-defined]
+except ImportError as error:  # pragma: no cover - only where the install skipped the build
+    raise ImportError(
+        "retarget.ik._native is not built: reinstall retarget with a C++17 compiler and the "
+        "Python headers"
+    ) from error
 
 FloatArray = np.ndarray
 
-#: Set ``RETARGET_NATIVE=0`` to run the pure-Python step (for comparisons and debugging).
+#: ``RETARGET_NATIVE=0`` runs the stance solve's Python loop (``retarget.robot.stance``); the IK
+#: step has one implementation, compiled, and ignores it.
 ENV_SWITCH = "RETARGET_NATIVE"
 
 
 def native_available() -> bool:
-    """True when the compiled step is built (and not switched off by ``RETARGET_NATIVE=0``)."""
-    return _native is not None and os.environ.get(ENV_SWITCH, "1") != "0"
+    """False where ``RETARGET_NATIVE=0`` asks the stance solve for its Python loop."""
+    return os.environ.get(ENV_SWITCH, "1") != "0"
 
 
 class NativeStepper:
@@ -232,22 +238,23 @@ def python_state(state: Any) -> SolverState:
     )
 
 
-def _eligible(solver: _Solver, given: bool) -> bool:
-    """The solver's tasks and constraints are of the kinds the compiled step has (with targets
-    from tables: whole position/orientation blocks and sole-height dampers only)."""
-    constraints = solver.inequalities + solver.soft_inequalities
-    if given:
-        return all(
-            isinstance(t, FrameTask) or type(t) is PostureTask for t in solver.tasks
-        ) and all(type(c) in (FramePointHeightDamper, SegmentSphereDamper) for c in constraints)
-    return (
-        bool(solver.level1)
-        and all(
-            t.whole_blocks if isinstance(t, FrameTask) else type(t) is PostureTask
-            for t in solver.tasks
-        )
-        and all(type(c) is FramePointHeightDamper for c in constraints)
-    )
+def _unsupported_kind(solver: _Solver, given: bool) -> str:
+    """The first task or constraint of a kind the compiled step does not have ('': none); with
+    targets from tables only frame tasks of whole position/orientation blocks, postures and sole
+    height dampers."""
+    for t in solver.tasks:
+        if isinstance(t, FrameTask):
+            if not (given or t.whole_blocks):
+                return f"task '{t.name}' (a partial mask, with target tables)"
+        elif type(t) is not PostureTask:
+            return f"task '{t.name}' of kind {type(t).__name__}"
+    kinds = (FramePointHeightDamper, SegmentSphereDamper) if given else (FramePointHeightDamper,)
+    for c in solver.inequalities + solver.soft_inequalities:
+        if type(c) not in kinds:
+            return f"constraint '{c.name}' of kind {type(c).__name__}"
+    if not given and not solver.level1:
+        return "no level-1 task"
+    return ""
 
 
 class _Solver(Protocol):
@@ -281,19 +288,23 @@ def _build(
     floors: Sequence[tuple[FramePointHeightDamper, FloatArray, float]],
     *,
     given: bool,
-) -> _Built | None:
-    """The compiled solvers of ``solvers`` (None: a kind or setting it does not have). ``given``:
-    targets are given step by step (:class:`CompiledStep`), else read from ``tables``."""
-    if not native_available() or not solvers:
-        return None
+    rows_only: bool = False,
+) -> _Built | str:
+    """The compiled solvers of ``solvers``, or why not (a kind or setting it does not have).
+    ``given``: targets are given step by step (:class:`CompiledStep`), else read from
+    ``tables``; ``rows_only``: built for its rows (a baseline's), whatever the method."""
+    if not solvers:
+        return "no solver"
     from retarget.ik.native_model import native_kinematics
 
     first = solvers[0]
     model = first.model
     if any(s.model is not model or s.settings != first.settings for s in solvers):
-        return None
-    if not all(_eligible(s, given) for s in solvers):
-        return None
+        return "solvers over different models or settings"
+    for solver in solvers:
+        kind = _unsupported_kind(solver, given)
+        if kind:
+            return kind
     body_of: dict[int, int] = {}
     keep: list[FloatArray] = []
     arrays = []
@@ -314,7 +325,7 @@ def _build(
         for t in solver.tasks:
             if isinstance(t, FrameTask):
                 if not given and id(t) not in body_of:
-                    return None
+                    return f"no target table for task '{t.name}'"
                 frame_index(t.frame_id)
         for c in solver.inequalities + solver.soft_inequalities:
             if isinstance(c, SegmentSphereDamper):
@@ -324,13 +335,15 @@ def _build(
                 frame_index(c.frame_id)  # type: ignore[attr-defined]
     try:
         kinematics = native_kinematics(model, frame_ids)
-    except NotImplementedError:
-        return None
-    settings = native_settings(first.settings)
+    except NotImplementedError as error:
+        return str(error)
+    settings = native_settings(
+        replace(first.settings, method="decoupled") if rows_only else first.settings
+    )
     if settings.unsupported():
-        return None
+        return settings.unsupported()
     if model.root_nv + model.joint_v_index.size != model.nv:
-        return None  # the compiled step takes every coordinate but the joints' for the root's
+        return "joints of more than one coordinate"  # the root takes all the others
     lim = model.limits
     native = _native.Native(
         kinematics,
@@ -437,9 +450,31 @@ def native_stepper(
             distances [m], band [m])`` with the influence distance ``security + band``.
     """
     built = _build(solvers, tables, floors, given=False)
-    if built is None:
+    if isinstance(built, str):
         return None
+    _use_backend(built.native, solvers[0].settings.qp_solver)
     return NativeStepper(built.native, solvers, built.names, built.keep)
+
+
+def _use_backend(native: Any, name: str) -> None:
+    """Route the compiled step's QPs through ``retarget.ik.qp`` for a backend other than the
+    vendored DAQP (SPEC keeps e.g. clarabel selectable)."""
+    if name == qp.DEFAULT_QP_SOLVER:
+        return
+
+    def solve(
+        H: FloatArray,
+        f: FloatArray,
+        C: FloatArray,
+        lower: FloatArray,
+        upper: FloatArray,
+        x_lower: FloatArray,
+        x_upper: FloatArray,
+    ) -> FloatArray | None:
+        sol = qp.solve(qp.QPProblem(H, f, C, lower, upper, x_lower, x_upper), name)
+        return sol.x if sol.found else None
+
+    native.set_qp_backend(solve)
 
 
 class CompiledStep:
@@ -456,8 +491,8 @@ class CompiledStep:
             for level, tasks in ((1, solver.level1), (2, solver.level2))
         ]
 
-    def step(self, q: FloatArray, epsilon: float) -> StepResult:
-        """One step from ``q`` with ``ε = epsilon`` [s] to the tasks' current targets."""
+    def _load_targets(self) -> None:
+        """The tasks' current targets and the dampers' distances into the compiled solver."""
         native = self._native
         for level, tasks in self._levels:
             for i, task in tasks:
@@ -470,9 +505,46 @@ class CompiledStep:
         for index, damper in self._dampers:
             native.set_damper_distances(
                 index,
-                damper.security_distance,
+                damper.security_distance,  # type: ignore[attr-defined]
                 damper.influence_distance,  # type: ignore[attr-defined]
             )
+
+    def rows(self, q: FloatArray, level: int) -> LevelRows:
+        """The stacked rows of ``level`` (1 or 2) at ``q`` to the tasks' current targets."""
+        self._load_targets()
+        q = np.ascontiguousarray(q, dtype=float)
+        return LevelRows(*self._native.rows(0, level, 0, q, -1.0))
+
+    def correct(
+        self,
+        q: FloatArray,
+        applied: FloatArray,
+        duration: float | None,
+        *,
+        include_soft: bool = False,
+        fraction: float = 1.0,
+    ) -> FloatArray | None:
+        """The corrective solve from ``q ⊕ applied`` to the tasks' current targets: ``δ`` (a
+        tangent at ``q ⊕ applied``) removing level 1's error to ``k + fraction`` within the joint
+        bounds and the velocity budget of the whole step over ``duration`` [s] (None: none), of
+        small ``Q``-norm (``include_soft``: the soft tasks' errors in the cost too). None:
+        nothing to correct, or no ``δ`` fits."""
+        self._load_targets()
+        out = self._native.correct(
+            0,
+            0,
+            np.ascontiguousarray(q, dtype=float),
+            np.ascontiguousarray(applied, dtype=float),
+            duration,
+            include_soft,
+            fraction,
+        )
+        return None if out is None else np.asarray(out)
+
+    def step(self, q: FloatArray, epsilon: float) -> StepResult:
+        """One step from ``q`` with ``ε = epsilon`` [s] to the tasks' current targets."""
+        native = self._native
+        self._load_targets()
         native.set_state(0, native_state(self._solver.state))
         out = native.step(0, 0, np.ascontiguousarray(q, dtype=float), float(epsilon))
         self._solver.state = python_state(native.state(0))
@@ -504,7 +576,15 @@ class CompiledStep:
         )
 
 
-def compiled_step(solver: _Solver) -> CompiledStep | None:
-    """The compiled step of ``solver`` (None: a task, constraint or setting it does not have)."""
-    built = _build([solver], [], [], given=True)
-    return None if built is None else CompiledStep(solver, built)
+def compiled_step(solver: _Solver, *, rows_only: bool = False) -> CompiledStep:
+    """The compiled step of ``solver`` (``rows_only``: for its rows only, a baseline's).
+
+    Raises:
+        ConfigurationError: a task, constraint or setting the compiled step does not have.
+    """
+    built = _build([solver], [], [], given=True, rows_only=rows_only)
+    if isinstance(built, str):
+        raise ConfigurationError(f"the IK step cannot be built: {built}")
+    if not rows_only:
+        _use_backend(built.native, solver.settings.qp_solver)
+    return CompiledStep(solver, built)

@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -103,5 +102,3 @@ class LevelLayout:
     gains: FloatArray
     group_starts: npt.NDArray[np.intp]
     group_names: tuple[str, ...]
-    #: (task.write_rows, offset) per task, bound once
-    writers: list[tuple[Callable[..., None], int]]

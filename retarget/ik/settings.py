@@ -45,7 +45,8 @@ class SolverSettings:
             met even where one linearised step falls far short.
         corrective_converged_step: stop the corrective iterations after a correction whose largest
             entry is below this [rad or m] (0: always check the remaining error).
-        soft_correction: end the corrective solves with one that also has the soft tasks in its
+        soft_correction: (not supported: an error) end the corrective solves with one that also
+            has the soft tasks in its
             cost (their linearisation remainder removed too, as far as level 1 and the bounds allow).
         midpoint_correction: (with ``corrective_extends_time``) also correct level 1 at every step's
             midpoint, so the output grid can follow a quadratic through it (``StepResult.midpoint``).
@@ -108,6 +109,11 @@ class SolverSettings:
             raise ConfigurationError("fixed step duration must be > 0 s")
         if self.feedback not in ("T", "epsilon"):
             raise ConfigurationError("feedback must be 'T' or 'epsilon'")
+        if self.soft_correction:
+            raise ConfigurationError(
+                "soft_correction is not supported by the IK step; a soft correction is "
+                "PrioritizedIK.correct(..., include_soft=True)"
+            )
         if self.corrective_iterations < 1:
             raise ConfigurationError("corrective iterations must be >= 1")
         if not 0.0 <= self.corrective_headroom < 0.5:
@@ -146,7 +152,7 @@ class SolverState:
             mostly followed by another: the closed form is tried again once a QP step is at the
             nominal pace).
         velocity_watch: (J,) joints whose velocity rows the next QP includes (those moving above a
-            quarter of their limit in the last step, see ``PrioritizedIK._solve_screened``).
+            quarter of their limit in the last step, the compiled step's velocity-row screening).
         qp_time: cumulative QP step time since the path's start (``carry_rounding``) [s].
         grid_ticks: control ticks given to the path's steps so far (``carry_rounding``).
     """

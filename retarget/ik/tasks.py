@@ -8,6 +8,11 @@ linear row block to a level of the QP (SPEC §1):
 with ``J`` the task Jacobian (``LOCAL_WORLD_ALIGNED``), ``Δr = x_d(k+1) ⊖ x_d(k)`` the path increment,
 ``e = x_d(k) ⊖ x(q)`` the error at the current configuration, ``K`` a gain [1/s] and ``T`` the step
 duration [s]. Positions are in metres, rotations as world-aligned rotation vectors in radians.
+
+The rows (``J``, ``e``, ``Δr``) are written once, in the compiled step (``ModeSolver::stack`` in
+``retarget/ik/native/step.cpp``, checked against finite differences in
+``tests/ik/test_native_rows.py``); these classes hold the targets the step reads
+(:meth:`FrameTask.targets`) and measure the errors for reports and the split check.
 """
 
 from __future__ import annotations
@@ -27,10 +32,6 @@ BoolArray = npt.NDArray[np.bool_]
 
 #: Default task gain K [1/s].
 DEFAULT_GAIN = 10.0
-
-_frame_jacobian = pin.getFrameJacobian
-_log3 = pin.log3
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class Task(ABC):
@@ -62,10 +63,6 @@ class Task(ABC):
         """``e = x_d(k) ⊖ x(q)`` at the configuration of the last ``model.update`` call, (dim,)."""
 
     @abstractmethod
-    def compute_jacobian(self, model: KinematicModel) -> FloatArray:
-        """Task Jacobian at the last ``model.update`` configuration, (dim, nv)."""
-
-    @abstractmethod
     def path_increment(self) -> FloatArray:
         """``Δr = x_d(k+1) ⊖ x_d(k)``, (dim,)."""
 
@@ -80,29 +77,6 @@ class Task(ABC):
     def compute_error_to_fraction(self, model: KinematicModel, fraction: float) -> FloatArray:
         """``x_d(k + τ) ⊖ x(q)`` with the target interpolated along its increment, (dim,)."""
         return self.compute_error(model) + fraction * self.path_increment()
-
-    def write_rows(
-        self,
-        model: KinematicModel,
-        J: FloatArray,
-        e: FloatArray,
-        r: FloatArray,
-        offset: int,
-        fraction: float | None,
-    ) -> None:
-        """Write the task's Jacobian, error and path increment into rows ``offset:offset+dim``.
-
-        ``fraction`` None: the error to sample ``k`` (:meth:`compute_error`); otherwise to the target
-        at ``k + fraction`` (:meth:`compute_error_to_fraction`; 1 is sample ``k + 1``). The solver's
-        hot path; subclasses override it to avoid temporaries.
-        """
-        end = offset + self.dim
-        J[offset:end] = self.compute_jacobian(model)
-        if fraction is None:
-            e[offset:end] = self.compute_error(model)
-        else:
-            e[offset:end] = self.compute_error_to_fraction(model, fraction)
-        r[offset:end] = self.path_increment()
 
     def error_norms(self, error: FloatArray) -> dict[str, float]:
         """Error norm(s) for reporting, from a ``compute_error`` result [m or rad]."""
@@ -169,15 +143,8 @@ class FrameTask(Task):
         self.has_orientation = bool(m[3:].any())
         self._all_rows = bool(m.all())
         self.row_weights = np.where(self.rows < 3, 1.0, orientation_weight)
-        # fast path of write_rows: whole position and/or whole orientation blocks
         self._blocks = bool((not m[:3].any() or m[:3].all()) and (not m[3:].any() or m[3:].all()))
-        self._jacobian_rows = slice(0 if self.has_position else 3, 6 if self.has_orientation else 3)
         self._dim = int(self.rows.size)
-        #: ``model.data`` whose placement views are cached (see _bind)
-        self._bound_data: object | None = None
-        self._bound_pose: pin.SE3 | None = None
-        self._bound_translation = np.zeros(3)
-        self._bound_rotation_t = np.eye(3)
         self._p_now = np.zeros(3)
         self._R_now = np.eye(3)
         self._p_next = np.zeros(3)
@@ -192,8 +159,8 @@ class FrameTask(Task):
 
     @property
     def whole_blocks(self) -> bool:
-        """The mask keeps the whole position and/or the whole orientation (the fast path of
-        :meth:`write_rows`, and what the compiled step supports)."""
+        """The mask keeps the whole position and/or the whole orientation (what the compiled
+        step's target tables support)."""
         return self._blocks
 
     def set_target(self, current: FloatArray, following: FloatArray | None = None) -> None:
@@ -302,10 +269,6 @@ class FrameTask(Task):
             e[3:] = 0.0
         return e if self._all_rows else e[self.rows]
 
-    def compute_jacobian(self, model: KinematicModel) -> FloatArray:
-        J = model.frame_jacobian(self.frame_id)
-        return J if self._all_rows else J[self.rows]
-
     def _target_at(self, fraction: float | None) -> tuple[FloatArray, FloatArray]:
         """(position, rotation) of the target at ``k + fraction`` (None: ``k``)."""
         if fraction is None or fraction == 0.0:
@@ -318,50 +281,6 @@ class FrameTask(Task):
             R = pin.exp3(fraction * self._increment[3:]) @ self._R_now
             cached = self._midway = (fraction, p, R)
         return cached[1], cached[2]
-
-    def _bind(self, model: KinematicModel) -> None:
-        """Cache live views of the frame's placement in ``model.data`` (valid across updates)."""
-        pose = model.data.oMf[self.frame_id]
-        self._bound_data = model.data
-        self._bound_pose = pose
-        self._bound_translation = pose.translation
-        self._bound_rotation_t = pose.rotation.T
-
-    def write_rows(
-        self,
-        model: KinematicModel,
-        J: FloatArray,
-        e: FloatArray,
-        r: FloatArray,
-        offset: int,
-        fraction: float | None,
-    ) -> None:
-        if not self._blocks:
-            super().write_rows(model, J, e, r, offset, fraction)
-            return
-        data = model.data
-        if data is not self._bound_data:
-            self._bind(model)
-        end = offset + self._dim
-        jac = _frame_jacobian(model.model, data, self.frame_id, _LWA)
-        if jac.ndim != 2:
-            jac = jac.reshape(6, -1)
-        if self._all_rows:
-            J[offset:end] = jac
-            r[offset:end] = self._increment
-        else:
-            J[offset:end] = jac[self._jacobian_rows]
-            r[offset:end] = self._increment[self._jacobian_rows]
-        if fraction is None or fraction == 0.0:
-            p_d, R_d = self._p_now, self._R_now
-        else:
-            p_d, R_d = self._target_at(fraction)
-        row = offset
-        if self.has_position:
-            np.subtract(p_d, self._bound_translation, out=e[row : row + 3])
-            row += 3
-        if self.has_orientation:
-            e[row : row + 3] = _log3(np.dot(R_d, self._bound_rotation_t))
 
     def path_increment(self) -> FloatArray:
         return self._increment if self._all_rows else self._increment[self.rows]
@@ -454,8 +373,6 @@ class PostureTask(Task):
         self.target = target
         self._increment = np.zeros_like(target)
         self.q_index = model.joint_q_index
-        self._jacobian = np.zeros((target.size, model.nv))
-        self._jacobian[np.arange(target.size), model.joint_v_index] = 1.0
         self._q: FloatArray | None = None
 
     @property
@@ -482,26 +399,5 @@ class PostureTask(Task):
             raise ConfigurationError(f"posture '{self.name}': no configuration observed yet")
         return self.target - self._q[self.q_index]
 
-    def compute_jacobian(self, model: KinematicModel) -> FloatArray:
-        return self._jacobian
-
     def path_increment(self) -> FloatArray:
         return self._increment
-
-    def write_rows(
-        self,
-        model: KinematicModel,
-        J: FloatArray,
-        e: FloatArray,
-        r: FloatArray,
-        offset: int,
-        fraction: float | None,
-    ) -> None:
-        if self._q is None:
-            raise ConfigurationError(f"posture '{self.name}': no configuration observed yet")
-        end = offset + self.target.size
-        J[offset:end] = self._jacobian
-        e[offset:end] = self.target - self._q[self.q_index]
-        if fraction is not None:
-            e[offset:end] += fraction * self._increment
-        r[offset:end] = self._increment

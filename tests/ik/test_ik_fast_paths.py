@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from retarget.ik.constraints import FramePointHeightDamper
 from retarget.ik.model import KinematicModel
 from retarget.ik.solver import PrioritizedIK, SolverSettings
-from retarget.ik.tasks import FrameTask, OrientationTask, PositionTask, PostureTask
+from retarget.ik.tasks import FrameTask, PositionTask, PostureTask
 
 
 def _pose(model: KinematicModel, frame_id: int, offset: float, angle: float) -> np.ndarray:
@@ -17,102 +16,6 @@ def _pose(model: KinematicModel, frame_id: int, offset: float, angle: float) -> 
     c, s = np.cos(angle), np.sin(angle)
     pose[:3, :3] = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ pose[:3, :3]
     return pose
-
-
-@pytest.mark.parametrize("fraction", [None, 0.5, 1.0])
-def test_write_rows_matches_the_task_definitions(jvrc1: KinematicModel, fraction) -> None:
-    q = jvrc1.neutral_configuration()
-    jvrc1.update(q)
-    fid = jvrc1.frame_id("l_ankle")
-    tasks = [
-        FrameTask("full", jvrc1, "l_ankle"),
-        PositionTask("position", jvrc1, "l_ankle"),
-        OrientationTask("orientation", jvrc1, "l_ankle"),
-        FrameTask("masked", jvrc1, "l_ankle", mask=(True, False, True, False, False, True)),
-    ]
-    for task in tasks:
-        task.set_target(_pose(jvrc1, fid, 0.01, 0.1), _pose(jvrc1, fid, 0.03, 0.3))
-    posture = PostureTask("posture", jvrc1, np.full(len(jvrc1.joint_names), 0.1))
-    posture.set_target(np.full(len(jvrc1.joint_names), 0.1), np.full(len(jvrc1.joint_names), 0.2))
-    posture.observe(q)
-    for task in [*tasks, posture]:
-        J = np.full((task.dim + 2, jvrc1.nv), np.nan)
-        e = np.full(task.dim + 2, np.nan)
-        r = np.full(task.dim + 2, np.nan)
-        task.write_rows(jvrc1, J, e, r, 1, fraction)
-        expected_e = (
-            task.compute_error(jvrc1)
-            if fraction is None
-            else task.compute_error_to_fraction(jvrc1, fraction)
-        )
-        np.testing.assert_allclose(J[1:-1], task.compute_jacobian(jvrc1), atol=1e-15)
-        np.testing.assert_allclose(e[1:-1], expected_e, atol=1e-12)
-        np.testing.assert_allclose(r[1:-1], task.path_increment(), atol=1e-15)
-        # nothing outside the task's rows is touched
-        assert np.isnan(J[[0, -1]]).all() and np.isnan(e[[0, -1]]).all()
-
-
-@pytest.mark.parametrize("geometric", [False, True])
-def test_sole_corner_rows_are_the_corner_height_jacobian(jvrc1: KinematicModel, geometric) -> None:
-    q = jvrc1.neutral_configuration()
-    q[3:7] = [0.05, -0.03, 0.02, 1.0]
-    q[3:7] /= np.linalg.norm(q[3:7])
-    jvrc1.update_placements(q)
-    corners = np.array([[0.1, 0.05, -0.1], [0.1, -0.05, -0.1], [-0.1, 0.05, -0.1]])
-    ankle = jvrc1.frame_pose(jvrc1.frame_id("l_ankle"))
-    # the plane just below the lowest corner, so every corner is inside the influence distance
-    plane = float((ankle.translation + corners @ ankle.rotation.T)[:, 2].min()) - 0.005
-    damper = FramePointHeightDamper(
-        "sole", jvrc1, "l_ankle", points=corners, plane_height=plane, geometric=geometric
-    )
-    jvrc1.update(q)
-    rows = damper.compute(jvrc1)
-    h0 = damper.heights(jvrc1)
-    assert rows.A.shape == (3, jvrc1.nv)
-    rng = np.random.default_rng(3)
-    step = 1e-7
-    for _ in range(4):
-        dq = rng.normal(size=jvrc1.nv)
-        jvrc1.update_placements(jvrc1.integrate(q, step * dq))
-        rate = (damper.heights(jvrc1) - h0) / step
-        # the rows are -J_z: A Δq ≤ ... bounds the corners' descent
-        np.testing.assert_allclose(-rows.A @ dq, rate, atol=1e-5 * np.linalg.norm(dq))
-    if geometric:
-        np.testing.assert_allclose(rows.c, h0 - damper.security_distance, atol=1e-15)
-
-
-@pytest.mark.parametrize("geometric", [False, True])
-def test_a_weighted_sole_damper_scales_its_rows_by_the_root_of_its_weight(
-    jvrc1: KinematicModel, geometric: bool
-) -> None:
-    """As a soft constraint a damper's slack then costs ``weight`` times more; the constraint
-    itself (``A Δq ≤ b T + c``) is the same set."""
-    q = jvrc1.neutral_configuration()
-    jvrc1.update(q)
-    corners = np.array([[0.1, 0.05, -0.1], [-0.1, -0.05, -0.1]])
-    ankle = jvrc1.frame_pose(jvrc1.frame_id("l_ankle"))
-    plane = float((ankle.translation + corners @ ankle.rotation.T)[:, 2].min()) - 0.005
-    rows = {}
-    for weight in (1.0, 9.0):
-        damper = FramePointHeightDamper(
-            "sole",
-            jvrc1,
-            "l_ankle",
-            points=corners,
-            plane_height=plane,
-            security_distance=0.01,
-            influence_distance=0.03,
-            geometric=geometric,
-            weight=weight,
-        )
-        rows[weight] = damper.compute(jvrc1)
-    assert rows[1.0].A.shape == (2, jvrc1.nv)
-    np.testing.assert_allclose(rows[9.0].A, 3.0 * rows[1.0].A, rtol=1e-14)
-    np.testing.assert_allclose(rows[9.0].b, 3.0 * rows[1.0].b, rtol=1e-14)
-    if geometric:
-        np.testing.assert_allclose(rows[9.0].c, 3.0 * rows[1.0].c, rtol=1e-14)
-    else:
-        assert (rows[1.0].b < 0.0).all()  # below d_s: the corners must rise
 
 
 def test_velocity_row_screening_finds_the_full_problems_optimum(jvrc1: KinematicModel) -> None:
@@ -210,36 +113,8 @@ def test_nominal_pace_closed_form_is_the_qp_optimum(jvrc1: KinematicModel) -> No
     assert qp.state.try_nominal  # at the nominal pace: the closed form is tried next time
 
 
-def test_bounded_closed_form_correction_holds_joints_at_their_bounds(
-    jvrc1: KinematicModel,
-) -> None:
-    q = jvrc1.neutral_configuration()
-    jvrc1.update(q)
-    foot = FrameTask("foot", jvrc1, "l_ankle")
-    ik = PrioritizedIK(jvrc1, [foot], settings=SolverSettings())
-    J = foot.compute_jacobian(jvrc1)
-    error = np.array([0.002, -0.001, 0.003, 0.01, -0.004, 0.002])
-    free = ik._min_norm_within_bounds(
-        J, error, np.full(ik._v_index.size, -1.0), np.full(ik._v_index.size, 1.0)
-    )
-    assert free is not None
-    moving = np.argsort(-np.abs(free[ik._v_index]))[:2]  # the two joints that move most
-    lower = np.full(ik._v_index.size, -1.0)
-    upper = np.full(ik._v_index.size, 1.0)
-    for j in moving:  # bounds that cut each of them to a third of its free move
-        value = free[ik._v_index[j]] / 3.0
-        lower[j], upper[j] = min(value, 0.0), max(value, 0.0)
-    delta = ik._min_norm_within_bounds(J, error, lower, upper)
-    assert delta is not None
-    np.testing.assert_allclose(J @ delta, error, atol=1e-12)
-    dj = delta[ik._v_index]
-    assert (dj >= lower - 1e-9).all() and (dj <= upper + 1e-9).all()
-    np.testing.assert_allclose(dj[moving], free[ik._v_index][moving] / 3.0, rtol=1e-9)
-
-
 def test_level1_beyond_the_trust_region_is_met_not_dropped(make_arm) -> None:
     """A level-1 move larger than max_joint_step widens the trust region instead of falling back."""
-    from retarget.ik.tasks import PositionTask
 
     model = make_arm([1.0], velocity=10.0)
     task = PositionTask("tip", model, "tip", mask=(False, True, False))
@@ -252,7 +127,6 @@ def test_level1_beyond_the_trust_region_is_met_not_dropped(make_arm) -> None:
 
 def test_corrections_that_cannot_converge_are_reported(make_arm) -> None:
     """A target the linearised step reaches but the arm cannot (just beyond its length) is flagged."""
-    from retarget.ik.tasks import PositionTask
 
     model = make_arm([0.5, 0.5], velocity=10.0)
     q = np.array([0.3, 0.6])

@@ -91,14 +91,15 @@ def test_derated_limits_slow_the_motion_instead_of_leaving_the_path(derated) -> 
 def test_modulation_factor_of_eq11(derated) -> None:
     from dataclasses import replace
 
+    from retarget.ik.baselines import discretize
+
     ik, _ = _hand_circle(derated, 1.0, 0.005)
-    ik.settings = replace(ik.settings, carry_rounding=False)
+    settings = replace(ik.settings, carry_rounding=False)
     # T just below a tick boundary rounds down to n = 2: modulation scales Δq by n T_s / T
-    ticks, duration, factor = ik._discretize(0.0124)
+    ticks, duration, factor = discretize(0.0124, settings, ik.state)
     assert (ticks, duration, factor) == (2, pytest.approx(0.01), pytest.approx(0.01 / 0.0124))
-    ik.settings = replace(ik.settings, modulation=False)
     # without modulation Δq is kept, so the speed Δq / (n T_s) exceeds Δq / T
-    assert ik._discretize(0.0124)[2] == 1.0
+    assert discretize(0.0124, replace(settings, modulation=False), ik.state)[2] == 1.0
 
 
 def test_segment_damper_keeps_the_security_distance(make_arm) -> None:

@@ -147,8 +147,14 @@ def test_pseudoinverse_matches_the_closed_form(make_arm) -> None:
         model, [task], settings=SolverSettings(method="pseudoinverse", regularization=1.0)
     )
     res = ik.step(q)
-    J = task.compute_jacobian(model)
-    np.testing.assert_allclose(res.increment, np.linalg.solve(J, step[:2]), atol=1e-8)
+    J = np.empty((2, 2))  # the tip's planar Jacobian, by central differences of pinocchio's FK
+    for i, h in enumerate(np.eye(2) * 1e-6):
+        ends = []
+        for sign in (1.0, -1.0):
+            model.update(q + sign * h)
+            ends.append(model.frame_pose(task.frame_id).translation[:2].copy())
+        J[:, i] = (ends[0] - ends[1]) / 2e-6
+    np.testing.assert_allclose(res.increment, np.linalg.solve(J, step[:2]), atol=1e-7)
 
 
 @pytest.mark.parametrize("backend", ["clarabel", "quadprog"])

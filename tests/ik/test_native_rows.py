@@ -12,13 +12,11 @@ import numpy as np
 import pytest
 from ik_cases import SETTINGS, crouched
 
-from retarget.ik.constraints import FramePointHeightDamper
+from retarget.ik.constraints import FramePointHeightDamper, SegmentSphereDamper
 from retarget.ik.model import KinematicModel
-from retarget.ik.native_step import LevelRows, NativeStepper, native_available, native_stepper
+from retarget.ik.native_step import LevelRows, NativeStepper, native_stepper
 from retarget.ik.solver import PrioritizedIK
 from retarget.ik.tasks import FrameTask, PositionTask, PostureTask
-
-pytestmark = pytest.mark.skipif(not native_available(), reason="retarget.ik._native not built")
 
 #: tangent step of the central differences [rad or m]
 STEP = 1e-6
@@ -141,3 +139,35 @@ def test_sole_height_damper_rows_match_finite_differences(
             np.testing.assert_allclose(at.c, 0.0)
         slope = scale * (h_plus - h_minus) / (2.0 * STEP)
         np.testing.assert_allclose(at.A @ delta, -slope, atol=1e-7)
+
+
+def test_segment_sphere_damper_rows_match_finite_differences() -> None:
+    """The paper's obstacle damper (Scenario 4's planar arm): ``A δ`` is minus the rate of the
+    link-sphere clearance, ``b`` the damped approach speed, for every link within ``d_i``."""
+    from retarget import paper
+
+    setup = paper.PaperSetup()
+    model = paper.load_arm(setup, np.asarray(setup.velocity_limits, dtype=float))
+    q = paper.start_configuration(model, setup) + np.array([0.3, -0.2, 0.25, 0.1])
+    model.update(q)
+    tip = model.frame_pose(model.frame_id(paper.END_EFFECTOR_FRAME)).translation.copy()
+    task = PositionTask("tip", model, paper.END_EFFECTOR_FRAME, mask=(True, True, False))
+    task.set_target(tip, tip)
+    far = 10.0  # every link within the influence distance
+    dampers = [
+        SegmentSphereDamper(
+            f"link{i}", model, start, end, np.asarray(setup.obstacle_centre), 0.08, far, 0.03, 0.5
+        )
+        for i, (start, end) in enumerate(paper.LINK_SEGMENTS)
+    ]
+    solver = PrioritizedIK(model, [task], inequalities=dampers, settings=SETTINGS)
+    at = solver.compiled.rows(q, 1)
+    assert at.A.shape == (len(dampers), model.nv)
+    for delta in np.random.default_rng(5).normal(size=(4, model.nv)):
+        distances = []
+        for config in (q, q + STEP * delta, q - STEP * delta):
+            model.update(config)
+            distances.append(np.array([d.distance(model) for d in dampers]))
+        d, d_plus, d_minus = distances
+        np.testing.assert_allclose(at.b, 0.5 * (d - 0.03) / (far - 0.03), atol=1e-12)
+        np.testing.assert_allclose(at.A @ delta, -(d_plus - d_minus) / (2 * STEP), atol=1e-7)

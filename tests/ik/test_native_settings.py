@@ -11,13 +11,11 @@ import pytest
 from ik_cases import SETTINGS, crouched
 
 from retarget.ik.model import KinematicModel
-from retarget.ik.native_step import native_available, native_stepper
+from retarget.ik.native_step import native_stepper
 from retarget.ik.settings import SolverSettings
 from retarget.ik.solver import PrioritizedIK
 from retarget.ik.tasks import FrameTask, PostureTask
 from retarget.ik.tracking import PathSolution, track_path
-
-pytestmark = pytest.mark.skipif(not native_available(), reason="retarget.ik._native not built")
 
 STEPS = 20
 

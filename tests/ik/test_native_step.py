@@ -1,12 +1,11 @@
-"""The compiled IK step (retarget.ik.native_step) against the Python step it mirrors, on real clips.
-
-Whole paths solved by the compiled loop (every step: plain, level-1 fallback, retried, split)
-are compared with the Python step's, on real clips and on a level 1 out of reach.
+"""The compiled path loop (retarget.ik.native_step.NativeStepper.run: every step, plain, level-1
+fallback, retried, split, its targets from the problem's tables) against the same compiled step
+driven one step at a time from Python (track_path, the targets from the Python tasks), on real
+clips and on a level 1 out of reach.
 """
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -14,36 +13,25 @@ import pytest
 from ik_cases import SETTINGS, crouched
 
 import retarget.pipeline as pipeline
-from retarget.ik import native_step
 from retarget.ik.model import KinematicModel
-from retarget.ik.native_step import NativeStepper, native_available, native_stepper
+from retarget.ik.native_step import NativeStepper, native_stepper
 from retarget.ik.solver import PrioritizedIK
 from retarget.ik.tasks import FrameTask, PostureTask
 from retarget.ik.tracking import PathSolution, track_path
 from retarget.mocap.motion import load_motion
-from retarget.pipeline import RunOptions, format_summary, retarget_motion
+from retarget.pipeline import RunOptions, retarget_motion
 from retarget.robot import load_robot
 
 ROOT = Path(__file__).resolve().parents[2]
 WALK = ROOT / "data" / "bandai_namco" / "dataset-2" / "dataset-2_walk_normal_001.bvh"
 LAFAN = ROOT / "data" / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
 
-needs_native = pytest.mark.skipif(
-    not native_available(), reason="the compiled step (retarget.ik._native) is not built"
-)
-
-
-def test_the_compiled_step_is_built_where_it_is_required() -> None:
-    # .ci/run sets RETARGET_REQUIRE_NATIVE: an install that silently fell back to the Python step
-    # would pass every other test there at a third of the speed
-    if os.environ.get("RETARGET_REQUIRE_NATIVE"):
-        assert native_available(), "retarget.ik._native did not build: see the pip install log"
-
 
 def _both_runs(
     monkeypatch: pytest.MonkeyPatch, clip: Path, robot: str, **slice_: int
 ) -> tuple[PathSolution, PathSolution, dict[str, object]]:
-    """The path solution of one retargeting run with the Python step only, then compiled."""
+    """The path solution of one retargeting run stepped from Python (``track_path`` calling the
+    compiled step once a step, the targets from the Python tasks), then in the compiled loop."""
     solutions: list[PathSolution] = []
     reports: list[dict[str, object]] = []
     track = pipeline.track_path
@@ -54,7 +42,10 @@ def _both_runs(
 
     monkeypatch.setattr(pipeline, "track_path", keep)
     for compiled in (False, True):
-        monkeypatch.setenv(native_step.ENV_SWITCH, "1" if compiled else "0")
+        if not compiled:
+            monkeypatch.setattr(pipeline, "native_stepper", lambda *args, **kwargs: None)
+        else:
+            monkeypatch.setattr(pipeline, "native_stepper", native_stepper)
         motion = load_motion(clip, **slice_)
         result = retarget_motion(motion, load_robot(robot), RunOptions(robot=robot))
         reports.append(result.report)
@@ -64,7 +55,6 @@ def _both_runs(
     return solutions[0], solutions[1], reports[1]
 
 
-@needs_native
 @pytest.mark.parametrize(
     ("clip", "robot", "slice_", "split"),
     [
@@ -128,7 +118,6 @@ def _reach_case(
     return [strict, loose], q0, set_targets, tables  # type: ignore[return-value]
 
 
-@needs_native
 @pytest.mark.parametrize("retry", [-1, 1])
 def test_level1_out_of_reach_falls_back_and_is_retried_in_the_compiled_loop(
     jvrc1: KinematicModel, retry: int
@@ -174,7 +163,6 @@ def _run(monkeypatch: pytest.MonkeyPatch, *, one_by_one: bool = False):  # type:
     return result
 
 
-@needs_native
 def test_blocks_of_compiled_steps_give_the_same_run_as_one_step_at_a_time(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
@@ -189,22 +177,6 @@ def test_blocks_of_compiled_steps_give_the_same_run_as_one_step_at_a_time(
     assert qa == qb
 
 
-def test_the_python_step_runs_when_the_compiled_one_is_switched_off(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
-    monkeypatch.setenv(native_step.ENV_SWITCH, "0")
-    assert not native_available()
-    robot = load_robot("jvrc1")
-    result = retarget_motion(load_motion(WALK, end=40), robot, RunOptions(robot="jvrc1"))
-    assert result.report["compiled_steps"] == 0
-    assert result.report["quality"]["level1_error_max"] < 1e-4
-    # the summary tells the user, who would otherwise not know why the run is slow
-    assert "frames/s (Python IK step: the compiled one is not built" in format_summary(
-        result.report
-    )
-
-
-@needs_native
 def test_solvers_of_another_form_are_left_to_python() -> None:
     robot = load_robot("jvrc1")
     motion = load_motion(WALK, end=40)

@@ -24,6 +24,33 @@ constexpr double TRUST_WIDENING = 4.0;     // solver._TRUST_WIDENING
 constexpr double SPLIT_TOLERANCE = 1e-4;   // tracking.SPLIT_TOLERANCE [m or rad]
 constexpr int MAX_SPLIT = 8;               // tracking.MAX_SPLIT
 
+/// Solve the (n, n) row-major system A x = b in place (Gaussian elimination, partial pivoting);
+/// false when A is singular.
+bool solve_linear(double* A, int n, double* b) {
+    for (int c = 0; c < n; ++c) {
+        int pivot = c;
+        for (int r = c + 1; r < n; ++r)
+            if (std::abs(A[r * n + c]) > std::abs(A[pivot * n + c])) pivot = r;
+        if (!(std::abs(A[pivot * n + c]) > 0.0)) return false;
+        if (pivot != c) {
+            for (int k = 0; k < n; ++k) std::swap(A[c * n + k], A[pivot * n + k]);
+            std::swap(b[c], b[pivot]);
+        }
+        for (int r = c + 1; r < n; ++r) {
+            const double factor = A[r * n + c] / A[c * n + c];
+            if (factor == 0.0) continue;
+            for (int k = c; k < n; ++k) A[r * n + k] -= factor * A[c * n + k];
+            b[r] -= factor * b[c];
+        }
+    }
+    for (int r = n - 1; r >= 0; --r) {
+        double v = b[r];
+        for (int k = r + 1; k < n; ++k) v -= A[r * n + k] * b[k];
+        b[r] = v / A[r * n + r];
+    }
+    return true;
+}
+
 /// n of eq. 10 for a step duration T [s] and control period Ts [s] (timing.discretize_step).
 int discretize_step(double T, double Ts, int minimum) {
     const int n = static_cast<int>(std::ceil(T / Ts - 0.5 - 1e-9));
@@ -86,7 +113,6 @@ std::string Settings::unsupported() const {
         return out.str();
     };
     if (method != "decoupled") return is("method", method);
-    if (qp_solver != "daqp") return is("qp_solver", qp_solver);
     if (feedback != "epsilon" && feedback != "T") return is("feedback", feedback);
     if (soft_correction) return is("soft_correction", soft_correction);
     return "";
@@ -118,6 +144,13 @@ Native::Native(std::shared_ptr<Kinematics> kin_, Settings settings, std::vector<
     const int frames = kin->nframes();
     jac_cache.assign(frames, std::vector<double>(6 * nv, 0.0));
     jac_stamp.assign(frames, -1);
+}
+
+bool Native::solve_qp(const double* H, const double* f, const double* C, int n, int m,
+                      const double* row_lower, const double* row_upper, const double* x_lower,
+                      const double* x_upper, double* x) const {
+    if (qp_backend) return qp_backend(H, f, C, n, m, row_lower, row_upper, x_lower, x_upper, x);
+    return daqp_solve(H, f, C, n, m, row_lower, row_upper, x_lower, x_upper, x);
 }
 
 void Native::forward(const double* q) {
@@ -606,7 +639,7 @@ bool ModeSolver::solve_screened(const std::vector<double>& H, const std::vector<
             C[static_cast<size_t>(row) * n + nv + 1 + r] = -1.0;
             upper[row] = l2.c[r];
         }
-        const bool found = daqp_solve(H.data(), f.data(), C.data(), n, m, lower.data(),
+        const bool found = o->solve_qp(H.data(), f.data(), C.data(), n, m, lower.data(),
                                       upper.data(), xl.data(), xu.data(), x.data());
         ++count;
         if (!found) return false;
@@ -881,10 +914,12 @@ bool ModeSolver::min_norm_within_bounds(const Rows& l1, const std::vector<double
 }
 
 bool ModeSolver::correct(const double* q, const std::vector<double>& applied, double fraction,
-                         std::optional<double> duration, std::vector<double>& delta) {
+                         std::optional<double> duration, std::vector<double>& delta,
+                         bool include_soft) {
     const int nv = o->nv, nj = o->nj;
     o->kin->integrate(q, applied.data(), corrected_at.data());
     o->forward(corrected_at.data());
+    if (include_soft) std::copy(corrected_at.begin(), corrected_at.end(), o->observed.begin());
     static thread_local Rows l1;
     stack(l1spec, fraction, l1, nullptr);
     const double largest = max_abs(l1.e.data(), l1.m);
@@ -892,7 +927,7 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
     if (has_end_level) end_level = l1;
     level1_error = largest;
     end_level_exact = true;
-    if (largest < o->s.corrective_tolerance) return false;
+    if (!include_soft && largest < o->s.corrective_tolerance) return false;
     std::vector<double> jl(nj), ju(nj);
     for (int j = 0; j < nj; ++j) {
         const double th = corrected_at[o->qi[j]];
@@ -922,7 +957,50 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
             ineq_upper[r] = l1.c[r];
         }
     }
-    if (min_norm_within_bounds(l1, jl, ju, delta)) {
+    // the cost: δᵀQδ, with the soft tasks α‖J₂δ − e₂‖² (include_soft)
+    std::vector<double> H(static_cast<size_t>(nv) * nv, 0.0), f(nv, 0.0);
+    for (int i = 0; i < nv; ++i) H[static_cast<size_t>(i) * nv + i] = o->Q[i];
+    if (include_soft && !l2spec.tasks.empty()) {
+        static thread_local Rows l2;
+        stack(l2spec, fraction, l2, nullptr);
+        for (int r = 0; r < l2.m; ++r) {
+            const double W = o->s.slack_weight * l2.w[r];
+            const double* Jr = &l2.J[static_cast<size_t>(r) * nv];
+            for (int a = 0; a < nv; ++a) {
+                if (Jr[a] == 0.0) continue;
+                for (int b = 0; b < nv; ++b) H[static_cast<size_t>(a) * nv + b] += Jr[a] * W * Jr[b];
+                f[a] -= W * Jr[a] * l2.e[r];
+            }
+        }
+    }
+    bool closed = false;
+    if (include_soft) {  // [H J₁ᵀ; J₁ 0] [δ; λ] = [−f; e₁]
+        const int k = nv + l1.m;
+        std::vector<double> K(static_cast<size_t>(k) * k, 0.0), x(k, 0.0);
+        for (int a = 0; a < nv; ++a) {
+            for (int b = 0; b < nv; ++b) K[static_cast<size_t>(a) * k + b] = H[a * nv + b];
+            x[a] = -f[a];
+        }
+        for (int r = 0; r < l1.m; ++r) {
+            for (int c = 0; c < nv; ++c) {
+                K[static_cast<size_t>(nv + r) * k + c] = l1.J[static_cast<size_t>(r) * nv + c];
+                K[static_cast<size_t>(c) * k + nv + r] = l1.J[static_cast<size_t>(r) * nv + c];
+            }
+            x[nv + r] = l1.e[r];
+        }
+        if (solve_linear(K.data(), k, x.data())) {
+            delta.assign(x.begin(), x.begin() + nv);
+            closed = true;
+            for (int j = 0; j < nj && closed; ++j) {  // bound excesses at rounding level only
+                const double dj = delta[o->vi[j]];
+                const double slack = BOUND_TOLERANCE * (1.0 + std::abs(dj));
+                closed = dj >= jl[j] - slack && dj <= ju[j] + slack;
+            }
+        }
+    } else {
+        closed = min_norm_within_bounds(l1, jl, ju, delta);
+    }
+    if (closed) {
         bool ok = true;
         for (int r = 0; r < p1 && ok; ++r) {
             double v = 0.0;
@@ -937,10 +1015,8 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
             return true;
         }
     }
-    // the QP: min δᵀQδ s.t. J₁δ = e₁, A₁δ ≤ ineq_upper, joints within bounds
-    std::vector<double> H(static_cast<size_t>(nv) * nv, 0.0), f(nv, 0.0), xl(nv, -INF),
-        xu(nv, INF);
-    for (int i = 0; i < nv; ++i) H[static_cast<size_t>(i) * nv + i] = o->Q[i];
+    // the QP: min δᵀHδ/2 + fᵀδ s.t. J₁δ = e₁, A₁δ ≤ ineq_upper, joints within bounds
+    std::vector<double> xl(nv, -INF), xu(nv, INF);
     for (int j = 0; j < nj; ++j) {
         xl[o->vi[j]] = jl[j];
         xu[o->vi[j]] = ju[j];
@@ -955,7 +1031,7 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
         upper[l1.m + r] = ineq_upper[r];
     }
     delta.assign(nv, 0.0);
-    return daqp_solve(H.data(), f.data(), C.data(), nv, m, lower.data(), upper.data(), xl.data(),
+    return o->solve_qp(H.data(), f.data(), C.data(), nv, m, lower.data(), upper.data(), xl.data(),
                       xu.data(), delta.data());
 }
 

@@ -5,6 +5,7 @@
 // path loop of retarget.ik.tracking.track_path (retried steps, split steps).
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -15,7 +16,10 @@
 namespace rt {
 
 /// One task's rows in a level. kind 0: frame task (position and/or orientation rows, world
-/// aligned); kind 1: posture (the actuated joints towards reference angles).
+/// aligned); kind 1: posture (the actuated joints towards reference angles). A new kind (the next
+/// issue's segment direction) is a kind number here, its rows in ModeSolver::stack (step.cpp),
+/// its fields set in retarget/ik/native_step.py (_build) and a finite-difference test in
+/// tests/ik/test_native_rows.py.
 struct TaskSpec {
     int kind = 0;
     int frame = -1;  // registered kinematics frame (kind 0)
@@ -196,8 +200,15 @@ private:
                         const Rows& l1, const Rows& l2, const std::vector<double>& xl,
                         const std::vector<double>& xu, double eps, std::vector<double>& x,
                         int& count);
+public:
+    /// The corrective solve from q ⊕ applied: δ removing level 1's error to k + fraction within
+    /// the joint bounds (and the velocity budget over `duration`), of small Q-norm (include_soft:
+    /// the soft tasks' errors in the cost too). False: nothing to correct, or no δ fits.
     bool correct(const double* q, const std::vector<double>& applied, double fraction,
-                 std::optional<double> duration, std::vector<double>& delta);
+                 std::optional<double> duration, std::vector<double>& delta,
+                 bool include_soft = false);
+
+private:
     bool min_norm(const double* J, int m, int ncols, const double* error, const double* Qinv,
                   double* out) const;
     bool min_norm_within_bounds(const Rows& l1, const std::vector<double>& lower,
@@ -243,6 +254,15 @@ public:
     /// split_bend and its output rows would leave level 1 (tracking.track_path).
     void run(int k0, int max_steps, double* q, RunOut& out);
     bool path_has_epsilon = true;
+
+    /// A QP solve of daqp_solve's form (qp.hpp); the vendored DAQP unless qp_backend is set.
+    using QPBackend = std::function<bool(const double*, const double*, const double*, int, int,
+                                         const double*, const double*, const double*,
+                                         const double*, double*)>;
+    QPBackend qp_backend;
+    bool solve_qp(const double* H, const double* f, const double* C, int n, int m,
+                  const double* row_lower, const double* row_upper, const double* x_lower,
+                  const double* x_upper, double* x) const;
 
     // frame Jacobians cached per kinematics pass
     const double* jacobian(int frame);

@@ -3,6 +3,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <cmath>
 #include <cstdint>
 #include <stdexcept>
 
@@ -204,6 +205,39 @@ void bind_step(py::module_& m) {
             "each, T, durations, solve times, fallback, QP counts, start errors, path step of "
             "each row, its mode, its ε).")
         .def(
+            "set_qp_backend",
+            [](Native& n, py::object solve) {
+                if (solve.is_none()) {
+                    n.qp_backend = nullptr;
+                    return;
+                }
+                n.qp_backend = [solve](const double* H, const double* f, const double* C, int nx,
+                                       int m, const double* rl, const double* ru,
+                                       const double* xl, const double* xu, double* x) {
+                    auto vec = [](const double* v, int k) {
+                        py::array_t<double> a(k);
+                        std::copy(v, v + k, a.mutable_data());
+                        return a;
+                    };
+                    py::array_t<double> Hm({nx, nx});
+                    std::copy(H, H + static_cast<size_t>(nx) * nx, Hm.mutable_data());
+                    py::array_t<double> Cm({m, nx});
+                    if (m) std::copy(C, C + static_cast<size_t>(m) * nx, Cm.mutable_data());
+                    py::object out = solve(Hm, vec(f, nx), Cm, vec(rl, m), vec(ru, m),
+                                           vec(xl, nx), vec(xu, nx));
+                    if (out.is_none()) return false;
+                    Array sol = out.cast<Array>();
+                    if (sol.size() != nx) return false;
+                    std::copy(sol.data(), sol.data() + nx, x);
+                    for (int i = 0; i < nx; ++i)
+                        if (!std::isfinite(x[i])) return false;
+                    return true;
+                };
+            },
+            "Solve the step's QPs with solve(H, f, C, row_lower, row_upper, x_lower, x_upper) -> x "
+            "or None (min 1/2 x'Hx + f'x, row_lower <= C x <= row_upper, x_lower <= x <= x_upper) "
+            "instead of the vendored DAQP; None: back to DAQP.")
+        .def(
             "set_frame_target",
             [](Native& n, int mode, int level, int task, const Array& p_now, const Array& R_now,
                const Array& p_next, const Array& R_next, const Array& inc) {
@@ -243,6 +277,21 @@ void bind_step(py::module_& m) {
                 d.influence = influence;
             },
             "Security and influence distances of a registered damper [m].")
+        .def(
+            "correct",
+            [](Native& n, int mode, int k, const Array& q, const Array& applied,
+               std::optional<double> duration, bool include_soft, double fraction) -> py::object {
+                if (q.size() != n.nq || applied.size() != n.nv)
+                    throw std::invalid_argument("q must have nq entries, applied nv");
+                n.step_index = k;
+                std::vector<double> a(applied.data(), applied.data() + n.nv), delta;
+                if (!n.modes.at(mode)->correct(q.data(), a, fraction, duration, delta,
+                                               include_soft))
+                    return py::none();
+                return to_array(delta);
+            },
+            "The corrective solve of a mode from q + applied (duration [s]: the velocity budget "
+            "of the whole step, None: none): delta at q + applied, or None.")
         .def(
             "rows",
             [](Native& n, int mode, int level, int k, const Array& q, double fraction) {
