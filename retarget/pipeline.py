@@ -20,11 +20,17 @@ import numpy as np
 
 from retarget.body import HEAD, PELVIS, TORSO, BodyTargets
 from retarget.errors import ConfigurationError
-from retarget.ik.native_step import native_available, native_stepper
+from retarget.ik.native_step import native_available
 from retarget.ik.solver import PrioritizedIK, SolverSettings
 from retarget.ik.timing import to_trajectory
-from retarget.ik.tracking import PathSolution, track_path
-from retarget.problem import LIFT_OFF_PEEL, RetargetingProblem, build_problem
+from retarget.ik.tracking import PathSolution
+from retarget.problem import (
+    LIFT_OFF_PEEL,
+    RetargetingProblem,
+    build_problem,
+    mode_solvers,
+    solve_path,
+)
 from retarget.quality import soft_task_give_way
 from retarget.trajectory import Trajectory
 
@@ -332,33 +338,12 @@ def retarget_motion(
         robot.settings.weights,
         sole_corners={foot: sole.corners() for foot, sole in robot.soles.items()},
     )
-    solvers = [
-        PrioritizedIK(
-            model,
-            m.level1,
-            m.level2,
-            inequalities=m.inequalities,
-            soft_inequalities=m.soft_inequalities,
-            settings=settings,
-        )
-        for m in problem.modes
-    ]
+    solvers = mode_solvers(problem, model, settings)
     t1 = time.perf_counter()
     first = solvers[int(problem.step_modes[0])] if problem.step_count else solvers[3]
     q_start = settle(first, _start_configuration(robot, targets), problem)
-    steps = problem.step_count
-    stepper = native_stepper(solvers, problem.target_tables, problem.clearance_floors)
-    solution = track_path(
-        solvers,
-        q_start,
-        steps,
-        problem.set_targets,
-        min_step_durations=problem.step_min_durations,
-        step_modes=problem.step_modes,
-        retry_modes=problem.step_peel_modes if LIFT_OFF_PEEL else None,
-        progress=(lambda done: progress(done, steps)) if progress else None,
-        split_bend=SPLIT_BEND,
-        native=stepper,
+    solution, compiled_steps = solve_path(
+        problem, solvers, q_start, split_bend=SPLIT_BEND, peel=LIFT_OFF_PEEL, progress=progress
     )
     # a split path step is several solved steps, of the same source frame
     step_frames = (
@@ -395,7 +380,7 @@ def retarget_motion(
         options,
         timings,
         step_min_durations=step_epsilons,
-        compiled_steps=stepper.native_steps if stepper is not None else 0,
+        compiled_steps=compiled_steps,
     )
     return RetargetResult(trajectory, targets, quality, report, timings)
 

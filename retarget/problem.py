@@ -16,7 +16,12 @@ import numpy.typing as npt
 from retarget.body import FEET, HANDS, HEAD, PELVIS, TORSO, BodyTargets
 from retarget.ik.constraints import FramePointHeightDamper, InequalityConstraint
 from retarget.ik.model import KinematicModel
+from retarget.ik.native_step import native_stepper
+from retarget.ik.path import PathSolution
+from retarget.ik.settings import SolverSettings
+from retarget.ik.solver import PrioritizedIK
 from retarget.ik.tasks import FrameTask, OrientationTask, PostureTask, Task
+from retarget.ik.tracking import track_path
 from retarget.mapping.feet import lowest_corner_heights
 
 FloatArray = npt.NDArray[np.float64]
@@ -455,6 +460,58 @@ def build_problem(
             for foot, floor in clearance_floor.items()
         ],
     )
+
+
+def mode_solvers(
+    problem: RetargetingProblem, model: KinematicModel, settings: SolverSettings
+) -> list[PrioritizedIK]:
+    """One solver per task set of ``problem.modes`` (index = mode)."""
+    return [
+        PrioritizedIK(
+            model,
+            m.level1,
+            m.level2,
+            inequalities=m.inequalities,
+            soft_inequalities=m.soft_inequalities,
+            settings=settings,
+        )
+        for m in problem.modes
+    ]
+
+
+def solve_path(
+    problem: RetargetingProblem,
+    solvers: list[PrioritizedIK],
+    q_start: FloatArray,
+    *,
+    split_bend: float | None,
+    peel: bool,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[PathSolution, int]:
+    """Every step of ``problem`` from ``q_start`` in the compiled loop (its targets read from
+    the problem's tables): each in its mode, solved again in its peel mode where level 1 falls
+    back (``peel``), split into sub-steps where it bends beyond ``split_bend`` [rad or m].
+
+    Returns:
+        The path solution, and how many solved steps the compiled loop solved (all of them
+        unless the solvers are of a form it does not take from tables: then ``track_path``
+        steps them one by one).
+    """
+    steps = problem.step_count
+    stepper = native_stepper(solvers, problem.target_tables, problem.clearance_floors)
+    solution = track_path(
+        solvers,
+        q_start,
+        steps,
+        problem.set_targets,
+        min_step_durations=problem.step_min_durations,
+        step_modes=problem.step_modes,
+        retry_modes=problem.step_peel_modes if peel else None,
+        progress=(lambda done: progress(done, steps)) if progress else None,
+        split_bend=split_bend,
+        native=stepper,
+    )
+    return solution, stepper.native_steps if stepper is not None else 0
 
 
 def _frame_increments(positions: FloatArray, rotations: FloatArray) -> FloatArray:

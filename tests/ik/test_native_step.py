@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from ik_cases import SETTINGS, crouched
 
-import retarget.pipeline as pipeline
+import retarget.problem as problem_module
 from retarget.ik.model import KinematicModel
 from retarget.ik.native_step import NativeStepper, native_stepper
 from retarget.ik.solver import PrioritizedIK
@@ -34,18 +34,18 @@ def _both_runs(
     compiled step once a step, the targets from the Python tasks), then in the compiled loop."""
     solutions: list[PathSolution] = []
     reports: list[dict[str, object]] = []
-    track = pipeline.track_path
+    track = problem_module.track_path
 
     def keep(*args: object, **kwargs: object) -> PathSolution:
         solutions.append(track(*args, **kwargs))  # type: ignore[arg-type]
         return solutions[-1]
 
-    monkeypatch.setattr(pipeline, "track_path", keep)
+    monkeypatch.setattr(problem_module, "track_path", keep)
     for compiled in (False, True):
         if not compiled:
-            monkeypatch.setattr(pipeline, "native_stepper", lambda *args, **kwargs: None)
+            monkeypatch.setattr(problem_module, "native_stepper", lambda *args, **kwargs: None)
         else:
-            monkeypatch.setattr(pipeline, "native_stepper", native_stepper)
+            monkeypatch.setattr(problem_module, "native_stepper", native_stepper)
         motion = load_motion(clip, **slice_)
         result = retarget_motion(motion, load_robot(robot), RunOptions(robot=robot))
         reports.append(result.report)
