@@ -208,6 +208,8 @@ class SolvedSteps(NamedTuple):
     owners: npt.NDArray[np.int64]  # (solved,) path step of each row
     modes: npt.NDArray[np.int64]  # (solved,) mode that solved it
     epsilons: FloatArray  # (solved,) ε of each row [s] (NaN: the path has none of its own)
+    ticks: npt.NDArray[np.int64]  # (solved,) n of eq. 10
+    has_midpoint: npt.NDArray[np.bool_]  # (solved,) a corrected midpoint (else Δq / 2)
 
 
 def native_settings(settings: SolverSettings) -> Any:
@@ -238,22 +240,14 @@ def python_state(state: Any) -> SolverState:
     )
 
 
-def _unsupported_kind(solver: _Solver, given: bool) -> str:
-    """The first task or constraint of a kind the compiled step does not have ('': none); with
-    targets from tables only frame tasks of whole position/orientation blocks, postures and sole
-    height dampers."""
+def _unsupported_kind(solver: _Solver) -> str:
+    """The first task or constraint of a kind the compiled step does not have ('': none)."""
     for t in solver.tasks:
-        if isinstance(t, FrameTask):
-            if not (given or t.whole_blocks):
-                return f"task '{t.name}' (a partial mask, with target tables)"
-        elif type(t) is not PostureTask:
+        if not isinstance(t, FrameTask) and type(t) is not PostureTask:
             return f"task '{t.name}' of kind {type(t).__name__}"
-    kinds = (FramePointHeightDamper, SegmentSphereDamper) if given else (FramePointHeightDamper,)
     for c in solver.inequalities + solver.soft_inequalities:
-        if type(c) not in kinds:
+        if type(c) not in (FramePointHeightDamper, SegmentSphereDamper):
             return f"constraint '{c.name}' of kind {type(c).__name__}"
-    if not given and not solver.level1:
-        return "no level-1 task"
     return ""
 
 
@@ -302,7 +296,7 @@ def _build(
     if any(s.model is not model or s.settings != first.settings for s in solvers):
         return "solvers over different models or settings"
     for solver in solvers:
-        kind = _unsupported_kind(solver, given)
+        kind = _unsupported_kind(solver)
         if kind:
             return kind
     body_of: dict[int, int] = {}
@@ -355,7 +349,7 @@ def _build(
         lim.velocity,
     )
     for p, R, inc in arrays:
-        native.add_body(p, R, inc)
+        native.add_body(p, R, inc, p.ndim == 3)  # (S, 2, 3): each step's own pair
         keep += [p, R, inc]
     floor_of: dict[int, tuple[int, float]] = {}
     for clearance, floor, band in floors:
@@ -445,7 +439,8 @@ def native_stepper(
     Args:
         solvers: the Python solvers, over one model, with shared settings.
         tables: per body: ``(positions (S+1, 3) [m], rotations (S+1, 3, 3), increments (S, 6),
-            the frame tasks that follow it)``; step ``k`` targets rows ``k`` and ``k + 1``.
+            the frame tasks that follow it)``; step ``k`` targets rows ``k`` and ``k + 1`` (or
+            ``(S, 2, 3)``, ``(S, 2, 3, 3)``: each step's own pair of targets).
         floors: per damper whose security distance changes every step: ``(damper, (S,) security
             distances [m], band [m])`` with the influence distance ``security + band``.
     """

@@ -197,32 +197,6 @@ class FrameTask(Task):
         self._increment = increment
         self._midway = None
 
-    def narrow(
-        self,
-        start: float,
-        stop: float,
-        origin: tuple[FloatArray, FloatArray] | None = None,
-    ) -> None:
-        """Targets become those at ``k + start`` and ``k + stop`` of the ``k → k + 1`` ones set.
-
-        For the sub-steps of one step (``0 <= start < stop <= 1``). With ``origin`` (position [m],
-        rotation), the path runs from that pose (where the frame is at the step's start) to the
-        ``k + 1`` target instead of from the sample-``k`` target: a remaining error is then spread
-        over the sub-steps instead of being removed in the first.
-        """
-        if origin is not None:
-            self._p_now = np.array(origin[0], dtype=float)
-            self._R_now = np.array(origin[1], dtype=float)
-            self._increment = np.concatenate(
-                [self._p_next - self._p_now, pin.log3(self._R_next @ self._R_now.T)]
-            )
-            self._midway = None
-        p_start, R_start = (a.copy() for a in self._target_at(start))
-        p_stop, R_stop = (a.copy() for a in self._target_at(stop))
-        self._p_now, self._R_now, self._p_next, self._R_next = p_start, R_start, p_stop, R_stop
-        self._increment = (stop - start) * self._increment
-        self._midway = None
-
     def target(self) -> tuple[FloatArray, FloatArray]:
         """The sample-``k`` target: (position (3,) [m], rotation (3, 3))."""
         return self._p_now, self._R_now

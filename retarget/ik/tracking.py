@@ -1,26 +1,27 @@
-"""Following a sampled path: one IK step per path sample."""
+"""Following a sampled path: the compiled loop of IK steps (decoupled), or one baseline step per
+path sample."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from retarget.ik.path import PathSolution
-from retarget.ik.solver import PrioritizedIK, StepResult
-from retarget.ik.tasks import FrameTask
+from retarget.errors import ConfigurationError
+from retarget.ik.constraints import FramePointHeightDamper, InequalityConstraint
+from retarget.ik.native_step import NativeStepper, SolvedSteps, compiled_step, native_stepper
+from retarget.ik.path import PathSolution, StepResult
+from retarget.ik.solver import PrioritizedIK
+from retarget.ik.tasks import FrameTask, PostureTask
 
-if TYPE_CHECKING:
-    from retarget.ik.native_step import NativeStepper, SolvedSteps
-
-__all__ = ["MAX_SPLIT", "SPLIT_TOLERANCE", "PathSolution", "track_path"]
+__all__ = ["MAX_SPLIT", "PathSolution", "track_path"]
 
 FloatArray = npt.NDArray[np.float64]
 
 
-#: Most sub-steps ``split_bend`` splits one path step into.
+#: Most sub-steps ``split_bend`` splits one path step into (the compiled loop's MAX_SPLIT).
 MAX_SPLIT = 8
 
 
@@ -39,6 +40,11 @@ def track_path(
 ) -> PathSolution:
     """Run ``step_count`` IK steps from ``q0``.
 
+    The decoupled method runs in the compiled loop (:meth:`NativeStepper.run`): ``native``, or
+    one built here over the targets ``set_targets`` loads for every step (read from the tasks
+    once, before the loop; a posture's reference and a constraint's distances other than a sole
+    damper's floor must then stay fixed along the path). The baselines step one by one.
+
     Args:
         ik: the solver (its tasks are updated by ``set_targets``), or several solvers over the same
             model (e.g. one per foot-contact state) of which ``step_modes[k]`` picks step ``k``'s.
@@ -55,10 +61,13 @@ def track_path(
             step's (the largest tangent entry of ``midpoint − increment / 2`` [rad or m]) is solved
             again as ``n = ⌈bend / split_bend⌉`` sub-steps (at most ``MAX_SPLIT``), each ``ε / n``
             long and moving every frame target ``1 / n`` of the way, the hard (level-1) ones from
-            where their frames are at the step's start (see :func:`_split_step`). None: never.
-        native: the compiled mirror of ``ik`` (``retarget.ik.native_step``): it solves the steps it
-            can, reading their targets itself; ``set_targets`` and the Python step then run only
-            for the steps it declines, the retried and the split ones. None: Python only.
+            where their frames are at the step's start. None: never.
+        native: the compiled loop over the solvers, reading their targets from the problem's
+            tables (``retarget.ik.native_step.native_stepper``). None: built here (decoupled).
+
+    Raises:
+        ConfigurationError: a target the compiled loop cannot take from tables changes along the
+            path, or a task, constraint or setting it does not have.
     """
     solvers = [ik] if isinstance(ik, PrioritizedIK) else list(ik)
     modes = np.zeros(int(step_count), dtype=np.int64) if step_modes is None else step_modes
@@ -74,18 +83,13 @@ def track_path(
     nan = np.nan
     q = np.asarray(q0, dtype=float).copy()
     steps_out.start(q)
-    loaded = -1  # the step whose targets the Python tasks hold
-
-    def load(k: int) -> None:
-        nonlocal loaded
-        if loaded != k:
-            set_targets(k)
-            loaded = k
-
-    def solve(mode: int, k: int, q: FloatArray, epsilon: float | None) -> StepResult:
-        load(k)
-        return solvers[mode].step(q, epsilon)
-
+    decoupled = all(solver.settings.method == "decoupled" for solver in solvers)
+    if native is None and decoupled and S:
+        tables, floors = _recorded_targets(solvers, S, set_targets)
+        native = native_stepper(solvers, tables, floors)
+        if native is None:
+            compiled_step(solvers[0])  # raises with what the compiled step does not have
+            raise ConfigurationError("the IK step cannot be built for these solvers")
     k = 0
     if native is not None:
         # every step in the compiled loop, in chunks up to the progress interval (a time limit or
@@ -98,40 +102,20 @@ def track_path(
             k += chunk.steps
             if progress is not None and k % _PROGRESS_EVERY == 0 and k < S:
                 progress(k)
-    while k < S:
+    while k < S:  # the baselines (fixed T: no retry, no split)
         mode = int(modes[k])
-        solver = solvers[mode]
         epsilon = None if min_step_durations is None else float(min_step_durations[k])
-        res = solve(mode, k, q, epsilon)
-        start_errors = res.errors  # the first attempt's: what the previous step left
-        retry = -1 if retry_modes is None else int(retry_modes[k])
-        if res.fallback and retry >= 0:
-            again = solve(retry, k, q, epsilon)
-            if not again.fallback:
-                res, mode, solver = again, retry, solvers[retry]
-        bend = _bend(res)
-        count = _split_count(solver, q, res, split_bend, bend)
-        if count > 1:
-            steps, qs_split, inner = _split_step(solver, q, k, count, set_targets, epsilon)
-            loaded = -1  # the sub-steps narrowed the targets
-            if any(r.fallback for r in steps) and not res.fallback:
-                count = 1  # the sub-steps' level 1 is out of reach: the step stays as it was
-        if count > 1:
-            starts = [start_errors, *inner]
-        else:
-            after = res.configuration
-            steps, qs_split = [res], [model.integrate(q, res.increment) if after is None else after]
-            starts = [start_errors]
-        for r, q_next, e in zip(steps, qs_split, starts, strict=True):
-            share = nan if epsilon is None else epsilon / (count if count > 1 else 1)
-            steps_out.add(r, k, mode, share, q_next, e)
-        q = qs_split[-1]
+        set_targets(k)
+        res = solvers[mode].step(q, epsilon)
+        q_next = model.integrate(q, res.increment)
+        steps_out.add(res, k, mode, nan if epsilon is None else epsilon, q_next, res.errors)
+        q = q_next
         k += 1
         if progress is not None and k % _PROGRESS_EVERY == 0:
             progress(k)
     final: dict[str, float] = {}
     if S:
-        load(S - 1)
+        set_targets(S - 1)
         model.update(q)
         for task in solvers[steps_out.last_mode()].tasks:
             if hasattr(task, "observe"):
@@ -140,6 +124,67 @@ def track_path(
     if progress is not None:
         progress(S)
     return steps_out.solution(S, final, min_step_durations is not None)
+
+
+def _recorded_targets(
+    solvers: Sequence[PrioritizedIK], S: int, set_targets: Callable[[int], None]
+) -> tuple[
+    list[tuple[FloatArray, FloatArray, FloatArray, list[FrameTask]]],
+    list[tuple[FramePointHeightDamper, FloatArray, float]],
+]:
+    """The targets ``set_targets`` loads for steps ``0 .. S - 1``, as the compiled loop's tables:
+    per frame task its pair of targets of every step ((S, 2, 3) positions [m], (S, 2, 3, 3)
+    rotations, (S, 6) increments); per sole damper whose security distance changes, its (S,)
+    distances [m] and the (fixed) band to its influence distance [m]."""
+    frames: dict[int, FrameTask] = {}
+    postures: dict[int, PostureTask] = {}
+    dampers: dict[int, InequalityConstraint] = {}
+    for solver in solvers:
+        for t in solver.tasks:
+            if isinstance(t, FrameTask):
+                frames.setdefault(id(t), t)
+            elif isinstance(t, PostureTask):
+                postures.setdefault(id(t), t)
+        for c in solver.inequalities + solver.soft_inequalities:
+            dampers.setdefault(id(c), c)
+    p = {key: np.empty((S, 2, 3)) for key in frames}
+    R = {key: np.empty((S, 2, 3, 3)) for key in frames}
+    inc = {key: np.empty((S, 6)) for key in frames}
+    distances = {key: np.empty((S, 2)) for key in dampers}
+    fixed: dict[int, tuple[FloatArray, FloatArray]] = {}
+    for k in range(S):
+        set_targets(k)
+        for key, t in frames.items():
+            p_now, R_now, p_next, R_next, increment = t.targets()
+            p[key][k, 0], p[key][k, 1] = p_now, p_next
+            R[key][k, 0], R[key][k, 1] = R_now, R_next
+            inc[key][k] = increment
+        for key, c in dampers.items():
+            distances[key][k] = (c.security_distance, c.influence_distance)  # type: ignore[attr-defined]
+        for key, posture in postures.items():
+            now = (posture.target.copy(), posture.path_increment().copy())
+            first = fixed.setdefault(key, now)
+            if not (np.array_equal(first[0], now[0]) and np.array_equal(first[1], now[1])):
+                raise ConfigurationError(
+                    f"posture '{posture.name}': its reference changes along the path (the IK "
+                    "step takes a fixed one)"
+                )
+    tables = [(p[key], R[key], inc[key], [t]) for key, t in frames.items()]
+    floors = []
+    for key, c in dampers.items():
+        security, influence = distances[key][:, 0], distances[key][:, 1]
+        band = influence - security
+        if np.array_equal(security, np.full(S, security[0])) and np.array_equal(
+            influence, np.full(S, influence[0])
+        ):
+            continue  # fixed: the damper's own distances
+        if not isinstance(c, FramePointHeightDamper) or np.ptp(band) > 1e-12:
+            raise ConfigurationError(
+                f"constraint '{c.name}': its distances change along the path in a way the IK "
+                "step does not take (only a sole damper's floor, at a fixed band)"
+            )
+        floors.append((c, security.copy(), float(band[0])))
+    return tables, floors
 
 
 #: Steps between progress calls (and the longest run of compiled steps in one call).
@@ -206,11 +251,11 @@ class _Steps:
         self._configurations.append(chunk.configurations)
         self._increments.append(chunk.increments)
         self._midpoints.append(chunk.midpoints)
-        self._any_midpoint = True
+        self._any_midpoint = self._any_midpoint or bool(chunk.has_midpoint.any())
         columns = (
             chunk.step_durations_qp.tolist(),
             chunk.step_durations.tolist(),
-            [1] * c,
+            chunk.ticks.tolist(),
             chunk.fallback.tolist(),
             chunk.solve_times.tolist(),
             chunk.qp_counts.tolist(),
@@ -261,99 +306,3 @@ class _Steps:
             steps=np.array(sc["owner"], dtype=np.int64) if split else None,
             min_step_durations=np.array(sc["eps"], dtype=float) if split and has_epsilons else None,
         )
-
-
-#: A bent step is split only when its output rows leave a level-1 target by more than this inside
-#: the step (at a quarter and three quarters of it, beyond the straight share of the error it
-#: started with) [m or rad]: SPEC §5's level-1 bar (0.1 mm).
-SPLIT_TOLERANCE = 1e-4
-
-
-def _split_count(
-    solver: PrioritizedIK,
-    q: FloatArray,
-    res: StepResult,
-    split_bend: float | None,
-    bend: float | None = None,
-) -> int:
-    """Sub-steps a solved step is to be split into (1: kept as it is).
-
-    A step bending more than ``split_bend`` (``track_path``) is split when the quadratic through
-    its midpoint (the output rows, ``retarget.ik.timing.resample_to_grid``) takes a level-1 frame
-    further than ``SPLIT_TOLERANCE`` from where it should be: its target at that fraction of the
-    step, plus the share of the step's initial error not yet removed.
-    """
-    if split_bend is None or res.midpoint is None or not solver.level1:
-        return 1
-    bend = _bend(res) if bend is None else bend
-    if bend <= split_bend:
-        return 1
-    model = solver.model
-    tasks = solver.level1
-    model.update_placements(q)
-    initial = [t.compute_error(model) for t in tasks]
-    for tau in (0.25, 0.75):
-        path = 4.0 * tau * (1.0 - tau) * res.midpoint + tau * (2.0 * tau - 1.0) * res.increment
-        model.update_placements(model.integrate(q, path))
-        for task, e0 in zip(tasks, initial, strict=True):
-            off = task.compute_error_to_fraction(model, tau) - (1.0 - tau) * e0
-            if float(np.abs(off).max(initial=0.0)) > SPLIT_TOLERANCE:
-                return min(MAX_SPLIT, int(np.ceil(bend / split_bend - 1e-9)))
-    return 1
-
-
-def _bend(res: StepResult) -> float:
-    """Largest tangent entry of ``midpoint − increment / 2`` [rad or m] (0: no midpoint)."""
-    if res.bend is not None:
-        return res.bend
-    if res.midpoint is None:
-        return 0.0
-    return float(np.maximum.reduce(np.abs(res.midpoint - 0.5 * res.increment), initial=0.0))
-
-
-def _split_step(
-    solver: PrioritizedIK,
-    q: FloatArray,
-    k: int,
-    count: int,
-    set_targets: Callable[[int], None],
-    epsilon: float | None,
-) -> tuple[list[StepResult], list[FloatArray], list[dict[str, float]]]:
-    """Path step ``k`` from ``q`` solved as ``count`` sub-steps.
-
-    Sub-step ``j`` moves every frame task's target from ``k + j / count`` to ``k + (j + 1) /
-    count``; the level-1 frame tasks' path starts where their frames are at ``q``, so whatever
-    error they start the step with (a swing foot arriving at its touch-down off its lock) is caught
-    up over the sub-steps, each one near-linear, instead of by one large correction that the output
-    rows' quadratic through the step's midpoint does not follow (a standing foot 10-15 mm below the
-    floor inside such a step, measured on H1 LAFAN1's touch-downs).
-
-    Returns:
-        The sub-steps' results, the configuration after each, and the task errors at the start
-        of sub-steps 1.. (the errors after sub-steps 0..count-2).
-    """
-    model = solver.model
-    model.update(q)
-    origins = {
-        id(t): (
-            np.array(model.frame_pose(t.frame_id).translation, dtype=float),
-            np.array(model.frame_pose(t.frame_id).rotation, dtype=float),
-        )
-        for t in solver.level1
-        if isinstance(t, FrameTask)
-    }
-    results: list[StepResult] = []
-    configurations: list[FloatArray] = []
-    inner: list[dict[str, float]] = []
-    for j in range(count):
-        set_targets(k)
-        for task in solver.tasks:
-            if isinstance(task, FrameTask):
-                task.narrow(j / count, (j + 1) / count, origins.get(id(task)))
-        res = solver.step(q, None if epsilon is None else epsilon / count)
-        if j:
-            inner.append(res.errors)
-        q = model.integrate(q, res.increment)
-        results.append(res)
-        configurations.append(q)
-    return results, configurations, inner

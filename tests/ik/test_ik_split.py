@@ -14,27 +14,6 @@ from retarget.ik.timing import resample_to_grid
 from retarget.ik.tracking import PathSolution, track_path
 
 
-def test_narrowed_targets_are_the_targets_at_the_fractions(jvrc1: KinematicModel) -> None:
-    task = FrameTask("foot", jvrc1, "l_ankle")
-    start, stop = np.eye(4), np.eye(4)
-    stop[:3, 3] = [0.4, 0.0, 0.2]
-    stop[:3, :3] = pin.rpy.rpyToMatrix(0.0, 0.0, 0.8)
-    task.set_target(start, stop)
-    task.narrow(0.25, 0.75)
-    p, R = task.target()
-    np.testing.assert_allclose(p, [0.1, 0.0, 0.05])
-    np.testing.assert_allclose(R, pin.rpy.rpyToMatrix(0.0, 0.0, 0.2), atol=1e-12)
-    np.testing.assert_allclose(task.path_increment(), [0.2, 0.0, 0.1, 0.0, 0.0, 0.4])
-    # from an origin: the path runs from there to the k + 1 target
-    task.set_target(start, stop)
-    origin = (np.array([0.0, 0.4, 0.0]), pin.rpy.rpyToMatrix(0.0, 0.0, 0.4))
-    task.narrow(0.5, 1.0, origin)
-    p, R = task.target()
-    np.testing.assert_allclose(p, [0.2, 0.2, 0.1])
-    np.testing.assert_allclose(R, pin.rpy.rpyToMatrix(0.0, 0.0, 0.6), atol=1e-12)
-    np.testing.assert_allclose(task.path_increment()[:3], [0.2, -0.2, 0.1])
-
-
 def _touch_down(model: KinematicModel, split_bend: float | None) -> tuple[PathSolution, float]:
     """JVRC-1 standing on its right foot; the left foot's target (hard, 6-D) is its pose turned
     0.2 rad about +Z, as a swing arriving off its lock: one step. Returns the solution and how far

@@ -1,5 +1,6 @@
-"""Settings beyond the retargeting ones in the compiled step, against the Python step: eq. 7's
-``K e T`` feedback and the floating base's velocity bound (``root_velocity_limit``)."""
+"""Settings beyond the retargeting ones in the compiled step: eq. 7's ``K e T`` feedback and the
+floating base's velocity bound (``root_velocity_limit``), the same over given tables and over the
+targets track_path records from the tasks; the root bound binds."""
 
 from __future__ import annotations
 

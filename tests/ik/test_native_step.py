@@ -1,7 +1,7 @@
 """The compiled path loop (retarget.ik.native_step.NativeStepper.run: every step, plain, level-1
-fallback, retried, split, its targets from the problem's tables) against the same compiled step
-driven one step at a time from Python (track_path, the targets from the Python tasks), on real
-clips and on a level 1 out of reach.
+fallback, retried, split) over the problem's target tables against the same loop over the
+targets track_path records from the Python tasks (each step's own pair), on real clips and on a
+level 1 out of reach; blocks of steps against one step a call.
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ LAFAN = ROOT / "data" / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
 def _both_runs(
     monkeypatch: pytest.MonkeyPatch, clip: Path, robot: str, **slice_: int
 ) -> tuple[PathSolution, PathSolution, dict[str, object]]:
-    """The path solution of one retargeting run stepped from Python (``track_path`` calling the
-    compiled step once a step, the targets from the Python tasks), then in the compiled loop."""
+    """The path solution of one retargeting run over the targets ``track_path`` records from the
+    Python tasks, then over the problem's own tables."""
     solutions: list[PathSolution] = []
     reports: list[dict[str, object]] = []
     track = problem_module.track_path

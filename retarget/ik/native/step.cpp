@@ -175,6 +175,8 @@ void Native::run(int k0, int max_steps, double* q, RunOut& out) {
     auto add = [&](const StepOut& r, int k, int mode, double eps, const std::vector<double>& errors,
                    int error_mode) {
         out.increments.insert(out.increments.end(), r.increment.begin(), r.increment.end());
+        out.has_midpoint.push_back(r.midpoint.empty() ? 0 : 1);
+        out.ticks.push_back(r.ticks);
         if (r.midpoint.empty())
             for (double a : r.increment) out.midpoints.push_back(0.5 * a);
         else
@@ -257,8 +259,9 @@ void ModeSolver::frame_target(const TaskSpec& t, const Target* nt, double fracti
                               const double*& p, const double*& R, double p_buf[3],
                               double R_buf[9]) const {
     const int k = o->step_index;
-    const double* p_now = nt ? nt->p_now : o->body_p[t.body] + 3 * k;
-    const double* R_now = nt ? nt->R_now : o->body_R[t.body] + 9 * k;
+    const int pair = nt ? 1 : o->body_pair[t.body];
+    const double* p_now = nt ? nt->p_now : o->body_p[t.body] + 3 * pair * k;
+    const double* R_now = nt ? nt->R_now : o->body_R[t.body] + 9 * pair * k;
     if (fraction < 0.0 || fraction == 0.0) {
         p = p_now;
         R = R_now;
@@ -291,8 +294,9 @@ void ModeSolver::narrow(const LevelSpec& spec, std::vector<Target>& out, double 
         const TaskSpec& t = spec.tasks[i];
         if (t.kind != 0) continue;
         Target full;
-        const double* p_now = o->body_p[t.body] + 3 * k;
-        const double* R_now = o->body_R[t.body] + 9 * k;
+        const int pair = o->body_pair[t.body];
+        const double* p_now = o->body_p[t.body] + 3 * pair * k;
+        const double* R_now = o->body_R[t.body] + 9 * pair * k;
         std::copy(p_now, p_now + 3, full.p_now);
         std::copy(R_now, R_now + 9, full.R_now);
         std::copy(p_now + 3, p_now + 6, full.p_next);

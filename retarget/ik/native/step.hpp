@@ -132,6 +132,8 @@ struct RunOut {
     int count = 0;
     int steps = 0;
     std::vector<int> owner, mode;  // (count,) path step, mode that solved it
+    std::vector<int> ticks;        // (count,) n of eq. 10
+    std::vector<unsigned char> has_midpoint;  // (count,) a corrected midpoint (else Δq / 2)
     std::vector<double> epsilon;   // (count,) ε of the row [s] (NaN: the path has none)
     std::vector<double> increments, midpoints, configurations;  // (count, nv), (count, nv), (count, nq)
     std::vector<double> T, duration, solve_time;                // (count,)
@@ -234,7 +236,10 @@ public:
     std::vector<double> lower, upper, velocity;
     std::vector<double> Q, Qinv;      // (nv,) regularisation diagonal and its inverse
     std::vector<DamperSpec> dampers;
-    std::vector<const double*> body_p, body_R, body_inc;  // (S+1, 3), (S+1, 3, 3), (S, 6)
+    // per body: (S+1, 3), (S+1, 3, 3), (S, 6); with body_pair 2: (S, 2, 3), (S, 2, 3, 3), (S, 6),
+    // each step's own pair of targets (k, k + 1)
+    std::vector<const double*> body_p, body_R, body_inc;
+    std::vector<int> body_pair;
     std::vector<const double*> floors;                    // (S,)
     std::vector<std::unique_ptr<ModeSolver>> modes;
     int step_index = 0;

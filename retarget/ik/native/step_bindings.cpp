@@ -119,15 +119,17 @@ void bind_step(py::module_& m) {
             "Register a height damper; returns its index.")
         .def(
             "add_body",
-            [](Native& n, const Array& p, const Array& R, const Array& inc) {
+            [](Native& n, const Array& p, const Array& R, const Array& inc, bool paired) {
                 // the caller keeps these (C-contiguous float64) arrays alive
                 n.body_p.push_back(p.data());
                 n.body_R.push_back(R.data());
                 n.body_inc.push_back(inc.data());
+                n.body_pair.push_back(paired ? 2 : 1);
                 return static_cast<int>(n.body_p.size()) - 1;
             },
             "Register a body's target table: (S+1, 3) positions, (S+1, 3, 3) rotations, (S, 6) "
-            "increments; returns its index. The arrays must stay alive and unchanged.")
+            "increments (paired: (S, 2, 3), (S, 2, 3, 3), each step's targets at k and k + 1); "
+            "returns its index. The arrays must stay alive and unchanged.")
         .def(
             "add_floor",
             [](Native& n, const Array& floor) {
@@ -186,8 +188,12 @@ void bind_step(py::module_& m) {
                     std::copy(v.begin(), v.end(), a.mutable_data());
                     return a;
                 };
-                py::array_t<bool> fallback(c);
-                std::copy(out.fallback.begin(), out.fallback.end(), fallback.mutable_data());
+                auto flags = [c](const std::vector<unsigned char>& v) {
+                    py::array_t<bool> a(c);
+                    std::copy(v.begin(), v.end(), a.mutable_data());
+                    return a;
+                };
+                py::array_t<bool> fallback = flags(out.fallback);
                 auto ints = [c](const std::vector<int>& v) {
                     py::array_t<std::int64_t> a(c);
                     std::copy(v.begin(), v.end(), a.mutable_data());
@@ -198,12 +204,12 @@ void bind_step(py::module_& m) {
                     block(out.configurations, n.nq), to_array(out.T), to_array(out.duration),
                     to_array(out.solve_time), fallback, ints(out.qp_count),
                     block(out.errors, n.error_width), ints(out.owner), ints(out.mode),
-                    to_array(out.epsilon));
+                    to_array(out.epsilon), ints(out.ticks), flags(out.has_midpoint));
             },
             "Solve the path's steps from k0 on (at most max_steps), q (float64, C order) updated "
             "in place: (path steps done, solved rows, increments, midpoints, configurations after "
             "each, T, durations, solve times, fallback, QP counts, start errors, path step of "
-            "each row, its mode, its ε).")
+            "each row, its mode, its ε, its ticks, whether it has a corrected midpoint).")
         .def(
             "set_qp_backend",
             [](Native& n, py::object solve) {
