@@ -82,39 +82,6 @@ class NativeStepper:
         self.native_steps = 0
         self.declined_steps = 0
 
-    def step(self, mode: int, k: int, q: FloatArray, epsilon: float | None) -> StepResult:
-        """Path step ``k`` of ``mode`` from ``q`` (its own targets, no retry, no split)."""
-        solver = self._solvers[mode]
-        eps = solver.settings.min_step_duration if epsilon is None else epsilon
-        out = self._native.step(mode, k, q, eps)
-        self.native_steps += 1
-        (
-            increment,
-            T,
-            duration,
-            fallback,
-            errors,
-            solve_time,
-            qp_count,
-            midpoint,
-            after,
-            bend,
-            ticks,
-        ) = out
-        return StepResult(
-            increment,
-            T,
-            duration,
-            ticks,
-            fallback,
-            dict(zip(self._names[mode], errors.tolist(), strict=True)),
-            solve_time,
-            qp_count,
-            midpoint,
-            after,
-            bend,
-        )
-
     def set_path(
         self,
         modes: npt.NDArray[np.int64],
@@ -543,26 +510,16 @@ class CompiledStep:
         native.set_state(0, native_state(self._solver.state))
         out = native.step(0, 0, np.ascontiguousarray(q, dtype=float), float(epsilon))
         self._solver.state = python_state(native.state(0))
-        (
-            increment,
-            T,
-            duration,
-            fallback,
-            errors,
-            solve_time,
-            qp_count,
-            midpoint,
-            after,
-            bend,
-            ticks,
-        ) = out
+        increment, T, duration, fallback, errors, solve_time, qp_count, midpoint, after = out[:9]
+        bend, ticks = out[9:]
+        named = dict(zip(self._names, errors.tolist(), strict=True))
         return StepResult(
             increment,
             T,
             duration,
             ticks,
             fallback,
-            dict(zip(self._names, errors.tolist(), strict=True)),
+            named,
             solve_time,
             qp_count,
             midpoint,
