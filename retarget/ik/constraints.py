@@ -2,7 +2,7 @@
 
 Joint position and velocity limits are not here: the compiled step builds them from
 ``model.limits`` (the paper's generalized bounds). The rows of these constraints are written once,
-in the compiled step (``retarget/ik/native/step.cpp``), in velocity-damper form (Kanehiro et al.
+in the compiled step (``retarget/ik/native/rows.cpp``), in velocity-damper form (Kanehiro et al.
 2008): for a distance ``d`` between two bodies, while ``d < d_i``,
 
     ḋ ≥ -ξ (d - d_s) / (d_i - d_s)   ⇔   -J_d Δq ≤ ξ (d - d_s) / (d_i - d_s) · T
@@ -23,7 +23,7 @@ FloatArray = npt.NDArray[np.float64]
 
 class InequalityConstraint:
     """A constraint that contributes rows ``A Δq ≤ b T (+ c)`` to a level; its rows are written
-    once, in the compiled step (``retarget/ik/native/step.cpp``)."""
+    once, in the compiled step (``retarget/ik/native/rows.cpp``)."""
 
     def __init__(self, name: str) -> None:
         self.name = name

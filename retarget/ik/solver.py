@@ -3,7 +3,7 @@
 One call of :meth:`PrioritizedIK.step` advances the robot by one sample of the desired path.
 
 ``decoupled`` (eq. 7)
-    The compiled step (``retarget/ik/native/step.cpp``, the one implementation; driven through
+    The compiled step (``retarget/ik/native/``, the one implementation; driven through
     :class:`retarget.ik.native_step.CompiledStep`): ``x = [Δq, T]``, level 1 hard
     (``J₁Δq = Δr₁ + K₁e₁T``, ``A₁Δq ≤ b₁T``), level 2 soft, the step duration ``T`` free with
     ``ε ≤ T ≤ T_max``; velocity limits scale with ``T``, position limits do not (the generalized

@@ -10,7 +10,7 @@ with ``J`` the task Jacobian (``LOCAL_WORLD_ALIGNED``), ``Δr = x_d(k+1) ⊖ x_d
 duration [s]. Positions are in metres, rotations as world-aligned rotation vectors in radians.
 
 The rows (``J``, ``e``, ``Δr``) are written once, in the compiled step (``ModeSolver::stack`` in
-``retarget/ik/native/step.cpp``, checked against finite differences in
+``retarget/ik/native/rows.cpp``, checked against finite differences in
 ``tests/ik/test_native_rows.py``); these classes hold the targets the step reads
 (:meth:`FrameTask.targets`) and measure the errors for reports and the split check.
 """

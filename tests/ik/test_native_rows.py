@@ -1,6 +1,6 @@
 """The compiled step's rows of every task and constraint kind against finite differences.
 
-Each kind is written once, in C++ (``retarget/ik/native/step.cpp``); its Jacobian is checked here
+Each kind is written once, in C++ (``retarget/ik/native/rows.cpp``); its Jacobian is checked here
 through the binding (``NativeStepper.rows``): along random tangent directions ``δ`` the central
 difference of the error (or of the constraint's distance) is ``−J δ`` (``−A δ`` / the scaled
 distance), on JVRC-1 in a crouch with its joints off their zero.

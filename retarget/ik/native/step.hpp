@@ -1,8 +1,13 @@
-// The compiled IK step: retarget.ik.solver.PrioritizedIK.step for the retargeting settings
-// (decoupled method, K e epsilon feedback, continuous T, Newton corrections with the step extended
-// in time, corrected midpoints), with its rare branches (level 1 out of reach: the trust region
-// widened, then level 1 as a heavily weighted slack; nothing admissible: standing still), and the
-// path loop of retarget.ik.tracking.track_path (retried steps, split steps).
+// The IK step, its one implementation: the decoupled QP of eq. 7 with its rare branches (level 1
+// out of reach: the trust region widened, then level 1 as a heavily weighted slack; nothing
+// admissible: standing still), the Newton corrections, the corrected midpoint, the control period
+// (eqs. 10-11), and the path loop (retried and split steps). Sources by responsibility:
+//   step.cpp        settings, the model, one mode's step (ModeSolver::step)
+//   rows.cpp        every task and constraint kind's rows (ModeSolver::stack)
+//   decoupled.cpp   the QP of eq. 7: position/velocity/root bounds, closed form, fallback
+//   correction.cpp  the corrective solves and the corrected midpoint
+//   path.cpp        the path loop (Native::run), split steps
+// Driven from Python by retarget/ik/native_step.py (bindings: step_bindings.cpp).
 #pragma once
 
 #include <functional>
@@ -17,7 +22,7 @@ namespace rt {
 
 /// One task's rows in a level. kind 0: frame task (position and/or orientation rows, world
 /// aligned); kind 1: posture (the actuated joints towards reference angles). A new kind (the next
-/// issue's segment direction) is a kind number here, its rows in ModeSolver::stack (step.cpp),
+/// issue's segment direction) is a kind number here, its rows in ModeSolver::stack (rows.cpp),
 /// its fields set in retarget/ik/native_step.py (_build) and a finite-difference test in
 /// tests/ik/test_native_rows.py.
 struct TaskSpec {
