@@ -471,11 +471,12 @@ class CompiledStep:
                 damper.influence_distance,  # type: ignore[attr-defined]
             )
 
-    def rows(self, q: FloatArray, level: int) -> LevelRows:
-        """The stacked rows of ``level`` (1 or 2) at ``q`` to the tasks' current targets."""
+    def rows(self, q: FloatArray, level: int, fraction: float | None = None) -> LevelRows:
+        """The stacked rows of ``level`` (1 or 2) at ``q`` to the tasks' current targets (errors
+        to the target at ``k + fraction``; None: to ``k``)."""
         self._load_targets()
         q = np.ascontiguousarray(q, dtype=float)
-        return LevelRows(*self._native.rows(0, level, 0, q, -1.0))
+        return LevelRows(*self._native.rows(0, level, 0, q, -1.0 if fraction is None else fraction))
 
     def correct(
         self,

@@ -175,6 +175,12 @@ class PrioritizedIK:
             q, applied, duration, include_soft=include_soft, fraction=fraction
         )
 
+    def errors_to_next(self, q: FloatArray) -> dict[str, float]:
+        """Error norm per error group at ``q`` to the sample-``k + 1`` targets [m or rad]."""
+        errors = self._error_norms(self.level1, self.compiled.rows(q, 1, 1.0))
+        errors.update(self._error_norms(self.level2, self.compiled.rows(q, 2, 1.0)))
+        return errors
+
     def _error_norms(self, tasks: Sequence[Task], rows: LevelRows) -> dict[str, float]:
         """Error norm per error group of a level (the step-start errors of a StepResult)."""
         lay = self.layout(tasks)

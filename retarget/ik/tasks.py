@@ -12,7 +12,7 @@ duration [s]. Positions are in metres, rotations as world-aligned rotation vecto
 The rows (``J``, ``e``, ``Δr``) are written once, in the compiled step (``ModeSolver::stack`` in
 ``retarget/ik/native/rows.cpp``, checked against finite differences in
 ``tests/ik/test_native_rows.py``); these classes hold the targets the step reads
-(:meth:`FrameTask.targets`) and measure the errors for reports and the split check.
+(:meth:`FrameTask.targets`); the errors are measured there too (``PrioritizedIK.errors_to_next``).
 """
 
 from __future__ import annotations
@@ -59,28 +59,12 @@ class Task(ABC):
         """Number of rows the task contributes."""
 
     @abstractmethod
-    def compute_error(self, model: KinematicModel) -> FloatArray:
-        """``e = x_d(k) ⊖ x(q)`` at the configuration of the last ``model.update`` call, (dim,)."""
-
-    @abstractmethod
     def path_increment(self) -> FloatArray:
         """``Δr = x_d(k+1) ⊖ x_d(k)``, (dim,)."""
 
     @abstractmethod
     def hold(self) -> None:
         """Make the sample-``k`` target the ``k + 1`` target too (``Δr = 0``)."""
-
-    def compute_error_to_next(self, model: KinematicModel) -> FloatArray:
-        """``x_d(k+1) ⊖ x(q)``: the whole remaining error to the next sample, (dim,)."""
-        return self.compute_error(model) + self.path_increment()
-
-    def compute_error_to_fraction(self, model: KinematicModel, fraction: float) -> FloatArray:
-        """``x_d(k + τ) ⊖ x(q)`` with the target interpolated along its increment, (dim,)."""
-        return self.compute_error(model) + fraction * self.path_increment()
-
-    def error_norms(self, error: FloatArray) -> dict[str, float]:
-        """Error norm(s) for reporting, from a ``compute_error`` result [m or rad]."""
-        return {self.name: float(np.linalg.norm(error))}
 
     @property
     def error_names(self) -> tuple[str, ...]:
@@ -150,8 +134,6 @@ class FrameTask(Task):
         self._p_next = np.zeros(3)
         self._R_next = np.eye(3)
         self._increment = np.zeros(6)
-        #: (fraction, position, rotation) of the last interpolated target (midpoint corrections).
-        self._midway: tuple[float, FloatArray, FloatArray] | None = None
 
     @property
     def dim(self) -> int:
@@ -173,13 +155,11 @@ class FrameTask(Task):
         if following is None:
             self._p_next, self._R_next = self._p_now, self._R_now
             self._increment = np.zeros(6)
-            self._midway = None
             return
         self._p_next, self._R_next = _as_pose(following)
         self._increment = np.concatenate(
             [self._p_next - self._p_now, pin.log3(self._R_next @ self._R_now.T)]
         )
-        self._midway = None
 
     def set_target_increment(
         self,
@@ -195,7 +175,6 @@ class FrameTask(Task):
         self._p_next = next_position
         self._R_next = next_rotation
         self._increment = increment
-        self._midway = None
 
     def target(self) -> tuple[FloatArray, FloatArray]:
         """The sample-``k`` target: (position (3,) [m], rotation (3, 3))."""
@@ -210,51 +189,6 @@ class FrameTask(Task):
         """Make the sample-``k`` target the ``k + 1`` target too (``Δr = 0``)."""
         self._p_next, self._R_next = self._p_now, self._R_now
         self._increment = np.zeros(6)
-        self._midway = None
-
-    def full_error(self, model: KinematicModel, *, to_next: bool = False) -> FloatArray:
-        """The unmasked 6-D error ``[p_d - p, log(R_d Rᵀ)]`` (world-aligned) to sample k (or k+1)."""
-        pose = model.frame_pose(self.frame_id)
-        p_d, R_d = (self._p_next, self._R_next) if to_next else (self._p_now, self._R_now)
-        e = np.empty(6)
-        e[:3] = p_d - pose.translation
-        if self.has_orientation:
-            e[3:] = pin.log3(R_d @ pose.rotation.T)
-        else:
-            e[3:] = 0.0
-        return e
-
-    def compute_error(self, model: KinematicModel) -> FloatArray:
-        e = self.full_error(model)
-        return e if self._all_rows else e[self.rows]
-
-    def compute_error_to_next(self, model: KinematicModel) -> FloatArray:
-        e = self.full_error(model, to_next=True)
-        return e if self._all_rows else e[self.rows]
-
-    def compute_error_to_fraction(self, model: KinematicModel, fraction: float) -> FloatArray:
-        pose = model.frame_pose(self.frame_id)
-        p_d, R_d = self._target_at(fraction)
-        e = np.empty(6)
-        e[:3] = p_d - pose.translation
-        if self.has_orientation:
-            e[3:] = pin.log3(R_d @ pose.rotation.T)
-        else:
-            e[3:] = 0.0
-        return e if self._all_rows else e[self.rows]
-
-    def _target_at(self, fraction: float | None) -> tuple[FloatArray, FloatArray]:
-        """(position, rotation) of the target at ``k + fraction`` (None: ``k``)."""
-        if fraction is None or fraction == 0.0:
-            return self._p_now, self._R_now
-        if fraction == 1.0:
-            return self._p_next, self._R_next
-        cached = self._midway
-        if cached is None or cached[0] != fraction:
-            p = self._p_now + fraction * (self._p_next - self._p_now)
-            R = pin.exp3(fraction * self._increment[3:]) @ self._R_now
-            cached = self._midway = (fraction, p, R)
-        return cached[1], cached[2]
 
     def path_increment(self) -> FloatArray:
         return self._increment if self._all_rows else self._increment[self.rows]
@@ -267,15 +201,6 @@ class FrameTask(Task):
         if self.has_orientation:
             names.append(f"{self.name}.orientation")
         return tuple(names)
-
-    def error_norms(self, error: FloatArray) -> dict[str, float]:
-        out: dict[str, float] = {}
-        pos = self.rows < 3
-        if self.has_position:
-            out[f"{self.name}.position"] = float(np.linalg.norm(error[pos]))
-        if self.has_orientation:
-            out[f"{self.name}.orientation"] = float(np.linalg.norm(error[~pos]))
-        return out
 
 
 class PositionTask(FrameTask):
@@ -347,7 +272,6 @@ class PostureTask(Task):
         self.target = target
         self._increment = np.zeros_like(target)
         self.q_index = model.joint_q_index
-        self._q: FloatArray | None = None
 
     @property
     def dim(self) -> int:
@@ -363,15 +287,6 @@ class PostureTask(Task):
     def hold(self) -> None:
         """Keep the reference fixed (``Δr = 0``)."""
         self._increment = np.zeros_like(self.target)
-
-    def observe(self, q: FloatArray) -> None:
-        """Remember the configuration the next error refers to (called by the solver)."""
-        self._q = q
-
-    def compute_error(self, model: KinematicModel) -> FloatArray:
-        if self._q is None:
-            raise ConfigurationError(f"posture '{self.name}': no configuration observed yet")
-        return self.target - self._q[self.q_index]
 
     def path_increment(self) -> FloatArray:
         return self._increment

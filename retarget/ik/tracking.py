@@ -116,11 +116,7 @@ def track_path(
     final: dict[str, float] = {}
     if S:
         set_targets(S - 1)
-        model.update(q)
-        for task in solvers[steps_out.last_mode()].tasks:
-            if hasattr(task, "observe"):
-                task.observe(q)
-            final.update(task.error_norms(task.compute_error_to_next(model)))
+        final = solvers[steps_out.last_mode()].errors_to_next(q)
     if progress is not None:
         progress(S)
     return steps_out.solution(S, final, min_step_durations is not None)

@@ -76,8 +76,8 @@ def test_shortcut_midpoint_meets_level1_half_way(jvrc1: KinematicModel) -> None:
     assert res.midpoint is not None
 
     def level1_error(tangent: np.ndarray) -> float:
-        jvrc1.update(jvrc1.integrate(q, tangent))
-        return max(float(np.abs(f.compute_error_to_fraction(jvrc1, 0.5)).max()) for f in feet)
+        # the feet's error to their half-way targets at q ⊕ tangent (the compiled rows)
+        return float(np.abs(ik.compiled.rows(jvrc1.integrate(q, tangent), 1, 0.5).error).max())
 
     chord = level1_error(0.5 * res.increment)
     newton = ik.correct(q, 0.5 * res.increment, None, fraction=0.5)
@@ -144,9 +144,11 @@ def test_corrections_that_cannot_converge_are_reported(make_arm) -> None:
             corrective_converged_step=2e-3,
             level1_miss=miss,
         )
-        res = PrioritizedIK(model, [task], settings=settings).step(q)
-        model.update(model.integrate(q, res.increment))
-        left = float(np.linalg.norm(task.compute_error_to_next(model)))
+        ik = PrioritizedIK(model, [task], settings=settings)
+        res = ik.step(q)
+        left = float(
+            np.linalg.norm(ik.errors_to_next(model.integrate(q, res.increment))["tip.position"])
+        )
         assert left > 1e-3  # the arm cannot reach it
         flags[miss] = res.fallback
     assert flags == {None: False, 1e-4: True}
