@@ -8,6 +8,11 @@ linear row block to a level of the QP (SPEC §1):
 with ``J`` the task Jacobian (``LOCAL_WORLD_ALIGNED``), ``Δr = x_d(k+1) ⊖ x_d(k)`` the path increment,
 ``e = x_d(k) ⊖ x(q)`` the error at the current configuration, ``K`` a gain [1/s] and ``T`` the step
 duration [s]. Positions are in metres, rotations as world-aligned rotation vectors in radians.
+
+The rows (``J``, ``e``, ``Δr``) are written once, in the compiled step (``ModeSolver::stack`` in
+``retarget/ik/native/rows.cpp``, checked against finite differences in
+``tests/ik/test_native_rows.py``); these classes hold the targets the step reads
+(:meth:`FrameTask.targets`); the errors are measured there too (``PrioritizedIK.errors_to_next``).
 """
 
 from __future__ import annotations
@@ -27,10 +32,6 @@ BoolArray = npt.NDArray[np.bool_]
 
 #: Default task gain K [1/s].
 DEFAULT_GAIN = 10.0
-
-_frame_jacobian = pin.getFrameJacobian
-_log3 = pin.log3
-_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
 class Task(ABC):
@@ -58,55 +59,12 @@ class Task(ABC):
         """Number of rows the task contributes."""
 
     @abstractmethod
-    def compute_error(self, model: KinematicModel) -> FloatArray:
-        """``e = x_d(k) ⊖ x(q)`` at the configuration of the last ``model.update`` call, (dim,)."""
-
-    @abstractmethod
-    def compute_jacobian(self, model: KinematicModel) -> FloatArray:
-        """Task Jacobian at the last ``model.update`` configuration, (dim, nv)."""
-
-    @abstractmethod
     def path_increment(self) -> FloatArray:
         """``Δr = x_d(k+1) ⊖ x_d(k)``, (dim,)."""
 
     @abstractmethod
     def hold(self) -> None:
         """Make the sample-``k`` target the ``k + 1`` target too (``Δr = 0``)."""
-
-    def compute_error_to_next(self, model: KinematicModel) -> FloatArray:
-        """``x_d(k+1) ⊖ x(q)``: the whole remaining error to the next sample, (dim,)."""
-        return self.compute_error(model) + self.path_increment()
-
-    def compute_error_to_fraction(self, model: KinematicModel, fraction: float) -> FloatArray:
-        """``x_d(k + τ) ⊖ x(q)`` with the target interpolated along its increment, (dim,)."""
-        return self.compute_error(model) + fraction * self.path_increment()
-
-    def write_rows(
-        self,
-        model: KinematicModel,
-        J: FloatArray,
-        e: FloatArray,
-        r: FloatArray,
-        offset: int,
-        fraction: float | None,
-    ) -> None:
-        """Write the task's Jacobian, error and path increment into rows ``offset:offset+dim``.
-
-        ``fraction`` None: the error to sample ``k`` (:meth:`compute_error`); otherwise to the target
-        at ``k + fraction`` (:meth:`compute_error_to_fraction`; 1 is sample ``k + 1``). The solver's
-        hot path; subclasses override it to avoid temporaries.
-        """
-        end = offset + self.dim
-        J[offset:end] = self.compute_jacobian(model)
-        if fraction is None:
-            e[offset:end] = self.compute_error(model)
-        else:
-            e[offset:end] = self.compute_error_to_fraction(model, fraction)
-        r[offset:end] = self.path_increment()
-
-    def error_norms(self, error: FloatArray) -> dict[str, float]:
-        """Error norm(s) for reporting, from a ``compute_error`` result [m or rad]."""
-        return {self.name: float(np.linalg.norm(error))}
 
     @property
     def error_names(self) -> tuple[str, ...]:
@@ -169,26 +127,23 @@ class FrameTask(Task):
         self.has_orientation = bool(m[3:].any())
         self._all_rows = bool(m.all())
         self.row_weights = np.where(self.rows < 3, 1.0, orientation_weight)
-        # fast path of write_rows: whole position and/or whole orientation blocks
         self._blocks = bool((not m[:3].any() or m[:3].all()) and (not m[3:].any() or m[3:].all()))
-        self._jacobian_rows = slice(0 if self.has_position else 3, 6 if self.has_orientation else 3)
         self._dim = int(self.rows.size)
-        #: ``model.data`` whose placement views are cached (see _bind)
-        self._bound_data: object | None = None
-        self._bound_pose: pin.SE3 | None = None
-        self._bound_translation = np.zeros(3)
-        self._bound_rotation_t = np.eye(3)
         self._p_now = np.zeros(3)
         self._R_now = np.eye(3)
         self._p_next = np.zeros(3)
         self._R_next = np.eye(3)
         self._increment = np.zeros(6)
-        #: (fraction, position, rotation) of the last interpolated target (midpoint corrections).
-        self._midway: tuple[float, FloatArray, FloatArray] | None = None
 
     @property
     def dim(self) -> int:
         return int(self.rows.size)
+
+    @property
+    def whole_blocks(self) -> bool:
+        """The mask keeps the whole position and/or the whole orientation (what the compiled
+        step's target tables support)."""
+        return self._blocks
 
     def set_target(self, current: FloatArray, following: FloatArray | None = None) -> None:
         """Targets at sample ``k`` (``current``) and ``k + 1`` (``following``; None: stay).
@@ -200,13 +155,11 @@ class FrameTask(Task):
         if following is None:
             self._p_next, self._R_next = self._p_now, self._R_now
             self._increment = np.zeros(6)
-            self._midway = None
             return
         self._p_next, self._R_next = _as_pose(following)
         self._increment = np.concatenate(
             [self._p_next - self._p_now, pin.log3(self._R_next @ self._R_now.T)]
         )
-        self._midway = None
 
     def set_target_increment(
         self,
@@ -222,135 +175,20 @@ class FrameTask(Task):
         self._p_next = next_position
         self._R_next = next_rotation
         self._increment = increment
-        self._midway = None
-
-    def narrow(
-        self,
-        start: float,
-        stop: float,
-        origin: tuple[FloatArray, FloatArray] | None = None,
-    ) -> None:
-        """Targets become those at ``k + start`` and ``k + stop`` of the ``k → k + 1`` ones set.
-
-        For the sub-steps of one step (``0 <= start < stop <= 1``). With ``origin`` (position [m],
-        rotation), the path runs from that pose (where the frame is at the step's start) to the
-        ``k + 1`` target instead of from the sample-``k`` target: a remaining error is then spread
-        over the sub-steps instead of being removed in the first.
-        """
-        if origin is not None:
-            self._p_now = np.array(origin[0], dtype=float)
-            self._R_now = np.array(origin[1], dtype=float)
-            self._increment = np.concatenate(
-                [self._p_next - self._p_now, pin.log3(self._R_next @ self._R_now.T)]
-            )
-            self._midway = None
-        p_start, R_start = (a.copy() for a in self._target_at(start))
-        p_stop, R_stop = (a.copy() for a in self._target_at(stop))
-        self._p_now, self._R_now, self._p_next, self._R_next = p_start, R_start, p_stop, R_stop
-        self._increment = (stop - start) * self._increment
-        self._midway = None
 
     def target(self) -> tuple[FloatArray, FloatArray]:
         """The sample-``k`` target: (position (3,) [m], rotation (3, 3))."""
         return self._p_now, self._R_now
 
+    def targets(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Both targets and the 6-D path increment: position [m] and rotation at ``k``, at
+        ``k + 1``, ``[Δp, Δθ]`` [m, rad] (what the compiled step reads)."""
+        return self._p_now, self._R_now, self._p_next, self._R_next, self._increment
+
     def hold(self) -> None:
         """Make the sample-``k`` target the ``k + 1`` target too (``Δr = 0``)."""
         self._p_next, self._R_next = self._p_now, self._R_now
         self._increment = np.zeros(6)
-        self._midway = None
-
-    def full_error(self, model: KinematicModel, *, to_next: bool = False) -> FloatArray:
-        """The unmasked 6-D error ``[p_d - p, log(R_d Rᵀ)]`` (world-aligned) to sample k (or k+1)."""
-        pose = model.frame_pose(self.frame_id)
-        p_d, R_d = (self._p_next, self._R_next) if to_next else (self._p_now, self._R_now)
-        e = np.empty(6)
-        e[:3] = p_d - pose.translation
-        if self.has_orientation:
-            e[3:] = pin.log3(R_d @ pose.rotation.T)
-        else:
-            e[3:] = 0.0
-        return e
-
-    def compute_error(self, model: KinematicModel) -> FloatArray:
-        e = self.full_error(model)
-        return e if self._all_rows else e[self.rows]
-
-    def compute_error_to_next(self, model: KinematicModel) -> FloatArray:
-        e = self.full_error(model, to_next=True)
-        return e if self._all_rows else e[self.rows]
-
-    def compute_error_to_fraction(self, model: KinematicModel, fraction: float) -> FloatArray:
-        pose = model.frame_pose(self.frame_id)
-        p_d, R_d = self._target_at(fraction)
-        e = np.empty(6)
-        e[:3] = p_d - pose.translation
-        if self.has_orientation:
-            e[3:] = pin.log3(R_d @ pose.rotation.T)
-        else:
-            e[3:] = 0.0
-        return e if self._all_rows else e[self.rows]
-
-    def compute_jacobian(self, model: KinematicModel) -> FloatArray:
-        J = model.frame_jacobian(self.frame_id)
-        return J if self._all_rows else J[self.rows]
-
-    def _target_at(self, fraction: float | None) -> tuple[FloatArray, FloatArray]:
-        """(position, rotation) of the target at ``k + fraction`` (None: ``k``)."""
-        if fraction is None or fraction == 0.0:
-            return self._p_now, self._R_now
-        if fraction == 1.0:
-            return self._p_next, self._R_next
-        cached = self._midway
-        if cached is None or cached[0] != fraction:
-            p = self._p_now + fraction * (self._p_next - self._p_now)
-            R = pin.exp3(fraction * self._increment[3:]) @ self._R_now
-            cached = self._midway = (fraction, p, R)
-        return cached[1], cached[2]
-
-    def _bind(self, model: KinematicModel) -> None:
-        """Cache live views of the frame's placement in ``model.data`` (valid across updates)."""
-        pose = model.data.oMf[self.frame_id]
-        self._bound_data = model.data
-        self._bound_pose = pose
-        self._bound_translation = pose.translation
-        self._bound_rotation_t = pose.rotation.T
-
-    def write_rows(
-        self,
-        model: KinematicModel,
-        J: FloatArray,
-        e: FloatArray,
-        r: FloatArray,
-        offset: int,
-        fraction: float | None,
-    ) -> None:
-        if not self._blocks:
-            super().write_rows(model, J, e, r, offset, fraction)
-            return
-        data = model.data
-        if data is not self._bound_data:
-            self._bind(model)
-        end = offset + self._dim
-        jac = _frame_jacobian(model.model, data, self.frame_id, _LWA)
-        if jac.ndim != 2:
-            jac = jac.reshape(6, -1)
-        if self._all_rows:
-            J[offset:end] = jac
-            r[offset:end] = self._increment
-        else:
-            J[offset:end] = jac[self._jacobian_rows]
-            r[offset:end] = self._increment[self._jacobian_rows]
-        if fraction is None or fraction == 0.0:
-            p_d, R_d = self._p_now, self._R_now
-        else:
-            p_d, R_d = self._target_at(fraction)
-        row = offset
-        if self.has_position:
-            np.subtract(p_d, self._bound_translation, out=e[row : row + 3])
-            row += 3
-        if self.has_orientation:
-            e[row : row + 3] = _log3(np.dot(R_d, self._bound_rotation_t))
 
     def path_increment(self) -> FloatArray:
         return self._increment if self._all_rows else self._increment[self.rows]
@@ -363,15 +201,6 @@ class FrameTask(Task):
         if self.has_orientation:
             names.append(f"{self.name}.orientation")
         return tuple(names)
-
-    def error_norms(self, error: FloatArray) -> dict[str, float]:
-        out: dict[str, float] = {}
-        pos = self.rows < 3
-        if self.has_position:
-            out[f"{self.name}.position"] = float(np.linalg.norm(error[pos]))
-        if self.has_orientation:
-            out[f"{self.name}.orientation"] = float(np.linalg.norm(error[~pos]))
-        return out
 
 
 class PositionTask(FrameTask):
@@ -443,9 +272,6 @@ class PostureTask(Task):
         self.target = target
         self._increment = np.zeros_like(target)
         self.q_index = model.joint_q_index
-        self._jacobian = np.zeros((target.size, model.nv))
-        self._jacobian[np.arange(target.size), model.joint_v_index] = 1.0
-        self._q: FloatArray | None = None
 
     @property
     def dim(self) -> int:
@@ -462,35 +288,5 @@ class PostureTask(Task):
         """Keep the reference fixed (``Δr = 0``)."""
         self._increment = np.zeros_like(self.target)
 
-    def observe(self, q: FloatArray) -> None:
-        """Remember the configuration the next error refers to (called by the solver)."""
-        self._q = q
-
-    def compute_error(self, model: KinematicModel) -> FloatArray:
-        if self._q is None:
-            raise ConfigurationError(f"posture '{self.name}': no configuration observed yet")
-        return self.target - self._q[self.q_index]
-
-    def compute_jacobian(self, model: KinematicModel) -> FloatArray:
-        return self._jacobian
-
     def path_increment(self) -> FloatArray:
         return self._increment
-
-    def write_rows(
-        self,
-        model: KinematicModel,
-        J: FloatArray,
-        e: FloatArray,
-        r: FloatArray,
-        offset: int,
-        fraction: float | None,
-    ) -> None:
-        if self._q is None:
-            raise ConfigurationError(f"posture '{self.name}': no configuration observed yet")
-        end = offset + self.target.size
-        J[offset:end] = self._jacobian
-        e[offset:end] = self.target - self._q[self.q_index]
-        if fraction is not None:
-            e[offset:end] += fraction * self._increment
-        r[offset:end] = self._increment

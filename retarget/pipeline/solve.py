@@ -17,12 +17,18 @@ import numpy.typing as npt
 
 from retarget.body import BodyTargets
 from retarget.ik.integration import matrix_to_quaternion, quaternion_to_matrix, so3_exp
-from retarget.ik.native_step import native_stepper
 from retarget.ik.solver import PrioritizedIK, SolverSettings
 from retarget.ik.tasks import FrameTask
-from retarget.ik.tracking import PathSolution, track_path
+from retarget.ik.tracking import PathSolution
 from retarget.pipeline.options import RunOptions
-from retarget.problem import LIFT_OFF_PEEL, RetargetingProblem, build_problem, rotation_log_batch
+from retarget.problem import (
+    LIFT_OFF_PEEL,
+    RetargetingProblem,
+    build_problem,
+    mode_solvers,
+    rotation_log_batch,
+    solve_path,
+)
 from retarget.robot import Robot
 
 FloatArray = npt.NDArray[np.float64]
@@ -148,35 +154,13 @@ def solve_problem(
         progress: ``progress(done, total)`` in solver steps.
     """
     model = robot.model
-    solvers = [
-        PrioritizedIK(
-            model,
-            m.level1,
-            m.level2,
-            inequalities=m.inequalities,
-            soft_inequalities=m.soft_inequalities,
-            settings=settings,
-        )
-        for m in problem.modes
-    ]
+    solvers = mode_solvers(problem, model, settings)
     t1 = time.perf_counter()
     first = solvers[int(problem.step_modes[0])] if problem.step_count else solvers[3]
     q_start = settle(first, _start_configuration(robot, targets), problem)
-    steps = problem.step_count
-    stepper = native_stepper(solvers, problem.target_tables, problem.clearance_floors)
-    solution = track_path(
-        solvers,
-        q_start,
-        steps,
-        problem.set_targets,
-        min_step_durations=problem.step_min_durations,
-        step_modes=problem.step_modes,
-        retry_modes=problem.step_peel_modes if LIFT_OFF_PEEL else None,
-        progress=(lambda done: progress(done, steps)) if progress else None,
-        split_bend=SPLIT_BEND,
-        native=stepper,
+    solution, compiled_steps = solve_path(
+        problem, solvers, q_start, split_bend=SPLIT_BEND, peel=LIFT_OFF_PEEL, progress=progress
     )
-    compiled_steps = stepper.native_steps if stepper is not None else 0
     return SolvedPath(solvers, solution, compiled_steps, started=t1)
 
 
