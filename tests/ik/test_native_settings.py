@@ -77,3 +77,25 @@ def test_the_compiled_step_solves_these_settings_as_the_python_step(
         base_speed = np.abs(compiled.increments[:, :6]) / compiled.step_durations_qp[:, None]
         assert 0.049 < base_speed.max() <= 0.05 * 1.1
         assert compiled.step_durations.sum() > STEPS * SETTINGS.min_step_duration * 1.02
+
+
+def test_a_posture_reference_changing_along_the_path_is_a_clear_error(
+    jvrc1: KinematicModel,
+) -> None:
+    """track_path records the targets of every step for the compiled loop, which takes a fixed
+    posture reference: one that moves is refused by name, not followed wrongly."""
+    from retarget.errors import ConfigurationError
+
+    q0 = crouched(jvrc1)
+    jvrc1.update(q0)
+    foot = FrameTask("l_ankle", jvrc1, "l_ankle")
+    pose = jvrc1.frame_pose(foot.frame_id).homogeneous.copy()
+    posture = PostureTask("posture", jvrc1, jvrc1.joint_positions(q0))
+
+    def set_targets(k: int) -> None:
+        foot.set_target(pose, pose)
+        posture.set_target(jvrc1.joint_positions(q0) + 0.01 * k)
+
+    solver = PrioritizedIK(jvrc1, [foot], [posture], settings=SETTINGS)
+    with pytest.raises(ConfigurationError, match="posture 'posture': its reference changes"):
+        track_path(solver, q0, 3, set_targets)
