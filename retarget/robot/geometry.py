@@ -3,7 +3,9 @@
 Meshes are found as SPEC §3 says: ``package://NAME/rest`` resolves to ``DIR/NAME/rest`` for the
 first folder ``DIR`` above the URDF that holds a folder ``NAME`` (or a ``--package-dir`` given here
 as ``package_dirs``); plain relative paths are relative to the URDF's folder. Primitive shapes (box,
-sphere, cylinder) need no file. Nothing here is needed for kinematics: a missing mesh is skipped.
+sphere, cylinder) need no file; a COLLADA mesh that declares ``Y_UP`` is turned z-up (as the
+URDF's mesh origins assume: iCub's feet are long forward only so). Nothing here is needed for
+kinematics: a missing mesh is skipped.
 """
 
 from __future__ import annotations
@@ -79,6 +81,22 @@ def _origin_transform(element: ET.Element) -> FloatArray:
     return transform
 
 
+#: The rotation taking a COLLADA ``Y_UP`` file's axes to z-up ones ((x, y, z) -> (x, -z, y)).
+_Y_UP_TO_Z_UP = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
+def _collada_y_up(path: Path) -> bool:
+    """Whether ``path`` is a COLLADA file that declares ``<up_axis>Y_UP</up_axis>``."""
+    if path.suffix.lower() != ".dae":
+        return False
+    try:
+        with path.open("rb") as file:
+            head = file.read(8192)
+    except OSError:
+        return False
+    return b"<up_axis>Y_UP</up_axis>" in head.replace(b" ", b"")
+
+
 def _shape_points(
     geometry: ET.Element, urdf_path: Path, package_dirs: Sequence[Path]
 ) -> tuple[FloatArray, str] | None:
@@ -111,6 +129,8 @@ def _shape_points(
             return None
         if vertices.size == 0:
             return None
+        if _collada_y_up(path):  # trimesh keeps a COLLADA file's own axes: made z-up here
+            vertices = vertices @ _Y_UP_TO_Z_UP.T
         scale = np.array([float(v) for v in shape.get("scale", "1 1 1").split()])
         return vertices * scale, path.name
     return None

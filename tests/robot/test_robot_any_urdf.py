@@ -214,6 +214,10 @@ def test_every_training_robot_loads_as_a_bare_urdf_and_stands(name: str) -> None
 def test_the_training_robots_hard_choices() -> None:
     icub = load_robot(SHARED_ROBOTS / "icub" / ROBOT_URDFS["icub"])
     assert icub.frames[LEFT_FOOT] == "l_sole" and icub.frames[RIGHT_FOOT] == "r_sole"
+    # its COLLADA meshes are Y_UP: turned z-up, the foot is long forward (0.153 x 0.057 m)
+    sole = icub.soles[LEFT_FOOT]
+    assert sole.length == pytest.approx(0.153, abs=0.005)
+    assert sole.width == pytest.approx(0.057, abs=0.005)
     h1_2 = load_robot(SHARED_ROBOTS / "unitree_h1_2" / ROBOT_URDFS["unitree_h1_2"])
     assert h1_2.frames[LEFT_HAND] == "L_hand_base_link"
     t1 = load_robot(SHARED_ROBOTS / "booster_t1" / ROBOT_URDFS["booster_t1"])
