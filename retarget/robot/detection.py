@@ -520,6 +520,17 @@ def detect_frames(model: KinematicModel, *, hand_links: set[str] | None = None) 
     hand_points: dict[str, FloatArray] = {}
     if arms is None:
         notes.append("no arms: no left/right pair of movable chains besides the legs")
+        spine = [
+            seg
+            for seg in tree.segments
+            if seg not in legs
+            and int(tree.model.parents[seg.start]) == hips
+            and abs(float(tree.position(seg.start)[1])) < MIRROR_TOLERANCE / 2
+            and tree.position(seg.start)[2] > tree.position(hips)[2]
+        ]
+        if len(spine) == 1:
+            frames[TORSO] = tree.pick_frame(spine[0].start)
+            notes.append(f"torso: {frames[TORSO]} (the one chain up the middle from the pelvis)")
     else:
         left_arm, right_arm = _left_right(tree, arms[0], arms[1], left)
         for side, shoulder, arm in (

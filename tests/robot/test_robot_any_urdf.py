@@ -93,6 +93,7 @@ def test_fixed_joint_arms_make_a_legs_only_robot(tmp_path: Path) -> None:
     assert robot.hands == ()
     assert not any(hand in robot.frames for hand in HANDS)
     assert robot.frames[LEFT_FOOT] == "l_foot" and "pelvis" in robot.frames
+    assert robot.frames["torso"] == "chest"  # legs, pelvis and torso are retargeted
     assert any("has no arms" in n for n in notes)
     assert body_dimensions(robot).arm_length == 0.0
 
