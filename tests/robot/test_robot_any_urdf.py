@@ -93,6 +93,7 @@ def test_fixed_joint_arms_make_a_legs_only_robot(tmp_path: Path) -> None:
     assert robot.hands == ()
     assert not any(hand in robot.frames for hand in HANDS)
     assert robot.frames[LEFT_FOOT] == "l_foot" and "pelvis" in robot.frames
+    assert robot.frames["torso"] == "chest"  # legs, pelvis and torso are retargeted
     assert any("has no arms" in n for n in notes)
     assert body_dimensions(robot).arm_length == 0.0
 
@@ -214,6 +215,10 @@ def test_every_training_robot_loads_as_a_bare_urdf_and_stands(name: str) -> None
 def test_the_training_robots_hard_choices() -> None:
     icub = load_robot(SHARED_ROBOTS / "icub" / ROBOT_URDFS["icub"])
     assert icub.frames[LEFT_FOOT] == "l_sole" and icub.frames[RIGHT_FOOT] == "r_sole"
+    # its COLLADA meshes are Y_UP: turned z-up, the foot is long forward (0.153 x 0.057 m)
+    sole = icub.soles[LEFT_FOOT]
+    assert sole.length == pytest.approx(0.153, abs=0.005)
+    assert sole.width == pytest.approx(0.057, abs=0.005)
     h1_2 = load_robot(SHARED_ROBOTS / "unitree_h1_2" / ROBOT_URDFS["unitree_h1_2"])
     assert h1_2.frames[LEFT_HAND] == "L_hand_base_link"
     t1 = load_robot(SHARED_ROBOTS / "booster_t1" / ROBOT_URDFS["booster_t1"])
