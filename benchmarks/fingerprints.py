@@ -96,7 +96,9 @@ def compare(directory: Path, robots: list[str], tolerance: float) -> int:
             now = rows_of(clip, robot)
         except Exception as error:
             same = "error" in before.files
-            lines.append(f"| {robot} | {clip.name} | - | - | - | {'same error' if same else error} |")
+            lines.append(
+                f"| {robot} | {clip.name} | - | - | - | {'same error' if same else error} |"
+            )
             failures += 0 if same else 1
             continue
         if "error" in before.files:

@@ -31,9 +31,7 @@ def _heading_offset(robot, motion, trajectory, points) -> float:  # type: ignore
 
     frames = [points["left_hip"].frame, points["right_hip"].frame]
     columns = {n: i for i, n in enumerate(trajectory.joint_names)}
-    theta = np.array(
-        [[trajectory.joint_positions[0, columns[n]] for n in robot.model.joint_names]]
-    )
+    theta = np.array([[trajectory.joint_positions[0, columns[n]] for n in robot.model.joint_names]])
     poses = frame_trajectories(
         robot.model, trajectory.base_positions[:1], trajectory.base_quaternions[:1], theta, frames
     )
@@ -112,7 +110,12 @@ def main() -> None:
             b = shown_robot(data.oMi[j].translation)
             ax.plot(*zip(a, b, strict=True), color="tab:blue", lw=1.2)
         for side in ("left", "right"):
-            for a, b in (("hip", "knee"), ("knee", "ankle"), ("shoulder", "elbow"), ("elbow", "wrist")):
+            for a, b in (
+                ("hip", "knee"),
+                ("knee", "ankle"),
+                ("shoulder", "elbow"),
+                ("elbow", "wrist"),
+            ):
                 pa, pb = shown_robot(at[f"{side}_{a}"]), shown_robot(at[f"{side}_{b}"])
                 ax.plot(*zip(pa, pb, strict=True), color="tab:blue", lw=3)
         # the performer, at the same source time, scaled, turned as the measure turns it
@@ -137,7 +140,9 @@ def main() -> None:
         ax.set_yticks([])
         ax.set_zticks([])
         sample = int(np.argmin(np.abs(pose.source_times - t)))
-        ax.set_title(f"source {t:.2f} s\npose error {pose.angles[sample].mean():.1f} deg", fontsize=9)
+        ax.set_title(
+            f"source {t:.2f} s\npose error {pose.angles[sample].mean():.1f} deg", fontsize=9
+        )
     fig.suptitle(
         f"{args.clip.name} -> {robot.name}: robot (blue; thick: the segments compared) beside the performer (grey); "
         f"pose error mean {pose.mean:.1f} deg, unlike {100 * pose.unlike_share:.0f} %",

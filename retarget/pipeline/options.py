@@ -10,6 +10,7 @@ from retarget.defaults import DEFAULT_DEVIATION_COST
 from retarget.errors import ConfigurationError
 from retarget.mocap.motion import ClipBound, parse_clip_bound
 
+
 @dataclass(frozen=True)
 class RunOptions:
     """Options of ``retarget run`` (and ``batch``), validated.

@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from retarget.body import BodyTargets
-from retarget.ik.native_step import native_available
 from retarget.ik.tracking import PathSolution
 from retarget.mocap.motion import Motion
 from retarget.pipeline.hard_tasks import HardTaskCheck
@@ -141,7 +139,7 @@ def format_summary(report: Report) -> str:
         f"Level-1 fallbacks: {report['level1_fallback_steps']}. Foot skating "
         f"{q['foot_skating_mean']:.2f} mm/s mean, ground penetration "
         f"{q['ground_penetration'] * 1e3:.2f} mm. "
-        + (f"{fps:,.0f} frames/s{_step_note(report)}." if fps else "")
+        + (f"{fps:,.0f} frames/s." if fps else "")
         + gave
         + _hard_task_note(report)
     )
@@ -153,21 +151,6 @@ def _hard_task_note(report: Report) -> str:
     if verdict.get("met", True):
         return ""
     return f" FAILED: {verdict['description']}."
-
-
-def _step_note(report: Report) -> str:
-    """Which IK step ran, when it was not the compiled one for every step."""
-    compiled, steps = int(report.get("compiled_steps", 0)), int(report["steps"])
-    if compiled == steps or report.get("method") != "decoupled":
-        return ""
-    if compiled == 0:
-        if native_available():
-            return " (Python IK step: these settings are not the compiled step's)"
-        return (
-            " (Python IK step: the compiled one is not built or RETARGET_NATIVE=0; "
-            "reinstall with a C++ compiler for ~4x the speed)"
-        )
-    return f" ({steps - compiled:,} of {steps:,} steps in the Python IK step)"
 
 
 def report_json(report: Report) -> str:

@@ -18,7 +18,6 @@ from retarget.mocap.motion import Motion
 from retarget.pipeline.hard_tasks import check_hard_tasks
 from retarget.pipeline.inputs import check_robot_derating, load_run_motion, load_run_robot
 from retarget.pipeline.options import RunOptions
-from retarget.writers.outputs import DEFAULT_FORMATS
 from retarget.pipeline.outputs import write_outputs
 from retarget.pipeline.report import build_report
 from retarget.pipeline.result import RetargetResult
@@ -27,6 +26,7 @@ from retarget.pipeline.targets import body_targets
 from retarget.pipeline.trajectory import measure, output_period, sample_trajectory
 from retarget.robot import Robot
 from retarget.writers.atomic import OutputSet
+from retarget.writers.outputs import DEFAULT_FORMATS
 
 
 def retarget_motion(
