@@ -100,8 +100,10 @@ def main() -> None:
         c, s = np.cos(-face), np.sin(-face)
         view = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
-        def shown_robot(x: np.ndarray) -> np.ndarray:
-            out = (x - origin) @ view.T
+        def shown_robot(
+            x: np.ndarray, origin: np.ndarray = origin, view: np.ndarray = view
+        ) -> np.ndarray:
+            out: np.ndarray = (x - origin) @ view.T
             out[2] += origin[2]
             return out
 
@@ -144,7 +146,8 @@ def main() -> None:
             f"source {t:.2f} s\npose error {pose.angles[sample].mean():.1f} deg", fontsize=9
         )
     fig.suptitle(
-        f"{args.clip.name} -> {robot.name}: robot (blue; thick: the segments compared) beside the performer (grey); "
+        f"{args.clip.name} -> {robot.name}: robot (blue; thick: the segments compared) "
+        "beside the performer (grey); "
         f"pose error mean {pose.mean:.1f} deg, unlike {100 * pose.unlike_share:.0f} %",
         fontsize=10,
     )
