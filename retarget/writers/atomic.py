@@ -5,7 +5,8 @@ Every writer writes to a temporary file next to its final name (same directory, 
 the temporary files are flushed to disk and renamed into place; when it ends by an exception,
 ``KeyboardInterrupt`` or ``SIGTERM`` they are deleted. A failed or interrupted run therefore leaves
 no partial file and never clobbers the previous outputs of the same name. One output can be
-given up alone (:meth:`OutputSet.drop`, a writer that failed) without losing the others.
+given up alone (:meth:`OutputSet.drop`, a writer that failed) without losing the others; an older
+file of its name is then removed with the publishing, so the folder never mixes two runs.
 """
 
 from __future__ import annotations
@@ -53,6 +54,7 @@ class OutputSet:
         self.directory = Path(directory)
         self._temporary: dict[str, Path] = {}
         self._asked = 0  # temporary names handed out (unique even after a drop)
+        self._dropped: list[str] = []  # given up: an older file of that name goes on publishing
         self._previous_handler: Any = None
         self._handler_installed = False
         #: directories this set created (deepest first), removed again if the set is abandoned
@@ -102,7 +104,9 @@ class OutputSet:
 
     def drop(self, final_name: str) -> None:
         """Give up one output (its writer failed): its temporary file is removed now and it is
-        left out when the set is published; the other outputs are not affected.
+        left out when the set is published; the other outputs are not affected. A file of that
+        name from an earlier run is removed when the set is published (it would not match the
+        new outputs), and kept if the set is abandoned.
 
         Raises:
             KeyError: ``final_name`` was never asked for with :meth:`path`.
@@ -110,6 +114,7 @@ class OutputSet:
         temporary = self._temporary.pop(final_name)
         with contextlib.suppress(FileNotFoundError):
             temporary.unlink()
+        self._dropped.append(final_name)
 
     def final_path(self, final_name: str) -> Path:
         """Where ``final_name`` will be once the set is published."""
@@ -156,6 +161,9 @@ class OutputSet:
                 _fsync(temporary)
             for name, temporary in written.items():
                 os.replace(temporary, self.directory / name)
+            for name in self._dropped:
+                with contextlib.suppress(FileNotFoundError):
+                    (self.directory / name).unlink()
         except OSError as error:
             self._discard()
             reason = error.strerror or type(error).__name__

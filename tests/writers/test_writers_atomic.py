@@ -32,6 +32,34 @@ def test_outputs_appear_together_on_success(tmp_path: Path) -> None:
     assert (target / "clip.csv").read_text() == "a"
 
 
+def test_a_dropped_output_is_removed_and_the_others_published(tmp_path: Path) -> None:
+    (tmp_path / "clip.rrd").write_text("previous recording")
+    with OutputSet(tmp_path) as outputs:
+        csv_path = outputs.path("clip.csv")
+        rrd_path = outputs.path("clip.rrd")
+        csv_path.write_text("a")
+        rrd_path.write_text("half a recording")
+        outputs.drop("clip.rrd")
+        assert not rrd_path.exists()
+        report_path = outputs.path("clip.report.json")  # a fresh temporary name after a drop
+        assert report_path not in (csv_path, rrd_path)
+        report_path.write_text("{}")
+        with pytest.raises(KeyError):
+            outputs.drop("never-asked.mcap")
+    # the previous run's recording would not match the new CSV: gone with the publishing
+    assert _files(tmp_path) == ["clip.csv", "clip.report.json"]
+
+
+def test_an_abandoned_set_keeps_the_previous_file_of_a_dropped_output(tmp_path: Path) -> None:
+    (tmp_path / "clip.rrd").write_text("previous recording")
+    with pytest.raises(KeyboardInterrupt), OutputSet(tmp_path) as outputs:
+        outputs.path("clip.rrd").write_text("half")
+        outputs.drop("clip.rrd")
+        raise KeyboardInterrupt
+    assert _files(tmp_path) == ["clip.rrd"]
+    assert (tmp_path / "clip.rrd").read_text() == "previous recording"
+
+
 @pytest.mark.parametrize("interruption", [RuntimeError, KeyboardInterrupt])
 def test_nothing_is_left_and_old_outputs_survive_an_interruption(
     tmp_path: Path, interruption: type[BaseException]
