@@ -13,7 +13,7 @@ from retarget.ik.tracking import PathSolution
 from retarget.mocap.motion import Motion
 from retarget.pipeline.hard_tasks import HardTaskCheck
 from retarget.pipeline.options import RunOptions
-from retarget.quality import QualityMetrics, soft_task_give_way
+from retarget.quality import PoseMeasure, QualityMetrics, soft_task_give_way
 from retarget.robot import Robot
 from retarget.trajectory import Trajectory
 from retarget.writers.outputs import jsonable
@@ -35,6 +35,7 @@ def build_report(
     step_min_durations: np.ndarray | None = None,
     compiled_steps: int = 0,
     hard_tasks: HardTaskCheck | None = None,
+    pose: PoseMeasure | str | None = None,
 ) -> Report:
     """The report (SPEC §4): frames, durations, dilation, errors, violations, fallbacks, skating.
 
@@ -89,7 +90,17 @@ def build_report(
         "timings_s": dict(timings),
         "frames_per_second": (frames_in - 1) / solve_seconds if solve_seconds > 0 else None,
         "hard_tasks": hard_tasks.as_dict() if hard_tasks is not None else None,
+        "pose": _pose_section(pose),
     }
+
+
+def _pose_section(pose: PoseMeasure | str | None) -> dict[str, object] | None:
+    """The report's ``pose`` section: the measure, or ``{"not_measured": why}``."""
+    if pose is None:
+        return None
+    if isinstance(pose, str):
+        return {"not_measured": pose}
+    return pose.to_report()
 
 
 def format_summary(report: Report) -> str:
@@ -140,8 +151,22 @@ def format_summary(report: Report) -> str:
         f"{q['foot_skating_mean']:.2f} mm/s mean, ground penetration "
         f"{q['ground_penetration'] * 1e3:.2f} mm. "
         + (f"{fps:,.0f} frames/s." if fps else "")
+        + _pose_note(report)
         + gave
         + _hard_task_note(report)
+    )
+
+
+def _pose_note(report: Report) -> str:
+    """`` Pose: 12.3 deg mean off the performer ...`` (SPEC §5 pose fidelity), when measured."""
+    pose = report.get("pose") or {}
+    if "mean_deg" not in pose:
+        return ""
+    worst = max(pose["segments"].items(), key=lambda item: item[1]["mean_deg"])
+    return (
+        f" Pose: {pose['mean_deg']:.1f} deg mean, {pose['p95_deg']:.1f} deg p95 off the "
+        f"performer, {pose['unlike_share'] * 100:.0f} % of samples unlike (worst {worst[0]} "
+        f"{worst[1]['mean_deg']:.1f} deg mean; report: pose)."
     )
 
 

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 from retarget.body import BodyTargets
 from retarget.pipeline.hard_tasks import HardTaskCheck
 from retarget.pipeline.report import Report, format_summary
-from retarget.quality import QualityMetrics
+from retarget.quality import PoseMeasure, QualityMetrics
 from retarget.trajectory import Trajectory
 
 
@@ -22,6 +22,7 @@ class RetargetResult:
         hard_tasks: whether it met its hard tasks on every frame (else: a failed run).
         report: the SPEC §4 report (JSON document).
         timings: stage name -> wall time [s].
+        pose: its pose fidelity against the performer (SPEC §5), or why it was not measured.
     """
 
     trajectory: Trajectory
@@ -30,6 +31,7 @@ class RetargetResult:
     hard_tasks: HardTaskCheck
     report: Report
     timings: dict[str, float] = field(default_factory=dict)
+    pose: PoseMeasure | str | None = None
 
     @property
     def summary(self) -> str:

@@ -23,7 +23,12 @@ from retarget.pipeline.report import build_report
 from retarget.pipeline.result import RetargetResult
 from retarget.pipeline.solve import robot_problem, solve_problem, solver_settings
 from retarget.pipeline.targets import body_targets
-from retarget.pipeline.trajectory import measure, output_period, sample_trajectory
+from retarget.pipeline.trajectory import (
+    measure,
+    measure_pose_fidelity,
+    output_period,
+    sample_trajectory,
+)
 from retarget.robot import Robot
 from retarget.writers.atomic import OutputSet
 from retarget.writers.outputs import DEFAULT_FORMATS
@@ -89,6 +94,9 @@ def retarget_targets(
     quality = measure(robot, trajectory)
     hard_tasks = check_hard_tasks(robot, trajectory, quality, first_frame=motion.start_frame)
     timings["quality"] = time.perf_counter() - t2
+    t3 = time.perf_counter()
+    pose = measure_pose_fidelity(robot, motion, trajectory)
+    timings["pose"] = time.perf_counter() - t3
     report = build_report(
         motion,
         robot,
@@ -101,8 +109,9 @@ def retarget_targets(
         step_min_durations=step_min_durations,
         compiled_steps=path.compiled_steps,
         hard_tasks=hard_tasks,
+        pose=pose,
     )
-    return RetargetResult(trajectory, targets, quality, hard_tasks, report, timings)
+    return RetargetResult(trajectory, targets, quality, hard_tasks, report, timings, pose=pose)
 
 
 def run_clip(

@@ -8,14 +8,18 @@ The solved steps have continuous durations ``T``; the exact motion is sampled ev
 from __future__ import annotations
 
 from retarget.body import BodyTargets
+from retarget.errors import ConfigurationError
 from retarget.ik.timing import to_trajectory
 from retarget.mocap.motion import Motion
 from retarget.pipeline.options import RunOptions
 from retarget.pipeline.solve import SolvedPath
 from retarget.problem import RetargetingProblem
-from retarget.quality import QualityMetrics, evaluate_trajectory
+from retarget.quality import PoseMeasure, QualityMetrics, evaluate_trajectory, measure_pose
 from retarget.robot import Robot
 from retarget.trajectory import Trajectory
+
+#: The pose-fidelity measure, or the reason it was not measured.
+PoseOutcome = PoseMeasure | str
 
 
 def output_period(options: RunOptions, robot: Robot) -> float:
@@ -46,6 +50,15 @@ def sample_trajectory(
         step_frames=path.step_frames(problem),
         resample=True,
     )
+
+
+def measure_pose_fidelity(robot: Robot, motion: Motion, trajectory: Trajectory) -> PoseOutcome:
+    """Pose fidelity of the trajectory against the performer (SPEC §5), or why it cannot be
+    measured (a robot without the limbs compared, e.g. a legs-only robot's arms)."""
+    try:
+        return measure_pose(robot, motion, trajectory)
+    except ConfigurationError as error:
+        return str(error)
 
 
 def measure(robot: Robot, trajectory: Trajectory) -> QualityMetrics:
