@@ -1,13 +1,16 @@
 """Every robot of ../shared/data/robots, given as a bare URDF path, on the shipped clips (issue 19).
 
     python benchmarks/robots.py [--robots-dir ../shared/data/robots] [--clips lafan1,walk,...]
+    python benchmarks/robots.py --all-clips --output benchmarks/results/robots_all.md
 
 Each robot is loaded as a new user gives it (``load_robot(path)``: no settings file, every frame
 detected, the reference pose found) and retargeted as ``retarget run`` does (``retarget_motion``)
-on LAFAN1, a Bandai walk, the bye-bye wave and CMU 01_01. Per run: whether it finished (the error
+on LAFAN1, a Bandai walk, the bye-bye wave and CMU 01_01 (``--all-clips``: every shipped motion
+clip). Per run: whether it finished (the error
 line where it did not), limit violations, level-1 fallbacks (steps, and the source frames where
-they happen), feet (level-1) error, ground penetration, hands error. The bars (issue 19): finished,
-0 violations, 0 fallbacks, penetration <= 5 mm. Writes ``benchmarks/results/robots.md`` and
+they happen), feet (level-1) error, ground penetration, hands error, pose fidelity. The bars
+(issue 19): finished, 0 violations, 0 fallbacks, penetration <= 5 mm, pose mean <= 15 deg and
+unlike <= 10 %. Writes ``benchmarks/results/robots.md`` and
 ``.json``.
 """
 
@@ -39,6 +42,8 @@ CLIPS = {
 }
 #: Bars of issue 19.
 PENETRATION_BAR = 0.005
+POSE_MEAN_BAR = 15.0  # [deg]
+UNLIKE_BAR = 0.10
 
 
 def evaluate(urdf: Path, clip: Path) -> dict[str, Any]:
@@ -75,6 +80,8 @@ def evaluate(urdf: Path, clip: Path) -> dict[str, Any]:
         feet_error_max_m=max(feet, default=0.0),
         penetration_max_m=quality["ground_penetration"],
         hands_error_mean_m=mean(("left_hand.position", "right_hand.position")),
+        pose_mean_deg=(report.get("pose") or {}).get("mean_deg"),
+        pose_unlike=(report.get("pose") or {}).get("unlike_share"),
         seconds=time.perf_counter() - start,
     )
     return row
@@ -91,19 +98,30 @@ def _passes(row: dict[str, Any]) -> bool:
         and row["velocity_violations"] == 0
         and row["fallback_steps"] == 0
         and row["penetration_max_m"] <= PENETRATION_BAR
+        and row.get("pose_mean_deg") is not None
+        and row["pose_mean_deg"] <= POSE_MEAN_BAR
+        and row["pose_unlike"] <= UNLIKE_BAR
     )
+
+
+def _pose(row: dict[str, Any]) -> str:
+    if row.get("pose_mean_deg") is None:
+        return "not measured | -"
+    return f"{row['pose_mean_deg']:.1f} | {100 * row['pose_unlike']:.0f} %"
 
 
 def table(rows: list[dict[str, Any]]) -> str:
     """The markdown table of the rows."""
     lines = [
         "| robot | clip | frames | pos/vel violations | fallback steps (source frames) | "
-        "feet max [mm] | penetration [mm] | hands mean [mm] | bars |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "feet max [mm] | penetration [mm] | hands mean [mm] | pose mean [deg] | unlike | bars |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         if "error" in r:
-            lines.append(f"| {r['robot']} | {r['clip']} | - | - | - | - | - | - | {r['error']} |")
+            lines.append(
+                f"| {r['robot']} | {r['clip']} | - | - | - | - | - | - | - | - | {r['error']} |"
+            )
             continue
         hands = (
             "no hands"
@@ -117,7 +135,7 @@ def table(rows: list[dict[str, Any]]) -> str:
             f"| {r['robot']} | {r['clip']} | {r['frames']} | "
             f"{r['position_violations']}/{r['velocity_violations']} | {fallbacks} | "
             f"{r['feet_error_max_m'] * 1e3:.3f} | {r['penetration_max_m'] * 1e3:.2f} | {hands} | "
-            f"{'pass' if _passes(r) else 'FAIL'} |"
+            f"{_pose(r)} | {'pass' if _passes(r) else 'FAIL'} |"
         )
     return "\n".join(lines)
 
@@ -132,13 +150,21 @@ def main() -> None:
     parser.add_argument("--robots-dir", type=Path, default=shared, help="(../shared/data/robots)")
     parser.add_argument("--robots", default=",".join(ROBOTS), help="comma-separated folders")
     parser.add_argument("--clips", default=",".join(CLIPS), help=f"of {', '.join(CLIPS)}")
+    parser.add_argument(
+        "--all-clips", action="store_true", help="every shipped motion clip (not Geno's poses)"
+    )
     parser.add_argument("--output", type=Path, default=RESULTS / "robots.md")
     args = parser.parse_args()
     rows = []
     for name in args.robots.split(","):
         urdf = args.robots_dir / name / ROBOTS[name]
-        for clip_name in args.clips.split(","):
-            row = {"robot": name, **evaluate(urdf, ROOT / "data" / CLIPS[clip_name])}
+        clips = (
+            sorted(p for p in (ROOT / "data").rglob("*.bvh") if "geno" not in p.parts)
+            if args.all_clips
+            else [ROOT / "data" / CLIPS[c] for c in args.clips.split(",")]
+        )
+        for clip in clips:
+            row = {"robot": name, **evaluate(urdf, clip)}
             rows.append(row)
             print(table([row]).splitlines()[-1], flush=True)
     passed = sum(_passes(r) for r in rows)
@@ -150,7 +176,8 @@ def main() -> None:
             f"{platform.machine()}, Python {platform.python_version()}, "
             f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}. Each robot given as a bare "
             "URDF path (no settings file): frames detected, reference pose found. Bars: the run "
-            "finishes, 0 position/velocity violations, 0 level-1 fallbacks, penetration <= 5 mm.",
+            "finishes, 0 position/velocity violations, 0 level-1 fallbacks, penetration <= 5 mm, "
+            "pose fidelity mean <= 15 deg and unlike <= 10 % (`retarget.quality.pose`).",
             "",
             f"**{passed} of {len(rows)} runs meet the bars.**",
             "",
