@@ -11,8 +11,11 @@ For every output row and every pair of :func:`retarget.quality.collision_model.c
    skipped: every row closer than :data:`NEAR_DISTANCE` (0: every row where they may touch) is
    measured;
 3. each overlap of the convexes is tested again on the exact shapes (meshes): a row is in contact
-   for a pair only when these intersect. Its depth is the convexes' penetration depth (an upper
-   bound of the exact shapes' where a link is concave: G1's and H1's torso hulls fill the chest).
+   for a pair only when these intersect;
+4. the depth: the convexes' penetration depth overstates the meshes' where a link is concave
+   (G1's and H1's torso hulls fill the chest), so at the :data:`REFINED_ROWS` rows of each pair
+   where the convexes overlap deepest, the deepest triangle of each mesh inside the other's
+   convex is found (coal's triangle contacts), and the smaller of the two is the pair's depth.
 
 A link wholly inside another link's mesh without their surfaces crossing is not seen by the exact
 test (meshes are surfaces); with convex pieces of limbs it does not happen short of tens of cm.
@@ -50,6 +53,11 @@ IntArray = npt.NDArray[np.int64]
 #: the rows where the pair may touch (the contacts are the same; 12 % fewer distances on LAFAN1 ->
 #: JVRC-1 than with 5 mm).
 NEAR_DISTANCE: Final = 0.0
+#: Rows of each pair in contact whose depth is measured on the meshes: those where the convex
+#: pieces overlap deepest [-].
+REFINED_ROWS: Final = 5
+#: Triangle contacts read to find a mesh's deepest triangle inside a convex [-].
+MAX_DEPTH_CONTACTS: Final = 100_000
 #: Pairs listed in the report (the deepest first).
 REPORTED_PAIRS: Final = 20
 
@@ -61,11 +69,15 @@ class PairContact:
     Attributes:
         links: the two link names.
         rows_in_contact: output rows where their exact shapes intersect.
-        deepest: deepest penetration of their convex pieces at those rows [m] (0 if none).
+        deepest: deepest penetration at those rows [m]: the deepest triangle of each mesh inside
+            the other's convex piece, the smaller of the two (a primitive is its own convex), at
+            the ``REFINED_ROWS`` rows where the convex pieces overlap deepest.
         deepest_time: robot time of it [s] (NaN if none).
         first_time: robot time of the first row in contact [s] (NaN if none).
         min_distance: least signed distance of the convex pieces measured [m] (every row closer
             than ``NEAR_DISTANCE`` is measured).
+        convex_depth: deepest penetration of the convex pieces themselves [m] (>= ``deepest``;
+            much deeper where a link is concave: G1's and H1's torso hulls fill the chest).
     """
 
     links: tuple[str, str]
@@ -74,6 +86,7 @@ class PairContact:
     deepest_time: float
     first_time: float
     min_distance: float
+    convex_depth: float
 
 
 @dataclass(frozen=True)
@@ -137,6 +150,7 @@ class SelfCollisionMeasure:
                     "links": list(p.links),
                     "samples_in_contact": p.rows_in_contact,
                     "deepest_mm": p.deepest * 1e3,
+                    "convex_deepest_mm": p.convex_depth * 1e3,
                     "deepest_s": p.deepest_time,
                     "first_s": p.first_time,
                 }
@@ -204,7 +218,9 @@ def measure_self_collision(
         placed = _relative_placements(links[a], poses[a], links[b], poses[b], candidates)
         moved = travel[a] + travel[b]
         in_contact: list[int] = []
-        depth, depth_row, least = 0.0, -1, np.inf
+        convex_depths: list[float] = []
+        contact_candidates: list[int] = []
+        least = np.inf
         c = 0
         while c < candidates.size:
             row = int(candidates[c])
@@ -215,8 +231,8 @@ def measure_self_collision(
                 exact_tests += 1
                 if placed.exact_contact(c):
                     in_contact.append(row)
-                    if -d > depth:
-                        depth, depth_row = -d, row
+                    convex_depths.append(-d)
+                    contact_candidates.append(c)
             if d > NEAR_DISTANCE:
                 # the next row at which the links may have closed to NEAR_DISTANCE
                 reach = np.searchsorted(moved, moved[row] + d - NEAR_DISTANCE, side="left")
@@ -226,6 +242,11 @@ def measure_self_collision(
         if in_contact:
             rows = np.asarray(in_contact, dtype=np.int64)
             contact_rows[rows] = True
+            # the meshes' depth at the rows where the convexes overlap deepest
+            deepest_convex = np.argsort(-np.asarray(convex_depths), kind="stable")[:REFINED_ROWS]
+            refined = [placed.mesh_depth(contact_candidates[j]) for j in deepest_convex]
+            best = int(np.argmax(refined))
+            depth, depth_row = refined[best], int(rows[deepest_convex[best]])
             pairs[(a, b)] = PairContact(
                 links=(a, b),
                 rows_in_contact=int(rows.size),
@@ -233,6 +254,7 @@ def measure_self_collision(
                 deepest_time=float(times[depth_row]) if depth_row >= 0 else float("nan"),
                 first_time=float(times[rows[0]]),
                 min_distance=float(least),
+                convex_depth=float(max(convex_depths)),
             )
     return SelfCollisionMeasure(
         k, len(model.pairs), contact_rows, pairs, evaluations, exact_tests, model
@@ -257,6 +279,9 @@ class _PairPlacements:
         self.request = coal.DistanceRequest()
         self.result = coal.DistanceResult()
         self.collision_request = coal.CollisionRequest()
+        self.depth_request = coal.CollisionRequest()
+        self.depth_request.enable_contact = True
+        self.depth_request.num_max_contacts = MAX_DEPTH_CONTACTS
 
     def _place(self, s: int, c: int) -> None:
         self.transform.setRotation(self.rotations[s][c])
@@ -274,6 +299,36 @@ class _PairPlacements:
             best = min(best, float(d))
         return float(best)
 
+    def mesh_depth(self, c: int) -> float:
+        """Penetration depth at candidate ``c`` nearer the exact shapes' than the convexes' [m]:
+        per pair of pieces, the deepest triangle of each mesh inside the other's convex, the
+        smaller of the two (a primitive is its own convex)."""
+        best = 0.0
+        for s, (sa, sb) in enumerate(self.shape_pairs):
+            self._place(s, c)
+            if sa.vertices is None and sb.vertices is None:
+                self.result.clear()
+                d = coal.distance(
+                    sa.convex, self.identity, sb.convex, self.transform, self.request, self.result
+                )
+                best = max(best, -float(d))
+                continue
+            depths = []
+            if sa.vertices is not None:
+                depths.append(
+                    _deepest_into(
+                        sa.exact, self.identity, sb.convex, self.transform, self.depth_request
+                    )
+                )
+            if sb.vertices is not None:
+                depths.append(
+                    _deepest_into(
+                        sb.exact, self.transform, sa.convex, self.identity, self.depth_request
+                    )
+                )
+            best = max(best, min(depths))
+        return float(best)
+
     def exact_contact(self, c: int) -> bool:
         """Whether the exact shapes intersect at candidate ``c``."""
         for s, (sa, sb) in enumerate(self.shape_pairs):
@@ -284,6 +339,20 @@ class _PairPlacements:
             ):
                 return True
         return False
+
+
+def _deepest_into(
+    mesh: coal.CollisionGeometry,
+    mesh_placement: coal.Transform3s,
+    convex: coal.CollisionGeometry,
+    convex_placement: coal.Transform3s,
+    request: coal.CollisionRequest,
+) -> float:
+    """How deep the deepest triangle of ``mesh`` goes into ``convex`` [m] (0: none does)."""
+    result = coal.CollisionResult()
+    if not coal.collide(mesh, mesh_placement, convex, convex_placement, request, result):
+        return 0.0
+    return max((-c.penetration_depth for c in result.getContacts()), default=0.0)
 
 
 def _relative_placements(

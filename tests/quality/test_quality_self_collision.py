@@ -62,6 +62,7 @@ def test_two_boxes_10_mm_into_each_other(boxes: Robot) -> None:
     inside = slide > 0.1
     np.testing.assert_array_equal(measure.contact_rows, inside)
     pair = measure.pairs[("link_a", "link_b")]
+    assert pair.convex_depth == pytest.approx(pair.deepest, abs=1e-12)  # boxes: convex
     assert pair.rows_in_contact == int(inside.sum())
     assert pair.first_time == pytest.approx(np.argmax(inside) * PERIOD)
     assert measure.contact_share == pytest.approx(inside.mean())
@@ -180,7 +181,9 @@ def test_reference_poses_in_contact_as_issue_17_found() -> None:
     measure = measure_self_collision(h1, None, still)
     assert measure.first_row_in_contact
     pair = measure.pairs[("left_elbow_link", "left_hip_pitch_link")]
-    assert pair.deepest * 1e3 == pytest.approx(44.0, abs=1.0)
+    # 44 mm of the convex hulls, as issue 17 measured; less on the meshes (the hulls fill hollows)
+    assert pair.convex_depth * 1e3 == pytest.approx(44.0, abs=1.0)
+    assert 0.0 < pair.deepest < pair.convex_depth
     g1 = load_robot("g1")
     measure = measure_self_collision(
         g1, None, trajectory_of(g1, np.tile(g1.reference_configuration, (3, 1)))
@@ -192,3 +195,22 @@ def test_reference_poses_in_contact_as_issue_17_found() -> None:
         jvrc1, None, trajectory_of(jvrc1, np.tile(jvrc1.reference_configuration, (3, 1)))
     )
     assert not measure.contact_rows.any()
+
+
+def test_mesh_depth_of_two_box_meshes(tmp_path: Path) -> None:
+    """Two cube meshes (STL) 10 mm into each other: 10 mm on the meshes as on their hulls."""
+    import trimesh
+
+    trimesh.creation.box((0.1, 0.1, 0.1)).export(tmp_path / "cube.stl")
+    urdf = BOXES_URDF.replace('<box size="0.1 0.1 0.1"/>', '<mesh filename="cube.stl"/>')
+    path = tmp_path / "meshes.urdf"
+    path.write_text(urdf, encoding="utf-8")
+    model = KinematicModel.from_urdf(path, floating_base=False)
+    settings = RobotSettings(name="meshes", urdf=path, frames={}, soles={})
+    robot = Robot("meshes", settings, model, path, {}, np.zeros(model.nq))
+    q = np.zeros((3, 2))
+    q[:, model_index(robot, "slide_a")] = [0.0, 0.105, 0.11]
+    measure = measure_self_collision(robot, None, trajectory_of(robot, q))
+    np.testing.assert_array_equal(measure.contact_rows, [False, True, True])
+    assert measure.deepest == pytest.approx(0.010, abs=1e-6)  # STL: float32 vertices
+    assert measure.pairs[("link_a", "link_b")].deepest_time == pytest.approx(2 * PERIOD)
