@@ -128,8 +128,9 @@ def main() -> None:
         "> 45 deg or the trunk > 30 deg; root speed: the root link's fastest speed / the "
         "performer's fastest hip speed scaled by leg length; hip path: the hip centre's path / the "
         "performer's scaled path (`retarget.quality.pose`). In contact: share of output rows where "
-        "two links' exact shapes intersect; deepest: the deepest penetration of their convex "
-        "pieces (`retarget.quality.self_collision`).",
+        "two links' exact shapes intersect; deepest: the deepest penetration, on the meshes (the "
+        "deepest triangle of each inside the other's convex piece, the smaller) at each pair's "
+        "deepest overlaps (`retarget.quality.self_collision`).",
         "",
         header,
         "|" + "---|" * 18,

@@ -230,7 +230,8 @@ def _fidelity_table(rows: Sequence[BenchmarkRow]) -> list[str]:
         "speed = the root link's fastest speed / the performer's fastest hip speed scaled by leg "
         "length; hip path = the hip centre's path / the performer's scaled path; rows in contact = "
         "share of output rows where two links' exact shapes intersect; deepest = the deepest "
-        "penetration of their convex pieces.",
+        "penetration on the meshes (the deepest triangle of each inside the other's convex "
+        "piece, the smaller) at each pair's deepest overlaps.",
         "",
         *lines,
         "",
