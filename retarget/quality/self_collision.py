@@ -23,6 +23,7 @@ test (meshes are surfaces); with convex pieces of limbs it does not happen short
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Final
 
@@ -71,7 +72,9 @@ class PairContact:
         rows_in_contact: output rows where their exact shapes intersect.
         deepest: deepest penetration at those rows [m]: the deepest triangle of each mesh inside
             the other's convex piece, the smaller of the two (a primitive is its own convex), at
-            the ``REFINED_ROWS`` rows where the convex pieces overlap deepest.
+            the ``REFINED_ROWS`` rows where the convex pieces overlap deepest; NaN for a pair
+            whose convex depth is below the deepest of another pair (not measured: it cannot be
+            the deepest).
         deepest_time: robot time of it [s] (NaN if none).
         first_time: robot time of the first row in contact [s] (NaN if none).
         min_distance: least signed distance of the convex pieces measured [m] (every row closer
@@ -118,15 +121,16 @@ class SelfCollisionMeasure:
 
     @property
     def deepest(self) -> float:
-        """Deepest penetration over all pairs [m] (0 if none)."""
-        return max((p.deepest for p in self.pairs.values()), default=0.0)
+        """Deepest penetration over all pairs, on the meshes [m] (0 if none)."""
+        return max((p.deepest for p in self.pairs.values() if np.isfinite(p.deepest)), default=0.0)
 
     @property
     def deepest_pair(self) -> tuple[str, str] | None:
         """The pair of the deepest penetration (None if no contact)."""
         if not self.pairs:
             return None
-        return max(self.pairs.values(), key=lambda p: p.deepest).links
+        measured = [p for p in self.pairs.values() if np.isfinite(p.deepest)]
+        return max(measured, key=lambda p: p.deepest).links if measured else None
 
     @property
     def first_row_in_contact(self) -> bool:
@@ -135,7 +139,7 @@ class SelfCollisionMeasure:
 
     def to_report(self) -> dict[str, object]:
         """The ``self_collision`` section of the report (JSON-ready)."""
-        ordered = sorted(self.pairs.values(), key=lambda p: -p.deepest)
+        ordered = sorted(self.pairs.values(), key=lambda p: -p.convex_depth)
         return {
             "pairs_checked": self.pairs_checked,
             "pairs_in_contact": len(self.pairs),
@@ -149,9 +153,9 @@ class SelfCollisionMeasure:
                 {
                     "links": list(p.links),
                     "samples_in_contact": p.rows_in_contact,
-                    "deepest_mm": p.deepest * 1e3,
+                    "deepest_mm": p.deepest * 1e3 if np.isfinite(p.deepest) else None,
                     "convex_deepest_mm": p.convex_depth * 1e3,
-                    "deepest_s": p.deepest_time,
+                    "deepest_s": p.deepest_time if np.isfinite(p.deepest_time) else None,
                     "first_s": p.first_time,
                 }
                 for p in ordered[:REPORTED_PAIRS]
@@ -209,7 +213,7 @@ def measure_self_collision(
     gaps = sphere_gaps({n: links[n] for n in names}, poses, model.pairs)
     travel = {n: _travel(poses[n], links[n].radius, links[n].centre) for n in names}
     times = np.asarray(trajectory.times, dtype=float)[checked]
-    pairs: dict[tuple[str, str], PairContact] = {}
+    pending: dict[tuple[str, str], tuple[_PairPlacements, IntArray, PairContact]] = {}
     evaluations = exact_tests = 0
     for i, (a, b) in enumerate(model.pairs):
         candidates = np.flatnonzero(gaps[:, i] <= NEAR_DISTANCE)
@@ -242,20 +246,21 @@ def measure_self_collision(
         if in_contact:
             rows = np.asarray(in_contact, dtype=np.int64)
             contact_rows[rows] = True
-            # the meshes' depth at the rows where the convexes overlap deepest
-            deepest_convex = np.argsort(-np.asarray(convex_depths), kind="stable")[:REFINED_ROWS]
-            refined = [placed.mesh_depth(contact_candidates[j]) for j in deepest_convex]
-            best = int(np.argmax(refined))
-            depth, depth_row = refined[best], int(rows[deepest_convex[best]])
-            pairs[(a, b)] = PairContact(
-                links=(a, b),
-                rows_in_contact=int(rows.size),
-                deepest=depth,
-                deepest_time=float(times[depth_row]) if depth_row >= 0 else float("nan"),
-                first_time=float(times[rows[0]]),
-                min_distance=float(least),
-                convex_depth=float(max(convex_depths)),
+            top = np.argsort(-np.asarray(convex_depths), kind="stable")[:REFINED_ROWS]
+            pending[(a, b)] = (
+                placed.subset([contact_candidates[j] for j in top]),
+                rows[top],
+                PairContact(
+                    links=(a, b),
+                    rows_in_contact=int(rows.size),
+                    deepest=float("nan"),
+                    deepest_time=float("nan"),
+                    first_time=float(times[rows[0]]),
+                    min_distance=float(least),
+                    convex_depth=float(max(convex_depths)),
+                ),
             )
+    pairs = _mesh_depths(pending, times)
     return SelfCollisionMeasure(
         k, len(model.pairs), contact_rows, pairs, evaluations, exact_tests, model
     )
@@ -299,6 +304,15 @@ class _PairPlacements:
             best = min(best, float(d))
         return float(best)
 
+    def subset(self, candidates: list[int]) -> _PairPlacements:
+        """The same pair at a few of its candidates only (renumbered 0, 1, ...)."""
+        index = np.asarray(candidates, dtype=np.int64)
+        return _PairPlacements(
+            self.shape_pairs,
+            [r[index] for r in self.rotations],
+            [t[index] for t in self.translations],
+        )
+
     def mesh_depth(self, c: int) -> float:
         """Penetration depth at candidate ``c`` nearer the exact shapes' than the convexes' [m]:
         per pair of pieces, the deepest triangle of each mesh inside the other's convex, the
@@ -339,6 +353,29 @@ class _PairPlacements:
             ):
                 return True
         return False
+
+
+def _mesh_depths(
+    pending: dict[tuple[str, str], tuple[_PairPlacements, IntArray, PairContact]],
+    times: FloatArray,
+) -> dict[tuple[str, str], PairContact]:
+    """The pairs with their depth on the meshes, measured from the deepest convex overlap down
+    while a pair's convex depth (which bounds its mesh depth) can still beat the deepest found:
+    the deepest over all pairs is exact, a pair it cannot concern keeps NaN."""
+    order = sorted(pending, key=lambda pair: -pending[pair][2].convex_depth)
+    best = 0.0
+    out = {}
+    for pair in order:
+        placed, rows, contact = pending[pair]
+        if contact.convex_depth > best:
+            refined = [placed.mesh_depth(c) for c in range(rows.size)]
+            j = int(np.argmax(refined))
+            contact = dataclasses.replace(
+                contact, deepest=float(refined[j]), deepest_time=float(times[rows[j]])
+            )
+            best = max(best, contact.deepest)
+        out[pair] = contact
+    return dict(sorted(out.items()))
 
 
 def _deepest_into(
