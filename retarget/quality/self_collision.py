@@ -11,8 +11,11 @@ For every output row and every pair of :func:`retarget.quality.collision_model.c
    skipped: every row closer than :data:`NEAR_DISTANCE` (0: every row where they may touch) is
    measured;
 3. each overlap of the convexes is tested again on the exact shapes (meshes): a row is in contact
-   for a pair only when these intersect. Its depth is the convexes' penetration depth (an upper
-   bound of the exact shapes' where a link is concave: G1's and H1's torso hulls fill the chest).
+   for a pair only when these intersect;
+4. the depth: the convexes' penetration depth overstates the meshes' where a link is concave
+   (G1's and H1's torso hulls fill the chest), so at the :data:`REFINED_ROWS` rows of each pair
+   where the convexes overlap deepest, the deepest triangle of each mesh inside the other's
+   convex is found (coal's triangle contacts), and the smaller of the two is the pair's depth.
 
 A link wholly inside another link's mesh without their surfaces crossing is not seen by the exact
 test (meshes are surfaces); with convex pieces of limbs it does not happen short of tens of cm.
@@ -20,6 +23,7 @@ test (meshes are surfaces); with convex pieces of limbs it does not happen short
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Final
 
@@ -50,6 +54,11 @@ IntArray = npt.NDArray[np.int64]
 #: the rows where the pair may touch (the contacts are the same; 12 % fewer distances on LAFAN1 ->
 #: JVRC-1 than with 5 mm).
 NEAR_DISTANCE: Final = 0.0
+#: Rows of each pair in contact whose depth is measured on the meshes: those where the convex
+#: pieces overlap deepest [-].
+REFINED_ROWS: Final = 5
+#: Triangle contacts read to find a mesh's deepest triangle inside a convex [-].
+MAX_DEPTH_CONTACTS: Final = 100_000
 #: Pairs listed in the report (the deepest first).
 REPORTED_PAIRS: Final = 20
 
@@ -61,11 +70,17 @@ class PairContact:
     Attributes:
         links: the two link names.
         rows_in_contact: output rows where their exact shapes intersect.
-        deepest: deepest penetration of their convex pieces at those rows [m] (0 if none).
+        deepest: deepest penetration at those rows [m]: the deepest triangle of each mesh inside
+            the other's convex piece, the smaller of the two (a primitive is its own convex), at
+            the ``REFINED_ROWS`` rows where the convex pieces overlap deepest; NaN for a pair
+            whose convex depth is below the deepest of another pair (not measured: it cannot be
+            the deepest).
         deepest_time: robot time of it [s] (NaN if none).
         first_time: robot time of the first row in contact [s] (NaN if none).
         min_distance: least signed distance of the convex pieces measured [m] (every row closer
             than ``NEAR_DISTANCE`` is measured).
+        convex_depth: deepest penetration of the convex pieces themselves [m] (>= ``deepest``;
+            much deeper where a link is concave: G1's and H1's torso hulls fill the chest).
     """
 
     links: tuple[str, str]
@@ -74,6 +89,7 @@ class PairContact:
     deepest_time: float
     first_time: float
     min_distance: float
+    convex_depth: float
 
 
 @dataclass(frozen=True)
@@ -105,15 +121,16 @@ class SelfCollisionMeasure:
 
     @property
     def deepest(self) -> float:
-        """Deepest penetration over all pairs [m] (0 if none)."""
-        return max((p.deepest for p in self.pairs.values()), default=0.0)
+        """Deepest penetration over all pairs, on the meshes [m] (0 if none)."""
+        return max((p.deepest for p in self.pairs.values() if np.isfinite(p.deepest)), default=0.0)
 
     @property
     def deepest_pair(self) -> tuple[str, str] | None:
         """The pair of the deepest penetration (None if no contact)."""
         if not self.pairs:
             return None
-        return max(self.pairs.values(), key=lambda p: p.deepest).links
+        measured = [p for p in self.pairs.values() if np.isfinite(p.deepest)]
+        return max(measured, key=lambda p: p.deepest).links if measured else None
 
     @property
     def first_row_in_contact(self) -> bool:
@@ -122,7 +139,7 @@ class SelfCollisionMeasure:
 
     def to_report(self) -> dict[str, object]:
         """The ``self_collision`` section of the report (JSON-ready)."""
-        ordered = sorted(self.pairs.values(), key=lambda p: -p.deepest)
+        ordered = sorted(self.pairs.values(), key=lambda p: -p.convex_depth)
         return {
             "pairs_checked": self.pairs_checked,
             "pairs_in_contact": len(self.pairs),
@@ -136,8 +153,9 @@ class SelfCollisionMeasure:
                 {
                     "links": list(p.links),
                     "samples_in_contact": p.rows_in_contact,
-                    "deepest_mm": p.deepest * 1e3,
-                    "deepest_s": p.deepest_time,
+                    "deepest_mm": p.deepest * 1e3 if np.isfinite(p.deepest) else None,
+                    "convex_deepest_mm": p.convex_depth * 1e3,
+                    "deepest_s": p.deepest_time if np.isfinite(p.deepest_time) else None,
                     "first_s": p.first_time,
                 }
                 for p in ordered[:REPORTED_PAIRS]
@@ -195,7 +213,7 @@ def measure_self_collision(
     gaps = sphere_gaps({n: links[n] for n in names}, poses, model.pairs)
     travel = {n: _travel(poses[n], links[n].radius, links[n].centre) for n in names}
     times = np.asarray(trajectory.times, dtype=float)[checked]
-    pairs: dict[tuple[str, str], PairContact] = {}
+    pending: dict[tuple[str, str], tuple[_PairPlacements, IntArray, PairContact]] = {}
     evaluations = exact_tests = 0
     for i, (a, b) in enumerate(model.pairs):
         candidates = np.flatnonzero(gaps[:, i] <= NEAR_DISTANCE)
@@ -204,7 +222,9 @@ def measure_self_collision(
         placed = _relative_placements(links[a], poses[a], links[b], poses[b], candidates)
         moved = travel[a] + travel[b]
         in_contact: list[int] = []
-        depth, depth_row, least = 0.0, -1, np.inf
+        convex_depths: list[float] = []
+        contact_candidates: list[int] = []
+        least = np.inf
         c = 0
         while c < candidates.size:
             row = int(candidates[c])
@@ -215,8 +235,8 @@ def measure_self_collision(
                 exact_tests += 1
                 if placed.exact_contact(c):
                     in_contact.append(row)
-                    if -d > depth:
-                        depth, depth_row = -d, row
+                    convex_depths.append(-d)
+                    contact_candidates.append(c)
             if d > NEAR_DISTANCE:
                 # the next row at which the links may have closed to NEAR_DISTANCE
                 reach = np.searchsorted(moved, moved[row] + d - NEAR_DISTANCE, side="left")
@@ -226,14 +246,21 @@ def measure_self_collision(
         if in_contact:
             rows = np.asarray(in_contact, dtype=np.int64)
             contact_rows[rows] = True
-            pairs[(a, b)] = PairContact(
-                links=(a, b),
-                rows_in_contact=int(rows.size),
-                deepest=depth,
-                deepest_time=float(times[depth_row]) if depth_row >= 0 else float("nan"),
-                first_time=float(times[rows[0]]),
-                min_distance=float(least),
+            top = np.argsort(-np.asarray(convex_depths), kind="stable")[:REFINED_ROWS]
+            pending[(a, b)] = (
+                placed.subset([contact_candidates[j] for j in top]),
+                rows[top],
+                PairContact(
+                    links=(a, b),
+                    rows_in_contact=int(rows.size),
+                    deepest=float("nan"),
+                    deepest_time=float("nan"),
+                    first_time=float(times[rows[0]]),
+                    min_distance=float(least),
+                    convex_depth=float(max(convex_depths)),
+                ),
             )
+    pairs = _mesh_depths(pending, times)
     return SelfCollisionMeasure(
         k, len(model.pairs), contact_rows, pairs, evaluations, exact_tests, model
     )
@@ -257,6 +284,9 @@ class _PairPlacements:
         self.request = coal.DistanceRequest()
         self.result = coal.DistanceResult()
         self.collision_request = coal.CollisionRequest()
+        self.depth_request = coal.CollisionRequest()
+        self.depth_request.enable_contact = True
+        self.depth_request.num_max_contacts = MAX_DEPTH_CONTACTS
 
     def _place(self, s: int, c: int) -> None:
         self.transform.setRotation(self.rotations[s][c])
@@ -274,6 +304,45 @@ class _PairPlacements:
             best = min(best, float(d))
         return float(best)
 
+    def subset(self, candidates: list[int]) -> _PairPlacements:
+        """The same pair at a few of its candidates only (renumbered 0, 1, ...)."""
+        index = np.asarray(candidates, dtype=np.int64)
+        return _PairPlacements(
+            self.shape_pairs,
+            [r[index] for r in self.rotations],
+            [t[index] for t in self.translations],
+        )
+
+    def mesh_depth(self, c: int) -> float:
+        """Penetration depth at candidate ``c`` nearer the exact shapes' than the convexes' [m]:
+        per pair of pieces, the deepest triangle of each mesh inside the other's convex, the
+        smaller of the two (a primitive is its own convex)."""
+        best = 0.0
+        for s, (sa, sb) in enumerate(self.shape_pairs):
+            self._place(s, c)
+            if sa.vertices is None and sb.vertices is None:
+                self.result.clear()
+                d = coal.distance(
+                    sa.convex, self.identity, sb.convex, self.transform, self.request, self.result
+                )
+                best = max(best, -float(d))
+                continue
+            depths = []
+            if sa.vertices is not None:
+                depths.append(
+                    _deepest_into(
+                        sa.exact, self.identity, sb.convex, self.transform, self.depth_request
+                    )
+                )
+            if sb.vertices is not None:
+                depths.append(
+                    _deepest_into(
+                        sb.exact, self.transform, sa.convex, self.identity, self.depth_request
+                    )
+                )
+            best = max(best, min(depths))
+        return float(best)
+
     def exact_contact(self, c: int) -> bool:
         """Whether the exact shapes intersect at candidate ``c``."""
         for s, (sa, sb) in enumerate(self.shape_pairs):
@@ -284,6 +353,43 @@ class _PairPlacements:
             ):
                 return True
         return False
+
+
+def _mesh_depths(
+    pending: dict[tuple[str, str], tuple[_PairPlacements, IntArray, PairContact]],
+    times: FloatArray,
+) -> dict[tuple[str, str], PairContact]:
+    """The pairs with their depth on the meshes, measured from the deepest convex overlap down
+    while a pair's convex depth (which bounds its mesh depth) can still beat the deepest found:
+    the deepest over all pairs is exact, a pair it cannot concern keeps NaN."""
+    order = sorted(pending, key=lambda pair: -pending[pair][2].convex_depth)
+    best = 0.0
+    out = {}
+    for pair in order:
+        placed, rows, contact = pending[pair]
+        if contact.convex_depth > best:
+            refined = [placed.mesh_depth(c) for c in range(rows.size)]
+            j = int(np.argmax(refined))
+            contact = dataclasses.replace(
+                contact, deepest=float(refined[j]), deepest_time=float(times[rows[j]])
+            )
+            best = max(best, contact.deepest)
+        out[pair] = contact
+    return dict(sorted(out.items()))
+
+
+def _deepest_into(
+    mesh: coal.CollisionGeometry,
+    mesh_placement: coal.Transform3s,
+    convex: coal.CollisionGeometry,
+    convex_placement: coal.Transform3s,
+    request: coal.CollisionRequest,
+) -> float:
+    """How deep the deepest triangle of ``mesh`` goes into ``convex`` [m] (0: none does)."""
+    result = coal.CollisionResult()
+    if not coal.collide(mesh, mesh_placement, convex, convex_placement, request, result):
+        return 0.0
+    return max((-c.penetration_depth for c in result.getContacts()), default=0.0)
 
 
 def _relative_placements(
