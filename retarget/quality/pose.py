@@ -105,6 +105,7 @@ class PoseMeasure:
         leg_scale: robot leg length / performer leg length [-].
         angles: (samples, segments) the angles [deg], in :data:`SEGMENTS` order.
         source_times: (samples,) the samples' source times [s].
+        robot_times: (samples,) the samples' robot (output) times [s].
     """
 
     sample_count: int
@@ -120,6 +121,7 @@ class PoseMeasure:
     leg_scale: float
     angles: FloatArray
     source_times: FloatArray
+    robot_times: FloatArray
 
     @property
     def root_speed_ratio(self) -> float:
@@ -260,6 +262,7 @@ def measure_pose(robot: Robot, motion: Motion, trajectory: Trajectory) -> PoseMe
         leg_scale=float(leg_scale),
         angles=angles,
         source_times=source,
+        robot_times=np.asarray(trajectory.times, dtype=float)[rows],
     )
 
 

@@ -186,7 +186,12 @@ def _writers(
             )
         elif output.name == "rrd":
             writers["rrd"] = functools.partial(
-                _write_recording, result.trajectory, result.targets, urdf_path, output.rate
+                _write_recording,
+                result.trajectory,
+                result.targets,
+                urdf_path,
+                output.rate,
+                _pose_errors(result),
             )
     return writers
 
@@ -206,10 +211,26 @@ def _write_mcap(trajectory: Any, urdf_path: Path, link: str, path: Path) -> None
     write_mcap(trajectory, path, urdf_text=text, root_link=link)
 
 
+def _pose_errors(result: Any) -> tuple[Any, dict[str, Any]] | None:
+    """The run's pose-fidelity angles per segment, for the recording (None: not measured)."""
+    pose = getattr(result, "pose", None)
+    if pose is None or isinstance(pose, str):
+        return None
+    from retarget.quality.segments import SEGMENTS
+
+    return pose.robot_times, {name: pose.angles[:, i] for i, name in enumerate(SEGMENTS)}
+
+
 def _write_recording(
-    trajectory: Any, targets: Any, urdf_path: Path, rate: float | None, path: Path
+    trajectory: Any,
+    targets: Any,
+    urdf_path: Path,
+    rate: float | None,
+    pose_errors: tuple[Any, dict[str, Any]] | None,
+    path: Path,
 ) -> None:
-    """The rerun recording with the robot, performer and targets at ``rate`` [Hz] (None: all)."""
+    """The rerun recording with the robot, performer and targets at ``rate`` [Hz] (None: all),
+    and the pose errors against the performer where they were measured."""
     from retarget.writers.rerun import write_recording
 
     write_recording(
@@ -219,6 +240,7 @@ def _write_recording(
         targets=targets,
         application_id="retarget",
         display_rate=rate,
+        pose_errors=pose_errors,
     )
 
 

@@ -280,6 +280,7 @@ def write_recording(
     application_id: str = "retarget",
     package_dirs: Sequence[Path] = (),
     display_rate: float | None = None,
+    pose_errors: tuple[FloatArray, dict[str, FloatArray]] | None = None,
 ) -> None:
     """Write the rerun recording of a retargeted motion (layout in the module docstring).
 
@@ -295,12 +296,15 @@ def write_recording(
         display_rate: rate of the robot, performer and targets [Hz] (the runs' default is
             ``retarget.writers.outputs.DISPLAY_RATE``); None logs every grid sample and source
             frame.
+        pose_errors: ``(times (N,) [s], segment -> (N,) angle [deg])``: the pose-fidelity angle
+            of each segment against the performer (``retarget.quality.pose``), plotted under
+            ``/plots/pose/<segment>``; None: not plotted.
 
     Raises:
         InputFileError: the URDF cannot be read.
     """
     recording = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
-    recording.save(path, default_blueprint=_blueprint(trajectory))
+    recording.save(path, default_blueprint=_blueprint(trajectory, pose=pose_errors is not None))
     _log_static(recording, "/", ("z-up",), lambda: rr.ViewCoordinates.RIGHT_HAND_Z_UP)
     _log_static(
         recording,
@@ -346,6 +350,10 @@ def write_recording(
             static=True,
         )
     _log_plots(recording, trajectory, step_rate_velocities=display_rate is not None)
+    if pose_errors is not None:
+        pose_times, angles = pose_errors
+        for segment, values in angles.items():
+            _send_series(recording, f"/plots/pose/{segment}", pose_times, values, segment)
     recording.flush()
     recording.disconnect()
 
@@ -760,8 +768,8 @@ _GROUP_TITLES = {
 }
 
 
-def _blueprint(trajectory: Trajectory) -> rrb.Blueprint:
-    """3-D view on the left, the plots stacked on the right."""
+def _blueprint(trajectory: Trajectory, *, pose: bool = False) -> rrb.Blueprint:
+    """3-D view on the left, the plots stacked on the right (``pose``: with the pose errors)."""
     groups = sorted({_error_group(trajectory, t) for t in trajectory.task_errors})
     legend = rrb.PlotLegend(corner=rrb.Corner2D.LeftTop)
     plots: list[rrb.View] = [
@@ -784,6 +792,12 @@ def _blueprint(trajectory: Trajectory) -> rrb.Blueprint:
         )
         for group in groups
     ]
+    if pose:
+        plots.append(
+            rrb.TimeSeriesView(
+                origin="/plots/pose", name="pose error vs performer [deg]", plot_legend=legend
+            )
+        )
     if np.any(trajectory.fallback_steps):
         plots.append(
             rrb.TimeSeriesView(

@@ -139,6 +139,21 @@ def test_recording_holds_the_entities_at_display_and_step_rates(
     assert np.abs(ratio).max() == pytest.approx(np.abs(full).max())  # the peak is kept
 
 
+def test_recording_plots_the_pose_errors_against_the_performer(
+    written: Path, walk: tuple[RetargetResult, object]
+) -> None:
+    result, _ = walk
+    pose = result.pose
+    assert pose is not None and not isinstance(pose, str)
+    recording = Recording(written / f"{STEM}.rrd")
+    for i, segment in enumerate(("left_thigh", "right_forearm", "trunk")):
+        entity = f"/plots/pose/{segment}"
+        assert recording.rows[entity] == pose.sample_count
+        values = recording.column(entity, "Scalars:scalars")
+        column = list(pose.segments).index(segment)
+        assert np.allclose(np.ravel(values), pose.angles[:, column]), i
+
+
 def test_recording_grows_by_less_than_10_mb_per_minute_of_motion(
     written: Path, walk: tuple[RetargetResult, object], tmp_path: Path
 ) -> None:
