@@ -90,6 +90,13 @@ def robot_points(robot: Robot) -> dict[str, RobotPoint]:
         ("hip", "knee", "ankle", body.FEET),
         ("shoulder", "elbow", "wrist", body.HANDS),
     ):
+        missing = [end for end in ends if end not in robot.frames]
+        if missing:
+            raise ConfigurationError(
+                f"{robot.name}: no {' or '.join(missing)} frame (a robot without "
+                f"{'arms' if upper == 'shoulder' else 'legs'}): its {upper}-{lower} segments "
+                "cannot be compared with the performer's"
+            )
         chains = [_chain(robot, robot.frames[end]) for end in ends]
         shared = 0
         while shared < min(len(c) for c in chains) and chains[0][shared] == chains[1][shared]:

@@ -259,6 +259,8 @@ def test_a_legs_only_robot_and_a_robot_facing_minus_x_walk_like_the_plain_one(
         assert quality["position_violations"] == 0 and quality["velocity_violations"] == 0
         assert quality["ground_penetration"] <= 0.005
     assert not any("hand" in task for task in runs["legs_only"].trajectory.task_errors)
+    assert "without arms" in runs["legs_only"].report["pose"]["not_measured"]
+    assert runs["plain"].report["pose"]["mean_deg"] > 0.0
     assert any("hand" in task for task in runs["plain"].trajectory.task_errors)
     plain, turned = runs["plain"].trajectory, runs["minus_x"].trajectory
     # the base is the root link, at the pelvis on both: the same path walked (each point of one
