@@ -21,6 +21,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from results_log import print_and_append
+
 ROOT = Path(__file__).resolve().parents[1]
 LAFAN = ROOT / "data" / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
 RESULTS = Path(__file__).resolve().parent / "results" / "perturbation.md"
@@ -124,10 +126,7 @@ def main() -> None:
             f"{min(dil):.3f}-{max(dil):.3f} | {frames} |"
         )
     text = "\n".join(lines) + "\n"
-    print(text)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    with RESULTS.open("a") as f:
-        f.write(text + "\n")
+    print_and_append(text, RESULTS)
 
 
 if __name__ == "__main__":

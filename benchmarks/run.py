@@ -19,6 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from results_log import print_and_append
+
 ROOT = Path(__file__).resolve().parents[1]
 LAFAN = ROOT / "data" / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
 RESULTS = Path(__file__).resolve().parent / "results" / "run.md"
@@ -92,10 +94,7 @@ def main() -> None:
         # before numpy is imported: its BLAS threads then see one core too
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     text = measure(args.clip, args.robot, args.profile)
-    print(text)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    with RESULTS.open("a") as f:
-        f.write(text + "\n")
+    print_and_append(text, RESULTS)
 
 
 if __name__ == "__main__":

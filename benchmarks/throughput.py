@@ -34,6 +34,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from results_log import print_and_append
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "data"
 LAFAN = DATA / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
@@ -284,10 +286,7 @@ def main() -> None:
     if args.startup_repeat > 0:
         startup = measure_startup(args.startup_repeat)
     text = report(batch, csv_batch, run, startup, args.jobs)
-    print(text)
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    with RESULTS.open("a") as stream:
-        stream.write(text + "\n")
+    print_and_append(text, RESULTS)
 
 
 if __name__ == "__main__":

@@ -181,19 +181,18 @@ def _run_options(func: F) -> F:
     return func
 
 
+def _output_dir_option(**settings: Any) -> Callable[[F], F]:
+    """The ``-o/--output`` option, the directory written to (``output_dir``), with ``settings``
+    (``default``, ``required``, ``help``, ...) for ``click.option``."""
+    return click.option("-o", "--output", "output_dir", type=click.Path(path_type=Path), **settings)
+
+
 @main.command()
 @click.argument("clip", type=click.Path(path_type=Path))
 @_run_options
 @click.option("--start", default=None, help="First frame (e.g. 120) or time (e.g. 4.5s).")
 @click.option("--end", default=None, help="Last frame (exclusive) or time.")
-@click.option(
-    "-o",
-    "--output",
-    "output_dir",
-    type=click.Path(path_type=Path),
-    default=None,
-    help="Output directory (default: ./retarget-out/<clip>/).",
-)
+@_output_dir_option(help="Output directory (default: ./retarget-out/<clip>/).")
 @click.option("--quiet", is_flag=True, help="No progress bar or summary.")
 @_user_errors
 def run(
@@ -228,14 +227,7 @@ def run(
 @main.command()
 @click.argument("mocap_dir", type=click.Path(path_type=Path))
 @_run_options
-@click.option(
-    "-o",
-    "--output",
-    "output_dir",
-    type=click.Path(path_type=Path),
-    required=True,
-    help="Output directory (mirrors the input folder layout).",
-)
+@_output_dir_option(required=True, help="Output directory (mirrors the input folder layout).")
 @click.option("-j", "--jobs", type=int, default=None, help="Worker processes (default: all cores).")
 @click.option("--engine", type=click.Choice(["local", "ray"]), default="local", show_default=True)
 @click.option("--address", default=None, help="Ray cluster address (with --engine ray).")
@@ -350,14 +342,7 @@ def shipped_robots_text() -> str:
 
 
 @main.command()
-@click.option(
-    "-o",
-    "--output",
-    "output_dir",
-    type=click.Path(path_type=Path),
-    default=Path("paper-out"),
-    show_default=True,
-)
+@_output_dir_option(default=Path("paper-out"), show_default=True)
 @_user_errors
 def paper(output_dir: Path) -> None:
     """Reproduce the paper's Scenarios 1-4 on the planar 4-DoF arm."""

@@ -30,7 +30,6 @@ choice was made (``retarget inspect`` prints them).
 from __future__ import annotations
 
 import re
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Final
@@ -54,6 +53,7 @@ from retarget.body import (
 )
 from retarget.errors import RobotModelError
 from retarget.ik.model import KinematicModel
+from retarget.robot.urdf_text import read_urdf_root
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -469,10 +469,7 @@ def finger_bases(urdf_path: Path, joints: set[str]) -> set[str]:
     Raises:
         RobotModelError: the URDF does not parse.
     """
-    try:
-        root = ET.fromstring(urdf_path.read_text(encoding="utf-8", errors="replace"))
-    except (OSError, ET.ParseError) as e:
-        raise RobotModelError(urdf_path, f"URDF cannot be read: {e}") from e
+    root = read_urdf_root(urdf_path)
     found = set()
     for joint in root.findall("joint"):
         parent = joint.find("parent")
@@ -575,10 +572,7 @@ def mimic_joints(urdf_path: Path) -> dict[str, str]:
     Raises:
         RobotModelError: the URDF does not parse.
     """
-    try:
-        root = ET.fromstring(urdf_path.read_text(encoding="utf-8", errors="replace"))
-    except (OSError, ET.ParseError) as e:
-        raise RobotModelError(urdf_path, f"URDF cannot be read: {e}") from e
+    root = read_urdf_root(urdf_path)
     found = {}
     for joint in root.iter("joint"):
         mimic = joint.find("mimic")

@@ -100,23 +100,34 @@ def _chain_length(model: KinematicModel, data: pin.Data, chain: list[int], end: 
     return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
 
 
+def _actuated(model: KinematicModel, chain: list[int]) -> list[int]:
+    """Indices in ``model.joint_names`` of the actuated joints of ``chain`` (pinocchio joint ids),
+    in chain order (locked ones are not in the model's joints)."""
+    names = model.joint_names
+    return [names.index(model.model.names[j]) for j in chain if model.model.names[j] in names]
+
+
+@dataclass(frozen=True)
+class _Goal:
+    """Where a limb is solved to: the joints of ``chain`` (pinocchio joint ids) take frame
+    ``frame`` to ``target`` (world, [m]) and, when given, to ``rotation`` (world)."""
+
+    chain: list[int]
+    frame: int
+    target: FloatArray
+    rotation: FloatArray | None
+
+
 def _solve(
-    model: KinematicModel,
-    q: FloatArray,
-    chain: list[int],
-    frame: int,
-    target: FloatArray,
-    rotation: FloatArray | None,
-    *,
-    free_height: bool = False,
+    model: KinematicModel, q: FloatArray, goal: _Goal, *, free_height: bool = False
 ) -> FloatArray:
-    """Damped Gauss-Newton of the ``chain`` joints taking ``frame`` to ``target`` (and to
-    ``rotation``, when given; with ``free_height`` the height is free), joints ``LIMIT_MARGIN``
-    inside their ranges."""
+    """Damped Gauss-Newton of the ``goal.chain`` joints taking ``goal.frame`` to ``goal.target``
+    (and to ``goal.rotation``, when given; with ``free_height`` the height is free), joints
+    ``LIMIT_MARGIN`` inside their ranges."""
+    chain, frame, target, rotation = goal.chain, goal.frame, goal.target, goal.rotation
     pm = model.model
     data = pm.createData()
-    names = model.joint_names
-    actuated = [names.index(pm.names[j]) for j in chain if pm.names[j] in names]
+    actuated = _actuated(model, chain)
     if not actuated:
         return q
     columns = [int(model.joint_v_index[i]) for i in actuated]
@@ -148,61 +159,36 @@ def _solve(
     return q
 
 
-def _error(model: KinematicModel, q: FloatArray, frame: int, target: FloatArray) -> float:
-    """Distance [m] of ``frame`` from ``target`` at ``q``."""
+def _error(model: KinematicModel, q: FloatArray, goal: _Goal) -> float:
+    """Distance [m] of ``goal.frame`` from ``goal.target`` at ``q``."""
     data = model.model.createData()
     pin.framesForwardKinematics(model.model, data, q)
-    return float(np.linalg.norm(target - data.oMf[frame].translation))
+    return float(np.linalg.norm(goal.target - data.oMf[goal.frame].translation))
 
 
-def _best_solve(
-    model: KinematicModel,
-    q: FloatArray,
-    chain: list[int],
-    frame: int,
-    target: FloatArray,
-    rotation: FloatArray | None,
-    *,
-    starts: bool,
-) -> FloatArray:
+def _best_solve(model: KinematicModel, q: FloatArray, goal: _Goal, *, starts: bool) -> FloatArray:
     """:func:`_solve` from ``q`` and (``starts``) from ``RANDOM_STARTS`` seeded starts within the
     limits, the best kept; then each joint put back to its value in ``q`` where that costs less
     than ``KEEP_TOLERANCE`` (a wrist left twisted by a start is untwisted)."""
-    names = model.joint_names
-    rows = [
-        int(model.joint_q_index[names.index(model.model.names[j])])
-        for j in chain
-        if model.model.names[j] in names
-    ]
-    low = np.array(
-        [
-            model.limits.lower[names.index(model.model.names[j])]
-            for j in chain
-            if model.model.names[j] in names
-        ]
-    )
-    high = np.array(
-        [
-            model.limits.upper[names.index(model.model.names[j])]
-            for j in chain
-            if model.model.names[j] in names
-        ]
-    )
-    candidates = [_solve(model, q, chain, frame, target, rotation)]
+    actuated = _actuated(model, goal.chain)
+    rows = [int(model.joint_q_index[i]) for i in actuated]
+    low = np.array([model.limits.lower[i] for i in actuated])
+    high = np.array([model.limits.upper[i] for i in actuated])
+    candidates = [_solve(model, q, goal)]
     if starts:
         generator = np.random.default_rng(0)
         for _ in range(RANDOM_STARTS):
             start = np.array(q, dtype=float)
             start[rows] = generator.uniform(low, high)
-            candidates.append(_solve(model, start, chain, frame, target, rotation))
-    errors = [_error(model, c, frame, target) for c in candidates]
+            candidates.append(_solve(model, start, goal))
+    errors = [_error(model, c, goal) for c in candidates]
     best = candidates[int(np.argmin(errors))]
     best_error = min(errors)
     for row in reversed(rows):
         trial = best.copy()
         trial[row] = q[row]
-        trial = _solve(model, trial, chain, frame, target, rotation)
-        if _error(model, trial, frame, target) < best_error + KEEP_TOLERANCE:
+        trial = _solve(model, trial, goal)
+        if _error(model, trial, goal) < best_error + KEEP_TOLERANCE:
             best = trial
     return best
 
@@ -246,7 +232,7 @@ def _bend_knees(
         bent = np.array(q, dtype=float)
         bent[model.joint_q_index[i]] = angle
         rest = [j for j in chain if j != knee]
-        bent = _solve(model, bent, rest, fid, target, rotation, free_height=True)
+        bent = _solve(model, bent, _Goal(rest, fid, target, rotation), free_height=True)
         pin.framesForwardKinematics(pm, data, bent)
         tilt = float(np.linalg.norm(pin.log3(rotation @ data.oMf[fid].rotation.T)))
         shift = float(np.linalg.norm((data.oMf[fid].translation - target)[:2]))
@@ -322,7 +308,7 @@ def find_reference_pose(
             offset = np.asarray(data.oMf[fid].translation) - start
             target = start + np.array([offset[0], offset[1], -2.0 * length])
             rotation = np.asarray(data.oMf[fid].rotation).copy()
-        found = _best_solve(model, q, chain, fid, target, rotation, starts=kind == "arm")
+        found = _best_solve(model, q, _Goal(chain, fid, target, rotation), starts=kind == "arm")
         pin.framesForwardKinematics(pm, data, found)
         after = _reach(data, fid, start)
         label = f"{end.replace('_hand', ' arm').replace('_foot', ' leg')}"

@@ -55,16 +55,36 @@ def _named(names: list[str], most: int = 4) -> str:
     return shown + (f" (and {len(names) - most} more)" if len(names) > most else "")
 
 
+def read_urdf_root(path: Path) -> ET.Element:
+    """The root element of the URDF at ``path`` (undecodable bytes replaced).
+
+    Raises:
+        RobotModelError: the file cannot be read or parsed.
+    """
+    try:
+        return ET.fromstring(path.read_text(encoding="utf-8", errors="replace"))
+    except (OSError, ET.ParseError) as e:
+        raise RobotModelError(path, f"URDF cannot be read: {e}") from e
+
+
+def remove_empty_textures(root: ET.Element) -> int:
+    """Remove every ``<texture>`` without a ``filename`` below ``root`` in place; returns how many."""
+    removed = 0
+    for parent in root.iter():
+        for texture in parent.findall("texture"):
+            if not texture.get("filename"):
+                parent.remove(texture)
+                removed += 1
+    return removed
+
+
 def clean_urdf(path: Path) -> CleanedUrdf:
     """Read the URDF at ``path`` and repair its off-spec details (module docstring).
 
     Raises:
         RobotModelError: the file cannot be read or parsed, or a floating joint is not the root's.
     """
-    try:
-        root = ET.fromstring(path.read_text(encoding="utf-8", errors="replace"))
-    except (OSError, ET.ParseError) as e:
-        raise RobotModelError(path, f"URDF cannot be read: {e}") from e
+    root = read_urdf_root(path)
     notes: list[str] = []
     changed = False
 
@@ -78,12 +98,7 @@ def clean_urdf(path: Path) -> CleanedUrdf:
         changed = True
         notes.append(f"warning: ignored {unnamed} <material> without a name (visual only)")
 
-    textures = 0
-    for parent in root.iter():
-        for texture in parent.findall("texture"):
-            if not texture.get("filename"):
-                parent.remove(texture)
-                textures += 1
+    textures = remove_empty_textures(root)
     if textures:
         changed = True
         notes.append(f"warning: ignored {textures} empty <texture> (visual only)")

@@ -133,9 +133,7 @@ class BatchMcapWriter:
         """Add a schema (to the chunk being filled); returns its id (1, 2, ...)."""
         schema = Schema(id=len(self._schemas) + 1, data=data, encoding=encoding, name=name)
         self._schemas.append(schema)
-        self._chunk.add_record(_record_bytes(schema))
-        self._close_chunk_if_full()
-        return schema.id
+        return self._add_definition(schema)
 
     def register_channel(
         self,
@@ -153,9 +151,7 @@ class BatchMcapWriter:
             metadata=dict(metadata or {}),
         )
         self._channels.append(channel)
-        self._chunk.add_record(_record_bytes(channel))
-        self._close_chunk_if_full()
-        return channel.id
+        return self._add_definition(channel)
 
     def add_messages(
         self,
@@ -230,6 +226,12 @@ class BatchMcapWriter:
             MetadataIndex(offset=self._position, length=len(record), name=name)
         )
         self._write(record)
+
+    def _add_definition(self, record: Schema | Channel) -> int:
+        """Add a schema or channel record to the chunk being filled (closed when full); its id."""
+        self._chunk.add_record(_record_bytes(record))
+        self._close_chunk_if_full()
+        return record.id
 
     def _close_chunk_if_full(self) -> None:
         if self._chunk.size > self._chunk_size:

@@ -56,6 +56,7 @@ from scipy.spatial.transform import Rotation
 
 from retarget.body import BodyTargets
 from retarget.errors import InputFileError, OutputError
+from retarget.robot.urdf_text import remove_empty_textures
 from retarget.trajectory import FloatArray, Trajectory
 from retarget.urdf_paths import resolve_mesh_path
 from retarget.writers.mcap import time_dilation
@@ -161,12 +162,7 @@ def _urdf_geometry(
 
 def _repair_visuals(root: ET.Element) -> tuple[str, ...]:
     """Remove empty textures and name unnamed materials in place; returns what was done."""
-    empty_textures = 0
-    for parent in root.iter():
-        for texture in parent.findall("texture"):
-            if not texture.get("filename"):
-                parent.remove(texture)
-                empty_textures += 1
+    empty_textures = remove_empty_textures(root)
     unnamed = 0
     for material in root.iter("material"):
         if material.get("name") is None:  # name="" is accepted

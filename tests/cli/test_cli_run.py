@@ -10,7 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from retarget.cli import main
-from retarget.writers.csv import read_csv
+from retarget.writers.csv import BASE_COLUMNS, read_csv
 
 ROOT = Path(__file__).resolve().parents[2]
 WALK = ROOT / "data" / "bandai_namco" / "dataset-2" / "dataset-2_walk_normal_001.bvh"
@@ -33,16 +33,7 @@ def test_run_writes_csv_report_mcap_rrd(tmp_path: Path) -> None:
     names = sorted(p.name for p in tmp_path.iterdir())
     assert names == sorted(f"{stem}.{ext}" for ext in ("csv", "mcap", "rrd", "report.json"))
     header, data = read_csv(tmp_path / f"{stem}.csv")
-    assert header[:8] == [
-        "time",
-        "base_x",
-        "base_y",
-        "base_z",
-        "base_qx",
-        "base_qy",
-        "base_qz",
-        "base_qw",
-    ]
+    assert header[:8] == list(BASE_COLUMNS)  # their names: tests/writers/test_writers_csv.py
     assert np.all(np.diff(data[:, 0]) > 0)
     np.testing.assert_allclose(np.diff(data[:, 0]), 0.005, atol=1e-9)  # jvrc1's control period
     report = json.loads((tmp_path / f"{stem}.report.json").read_text())

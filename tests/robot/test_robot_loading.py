@@ -155,17 +155,23 @@ def test_settings_naming_a_missing_frame_name_the_settings_file(g1_copy: Path) -
     assert "left_ankle_roll_link" in message  # lists the frames the URDF has
 
 
+def _assert_settings_rejected(
+    urdf: Path, settings_text: str, error: type[RetargetError], where: str
+) -> None:
+    """Loading ``urdf`` with ``settings_text`` as its ``retarget.toml`` raises ``error``, whose
+    message starts with the settings file, ``:`` and ``where`` (a line number, maybe more)."""
+    settings = urdf.parent / "retarget.toml"
+    settings.write_text(settings_text, "utf-8")
+    with pytest.raises(error, match=f"{settings}:{where}"):
+        load_robot(urdf)
+
+
 def test_settings_naming_a_missing_joint_name_the_settings_file(g1_copy: Path) -> None:
-    settings = g1_copy.parent / "retarget.toml"
-    settings.write_text("[velocity_limits]\nleft_knee = 2.0\n", "utf-8")
-    with pytest.raises(UnknownNameError, match=f"{settings}:2"):
-        load_robot(g1_copy)
-    settings.write_text("[locked_joints]\nwrist = 0.0\n", "utf-8")
-    with pytest.raises(UnknownNameError, match=f"{settings}:2"):
-        load_robot(g1_copy)
-    settings.write_text("[reference_pose]\n\nknee = 0.4\n", "utf-8")
-    with pytest.raises(UnknownNameError, match=f"{settings}:3"):
-        load_robot(g1_copy)
+    _assert_settings_rejected(
+        g1_copy, "[velocity_limits]\nleft_knee = 2.0\n", UnknownNameError, "2"
+    )
+    _assert_settings_rejected(g1_copy, "[locked_joints]\nwrist = 0.0\n", UnknownNameError, "2")
+    _assert_settings_rejected(g1_copy, "[reference_pose]\n\nknee = 0.4\n", UnknownNameError, "3")
 
 
 def test_operating_position_limits_narrow_the_urdf_ones(g1_copy: Path) -> None:
@@ -176,12 +182,15 @@ def test_operating_position_limits_narrow_the_urdf_ones(g1_copy: Path) -> None:
     for knee in ("left_knee_joint", "right_knee_joint"):
         i = model.joint_index(knee)
         assert (model.limits.lower[i], model.limits.upper[i]) == (0.2, 2.0)
-    settings.write_text("[position_limits]\n\nleft_knee_joint = [-3.0, 2.0]\n", "utf-8")
-    with pytest.raises(RobotModelError, match=f"{settings}:3: .*outside the URDF's range"):
-        load_robot(g1_copy)
-    settings.write_text("[position_limits]\nknee = [0.2, 2.0]\n", "utf-8")
-    with pytest.raises(UnknownNameError, match=f"{settings}:2"):
-        load_robot(g1_copy)
+    _assert_settings_rejected(
+        g1_copy,
+        "[position_limits]\n\nleft_knee_joint = [-3.0, 2.0]\n",
+        RobotModelError,
+        "3: .*outside the URDF's range",
+    )
+    _assert_settings_rejected(
+        g1_copy, "[position_limits]\nknee = [0.2, 2.0]\n", UnknownNameError, "2"
+    )
 
 
 def test_a_frame_offset_puts_the_task_on_a_point_of_its_frame(g1_copy: Path) -> None:
