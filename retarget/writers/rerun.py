@@ -56,7 +56,6 @@ from scipy.spatial.transform import Rotation
 
 from retarget.body import BodyTargets
 from retarget.errors import InputFileError, OutputError
-from retarget.robot.urdf_text import remove_empty_textures
 from retarget.trajectory import FloatArray, Trajectory
 from retarget.urdf_paths import resolve_mesh_path
 from retarget.writers.mcap import time_dilation
@@ -162,6 +161,10 @@ def _urdf_geometry(
 
 def _repair_visuals(root: ET.Element) -> tuple[str, ...]:
     """Remove empty textures and name unnamed materials in place; returns what was done."""
+    # here, not at the top: importing retarget.robot loads pinocchio, which `retarget view` (this
+    # module's viewer) does not need
+    from retarget.robot.urdf_text import remove_empty_textures
+
     empty_textures = remove_empty_textures(root)
     unnamed = 0
     for material in root.iter("material"):

@@ -19,19 +19,12 @@ def test_csv_header_and_values_round_trip(robot: str, tmp_path: Path) -> None:
     write_csv(trajectory, path)
 
     first_line = path.read_text().splitlines()[0]
+    # the file's own header line: the base columns (SPEC), comma-separated without spaces
+    assert first_line.startswith("time,base_x,base_y,base_z,base_qx,base_qy,base_qz,base_qw,")
     assert " " not in first_line
     header, data = read_csv(path)
     model = load_model(URDFS[robot])
-    assert header[:8] == [
-        "time",
-        "base_x",
-        "base_y",
-        "base_z",
-        "base_qx",
-        "base_qy",
-        "base_qz",
-        "base_qw",
-    ]
+    assert header == first_line.split(",")
     assert header[8:] == list(model.names[2:])  # URDF (model) order, after the root joint
     assert data.shape == (trajectory.sample_count, 8 + len(trajectory.joint_names))
     assert np.all(np.diff(data[:, 0]) > 0)
