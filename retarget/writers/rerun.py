@@ -161,12 +161,11 @@ def _urdf_geometry(
 
 def _repair_visuals(root: ET.Element) -> tuple[str, ...]:
     """Remove empty textures and name unnamed materials in place; returns what was done."""
-    empty_textures = 0
-    for parent in root.iter():
-        for texture in parent.findall("texture"):
-            if not texture.get("filename"):
-                parent.remove(texture)
-                empty_textures += 1
+    # here, not at the top: importing retarget.robot loads pinocchio, which `retarget view` (this
+    # module's viewer) does not need
+    from retarget.robot.urdf_text import remove_empty_textures
+
+    empty_textures = remove_empty_textures(root)
     unnamed = 0
     for material in root.iter("material"):
         if material.get("name") is None:  # name="" is accepted
