@@ -143,6 +143,8 @@ class BodyTargets:
         arm_scale: robot arm length / performer arm length [-].
         source_positions: joint name -> (N, 3) performer joint positions [m] before scaling, for display
             (may be empty).
+        directions: segment name (``left_forearm``, ...) -> (N, 3) unit world direction of the
+            performer's segment, the target of the robot's same segment (may be empty).
     """
 
     frame_period: float
@@ -152,6 +154,7 @@ class BodyTargets:
     leg_scale: float
     arm_scale: float
     source_positions: dict[str, FloatArray] = field(default_factory=dict)
+    directions: dict[str, FloatArray] = field(default_factory=dict)
 
     @property
     def frame_count(self) -> int:

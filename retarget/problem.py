@@ -20,7 +20,13 @@ from retarget.ik.native_step import native_stepper
 from retarget.ik.path import PathSolution
 from retarget.ik.settings import SolverSettings
 from retarget.ik.solver import PrioritizedIK
-from retarget.ik.tasks import FrameTask, OrientationTask, PostureTask, Task
+from retarget.ik.tasks import (
+    FrameTask,
+    OrientationTask,
+    PostureTask,
+    SegmentDirectionTask,
+    Task,
+)
 from retarget.ik.tracking import track_path
 from retarget.mapping.feet import lowest_corner_heights
 
@@ -36,6 +42,9 @@ POSTURE_WEIGHT_SCALE = 1e-3
 #: fast and JVRC-1's forearm-twist joints are slow (3.6 rad/s), so following hand orientation mostly
 #: slows the motion down. A robot's settings may enable it (``[weights] hand_orientation``).
 DEFAULT_HAND_ORIENTATION = 0.0
+#: Weight of a segment-direction task (``[weights] segments``): 1 rad of a limb's direction weighs
+#: like ``sqrt(weight)`` metres of hand error (chosen by benchmarks/fidelity_sweep.py).
+DEFAULT_SEGMENT_WEIGHT = 0.03
 #: Gain of the level-2 tasks' error feedback K [1/s]: K ε ≈ 1 at 30 fps removes the previous
 #: step's remainder in one step (measured: halves hand and pelvis errors against K = 10).
 SOFT_GAIN = 30.0
@@ -230,6 +239,7 @@ def build_problem(
     reference_joint_positions: FloatArray,
     weights: dict[str, float],
     sole_corners: dict[str, FloatArray] | None = None,
+    segments: dict[str, tuple[str, str]] | None = None,
 ) -> RetargetingProblem:
     """Tasks for every body that both the robot and the targets have.
 
@@ -241,6 +251,8 @@ def build_problem(
         weights: settings weights (``pelvis``, ``hands``, ``torso``, ``head``, ``posture``,
             optionally ``hand_orientation``: metres of hand error one radian weighs; 0 = position only).
         sole_corners: foot body -> (4, 3) sole corners in the foot frame [m]; None: no sole dampers.
+        segments: segment name -> (start frame, end frame) of the robot's segment whose direction
+            follows ``targets.directions[name]`` (level 2, weight ``segments``); None: none.
     """
     level2: list[Task] = []
     frame_tasks: list[FrameTask] = []
@@ -327,6 +339,15 @@ def build_problem(
             task = OrientationTask(body, model, frames[body], gain=SOFT_GAIN, weight=weights[body])
             level2.append(task)
             frame_tasks.append(task)
+    segment_weight = float(weights.get("segments", DEFAULT_SEGMENT_WEIGHT))
+    direction_tasks: dict[str, SegmentDirectionTask] = {}
+    if segments and segment_weight > 0.0:
+        for name, (top, bottom) in segments.items():
+            if name in targets.directions:
+                direction_tasks[name] = SegmentDirectionTask(
+                    name, model, top, bottom, gain=SOFT_GAIN, weight=segment_weight
+                )
+        level2 += direction_tasks.values()
     posture_weight = weights.get("posture", 0.01) * POSTURE_WEIGHT_SCALE
     if posture_weight > 0.0:
         level2.append(
@@ -372,6 +393,20 @@ def build_problem(
         )
         for body in bodies
     ]
+    for name, task in direction_tasks.items():
+        direction = np.asarray(targets.directions[name], dtype=float)
+        flat = np.broadcast_to(np.eye(3), (N, 3, 3))
+        per_frame = np.zeros((N - 1, 6))
+        per_frame[:, :3] = np.diff(direction, axis=0)
+        p_steps, R_steps = _refine(direction, flat, per_frame, step_frame_start, fraction)
+        tables.append(
+            (
+                p_steps,
+                R_steps,
+                per_frame[step_frame_start] / substeps[step_frame_start][:, None],
+                [task],
+            )
+        )
     bound = [(p, R, inc, [t.set_target_increment for t in tasks]) for p, R, inc, tasks in tables]
     # the swing clearance of each step: below the target's own lowest sole corner at its end
     clearance_floor = {

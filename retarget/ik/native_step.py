@@ -35,7 +35,7 @@ from retarget.ik.constraints import (
 from retarget.ik.model import KinematicModel
 from retarget.ik.path import LevelLayout, StepResult
 from retarget.ik.settings import SolverSettings, SolverState
-from retarget.ik.tasks import FrameTask, PostureTask, Task
+from retarget.ik.tasks import FrameTask, PostureTask, SegmentDirectionTask, Task
 
 try:  # the one implementation of the IK step (setup.py builds it)
     from retarget.ik import _native  # type: ignore[attr-defined]
@@ -288,6 +288,8 @@ def _build(
                 if not given and id(t) not in body_of:
                     return f"no target table for task '{t.name}'"
                 frame_index(t.frame_id)
+            if isinstance(t, SegmentDirectionTask):
+                frame_index(t.end_id)
         for c in solver.inequalities + solver.soft_inequalities:
             if isinstance(c, SegmentSphereDamper):
                 frame_index(c.start_id)
@@ -365,6 +367,9 @@ def _build(
                 if isinstance(t, FrameTask):
                     ts.kind = 0
                     ts.frame = frame_index(t.frame_id)
+                    if isinstance(t, SegmentDirectionTask):
+                        ts.kind = 2
+                        ts.frame_end = frame_index(t.end_id)
                     ts.body = -1 if given else body_of[id(t)]
                     ts.position = t.has_position
                     ts.orientation = t.has_orientation

@@ -241,6 +241,44 @@ class OrientationTask(FrameTask):
         super().__init__(name, model, frame, mask=(False,) * 3 + m, gain=gain, weight=weight)
 
 
+class SegmentDirectionTask(FrameTask):
+    """Direction of a robot segment: the unit vector from one frame's origin to another's.
+
+    Its target is a unit direction in the world (scale-free: any robot follows a performer's limb
+    direction); it takes the frame tasks' targets (:meth:`FrameTask.set_target`), the direction
+    as the position. Rows (compiled step, kind 2): ``J = (I - d dᵀ)(J_b - J_a) / L``, the
+    tangential error ``e`` of angle ``θ`` between ``d(q)`` and the target [rad].
+
+    Args:
+        name: task name.
+        model: the robot model.
+        start: frame at the segment's start (e.g. the shoulder joint's frame).
+        end: frame at the segment's end (e.g. the elbow joint's frame).
+        gain: ``K`` [1/s].
+        weight: slack weight multiplier [-] (1 rad of direction weighs like 1 m of a hand times it).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        model: KinematicModel,
+        start: str,
+        end: str,
+        *,
+        gain: float = DEFAULT_GAIN,
+        weight: float = 1.0,
+    ) -> None:
+        super().__init__(
+            name, model, start, mask=(True,) * 3 + (False,) * 3, gain=gain, weight=weight
+        )
+        self.end_frame = end
+        self.end_id = model.frame_id(end)
+
+    @property
+    def error_names(self) -> tuple[str, ...]:
+        return (f"{self.name}.position",)
+
+
 class PostureTask(Task):
     """Joint posture: actuated joints towards reference angles (a regulariser, usually level 2).
 

@@ -29,6 +29,7 @@ from retarget.problem import (
     rotation_log_batch,
     solve_path,
 )
+from retarget.quality.segments import LIMB_SEGMENTS, SIDES, robot_points
 from retarget.robot import Robot
 
 FloatArray = npt.NDArray[np.float64]
@@ -134,7 +135,19 @@ def robot_problem(robot: Robot, targets: BodyTargets) -> RetargetingProblem:
         model.joint_positions(robot.reference_configuration),
         robot.settings.weights,
         sole_corners={foot: sole.corners() for foot, sole in robot.soles.items()},
+        segments=robot_segments(robot),
     )
+
+
+def robot_segments(robot: Robot) -> dict[str, tuple[str, str]]:
+    """Limb segment name -> (start frame, end frame) of the robot's segment
+    (``retarget.quality.segments.robot_points``: joint origins found from geometry)."""
+    points = robot_points(robot)
+    return {
+        f"{side}_{limb}": (points[f"{side}_{upper}"].frame, points[f"{side}_{lower}"].frame)
+        for limb, (upper, lower) in LIMB_SEGMENTS.items()
+        for side in SIDES
+    }
 
 
 def solve_problem(

@@ -171,3 +171,63 @@ def test_segment_sphere_damper_rows_match_finite_differences() -> None:
         d, d_plus, d_minus = distances
         np.testing.assert_allclose(at.b, 0.5 * (d - 0.03) / (far - 0.03), atol=1e-12)
         np.testing.assert_allclose(at.A @ delta, -(d_plus - d_minus) / (2 * STEP), atol=1e-7)
+
+
+def test_segment_direction_rows_match_finite_differences(jvrc1: KinematicModel) -> None:
+    """Kind 2: the unit vector shoulder -> wrist; its error is the tangential rotation-vector
+    error to a target direction (the angle between them), and along ``δ`` its rate is ``−J δ``
+    (the target held still), ``J`` orthogonal to the segment."""
+    from retarget.ik.tasks import SegmentDirectionTask
+
+    q = _configuration(jvrc1)
+    jvrc1.update(q)
+    start, end = "L_SHOULDER_P", "L_WRIST_R"
+    task = SegmentDirectionTask("left_arm", jvrc1, start, end)
+    posture = PostureTask("posture", jvrc1, np.zeros(len(jvrc1.joint_names)))
+    foot = PositionTask("left", jvrc1, "l_ankle")
+    solver = PrioritizedIK(jvrc1, [foot], [task, posture], settings=SETTINGS)
+
+    def direction(config: np.ndarray) -> np.ndarray:
+        jvrc1.update(config)
+        a = jvrc1.frame_pose(jvrc1.frame_id(start)).translation
+        b = jvrc1.frame_pose(jvrc1.frame_id(end)).translation
+        return np.asarray((b - a) / np.linalg.norm(b - a))
+
+    d = direction(q)
+    turn = np.cross(d, [0.0, 0.0, 1.0])
+    target = d + 0.4 * turn / np.linalg.norm(turn)
+    target /= np.linalg.norm(target)
+    jvrc1.update(q)
+    foot_pose = jvrc1.frame_pose(foot.frame_id)
+    tables = [
+        (
+            np.repeat(np.asarray(foot_pose.translation)[None], 2, 0),
+            np.repeat(np.eye(3)[None], 2, 0),
+            np.zeros((1, 6)),
+            [foot],
+        ),
+        (np.repeat(target[None], 2, 0), np.repeat(np.eye(3)[None], 2, 0), np.zeros((1, 6)), [task]),
+    ]
+    stepper = native_stepper([solver], tables, [])  # type: ignore[arg-type]
+    assert stepper is not None
+    at = stepper.rows(0, 2, 0, q)
+    rows = slice(0, 3)
+    # the error: angle from d to the target, along the target's part orthogonal to d
+    angle = np.arccos(np.clip(d @ target, -1.0, 1.0))
+    tangent = target - (d @ target) * d
+    np.testing.assert_allclose(
+        at.error[rows], angle * tangent / np.linalg.norm(tangent), atol=1e-12
+    )
+    np.testing.assert_allclose(d @ at.J[rows], 0.0, atol=1e-12)
+    for delta in _directions(jvrc1):
+        rate = (
+            direction(jvrc1.integrate(q, STEP * delta))
+            - direction(jvrc1.integrate(q, -STEP * delta))
+        ) / (2.0 * STEP)
+        np.testing.assert_allclose(at.J[rows] @ delta, rate, atol=1e-7)
+        plus = stepper.rows(0, 2, 0, jvrc1.integrate(q, STEP * delta))
+        minus = stepper.rows(0, 2, 0, jvrc1.integrate(q, -STEP * delta))
+        slope = (np.linalg.norm(plus.error[rows]) - np.linalg.norm(minus.error[rows])) / (2 * STEP)
+        # the angle's rate is the error's direction times -J δ
+        unit = tangent / np.linalg.norm(tangent)
+        np.testing.assert_allclose(slope, -unit @ at.J[rows] @ delta, atol=1e-6)

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "qp.hpp"
+#include "segment.hpp"
 #include "so3.hpp"
 #include "step_common.hpp"
 
@@ -53,7 +54,7 @@ void ModeSolver::narrow(const LevelSpec& spec, std::vector<Target>& out, double 
     out.resize(spec.tasks.size());
     for (size_t i = 0; i < spec.tasks.size(); ++i) {
         const TaskSpec& t = spec.tasks[i];
-        if (t.kind != 0) continue;
+        if (t.kind == 1) continue;  // frame tasks (0) and segment directions (2) read tables
         Target full;
         const int pair = o->body_pair[t.body];
         const double* p_now = o->body_p[t.body] + 3 * pair * k;
@@ -64,7 +65,7 @@ void ModeSolver::narrow(const LevelSpec& spec, std::vector<Target>& out, double 
         std::copy(R_now + 9, R_now + 18, full.R_next);
         const double* inc = o->body_inc[t.body] + 6 * k;
         std::copy(inc, inc + 6, full.inc);
-        if (origins != nullptr && !(*origins)[i].empty()) {
+        if (t.kind == 0 && origins != nullptr && !(*origins)[i].empty()) {
             const std::vector<double>& origin = (*origins)[i];
             std::copy(origin.begin(), origin.begin() + 3, full.p_now);
             std::copy(origin.begin() + 3, origin.begin() + 12, full.R_now);
@@ -151,6 +152,18 @@ void ModeSolver::stack(const LevelSpec& spec, double fraction, Rows& out,
                     out.e[row + i] = lg[i];
                 }
             }
+        } else if (t.kind == 2) {  // segment direction (segment.cpp)
+            const Target* nt = targets ? &(*targets)[ti] : nullptr;
+            const double* inc = nt ? nt->inc : o->body_inc[t.body] + 6 * k;
+            const double* d;
+            const double* Rd;
+            double p_buf[3], R_buf[9];
+            frame_target(t, nt, fraction, d, Rd, p_buf, R_buf);
+            segment_direction_rows(o->kin->frame_translation(t.frame),
+                                   o->kin->frame_translation(t.frame_end),
+                                   o->jacobian(t.frame), o->jacobian(t.frame_end), nv, d, inc,
+                                   &out.J[static_cast<size_t>(off) * nv], &out.r[off],
+                                   &out.e[off]);
         } else {
             const int n = o->nj;
             for (int i = 0; i < n; ++i) {

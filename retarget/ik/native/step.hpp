@@ -21,13 +21,15 @@
 namespace rt {
 
 /// One task's rows in a level. kind 0: frame task (position and/or orientation rows, world
-/// aligned); kind 1: posture (the actuated joints towards reference angles). A new kind (the next
+/// aligned); kind 1: posture (the actuated joints towards reference angles); kind 2: segment
+/// direction (the unit vector frame -> frame_end towards the table's positions, segment.cpp). A new kind (the next
 /// issue's segment direction) is a kind number here, its rows in ModeSolver::stack (rows.cpp),
 /// its fields set in retarget/ik/native_step.py (_build) and a finite-difference test in
 /// tests/ik/test_native_rows.py.
 struct TaskSpec {
     int kind = 0;
-    int frame = -1;  // registered kinematics frame (kind 0)
+    int frame = -1;  // registered kinematics frame (kind 0; kind 2: the segment's start)
+    int frame_end = -1;  // kind 2, segment direction: the segment's end frame (segment.cpp)
     int body = -1;   // target table row (kind 0)
     bool position = true;
     bool orientation = true;

@@ -32,6 +32,7 @@ void bind_step(py::module_& m) {
         .def(py::init<>())
         .def_readwrite("kind", &TaskSpec::kind)
         .def_readwrite("frame", &TaskSpec::frame)
+        .def_readwrite("frame_end", &TaskSpec::frame_end)
         .def_readwrite("body", &TaskSpec::body)
         .def_readwrite("position", &TaskSpec::position)
         .def_readwrite("orientation", &TaskSpec::orientation)
