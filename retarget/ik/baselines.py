@@ -102,8 +102,11 @@ def solve_conventional(
     x_lower[model.joint_v_index] = lo
     x_upper[model.joint_v_index] = hi
     if s.root_velocity_limit is not None:
-        x_lower[: model.root_nv] = -s.root_velocity_limit * T
-        x_upper[: model.root_nv] = s.root_velocity_limit * T
+        root = np.full(model.root_nv, s.root_velocity_limit)
+        if s.root_angular_velocity_limit is not None:
+            root[3:] = s.root_angular_velocity_limit
+        x_lower[: model.root_nv] = -root * T
+        x_upper[: model.root_nv] = root * T
     x_lower[nv:] = 0.0
     sol = qp.solve(qp.QPProblem(H, f, C, lower, upper, x_lower, x_upper), s.qp_solver)
     if sol.found and sol.x is not None:

@@ -33,6 +33,8 @@ class SolverSettings:
         level1_slack_weight: ``α₁`` of the conventional method and of the level-1 fallback.
         position_limit_gain: ``γ`` in ``γ(θ⁻ − θ) ≤ Δθ ≤ γ(θ⁺ − θ)``, ``0 < γ ≤ 1``.
         root_velocity_limit: bound on the free-flyer tangent per second [m/s, rad/s]; None: unbounded.
+        root_angular_velocity_limit: bound on its angular part [rad/s] where it differs (None:
+            ``root_velocity_limit`` for both parts).
         control_period: ``T_s`` [s]; None: no discretisation (``T`` is used as it is).
         modulation: scale ``Δq`` by ``n T_s / T`` (eq. 11).
         carry_rounding: round the *cumulative* QP time to the grid (the remainder carried to the next
@@ -78,6 +80,7 @@ class SolverSettings:
     level1_slack_weight: float = 1e8
     position_limit_gain: float = 0.5
     root_velocity_limit: float | None = None
+    root_angular_velocity_limit: float | None = None
     control_period: float | None = None
     modulation: bool = True
     carry_rounding: bool = False

@@ -61,7 +61,10 @@ class MappingSettings:
             3 level-1 fallbacks at scale 1 and 6 at 0.2, feet 10 / 491 mm off, against none).
         foot_yaw_margin: feet on the ground together keep their relative yaw this far inside the
             range the robot's hip yaw joints allow (``RobotBodyDimensions.foot_yaw_range``) [rad].
-        max_arm_correction: largest rest-arm correction [rad] (0: none).
+        max_arm_correction: largest rest-arm correction [rad] (0, the default: none; the
+            segment-direction tasks make resting arms hang like the performer's: on LAFAN1 -> G1
+            with 30 deg the pose mean was 8.6 deg, p95 20.5, unlike 21 %; with 0 7.7 / 18.0 / 18 %;
+            JVRC-1 9.0 / 22.5 / 8 %).
         hand_smoothing_time: width of the moving average applied to hand orientations [s]
             (0: none).
         reference_frame: standing frame for calibration; automatic when None.
@@ -84,6 +87,6 @@ class MappingSettings:
     keep_legs_foldable: bool = True
     swing_within_hip_roll: bool = True
     foot_yaw_margin: float = float(np.radians(10.0))
-    max_arm_correction: float = float(np.radians(30.0))
+    max_arm_correction: float = 0.0
     hand_smoothing_time: float = 0.0
     reference_frame: int | None = None

@@ -21,7 +21,12 @@ from retarget.pipeline.options import RunOptions
 from retarget.pipeline.outputs import write_outputs
 from retarget.pipeline.report import build_report
 from retarget.pipeline.result import RetargetResult
-from retarget.pipeline.solve import robot_problem, solve_problem, solver_settings
+from retarget.pipeline.solve import (
+    robot_problem,
+    root_velocity_bounds,
+    solve_problem,
+    solver_settings,
+)
 from retarget.pipeline.targets import body_targets
 from retarget.pipeline.trajectory import measure, output_period, sample_trajectory
 from retarget.robot import Robot
@@ -79,7 +84,12 @@ def retarget_targets(
     check_robot_derating(robot, options)
     timings: dict[str, float] = {"targets": targets_seconds}
     period = output_period(options, robot)
-    settings = solver_settings(options, frame_period=targets.frame_period, output_period=period)
+    settings = solver_settings(
+        options,
+        frame_period=targets.frame_period,
+        output_period=period,
+        root_bounds=root_velocity_bounds(targets),
+    )
     problem = robot_problem(robot, targets)
     path = solve_problem(problem, robot, targets, settings, progress)
     step_min_durations = path.step_min_durations(problem)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from retarget.body import BodyTargets
+from retarget.body import PELVIS, BodyTargets
 from retarget.ik.integration import matrix_to_quaternion, quaternion_to_matrix, so3_exp
 from retarget.ik.solver import PrioritizedIK, SolverSettings
 from retarget.ik.tasks import FrameTask
@@ -85,12 +85,50 @@ class SolvedPath:
         return self.solution.min_step_durations
 
 
+#: The floating base is bounded like a joint: its linear speed within
+#: ``ROOT_SPEED_FACTOR`` x the fastest speed of the pelvis target (the performer's hip, scaled)
+#: + ``ROOT_SPEED_MARGIN``, its angular speed within ``ROOT_SPEED_FACTOR`` x the pelvis target's
+#: fastest turn + ``ROOT_TURN_MARGIN``; each tangent coordinate is bounded (a box), so the linear
+#: bound per coordinate is the speed over sqrt(3) and ``ROOT_BOUND_SHARE`` of it (the output rows
+#: between step ends pass a little faster than the step's mean). Without it the root reached 8x the
+#: performer's scaled hip speed on LAFAN1 -> G1 where the pelvis task gave way and recovered.
+ROOT_SPEED_FACTOR = 2.0
+ROOT_SPEED_MARGIN = 0.2  # [m/s]
+ROOT_TURN_MARGIN = 1.0  # [rad/s]
+ROOT_BOUND_SHARE = 0.9
+
+
+def root_velocity_bounds(targets: BodyTargets) -> tuple[float, float] | None:
+    """(linear [m/s], angular [rad/s]) bound of each free-flyer tangent coordinate for a clip,
+    from its pelvis target's fastest speed and turn (the constants above); None: no pelvis."""
+    if PELVIS not in targets.positions or targets.frame_count < 2:
+        return None
+    period = targets.frame_period
+    speed = np.linalg.norm(np.diff(targets.positions[PELVIS], axis=0), axis=1).max() / period
+    rotations = np.asarray(targets.rotations[PELVIS], dtype=float)
+    turn = (
+        np.linalg.norm(
+            rotation_log_batch(rotations[1:] @ np.transpose(rotations[:-1], (0, 2, 1))), axis=1
+        ).max()
+        / period
+    )
+    linear = ROOT_BOUND_SHARE * (ROOT_SPEED_FACTOR * speed + ROOT_SPEED_MARGIN) / math.sqrt(3.0)
+    angular = ROOT_BOUND_SHARE * (ROOT_SPEED_FACTOR * turn + ROOT_TURN_MARGIN) / math.sqrt(3.0)
+    return float(linear), float(angular)
+
+
 def solver_settings(
-    options: RunOptions, *, frame_period: float, output_period: float
+    options: RunOptions,
+    *,
+    frame_period: float,
+    output_period: float,
+    root_bounds: tuple[float, float] | None = None,
 ) -> SolverSettings:
     """Solver parameters for retargeting a clip sampled every ``frame_period`` seconds.
 
-    ``output_period`` [s]: the output grid (the step's ``ε`` with ``as_fast_as_possible``).
+    ``output_period`` [s]: the output grid (the step's ``ε`` with ``as_fast_as_possible``);
+    ``root_bounds``: the floating base's (linear [m/s], angular [rad/s]) bound per tangent
+    coordinate (:func:`root_velocity_bounds`; None: unbounded).
     """
     alpha = options.deviation_cost  # α/β with β = time_weight = 1
     epsilon = output_period if options.as_fast_as_possible else frame_period
@@ -122,6 +160,8 @@ def solver_settings(
         max_joint_step=MAX_JOINT_STEP,
         regularization=JOINT_REGULARIZATION,
         position_limit_gain=0.95,
+        root_velocity_limit=None if root_bounds is None else root_bounds[0],
+        root_angular_velocity_limit=None if root_bounds is None else root_bounds[1],
     )
 
 

@@ -107,6 +107,7 @@ bool ModeSolver::solve_screened(const std::vector<double>& H, const std::vector<
     const bool feedback_T = o->s.feedback == "T";
     const int root = o->s.root_velocity_limit ? nv - nj : 0;
     const double root_limit = o->s.root_velocity_limit.value_or(0.0);
+    const double root_angular_limit = o->s.root_angular_velocity_limit.value_or(root_limit);
     x.assign(n, 0.0);
     while (true) {
         int w = 0;
@@ -143,11 +144,12 @@ bool ModeSolver::solve_screened(const std::vector<double>& H, const std::vector<
         row = m1 + 2 * w;
         mid = row + root;
         for (int i = 0; i < root; ++i, ++row, ++mid) {
+            const double limit = i < 3 ? root_limit : root_angular_limit;  // [v (3), ω (3)]
             C[static_cast<size_t>(row) * n + i] = 1.0;
-            C[static_cast<size_t>(row) * n + iT] = -1.0 * root_limit;
+            C[static_cast<size_t>(row) * n + iT] = -1.0 * limit;
             upper[row] = 0.0;
             C[static_cast<size_t>(mid) * n + i] = 1.0;
-            C[static_cast<size_t>(mid) * n + iT] = root_limit;
+            C[static_cast<size_t>(mid) * n + iT] = limit;
             lower[mid] = 0.0;
         }
         row = m1 + 2 * (w + root);
@@ -272,8 +274,19 @@ bool ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* t
     }
     extra = 0;
     // the closed form holds for K e ε feedback and joint bounds only
-    if (state.try_nominal && !p2 && !feedback_T && !s.root_velocity_limit) {
-        if (solve_nominal(H, n, f, l1, lo, hi, eps, dq)) {
+    // the nominal step keeps the floating base within its bound (root_velocity_limit over ε)
+    auto root_within = [this](const std::vector<double>& step, double duration) {
+        if (!o->s.root_velocity_limit) return true;
+        const double linear = *o->s.root_velocity_limit * duration;
+        const double angular =
+            o->s.root_angular_velocity_limit.value_or(*o->s.root_velocity_limit) * duration;
+        const int root = o->nv - o->nj;
+        for (int i = 0; i < root; ++i)
+            if (std::abs(step[i]) > (i < 3 ? linear : angular)) return false;
+        return true;
+    };
+    if (state.try_nominal && !p2 && !feedback_T) {
+        if (solve_nominal(H, n, f, l1, lo, hi, eps, dq) && root_within(dq, eps)) {
             T = eps;
             return false;
         }

@@ -90,6 +90,7 @@ struct Settings {
     double level1_slack_weight = 1e8;  // α₁ of the level-1 fallback
     double position_limit_gain = 0.5;
     std::optional<double> root_velocity_limit;
+    std::optional<double> root_angular_velocity_limit;  // none: root_velocity_limit
     std::optional<double> control_period;
     bool modulation = true;
     bool carry_rounding = false;

@@ -78,6 +78,7 @@ void bind_step(py::module_& m) {
         .def_readwrite("level1_slack_weight", &Settings::level1_slack_weight)
         .def_readwrite("position_limit_gain", &Settings::position_limit_gain)
         .def_readwrite("root_velocity_limit", &Settings::root_velocity_limit)
+        .def_readwrite("root_angular_velocity_limit", &Settings::root_angular_velocity_limit)
         .def_readwrite("control_period", &Settings::control_period)
         .def_readwrite("modulation", &Settings::modulation)
         .def_readwrite("carry_rounding", &Settings::carry_rounding)
