@@ -88,7 +88,7 @@ def retarget_targets(
         options,
         frame_period=targets.frame_period,
         output_period=period,
-        root_bounds=root_velocity_bounds(targets),
+        root_bounds=root_velocity_bounds(motion, targets),
     )
     problem = robot_problem(robot, targets)
     path = solve_problem(problem, robot, targets, settings, progress)

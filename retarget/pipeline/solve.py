@@ -20,6 +20,7 @@ from retarget.ik.integration import matrix_to_quaternion, quaternion_to_matrix, 
 from retarget.ik.solver import PrioritizedIK, SolverSettings
 from retarget.ik.tasks import FrameTask
 from retarget.ik.tracking import PathSolution
+from retarget.mocap.motion import Motion
 from retarget.pipeline.options import RunOptions
 from retarget.problem import (
     LIFT_OFF_PEEL,
@@ -86,7 +87,7 @@ class SolvedPath:
 
 
 #: The floating base is bounded like a joint: its linear speed within
-#: ``ROOT_SPEED_FACTOR`` x the fastest speed of the pelvis target (the performer's hip, scaled)
+#: ``ROOT_SPEED_FACTOR`` x the performer's fastest hip speed scaled by the leg scale
 #: + ``ROOT_SPEED_MARGIN``, its angular speed within ``ROOT_SPEED_FACTOR`` x the pelvis target's
 #: fastest turn + ``ROOT_TURN_MARGIN``; each tangent coordinate is bounded (a box), so the linear
 #: bound per coordinate is the speed over sqrt(3) and ``ROOT_BOUND_SHARE`` of it (the output rows
@@ -98,23 +99,26 @@ ROOT_TURN_MARGIN = 1.0  # [rad/s]
 ROOT_BOUND_SHARE = 0.9
 
 
-def root_velocity_bounds(targets: BodyTargets) -> tuple[float, float] | None:
+def root_velocity_bounds(motion: Motion, targets: BodyTargets) -> tuple[float, float] | None:
     """(linear [m/s], angular [rad/s]) bound of each free-flyer tangent coordinate for a clip,
-    from its pelvis target's fastest speed and turn (the constants above); None: no pelvis."""
-    if PELVIS not in targets.positions or targets.frame_count < 2:
+    from the performer's fastest hip speed scaled by the leg scale and the pelvis target's fastest
+    turn (the constants above); None: no pelvis target or fewer than 2 frames."""
+    if PELVIS not in targets.rotations or targets.frame_count < 2 or motion.frame_count < 2:
         return None
-    period = targets.frame_period
-    speed = np.linalg.norm(np.diff(targets.positions[PELVIS], axis=0), axis=1).max() / period
+    hips = motion.positions(PELVIS)
+    speed = targets.leg_scale * float(
+        (np.linalg.norm(np.diff(hips, axis=0), axis=1) / np.diff(motion.times)).max()
+    )
     rotations = np.asarray(targets.rotations[PELVIS], dtype=float)
-    turn = (
+    turn = float(
         np.linalg.norm(
             rotation_log_batch(rotations[1:] @ np.transpose(rotations[:-1], (0, 2, 1))), axis=1
         ).max()
-        / period
+        / targets.frame_period
     )
     linear = ROOT_BOUND_SHARE * (ROOT_SPEED_FACTOR * speed + ROOT_SPEED_MARGIN) / math.sqrt(3.0)
     angular = ROOT_BOUND_SHARE * (ROOT_SPEED_FACTOR * turn + ROOT_TURN_MARGIN) / math.sqrt(3.0)
-    return float(linear), float(angular)
+    return linear, angular
 
 
 def solver_settings(
