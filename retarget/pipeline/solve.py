@@ -18,7 +18,8 @@ import numpy.typing as npt
 from retarget.body import PELVIS, BodyTargets
 from retarget.ik.integration import matrix_to_quaternion, quaternion_to_matrix, so3_exp
 from retarget.ik.solver import PrioritizedIK, SolverSettings
-from retarget.ik.tasks import FrameTask
+from retarget.ik.model import KinematicModel
+from retarget.ik.tasks import FrameTask, SegmentDirectionTask
 from retarget.ik.tracking import PathSolution
 from retarget.mocap.motion import Motion
 from retarget.pipeline.options import RunOptions
@@ -235,7 +236,9 @@ def settle(ik: PrioritizedIK, q0: FloatArray, problem: RetargetingProblem) -> Fl
     model.update_placements(q0)
     starts = {
         t.name: (
-            model.frame_pose(t.frame_id).translation.copy(),
+            _segment_direction(model, t)
+            if isinstance(t, SegmentDirectionTask)
+            else model.frame_pose(t.frame_id).translation.copy(),
             model.frame_pose(t.frame_id).rotation.copy(),
         )
         for t in frame_tasks
@@ -270,6 +273,12 @@ def settle(ik: PrioritizedIK, q0: FloatArray, problem: RetargetingProblem) -> Fl
         if float(np.abs(delta).max()) < 1e-10:
             break
     return q
+
+
+def _segment_direction(model: KinematicModel, task: SegmentDirectionTask) -> FloatArray:
+    """The unit direction of a segment-direction task's segment at the model's placements."""
+    vector = model.frame_pose(task.end_id).translation - model.frame_pose(task.frame_id).translation
+    return np.asarray(vector / max(float(np.linalg.norm(vector)), 1e-9), dtype=float)
 
 
 def _start_configuration(robot: Robot, targets: BodyTargets) -> FloatArray:
