@@ -17,8 +17,8 @@ import numpy.typing as npt
 
 from retarget.body import PELVIS, BodyTargets
 from retarget.ik.integration import matrix_to_quaternion, quaternion_to_matrix, so3_exp
-from retarget.ik.solver import PrioritizedIK, SolverSettings
 from retarget.ik.model import KinematicModel
+from retarget.ik.solver import PrioritizedIK, SolverSettings
 from retarget.ik.tasks import FrameTask, SegmentDirectionTask
 from retarget.ik.tracking import PathSolution
 from retarget.mocap.motion import Motion
