@@ -43,8 +43,12 @@ POSTURE_WEIGHT_SCALE = 1e-3
 #: slows the motion down. A robot's settings may enable it (``[weights] hand_orientation``).
 DEFAULT_HAND_ORIENTATION = 0.0
 #: Weight of a segment-direction task (``[weights] segments``): 1 rad of a limb's direction weighs
-#: like ``sqrt(weight)`` metres of hand error (chosen by benchmarks/fidelity_sweep.py).
-DEFAULT_SEGMENT_WEIGHT = 0.03
+#: like ``sqrt(weight)`` metres of hand error. Chosen by benchmarks/fidelity_sweep.py over the
+#: shipped clips (benchmarks/results/fidelity_sweep.md); LAFAN1 -> G1 / JVRC-1 pose mean, p95,
+#: unlike, worse hand's mean error: 0.03: 7.8 / 18.1 / 18 %, 21 mm and 9.0 / 22.7 / 8 %, 23 mm;
+#: 0.1: 8.6 / 18.9 / 14 %, 32 mm and 7.4 / 18.0 / 6 %, 36 mm; 0.3: 5.9 / 13.1 / 3 %, 33 mm and
+#: 6.1 / 15.3 / 3 %, 47 mm (every run 0 violations, 0 fallbacks). H1 takes 0.1 (its settings).
+DEFAULT_SEGMENT_WEIGHT = 0.3
 #: Gain of the level-2 tasks' error feedback K [1/s]: K ε ≈ 1 at 30 fps removes the previous
 #: step's remainder in one step (measured: halves hand and pelvis errors against K = 10).
 SOFT_GAIN = 30.0
