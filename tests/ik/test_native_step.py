@@ -62,7 +62,7 @@ def _both_runs(
         # the kick, crouch and lunge of LAFAN1 on H1 (landings, sole constraints, slowed steps,
         # four split touch-downs) and a G1 touch-down split in two
         (LAFAN, "h1", {"start": 2200, "end": 2500}, True),
-        (LAFAN, "g1", {"start": 980, "end": 1100}, True),
+        (LAFAN, "g1", {"start": 700, "end": 850}, True),
     ],
 )
 def test_the_compiled_loop_solves_the_path_the_python_step_solves(
