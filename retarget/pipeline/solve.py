@@ -192,6 +192,7 @@ def robot_segments(robot: Robot) -> dict[str, tuple[str, str]]:
         f"{side}_{limb}": (points[f"{side}_{upper}"].frame, points[f"{side}_{lower}"].frame)
         for limb, (upper, lower) in LIMB_SEGMENTS.items()
         for side in SIDES
+        if f"{side}_{upper}" in points and f"{side}_{lower}" in points
     }
 
 

@@ -74,7 +74,8 @@ class RobotPoint:
 
 
 def robot_points(robot: Robot) -> dict[str, RobotPoint]:
-    """``"<side>_<point>"`` -> robot point, for every point of :data:`POINTS` (module docstring).
+    """``"<side>_<point>"`` -> robot point, for every point of :data:`POINTS` (module docstring);
+    the arm's (leg's) points only where the robot maps both hands (feet).
 
     Raises:
         ConfigurationError: a limb chain has fewer than two joints.
@@ -90,6 +91,8 @@ def robot_points(robot: Robot) -> dict[str, RobotPoint]:
         ("hip", "knee", "ankle", body.FEET),
         ("shoulder", "elbow", "wrist", body.HANDS),
     ):
+        if any(end not in robot.frames for end in ends):
+            continue  # a robot without hands (or feet): that limb pair has no points
         chains = [_chain(robot, robot.frames[end]) for end in ends]
         shared = 0
         while shared < min(len(c) for c in chains) and chains[0][shared] == chains[1][shared]:

@@ -1,4 +1,6 @@
-"""Hands on a real robot (JVRC-1): resting arms hang like the robot's, raised arms as given."""
+"""Hands on a real robot (JVRC-1) with the arm correction on (``max_arm_correction`` 30 deg; off by
+default since the segment-direction tasks make the arms hang like the performer's): resting arms
+hang like the robot's, raised arms as given."""
 
 from __future__ import annotations
 
@@ -37,7 +39,9 @@ def walk() -> Motion:
 
 @pytest.fixture(scope="module")
 def corrected(walk: Motion, jvrc1: RobotBodyDimensions) -> BodyTargets:
-    return compute_targets(walk, jvrc1)
+    return compute_targets(
+        walk, jvrc1, settings=MappingSettings(max_arm_correction=float(np.radians(30.0)))
+    )
 
 
 def _lateral(targets: BodyTargets, robot: RobotBodyDimensions, hand: str) -> np.ndarray:
@@ -65,7 +69,7 @@ def test_walking_hands_hang_under_the_robot_shoulders(
 def test_reference_frame_gives_the_robot_rest_arm(
     walk: Motion, jvrc1: RobotBodyDimensions, corrected: BodyTargets
 ) -> None:
-    calibration = calibrate(walk, jvrc1)
+    calibration = calibrate(walk, jvrc1, max_arm_correction=float(np.radians(30.0)))
     frame = calibration.reference_frame
     torso = corrected.rotations[body.TORSO][frame] @ jvrc1.rest_transforms[body.TORSO][:3, :3].T
     for hand in SIDE:

@@ -134,10 +134,12 @@ def test_h1_turning_walk_swings_its_toes_clear_of_the_floor(velocity_scale: floa
 def test_h1_waves_with_its_forearms() -> None:
     """Bandai bye-bye on H1: with the hand tasks at the elbow joints the performer's wrists were
     asked of H1's elbows (hands 97.5 mm mean error, 204 mm worst); on the forearm ends
-    (``[frame_offsets]``) the wave is followed."""
+    (``[frame_offsets]``) the wave is followed. The segment-direction tasks (the forearm's
+    direction traded against the hand's position on H1's wristless arm) leave the hands 27-32 mm
+    mean, 51-57 mm worst (they were 5 and 30 mm before them)."""
     result = retargeted(BYE_BYE, "h1", end=None)
     errors = result.report["quality"]["task_errors"]
     for hand in ("left_hand", "right_hand"):
-        assert errors[f"{hand}.position"]["mean"] < 0.005  # m
-        assert errors[f"{hand}.position"]["max"] < 0.03
+        assert errors[f"{hand}.position"]["mean"] < 0.04  # m
+        assert errors[f"{hand}.position"]["max"] < 0.07
     assert result.report["level1_fallback_steps"] == 0
