@@ -92,12 +92,16 @@ class SolvedPath:
 #: + ``ROOT_SPEED_MARGIN``, its angular speed within ``ROOT_SPEED_FACTOR`` x the pelvis target's
 #: fastest turn + ``ROOT_TURN_MARGIN``; each tangent coordinate is bounded (a box), so the linear
 #: bound per coordinate is the speed over sqrt(3) and ``ROOT_BOUND_SHARE`` of it (the output rows
-#: between step ends pass a little faster than the step's mean). Without it the root reached 8x the
-#: performer's scaled hip speed on LAFAN1 -> G1 where the pelvis task gave way and recovered.
+#: between step ends follow a quadratic through the corrected midpoint and pass faster than the
+#: step's mean: on LAFAN1 -> G1 the steps stay within 2.0 m/s, the rows reach 3.55 m/s where a
+#: midpoint bends 18 mm). Without it the root reached 8x the performer's scaled hip speed on
+#: LAFAN1 -> G1 where the pelvis task gave way and recovered. LAFAN1 root speed / bar (2x + 0.2
+#: m/s), share 0.9: JVRC-1 3.99 / 3.79, G1 3.61 / 3.15; 0.6: 3.21 / 3.79, 3.55 / 3.15 (G1 time
+#: dilation 1.025 -> 1.056, pose unchanged).
 ROOT_SPEED_FACTOR = 2.0
 ROOT_SPEED_MARGIN = 0.2  # [m/s]
 ROOT_TURN_MARGIN = 1.0  # [rad/s]
-ROOT_BOUND_SHARE = 0.9
+ROOT_BOUND_SHARE = 0.6
 
 
 def root_velocity_bounds(motion: Motion, targets: BodyTargets) -> tuple[float, float] | None:
