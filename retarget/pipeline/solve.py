@@ -15,11 +15,13 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from retarget.body import BodyTargets
+from retarget.body import PELVIS, BodyTargets
 from retarget.ik.integration import matrix_to_quaternion, quaternion_to_matrix, so3_exp
+from retarget.ik.model import KinematicModel
 from retarget.ik.solver import PrioritizedIK, SolverSettings
-from retarget.ik.tasks import FrameTask
+from retarget.ik.tasks import FrameTask, SegmentDirectionTask
 from retarget.ik.tracking import PathSolution
+from retarget.mocap.motion import Motion
 from retarget.pipeline.options import RunOptions
 from retarget.problem import (
     LIFT_OFF_PEEL,
@@ -29,6 +31,7 @@ from retarget.problem import (
     rotation_log_batch,
     solve_path,
 )
+from retarget.quality.segments import LIMB_SEGMENTS, SIDES, robot_points
 from retarget.robot import Robot
 
 FloatArray = npt.NDArray[np.float64]
@@ -84,12 +87,57 @@ class SolvedPath:
         return self.solution.min_step_durations
 
 
+#: The floating base is bounded like a joint: its linear speed within
+#: ``ROOT_SPEED_FACTOR`` x the performer's fastest hip speed scaled by the leg scale
+#: + ``ROOT_SPEED_MARGIN``, its angular speed within ``ROOT_SPEED_FACTOR`` x the pelvis target's
+#: fastest turn + ``ROOT_TURN_MARGIN``; each tangent coordinate is bounded (a box), so the linear
+#: bound per coordinate is the speed over sqrt(3) and ``ROOT_BOUND_SHARE`` of it (the output rows
+#: between step ends follow a quadratic through the corrected midpoint and pass faster than the
+#: step's mean: on LAFAN1 -> G1 the steps stay within 2.0 m/s, the rows reach 3.55 m/s where a
+#: midpoint bends 18 mm). Without it the root reached 8x the performer's scaled hip speed on
+#: LAFAN1 -> G1 where the pelvis task gave way and recovered. LAFAN1 root speed / bar (2x + 0.2
+#: m/s), share 0.9: JVRC-1 3.99 / 3.79, G1 3.61 / 3.15; 0.6: 3.21 / 3.79, 3.55 / 3.15 (G1 time
+#: dilation 1.025 -> 1.056, pose unchanged).
+ROOT_SPEED_FACTOR = 2.0
+ROOT_SPEED_MARGIN = 0.2  # [m/s]
+ROOT_TURN_MARGIN = 1.0  # [rad/s]
+ROOT_BOUND_SHARE = 0.6
+
+
+def root_velocity_bounds(motion: Motion, targets: BodyTargets) -> tuple[float, float] | None:
+    """(linear [m/s], angular [rad/s]) bound of each free-flyer tangent coordinate for a clip,
+    from the performer's fastest hip speed scaled by the leg scale and the pelvis target's fastest
+    turn (the constants above); None: no pelvis target or fewer than 2 frames."""
+    if PELVIS not in targets.rotations or targets.frame_count < 2 or motion.frame_count < 2:
+        return None
+    hips = motion.positions(PELVIS)
+    speed = targets.leg_scale * float(
+        (np.linalg.norm(np.diff(hips, axis=0), axis=1) / np.diff(motion.times)).max()
+    )
+    rotations = np.asarray(targets.rotations[PELVIS], dtype=float)
+    turn = float(
+        np.linalg.norm(
+            rotation_log_batch(rotations[1:] @ np.transpose(rotations[:-1], (0, 2, 1))), axis=1
+        ).max()
+        / targets.frame_period
+    )
+    linear = ROOT_BOUND_SHARE * (ROOT_SPEED_FACTOR * speed + ROOT_SPEED_MARGIN) / math.sqrt(3.0)
+    angular = ROOT_BOUND_SHARE * (ROOT_SPEED_FACTOR * turn + ROOT_TURN_MARGIN) / math.sqrt(3.0)
+    return linear, angular
+
+
 def solver_settings(
-    options: RunOptions, *, frame_period: float, output_period: float
+    options: RunOptions,
+    *,
+    frame_period: float,
+    output_period: float,
+    root_bounds: tuple[float, float] | None = None,
 ) -> SolverSettings:
     """Solver parameters for retargeting a clip sampled every ``frame_period`` seconds.
 
-    ``output_period`` [s]: the output grid (the step's ``ε`` with ``as_fast_as_possible``).
+    ``output_period`` [s]: the output grid (the step's ``ε`` with ``as_fast_as_possible``);
+    ``root_bounds``: the floating base's (linear [m/s], angular [rad/s]) bound per tangent
+    coordinate (:func:`root_velocity_bounds`; None: unbounded).
     """
     alpha = options.deviation_cost  # α/β with β = time_weight = 1
     epsilon = output_period if options.as_fast_as_possible else frame_period
@@ -121,6 +169,8 @@ def solver_settings(
         max_joint_step=MAX_JOINT_STEP,
         regularization=JOINT_REGULARIZATION,
         position_limit_gain=0.95,
+        root_velocity_limit=None if root_bounds is None else root_bounds[0],
+        root_angular_velocity_limit=None if root_bounds is None else root_bounds[1],
     )
 
 
@@ -134,7 +184,20 @@ def robot_problem(robot: Robot, targets: BodyTargets) -> RetargetingProblem:
         model.joint_positions(robot.reference_configuration),
         robot.settings.weights,
         sole_corners={foot: sole.corners() for foot, sole in robot.soles.items()},
+        segments=robot_segments(robot),
     )
+
+
+def robot_segments(robot: Robot) -> dict[str, tuple[str, str]]:
+    """Limb segment name -> (start frame, end frame) of the robot's segment
+    (``retarget.quality.segments.robot_points``: joint origins found from geometry)."""
+    points = robot_points(robot)
+    return {
+        f"{side}_{limb}": (points[f"{side}_{upper}"].frame, points[f"{side}_{lower}"].frame)
+        for limb, (upper, lower) in LIMB_SEGMENTS.items()
+        for side in SIDES
+        if f"{side}_{upper}" in points and f"{side}_{lower}" in points
+    }
 
 
 def solve_problem(
@@ -178,7 +241,9 @@ def settle(ik: PrioritizedIK, q0: FloatArray, problem: RetargetingProblem) -> Fl
     model.update_placements(q0)
     starts = {
         t.name: (
-            model.frame_pose(t.frame_id).translation.copy(),
+            _segment_direction(model, t)
+            if isinstance(t, SegmentDirectionTask)
+            else model.frame_pose(t.frame_id).translation.copy(),
             model.frame_pose(t.frame_id).rotation.copy(),
         )
         for t in frame_tasks
@@ -213,6 +278,12 @@ def settle(ik: PrioritizedIK, q0: FloatArray, problem: RetargetingProblem) -> Fl
         if float(np.abs(delta).max()) < 1e-10:
             break
     return q
+
+
+def _segment_direction(model: KinematicModel, task: SegmentDirectionTask) -> FloatArray:
+    """The unit direction of a segment-direction task's segment at the model's placements."""
+    vector = model.frame_pose(task.end_id).translation - model.frame_pose(task.frame_id).translation
+    return np.asarray(vector / max(float(np.linalg.norm(vector)), 1e-9), dtype=float)
 
 
 def _start_configuration(robot: Robot, targets: BodyTargets) -> FloatArray:

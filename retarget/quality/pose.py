@@ -29,6 +29,7 @@ from retarget.mocap.motion import Motion
 from retarget.quality.metrics import joint_columns
 from retarget.quality.segments import (
     LIMB_SEGMENTS,
+    POINTS,
     SEGMENTS,
     SIDES,
     TRUNK,
@@ -209,6 +210,13 @@ def measure_pose(robot: Robot, motion: Motion, trajectory: Trajectory) -> PoseMe
     source = trajectory.source_times()[rows]
 
     points = robot_points(robot)
+    missing = sorted({f"{side}_{p}" for side in SIDES for p in POINTS} - set(points), key=str)
+    if missing:
+        limbs = "arms" if any("shoulder" in m for m in missing) else "legs"
+        raise ConfigurationError(
+            f"{robot.name}: a robot without {limbs} (no {', '.join(missing[:3])}...): its "
+            "segments cannot all be compared with the performer's"
+        )
     frames = sorted({p.frame for p in points.values()})
     poses = frame_trajectories(
         robot.model,
