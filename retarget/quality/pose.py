@@ -212,9 +212,9 @@ def measure_pose(robot: Robot, motion: Motion, trajectory: Trajectory) -> PoseMe
     points = robot_points(robot)
     missing = sorted({f"{side}_{p}" for side in SIDES for p in POINTS} - set(points), key=str)
     if missing:
-        limbs = "arms" if any("shoulder" in m for m in missing) else "legs"
+        lacking = "arms" if any("shoulder" in m for m in missing) else "legs"
         raise ConfigurationError(
-            f"{robot.name}: a robot without {limbs} (no {', '.join(missing[:3])}...): its "
+            f"{robot.name}: a robot without {lacking} (no {', '.join(missing[:3])}...): its "
             "segments cannot all be compared with the performer's"
         )
     frames = sorted({p.frame for p in points.values()})
