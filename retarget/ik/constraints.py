@@ -159,3 +159,96 @@ class FramePointHeightDamper(InequalityConstraint):
     def distance(self, model: KinematicModel) -> float:
         """Height of the lowest point above the plane [m]."""
         return float(self.heights(model).min())
+
+
+class CapsulePairDamper(InequalityConstraint):
+    """Keeps two link capsules apart (self-collision, issue 17): a velocity damper on their
+    clearance ``d = |p_b − p_a| − (r_a + r_b)``, ``p_a``, ``p_b`` the closest points of the two
+    capsule axes, with ``J_d = nᵀ (J_pb − J_pa)``, ``n`` the unit vector from ``p_a`` to ``p_b``.
+    Its row exists only while ``d < d_i`` (a bounding-sphere test first: far pairs cost nothing).
+
+    Args:
+        name: constraint name.
+        model: robot model.
+        frame_a, frame_b: the two links' frames.
+        segment_a, segment_b: (2, 3) axis ends of each capsule in its link's frame [m].
+        radius_a, radius_b: the capsules' radii [m].
+        influence_distance: ``d_i`` [m].
+        security_distance: ``d_s`` [m], ``0 <= d_s < d_i``.
+        damping: ``ξ`` [m/s].
+    """
+
+    def __init__(
+        self,
+        name: str,
+        model: KinematicModel,
+        frame_a: str,
+        frame_b: str,
+        segment_a: FloatArray,
+        segment_b: FloatArray,
+        radius_a: float,
+        radius_b: float,
+        *,
+        influence_distance: float,
+        security_distance: float,
+        damping: float,
+    ) -> None:
+        super().__init__(name)
+        if not 0.0 <= security_distance < influence_distance:
+            raise ConfigurationError(
+                f"damper '{name}': need 0 <= d_s < d_i, got d_s={security_distance}, "
+                f"d_i={influence_distance}"
+            )
+        if damping <= 0.0:
+            raise ConfigurationError(f"damper '{name}': damping ξ must be > 0, got {damping}")
+        self.frame_id = model.frame_id(frame_a)
+        self.frame_b_id = model.frame_id(frame_b)
+        self.segment_a = np.asarray(segment_a, dtype=float).reshape(2, 3)
+        self.segment_b = np.asarray(segment_b, dtype=float).reshape(2, 3)
+        self.radius = float(radius_a) + float(radius_b)
+        self.influence_distance = float(influence_distance)
+        self.security_distance = float(security_distance)
+        self.damping = float(damping)
+
+    def segments(self, model: KinematicModel) -> tuple[FloatArray, FloatArray]:
+        """The two capsule axes in the world, (2, 3) each [m] (after ``model.update``)."""
+        a = model.frame_pose(self.frame_id)
+        b = model.frame_pose(self.frame_b_id)
+        return (
+            np.asarray(a.translation + self.segment_a @ a.rotation.T),
+            np.asarray(b.translation + self.segment_b @ b.rotation.T),
+        )
+
+    def distance(self, model: KinematicModel) -> float:
+        """Clearance ``d`` between the two capsules [m] (negative: overlapping)."""
+        a, b = self.segments(model)
+        return segment_distance(a, b) - self.radius
+
+
+def segment_distance(a: FloatArray, b: FloatArray) -> float:
+    """Distance between segments ``a`` and ``b``, (2, 3) each [m] (Ericson's closed form)."""
+    d1, d2, r = a[1] - a[0], b[1] - b[0], a[0] - b[0]
+    aa, ee, f = float(d1 @ d1), float(d2 @ d2), float(d2 @ r)
+    tiny = 1e-18
+    if aa <= tiny and ee <= tiny:
+        return float(np.linalg.norm(r))
+    if aa <= tiny:
+        s, t = 0.0, float(np.clip(f / ee, 0.0, 1.0))
+    else:
+        c = float(d1 @ r)
+        if ee <= tiny:
+            s, t = float(np.clip(-c / aa, 0.0, 1.0)), 0.0
+        else:
+            bb = float(d1 @ d2)
+            denom = aa * ee - bb * bb
+            s = (
+                float(np.clip((bb * f - c * ee) / denom, 0.0, 1.0))
+                if denom > tiny * aa * ee
+                else 0.0
+            )
+            t = (bb * s + f) / ee
+            if t < 0.0:
+                s, t = float(np.clip(-c / aa, 0.0, 1.0)), 0.0
+            elif t > 1.0:
+                s, t = float(np.clip((bb - c) / aa, 0.0, 1.0)), 1.0
+    return float(np.linalg.norm(a[0] + s * d1 - b[0] - t * d2))

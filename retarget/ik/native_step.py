@@ -28,6 +28,7 @@ import numpy.typing as npt
 from retarget.errors import ConfigurationError
 from retarget.ik import qp
 from retarget.ik.constraints import (
+    CapsulePairDamper,
     FramePointHeightDamper,
     InequalityConstraint,
     SegmentSphereDamper,
@@ -213,7 +214,7 @@ def _unsupported_kind(solver: _Solver) -> str:
         if not isinstance(t, FrameTask) and type(t) is not PostureTask:
             return f"task '{t.name}' of kind {type(t).__name__}"
     for c in solver.inequalities + solver.soft_inequalities:
-        if type(c) not in (FramePointHeightDamper, SegmentSphereDamper):
+        if type(c) not in (FramePointHeightDamper, SegmentSphereDamper, CapsulePairDamper):
             return f"constraint '{c.name}' of kind {type(c).__name__}"
     return ""
 
@@ -292,6 +293,9 @@ def _build(
             if isinstance(c, SegmentSphereDamper):
                 frame_index(c.start_id)
                 frame_index(c.end_id)
+            elif isinstance(c, CapsulePairDamper):
+                frame_index(c.frame_id)
+                frame_index(c.frame_b_id)
             else:
                 frame_index(c.frame_id)  # type: ignore[attr-defined]
     try:
@@ -334,6 +338,12 @@ def _build(
                 spec.frame = frame_index(c.start_id)
                 spec.frame_end = frame_index(c.end_id)
                 spec.centre = np.asarray(c.centre, dtype=float).tolist()
+                spec.radius = c.radius
+            elif isinstance(c, CapsulePairDamper):
+                spec.kind = 2
+                spec.frame = frame_index(c.frame_id)
+                spec.frame_end = frame_index(c.frame_b_id)
+                spec.points = np.concatenate([c.segment_a, c.segment_b]).ravel().tolist()
                 spec.radius = c.radius
             else:
                 assert isinstance(c, FramePointHeightDamper)

@@ -171,3 +171,72 @@ def test_segment_sphere_damper_rows_match_finite_differences() -> None:
         d, d_plus, d_minus = distances
         np.testing.assert_allclose(at.b, 0.5 * (d - 0.03) / (far - 0.03), atol=1e-12)
         np.testing.assert_allclose(at.A @ delta, -(d_plus - d_minus) / (2 * STEP), atol=1e-7)
+
+
+def test_capsule_pair_damper_rows_match_finite_differences(jvrc1: KinematicModel) -> None:
+    """The self-collision damper (kind 2): for two capsules on JVRC-1's wrists, ``A δ`` is minus
+    the rate of their clearance (the Python closed form on pinocchio's poses), ``b`` the damped
+    approach speed; a pair beyond ``d_i`` costs no row (the broad phase)."""
+    from retarget.ik.constraints import CapsulePairDamper
+
+    q = _configuration(jvrc1)
+    jvrc1.update(q)
+    security, influence, damping = 0.01, 10.0, 0.5
+    segment_a = np.array([[0.0, 0.02, -0.05], [0.03, 0.0, -0.2]])
+    segment_b = np.array([[0.01, -0.03, 0.0], [-0.02, 0.01, -0.15]])
+    damper = CapsulePairDamper(
+        "wrists",
+        jvrc1,
+        "l_wrist",
+        "r_wrist",
+        segment_a,
+        segment_b,
+        0.03,
+        0.02,
+        influence_distance=influence,
+        security_distance=security,
+        damping=damping,
+    )
+    far = CapsulePairDamper(
+        "far",
+        jvrc1,
+        "l_wrist",
+        "r_ankle",
+        segment_a,
+        segment_b,
+        0.03,
+        0.02,
+        influence_distance=0.02,
+        security_distance=0.0,
+        damping=damping,
+    )
+    assert far.distance(jvrc1) > 0.1
+    task = PositionTask("left", jvrc1, "l_ankle")
+    solver = PrioritizedIK(jvrc1, [task], inequalities=[damper, far], settings=SETTINGS)
+    pose = jvrc1.frame_pose(task.frame_id)
+    stepper = native_stepper(
+        [solver],  # type: ignore[list-item]
+        [
+            (
+                np.repeat(np.asarray(pose.translation)[None], 2, axis=0),
+                np.repeat(np.asarray(pose.rotation)[None], 2, axis=0),
+                np.zeros((1, 6)),
+                [task],
+            )
+        ],
+        [],
+    )
+    assert stepper is not None
+    for delta in _directions(jvrc1):
+        at, _, _ = _difference(stepper, jvrc1, q, delta, 1)
+        assert at.A.shape == (1, jvrc1.nv)  # the far pair has no row
+        distances = []
+        for config in (q, jvrc1.integrate(q, STEP * delta), jvrc1.integrate(q, -STEP * delta)):
+            jvrc1.update(config)
+            distances.append(damper.distance(jvrc1))
+        d, d_plus, d_minus = distances
+        assert 0.05 < d < influence
+        np.testing.assert_allclose(
+            at.b, damping * (d - security) / (influence - security), atol=1e-12
+        )
+        np.testing.assert_allclose(at.A @ delta, -(d_plus - d_minus) / (2 * STEP), atol=1e-7)

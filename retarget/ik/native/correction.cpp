@@ -236,6 +236,7 @@ bool ModeSolver::clear_of_floor(const double* q, const double* tangent) {
     o->forward(at.data());
     for (int di : l1spec.dampers) {
         const DamperSpec& d = o->dampers[di];
+        if (d.kind == 2) continue;  // a self-collision capsule pair: not a floor
         const double* Rf = o->kin->frame_rotation(d.frame);
         const double* pf = o->kin->frame_translation(d.frame);
         const int P = static_cast<int>(d.points.size() / 3);

@@ -182,6 +182,10 @@ void ModeSolver::stack(const LevelSpec& spec, double fraction, Rows& out,
     out.c.clear();
     for (int di : spec.dampers) {
         const DamperSpec& d = o->dampers[di];
+        if (d.kind == 2) {  // two link capsules (collide.cpp)
+            capsule_pair_rows(*o, d, out);
+            continue;
+        }
         if (d.kind == 1) {  // segment between two frame origins against a sphere
             const double* p0 = o->kin->frame_translation(d.frame);
             const double* p1 = o->kin->frame_translation(d.frame_end);

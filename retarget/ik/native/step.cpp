@@ -87,9 +87,12 @@ ModeSolver::ModeSolver(Native* owner, LevelSpec level1, LevelSpec level2,
     l2spec.dampers = std::move(soft_inequalities);
     // the shortcut midpoint can verify every level-1 inequality (sole corners) cheaply
     heights_checkable = true;
+    // (self-collision capsules, kind 2, are not checked there: the damper's margin d_s covers
+    // the half step)
     for (int d : l1spec.dampers)
-        heights_checkable = heights_checkable && o->dampers.at(d).kind == 0 &&
-                            o->dampers.at(d).geometric;
+        heights_checkable = heights_checkable && (o->dampers.at(d).kind == 2 ||
+                                                  (o->dampers.at(d).kind == 0 &&
+                                                   o->dampers.at(d).geometric));
     state.velocity_watch.assign(o->nj, true);
     // part of every velocity limit kept free for the corrective solve
     const double headroom =

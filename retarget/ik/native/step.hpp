@@ -39,7 +39,9 @@ struct TaskSpec {
 };
 
 /// A velocity damper. kind 0, FramePointHeightDamper: points of a frame kept above a plane;
-/// kind 1, SegmentSphereDamper: the segment between two frames' origins kept off a sphere.
+/// kind 1, SegmentSphereDamper: the segment between two frames' origins kept off a sphere;
+/// kind 2, CapsulePairDamper: two link capsules kept apart (collide.cpp; `points` the segment
+/// ends [a0, a1] in `frame`, [b0, b1] in `frame_end`, `radius` the sum of their radii).
 struct DamperSpec {
     int kind = 0;
     int frame = -1;
@@ -148,6 +150,12 @@ struct RunOut {
 };
 
 class Native;
+
+/// Kind 2's row, if the capsules are within the influence distance (collide.cpp).
+void capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out);
+/// Closest points p0 + s (p1 − p0), q0 + t (q1 − q0) of two segments, s, t in [0, 1].
+void segment_closest(const double* p0, const double* p1, const double* q0, const double* q1,
+                     double& s, double& t);
 
 /// The solver of one foot-contact mode.
 class ModeSolver {
