@@ -7,7 +7,7 @@ mapped, and a posture term that keeps the rest of the body near the robot's refe
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -230,6 +230,8 @@ def build_problem(
     reference_joint_positions: FloatArray,
     weights: dict[str, float],
     sole_corners: dict[str, FloatArray] | None = None,
+    self_collision: Sequence[InequalityConstraint] = (),
+    soft_self_collision: Sequence[InequalityConstraint] = (),
 ) -> RetargetingProblem:
     """Tasks for every body that both the robot and the targets have.
 
@@ -241,6 +243,9 @@ def build_problem(
         weights: settings weights (``pelvis``, ``hands``, ``torso``, ``head``, ``posture``,
             optionally ``hand_orientation``: metres of hand error one radian weighs; 0 = position only).
         sole_corners: foot body -> (4, 3) sole corners in the foot frame [m]; None: no sole dampers.
+        self_collision: dampers keeping links apart (``retarget.capsules``), hard (level 1, with
+            the feet) in every mode; ``soft_self_collision``: the same at level 2 (between leg
+            links, which the feet place).
     """
     level2: list[Task] = []
     frame_tasks: list[FrameTask] = []
@@ -419,7 +424,14 @@ def build_problem(
                 ground.append(dampers[foot])
             if state in (SWING, LANDING) and foot in clearances:
                 clear.append(clearances[foot])
-        modes.append(TaskSet(hard, soft + level2, ground, clear))
+        modes.append(
+            TaskSet(
+                hard,
+                soft + level2,
+                ground + list(self_collision),
+                clear + list(soft_self_collision),
+            )
+        )
     contacts = [
         np.asarray(targets.contacts.get(foot, np.ones(N, dtype=bool)), dtype=bool) for foot in FEET
     ]

@@ -16,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from retarget.body import BodyTargets
+from retarget.capsules import leg_joints, leg_pair, self_collision_dampers
 from retarget.ik.integration import matrix_to_quaternion, quaternion_to_matrix, so3_exp
 from retarget.ik.solver import PrioritizedIK, SolverSettings
 from retarget.ik.tasks import FrameTask
@@ -127,6 +128,8 @@ def solver_settings(
 def robot_problem(robot: Robot, targets: BodyTargets) -> RetargetingProblem:
     """The robot's tasks and constraints per foot-contact mode, loaded with ``targets``."""
     model = robot.model
+    dampers = self_collision_dampers(robot)
+    legs = leg_joints(robot)
     return build_problem(
         model,
         robot.frames,
@@ -134,6 +137,8 @@ def robot_problem(robot: Robot, targets: BodyTargets) -> RetargetingProblem:
         model.joint_positions(robot.reference_configuration),
         robot.settings.weights,
         sole_corners={foot: sole.corners() for foot, sole in robot.soles.items()},
+        self_collision=[d for d in dampers if not leg_pair(robot, d, legs)],
+        soft_self_collision=[d for d in dampers if leg_pair(robot, d, legs)],
     )
 
 

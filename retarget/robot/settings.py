@@ -26,6 +26,9 @@ The file is declarative; every key is explained in ``robots/README.md``. Example
     [self_collision]      # link pairs to check or not, beside the automatic choice
     add = [["left_hand_link", "torso_link"]]
     drop = [["left_knee_link", "right_knee_link"]]
+    dampers = true        # self-collision dampers in the IK step (robots with geometry)
+    influence = 0.05      # their influence distance d_i [m]
+    security = 0.005      # their security distance d_s [m]
 
 Names of frames and joints are checked against the URDF when the robot is loaded
 (``retarget.robot.loading``), not here.
@@ -106,6 +109,9 @@ class RobotSettings:
         description: one line for ``retarget robots``.
         self_collision_add: link pairs the self-collision check checks beside its automatic choice.
         self_collision_drop: link pairs it leaves out (``retarget.quality.collision_model``).
+        self_collision_dampers: keep those pairs apart in the IK step (``retarget.capsules``).
+        self_collision_influence: the dampers' influence distance d_i [m].
+        self_collision_security: their security distance d_s [m], ``0 <= d_s < d_i``.
         source: the settings file, or ``None`` when the settings were made by detection.
     """
 
@@ -124,6 +130,9 @@ class RobotSettings:
     source: Path | None = None
     self_collision_add: tuple[tuple[str, str], ...] = ()
     self_collision_drop: tuple[tuple[str, str], ...] = ()
+    self_collision_dampers: bool = True
+    self_collision_influence: float = 0.05
+    self_collision_security: float = 0.005
 
 
 def find_key_line(text: str, key: str, table: str | None = None) -> int | None:
@@ -302,11 +311,24 @@ def parse_settings(path: str | Path, *, urdf: str | Path | None = None) -> Robot
     if negative:
         raise reader.fail(negative[0], f"weight '{negative[0]}' must be >= 0")
     weights.update(given_weights)
-    unknown_collision = sorted(set(reader.table(data, "self_collision")) - {"add", "drop"})
+    collision_keys = {"add", "drop", "dampers", "influence", "security"}
+    collision = reader.table(data, "self_collision")
+    unknown_collision = sorted(set(collision) - collision_keys)
     if unknown_collision:
         raise reader.fail(
             unknown_collision[0],
-            f"unknown key '{unknown_collision[0]}' in [self_collision]; allowed: add, drop",
+            f"unknown key '{unknown_collision[0]}' in [self_collision]; allowed: "
+            + ", ".join(sorted(collision_keys)),
+        )
+    collision_dampers = collision.get("dampers", True)
+    if not isinstance(collision_dampers, bool):
+        raise reader.fail("dampers", "[self_collision] dampers must be true or false")
+    influence = reader.number(collision.get("influence", 0.05), "influence", positive=True)
+    security = reader.number(collision.get("security", 0.005), "security")
+    if not 0.0 <= security < influence:
+        raise reader.fail(
+            "security",
+            f"[self_collision] needs 0 <= security < influence, got {security} and {influence}",
         )
 
     return RobotSettings(
@@ -327,4 +349,7 @@ def parse_settings(path: str | Path, *, urdf: str | Path | None = None) -> Robot
         source=path.resolve(),
         self_collision_add=reader.pairs(data, "self_collision", "add"),
         self_collision_drop=reader.pairs(data, "self_collision", "drop"),
+        self_collision_dampers=collision_dampers,
+        self_collision_influence=influence,
+        self_collision_security=security,
     )

@@ -172,23 +172,19 @@ def test_settings_reject_a_bad_pair(tmp_path: Path) -> None:
         parse_settings(path)
 
 
-def test_reference_poses_in_contact_as_issue_17_found() -> None:
-    """Issue 17: H1's reference pose puts a forearm 44 mm into a thigh, G1's the hands into the
-    hips; JVRC-1's is free."""
+def test_reference_poses_free_of_contact() -> None:
+    """Issue 17: H1's reference pose put a forearm 44 mm into a thigh, G1's the hands into the
+    hips (found with the arms hanging at shoulder roll 0); their arms now stand 0.2 rad out and
+    every shipped robot's reference pose is free of contact on the exact meshes."""
+    for name in ("h1", "g1", "jvrc1"):
+        robot = load_robot(name)
+        still = trajectory_of(robot, np.tile(robot.reference_configuration, (3, 1)))
+        measure = measure_self_collision(robot, None, still)
+        assert not measure.contact_rows.any(), (name, sorted(measure.pairs))
     h1 = load_robot("h1")
-    still = trajectory_of(h1, np.tile(h1.reference_configuration, (3, 1)))
-    measure = measure_self_collision(h1, None, still)
-    assert measure.first_row_in_contact
+    q = h1.reference_configuration.copy()
+    for joint in ("left_shoulder_roll_joint", "right_shoulder_roll_joint"):
+        q[h1.model.joint_q_index[h1.model.joint_index(joint)]] = 0.0
+    measure = measure_self_collision(h1, None, trajectory_of(h1, np.tile(q, (3, 1))))
     pair = measure.pairs[("left_elbow_link", "left_hip_pitch_link")]
     assert pair.deepest * 1e3 == pytest.approx(44.0, abs=1.0)
-    g1 = load_robot("g1")
-    measure = measure_self_collision(
-        g1, None, trajectory_of(g1, np.tile(g1.reference_configuration, (3, 1)))
-    )
-    hands_in_hips = [p for p in measure.pairs if any("hip" in n for n in p)]
-    assert hands_in_hips and all(any("wrist" in n or "hand" in n for n in p) for p in hands_in_hips)
-    jvrc1 = load_robot("jvrc1")
-    measure = measure_self_collision(
-        jvrc1, None, trajectory_of(jvrc1, np.tile(jvrc1.reference_configuration, (3, 1)))
-    )
-    assert not measure.contact_rows.any()
