@@ -1,10 +1,11 @@
 """Throughput of the whole `retarget run` (and where the time goes), one core.
 
-    python benchmarks/run.py [--robot jvrc1] [--clip PATH] [--profile]
+    python benchmarks/run.py [--robot jvrc1] [--clip PATH] [--profile] [--no-self-collision]
 
 Times every stage of one run of the 3945-frame LAFAN1 clip (load, targets, solve, quality, writers)
 in this process pinned to one core, prints frames/s, and with ``--profile`` the top functions by own
-time; appends the figures to ``benchmarks/results/run.md``.
+time; appends the figures to ``benchmarks/results/run.md``. ``--no-self-collision``: without the
+self-collision dampers (the robot settings' ``[self_collision] dampers = false``).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ LAFAN = ROOT / "data" / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
 RESULTS = Path(__file__).resolve().parent / "results" / "run.md"
 
 
-def measure(clip: Path, robot_name: str, profile: bool) -> str:
+def measure(clip: Path, robot_name: str, profile: bool, self_collision: bool = True) -> str:
     """Run the pipeline once and return a markdown section with the figures."""
     from retarget.mocap.motion import load_motion
     from retarget.pipeline import RunOptions, retarget_motion, write_outputs
@@ -32,6 +33,10 @@ def measure(clip: Path, robot_name: str, profile: bool) -> str:
 
     t0 = time.perf_counter()
     robot = load_robot(robot_name)
+    if not self_collision:
+        from dataclasses import replace
+
+        robot = replace(robot, settings=replace(robot.settings, self_collision_dampers=False))
     t1 = time.perf_counter()
     motion = load_motion(clip)
     t2 = time.perf_counter()
@@ -49,9 +54,11 @@ def measure(clip: Path, robot_name: str, profile: bool) -> str:
     r = result.report
     q = r["quality"]
     lines = [
-        f"## {clip.name} on {robot_name} — {time.strftime('%Y-%m-%d %H:%M')}",
+        f"## {clip.name} on {robot_name}{'' if self_collision else ' without self-collision'}"
+        f" — {time.strftime('%Y-%m-%d %H:%M')}",
         "",
-        f"Command: `python benchmarks/run.py --robot {robot_name}`; {platform.machine()}, "
+        f"Command: `python benchmarks/run.py --robot {robot_name}"
+        f"{'' if self_collision else ' --no-self-collision'}`; {platform.machine()}, "
         f"Python {platform.python_version()}, pinned to one core.",
         "",
         "| stage | seconds |",
@@ -87,11 +94,12 @@ def main() -> None:
     parser.add_argument("--robot", default="jvrc1")
     parser.add_argument("--clip", type=Path, default=LAFAN)
     parser.add_argument("--profile", action="store_true")
+    parser.add_argument("--no-self-collision", action="store_true")
     args = parser.parse_args()
     if hasattr(os, "sched_setaffinity"):
         # before numpy is imported: its BLAS threads then see one core too
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
-    text = measure(args.clip, args.robot, args.profile)
+    text = measure(args.clip, args.robot, args.profile, not args.no_self_collision)
     print(text)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     with RESULTS.open("a") as f:

@@ -14,9 +14,9 @@ it is fatter than the link: a pair whose capsules are closer than ``d_s`` in the
 pose gets a security distance of that clearance less :data:`REFERENCE_MARGIN` (it may not come
 closer than it stands), and a pair already overlapping by more than :data:`DEEPEST_OVERLAP` there
 is left out (its capsules say nothing of its meshes). A pair of two leg links (links moved by the
-joints between the root and a foot) is soft (level 2): the feet, hard, set the legs' pose while
-they stand, so such a damper could only make level 1 infeasible; it shapes the legs where the feet
-leave room (:func:`leg_pair`).
+joints between the root and a foot), or of a leg link and the root body, is soft (level 2): the
+feet, hard, set the legs' pose while they stand, so such a damper could only make level 1
+infeasible; it shapes the legs where the feet leave room (:func:`leg_pair`).
 
 **Stored.** Reading the link geometry takes seconds (meshes, hulls, 2,000 sampled poses), so the
 capsules and pairs of a robot are kept in ``capsules.json`` beside its settings file (written by
@@ -51,8 +51,9 @@ FloatArray = npt.NDArray[np.float64]
 DEFAULT_INFLUENCE: Final = 0.05
 #: Security distance d_s of the self-collision dampers [m].
 DEFAULT_SECURITY: Final = 0.005
-#: Damping ξ: the approach speed allowed at d = d_i [m/s].
-DAMPING: Final = 0.5
+#: Damping ξ: the approach speed allowed at d = d_i [m/s]; with ξ ε >= d_i − d_s (ε = 1/30 s) the
+#: gap row binds before the T row, so no step is lengthened only to let two links approach.
+DAMPING: Final = 2.0
 #: A pair closer than d_s in the reference pose keeps this much less than it stands at [m].
 REFERENCE_MARGIN: Final = 0.005
 #: A pair whose capsules overlap more than this in the reference pose is left out [m].
@@ -232,9 +233,11 @@ def leg_joints(robot: Robot) -> set[int]:
 
 
 def leg_pair(robot: Robot, damper: CapsulePairDamper, legs: set[int]) -> bool:
-    """Both links of the damper are moved by leg joints (module docstring)."""
+    """Both links of the damper are leg links or the root body (module docstring): their
+    relative pose is the legs' joints, which the hard feet set."""
     frames = robot.model.model.frames
-    return all(int(frames[f].parentJoint) in legs for f in (damper.frame_id, damper.frame_b_id))
+    sides = legs | {1}
+    return all(int(frames[f].parentJoint) in sides for f in (damper.frame_id, damper.frame_b_id))
 
 
 def self_collision_dampers(robot: Robot) -> list[CapsulePairDamper]:

@@ -176,7 +176,8 @@ def test_segment_sphere_damper_rows_match_finite_differences() -> None:
 def test_capsule_pair_damper_rows_match_finite_differences(jvrc1: KinematicModel) -> None:
     """The self-collision damper (kind 2): for two capsules on JVRC-1's wrists, ``A δ`` is minus
     the rate of their clearance (the Python closed form on pinocchio's poses), ``b`` the damped
-    approach speed; a pair beyond ``d_i`` costs no row (the broad phase)."""
+    approach speed, its twin row bounded by the gap ``d − d_s``; a pair beyond ``d_i`` costs no
+    row (the broad phase)."""
     from retarget.ik.constraints import CapsulePairDamper
 
     q = _configuration(jvrc1)
@@ -229,14 +230,17 @@ def test_capsule_pair_damper_rows_match_finite_differences(jvrc1: KinematicModel
     assert stepper is not None
     for delta in _directions(jvrc1):
         at, _, _ = _difference(stepper, jvrc1, q, delta, 1)
-        assert at.A.shape == (1, jvrc1.nv)  # the far pair has no row
+        assert at.A.shape == (2, jvrc1.nv)  # the far pair has no row
         distances = []
         for config in (q, jvrc1.integrate(q, STEP * delta), jvrc1.integrate(q, -STEP * delta)):
             jvrc1.update(config)
             distances.append(damper.distance(jvrc1))
         d, d_plus, d_minus = distances
         assert 0.05 < d < influence
+        # the damper -J_d Δq <= ξ (d - d_s) / (d_i - d_s) T, and the same row <= d - d_s
         np.testing.assert_allclose(
-            at.b, damping * (d - security) / (influence - security), atol=1e-12
+            at.b, [damping * (d - security) / (influence - security), 0.0], atol=1e-12
         )
-        np.testing.assert_allclose(at.A @ delta, -(d_plus - d_minus) / (2 * STEP), atol=1e-7)
+        np.testing.assert_allclose(at.c, [0.0, d - security], atol=1e-12)
+        slope = (d_plus - d_minus) / (2 * STEP)
+        np.testing.assert_allclose(at.A @ delta, [-slope, -slope], atol=1e-7)

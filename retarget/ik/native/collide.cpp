@@ -1,7 +1,7 @@
 // The self-collision damper (DamperSpec kind 2): two capsules, each a segment fixed on a link
 // plus a radius, kept apart by the velocity damper of Kanehiro et al. (SPEC §1): while their
 // clearance d = |p_b − p_a| − r is below d_i,
-//     −n·(J_pb − J_pa) Δq ≤ ξ (d − d_s) / (d_i − d_s) · T,
+//     −n·(J_pb − J_pa) Δq ≤ ξ (d − d_s) / (d_i − d_s) · T   and   ≤ d − d_s,
 // p_a, p_b the closest points of the two segments (closed form), n = (p_b − p_a)/|p_b − p_a|.
 // A bounding-sphere test comes first (the broad phase): a far pair costs no Jacobian and no row.
 #include <algorithm>
@@ -130,6 +130,13 @@ void capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out) {
     }
     out.b.push_back(d.damping * (dist - d.security) / (d.influence - d.security));
     out.c.push_back(0.0);
+    ++out.p;
+    // the same row bounded by the gap itself, −J_d Δq ≤ d − d_s: a long step (large T) may not
+    // close more than the gap however much time it is given (ξ T / (d_i − d_s) > 1)
+    out.A.resize(base + 2 * static_cast<size_t>(nv));
+    std::copy(out.A.begin() + base, out.A.begin() + base + nv, out.A.begin() + base + nv);
+    out.b.push_back(0.0);
+    out.c.push_back(dist - d.security);
     ++out.p;
 }
 
