@@ -16,7 +16,9 @@ closer than it stands), and a pair already overlapping by more than :data:`DEEPE
 is left out (its capsules say nothing of its meshes). A pair of two leg links (links moved by the
 joints between the root and a foot), or of a leg link and the root body, is soft (level 2): the
 feet, hard, set the legs' pose while they stand, so such a damper could only make level 1
-infeasible; it shapes the legs where the feet leave room (:func:`leg_pair`).
+infeasible; it shapes the legs where the feet leave room (:func:`leg_pair`). Where the hard
+dampers and the feet cannot all be met on a step, the dampers give way for that step
+(``retarget/ik/native/decoupled.cpp``), not the feet.
 
 **Stored.** Reading the link geometry takes seconds (meshes, hulls, 2,000 sampled poses), so the
 capsules and pairs of a robot are kept in ``capsules.json`` beside its settings file (written by

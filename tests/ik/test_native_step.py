@@ -6,6 +6,7 @@ level 1 out of reach; blocks of steps against one step a call.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -28,10 +29,11 @@ LAFAN = ROOT / "data" / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
 
 
 def _both_runs(
-    monkeypatch: pytest.MonkeyPatch, clip: Path, robot: str, **slice_: int
+    monkeypatch: pytest.MonkeyPatch, clip: Path, robot: str, dampers: bool = True, **slice_: int
 ) -> tuple[PathSolution, PathSolution, dict[str, object]]:
     """The path solution of one retargeting run over the targets ``track_path`` records from the
-    Python tasks, then over the problem's own tables."""
+    Python tasks, then over the problem's own tables (``dampers``: with the robot's
+    self-collision dampers)."""
     solutions: list[PathSolution] = []
     reports: list[dict[str, object]] = []
     track = problem_module.track_path
@@ -47,7 +49,12 @@ def _both_runs(
         else:
             monkeypatch.setattr(problem_module, "native_stepper", native_stepper)
         motion = load_motion(clip, **slice_)
-        result = retarget_motion(motion, load_robot(robot), RunOptions(robot=robot))
+        loaded = load_robot(robot)
+        if not dampers:
+            loaded = replace(
+                loaded, settings=replace(loaded.settings, self_collision_dampers=False)
+            )
+        result = retarget_motion(motion, loaded, RunOptions(robot=robot))
         reports.append(result.report)
     monkeypatch.undo()
     assert reports[0]["compiled_steps"] == 0
@@ -56,19 +63,25 @@ def _both_runs(
 
 
 @pytest.mark.parametrize(
-    ("clip", "robot", "slice_", "split"),
+    ("clip", "robot", "slice_", "split", "dampers"),
     [
-        (WALK, "jvrc1", {"end": 150}, False),
+        (WALK, "jvrc1", {"end": 150}, False, True),
         # the kick, crouch and lunge of LAFAN1 on H1 (landings, sole constraints, slowed steps,
-        # four split touch-downs) and a G1 touch-down split in two
-        (LAFAN, "h1", {"start": 2200, "end": 2500}, True),
-        (LAFAN, "g1", {"start": 980, "end": 1100}, True),
+        # four split touch-downs, the self-collision dampers) and a G1 touch-down split in two
+        # (on its path without the dampers)
+        (LAFAN, "h1", {"start": 2200, "end": 2500}, True, True),
+        (LAFAN, "g1", {"start": 980, "end": 1100}, True, False),
     ],
 )
 def test_the_compiled_loop_solves_the_path_the_python_step_solves(
-    monkeypatch: pytest.MonkeyPatch, clip: Path, robot: str, slice_: dict[str, int], split: bool
+    monkeypatch: pytest.MonkeyPatch,
+    clip: Path,
+    robot: str,
+    slice_: dict[str, int],
+    split: bool,
+    dampers: bool,
 ) -> None:
-    python, compiled, report = _both_runs(monkeypatch, clip, robot, **slice_)
+    python, compiled, report = _both_runs(monkeypatch, clip, robot, dampers, **slice_)
     assert (python.steps is not None) == split == (compiled.steps is not None)
     if split:
         np.testing.assert_array_equal(python.steps, compiled.steps)

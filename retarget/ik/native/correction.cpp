@@ -131,7 +131,9 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
         for (int j = 0; j < nj; ++j)
             if (jl[j] > ju[j]) return false;
     }
-    const int p1 = l1.p;
+    // (the self-collision rows, l1.yielding, are left to the step: a correction is small, and
+    // one bounded by a gap already closed could not remove level 1's error)
+    const int p1 = l1.p - l1.yielding;
     std::vector<double> ineq_upper(p1);
     bool any_b = false;
     for (int r = 0; r < p1; ++r) any_b = any_b || l1.b[r] != 0.0;
@@ -211,7 +213,8 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
     const int m = l1.m + p1;
     std::vector<double> C(static_cast<size_t>(m) * nv), lower(m), upper(m);
     std::copy(l1.J.begin(), l1.J.end(), C.begin());
-    std::copy(l1.A.begin(), l1.A.end(), C.begin() + static_cast<size_t>(l1.m) * nv);
+    std::copy(l1.A.begin(), l1.A.begin() + static_cast<size_t>(p1) * nv,
+              C.begin() + static_cast<size_t>(l1.m) * nv);
     for (int r = 0; r < l1.m; ++r) lower[r] = upper[r] = l1.e[r];
     for (int r = 0; r < p1; ++r) {
         lower[l1.m + r] = -INF;

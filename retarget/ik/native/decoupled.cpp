@@ -307,6 +307,26 @@ bool ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* t
             return false;
         }
     }
+    if (l1.yielding > 0) {
+        // level 1 out of reach with the self-collision rows: they give way to the feet (the
+        // links may touch on this step) before level 1 itself does
+        static thread_local Rows firm;
+        firm = l1;
+        firm.p = l1.p - l1.yielding;
+        firm.A.resize(static_cast<size_t>(firm.p) * nv);
+        firm.b.resize(firm.p);
+        firm.c.resize(firm.p);
+        firm.yielding = 0;
+        int more = 0;
+        const bool yielded = solve_screened(H, f, n, firm, l2, xl, xu, eps, x, more);
+        count += more;
+        if (yielded) {
+            dq.assign(x.begin(), x.begin() + nv);
+            T = x[iT];
+            extra = count - 1;
+            return false;
+        }
+    }
     // level 1 infeasible even with free T: level 1 as a heavily weighted slack,
     // H[:nv+1, :nv+1] += M₁ᵀ W₁ M₁, f[:nv+1] -= (W₁M₁)ᵀ Δr₁ with M₁ = [J₁, −K₁e₁]
     const int m1 = l1.m;
@@ -336,10 +356,10 @@ bool ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* t
     }
     static thread_local Rows soft;  // level 1's inequalities, no equality rows
     soft.m = 0;
-    soft.p = l1.p;
-    soft.A = l1.A;
-    soft.b = l1.b;
-    soft.c = l1.c;
+    soft.p = l1.p - l1.yielding;  // without the self-collision rows, which gave way
+    soft.A.assign(l1.A.begin(), l1.A.begin() + static_cast<size_t>(soft.p) * nv);
+    soft.b.assign(l1.b.begin(), l1.b.begin() + soft.p);
+    soft.c.assign(l1.c.begin(), l1.c.begin() + soft.p);
     int more = 0;
     const bool relaxed = solve_screened(H, f, n, soft, l2, xl, xu, eps, x, more);
     extra = count + more - 1;

@@ -180,12 +180,10 @@ void ModeSolver::stack(const LevelSpec& spec, double fraction, Rows& out,
     out.A.clear();
     out.b.clear();
     out.c.clear();
+    out.yielding = 0;
     for (int di : spec.dampers) {
         const DamperSpec& d = o->dampers[di];
-        if (d.kind == 2) {  // two link capsules (collide.cpp)
-            capsule_pair_rows(*o, d, out);
-            continue;
-        }
+        if (d.kind == 2) continue;  // after the others (collide.cpp)
         if (d.kind == 1) {  // segment between two frame origins against a sphere
             const double* p0 = o->kin->frame_translation(d.frame);
             const double* p1 = o->kin->frame_translation(d.frame_end);
@@ -258,6 +256,11 @@ void ModeSolver::stack(const LevelSpec& spec, double fraction, Rows& out,
             ++out.p;
         }
     }
+    // two link capsules (collide.cpp): the last rows, which may give way to level 1
+    const int before = out.p;
+    for (int di : spec.dampers)
+        if (o->dampers[di].kind == 2) capsule_pair_rows(*o, o->dampers[di], out);
+    out.yielding = out.p - before;
 }
 
 }  // namespace rt

@@ -73,6 +73,7 @@ struct Rows {
     int m = 0, p = 0;
     std::vector<double> J, r, fb, w, e;  // (m, nv), (m,) x4
     std::vector<double> A, b, c;         // (p, nv), (p,), (p,)
+    int yielding = 0;  // the last rows of A: self-collision rows that give way to level 1
 };
 
 /// retarget.ik.solver.SolverSettings, field for field (built from it by
