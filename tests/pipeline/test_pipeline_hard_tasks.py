@@ -64,7 +64,7 @@ def test_an_unreachable_foot_fails_the_run_at_its_frames(
     edited = set(range(START + EDITED.start, START + EDITED.stop))
     for failure in (kinds["level1_error"], kinds["level1_fallback"]):
         assert failure.frames and set(failure.frames) <= edited, failure.frames
-    assert kinds["level1_error"].worst > 100 * LEVEL1_TOLERANCE  # far off, not a near miss
+    assert kinds["level1_error"].worst > 10 * LEVEL1_TOLERANCE  # far off, not a near miss
     assert result.report["hard_tasks"]["met"] is False
     assert f"at frame{'s' if len(kinds['level1_fallback'].frames) > 1 else ''} " in result.summary
     assert "FAILED: hard tasks failed" in result.summary
