@@ -33,7 +33,7 @@ from retarget.ik.model import KinematicModel
 from retarget.ik.native_step import CompiledStep, LevelRows, compiled_step
 from retarget.ik.path import LevelLayout, StepResult
 from retarget.ik.settings import METHODS, Method, SolverSettings, SolverState
-from retarget.ik.tasks import FrameTask, Task
+from retarget.ik.tasks import FrameTask, SegmentDirectionTask, Task
 
 __all__ = [
     "METHODS",
@@ -197,13 +197,17 @@ class PrioritizedIK:
         cached = self._layouts.get(key)
         if cached is not None and cached.tasks == tasks:
             return cached
-        offsets, weights, group_starts, group_names = [], [], [], []
+        offsets, weights, group_starts = [], [], []
+        group_names: list[str] = []
         r = 0
         for task in tasks:
             offsets.append(r)
             rw = getattr(task, "row_weights", None)
             weights.append(task.weight * (np.ones(task.dim) if rw is None else np.asarray(rw)))
-            if isinstance(task, FrameTask):
+            if isinstance(task, SegmentDirectionTask):
+                group_starts.append(r)
+                group_names.extend(task.error_names)  # an angle [rad], not a position
+            elif isinstance(task, FrameTask):
                 pos = task.rows < 3
                 if task.has_position:
                     group_starts.append(r)

@@ -276,7 +276,8 @@ class SegmentDirectionTask(FrameTask):
 
     @property
     def error_names(self) -> tuple[str, ...]:
-        return (f"{self.name}.position",)
+        """``<name>.direction``: the angle between the segment and its target direction [rad]."""
+        return (f"{self.name}.direction",)
 
 
 class PostureTask(Task):
