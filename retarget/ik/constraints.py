@@ -29,6 +29,20 @@ class InequalityConstraint:
         self.name = name
 
 
+def check_damper(name: str, influence: float, security: float, damping: float) -> None:
+    """A velocity damper's parameters: ``0 <= d_s < d_i`` [m] and ``ξ > 0`` [m/s].
+
+    Raises:
+        ConfigurationError: naming the damper and the values.
+    """
+    if not 0.0 <= security < influence:
+        raise ConfigurationError(
+            f"damper '{name}': need 0 <= d_s < d_i, got d_s={security}, d_i={influence}"
+        )
+    if damping <= 0.0:
+        raise ConfigurationError(f"damper '{name}': damping ξ must be > 0, got {damping}")
+
+
 class SegmentSphereDamper(InequalityConstraint):
     """Velocity damper between a robot link segment and a fixed sphere (a circle in the plane).
 
@@ -62,13 +76,7 @@ class SegmentSphereDamper(InequalityConstraint):
         damping: float,
     ) -> None:
         super().__init__(name)
-        if not 0.0 <= security_distance < influence_distance:
-            raise ConfigurationError(
-                f"damper '{name}': need 0 <= d_s < d_i, got d_s={security_distance}, "
-                f"d_i={influence_distance}"
-            )
-        if damping <= 0.0:
-            raise ConfigurationError(f"damper '{name}': damping ξ must be > 0, got {damping}")
+        check_damper(name, influence_distance, security_distance, damping)
         self.start_id = model.frame_id(frame_start)
         self.end_id = model.frame_id(frame_end)
         self.centre = np.asarray(centre, dtype=float).reshape(3)
@@ -194,13 +202,7 @@ class CapsulePairDamper(InequalityConstraint):
         damping: float,
     ) -> None:
         super().__init__(name)
-        if not 0.0 <= security_distance < influence_distance:
-            raise ConfigurationError(
-                f"damper '{name}': need 0 <= d_s < d_i, got d_s={security_distance}, "
-                f"d_i={influence_distance}"
-            )
-        if damping <= 0.0:
-            raise ConfigurationError(f"damper '{name}': damping ξ must be > 0, got {damping}")
+        check_damper(name, influence_distance, security_distance, damping)
         self.frame_id = model.frame_id(frame_a)
         self.frame_b_id = model.frame_id(frame_b)
         self.segment_a = np.asarray(segment_a, dtype=float).reshape(2, 3)
