@@ -3,10 +3,13 @@
 Columns: ``time, base_x, base_y, base_z, base_qx, base_qy, base_qz, base_qw``, then one column per
 actuated joint named by its URDF joint name, in ``Trajectory.joint_names`` order. Times [s], base
 position in the world [m] (Z up, ground z = 0), base orientation as a unit quaternion (x, y, z, w),
-joint positions [rad] (or [m] for prismatic joints). Values are written with 9 significant digits
-(``%.9g``: 1e-9 relative, far below the 1e-6 rad tolerance of the limit checks), formatted for the
-whole table at once by ``retarget.writers.float_text.format_table`` (the text of Python's ``%.9g``,
-~1.7x faster than formatting row by row).
+joint positions [rad] (or [m] for prismatic joints). Every value is written rounded to the
+nearest multiple of ``RESOLUTION`` (1e-7 s, m, rad, trailing zeros dropped: ``0.005``,
+``-0.2157239``, ``1``): at most 5e-8 off, 20 times below the 1e-6 rad tolerance of the position
+limit checks (SPEC section 5), and a speed between two 5 ms rows off by at most 2e-5 rad/s
+(1e-5 of a 2 rad/s limit, against the checks' 0.1 %). The text of the whole table is formatted
+at once by ``retarget.writers.float_text.format_fixed`` (Python's ``%.7f``, trailing zeros
+stripped).
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ import numpy as np
 
 from retarget.errors import InputFileError
 from retarget.trajectory import FloatArray, Trajectory
-from retarget.writers.float_text import format_table
+from retarget.writers.float_text import format_fixed
 
 BASE_COLUMNS: Final = (
     "time",
@@ -30,8 +33,9 @@ BASE_COLUMNS: Final = (
     "base_qz",
     "base_qw",
 )
-VALUE_FORMAT: Final = "%.9g"
-SIGNIFICANT_DIGITS: Final = 9  # of VALUE_FORMAT
+#: Fraction digits of every value: the CSV's resolution is ``10^-DECIMALS`` [s, m, rad].
+DECIMALS: Final = 7
+RESOLUTION: Final = 10.0**-DECIMALS
 
 
 def csv_header(trajectory: Trajectory) -> list[str]:
@@ -71,7 +75,7 @@ def write_csv(trajectory: Trajectory, path: Path) -> None:
             f"trajectory has {table.shape[1] - len(BASE_COLUMNS)} joint columns "
             f"but {len(trajectory.joint_names)} joint names"
         )
-    text = format_table(table, SIGNIFICANT_DIGITS)
+    text = format_fixed(table, DECIMALS)
     with Path(path).open("wb") as stream:
         stream.write(",".join(header).encode("utf-8") + b"\n")
         stream.write(text)

@@ -1,4 +1,5 @@
-"""format_table writes exactly the text of Python's "%.<P>g" (the CSV's values)."""
+"""format_fixed writes exactly the text of Python's "%.<D>f", trailing zeros stripped (the CSV's
+values)."""
 
 from __future__ import annotations
 
@@ -12,12 +13,18 @@ from hypothesis.extra import numpy as hnp
 from writers_trajectories import make_trajectory
 
 from retarget.writers.csv import trajectory_table, write_csv
-from retarget.writers.float_text import format_table
+from retarget.writers.float_text import format_fixed
 
 
-def _python_text(table: np.ndarray, precision: int = 9) -> bytes:
-    row_format = ",".join([f"%.{precision}g"] * table.shape[1])
-    return "".join(row_format % tuple(row) + "\n" for row in table.tolist()).encode()
+def _value_text(value: float, decimals: int) -> str:
+    text = f"%.{decimals}f" % value
+    return text.rstrip("0").rstrip(".") if "." in text else text
+
+
+def _python_text(table: np.ndarray, decimals: int = 7) -> bytes:
+    return "".join(
+        ",".join(_value_text(v, decimals) for v in row) + "\n" for row in table.tolist()
+    ).encode()
 
 
 #: Values where the notation, the number of digits or the rounding changes.
@@ -55,28 +62,37 @@ ADVERSARIAL = np.array(
         2.5,
         1.0000000005,  # ties in decimal, not in binary
         0.12345678949999999,
+        0.00000005,  # half a unit of the 7th decimal, either side
+        -0.00000005,
+        0.00000015,
+        0.12345675,
+        -1e-9,  # rounds to -0
         178.995,
         -3.14159265358979,
+        99999999.99999995,
+        123456789.1234567,
+        1e8,
+        1e15,
     ]
 )
 
 
-@pytest.mark.parametrize("precision", [1, 2, 6, 9, 12, 15])
-def test_adversarial_values_and_their_neighbours(precision: int) -> None:
+@pytest.mark.parametrize("decimals", [0, 1, 2, 6, 7, 9, 12])
+def test_adversarial_values_and_their_neighbours(decimals: int) -> None:
     with np.errstate(over="ignore"):
         neighbours = np.concatenate(
             [ADVERSARIAL, np.nextafter(ADVERSARIAL, np.inf), np.nextafter(ADVERSARIAL, -np.inf)]
         )
-    table = neighbours.reshape(-1, 6)
-    assert format_table(table, precision) == _python_text(table, precision)
+    table = neighbours.reshape(-1, 3)
+    assert format_fixed(table, decimals) == _python_text(table, decimals)
 
 
-def test_random_magnitudes_from_1e_minus_30_to_1e30() -> None:
+def test_random_magnitudes_from_1e_minus_12_to_1e12() -> None:
     rng = np.random.default_rng(7)
-    values = rng.standard_normal(60_000) * 10.0 ** rng.integers(-30, 30, 60_000)
+    values = rng.standard_normal(60_000) * 10.0 ** rng.integers(-12, 12, 60_000)
     decimals = rng.integers(-(10**12), 10**12, 30_000) / 10.0 ** rng.integers(0, 14, 30_000)
     table = np.concatenate([values, decimals]).reshape(-1, 9)
-    assert format_table(table) == _python_text(table)
+    assert format_fixed(table) == _python_text(table)
 
 
 @settings(max_examples=200, deadline=None)
@@ -86,22 +102,22 @@ def test_random_magnitudes_from_1e_minus_30_to_1e30() -> None:
         hnp.array_shapes(min_dims=2, max_dims=2, min_side=1, max_side=7),
         elements=st.floats(allow_nan=True, allow_infinity=True, width=64),
     ),
-    st.integers(min_value=1, max_value=15),
+    st.integers(min_value=0, max_value=12),
 )
-def test_any_floats_any_precision(table: np.ndarray, precision: int) -> None:
-    assert format_table(table, precision) == _python_text(table, precision)
+def test_any_floats_any_decimals(table: np.ndarray, decimals: int) -> None:
+    assert format_fixed(table, decimals) == _python_text(table, decimals)
 
 
 def test_empty_tables_and_bad_arguments() -> None:
-    assert format_table(np.zeros((0, 5))) == b""
-    assert format_table(np.zeros((3, 0))) == b"\n\n\n"
+    assert format_fixed(np.zeros((0, 5))) == b""
+    assert format_fixed(np.zeros((3, 0))) == b"\n\n\n"
     with pytest.raises(ValueError, match="2-D"):
-        format_table(np.zeros(4))
-    with pytest.raises(ValueError, match="precision"):
-        format_table(np.zeros((1, 1)), 16)
+        format_fixed(np.zeros(4))
+    with pytest.raises(ValueError, match="decimals"):
+        format_fixed(np.zeros((1, 1)), 13)
 
 
-def test_the_csv_is_the_text_of_percent_9g(tmp_path: Path) -> None:
+def test_the_csv_is_the_text_of_percent_7f_stripped(tmp_path: Path) -> None:
     trajectory = make_trajectory("jvrc1", steps=30)
     write_csv(trajectory, tmp_path / "a.csv")
     header, body = (tmp_path / "a.csv").read_bytes().split(b"\n", 1)
