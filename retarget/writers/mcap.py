@@ -3,7 +3,7 @@
 Topics (log time = publish time = header stamp = trajectory time, in nanoseconds):
 
 - ``/joint_states`` (``sensor_msgs/msg/JointState``), one per grid sample: joint names, positions
-  [rad], velocities [rad/s] (effort empty).
+  [rad], velocities [rad/s] (effort empty), on the grids of the resolution below.
 - ``/tf`` (``tf2_msgs/msg/TFMessage``), one per grid sample: ``world`` -> root link (base pose).
 - ``/robot_description`` (``std_msgs/msg/String``), once at the first sample, if the URDF is given.
 - ``/retarget/step_duration`` and ``/retarget/step_duration_qp`` (``std_msgs/msg/Float64``), one per
@@ -14,6 +14,12 @@ Topics (log time = publish time = header stamp = trajectory time, in nanoseconds
 - ``/retarget/task_error/<task>`` (``std_msgs/msg/Float64``), one per step at its end, with ``.`` in
   task names made a ``/`` (``left_foot.position`` -> ``/retarget/task_error/left_foot/position``),
   [m] or [rad].
+
+Resolution: the positions of ``/joint_states`` and the base pose of ``/tf`` are rounded to the
+nearest multiple of ``POSITION_QUANTUM`` (2^-24 ~ 6e-8 rad or m, at most 3e-8 off), the
+velocities to ``VELOCITY_QUANTUM`` (2^-20 ~ 1e-6 rad/s) and the source times to
+``POSITION_QUANTUM`` seconds: a float64 on a binary grid ends in zero bits, which the chunks' zstd
+compresses (LAFAN1 -> JVRC-1: 26.7 MB -> 16.5 MB); the step-rate topics keep every bit.
 
 The schemas are the ROS 2 ``.msg`` definitions, concatenated as ROS 2 bags and
 ``mcap-ros2-support`` expect. The messages are CDR-encoded here, vectorised over the whole clip with
@@ -45,6 +51,10 @@ WORLD_FRAME: Final = "world"
 #: zstd level of the chunks: level 1 compresses ~2.5x faster than mcap's default 3 (0.09 s instead
 #: of 0.22 s for the 48 MB of a 36,000-row clip) for a file 1 % larger.
 ZSTD_LEVEL: Final = 1
+
+#: Grid of the written positions [rad, m, s] and velocities [rad/s, m/s] (see the module docstring).
+POSITION_QUANTUM: Final = 2.0**-24
+VELOCITY_QUANTUM: Final = 2.0**-20
 
 _SEPARATOR: Final = "=" * 80
 _TIME_MSG: Final = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
@@ -208,6 +218,11 @@ def encode_string(text: str) -> bytes:
     return bytes(layout.buffer)
 
 
+def quantize(values: FloatArray, quantum: float) -> FloatArray:
+    """``values`` rounded to the nearest multiple of ``quantum`` (a power of two: exact)."""
+    return np.rint(np.asarray(values, dtype=np.float64) / quantum) * quantum
+
+
 def to_nanoseconds(times: FloatArray) -> npt.NDArray[np.int64]:
     """Times [s] as integer nanoseconds (rounded)."""
     return np.rint(np.asarray(times, dtype=np.float64) * 1e9).astype(np.int64)
@@ -306,7 +321,10 @@ def write_mcap(
             "sensor_msgs/msg/JointState",
             ns,
             encode_joint_states(
-                ns, trajectory.joint_names, trajectory.joint_positions, trajectory.joint_velocities
+                ns,
+                trajectory.joint_names,
+                quantize(trajectory.joint_positions, POSITION_QUANTUM),
+                quantize(trajectory.joint_velocities, VELOCITY_QUANTUM),
             ),
         )
         topics.write(
@@ -317,13 +335,16 @@ def write_mcap(
                 ns,
                 WORLD_FRAME,
                 root_link,
-                trajectory.base_positions,
-                trajectory.base_quaternions,
+                quantize(trajectory.base_positions, POSITION_QUANTUM),
+                quantize(trajectory.base_quaternions, POSITION_QUANTUM),
             ),
         )
         float64 = "std_msgs/msg/Float64"
         topics.write(
-            "/retarget/source_time", float64, ns, encode_float64s(trajectory.source_times())
+            "/retarget/source_time",
+            float64,
+            ns,
+            encode_float64s(quantize(trajectory.source_times(), POSITION_QUANTUM)),
         )
         topics.write(
             "/retarget/step_duration",

@@ -17,6 +17,8 @@ from retarget.trajectory import Trajectory
 from retarget.writers.csv import read_csv, write_csv
 from retarget.writers.mcap import (
     MESSAGE_DEFINITIONS,
+    POSITION_QUANTUM,
+    VELOCITY_QUANTUM,
     encode_float64s,
     encode_joint_states,
     encode_transforms,
@@ -52,6 +54,13 @@ def decoded(
     return topics, schemas, read_csv(folder / "clip.csv")
 
 
+def _assert_on_grid(written: np.ndarray, exact: np.ndarray, quantum: float) -> None:
+    """``written`` is ``exact`` rounded to the nearest multiple of ``quantum``."""
+    assert np.all(np.abs(written - exact) <= 0.5 * quantum)
+    np.testing.assert_array_equal(written / quantum, np.rint(written / quantum))
+    assert np.max(np.abs(written - exact)) > 0.01 * quantum  # rounded, not copied
+
+
 def test_joint_states_match_the_csv(decoded: Any, jvrc1_trajectory: Trajectory) -> None:
     topics, schemas, (header, table) = decoded
     assert schemas["/joint_states"] == "sensor_msgs/msg/JointState"
@@ -63,9 +72,11 @@ def test_joint_states_match_the_csv(decoded: Any, jvrc1_trajectory: Trajectory) 
     assert np.max(np.abs(log_times * 1e-9 - table[:, 0])) < 1e-9
     assert all(list(m.name) == header[8:] for _, m in states)
     positions = np.array([m.position for _, m in states])
-    np.testing.assert_allclose(positions, table[:, 8:], rtol=1e-8, atol=1e-12)
+    # within half a quantum of the trajectory, on the binary grid; the CSV 1e-7 beside it
+    _assert_on_grid(positions, jvrc1_trajectory.joint_positions, POSITION_QUANTUM)
+    np.testing.assert_allclose(positions, table[:, 8:], rtol=0, atol=1e-7)
     velocities = np.array([m.velocity for _, m in states])
-    np.testing.assert_array_equal(velocities, jvrc1_trajectory.joint_velocities)
+    _assert_on_grid(velocities, jvrc1_trajectory.joint_velocities, VELOCITY_QUANTUM)
     assert all(len(m.effort) == 0 for _, m in states)
 
 
@@ -93,8 +104,11 @@ def test_tf_carries_the_base_pose_of_the_csv(decoded: Any) -> None:
             for t in transforms
         ]
     )
-    np.testing.assert_allclose(translation, table[:, 1:4], rtol=1e-8, atol=1e-12)
-    np.testing.assert_allclose(rotation, table[:, 4:8], rtol=1e-8, atol=1e-12)
+    np.testing.assert_allclose(translation, table[:, 1:4], rtol=0, atol=1e-7)
+    np.testing.assert_allclose(rotation, table[:, 4:8], rtol=0, atol=1e-7)
+    np.testing.assert_array_equal(
+        translation / POSITION_QUANTUM, np.rint(translation / POSITION_QUANTUM)
+    )
 
 
 def test_step_topics_and_robot_description(decoded: Any, jvrc1_trajectory: Trajectory) -> None:
@@ -129,7 +143,7 @@ def test_source_time_is_the_performer_time_of_every_sample(
     assert len(messages) == table.shape[0]
     np.testing.assert_array_equal([t for t, _ in messages], to_nanoseconds(table[:, 0]))
     source = np.array([m.data for _, m in messages])
-    np.testing.assert_array_equal(source, jvrc1_trajectory.source_times())
+    _assert_on_grid(source, jvrc1_trajectory.source_times(), POSITION_QUANTUM)
     assert np.all(np.diff(source) >= 0)
     # the synthetic clip slows down in its middle: the robot's time runs ahead of the source's
     assert table[-1, 0] - table[0, 0] > 1.3 * (source[-1] - source[0]) > 0
