@@ -59,6 +59,7 @@ from retarget.errors import InputFileError, OutputError
 from retarget.trajectory import FloatArray, Trajectory
 from retarget.urdf_paths import resolve_mesh_path
 from retarget.writers.mcap import time_dilation
+from retarget.writers.meshes import compact_mesh_chunk
 
 TIMELINE: Final = "time"
 WORLD_FRAME: Final = "world"
@@ -156,7 +157,7 @@ def _urdf_geometry(
             ) from error
         # Geometry only: every joint's transform is logged by _log_robot, on its own entity.
         geometry = tree.stream(include_joint_transforms=False).to_chunks()
-    return resolved, tree, list(geometry)
+    return resolved, tree, [compact_mesh_chunk(chunk) for chunk in geometry]
 
 
 def _repair_visuals(root: ET.Element) -> tuple[str, ...]:

@@ -1,0 +1,88 @@
+"""Compact meshes of the recording, on the real meshes of the shipped robots."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+from scipy.spatial import cKDTree
+from writers_trajectories import URDFS
+
+from retarget.writers.meshes import (
+    CLUSTER_CELLS,
+    HEAVY_MESH_BYTES,
+    cluster_vertices,
+    read_binary_stl,
+    vertex_normals,
+)
+from retarget.writers.rerun import _urdf_geometry
+
+G1_MESHES = URDFS["g1"].parents[1] / "meshes"
+
+
+def test_binary_stl_is_read_and_ascii_is_not(tmp_path: Path) -> None:
+    data = (G1_MESHES / "torso_link_rev_1_0.STL").read_bytes()
+    corners = read_binary_stl(data)
+    assert corners is not None
+    assert corners.shape == (int.from_bytes(data[80:84], "little"), 3, 3)
+    assert read_binary_stl(b"solid cube\nendsolid cube\n" * 10) is None
+    assert read_binary_stl(data[:-7]) is None  # truncated
+
+
+def test_clustering_keeps_the_shape_within_a_cell() -> None:
+    corners = read_binary_stl((G1_MESHES / "torso_link_rev_1_0.STL").read_bytes())
+    assert corners is not None
+    corners = corners.astype(np.float64)
+    vertices, faces = cluster_vertices(corners)
+    assert 0 < faces.shape[0] < corners.shape[0] / 3
+    assert faces.max() < vertices.shape[0]
+    assert np.all(faces[:, 0] != faces[:, 1]) and np.all(faces[:, 1] != faces[:, 2])
+    assert len({tuple(sorted(f)) for f in faces.tolist()}) == faces.shape[0]
+    points = corners.reshape(-1, 3)
+    cell = np.linalg.norm(np.ptp(points, axis=0)) / CLUSTER_CELLS
+    distance, _ = cKDTree(vertices).query(points)
+    assert distance.max() <= np.sqrt(3) * cell
+    normals = vertex_normals(vertices, faces)
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-5)
+
+
+def _mesh_kinds(urdf: Path) -> tuple[int, int, int]:
+    """(simplified meshes, meshes as their files, bytes of the geometry chunks)."""
+    _, _, chunks = _urdf_geometry(urdf, (), urdf.stat().st_mtime_ns)
+    simplified = files = size = 0
+    for chunk in chunks:
+        batch = chunk.to_record_batch()
+        simplified += "Mesh3D:vertex_positions" in batch.schema.names
+        files += "Asset3D:blob" in batch.schema.names
+        size += batch.nbytes
+    return simplified, files, size
+
+
+def test_heavy_meshes_of_g1_are_simplified_and_light_ones_kept() -> None:
+    heavy = [p for p in G1_MESHES.glob("*.STL") if p.stat().st_size > HEAVY_MESH_BYTES]
+    assert heavy
+    simplified, files, size = _mesh_kinds(URDFS["g1"])
+    assert simplified >= len(heavy) and files > 0
+    total = sum(p.stat().st_size for p in G1_MESHES.glob("*.STL"))
+    assert size < total / 4  # 14 MB of STL files
+    simplified, files, _ = _mesh_kinds(URDFS["jvrc1"])  # COLLADA: kept as they are
+    assert simplified == 0 and files == 35
+
+
+def test_simplified_meshes_load_back_from_a_recording(tmp_path: Path) -> None:
+    _, _, chunks = _urdf_geometry(URDFS["h1"], (), URDFS["h1"].stat().st_mtime_ns)
+    recording = rr.RecordingStream("test", recording_id="meshes")
+    recording.save(tmp_path / "meshes.rrd")
+    recording.send_chunks(chunks)
+    recording.flush()
+    recording.disconnect()
+    meshes = 0
+    for chunk in rr.chunk.RrdReader(tmp_path / "meshes.rrd").stream():
+        batch = chunk.to_record_batch()
+        if "Mesh3D:vertex_positions" in batch.schema.names:
+            assert chunk.is_static
+            assert "Mesh3D:triangle_indices" in batch.schema.names
+            assert "Mesh3D:vertex_normals" in batch.schema.names
+            meshes += 1
+    assert meshes > 0
