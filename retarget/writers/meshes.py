@@ -62,9 +62,10 @@ def _triangles(data: bytes, media_type: str) -> npt.NDArray[np.float64] | None:
     except Exception:  # any parser failure: the file is logged as it is
         return None
     faces = np.asarray(getattr(loaded, "faces", ()), dtype=np.int64)
-    if faces.size == 0:
+    vertices = np.asarray(getattr(loaded, "vertices", ()), dtype=np.float64)
+    if faces.size == 0 or vertices.size == 0:
         return None
-    return np.asarray(loaded.vertices, dtype=np.float64)[faces]
+    return vertices[faces]
 
 
 def cluster_vertices(
