@@ -17,9 +17,9 @@ Topics (log time = publish time = header stamp = trajectory time, in nanoseconds
 
 Resolution: the positions of ``/joint_states`` and the base pose of ``/tf`` are rounded to the
 nearest multiple of ``POSITION_QUANTUM`` (2^-24 ~ 6e-8 rad or m, at most 3e-8 off), the
-velocities to ``VELOCITY_QUANTUM`` (2^-20 ~ 1e-6 rad/s) and the source times to
-``POSITION_QUANTUM`` seconds: a float64 on a binary grid ends in zero bits, which the chunks' zstd
-compresses (LAFAN1 -> JVRC-1: 26.7 MB -> 16.5 MB); the step-rate topics keep every bit.
+velocities to ``VELOCITY_QUANTUM`` (2^-20 ~ 1e-6 rad/s): a float64 on a binary grid ends in zero
+bits, which the chunks' zstd compresses (LAFAN1 -> JVRC-1: 26.7 MB -> 16.5 MB); the source times
+and the step-rate topics keep every bit.
 
 The schemas are the ROS 2 ``.msg`` definitions, concatenated as ROS 2 bags and
 ``mcap-ros2-support`` expect. The messages are CDR-encoded here, vectorised over the whole clip with
@@ -344,7 +344,7 @@ def write_mcap(
             "/retarget/source_time",
             float64,
             ns,
-            encode_float64s(quantize(trajectory.source_times(), POSITION_QUANTUM)),
+            encode_float64s(trajectory.source_times()),
         )
         topics.write(
             "/retarget/step_duration",

@@ -23,10 +23,11 @@ What is logged at which rate (``write_recording``'s ``display_rate``; ``retarget
 rrd:HZ`` or ``rrd:all``): the robot, the performer, the targets and the contacts at the display
 rate (``retarget.writers.outputs.DISPLAY_RATE`` by default: the output grid sample or source frame
 at or after each display tick, the last one always included), enough to watch the motion; the
-plots of per-step figures at step rate (every step: ``T``, time dilation, fallbacks, task errors)
-and the joint velocities as their per-step peak (the grid sample of largest
-``|velocity / limit|`` in each step), so that no limit touch is hidden. The full-rate motion is
-in the CSV and the MCAP.
+plots at the display rate too, each display interval drawn at its peak (the value of largest
+magnitude of the steps or samples in it: ``T``, time dilation, fallbacks, task errors, pose
+errors, and the joint velocities over every grid sample), so that no slow-down, error or limit
+touch is hidden. Without a display rate every step, grid sample and pose sample is plotted. The
+full-rate motion is in the CSV and the MCAP.
 
 Everything time-varying is sent with ``send_columns`` (one call per entity for the whole clip).
 """
@@ -245,6 +246,30 @@ def step_peaks(
     return np.asarray(sample_times, dtype=np.float64)[first], peaks
 
 
+def display_peaks(
+    times: FloatArray, values: FloatArray, rate: float | None
+) -> tuple[FloatArray, FloatArray]:
+    """``values`` at ``rate``: per display interval ``[t0 + k / rate, t0 + (k + 1) / rate)``, the
+    value of largest magnitude of each column, at the interval's first time.
+
+    Args:
+        times: (N,) non-decreasing times [s].
+        values: (N,) or (N, J) values at ``times``.
+        rate: display rate [Hz]; None (or not positive) returns every value.
+
+    Returns:
+        (N',) times [s] and (N',) or (N', J) peak values (signed).
+    """
+    times = np.asarray(times, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    if rate is None or rate <= 0 or times.shape[0] <= 2:
+        return times, values
+    ticks = times[0] + np.arange(int(np.floor((times[-1] - times[0]) * rate)) + 1) / rate
+    flat = values.ndim == 1
+    peak_times, peaks = step_peaks(times, values[:, None] if flat else values, ticks)
+    return peak_times, peaks[:, 0] if flat else peaks
+
+
 def infer_bones(joint_positions: FloatArray) -> list[tuple[int, int]]:
     """Bones of a skeleton from its joints' motion: the joint pairs at constant distance.
 
@@ -349,11 +374,13 @@ def write_recording(
             ),
             static=True,
         )
-    _log_plots(recording, trajectory, step_rate_velocities=display_rate is not None)
+    _log_plots(recording, trajectory, display_rate)
     if pose_errors is not None:
         pose_times, angles = pose_errors
         for segment, values in angles.items():
-            _send_series(recording, f"/plots/pose/{segment}", pose_times, values, segment)
+            _send_series(
+                recording, f"/plots/pose/{segment}", pose_times, values, segment, rate=display_rate
+            )
     recording.flush()
     recording.disconnect()
 
@@ -644,8 +671,10 @@ def _send_series(
     *,
     color: tuple[int, int, int] | None = None,
     step: bool = False,
+    rate: float | None = None,
 ) -> None:
-    """One scalar time series (static style + one column)."""
+    """One scalar time series (static style + one column), at its peaks per display interval of
+    ``rate`` [Hz] (None: every value)."""
     _log_static(
         recording,
         entity,
@@ -656,18 +685,17 @@ def _send_series(
             interpolation_mode="StepAfter" if step else None,
         ),
     )
+    times, values = display_peaks(times, values, rate)
     recording.send_columns(
         entity,
-        indexes=[rr.TimeColumn(TIMELINE, duration=np.asarray(times, dtype=np.float64))],
-        columns=rr.Scalars.columns(scalars=np.asarray(values, dtype=np.float64)),
+        indexes=[rr.TimeColumn(TIMELINE, duration=times)],
+        columns=rr.Scalars.columns(scalars=values),
     )
 
 
-def _log_plots(
-    recording: rr.RecordingStream, trajectory: Trajectory, *, step_rate_velocities: bool
-) -> None:
-    """Log the time series: step durations, time dilation, joint velocities (every grid sample, or
-    with ``step_rate_velocities`` each step's peak), task errors."""
+def _log_plots(recording: rr.RecordingStream, trajectory: Trajectory, rate: float | None) -> None:
+    """Log the time series: step durations, time dilation, joint velocities, task errors, at their
+    peaks per display interval of ``rate`` [Hz] (None: every step and grid sample)."""
     starts = np.asarray(trajectory.step_start_times, dtype=np.float64)
     ends = starts + np.asarray(trajectory.step_durations, dtype=np.float64)
     _send_series(
@@ -678,6 +706,7 @@ def _log_plots(
         "T (QP) [s]",
         color=_BLUE,
         step=True,
+        rate=rate,
     )
     _send_series(
         recording,
@@ -687,6 +716,7 @@ def _log_plots(
         "n T_s (grid) [s]",
         color=_ORANGE,
         step=True,
+        rate=rate,
     )
     span = np.array([trajectory.times[0], trajectory.times[-1]], dtype=np.float64)
     _send_series(
@@ -705,6 +735,7 @@ def _log_plots(
         "time dilation [-]",
         color=_BLUE,
         step=True,
+        rate=rate,
     )
     _send_series(
         recording,
@@ -714,13 +745,13 @@ def _log_plots(
         "level-1 fallback",
         color=_RED,
         step=True,
+        rate=rate,
     )
     limits = np.asarray(trajectory.joint_velocity_limits, dtype=np.float64)
     safe_limits = np.where(limits > 0, limits, np.inf)
     ratio_times = np.asarray(trajectory.times, dtype=np.float64)
     ratio = np.asarray(trajectory.joint_velocities, dtype=np.float64) / safe_limits
-    if step_rate_velocities:
-        ratio_times, ratio = step_peaks(ratio_times, ratio, starts)
+    ratio_times, ratio = display_peaks(ratio_times, ratio, rate)
     _log_static(
         recording,
         "/plots/joint_velocity/ratio",
@@ -748,6 +779,7 @@ def _log_plots(
             ends,
             errors,
             f"{task} [{'rad' if task.endswith('orientation') or task == 'posture' else 'm'}]",
+            rate=rate,
         )
 
 

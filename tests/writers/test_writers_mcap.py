@@ -143,7 +143,7 @@ def test_source_time_is_the_performer_time_of_every_sample(
     assert len(messages) == table.shape[0]
     np.testing.assert_array_equal([t for t, _ in messages], to_nanoseconds(table[:, 0]))
     source = np.array([m.data for _, m in messages])
-    _assert_on_grid(source, jvrc1_trajectory.source_times(), POSITION_QUANTUM)
+    np.testing.assert_array_equal(source, jvrc1_trajectory.source_times())
     assert np.all(np.diff(source) >= 0)
     # the synthetic clip slows down in its middle: the robot's time runs ahead of the source's
     assert table[-1, 0] - table[0, 0] > 1.3 * (source[-1] - source[0]) > 0

@@ -19,7 +19,7 @@ from retarget.cli import main
 from retarget.errors import ConfigurationError
 from retarget.pipeline import RetargetResult, RunOptions, retarget_motion
 from retarget.writers.atomic import OutputSet
-from retarget.writers.csv import BASE_COLUMNS, read_csv
+from retarget.writers.csv import BASE_COLUMNS, RESOLUTION, read_csv
 from retarget.writers.outputs import (
     DISPLAY_RATE,
     OutputFormat,
@@ -27,7 +27,7 @@ from retarget.writers.outputs import (
     parse_formats,
     write_outputs,
 )
-from retarget.writers.rerun import display_indices, step_peaks
+from retarget.writers.rerun import display_indices, display_peaks, step_peaks
 
 ROOT = Path(__file__).resolve().parents[2]
 WALK = ROOT / "data" / "bandai_namco" / "dataset-2" / "dataset-2_walk_normal_001.bvh"
@@ -84,13 +84,28 @@ def test_step_peaks_keep_every_limit_touch() -> None:
     np.testing.assert_array_equal(peaks, [[0.0, 0.0], [-1.0, 0.0], [0.0, 0.9]])
 
 
+def test_display_peaks_keep_the_largest_value_of_each_interval() -> None:
+    times = np.arange(10) * 0.1  # at 4 Hz: intervals from 0, 0.25, 0.5, 0.75 s
+    values = np.array([0.0, 1.0, 0.5, -2.0, 0.1, 0.0, 0.3, 0.2, 0.0, 4.0])
+    peak_times, peaks = display_peaks(times, values, 4.0)
+    np.testing.assert_allclose(peak_times, [0.0, 0.3, 0.5, 0.8])
+    np.testing.assert_array_equal(peaks, [1.0, -2.0, 0.3, 4.0])
+    same_times, same = display_peaks(times, values, None)
+    np.testing.assert_array_equal(same, values)
+
+
 def test_csv_contract_unchanged(written: Path, walk: tuple[RetargetResult, object]) -> None:
     trajectory = walk[0].trajectory
     header, table = read_csv(written / f"{STEM}.csv")
     assert header == [*BASE_COLUMNS, *trajectory.joint_names]
     assert table.shape == (trajectory.sample_count, 8 + len(trajectory.joint_names))
     np.testing.assert_allclose(table[:, 0], np.arange(len(table)) * trajectory.control_period)
-    np.testing.assert_allclose(table[:, 8:], trajectory.joint_positions, rtol=1e-8, atol=1e-9)
+    # every value to the nearest 1e-7 (RESOLUTION): SPEC's limit checks hold at 1e-6 rad
+    np.testing.assert_allclose(
+        table[:, 8:], trajectory.joint_positions, rtol=0, atol=0.5 * RESOLUTION * (1 + 1e-6)
+    )
+    assert np.all(table[:, 8:] >= trajectory.joint_lower_limits - 1e-6)
+    assert np.all(table[:, 8:] <= trajectory.joint_upper_limits + 1e-6)
 
 
 def test_mcap_reads_back_with_the_source_time(
@@ -130,13 +145,19 @@ def test_recording_holds_the_entities_at_display_and_step_rates(
     assert any("Asset3D:blob" in c for e, c in recording.static.items() if e.startswith("/robot"))
     assert recording.rows["/performer/joints"] > 0 and recording.rows["/performer/bones"] > 0
     assert recording.rows["/targets/left_foot"] > 0 and recording.rows["/targets/contacts"] > 0
+    # the plots at the display rate, each interval at its peak: none hidden
     steps = len(trajectory.step_durations)
-    assert recording.rows["/plots/step_duration/qp"] == steps
-    assert recording.rows["/plots/joint_velocity/ratio"] <= steps
-    assert any(e.startswith("/plots/task_error/level_1") for e in recording.rows)
+    ticks = int(np.floor((trajectory.step_start_times[-1] - trajectory.step_start_times[0]) * 30))
+    assert recording.rows["/plots/step_duration/qp"] <= ticks + 1 < steps
+    qp = recording.column("/plots/step_duration/qp", "Scalars:scalars")
+    assert qp.max() == trajectory.step_durations_qp.max()
+    assert recording.rows["/plots/joint_velocity/ratio"] <= shown
+    level_1 = [e for e in recording.rows if e.startswith("/plots/task_error/level_1")]
+    assert level_1 and all(recording.rows[e] <= ticks + 1 for e in level_1)
     ratio = recording.column("/plots/joint_velocity/ratio", "Scalars:scalars")
     full = trajectory.joint_velocities / trajectory.joint_velocity_limits
     assert np.abs(ratio).max() == pytest.approx(np.abs(full).max())  # the peak is kept
+    np.testing.assert_allclose(np.abs(ratio).max(axis=0), np.abs(full).max(axis=0))
 
 
 def test_recording_plots_the_pose_errors_against_the_performer(
@@ -148,10 +169,13 @@ def test_recording_plots_the_pose_errors_against_the_performer(
     recording = Recording(written / f"{STEM}.rrd")
     for i, segment in enumerate(("left_thigh", "right_forearm", "trunk")):
         entity = f"/plots/pose/{segment}"
-        assert recording.rows[entity] == pose.sample_count
-        values = recording.column(entity, "Scalars:scalars")
         column = list(pose.segments).index(segment)
-        assert np.allclose(np.ravel(values), pose.angles[:, column]), i
+        # at the display rate, each interval at its largest angle
+        times, peaks = display_peaks(pose.robot_times, pose.angles[:, column], DISPLAY_RATE)
+        assert recording.rows[entity] == len(times) < pose.sample_count
+        values = np.ravel(recording.column(entity, "Scalars:scalars"))
+        np.testing.assert_allclose(values, peaks, err_msg=segment)
+        assert values.max() == pose.angles[:, column].max(), i
 
 
 def test_recording_grows_by_less_than_10_mb_per_minute_of_motion(
