@@ -294,6 +294,39 @@ def infer_bones(joint_positions: FloatArray) -> list[tuple[int, int]]:
     return sorted((int(min(i, j)), int(max(i, j))) for i, j in zip(tree.row, tree.col, strict=True))
 
 
+def bone_chains(bones: Sequence[tuple[int, int]]) -> list[list[int]]:
+    """The bones of a skeleton (a tree) as chains of joints: paths between the joints that are not
+    on a single line (ends and branchings), each bone in exactly one chain.
+
+    A chain of ``k`` bones is ``k + 1`` points of one line strip instead of ``2 k`` points of ``k``
+    segments (a 22-joint skeleton: 26 points instead of 42).
+
+    Returns:
+        Joint index lists, each of at least two joints, consecutive joints sharing a bone.
+    """
+    neighbours: dict[int, list[int]] = {}
+    for a, b in bones:
+        neighbours.setdefault(a, []).append(b)
+        neighbours.setdefault(b, []).append(a)
+    used: set[tuple[int, int]] = set()
+    chains: list[list[int]] = []
+    starts = [j for j in sorted(neighbours) if len(neighbours[j]) != 2] or sorted(neighbours)[:1]
+    for start in starts:
+        for step in neighbours[start]:
+            if (min(start, step), max(start, step)) in used:
+                continue
+            chain = [start, step]
+            used.add((min(start, step), max(start, step)))
+            while len(neighbours[chain[-1]]) == 2:
+                ahead = [n for n in neighbours[chain[-1]] if n != chain[-2]][0]
+                if (min(chain[-1], ahead), max(chain[-1], ahead)) in used:
+                    break
+                used.add((min(chain[-1], ahead), max(chain[-1], ahead)))
+                chain.append(ahead)
+            chains.append(chain)
+    return chains
+
+
 def write_recording(
     trajectory: Trajectory,
     path: Path,
@@ -605,14 +638,15 @@ def _log_performer(
         lambda: rr.Points3D.from_fields(radii=0.015, colors=_GREY),
     )
     if bones:
-        pairs = np.array(bones)
-        strips = np.stack((shown[:, pairs[:, 0]], shown[:, pairs[:, 1]]), axis=2)  # (F, B, 2, 3)
+        chains = bone_chains(bones)
+        points = shown[:, np.concatenate(chains)]  # (F, P, 3): every chain's joints, in order
+        lengths = np.tile([len(chain) for chain in chains], len(frames))
         recording.send_columns(
             "/performer/bones",
             indexes=index,
             columns=rr.LineStrips3D.columns(
-                strips=_segments_array(strips.reshape(-1, 2, 3))
-            ).partition([len(bones)] * len(frames)),
+                strips=_strips_array(points.reshape(-1, 3), lengths)
+            ).partition([len(chains)] * len(frames)),
         )
         _log_static(
             recording,
@@ -653,10 +687,11 @@ def _repeat(text: str, count: int) -> pa.Array:
     return pa.repeat(pa.scalar(text, pa.utf8()), count)
 
 
-def _segments_array(segments: FloatArray) -> pa.Array:
-    """(n, 2, 3) segments as rerun's LineStrip3D arrow array, without a Python loop per strip."""
-    offsets = np.arange(0, 2 * segments.shape[0] + 1, 2, dtype=np.int32)
-    points = Vec3DBatch(segments.astype(np.float32).reshape(-1, 3)).as_arrow_array()
+def _strips_array(points: FloatArray, lengths: npt.NDArray[np.int64]) -> pa.Array:
+    """Line strips of ``lengths`` consecutive ``points`` (P, 3) as rerun's LineStrip3D arrow array,
+    without a Python loop per strip."""
+    offsets = np.concatenate(([0], np.cumsum(lengths))).astype(np.int32)
+    points = Vec3DBatch(np.asarray(points, dtype=np.float32)).as_arrow_array()
     return pa.ListArray.from_arrays(
         pa.array(offsets), points, type=rr.components.LineStrip3DBatch._ARROW_DATATYPE
     )

@@ -19,6 +19,7 @@ from retarget.errors import InputFileError
 from retarget.trajectory import Trajectory
 from retarget.writers.rerun import (
     PERFORMER_OFFSET,
+    bone_chains,
     infer_bones,
     joint_motion,
     resolve_mesh_path,
@@ -138,6 +139,28 @@ def test_performer_is_drawn_beside_with_rigid_bones(
     )
     # The 'performer' is the robot's body frames: each inferred bone is rigid over the clip.
     assert lengths.std(axis=0).max() < 1e-9
+
+
+def test_bone_chains_draw_every_bone_once(
+    jvrc1_recording: Recording, jvrc1_targets: BodyTargets
+) -> None:
+    joints = np.stack(list(jvrc1_targets.source_positions.values()), axis=1)
+    bones = infer_bones(joints)
+    chains = bone_chains(bones)
+    drawn = [
+        tuple(sorted(pair)) for chain in chains for pair in zip(chain[:-1], chain[1:], strict=True)
+    ]
+    assert sorted(drawn) == sorted(bones)  # each bone once, consecutive joints share a bone
+    assert sum(len(c) for c in chains) == len(bones) + len(chains) < 2 * len(bones)
+    strips = jvrc1_recording.batches["/performer/bones"][0].column("LineStrips3D:strips")
+    assert len(strips[0]) == len(chains)  # one frame: one strip per chain
+    # a branching tree and a single path
+    assert sorted(map(sorted, bone_chains([(0, 1), (1, 2), (1, 3), (3, 4)]))) == [
+        [0, 1],
+        [1, 2],
+        [1, 3, 4],
+    ]
+    assert bone_chains([(0, 1), (1, 2)]) == [[0, 1, 2]]
 
 
 @pytest.mark.parametrize("robot", ["jvrc1", "g1", "h1"])
