@@ -52,7 +52,6 @@ import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 from rerun.encodings import Vec3DBatch
-from scipy.sparse.csgraph import minimum_spanning_tree
 from scipy.spatial.transform import Rotation
 
 from retarget.body import BodyTargets
@@ -289,9 +288,32 @@ def infer_bones(joint_positions: FloatArray) -> list[tuple[int, int]]:
     sample = joint_positions[:: max(1, joint_positions.shape[0] // 200)]
     distances = np.linalg.norm(sample[:, :, None, :] - sample[:, None, :, :], axis=-1)
     spread = distances.std(axis=0) + 1e-2 * distances.mean(axis=0) + 1e-9
-    np.fill_diagonal(spread, 0.0)
-    tree = minimum_spanning_tree(spread).tocoo()
-    return sorted((int(min(i, j)), int(max(i, j))) for i, j in zip(tree.row, tree.col, strict=True))
+    return minimum_spanning_tree(spread)
+
+
+def minimum_spanning_tree(weights: FloatArray) -> list[tuple[int, int]]:
+    """The edges of the minimum spanning tree of a complete graph (Prim's algorithm, O(J^2)).
+
+    Args:
+        weights: (J, J) symmetric edge weights (the diagonal is ignored).
+
+    Returns:
+        J - 1 edges as sorted (i, j) pairs with i < j.
+    """
+    count = weights.shape[0]
+    inside = np.zeros(count, dtype=bool)
+    inside[0] = True
+    best = np.asarray(weights[0], dtype=np.float64).copy()  # cheapest link of each joint so far
+    nearest = np.zeros(count, dtype=np.int64)
+    edges = []
+    for _ in range(count - 1):
+        joint = int(np.argmin(np.where(inside, np.inf, best)))
+        edges.append((min(joint, int(nearest[joint])), max(joint, int(nearest[joint]))))
+        inside[joint] = True
+        closer = weights[joint] < best
+        best = np.where(closer, weights[joint], best)
+        nearest = np.where(closer, joint, nearest)
+    return sorted(edges)
 
 
 def bone_chains(bones: Sequence[tuple[int, int]]) -> list[list[int]]:
