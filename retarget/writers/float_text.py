@@ -131,8 +131,9 @@ def format_fixed(table: FloatArray, decimals: int = 7) -> bytes:
     with np.errstate(invalid="ignore", over="ignore"):
         scaled = np.abs(flat) * float(10**decimals)  # exact power of ten: one rounding
         rounded = np.rint(scaled)
-        # Python rounds the exact value: within 4 ulp of a tie the product may round otherwise
-        margin = 4.0 * np.spacing(scaled)
+        # Python rounds the exact value: within 4 ulp (<= 2^-50 of the value) of a tie the
+        # product may round otherwise
+        margin = scaled * 2.0**-50
         undecided = ~((scaled < _MAX_UNITS) & (np.abs(scaled - rounded) < 0.5 - margin))
     units = np.where(undecided, 0.0, rounded).astype(np.int64)
     negative = np.signbit(flat) & ~undecided
