@@ -1,6 +1,7 @@
 """Throughput of the commands as a user runs them: ``retarget batch`` and the whole ``retarget run``.
 
     python benchmarks/throughput.py [--repeat 3] [--jobs 2] [--skip-batch] [--skip-run]
+                                    [--tree PATH]
 
 Runs, as subprocesses of the installed command line (``python -m retarget.cli``), each
 ``--repeat`` times:
@@ -14,6 +15,9 @@ Runs, as subprocesses of the installed command line (``python -m retarget.cli``)
 
 - start-up: ``retarget --help`` and ``retarget robots`` (``--startup-repeat`` times each, and
   ``python -c pass`` as the interpreter's own floor under the same load): min and median wall.
+
+``--tree PATH`` measures the code of another checkout (e.g. the main branch, for an A/B on the
+same data and in the same minutes: its commands run from PATH with ``PYTHONPATH=PATH``).
 
 Prints a markdown section and appends it to ``benchmarks/results/throughput.md``. The load
 average at the start and the end is printed with it: timings on a shared machine are only
@@ -63,16 +67,22 @@ def _command(*arguments: str) -> list[str]:
     return [sys.executable, "-m", "retarget.cli", *arguments]
 
 
+#: The checkout whose code is measured (``--tree``; default: this one).
+CODE = ROOT
+
+
 def _environment() -> dict[str, str]:
     environment = dict(os.environ)
-    environment["PYTHONPATH"] = str(ROOT) + os.pathsep + environment.get("PYTHONPATH", "")
+    environment["PYTHONPATH"] = str(CODE) + os.pathsep + environment.get("PYTHONPATH", "")
     return environment
 
 
 def _timed(command: list[str], *, stderr_to: list[str] | None = None) -> float:
     """Run ``command``; returns its wall time [s] (raises on a non-zero exit status)."""
     started = time.perf_counter()
-    done = subprocess.run(command, capture_output=True, text=True, env=_environment(), check=False)
+    done = subprocess.run(
+        command, capture_output=True, text=True, env=_environment(), cwd=CODE, check=False
+    )
     seconds = time.perf_counter() - started
     if done.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} exited {done.returncode}: {done.stderr[-2000:]}")
@@ -180,7 +190,9 @@ def report(
     lines = [
         f"## Throughput — {time.strftime('%Y-%m-%d %H:%M')}",
         "",
-        f"Command: `python benchmarks/throughput.py`; {platform.machine()}, Python "
+        "Command: `python benchmarks/throughput.py"
+        + (f" --tree {CODE}" if CODE != ROOT else "")
+        + f"` (code of `{CODE}`); {platform.machine()}, Python "
         f"{platform.python_version()}, {os.cpu_count()} cores; load average at start "
         f"{LOAD_AT_START}, at end {_load()} (1, 5, 15 min: other work was running when these "
         "are well above 0).",
@@ -276,7 +288,10 @@ def main() -> None:
     parser.add_argument("--skip-run", action="store_true")
     parser.add_argument("--clip", type=Path, default=LAFAN)
     parser.add_argument("--startup-repeat", type=int, default=10)
+    parser.add_argument("--tree", type=Path, default=ROOT, help="checkout whose code is measured")
     args = parser.parse_args()
+    global CODE
+    CODE = args.tree.resolve()
     batch = csv_batch = run = startup = None
     if not args.skip_batch:
         batch = measure_batch(args.repeat, args.jobs, None)
