@@ -3,7 +3,9 @@
 Layout of the recording (timeline ``time``, a duration in seconds on the output grid):
 
 - ``/robot``: the URDF's visual meshes, logged once (static) by rerun's URDF loader, attached to
-  named transform frames (one per link). ``package://NAME/...`` mesh paths resolve to a folder
+  named transform frames (one per link); mesh files heavier than
+  ``retarget.writers.meshes.HEAVY_MESH_BYTES`` are simplified (``retarget.writers.meshes``).
+  ``package://NAME/...`` mesh paths resolve to a folder
   ``NAME`` above the URDF (SPEC section 3) or in ``package_dirs``; collision geometry is left out.
   Joints move by one ``Transform3D`` column per actuated joint (``/robot_motion/joints/<joint>``),
   the root link by ``/robot_motion/base`` (``world`` -> root link). Missing meshes: every link is
