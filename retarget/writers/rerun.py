@@ -54,7 +54,6 @@ import pyarrow as pa
 import rerun as rr
 import rerun.blueprint as rrb
 from rerun.encodings import Vec3DBatch
-from scipy.spatial.transform import Rotation
 
 from retarget.body import BodyTargets
 from retarget.errors import InputFileError, OutputError
@@ -62,6 +61,7 @@ from retarget.trajectory import FloatArray, Trajectory
 from retarget.urdf_paths import resolve_mesh_path
 from retarget.writers.mcap import time_dilation
 from retarget.writers.meshes import compact_mesh_chunk
+from retarget.writers.quaternions import matrix_quaternions, rotate, rpy_quaternion
 
 TIMELINE: Final = "time"
 WORLD_FRAME: Final = "world"
@@ -501,7 +501,7 @@ def _log_robot(
                 functools.partial(
                     rr.Transform3D,
                     translation=joint.origin_xyz,
-                    quaternion=origin.as_quat(),
+                    quaternion=rr.Quaternion(xyzw=origin),
                     parent_frame=joint.parent_link,
                     child_frame=joint.child_link,
                 ),
@@ -524,22 +524,24 @@ def _log_robot(
 
 
 @functools.lru_cache(maxsize=4096)
-def _origin_rotation(rpy: tuple[float, ...]) -> Rotation:
-    """A URDF origin's rotation (fixed-axis roll, pitch, yaw [rad]); kept per process."""
-    return Rotation.from_euler("xyz", rpy)
+def _origin_rotation(rpy: tuple[float, ...]) -> FloatArray:
+    """A URDF origin's rotation (fixed-axis roll, pitch, yaw [rad]) as a quaternion (x, y, z, w);
+    kept per process."""
+    return rpy_quaternion(rpy)
 
 
 def joint_motion(
     joint_type: str,
     origin_xyz: FloatArray,
-    origin_rotation: Rotation,
+    origin_quaternion: FloatArray,
     axis: FloatArray,
     values: FloatArray,
 ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]] | None:
     """Parent-to-child transforms of a URDF joint at each of ``values``.
 
-    Revolute/continuous joints rotate by ``values`` [rad] about ``axis`` after the joint origin;
-    prismatic joints slide by ``values`` [m] along ``axis``. Other joint types do not move: None.
+    Revolute/continuous joints rotate by ``values`` [rad] about ``axis`` after the joint origin
+    (``origin_xyz`` [m], ``origin_quaternion`` (x, y, z, w)); prismatic joints slide by ``values``
+    [m] along ``axis``. Other joint types do not move: None.
 
     Returns:
         (K, 3) translations [m] and (K, 4) quaternions (x, y, z, w), float32, or None.
@@ -547,7 +549,7 @@ def joint_motion(
     norm = float(np.linalg.norm(axis))
     unit_axis = axis / norm if norm > 0 else np.array([1.0, 0.0, 0.0])
     values = np.asarray(values, dtype=np.float64)
-    origin_quaternion = origin_rotation.as_quat()
+    origin_quaternion = np.asarray(origin_quaternion, dtype=np.float64)
     count = values.shape[0]
     if joint_type in ("revolute", "continuous"):
         # origin (x) axis-angle(q) = cos(q/2) [v, w] + sin(q/2) [w a + v x a, -v.a],
@@ -563,7 +565,7 @@ def joint_motion(
         translations = np.broadcast_to(origin_xyz.astype(np.float32), (count, 3))
         return np.ascontiguousarray(translations), quaternions.T.astype(np.float32, order="C")
     if joint_type == "prismatic":
-        offsets = origin_rotation.apply(values[:, None] * unit_axis[None, :])
+        offsets = rotate(origin_quaternion, values[:, None] * unit_axis[None, :])
         quaternions = np.broadcast_to(origin_quaternion, (count, 4))
         return (origin_xyz + offsets).astype(np.float32), quaternions.astype(np.float32)
     return None
@@ -601,7 +603,7 @@ def _log_targets(
     shown = len(frames)
     for body in targets.bodies:
         positions = targets.positions[body][frames]
-        quaternions = Rotation.from_matrix(targets.rotations[body][frames]).as_quat()
+        quaternions = matrix_quaternions(targets.rotations[body][frames])
         entity = f"/targets/{body}"
         recording.send_columns(
             entity,

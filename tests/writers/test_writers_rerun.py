@@ -173,7 +173,7 @@ def test_joint_transforms_equal_rerun_urdf_joint_transforms(robot: str) -> None:
         motion = joint_motion(
             joint.joint_type,
             np.asarray(joint.origin_xyz),
-            Rotation.from_euler("xyz", joint.origin_rpy),
+            Rotation.from_euler("xyz", joint.origin_rpy).as_quat(),
             np.asarray(joint.axis),
             values,
         )
