@@ -87,6 +87,9 @@ def evaluate(clip: Path, robot_name: str, velocity_scale: float) -> dict[str, ob
         "contact_first_row": contact.first_row_in_contact,
         "contact_pairs": len(contact.pairs),
         "pairs_checked": contact.pairs_checked,
+        "capsule_contact_share": r["self_collision"]["samples_in_contact_share"],
+        "capsule_first_row": r["self_collision"]["first_row_in_contact"],
+        "capsule_check_seconds": r["timings_s"]["self_collision"],
         "seconds": seconds,
         "frames_per_second": r["frames_in"] / seconds,
         "pose_seconds": t1 - t0,
@@ -113,7 +116,8 @@ def main() -> None:
     header = (
         "| robot | clip | frames | dilation | pos/vel violations | fallbacks | feet max [mm] | "
         "hands mean [mm] | pelvis mean [mm] | skating [mm/s] | penetration [mm] | frames/s | "
-        "pose mean / p95 [deg] | unlike | root speed | hip path | in contact | deepest [mm] |"
+        "pose mean / p95 [deg] | unlike | root speed | hip path | in contact | deepest [mm] | "
+        "capsules in contact |"
     )
     lines = [
         f"# Quality on every shipped clip (velocity scale {args.velocity_scale:g})",
@@ -130,10 +134,11 @@ def main() -> None:
         "performer's scaled path (`retarget.quality.pose`). In contact: share of output rows where "
         "two links' exact shapes intersect; deepest: the deepest penetration, on the meshes (the "
         "deepest triangle of each inside the other's convex piece, the smaller) at each pair's "
-        "deepest overlaps (`retarget.quality.self_collision`).",
+        "deepest overlaps (`retarget.quality.self_collision`). Capsules in contact: the check of "
+        "every run (`retarget.quality.capsule_check`, the report's `self_collision`).",
         "",
         header,
-        "|" + "---|" * 18,
+        "|" + "---|" * 19,
     ]
     for r in rows:
         lines.append(
@@ -145,7 +150,7 @@ def main() -> None:
             f"{r['pose_mean_deg']:.1f} / {r['pose_p95_deg']:.1f} | "
             f"{r['pose_unlike_share'] * 100:.0f} % | {r['root_speed_ratio']:.1f}x | "
             f"{r['hip_path_ratio']:.2f}x | {r['contact_share'] * 100:.1f} % | "
-            f"{r['contact_deepest_m'] * 1e3:.0f} |"
+            f"{r['contact_deepest_m'] * 1e3:.0f} | {r['capsule_contact_share'] * 100:.1f} % |"
         )
     lines += ["", *_robot_summary(rows)]
     text = "\n".join(lines) + "\n"

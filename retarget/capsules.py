@@ -42,7 +42,7 @@ import numpy as np
 import numpy.typing as npt
 
 from retarget.body import FEET
-from retarget.ik.constraints import CapsulePairDamper
+from retarget.ik.constraints import CapsulePairDamper, segment_distance
 from retarget.ik.model import KinematicModel
 from retarget.quality.collision_model import CollisionModel, LinkGeometry, collision_model
 from retarget.robot.loading import Robot
@@ -182,6 +182,41 @@ def robot_capsules(robot: Robot) -> RobotCapsules:
     return fitted
 
 
+@dataclass(frozen=True)
+class CheckedPairs:
+    """The pairs the dampers and the check of every run keep apart, with their capsules.
+
+    Attributes:
+        capsules: by link name.
+        pairs: (link, link) pairs: the measure's pairs less those whose capsules overlap more
+            than :data:`DEEPEST_OVERLAP` in the reference pose.
+        reference_distance: (P,) the pairs' capsule clearance in the reference pose [m].
+    """
+
+    capsules: dict[str, Capsule]
+    pairs: tuple[tuple[str, str], ...]
+    reference_distance: FloatArray
+
+
+def checked_pairs(robot: Robot, capsules: RobotCapsules | None = None) -> CheckedPairs:
+    """The robot's pairs to keep apart (module docstring), with their reference clearance."""
+    fitted = robot_capsules(robot) if capsules is None else capsules
+    model: KinematicModel = robot.model
+    model.update(robot.reference_configuration)
+    kept, standing = [], []
+    for a, b in fitted.pairs:
+        ca, cb = fitted.capsules[a], fitted.capsules[b]
+        pa, pb = model.frame_pose(model.frame_id(a)), model.frame_pose(model.frame_id(b))
+        d = segment_distance(
+            pa.translation + ca.segment @ pa.rotation.T, pb.translation + cb.segment @ pb.rotation.T
+        ) - (ca.radius + cb.radius)
+        if d < -DEEPEST_OVERLAP:
+            continue
+        kept.append((a, b))
+        standing.append(d)
+    return CheckedPairs(fitted.capsules, tuple(kept), np.asarray(standing, dtype=float))
+
+
 def capsule_dampers(
     robot: Robot,
     *,
@@ -189,14 +224,14 @@ def capsule_dampers(
     security: float = DEFAULT_SECURITY,
     capsules: RobotCapsules | None = None,
 ) -> list[CapsulePairDamper]:
-    """One damper per pair the self-collision measure checks (module docstring), its distances
-    set from the robot's reference pose."""
-    fitted = robot_capsules(robot) if capsules is None else capsules
+    """One damper per checked pair (:func:`checked_pairs`, module docstring): a pair closer than
+    ``security`` in the reference pose may not come closer than it stands, less
+    :data:`REFERENCE_MARGIN`."""
+    checked = checked_pairs(robot, capsules)
     model: KinematicModel = robot.model
-    capsules_of = fitted.capsules
-    model.update(robot.reference_configuration)
+    capsules_of = checked.capsules
     dampers = []
-    for a, b in fitted.pairs:
+    for (a, b), standing in zip(checked.pairs, checked.reference_distance, strict=True):
         damper = CapsulePairDamper(
             f"self_collision:{a}:{b}",
             model,
@@ -210,11 +245,8 @@ def capsule_dampers(
             security_distance=security,
             damping=DAMPING,
         )
-        standing = damper.distance(model)
-        if standing < -DEEPEST_OVERLAP:
-            continue
         if standing < security + REFERENCE_MARGIN:
-            damper.security_distance = standing - REFERENCE_MARGIN
+            damper.security_distance = float(standing) - REFERENCE_MARGIN
             damper.influence_distance = damper.security_distance + (influence - security)
         dampers.append(damper)
     return dampers

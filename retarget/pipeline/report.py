@@ -14,6 +14,7 @@ from retarget.mocap.motion import Motion
 from retarget.pipeline.hard_tasks import HardTaskCheck
 from retarget.pipeline.options import RunOptions
 from retarget.quality import PoseMeasure, QualityMetrics, soft_task_give_way
+from retarget.quality.capsule_check import CapsuleContacts
 from retarget.robot import Robot
 from retarget.trajectory import Trajectory
 from retarget.writers.outputs import jsonable
@@ -36,12 +37,15 @@ def build_report(
     compiled_steps: int = 0,
     hard_tasks: HardTaskCheck | None = None,
     pose: PoseMeasure | str | None = None,
+    self_collision: CapsuleContacts | None = None,
 ) -> Report:
     """The report (SPEC §4): frames, durations, dilation, errors, violations, fallbacks, skating.
 
     ``compiled_steps``: how many steps the compiled step solved (``retarget.ik.native_step``; the
     others ran in Python). ``hard_tasks``: the hard-task verdict (``hard_tasks``: ``met``, what
-    failed at which source frames).
+    failed at which source frames). ``self_collision``: the capsule check of every output row
+    (``retarget.quality.capsule_check``: pairs in contact, samples, deepest, each pair's least
+    clearance).
 
     A step is *slowed* when its ``T`` exceeds its ``ε`` (the performer's pace) by more than 0.1 %.
     """
@@ -91,6 +95,7 @@ def build_report(
         "frames_per_second": (frames_in - 1) / solve_seconds if solve_seconds > 0 else None,
         "hard_tasks": hard_tasks.as_dict() if hard_tasks is not None else None,
         "pose": _pose_section(pose),
+        "self_collision": self_collision.to_report() if self_collision is not None else None,
     }
 
 
@@ -152,6 +157,7 @@ def format_summary(report: Report) -> str:
         f"{q['ground_penetration'] * 1e3:.2f} mm. "
         + (f"{fps:,.0f} frames/s." if fps else "")
         + _pose_note(report)
+        + _self_collision_note(report)
         + gave
         + _hard_task_note(report)
     )
@@ -167,6 +173,25 @@ def _pose_note(report: Report) -> str:
         f" Pose: {pose['mean_deg']:.1f} deg mean, {pose['p95_deg']:.1f} deg p95 off the "
         f"performer, {pose['unlike_share'] * 100:.0f} % of samples unlike (worst {worst[0]} "
         f"{worst[1]['mean_deg']:.1f} deg mean; report: pose)."
+    )
+
+
+def _self_collision_note(report: Report) -> str:
+    """`` Self-collision: ...`` (the capsule check of every output row), when checked."""
+    check = report.get("self_collision") or {}
+    if "pairs_checked" not in check:
+        return ""
+    if not check["pairs_in_contact"]:
+        nearest = check.get("min_distance_mm")
+        clear = f", least clearance {nearest:.0f} mm" if nearest is not None else ""
+        return f" Self-collision: none ({check['pairs_checked']} capsule pairs, every row{clear})."
+    a, b = check["deepest_pair"]
+    return (
+        f" Self-collision: {check['samples_in_contact_share'] * 100:.1f} % of rows, "
+        f"{check['pairs_in_contact']} of {check['pairs_checked']} capsule pairs in contact; "
+        f"deepest {check['deepest_mm']:.0f} mm ({a} / {b})"
+        + ("; the first row in contact" if check["first_row_in_contact"] else "")
+        + " (report: self_collision)."
     )
 
 

@@ -8,6 +8,7 @@ from retarget.body import BodyTargets
 from retarget.pipeline.hard_tasks import HardTaskCheck
 from retarget.pipeline.report import Report, format_summary
 from retarget.quality import PoseMeasure, QualityMetrics
+from retarget.quality.capsule_check import CapsuleContacts
 from retarget.trajectory import Trajectory
 
 
@@ -23,6 +24,7 @@ class RetargetResult:
         report: the SPEC §4 report (JSON document).
         timings: stage name -> wall time [s].
         pose: its pose fidelity against the performer (SPEC §5), or why it was not measured.
+        self_collision: the capsule check of every output row (None: not checked).
     """
 
     trajectory: Trajectory
@@ -32,6 +34,7 @@ class RetargetResult:
     report: Report
     timings: dict[str, float] = field(default_factory=dict)
     pose: PoseMeasure | str | None = None
+    self_collision: CapsuleContacts | None = None
 
     @property
     def summary(self) -> str:

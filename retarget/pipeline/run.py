@@ -34,6 +34,7 @@ from retarget.pipeline.trajectory import (
     output_period,
     sample_trajectory,
 )
+from retarget.quality.capsule_check import check_capsule_contacts
 from retarget.robot import Robot
 from retarget.writers.atomic import OutputSet
 from retarget.writers.outputs import DEFAULT_FORMATS
@@ -107,6 +108,9 @@ def retarget_targets(
     t3 = time.perf_counter()
     pose = measure_pose_fidelity(robot, motion, trajectory)
     timings["pose"] = time.perf_counter() - t3
+    t4 = time.perf_counter()
+    contacts = check_capsule_contacts(robot, trajectory)
+    timings["self_collision"] = time.perf_counter() - t4
     report = build_report(
         motion,
         robot,
@@ -120,8 +124,18 @@ def retarget_targets(
         compiled_steps=path.compiled_steps,
         hard_tasks=hard_tasks,
         pose=pose,
+        self_collision=contacts,
     )
-    return RetargetResult(trajectory, targets, quality, hard_tasks, report, timings, pose=pose)
+    return RetargetResult(
+        trajectory,
+        targets,
+        quality,
+        hard_tasks,
+        report,
+        timings,
+        pose=pose,
+        self_collision=contacts,
+    )
 
 
 def run_clip(

@@ -192,6 +192,7 @@ def _writers(
                 urdf_path,
                 output.rate,
                 _pose_errors(result),
+                getattr(result, "self_collision", None),
             )
     return writers
 
@@ -227,10 +228,12 @@ def _write_recording(
     urdf_path: Path,
     rate: float | None,
     pose_errors: tuple[Any, dict[str, Any]] | None,
+    self_collision: Any,
     path: Path,
 ) -> None:
     """The rerun recording with the robot, performer and targets at ``rate`` [Hz] (None: all),
-    and the pose errors against the performer where they were measured."""
+    the pose errors against the performer where they were measured, and the self-collision
+    check (``retarget.quality.capsule_check.CapsuleContacts``, None: not checked)."""
     from retarget.writers.rerun import write_recording
 
     write_recording(
@@ -241,6 +244,7 @@ def _write_recording(
         application_id="retarget",
         display_rate=rate,
         pose_errors=pose_errors,
+        self_collision=self_collision,
     )
 
 

@@ -43,7 +43,7 @@ import xml.etree.ElementTree as ET
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Final
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
 import numpy.typing as npt
@@ -59,6 +59,9 @@ from retarget.errors import InputFileError, OutputError
 from retarget.trajectory import FloatArray, Trajectory
 from retarget.urdf_paths import resolve_mesh_path
 from retarget.writers.mcap import time_dilation
+
+if TYPE_CHECKING:
+    from retarget.quality.capsule_check import CapsuleContacts
 
 TIMELINE: Final = "time"
 WORLD_FRAME: Final = "world"
@@ -280,6 +283,7 @@ def write_recording(
     package_dirs: Sequence[Path] = (),
     display_rate: float | None = None,
     pose_errors: tuple[FloatArray, dict[str, FloatArray]] | None = None,
+    self_collision: CapsuleContacts | None = None,
 ) -> None:
     """Write the rerun recording of a retargeted motion (layout in the module docstring).
 
@@ -298,12 +302,21 @@ def write_recording(
         pose_errors: ``(times (N,) [s], segment -> (N,) angle [deg])``: the pose-fidelity angle
             of each segment against the performer (``retarget.quality.pose``), plotted under
             ``/plots/pose/<segment>``; None: not plotted.
+        self_collision: the capsule check of every output row
+            (``retarget.quality.capsule_check``): the least clearance per row under
+            ``/plots/self_collision/min_distance``, each pair in contact as a 0/1 step series
+            under ``/plots/self_collision/contact/<link>__<link>``; None: not plotted.
 
     Raises:
         InputFileError: the URDF cannot be read.
     """
     recording = rr.RecordingStream(application_id, recording_id=uuid.uuid4())
-    recording.save(path, default_blueprint=_blueprint(trajectory, pose=pose_errors is not None))
+    recording.save(
+        path,
+        default_blueprint=_blueprint(
+            trajectory, pose=pose_errors is not None, self_collision=self_collision is not None
+        ),
+    )
     _log_static(recording, "/", ("z-up",), lambda: rr.ViewCoordinates.RIGHT_HAND_Z_UP)
     _log_static(
         recording,
@@ -353,8 +366,30 @@ def write_recording(
         pose_times, angles = pose_errors
         for segment, values in angles.items():
             _send_series(recording, f"/plots/pose/{segment}", pose_times, values, segment)
+    if self_collision is not None:
+        _log_self_collision(recording, self_collision)
     recording.flush()
     recording.disconnect()
+
+
+def _log_self_collision(recording: rr.RecordingStream, contacts: CapsuleContacts) -> None:
+    """The least capsule clearance per row [m], and each pair in contact as a 0/1 step series."""
+    _send_series(
+        recording,
+        "/plots/self_collision/min_distance",
+        contacts.times,
+        contacts.min_distance,
+        "least capsule clearance [m]",
+        color=_RED,
+    )
+    for pair in contacts.in_contact:
+        spans = pair.intervals
+        times = np.column_stack([spans[:, 0], spans[:, 1]]).ravel()
+        values = np.tile([1.0, 0.0], spans.shape[0])
+        name = "__".join(pair.links)
+        _send_series(
+            recording, f"/plots/self_collision/contact/{name}", times, values, name, step=True
+        )
 
 
 def _log_robot(
@@ -767,8 +802,11 @@ _GROUP_TITLES = {
 }
 
 
-def _blueprint(trajectory: Trajectory, *, pose: bool = False) -> rrb.Blueprint:
-    """3-D view on the left, the plots stacked on the right (``pose``: with the pose errors)."""
+def _blueprint(
+    trajectory: Trajectory, *, pose: bool = False, self_collision: bool = False
+) -> rrb.Blueprint:
+    """3-D view on the left, the plots stacked on the right (``pose``: with the pose errors;
+    ``self_collision``: with the self-collision check)."""
     groups = sorted({_error_group(trajectory, t) for t in trajectory.task_errors})
     legend = rrb.PlotLegend(corner=rrb.Corner2D.LeftTop)
     plots: list[rrb.View] = [
@@ -795,6 +833,14 @@ def _blueprint(trajectory: Trajectory, *, pose: bool = False) -> rrb.Blueprint:
         plots.append(
             rrb.TimeSeriesView(
                 origin="/plots/pose", name="pose error vs performer [deg]", plot_legend=legend
+            )
+        )
+    if self_collision:
+        plots.append(
+            rrb.TimeSeriesView(
+                origin="/plots/self_collision",
+                name="self-collision [m] / in contact",
+                plot_legend=legend,
             )
         )
     if np.any(trajectory.fallback_steps):
