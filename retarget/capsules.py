@@ -13,10 +13,13 @@ left out; the robot settings' ``[self_collision]`` ``add`` / ``drop``). A capsul
 it is fatter than the link: a pair whose capsules are closer than ``d_s`` in the robot's reference
 pose gets a security distance of that clearance less :data:`REFERENCE_MARGIN` (it may not come
 closer than it stands), and a pair already overlapping by more than :data:`DEEPEST_OVERLAP` there
-is left out (its capsules say nothing of its meshes). A pair of two leg links (links moved by the
-joints between the root and a foot), or of a leg link and the root body, is soft (level 2): the
-feet, hard, set the legs' pose while they stand, so such a damper could only make level 1
-infeasible; it shapes the legs where the feet leave room (:func:`leg_pair`). Where the hard
+is left out (its capsules say nothing of its meshes). A pair of links on two different legs
+(links moved by the joints between the root and one foot, and the other's) is soft (level 2):
+the feet, hard, set how the two legs stand relative to each other, so such a damper could only
+make level 1 infeasible; it shapes the legs where the feet leave room (:func:`leg_pair`). Every
+other pair is hard, the root body against a leg and a leg against itself included: their
+relative pose is one leg's joints, which the free-floating root can change with the feet where
+they are (hard, JVRC-1's pelvis met its hip-yaw links on 14-36 % of a turning walk's rows). Where the hard
 dampers and the feet cannot all be met on a step, the dampers give way for that step
 (``retarget/ik/native/decoupled.cpp``), not the feet.
 
@@ -40,10 +43,12 @@ from typing import Final
 
 import numpy as np
 import numpy.typing as npt
+import qpsolvers
 
 from retarget.body import FEET
 from retarget.ik.constraints import CapsulePairDamper, segment_distance
 from retarget.ik.model import KinematicModel
+from retarget.ik.solver import PrioritizedIK
 from retarget.quality.collision_model import CollisionModel, LinkGeometry, collision_model
 from retarget.robot.loading import Robot
 
@@ -252,26 +257,86 @@ def capsule_dampers(
     return dampers
 
 
-def leg_joints(robot: Robot) -> set[int]:
-    """The joints between the root and a foot (pinocchio joint indices)."""
+def parted_correction(ik: PrioritizedIK, q: FloatArray, delta: FloatArray) -> FloatArray | None:
+    """The correction nearest ``delta`` (a tangent at ``q``) that keeps level 1's inequalities at
+    the same instant (``T = 0``: each damper's gap row ``−J_d δ ≤ d − d_s``, which parts a pair
+    already closer) and level 1's change ``J₁ δ``: the settle's Newton iterations onto frame 0's
+    soft targets, which ignore the dampers, made to respect them. None: no such correction."""
+    rows = ik.compiled.rows(q, 1, 1.0)
+    gap = rows.b == 0.0  # the T rows bound the approach speed: at T = 0 they say nothing more
+    if not np.any(gap):
+        return delta
+    if bool(np.all(rows.A[gap] @ delta <= rows.c[gap] + 1e-12)):
+        return delta
+    solution = qpsolvers.solve_qp(
+        np.eye(delta.size),
+        -np.asarray(delta, dtype=float),
+        G=rows.A[gap],
+        h=rows.c[gap],
+        A=rows.J if rows.J.size else None,
+        b=rows.J @ delta if rows.J.size else None,
+        solver="daqp",
+    )
+    return None if solution is None else np.asarray(solution, dtype=float)
+
+
+def segment_distances(a: FloatArray, b: FloatArray) -> FloatArray:
+    """(N,) distance between segments ``a[n]`` and ``b[n]``, (N, 2, 3) each [m] (Ericson's closed
+    form, vectorised; :func:`retarget.ik.constraints.segment_distance` for one pair)."""
+    d1 = a[:, 1] - a[:, 0]
+    d2 = b[:, 1] - b[:, 0]
+    r = a[:, 0] - b[:, 0]
+    aa = np.einsum("ni,ni->n", d1, d1)
+    ee = np.einsum("ni,ni->n", d2, d2)
+    bb = np.einsum("ni,ni->n", d1, d2)
+    c = np.einsum("ni,ni->n", d1, r)
+    f = np.einsum("ni,ni->n", d2, r)
+    tiny = 1e-18
+    safe_aa = np.where(aa > tiny, aa, 1.0)
+    safe_ee = np.where(ee > tiny, ee, 1.0)
+    denom = aa * ee - bb * bb
+    parallel = denom <= tiny * aa * ee
+    s = np.where(parallel, 0.0, np.clip((bb * f - c * ee) / np.where(parallel, 1.0, denom), 0, 1))
+    t = (bb * s + f) / safe_ee
+    below, above = t < 0.0, t > 1.0
+    s = np.where(below, np.clip(-c / safe_aa, 0.0, 1.0), s)
+    s = np.where(above, np.clip((bb - c) / safe_aa, 0.0, 1.0), s)
+    t = np.clip(t, 0.0, 1.0)
+    # degenerate segments (points)
+    point_a, point_b = aa <= tiny, ee <= tiny
+    s = np.where(point_a, 0.0, s)
+    t = np.where(point_a & ~point_b, np.clip(f / safe_ee, 0.0, 1.0), t)
+    s = np.where(point_b & ~point_a, np.clip(-c / safe_aa, 0.0, 1.0), s)
+    t = np.where(point_b, 0.0, t)
+    closest = r + s[:, None] * d1 - t[:, None] * d2
+    return np.asarray(np.linalg.norm(closest, axis=1), dtype=float)
+
+
+def leg_joints(robot: Robot) -> tuple[frozenset[int], ...]:
+    """Per foot, the joints between the root and it (pinocchio joint indices), less the joints
+    the feet share (none on a humanoid)."""
     model = robot.model.model
-    joints: set[int] = set()
+    chains = []
     for foot in FEET:
         if foot not in robot.frames:
             continue
+        joints: set[int] = set()
         j = int(model.frames[robot.model.frame_id(robot.frames[foot])].parentJoint)
         while j > 1:  # 0: the universe, 1: the free-flyer root
             joints.add(j)
             j = int(model.parents[j])
-    return joints
+        chains.append(joints)
+    shared = set.intersection(*chains) if chains else set()
+    return tuple(frozenset(c - shared) for c in chains)
 
 
-def leg_pair(robot: Robot, damper: CapsulePairDamper, legs: set[int]) -> bool:
-    """Both links of the damper are leg links or the root body (module docstring): their
-    relative pose is the legs' joints, which the hard feet set."""
+def leg_pair(robot: Robot, damper: CapsulePairDamper, legs: tuple[frozenset[int], ...]) -> bool:
+    """The damper's links are on two different legs (module docstring): their relative pose
+    depends on where the two feet stand, which level 1 sets."""
     frames = robot.model.model.frames
-    sides = legs | {1}
-    return all(int(frames[f].parentJoint) in sides for f in (damper.frame_id, damper.frame_b_id))
+    joints = (int(frames[damper.frame_id].parentJoint), int(frames[damper.frame_b_id].parentJoint))
+    sides = [{i for i, leg in enumerate(legs) if j in leg} for j in joints]
+    return bool(sides[0]) and bool(sides[1]) and not (sides[0] & sides[1])
 
 
 def self_collision_dampers(robot: Robot) -> list[CapsulePairDamper]:

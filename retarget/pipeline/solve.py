@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from retarget.body import PELVIS, BodyTargets
-from retarget.capsules import leg_joints, leg_pair, self_collision_dampers
+from retarget.capsules import leg_joints, leg_pair, parted_correction, self_collision_dampers
 from retarget.ik.integration import matrix_to_quaternion, quaternion_to_matrix, so3_exp
 from retarget.ik.model import KinematicModel
 from retarget.ik.solver import PrioritizedIK, SolverSettings
@@ -277,6 +277,15 @@ def settle(ik: PrioritizedIK, q0: FloatArray, problem: RetargetingProblem) -> Fl
     zero = np.zeros(model.nv)
     for _ in range(SETTLE_ITERATIONS):
         delta = ik.correct(q, zero, 1.0, include_soft=True)
+        # the correction ignores the dampers (G1's hand went 95 mm into its hip on CMU 01_01)
+        delta = None if delta is None else parted_correction(ik, q, delta)
+        if delta is None:
+            break
+        q = model.integrate(q, delta)
+        if float(np.abs(delta).max()) < 1e-10:
+            break
+    for _ in range(SETTLE_ITERATIONS):  # then level 1 alone, exactly
+        delta = ik.correct(q, zero, 1.0)
         if delta is None:
             break
         q = model.integrate(q, delta)

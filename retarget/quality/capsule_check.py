@@ -12,9 +12,11 @@ with numpy:
 2. narrow phase: the closest points of the two axes (Ericson's closed form, as the damper's row in
    ``retarget/ik/native/collide.cpp``), less both radii.
 
-A pair is *in contact* on a row where its clearance is below 0 and below its clearance in the
-reference pose less :data:`REFERENCE_TOLERANCE` (a pair the reference itself overlaps is in
-contact only where it comes closer than it stands). The capsules cover the meshes, so they are
+A pair is *in contact* on a row where its capsules overlap by more than
+:data:`CONTACT_TOLERANCE`, and for a pair within ``d_s`` in the reference pose, where it comes
+closer than its damper allows (its reference clearance less
+:data:`retarget.capsules.REFERENCE_MARGIN`): JVRC-1's pelvis and hip-yaw capsules overlap by
+30 mm in its reference, its meshes are 11 mm apart. The capsules cover the meshes, so they are
 fatter: a mesh contact is a capsule contact (up to the fit's tolerance), not always the reverse;
 ``benchmarks/quality.py`` reports both.
 """
@@ -27,7 +29,7 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
-from retarget.capsules import Capsule, checked_pairs
+from retarget.capsules import REFERENCE_MARGIN, Capsule, checked_pairs
 from retarget.quality.link_kinematics import body_frame_trajectories
 from retarget.quality.metrics import joint_columns
 from retarget.robot.loading import Robot
@@ -40,8 +42,8 @@ IntArray = npt.NDArray[np.int64]
 #: Pairs whose capsules come within this clearance get their exact least distance reported [m];
 #: the others only "farther" (the broad phase does not evaluate them).
 REPORTED_WITHIN: Final = 0.05
-#: A pair overlapping in the reference pose is in contact where it comes this much closer [m].
-REFERENCE_TOLERANCE: Final = 0.001
+#: A pair is in contact where its capsules overlap by more than this [m] (module docstring).
+CONTACT_TOLERANCE: Final = 0.001
 #: Rows of one broad-phase block: a pair is evaluated on every row of a block it may come within
 #: ``REPORTED_WITHIN`` in, bounded from the block's first row and how far its links move in it.
 BLOCK_ROWS: Final = 16
@@ -178,7 +180,9 @@ def check_capsule_contacts(robot: Robot, trajectory: Trajectory) -> CapsuleConta
         - (spheres[ia] + spheres[ib])[:, None]
     )
     near = gap < REPORTED_WITHIN  # (P, B)
-    contact_below = np.minimum(0.0, checked.reference_distance - REFERENCE_TOLERANCE)
+    contact_below = (
+        np.minimum(0.0, checked.reference_distance - REFERENCE_MARGIN) - CONTACT_TOLERANCE
+    )
     contact = np.zeros((k, p), dtype=bool)
     pairs = {}
     for j in np.flatnonzero(near.any(axis=1)):
@@ -264,38 +268,6 @@ def capsule_axis_distances(
     t[point_b] = 0.0
     closest = r + s[:, None] * half_a - t[:, None] * half_b
     return np.sqrt(np.einsum("ni,ni->n", closest, closest))
-
-
-def segment_distances(a: FloatArray, b: FloatArray) -> FloatArray:
-    """(N,) distance between segments ``a[n]`` and ``b[n]``, (N, 2, 3) each [m] (Ericson's closed
-    form, vectorised; :func:`retarget.ik.constraints.segment_distance` for one pair)."""
-    d1 = a[:, 1] - a[:, 0]
-    d2 = b[:, 1] - b[:, 0]
-    r = a[:, 0] - b[:, 0]
-    aa = np.einsum("ni,ni->n", d1, d1)
-    ee = np.einsum("ni,ni->n", d2, d2)
-    bb = np.einsum("ni,ni->n", d1, d2)
-    c = np.einsum("ni,ni->n", d1, r)
-    f = np.einsum("ni,ni->n", d2, r)
-    tiny = 1e-18
-    safe_aa = np.where(aa > tiny, aa, 1.0)
-    safe_ee = np.where(ee > tiny, ee, 1.0)
-    denom = aa * ee - bb * bb
-    parallel = denom <= tiny * aa * ee
-    s = np.where(parallel, 0.0, np.clip((bb * f - c * ee) / np.where(parallel, 1.0, denom), 0, 1))
-    t = (bb * s + f) / safe_ee
-    below, above = t < 0.0, t > 1.0
-    s = np.where(below, np.clip(-c / safe_aa, 0.0, 1.0), s)
-    s = np.where(above, np.clip((bb - c) / safe_aa, 0.0, 1.0), s)
-    t = np.clip(t, 0.0, 1.0)
-    # degenerate segments (points)
-    point_a, point_b = aa <= tiny, ee <= tiny
-    s = np.where(point_a, 0.0, s)
-    t = np.where(point_a & ~point_b, np.clip(f / safe_ee, 0.0, 1.0), t)
-    s = np.where(point_b & ~point_a, np.clip(-c / safe_aa, 0.0, 1.0), s)
-    t = np.where(point_b, 0.0, t)
-    closest = r + s[:, None] * d1 - t[:, None] * d2
-    return np.asarray(np.linalg.norm(closest, axis=1), dtype=float)
 
 
 def _intervals(mask: BoolArray, times: FloatArray) -> FloatArray:

@@ -9,17 +9,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from retarget.capsules import capsule_dampers, checked_pairs
+from retarget.capsules import REFERENCE_MARGIN, capsule_dampers, checked_pairs, segment_distances
 from retarget.ik.constraints import segment_distance
 from retarget.mocap.motion import load_motion
 from retarget.pipeline import RunOptions, retarget_motion
 from retarget.pipeline.report import format_summary
 from retarget.quality.capsule_check import (
-    REFERENCE_TOLERANCE,
+    CONTACT_TOLERANCE,
     REPORTED_WITHIN,
     capsule_axis_distances,
     check_capsule_contacts,
-    segment_distances,
 )
 from retarget.robot import load_robot
 
@@ -75,7 +74,7 @@ def test_every_row_equals_the_dampers_distance(crossing: tuple[object, np.ndarra
             a, b = pair.split(":")
             d = damper.distance(model)
             least[i] = min(least[i], d)
-            in_contact[i] |= d < min(0.0, reference[(a, b)] - REFERENCE_TOLERANCE)
+            in_contact[i] |= d < min(0.0, reference[(a, b)] - REFERENCE_MARGIN) - CONTACT_TOLERANCE
             if (a, b) in check.pairs and d < REPORTED_WITHIN:
                 assert check.pairs[(a, b)].min_distance <= d + 1e-9
     np.testing.assert_allclose(check.min_distance, np.minimum(least, REPORTED_WITHIN), atol=1e-9)
@@ -101,3 +100,30 @@ def test_a_run_reports_and_summarises_the_check() -> None:
     assert section["samples_in_contact"] == int(result.self_collision.contact_rows.sum())
     assert "Self-collision:" in format_summary(result.report)
     assert "self_collision" in result.timings
+
+
+def test_the_first_row_is_free_of_contact_where_frame_0_puts_a_hand_in_a_hip() -> None:
+    """CMU 01_01 -> G1: frame 0's right hand target is at the hip; the settle's Newton iterations
+    onto the soft targets put the hand 95 mm (capsules) into it before they kept the dampers."""
+    robot = load_robot("g1")
+    motion = load_motion(
+        Path(__file__).resolve().parents[2] / "data/cmu/fairmotion/01_01.bvh", end=15
+    )
+    result = retarget_motion(motion, robot, RunOptions(robot="g1"))
+    check = result.self_collision
+    assert check is not None and not check.first_row_in_contact
+    dampers = capsule_dampers(robot)
+    model = robot.model
+    row = np.concatenate(
+        [
+            result.trajectory.base_positions[0],
+            result.trajectory.base_quaternions[0],
+            result.trajectory.joint_positions[0],
+        ]
+    )
+    q = np.zeros(model.nq)
+    q[:7], q[model.joint_q_index] = row[:7], row[7:]
+    model.update(q)
+    hand_hip = [d for d in dampers if "hand" in d.name and "hip" in d.name]
+    assert hand_hip and min(d.distance(model) - d.security_distance for d in hand_hip) > -1e-3
+    assert result.report["hard_tasks"]["met"]
