@@ -11,22 +11,29 @@ as covering allows. The compiled step evaluates a capsule pair in closed form
 **Pairs.** The measure's own choice (adjacent, touching in the default pose and never-meeting pairs
 left out; the robot settings' ``[self_collision]`` ``add`` / ``drop``). A capsule covers its link, so
 it is fatter than the link: a pair whose capsules are closer than ``d_s`` in the robot's reference
-pose gets a security distance of that clearance less :data:`REFERENCE_MARGIN` (it may not come
-closer than it stands), and a pair already overlapping by more than :data:`DEEPEST_OVERLAP` there
-is left out (its capsules say nothing of its meshes). A pair of links on two different legs
-(links moved by the joints between the root and one foot, and the other's) is soft (level 2):
-the feet, hard, set how the two legs stand relative to each other, so such a damper could only
-make level 1 infeasible; it shapes the legs where the feet leave room (:func:`leg_pair`). Every
-other pair is hard, the root body against a leg and a leg against itself included: their
-relative pose is one leg's joints, which the free-floating root can change with the feet where
-they are (hard, JVRC-1's pelvis met its hip-yaw links on 14-36 % of a turning walk's rows). Where the hard
-dampers and the feet cannot all be met on a step, the dampers give way for that step
-(``retarget/ik/native/decoupled.cpp``), not the feet.
+pose may come closer than it stands there by the larger of :data:`REFERENCE_MARGIN` and how far
+its convex pieces stand beyond ``d_s`` (:func:`checked_pairs`), and a pair already overlapping by
+more than :data:`DEEPEST_OVERLAP` there is left out (its capsules say nothing of its meshes).
+
+**Levels.** A pair of links on two different legs (links moved by the joints between the root and
+one foot, and the other's) is soft (level 2): the feet, hard, set how the two legs stand relative
+to each other, so such a damper could only make level 1 infeasible; it shapes the legs where the
+feet leave room (:func:`leg_pair`). Every other pair is hard, the root body against a leg and a
+leg against itself included: their relative pose is one leg's joints, which the free-floating
+root can change with the feet where they are (soft, JVRC-1's pelvis met its hip-yaw links on
+8-12 % of the rows of a turning walk and CMU 131_01). Where the hard dampers and the feet cannot
+all be met on a step, the dampers give way for that step (``retarget/ik/native/decoupled.cpp``),
+not the feet.
+
+**The first row.** The settle onto frame 0's targets ends with Newton iterations on the soft tasks,
+which know no dampers; :func:`parted_correction` keeps each of them within the dampers' gap rows
+(G1's hand went 95 mm into its hip on CMU 01_01's first row).
 
 **Stored.** Reading the link geometry takes seconds (meshes, hulls, 2,000 sampled poses), so the
-capsules and pairs of a robot are kept in ``capsules.json`` beside its settings file (written by
-``python -m retarget.capsules ROBOT``), used while its key (the URDF's SHA-256, the model's joints,
-the settings' add / drop pairs) matches; else they are fitted anew.
+capsules, pairs and reference gaps of a robot are kept in ``capsules.json`` beside its settings
+file (written by ``python -m retarget.capsules ROBOT``), used while its key (the URDF's SHA-256,
+the model's joints, the settings' add / drop pairs, the reference configuration) matches; else
+they are fitted anew.
 
 The settings: ``[self_collision]`` ``dampers`` (default true), ``influence`` (``d_i``, default
 :data:`DEFAULT_INFLUENCE`), ``security`` (``d_s``, default :data:`DEFAULT_SECURITY`) [m].
@@ -49,7 +56,13 @@ from retarget.body import FEET
 from retarget.ik.constraints import CapsulePairDamper, segment_distance
 from retarget.ik.model import KinematicModel
 from retarget.ik.solver import PrioritizedIK
-from retarget.quality.collision_model import CollisionModel, LinkGeometry, collision_model
+from retarget.quality.collision_model import (
+    CollisionModel,
+    LinkGeometry,
+    collision_model,
+    link_poses,
+    pair_distance,
+)
 from retarget.robot.loading import Robot
 
 FloatArray = npt.NDArray[np.float64]
@@ -112,18 +125,51 @@ class RobotCapsules:
     Attributes:
         capsules: by link name.
         pairs: (link, link) pairs, as the self-collision measure chooses them.
+        reference_gaps: pair -> the measure's distance between its links' convex pieces in the
+            robot's reference pose [m], for the pairs whose capsules stand within
+            :data:`DEFAULT_INFLUENCE` there.
     """
 
     capsules: dict[str, Capsule]
     pairs: tuple[tuple[str, str], ...]
+    reference_gaps: dict[tuple[str, str], float]
 
 
 def fitted_capsules(robot: Robot, collisions: CollisionModel | None = None) -> RobotCapsules:
-    """Capsules fitted to the measure's geometry, and its pairs (slow: reads every mesh)."""
+    """Capsules fitted to the measure's geometry, its pairs and their convex gaps in the
+    reference pose (slow: reads every mesh)."""
     collisions = collision_model(robot) if collisions is None else collisions
-    return RobotCapsules(
-        {name: link_capsule(g) for name, g in collisions.links.items()}, collisions.pairs
+    capsules = {name: link_capsule(g) for name, g in collisions.links.items()}
+    standing = _capsule_clearances(robot, capsules, collisions.pairs)
+    q = robot.reference_configuration
+    names = sorted(collisions.links)
+    poses = link_poses(
+        robot, names, q[None, :3], q[None, 3:7], robot.model.joint_positions(q)[None]
     )
+    gaps = {}
+    for (a, b), clearance in zip(collisions.pairs, standing, strict=True):
+        if clearance < DEFAULT_INFLUENCE:
+            at_a = (poses[a].rotations[0], poses[a].positions[0])
+            at_b = (poses[b].rotations[0], poses[b].positions[0])
+            gaps[(a, b)] = pair_distance(collisions.links[a], at_a, collisions.links[b], at_b)
+    return RobotCapsules(capsules, collisions.pairs, gaps)
+
+
+def _capsule_clearances(
+    robot: Robot, capsules: dict[str, Capsule], pairs: tuple[tuple[str, str], ...]
+) -> FloatArray:
+    """(P,) the pairs' capsule clearance in the robot's reference pose [m]."""
+    model: KinematicModel = robot.model
+    model.update(robot.reference_configuration)
+    out = []
+    for a, b in pairs:
+        ca, cb = capsules[a], capsules[b]
+        pa, pb = model.frame_pose(model.frame_id(a)), model.frame_pose(model.frame_id(b))
+        d = segment_distance(
+            pa.translation + ca.segment @ pa.rotation.T, pb.translation + cb.segment @ pb.rotation.T
+        )
+        out.append(d - (ca.radius + cb.radius))
+    return np.asarray(out, dtype=float)
 
 
 def _key(robot: Robot) -> str:
@@ -134,6 +180,7 @@ def _key(robot: Robot) -> str:
             list(robot.model.joint_names),
             [list(p) for p in settings.self_collision_add],
             [list(p) for p in settings.self_collision_drop],
+            np.round(robot.reference_configuration, 9).tolist(),
         ]
     )
     return hashlib.sha256(text.encode()).hexdigest()
@@ -155,6 +202,9 @@ def write_capsules(robot: Robot, path: Path) -> RobotCapsules:
             for name, c in sorted(fitted.capsules.items())
         },
         "pairs": [list(p) for p in fitted.pairs],
+        "reference_gaps": [
+            [a, b, round(g, 6)] for (a, b), g in sorted(fitted.reference_gaps.items())
+        ],
     }
     path.write_text(json.dumps(document, indent=1) + "\n")
     return fitted
@@ -180,6 +230,7 @@ def robot_capsules(robot: Robot) -> RobotCapsules:
                     for name, c in document["capsules"].items()
                 },
                 tuple((str(a), str(b)) for a, b in document["pairs"]),
+                {(str(a), str(b)): float(g) for a, b, g in document.get("reference_gaps", [])},
             )
     if fitted is None:
         fitted = fitted_capsules(robot)
@@ -196,30 +247,51 @@ class CheckedPairs:
         pairs: (link, link) pairs: the measure's pairs less those whose capsules overlap more
             than :data:`DEEPEST_OVERLAP` in the reference pose.
         reference_distance: (P,) the pairs' capsule clearance in the reference pose [m].
+        floors: (P,) the clearance each pair's damper keeps (its security distance) [m].
     """
 
     capsules: dict[str, Capsule]
     pairs: tuple[tuple[str, str], ...]
     reference_distance: FloatArray
+    floors: FloatArray
 
 
-def checked_pairs(robot: Robot, capsules: RobotCapsules | None = None) -> CheckedPairs:
-    """The robot's pairs to keep apart (module docstring), with their reference clearance."""
+def checked_pairs(
+    robot: Robot, capsules: RobotCapsules | None = None, *, security: float | None = None
+) -> CheckedPairs:
+    """The robot's pairs to keep apart (module docstring), their reference clearance and the
+    clearance their dampers keep (``security``: ``d_s`` [m], the robot settings' by default).
+
+    A pair standing closer than ``d_s`` + :data:`REFERENCE_MARGIN` in the reference pose keeps
+    its standing clearance less :data:`REFERENCE_MARGIN`; a pair of the root and a leg link or of
+    two links of one leg (:func:`one_leg_pair`) less the larger of that and how far its convex
+    pieces stand beyond ``d_s`` there: the capsules cover the links, so they overlap where the
+    links are apart (H1's pelvis and thigh capsules by 18 mm, their convexes 38 mm apart), and a
+    hard damper that held them where they stand held H1's hips still (one level-1 fallback on
+    LAFAN1, pose 12.3 -> 20.8 deg on a turning walk). Not for the other pairs: a hand's or an
+    elbow's capsule against the body overstates the gap at the reference by 50-86 mm on G1, and
+    by far less where the hand reaches the hip (G1's rows in contact 2.1 -> 6.8 % with it).
+    """
     fitted = robot_capsules(robot) if capsules is None else capsules
-    model: KinematicModel = robot.model
-    model.update(robot.reference_configuration)
-    kept, standing = [], []
-    for a, b in fitted.pairs:
-        ca, cb = fitted.capsules[a], fitted.capsules[b]
-        pa, pb = model.frame_pose(model.frame_id(a)), model.frame_pose(model.frame_id(b))
-        d = segment_distance(
-            pa.translation + ca.segment @ pa.rotation.T, pb.translation + cb.segment @ pb.rotation.T
-        ) - (ca.radius + cb.radius)
+    d_s = robot.settings.self_collision_security if security is None else security
+    standing = _capsule_clearances(robot, fitted.capsules, fitted.pairs)
+    legs = leg_joints(robot)
+    kept, distances, floors = [], [], []
+    for pair, d in zip(fitted.pairs, standing, strict=True):
         if d < -DEEPEST_OVERLAP:
             continue
-        kept.append((a, b))
-        standing.append(d)
-    return CheckedPairs(fitted.capsules, tuple(kept), np.asarray(standing, dtype=float))
+        floor = d_s
+        if d < d_s + REFERENCE_MARGIN:
+            beyond = fitted.reference_gaps.get(pair, d) - d_s
+            if not one_leg_pair(robot, pair, legs):
+                beyond = 0.0
+            floor = float(d) - max(REFERENCE_MARGIN, beyond)
+        kept.append(pair)
+        distances.append(float(d))
+        floors.append(floor)
+    return CheckedPairs(
+        fitted.capsules, tuple(kept), np.asarray(distances), np.asarray(floors, dtype=float)
+    )
 
 
 def capsule_dampers(
@@ -229,14 +301,13 @@ def capsule_dampers(
     security: float = DEFAULT_SECURITY,
     capsules: RobotCapsules | None = None,
 ) -> list[CapsulePairDamper]:
-    """One damper per checked pair (:func:`checked_pairs`, module docstring): a pair closer than
-    ``security`` in the reference pose may not come closer than it stands, less
-    :data:`REFERENCE_MARGIN`."""
-    checked = checked_pairs(robot, capsules)
+    """One damper per checked pair (:func:`checked_pairs`, module docstring), its security
+    distance the pair's floor and its influence distance that plus ``influence − security``."""
+    checked = checked_pairs(robot, capsules, security=security)
     model: KinematicModel = robot.model
     capsules_of = checked.capsules
     dampers = []
-    for (a, b), standing in zip(checked.pairs, checked.reference_distance, strict=True):
+    for (a, b), floor in zip(checked.pairs, checked.floors, strict=True):
         damper = CapsulePairDamper(
             f"self_collision:{a}:{b}",
             model,
@@ -250,9 +321,9 @@ def capsule_dampers(
             security_distance=security,
             damping=DAMPING,
         )
-        if standing < security + REFERENCE_MARGIN:
-            damper.security_distance = float(standing) - REFERENCE_MARGIN
-            damper.influence_distance = damper.security_distance + (influence - security)
+        if floor != security:
+            damper.security_distance = float(floor)
+            damper.influence_distance = float(floor) + (influence - security)
         dampers.append(damper)
     return dampers
 
@@ -328,6 +399,14 @@ def leg_joints(robot: Robot) -> tuple[frozenset[int], ...]:
         chains.append(joints)
     shared = set.intersection(*chains) if chains else set()
     return tuple(frozenset(c - shared) for c in chains)
+
+
+def one_leg_pair(robot: Robot, pair: tuple[str, str], legs: tuple[frozenset[int], ...]) -> bool:
+    """Both links of ``pair`` are the root body or links of one and the same leg: their relative
+    pose is that leg's joints alone."""
+    model = robot.model.model
+    joints = [int(model.frames[model.getFrameId(name)].parentJoint) for name in pair]
+    return any(all(j == 1 or j in leg for j in joints) for leg in legs) and joints[0] != joints[1]
 
 
 def leg_pair(robot: Robot, damper: CapsulePairDamper, legs: tuple[frozenset[int], ...]) -> bool:

@@ -14,11 +14,10 @@ with numpy:
 
 A pair is *in contact* on a row where its capsules overlap by more than
 :data:`CONTACT_TOLERANCE`, and for a pair within ``d_s`` in the reference pose, where it comes
-closer than its damper allows (its reference clearance less
-:data:`retarget.capsules.REFERENCE_MARGIN`): JVRC-1's pelvis and hip-yaw capsules overlap by
-30 mm in its reference, its meshes are 11 mm apart. The capsules cover the meshes, so they are
-fatter: a mesh contact is a capsule contact (up to the fit's tolerance), not always the reverse;
-``benchmarks/quality.py`` reports both.
+closer than its damper allows (:func:`retarget.capsules.checked_pairs`: JVRC-1's pelvis and
+hip-yaw capsules overlap by 30 mm in its reference, its meshes are 11 mm apart). The capsules
+cover the meshes, so they are fatter: a mesh contact is a capsule contact (up to the fit's
+tolerance), not always the reverse; ``benchmarks/quality.py`` reports both.
 """
 
 from __future__ import annotations
@@ -29,7 +28,7 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
-from retarget.capsules import REFERENCE_MARGIN, Capsule, checked_pairs
+from retarget.capsules import Capsule, checked_pairs
 from retarget.quality.link_kinematics import body_frame_trajectories
 from retarget.quality.metrics import joint_columns
 from retarget.robot.loading import Robot
@@ -180,9 +179,7 @@ def check_capsule_contacts(robot: Robot, trajectory: Trajectory) -> CapsuleConta
         - (spheres[ia] + spheres[ib])[:, None]
     )
     near = gap < REPORTED_WITHIN  # (P, B)
-    contact_below = (
-        np.minimum(0.0, checked.reference_distance - REFERENCE_MARGIN) - CONTACT_TOLERANCE
-    )
+    contact_below = np.minimum(0.0, checked.floors) - CONTACT_TOLERANCE
     contact = np.zeros((k, p), dtype=bool)
     pairs = {}
     for j in np.flatnonzero(near.any(axis=1)):

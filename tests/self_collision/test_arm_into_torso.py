@@ -128,3 +128,6 @@ def test_stored_capsules_match_a_fresh_fit() -> None:
     for name, capsule in fresh.capsules.items():
         np.testing.assert_allclose(stored.capsules[name].segment, capsule.segment, atol=2e-6)
         assert stored.capsules[name].radius == pytest.approx(capsule.radius, abs=2e-6)
+    assert stored.reference_gaps.keys() == fresh.reference_gaps.keys()
+    for pair, gap in fresh.reference_gaps.items():
+        assert stored.reference_gaps[pair] == pytest.approx(gap, abs=2e-6)

@@ -127,3 +127,18 @@ def test_the_first_row_is_free_of_contact_where_frame_0_puts_a_hand_in_a_hip() -
     hand_hip = [d for d in dampers if "hand" in d.name and "hip" in d.name]
     assert hand_hip and min(d.distance(model) - d.security_distance for d in hand_hip) > -1e-3
     assert result.report["hard_tasks"]["met"]
+
+
+def test_capsules_cover_the_measures_geometry() -> None:
+    """Every vertex of every link's geometry (the exact check's shapes) is inside its capsule."""
+    from retarget.capsules import robot_capsules
+    from retarget.quality.collision_model import collision_model
+
+    robot = load_robot("jvrc1")
+    capsules = robot_capsules(robot).capsules
+    for name, geometry in collision_model(robot).links.items():
+        capsule = capsules[name]
+        points = np.vstack([s.points() for s in geometry.shapes])
+        ends = np.broadcast_to(capsule.segment, (points.shape[0], 2, 3))
+        inside = segment_distances(np.repeat(points[:, None], 2, axis=1), ends)
+        assert inside.max() <= capsule.radius + 1e-5, name
