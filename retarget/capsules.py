@@ -282,10 +282,10 @@ def checked_pairs(
             continue
         floor = d_s
         if d < d_s + REFERENCE_MARGIN:
-            beyond = fitted.reference_gaps.get(pair, d) - d_s
-            if not one_leg_pair(robot, pair, legs):
-                beyond = 0.0
-            floor = float(d) - max(REFERENCE_MARGIN, beyond)
+            allowance = REFERENCE_MARGIN
+            if one_leg_pair(robot, pair, legs) and pair in fitted.reference_gaps:
+                allowance = max(0.0, fitted.reference_gaps[pair] - d_s)
+            floor = float(d) - allowance
         kept.append(pair)
         distances.append(float(d))
         floors.append(floor)
