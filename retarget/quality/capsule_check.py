@@ -38,9 +38,10 @@ FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 IntArray = npt.NDArray[np.int64]
 
-#: Pairs whose capsules come within this clearance get their exact least distance reported [m];
+#: Pairs whose capsules come within this clearance get their exact least distance reported [m]
+#: (0.05: 15-20 % slower on LAFAN1 -> JVRC-1, more pairs evaluated on more rows);
 #: the others only "farther" (the broad phase does not evaluate them).
-REPORTED_WITHIN: Final = 0.05
+REPORTED_WITHIN: Final = 0.01
 #: A pair is in contact where its capsules overlap by more than this [m] (module docstring).
 CONTACT_TOLERANCE: Final = 0.001
 #: Rows of one broad-phase block: a pair is evaluated on every row of a block it may come within
@@ -164,8 +165,8 @@ def check_capsule_contacts(robot: Robot, trajectory: Trajectory) -> CapsuleConta
     # broad phase per block of BLOCK_ROWS rows: a point of a capsule axis moves at most
     # |Δcentre| + |Δhalf axis| from one row to the next
     step = np.zeros((len(links), k))
-    step[:, 1:] = np.linalg.norm(np.diff(centre, axis=1), axis=2)
-    step[:, 1:] += np.linalg.norm(np.diff(half, axis=1), axis=2)
+    step[:, 1:] = _norms(np.diff(centre, axis=1))
+    step[:, 1:] += _norms(np.diff(half, axis=1))
     travel = np.cumsum(step, axis=1)
     first = np.arange(0, k, BLOCK_ROWS)
     last = np.minimum(first + BLOCK_ROWS, k) - 1
@@ -173,7 +174,7 @@ def check_capsule_contacts(robot: Robot, trajectory: Trajectory) -> CapsuleConta
     spheres = np.linalg.norm(half[:, 0], axis=1) + radii
     at_first = centre[:, first]
     gap = (
-        np.linalg.norm(at_first[ia] - at_first[ib], axis=2)
+        _norms(at_first[ia] - at_first[ib])
         - moved[ia]
         - moved[ib]
         - (spheres[ia] + spheres[ib])[:, None]
@@ -184,9 +185,19 @@ def check_capsule_contacts(robot: Robot, trajectory: Trajectory) -> CapsuleConta
     pairs = {}
     for j in np.flatnonzero(near.any(axis=1)):
         a, b = ia[j], ib[j]
-        rows = np.flatnonzero(np.repeat(near[j], BLOCK_ROWS)[:k])
+        # the exact clearance at each near block's first row bounds the block's other rows
+        blocks = np.flatnonzero(near[j])
+        starts = first[blocks]
+        at_start = capsule_axis_distances(
+            centre[a, starts], half[a, starts], centre[b, starts], half[b, starts]
+        ) - (radii[a] + radii[b])
+        close = at_start - moved[a, blocks] - moved[b, blocks] < REPORTED_WITHIN
+        rows = (starts[close][:, None] + np.arange(1, BLOCK_ROWS)).ravel()
+        rows = rows[rows < k]
         d = capsule_axis_distances(centre[a, rows], half[a, rows], centre[b, rows], half[b, rows])
         d -= radii[a] + radii[b]
+        rows = np.concatenate([starts, rows])
+        d = np.concatenate([at_start, d])
         min_distance[rows] = np.minimum(min_distance[rows], d)
         at = int(np.argmin(d))
         if d[at] >= REPORTED_WITHIN:
@@ -198,7 +209,7 @@ def check_capsule_contacts(robot: Robot, trajectory: Trajectory) -> CapsuleConta
             min_distance=float(d[at]),
             min_time=float(times[rows[at]]),
             rows_in_contact=int(touching.size),
-            first_time=float(times[touching[0]]) if touching.size else float("nan"),
+            first_time=float(times[touching.min()]) if touching.size else float("nan"),
             intervals=_intervals(contact[:, j], times),
         )
     contact_rows: BoolArray = np.asarray(contact.any(axis=1), dtype=bool)
@@ -265,6 +276,11 @@ def capsule_axis_distances(
     t[point_b] = 0.0
     closest = r + s[:, None] * half_a - t[:, None] * half_b
     return np.sqrt(np.einsum("ni,ni->n", closest, closest))
+
+
+def _norms(vectors: FloatArray) -> FloatArray:
+    """Euclidean norms over the last axis (faster than ``np.linalg.norm`` on many short rows)."""
+    return np.asarray(np.sqrt(np.einsum("...i,...i->...", vectors, vectors)), dtype=float)
 
 
 def _intervals(mask: BoolArray, times: FloatArray) -> FloatArray:
