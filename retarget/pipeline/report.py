@@ -182,9 +182,7 @@ def _self_collision_note(report: Report) -> str:
     if "pairs_checked" not in check:
         return ""
     if not check["pairs_in_contact"]:
-        nearest = check.get("min_distance_mm")
-        clear = f", least clearance {nearest:.0f} mm" if nearest is not None else ""
-        return f" Self-collision: none ({check['pairs_checked']} capsule pairs, every row{clear})."
+        return f" Self-collision: none ({check['pairs_checked']} capsule pairs, every row)."
     a, b = check["deepest_pair"]
     return (
         f" Self-collision: {check['samples_in_contact_share'] * 100:.1f} % of rows, "
