@@ -14,9 +14,10 @@ neutral pose (root at the origin, its z up), not from names or conventions. The 
 * **arms** are the longest mirror pair of the other segments (shoulder joints on the mid-plane
   count as mirrored), each cut at the body locked fingers hang from (a thumb joint left free after
   the mimic groups are locked is no arm); no pair: a legs-only robot, without hands;
-* a **hand** is a body on the arm's last joint; where its origin is an elbow (its geometry reaches
-  farther than ``ELBOW_REACH_RATIO`` of the shoulder distance) the hand point is the far end of
-  that geometry (``Detection.hand_points``);
+* a **hand** is a body on the arm's last joint; where its origin is an elbow (its geometry, or
+  without readable geometry its inertia's equivalent box, reaches farther than
+  ``ELBOW_REACH_RATIO`` of the shoulder distance) the hand point is the far end of that geometry
+  (``Detection.hand_points``);
 * the **pelvis** is the body both legs hang from; the **torso** is the joint where the two arms
   meet (if not the pelvis's); the **head** is a single leaf segment above the shoulders in the
   middle, growing from the torso.
@@ -437,21 +438,22 @@ def _hand_point(tree: _Tree, frame: str, shoulder: FloatArray) -> tuple[FloatArr
 
     origin = tree.frame_positions[tree.model.getFrameId(frame)]
     span = float(np.linalg.norm(origin - shoulder))
-    for kind in ("visual", "collision"):
+    for kind in ("visual", "collision", "inertial"):  # inertial: meshes missing
         points, _ = link_points(tree.kin, frame, kind=kind)  # type: ignore[arg-type]
         if points.shape[0] < 3:
             continue
         reach = np.linalg.norm(points, axis=1)
         far = float(reach.max())
+        what = "inertia's equivalent box" if kind == "inertial" else f"{kind} geometry"
         if far <= ELBOW_REACH_RATIO * span:
-            return None, f"{frame}: its {kind} geometry reaches {far:.3f} m (a hand)"
+            return None, f"{frame}: its {what} reaches {far:.3f} m (a hand)"
         tip = points[reach >= 0.9 * far].mean(axis=0)
         return np.asarray(tip, dtype=float), (
-            f"{frame}: its origin is an elbow ({span:.3f} m from the shoulder, its {kind} "
-            f"geometry reaches {far:.3f} m beyond): the hand point is the geometry's far end "
+            f"{frame}: its origin is an elbow ({span:.3f} m from the shoulder, its {what} "
+            f"reaches {far:.3f} m beyond): the hand point is the geometry's far end "
             f"({tip[0]:+.3f}, {tip[1]:+.3f}, {tip[2]:+.3f}) in the frame"
         )
-    return None, f"{frame}: no readable geometry (the frame origin is the hand)"
+    return None, f"{frame}: no readable geometry or inertia (the frame origin is the hand)"
 
 
 def joint_axis_local(joint: pin.JointModel) -> tuple[float, ...] | None:

@@ -12,13 +12,30 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
-from retarget.body import FEET, HANDS, LANDMARKS, PELVIS, RobotBodyDimensions
+from retarget.body import (
+    FEET,
+    HANDS,
+    LANDMARKS,
+    LEFT_FOOT,
+    LEFT_HIP,
+    PELVIS,
+    RIGHT_HIP,
+    RobotBodyDimensions,
+)
 from retarget.errors import ConfigurationError, RobotModelError, UnknownNameError, UnknownRobotError
 from retarget.ik.model import JointLimits, KinematicModel
 from retarget.paths import robots_dir
 from retarget.robot.detection import Detection, detect_frames, finger_bases, mimic_joints
 from retarget.robot.dimensions import joint_configuration, measure_body_dimensions, place_on_ground
-from retarget.robot.geometry import Sole, measure_sole, sole_from_frames
+from retarget.robot.geometry import (
+    Sole,
+    SoleMeasurement,
+    measure_sole,
+    sole_at_sole_frame,
+    sole_from_frames,
+    sole_from_inertia,
+    sole_from_leg,
+)
 from retarget.robot.reference import find_reference_pose
 from retarget.robot.settings import SETTINGS_FILE_NAME, RobotSettings, find_key_line, parse_settings
 from retarget.robot.structure import check_urdf_tree
@@ -34,8 +51,6 @@ DEFAULT_ROBOT: Final = "jvrc1"
 #: Frames every robot must map (the rest, torso and head, are optional; a robot detected without
 #: arms maps no hands and no shoulders).
 REQUIRED_FRAMES: Final = (PELVIS, *FEET, *HANDS, *LANDMARKS)
-#: Sole assumed for a foot with no settings and no readable geometry [m].
-FALLBACK_SOLE: Final = Sole(offset=np.zeros(3), length=0.2, width=0.1)
 
 
 @dataclass
@@ -245,37 +260,54 @@ def _joints_off_the_body(
     return [j for j in joints if j in model.joint_names and j not in on_body]
 
 
+def _leg_length(model: KinematicModel, frames: Mapping[str, str], foot: str) -> float:
+    """Hip-to-foot-frame distance [m] of a foot's leg in the neutral configuration."""
+    hip = LEFT_HIP if foot == LEFT_FOOT else RIGHT_HIP
+    model.update_placements(model.neutral_configuration())
+    points = [model.frame_pose(model.frame_id(frames[b])).translation for b in (hip, foot)]
+    return float(np.linalg.norm(np.asarray(points[0]) - np.asarray(points[1])))
+
+
+def _sole_without_geometry(
+    model: KinematicModel, frames: Mapping[str, str], foot: str
+) -> SoleMeasurement:
+    """A foot's sole when it has no readable geometry, from the best of what remains: the frames
+    fixed below it (contact points), the foot frame itself where it is a sole frame, the foot's
+    inertia (the equivalent box's bottom face), else the leg's length; a length or width the
+    source leaves unknown from the inertia, else from the leg's length."""
+    frame = frames[foot]
+    leg = sole_from_leg(_leg_length(model, frames, foot))
+    inertia = sole_from_inertia(model, frame)
+    found = sole_from_frames(model, frame) or sole_at_sole_frame(model, frame) or inertia or leg
+    s = found.sole
+    if s.length > 0.0 and s.width > 0.0:
+        return found
+    size = inertia or leg
+    length = s.length if s.length > 0.0 else size.sole.length
+    width = s.width if s.width > 0.0 else size.sole.width
+    return SoleMeasurement(
+        Sole(offset=s.offset, length=length, width=width),
+        f"{found.source}; its length and width from {size.source}",
+    )
+
+
 def _complete_soles(
     model: KinematicModel, settings: RobotSettings, frames: Mapping[str, str], report: Reporter
 ) -> dict[str, Sole]:
+    """The settings' soles, completed where they are silent: measured from the foot's geometry,
+    else found without it (:func:`_sole_without_geometry`); each with a note saying where it came
+    from."""
     soles = dict(settings.soles)
     for foot in FEET:
         if foot in soles:
             continue
-        measured = measure_sole(model, frames[foot])
-        if measured is None:
-            measured = sole_from_frames(model, frames[foot])
-            if measured is not None:
-                s = measured.sole
-                length = s.length if s.length > 0.0 else FALLBACK_SOLE.length
-                width = s.width if s.width > 0.0 else FALLBACK_SOLE.width
-                measured = dataclasses.replace(
-                    measured, sole=Sole(offset=s.offset, length=length, width=width)
-                )
-        if measured is None:
-            soles[foot] = FALLBACK_SOLE
-            report(
-                f"{foot}: no readable foot geometry; assuming a {FALLBACK_SOLE.length:.2f} x "
-                f"{FALLBACK_SOLE.width:.2f} m sole at the foot frame (set [soles.{foot}] in "
-                f"{SETTINGS_FILE_NAME})"
-            )
-        else:
-            soles[foot] = measured.sole
-            s = measured.sole
-            report(
-                f"{foot}: sole {s.length:.3f} x {s.width:.3f} m, {-s.offset[2]:.3f} m below "
-                f"{frames[foot]}, measured from {measured.source}"
-            )
+        measured = measure_sole(model, frames[foot]) or _sole_without_geometry(model, frames, foot)
+        soles[foot] = measured.sole
+        s = measured.sole
+        report(
+            f"{foot}: sole {s.length:.3f} x {s.width:.3f} m, {round(-s.offset[2], 3) + 0.0:.3f} m below "
+            f"{frames[foot]}, measured from {measured.source}"
+        )
     return soles
 
 

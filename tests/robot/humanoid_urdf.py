@@ -10,6 +10,7 @@ Each keyword of :func:`humanoid_urdf` reproduces one failure class of issue 19.
 from __future__ import annotations
 
 import math
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 LIMIT = 'effort="10" velocity="5"'
@@ -59,8 +60,23 @@ def humanoid_urdf(
     free_thumb: bool = False,
     bent_elbows: bool = False,
     feet_without_geometry: bool = False,
+    meshes_missing: bool = False,
+    shoulders_on_midplane: bool = False,
+    sole_frames_only: bool = False,
+    bare_feet: bool = False,
 ) -> Path:
-    """Write the humanoid (module docstring) to ``path`` with the features asked for; ``path``."""
+    """Write the humanoid (module docstring) to ``path`` with the features asked for; ``path``.
+
+    ``sensor_frames_under_feet``: under each ankle a force-sensor frame with z down, the sole
+    frame (z up) 0.05 m below the ankle and a frame with z horizontal 0.01 m lower still.
+    ``meshes_missing``: each link's collision shape becomes a ``<mesh>`` naming a file that is not
+    there, and the link gets the ``<inertial>`` of that shape, uniform, 1 kg (as a CAD export's
+    links have). ``shoulders_on_midplane``: both shoulder joints at ``y = 0`` inside the chest (the
+    upper arms reach out sideways from there), and two thumb-like mirror chains on the hands.
+    ``sole_frames_only``: the feet without geometry, each with a massless sole frame (z up) fixed
+    0.05 m below its ankle and, 0.015 m below that, a force-sensor frame with z down (as iCub's).
+    ``bare_feet``: the feet without geometry and nothing fixed below them.
+    """
     parts = []
     visual = ""
     if unnamed_material:
@@ -116,7 +132,9 @@ def humanoid_urdf(
             ),
             _link(
                 f"{side}_foot",
-                "" if feet_without_geometry else '<box size="0.2 0.1 0.02"/>',
+                ""
+                if feet_without_geometry or sole_frames_only or bare_feet
+                else '<box size="0.2 0.1 0.02"/>',
                 "0.03 0 -0.04",
             ),
         ]
@@ -133,6 +151,26 @@ def humanoid_urdf(
                     ),
                     _link(f"{side}_{name}"),
                 ]
+        if sole_frames_only:
+            parts += [
+                _joint(
+                    f"{side}_sole_joint",
+                    f"{side}_foot",
+                    f"{side}_sole",
+                    "0.03 0 -0.05",
+                    kind="fixed",
+                ),
+                _link(f"{side}_sole"),
+                _joint(
+                    f"{side}_ft_joint",
+                    f"{side}_foot",
+                    f"{side}_ft",
+                    "0.03 0 -0.065",
+                    kind="fixed",
+                    rpy="3.141592653589793 0 0",
+                ),
+                _link(f"{side}_ft"),
+            ]
         if sensor_frames_under_feet:
             # a force-sensor frame with z down at the ankle, listed first, and the sole (z up)
             parts += [
@@ -153,6 +191,16 @@ def humanoid_urdf(
                     kind="fixed",
                 ),
                 _link(f"{side}_sole"),
+                # a frame with z horizontal (iCub's *_foot_dh_frame), lower still
+                _joint(
+                    f"{side}_dh_joint",
+                    f"{side}_foot",
+                    f"{side}_dh",
+                    "0.03 0 -0.06",
+                    kind="fixed",
+                    rpy="0 1.5707963267948966 0",
+                ),
+                _link(f"{side}_dh"),
             ]
     parts += [
         _joint("waist", "base", "chest", from_root(0, 0, 0.1), "0 0 1", rpy=turn),
@@ -176,7 +224,7 @@ def humanoid_urdf(
                 f"{side}_shoulder_pitch",
                 "chest",
                 f"{side}_shoulder_p",
-                f"0 {0.2 * s} 0.25",
+                "0 0 0.25" if shoulders_on_midplane else f"0 {0.2 * s} 0.25",
                 kind=arm_kind,
                 lower=-3.0,
                 upper=3.0,
@@ -186,7 +234,7 @@ def humanoid_urdf(
                 f"{side}_shoulder_roll",
                 f"{side}_shoulder_p",
                 f"{side}_upper_arm",
-                "0 0 0",
+                f"0 {0.2 * s} 0" if shoulders_on_midplane else "0 0 0",
                 "1 0 0",
                 kind=arm_kind,
                 lower=-1.5 if s > 0 else -0.3,
@@ -220,6 +268,26 @@ def humanoid_urdf(
             ),
             _link(f"{side}_hand", '<box size="0.03 0.06 0.08"/>', "0 0 -0.04"),
         ]
+        if shoulders_on_midplane:
+            # two free finger chains of two joints each on every hand (thumb and index): mirror
+            # pairs of their own, shorter than the arms
+            for finger, y in (("thumb", 0.02 * s), ("index", 0.0)):
+                parts += [
+                    _joint(
+                        f"{side}_{finger}_1",
+                        f"{side}_hand",
+                        f"{side}_{finger}_a",
+                        f"0.02 {y} -0.08",
+                    ),
+                    _link(f"{side}_{finger}_a"),
+                    _joint(
+                        f"{side}_{finger}_2",
+                        f"{side}_{finger}_a",
+                        f"{side}_{finger}_b",
+                        "0 0 -0.03",
+                    ),
+                    _link(f"{side}_{finger}_b"),
+                ]
         if free_thumb:
             # fingers: a mimic group (locked by the loader) and a thumb joint that stays free
             parts += [
@@ -255,5 +323,45 @@ def humanoid_urdf(
             '<sensor name="l_leg_ft" type="force_torque"><parent joint="l_knee"/>'
             '<origin xyz="0 0 0" rpy="0 0 0"/></sensor>\n'
         )
-    path.write_text('<robot name="tiny">\n' + "".join(parts) + "</robot>\n", encoding="utf-8")
+    text = '<robot name="tiny">\n' + "".join(parts) + "</robot>\n"
+    if meshes_missing:
+        text = _meshes_missing(text)
+    path.write_text(text, encoding="utf-8")
     return path
+
+
+def _inertia(shape: ET.Element) -> tuple[float, float, float]:
+    """Principal moments (xx, yy, zz) [kg m²] of a uniform 1 kg box, cylinder or sphere."""
+    if shape.tag == "box":
+        a, b, c = (float(v) for v in shape.get("size", "0 0 0").split())
+        return (b * b + c * c) / 12, (a * a + c * c) / 12, (a * a + b * b) / 12
+    r = float(shape.get("radius", "0"))
+    if shape.tag == "cylinder":
+        h = float(shape.get("length", "0"))
+        side = (3 * r * r + h * h) / 12
+        return side, side, r * r / 2
+    return (0.4 * r * r,) * 3
+
+
+def _meshes_missing(text: str) -> str:
+    """``text`` with every collision shape a missing mesh and its inertia given instead."""
+    root = ET.fromstring(text)
+    for link in root.iter("link"):
+        collision = link.find("collision")
+        if collision is None:
+            continue
+        geometry = collision.find("geometry")
+        assert geometry is not None
+        shape = geometry[0]
+        xx, yy, zz = _inertia(shape)
+        origin = collision.find("origin")
+        xyz = origin.get("xyz", "0 0 0") if origin is not None else "0 0 0"
+        inertial = ET.SubElement(link, "inertial")
+        ET.SubElement(inertial, "origin", {"xyz": xyz})
+        ET.SubElement(inertial, "mass", {"value": "1"})
+        values = {"ixx": xx, "iyy": yy, "izz": zz, "ixy": 0.0, "ixz": 0.0, "iyz": 0.0}
+        ET.SubElement(inertial, "inertia", {k: repr(v) for k, v in values.items()})
+        geometry.remove(shape)
+        name = link.get("name", "")
+        ET.SubElement(geometry, "mesh", {"filename": f"package://tiny/meshes/{name}.stl"})
+    return ET.tostring(root, encoding="unicode")

@@ -13,6 +13,7 @@ from retarget.body import FEET, HANDS, LEFT_FOOT, LEFT_HAND, RIGHT_FOOT, RIGHT_H
 from retarget.mocap.motion import load_motion
 from retarget.pipeline import RetargetResult, RunOptions, retarget_motion
 from retarget.robot import Robot, body_dimensions, describe_robot, load_robot
+from retarget.robot.geometry import ANKLE_HEIGHT_PER_LEG, FOOT_LENGTH_PER_LEG
 from tests.robot.humanoid_urdf import humanoid_urdf
 
 #: ../shared/data/robots from the repository root (or from a folder above it: a worktree)
@@ -102,6 +103,7 @@ def test_a_sole_frame_with_z_up_is_chosen_over_a_sensor_frame_with_z_down(tmp_pa
     robot, notes = _load(tmp_path, sensor_frames_under_feet=True)
     assert robot.frames[LEFT_FOOT] == "l_sole" and robot.frames[RIGHT_FOOT] == "r_sole"
     assert any("not" in n and "l_ft (z down)" in n for n in notes)
+    assert any("l_dh (z not up)" in n for n in notes)  # lower, but its z is horizontal
     # standing on it: the sole frame on the ground, the robot upright (head above the pelvis)
     assert _position(robot, LEFT_FOOT)[2] == pytest.approx(0.0, abs=1e-9)
     assert _position(robot, "head")[2] > _position(robot, "pelvis")[2] > 0.5
@@ -116,6 +118,58 @@ def test_a_foot_without_geometry_gets_its_sole_from_the_frames_below_it(tmp_path
     assert sole.length == pytest.approx(0.2)
     assert any("the frames fixed below the foot (l_heel, l_toe)" in n for n in notes)
     assert _position(robot, LEFT_FOOT)[2] == pytest.approx(0.05, abs=1e-9)
+
+
+def test_missing_meshes_give_the_soles_of_the_feet_inertia(tmp_path: Path) -> None:
+    """Meshes missing, nothing under the ankle: the sole is the bottom of the foot's equivalent
+    box (its uniform inertia: exactly the 0.2 x 0.1 m box 0.05 m below), not the ankle frame."""
+    robot, notes = _load(tmp_path, meshes_missing=True)
+    assert robot.frames[LEFT_FOOT] == "l_foot" and robot.frames[LEFT_HAND] == "l_hand"
+    for foot in FEET:
+        sole = robot.soles[foot]
+        np.testing.assert_allclose(sole.offset, [0.03, 0.0, -0.05], atol=1e-9)
+        assert sole.length == pytest.approx(0.2) and sole.width == pytest.approx(0.1)
+    assert any("measured from the inertia of l_foot" in n for n in notes)
+    model = robot.model
+    model.update_placements(robot.reference_configuration)
+    pose = model.frame_pose(model.frame_id(robot.frames[LEFT_FOOT]))
+    corners = np.array([pose.act(c) for c in robot.soles[LEFT_FOOT].corners()])
+    np.testing.assert_allclose(corners[:, 2], 0.0, atol=1e-9)  # the real sole on the ground
+    assert _position(robot, LEFT_FOOT)[2] == pytest.approx(0.05, abs=1e-9)
+
+
+def test_a_sole_frame_without_geometry_is_the_sole(tmp_path: Path) -> None:
+    """A massless sole frame (z up) fixed below the ankle, the foot without geometry, a
+    force-sensor frame with z down below it (iCub): the sole is at the sole frame, sized from
+    the leg."""
+    robot, notes = _load(tmp_path, sole_frames_only=True)
+    assert robot.frames[LEFT_FOOT] == "l_sole" and robot.frames[RIGHT_FOOT] == "r_sole"
+    sole = robot.soles[LEFT_FOOT]
+    np.testing.assert_allclose(sole.offset, 0.0, atol=1e-12)
+    leg = 0.8 + 0.05  # hip (yaw, roll, pitch at one point) to the sole frame, neutral pose
+    assert sole.length == pytest.approx(FOOT_LENGTH_PER_LEG * leg, rel=0.02)
+    assert any("the foot frame itself (a massless frame 0.050 m below" in n for n in notes)
+    assert _position(robot, LEFT_FOOT)[2] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_bare_feet_get_a_sole_from_the_leg_length(tmp_path: Path) -> None:
+    """Nothing but kinematics under the ankle: the sole is put ``ANKLE_HEIGHT_PER_LEG`` of the
+    leg below it (not at the ankle frame) and the note says it is a guess from the leg."""
+    robot, notes = _load(tmp_path, bare_feet=True)
+    sole = robot.soles[LEFT_FOOT]
+    assert sole.offset[2] == pytest.approx(-ANKLE_HEIGHT_PER_LEG * 0.8, rel=1e-6)
+    assert any("the leg length (0.800 m) alone" in n for n in notes)
+    assert _position(robot, LEFT_FOOT)[2] > 0.04  # the ankle above the ground
+
+
+def test_shoulders_on_the_midplane_are_arms_and_the_fingers_are_not(tmp_path: Path) -> None:
+    """Both shoulder joints at y = 0 (inside the chest) and free finger chains on the hands: the
+    arms are the long chains from the midplane, not the mirror pairs of fingers."""
+    robot, _ = _load(tmp_path, shoulders_on_midplane=True)
+    assert robot.frames[LEFT_HAND] == "l_hand" and robot.frames[RIGHT_HAND] == "r_hand"
+    assert robot.frames["left_shoulder"] == "l_shoulder_p"
+    assert _position(robot, LEFT_HAND)[1] > 0.1 > -0.1 > _position(robot, RIGHT_HAND)[1]
+    assert body_dimensions(robot).arm_length > 0.4
 
 
 def test_a_root_facing_minus_x_faces_plus_x_with_left_on_plus_y(tmp_path: Path) -> None:
@@ -134,6 +188,19 @@ def test_a_hand_link_whose_origin_is_the_elbow_gets_its_hand_point(tmp_path: Pat
     robot, notes = _load(tmp_path, hand_link_at_elbow=True)
     assert robot.frames[LEFT_HAND] == "retarget_left_hand"
     assert any("its origin is an elbow" in n for n in notes)
+    model = robot.model
+    model.update_placements(robot.reference_configuration)
+    hand = _position(robot, LEFT_HAND)
+    elbow = np.array(model.frame_pose(model.frame_id("l_hand")).translation)
+    assert float(np.linalg.norm(hand - elbow)) == pytest.approx(0.33, abs=0.01)
+
+
+def test_a_hand_link_at_the_elbow_without_meshes_gets_its_hand_point_from_its_inertia(
+    tmp_path: Path,
+) -> None:
+    robot, notes = _load(tmp_path, hand_link_at_elbow=True, meshes_missing=True)
+    assert robot.frames[LEFT_HAND] == "retarget_left_hand"
+    assert any("its inertia's equivalent box reaches" in n for n in notes)
     model = robot.model
     model.update_placements(robot.reference_configuration)
     hand = _position(robot, LEFT_HAND)
