@@ -2,6 +2,16 @@
 
     python benchmarks/robots.py [--robots-dir ../shared/data/robots] [--clips lafan1,walk,...]
     python benchmarks/robots.py --all-clips --output benchmarks/results/robots_all.md
+    python benchmarks/robots.py --no-meshes alone     # -> results/robots_no_meshes.md
+    python benchmarks/robots.py --no-meshes stripped  # -> results/robots_stripped.md
+
+``--no-meshes`` gives each robot (the training ones and the shipped jvrc1, g1, h1) as the robots
+kept aside are given: ``alone``, its .urdf copied alone into an empty folder (every ``<mesh>``
+names a file that is not there); ``stripped``, with every ``<visual>``/``<collision>`` whose
+geometry is a ``<mesh>`` removed (only primitive shapes left). Soles, hand points and everything
+else are then found from what remains; the *true sole* columns say where the real soles (measured
+from the meshes, as the with-mesh run takes them) are in the output: the lowest corner of the
+lower foot per output row, median and minimum [mm] (0 = on the ground, < 0 under it).
 
 Each robot is loaded as a new user gives it (``load_robot(path)``: no settings file, every frame
 detected, the reference pose found) and retargeted as ``retarget run`` does (``retarget_motion``)
@@ -19,6 +29,8 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import shutil
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -33,6 +45,13 @@ ROBOTS = {
     "hightorque_hi": "hightorque_hi/hi_25dof.urdf",
     "icub": "example-robot-data/robots/icub_description/robots/icub.urdf",
 }
+#: The shipped robots, as bare URDFs (their settings are not beside the URDF): name -> URDF under
+#: robots/. Part of the ``--no-meshes`` grid.
+SHIPPED = {
+    "jvrc1": "jvrc1/jvrc_description/urdf/jvrc1.urdf",
+    "g1": "g1/example-robot-data/robots/g1_description/urdf/g1_29dof_rev_1_0.urdf",
+    "h1": "h1/h1_description/urdf/h1.urdf",
+}
 #: Clip name -> path under data/.
 CLIPS = {
     "lafan1": "lafan1/lafan1_clip_3945f__bvhtools_test2.bvh",
@@ -46,8 +65,12 @@ POSE_MEAN_BAR = 15.0  # [deg]
 UNLIKE_BAR = 0.10
 
 
-def evaluate(urdf: Path, clip: Path) -> dict[str, Any]:
-    """Retarget one clip onto one bare URDF; the row (``error`` set where the run stopped)."""
+def evaluate(urdf: Path, clip: Path, true_soles: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Retarget one clip onto one bare URDF; the row (``error`` set where the run stopped).
+
+    ``true_soles``: foot frame -> the real sole (``retarget.robot.Sole``) to follow in the output
+    (``true_sole_median_m``, ``true_sole_min_m``); None: the robot's own soles.
+    """
     from retarget.errors import RetargetError
     from retarget.mocap.motion import load_motion
     from retarget.pipeline import RunOptions, retarget_motion
@@ -71,6 +94,8 @@ def evaluate(urdf: Path, clip: Path) -> dict[str, Any]:
         return sum(values) / len(values) if values else None
 
     feet = [v["max"] for k, v in errors.items() if v["level"] == 1 and k.endswith("position")]
+    own = {robot.frames[f]: robot.soles[f] for f in robot.soles}
+    median, lowest = _true_sole_heights(robot, result.trajectory, true_soles or own)
     row.update(
         frames=report["frames_in"],
         position_violations=quality["position_violations"],
@@ -79,12 +104,38 @@ def evaluate(urdf: Path, clip: Path) -> dict[str, Any]:
         fallback_frames=report.get("level1_fallback_frames", []),
         feet_error_max_m=max(feet, default=0.0),
         penetration_max_m=quality["ground_penetration"],
+        true_sole_median_m=median,
+        true_sole_min_m=lowest,
+        sole_offset_z_m={f: float(robot.soles[f].offset[2]) for f in robot.soles},
         hands_error_mean_m=mean(("left_hand.position", "right_hand.position")),
         pose_mean_deg=(report.get("pose") or {}).get("mean_deg"),
         pose_unlike=(report.get("pose") or {}).get("unlike_share"),
         seconds=time.perf_counter() - start,
     )
     return row
+
+
+def _true_sole_heights(robot: Any, trajectory: Any, soles: dict[str, Any]) -> tuple[float, float]:
+    """Median and minimum over output rows (every 5th) of the lowest corner [m] of the given
+    soles (foot frame -> ``Sole``) in the world: where the real soles stand."""
+    import numpy as np
+
+    model = robot.model
+    ids = {frame: model.frame_id(frame) for frame in soles}
+    columns = [trajectory.joint_names.index(n) for n in model.joint_names]
+    lows = []
+    for k in range(0, len(trajectory.times), 5):
+        q = model.neutral_configuration()
+        q[:3] = trajectory.base_positions[k]
+        q[3:7] = trajectory.base_quaternions[k]
+        q[model.joint_q_index] = trajectory.joint_positions[k, columns]
+        model.update_placements(q)
+        low = min(
+            float(min(model.frame_pose(ids[f]).act(c)[2] for c in soles[f].corners()))
+            for f in soles
+        )
+        lows.append(low)
+    return float(np.median(lows)), float(min(lows))
 
 
 def _frames(frames: list[int], most: int = 8) -> str:
@@ -114,13 +165,14 @@ def table(rows: list[dict[str, Any]]) -> str:
     """The markdown table of the rows."""
     lines = [
         "| robot | clip | frames | pos/vel violations | fallback steps (source frames) | "
-        "feet max [mm] | penetration [mm] | hands mean [mm] | pose mean [deg] | unlike | bars |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "feet max [mm] | penetration [mm] | true sole median / min [mm] | hands mean [mm] | "
+        "pose mean [deg] | unlike | bars |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         if "error" in r:
             lines.append(
-                f"| {r['robot']} | {r['clip']} | - | - | - | - | - | - | - | - | {r['error']} |"
+                f"| {r['robot']} | {r['clip']} | - | - | - | - | - | - | - | - | - | {r['error']} |"
             )
             continue
         hands = (
@@ -134,10 +186,30 @@ def table(rows: list[dict[str, Any]]) -> str:
         lines.append(
             f"| {r['robot']} | {r['clip']} | {r['frames']} | "
             f"{r['position_violations']}/{r['velocity_violations']} | {fallbacks} | "
-            f"{r['feet_error_max_m'] * 1e3:.3f} | {r['penetration_max_m'] * 1e3:.2f} | {hands} | "
+            f"{r['feet_error_max_m'] * 1e3:.3f} | {r['penetration_max_m'] * 1e3:.2f} | "
+            f"{r['true_sole_median_m'] * 1e3:+.1f} / {r['true_sole_min_m'] * 1e3:+.1f} | {hands} | "
             f"{_pose(r)} | {'pass' if _passes(r) else 'FAIL'} |"
         )
     return "\n".join(lines)
+
+
+def without_meshes(urdf: Path, folder: Path, variant: str) -> Path:
+    """A copy of ``urdf`` in ``folder`` as a robot kept aside is given (module docstring:
+    ``alone`` or ``stripped``); its path."""
+    import xml.etree.ElementTree as ET
+
+    folder.mkdir(parents=True, exist_ok=True)
+    copy = folder / urdf.name
+    if variant == "alone":
+        shutil.copyfile(urdf, copy)
+        return copy
+    root = ET.fromstring(urdf.read_text(encoding="utf-8", errors="replace"))
+    for link in root.iter("link"):
+        for element in [*link.findall("visual"), *link.findall("collision")]:
+            if element.find("geometry/mesh") is not None:
+                link.remove(element)
+    copy.write_text(ET.tostring(root, encoding="unicode"), encoding="utf-8")
+    return copy
 
 
 def main() -> None:
@@ -148,36 +220,81 @@ def main() -> None:
         ROOT.parent / "shared" / "data" / "robots",
     )
     parser.add_argument("--robots-dir", type=Path, default=shared, help="(../shared/data/robots)")
-    parser.add_argument("--robots", default=",".join(ROBOTS), help="comma-separated folders")
+    parser.add_argument(
+        "--robots",
+        default=None,
+        help=f"comma-separated, of {', '.join([*ROBOTS, *SHIPPED])} (default: the training "
+        "robots; with --no-meshes the shipped ones too)",
+    )
     parser.add_argument("--clips", default=",".join(CLIPS), help=f"of {', '.join(CLIPS)}")
     parser.add_argument(
         "--all-clips", action="store_true", help="every shipped motion clip (not Geno's poses)"
     )
-    parser.add_argument("--output", type=Path, default=RESULTS / "robots.md")
+    parser.add_argument(
+        "--no-meshes",
+        choices=("alone", "stripped"),
+        default=None,
+        help="give each URDF without its meshes (module docstring)",
+    )
+    parser.add_argument("--output", type=Path, default=None, help="(results/robots*.md)")
     args = parser.parse_args()
-    rows = []
-    for name in args.robots.split(","):
-        urdf = args.robots_dir / name / ROBOTS[name]
-        clips = (
-            sorted(p for p in (ROOT / "data").rglob("*.bvh") if "geno" not in p.parts)
-            if args.all_clips
-            else [ROOT / "data" / CLIPS[c] for c in args.clips.split(",")]
+    from retarget.robot import load_robot
+
+    names = (
+        args.robots.split(",") if args.robots else [*ROBOTS, *(SHIPPED if args.no_meshes else ())]
+    )
+    output = args.output or RESULTS / (
+        {"alone": "robots_no_meshes.md", "stripped": "robots_stripped.md"}.get(
+            args.no_meshes or "", "robots.md"
         )
-        for clip in clips:
-            row = {"robot": name, **evaluate(urdf, clip)}
-            rows.append(row)
-            print(table([row]).splitlines()[-1], flush=True)
+    )
+    rows = []
+    with tempfile.TemporaryDirectory(prefix="robots_no_meshes_") as scratch:
+        for name in names:
+            urdf = (
+                ROOT / "robots" / SHIPPED[name]
+                if name in SHIPPED
+                else (args.robots_dir / name / ROBOTS[name])
+            )
+            true_soles = None
+            if args.no_meshes:
+                with_meshes = load_robot(urdf)
+                true_soles = {
+                    with_meshes.frames[f]: with_meshes.soles[f] for f in with_meshes.soles
+                }
+                urdf = without_meshes(urdf, Path(scratch) / name, args.no_meshes)
+            clips = (
+                sorted(p for p in (ROOT / "data").rglob("*.bvh") if "geno" not in p.parts)
+                if args.all_clips
+                else [ROOT / "data" / CLIPS[c] for c in args.clips.split(",")]
+            )
+            for clip in clips:
+                row = {"robot": name, **evaluate(urdf, clip, true_soles)}
+                rows.append(row)
+                print(table([row]).splitlines()[-1], flush=True)
     passed = sum(_passes(r) for r in rows)
+    given = {
+        None: "Each robot given as a bare URDF path (no settings file)",
+        "alone": "Each robot given as a bare URDF path copied alone into an empty folder (no "
+        "settings file, every mesh file missing)",
+        "stripped": "Each robot given as a bare URDF path with every mesh element removed (no "
+        "settings file, primitive shapes only)",
+    }[args.no_meshes]
+    command = "python benchmarks/robots.py" + (
+        f" --no-meshes {args.no_meshes}" if args.no_meshes else ""
+    )
     text = "\n".join(
         [
-            "# Bare URDFs of ../shared/data/robots on the shipped clips (issue 19)",
+            f"# Bare URDFs on the shipped clips (issue 19){' without meshes' if args.no_meshes else ''}",
             "",
-            "`python benchmarks/robots.py` on "
+            f"`{command}` on "
             f"{platform.machine()}, Python {platform.python_version()}, "
-            f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}. Each robot given as a bare "
-            "URDF path (no settings file): frames detected, reference pose found. Bars: the run "
+            f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}. {given}: frames detected, "
+            "soles measured or found, reference pose found. Bars: the run "
             "finishes, 0 position/velocity violations, 0 level-1 fallbacks, penetration <= 5 mm, "
-            "pose fidelity mean <= 15 deg and unlike <= 10 % (`retarget.quality.pose`).",
+            "pose fidelity mean <= 15 deg and unlike <= 10 % (`retarget.quality.pose`). True "
+            "sole: the lowest corner of the lower foot's real sole (from the meshes) per output "
+            "row, median / minimum over the run (0 = on the ground).",
             "",
             f"**{passed} of {len(rows)} runs meet the bars.**",
             "",
@@ -185,10 +302,10 @@ def main() -> None:
             "",
         ]
     )
-    args.output.parent.mkdir(parents=True, exist_ok=True)
-    args.output.write_text(text, encoding="utf-8")
-    args.output.with_suffix(".json").write_text(json.dumps(rows, indent=1), encoding="utf-8")
-    print(f"{passed} of {len(rows)} runs meet the bars; wrote {args.output}")
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(text, encoding="utf-8")
+    output.with_suffix(".json").write_text(json.dumps(rows, indent=1), encoding="utf-8")
+    print(f"{passed} of {len(rows)} runs meet the bars; wrote {output}")
 
 
 if __name__ == "__main__":

@@ -30,6 +30,7 @@ from retarget.robot.dimensions import joint_configuration, measure_body_dimensio
 from retarget.robot.geometry import (
     Sole,
     SoleMeasurement,
+    body_inertia,
     measure_sole,
     sole_at_sole_frame,
     sole_from_frames,
@@ -273,22 +274,26 @@ def _sole_without_geometry(
 ) -> SoleMeasurement:
     """A foot's sole when it has no readable geometry, from the best of what remains: the frames
     fixed below it (contact points), the foot frame itself where it is a sole frame, the foot's
-    inertia (the equivalent box's bottom face), else the leg's length; a length or width the
-    source leaves unknown from the inertia, else from the leg's length."""
+    inertia (the equivalent box's bottom face), else the leg's length. A length or width the
+    source leaves unknown comes from the inertia, else from the leg's length; and then the
+    centre, unknown too, is put under the foot's centre of mass (where it has a mass)."""
     frame = frames[foot]
     leg = sole_from_leg(_leg_length(model, frames, foot))
     inertia = sole_from_inertia(model, frame)
     found = sole_from_frames(model, frame) or sole_at_sole_frame(model, frame) or inertia or leg
     s = found.sole
-    if s.length > 0.0 and s.width > 0.0:
+    if s.length > 0.0 and s.width > 0.0 and found is not leg:
         return found
     size = inertia or leg
     length = s.length if s.length > 0.0 else size.sole.length
     width = s.width if s.width > 0.0 else size.sole.width
-    return SoleMeasurement(
-        Sole(offset=s.offset, length=length, width=width),
-        f"{found.source}; its length and width from {size.source}",
-    )
+    offset = np.array(s.offset, dtype=float)
+    source = found.source if found is leg else f"{found.source}; its size from {size.source}"
+    mass, _ = body_inertia(model, frame)
+    if mass is not None and (found is leg or s.length <= 0.0):
+        offset[:2] = mass.centre[:2]
+        source += "; centred under the foot's centre of mass"
+    return SoleMeasurement(Sole(offset=offset, length=length, width=width), source)
 
 
 def _complete_soles(

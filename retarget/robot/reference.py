@@ -39,7 +39,7 @@ from retarget.body import (
     RIGHT_SHOULDER,
 )
 from retarget.ik.model import KinematicModel
-from retarget.robot.detection import knee_joint
+from retarget.robot.detection import joint_axis_local, knee_joint
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -166,21 +166,73 @@ def _error(model: KinematicModel, q: FloatArray, goal: _Goal) -> float:
     return float(np.linalg.norm(goal.target - data.oMf[goal.frame].translation))
 
 
-def _best_solve(model: KinematicModel, q: FloatArray, goal: _Goal, *, starts: bool) -> FloatArray:
-    """:func:`_solve` from ``q`` and (``starts``) from ``RANDOM_STARTS`` seeded starts within the
-    limits, the best kept; then each joint put back to its value in ``q`` where that costs less
+def _random_starts(model: KinematicModel, chain: list[int]) -> list[FloatArray]:
+    """``RANDOM_STARTS`` seeded angle vectors of ``chain``'s actuated joints, within the limits."""
+    actuated = _actuated(model, chain)
+    low = np.array([model.limits.lower[i] for i in actuated])
+    high = np.array([model.limits.upper[i] for i in actuated])
+    generator = np.random.default_rng(0)
+    return [generator.uniform(low, high) for _ in range(RANDOM_STARTS)]
+
+
+def _world_axis(model: KinematicModel, data: pin.Data, joint: int) -> FloatArray | None:
+    """World direction of a revolute joint's axis at the configuration ``data`` holds."""
+    local: tuple[float, ...] | None = {
+        "JointModelRX": (1.0, 0.0, 0.0),
+        "JointModelRY": (0.0, 1.0, 0.0),
+        "JointModelRZ": (0.0, 0.0, 1.0),
+    }.get(model.model.joints[joint].shortname())
+    if local is None:
+        local = joint_axis_local(model.model.joints[joint])
+    if local is None:
+        return None
+    return np.asarray(data.oMi[joint].rotation @ np.asarray(local, dtype=float))
+
+
+def _mirrored_starts(
+    model: KinematicModel,
+    chains: tuple[list[int], list[int]],
+    starts: list[FloatArray],
+    normal: FloatArray,
+) -> list[FloatArray] | None:
+    """The mirror images (in the plane through the root with normal ``normal``, the robot's
+    left) of ``starts`` of the first chain's actuated joints, as angles of the second chain's,
+    within its limits: a joint turning about ``a`` by ``θ`` mirrors to one about ``M a`` by
+    ``-θ``. None when the chains are no mirror pair (other joint counts or axes)."""
+    first, second = (_actuated(model, c) for c in chains)
+    ids = [[j for j in c if model.model.names[j] in model.joint_names] for c in chains]
+    if len(first) != len(second):
+        return None
+    data = model.model.createData()
+    pin.forwardKinematics(model.model, data, model.neutral_configuration())
+    mirror = np.eye(3) - 2.0 * np.outer(normal, normal)
+    signs = []
+    for a, b in zip(*ids, strict=True):
+        axis_a, axis_b = _world_axis(model, data, a), _world_axis(model, data, b)
+        if axis_a is None or axis_b is None:
+            return None
+        cosine = float(axis_b @ mirror @ axis_a)
+        if abs(cosine) < 0.9:
+            return None
+        signs.append(-1.0 if cosine > 0.0 else 1.0)
+    low = np.array([model.limits.lower[i] for i in second])
+    high = np.array([model.limits.upper[i] for i in second])
+    return [np.clip(np.asarray(signs) * start, low, high) for start in starts]
+
+
+def _best_solve(
+    model: KinematicModel, q: FloatArray, goal: _Goal, starts: list[FloatArray]
+) -> FloatArray:
+    """:func:`_solve` from ``q`` and from each of ``starts`` (angles of the chain's actuated
+    joints), the best kept; then each joint put back to its value in ``q`` where that costs less
     than ``KEEP_TOLERANCE`` (a wrist left twisted by a start is untwisted)."""
     actuated = _actuated(model, goal.chain)
     rows = [int(model.joint_q_index[i]) for i in actuated]
-    low = np.array([model.limits.lower[i] for i in actuated])
-    high = np.array([model.limits.upper[i] for i in actuated])
     candidates = [_solve(model, q, goal)]
-    if starts:
-        generator = np.random.default_rng(0)
-        for _ in range(RANDOM_STARTS):
-            start = np.array(q, dtype=float)
-            start[rows] = generator.uniform(low, high)
-            candidates.append(_solve(model, start, goal))
+    for angles in starts:
+        start = np.array(q, dtype=float)
+        start[rows] = angles
+        candidates.append(_solve(model, start, goal))
     errors = [_error(model, c, goal) for c in candidates]
     best = candidates[int(np.argmin(errors))]
     best_error = min(errors)
@@ -283,6 +335,7 @@ def find_reference_pose(
     left = np.cross([0.0, 0.0, 1.0], ahead)
     notes = []
     moved: set[int] = set()
+    arm_starts: tuple[list[int], list[FloatArray]] | None = None  # the left arm's chain, starts
     limbs = [
         (LEFT_SHOULDER, LEFT_HAND, 1.0, "arm"),
         (RIGHT_SHOULDER, RIGHT_HAND, -1.0, "arm"),
@@ -308,7 +361,15 @@ def find_reference_pose(
             offset = np.asarray(data.oMf[fid].translation) - start
             target = start + np.array([offset[0], offset[1], -2.0 * length])
             rotation = np.asarray(data.oMf[fid].rotation).copy()
-        found = _best_solve(model, q, _Goal(chain, fid, target, rotation), starts=kind == "arm")
+        goal = _Goal(chain, fid, target, rotation)
+        starts: list[FloatArray] = []
+        if kind == "arm":  # the right arm from the mirror images of the left's starts
+            mirrored = None
+            if arm_starts is not None:
+                mirrored = _mirrored_starts(model, (arm_starts[0], chain), arm_starts[1], left)
+            starts = mirrored if mirrored is not None else _random_starts(model, chain)
+            arm_starts = (chain, starts)
+        found = _best_solve(model, q, goal, starts)
         pin.framesForwardKinematics(pm, data, found)
         after = _reach(data, fid, start)
         label = f"{end.replace('_hand', ' arm').replace('_foot', ' leg')}"

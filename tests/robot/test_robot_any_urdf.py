@@ -263,6 +263,10 @@ def test_every_training_robot_loads_as_a_bare_urdf_and_stands(name: str) -> None
         corners = np.array([pose.act(c) for c in robot.soles[foot].corners()])
         np.testing.assert_allclose(corners[:, 2], 0.0, atol=1e-5)  # iCub's rpy: 1e-6 digits
     assert _position(robot, "pelvis")[2] > 0.4
+    # the two arms' reference poses are mirror images (the right arm solved from the mirror
+    # images of the left's starts: H1-2's hands were 45 mm apart in y, 57 mm in x before)
+    mirrored = _position(robot, RIGHT_HAND) * np.array([1.0, -1.0, 1.0])
+    np.testing.assert_allclose(_position(robot, LEFT_HAND), mirrored, atol=0.002)
     # arms down in the reference, measured there: hands well below the shoulders, each arm at
     # least as long as in the neutral pose where that bends the elbows (G1-23: 0.233 m there,
     # 0.296 found) and not much shorter where it stretches them sideways (T1: 0.491, 0.439 down)

@@ -12,6 +12,7 @@ from retarget.body import FEET, HANDS
 from retarget.errors import RobotModelError
 from retarget.ik.model import KinematicModel
 from retarget.robot import ROBOTS_DIR, detect_frames, load_robot, parse_settings
+from retarget.robot.geometry import ANKLE_HEIGHT_PER_LEG
 
 SHARED_G1 = Path("/work/shared/data/robots/unitree_g1_upstream_urdf_only")
 
@@ -155,7 +156,9 @@ def test_a_simple_humanoid_is_detected(tmp_path: Path) -> None:
     assert frames["pelvis"] == "base" and frames["torso"] == "chest"
     assert frames["left_hip"] == "lleg0" and frames["right_shoulder"] == "rarm0"
     notes: list[str] = []
-    robot = load_robot(path, report=notes.append)  # no geometry: the fallback sole, reported
-    assert any("no readable foot geometry" in n for n in notes)
-    # hip to last joint 0.8 * 2 / 3 m straight; the reference bends the knee (the middle joint)
-    assert 0.45 < robot.reference_configuration[2] < 0.8 * 2 / 3 - 0.005
+    robot = load_robot(path, report=notes.append)  # nothing under the ankle: a guessed sole
+    assert any("measured from the leg length (0.533 m) alone" in n for n in notes)
+    # hip to last joint 0.8 * 2 / 3 m straight, the sole guessed ANKLE_HEIGHT_PER_LEG of that
+    # below it; the reference bends the knee (the middle joint)
+    leg = 0.8 * 2 / 3
+    assert 0.45 < robot.reference_configuration[2] < leg * (1 + ANKLE_HEIGHT_PER_LEG) - 0.005
