@@ -53,6 +53,8 @@ LOWER: Final = 15.0
 LIMIT_MARGIN: Final = 0.02
 #: The reference's knees are bent this much into their range [rad] (as the shipped robots').
 KNEE_BEND: Final = 0.4
+#: The reference's arm joints stay this far inside their ranges [rad] (``_arms_off_their_stops``).
+STOP_MARGIN: Final = 0.2
 #: Seeded random starts of an arm solve (besides the neutral pose).
 RANDOM_STARTS: Final = 12
 #: A joint goes back to its neutral angle where that moves the hand less than this [m].
@@ -303,6 +305,43 @@ def _bend_knees(
     return q
 
 
+def _arms_off_their_stops(
+    model: KinematicModel,
+    frames: Mapping[str, str],
+    q: FloatArray,
+    notes: list[str],
+    moved: set[int],
+) -> FloatArray:
+    """Each arm joint closer than ``STOP_MARGIN`` to a stop in ``q`` moved that far inside its
+    range (to its middle where the range is narrower): the posture task pulls towards the
+    reference, and a reference at a stop (iCub's straight elbows, at their lower limit) holds the
+    arm there, against the hand task, at the straight elbow's singularity."""
+    q = np.array(q, dtype=float)
+    for top, end in ((LEFT_SHOULDER, LEFT_HAND), (RIGHT_SHOULDER, RIGHT_HAND)):
+        if top not in frames or end not in frames:
+            continue
+        chain = _chain(model, frames[top], frames[end])
+        shifted = []
+        for i in _actuated(model, chain):
+            low, high = float(model.limits.lower[i]), float(model.limits.upper[i])
+            row = int(model.joint_q_index[i])
+            inside = (
+                float(np.clip(q[row], low + STOP_MARGIN, high - STOP_MARGIN))
+                if high - low > 2.0 * STOP_MARGIN
+                else 0.5 * (low + high)
+            )
+            if abs(inside - q[row]) > 1e-9:
+                q[row] = inside
+                shifted.append(f"{model.joint_names[i]} {inside:+.2f}")
+        if shifted:
+            moved.update(chain)
+            notes.append(
+                f"{end.replace('_hand', ' arm')}: joints at a stop moved {STOP_MARGIN:.2f} rad "
+                f"inside their ranges ({', '.join(shifted)})"
+            )
+    return q
+
+
 def _reach(data: pin.Data, frame: int, start: FloatArray) -> tuple[float, float]:
     """Distance [m] from ``start`` to ``frame`` and its angle from straight down [deg]."""
     reach = np.asarray(data.oMf[frame].translation) - start
@@ -386,6 +425,7 @@ def find_reference_pose(
             f"{label}: not natural in the neutral pose ({shown}); found "
             f"{after[0]:.3f} m, {after[1]:.0f}° from straight down, within the limits"
         )
+    q = _arms_off_their_stops(model, frames, q, notes, moved)
     q = _bend_knees(model, frames, q, ahead, notes, moved)
     names = model.joint_names
     pose = {

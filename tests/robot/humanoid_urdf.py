@@ -64,6 +64,7 @@ def humanoid_urdf(
     shoulders_on_midplane: bool = False,
     sole_frames_only: bool = False,
     bare_feet: bool = False,
+    straight_elbow_stop: bool = False,
 ) -> Path:
     """Write the humanoid (module docstring) to ``path`` with the features asked for; ``path``.
 
@@ -76,6 +77,8 @@ def humanoid_urdf(
     ``sole_frames_only``: the feet without geometry, each with a massless sole frame (z up) fixed
     0.05 m below its ankle and, 0.015 m below that, a force-sensor frame with z down (as iCub's).
     ``bare_feet``: the feet without geometry and nothing fixed below them.
+    ``straight_elbow_stop``: the elbows' range starts at straight (``[0, 2]`` rad, as iCub's), so
+    the neutral pose holds them at a stop.
     """
     parts = []
     visual = ""
@@ -247,7 +250,7 @@ def humanoid_urdf(
                 f"{side}_{forearm}",
                 "0 0 -0.25",
                 kind=arm_kind,
-                lower=-0.2,
+                lower=0.0 if straight_elbow_stop else -0.2,
                 upper=2.0,
                 rpy=elbow_rpy,
             ),

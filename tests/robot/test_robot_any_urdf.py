@@ -14,6 +14,7 @@ from retarget.mocap.motion import load_motion
 from retarget.pipeline import RetargetResult, RunOptions, retarget_motion
 from retarget.robot import Robot, body_dimensions, describe_robot, load_robot
 from retarget.robot.geometry import ANKLE_HEIGHT_PER_LEG, FOOT_LENGTH_PER_LEG
+from retarget.robot.reference import STOP_MARGIN
 from tests.robot.humanoid_urdf import humanoid_urdf
 
 #: ../shared/data/robots from the repository root (or from a folder above it: a worktree)
@@ -231,6 +232,27 @@ def test_bent_elbows_at_zero_give_a_reference_with_the_arms_down(tmp_path: Path)
         body_dimensions(straight).arm_length, abs=0.01
     )
     np.testing.assert_array_less(np.abs(bent.reference_configuration[7:]), np.pi)
+
+
+def test_a_reference_holds_no_arm_joint_at_a_stop(tmp_path: Path) -> None:
+    """Elbows straight at their stop in the neutral pose (iCub): the reference bends them
+    ``STOP_MARGIN`` into their range (else the posture task holds them at the stop, against the
+    hand task); the arms still hang down."""
+    robot, notes = _load(tmp_path, straight_elbow_stop=True)
+    model = robot.model
+    for side in ("l", "r"):
+        elbow = robot.reference_configuration[
+            model.joint_q_index[model.joint_index(f"{side}_elbow")]
+        ]
+        assert elbow == pytest.approx(STOP_MARGIN)
+    assert any("left arm: joints at a stop moved" in n and "l_elbow +0.20" in n for n in notes)
+    hand = _position(robot, LEFT_HAND)
+    shoulder = np.array(model.frame_pose(model.frame_id("l_shoulder_p")).translation)
+    reach = hand - shoulder
+    assert np.degrees(np.arccos(-reach[2] / np.linalg.norm(reach))) < 10.0
+    (tmp_path / "plain").mkdir()
+    _, plain_notes = _load(tmp_path / "plain")
+    assert not any("joints at a stop" in n for n in plain_notes)  # 0.2 rad from its stop: kept
 
 
 def test_inspect_shows_each_choice_and_why(tmp_path: Path) -> None:
