@@ -326,7 +326,9 @@ def load_robot(
 
     A URDF path uses the ``retarget.toml`` beside it when there is one; otherwise (or for what that
     file leaves out) feet, hands, pelvis, hips and shoulders are detected from the kinematic tree,
-    soles are measured from the foot geometry and mimic joints are locked — each choice is passed to
+    soles are measured from the foot geometry (without readable geometry: from the contact frames
+    below the foot, a sole frame, the foot's inertia or the leg length), a standing reference pose
+    is found and mimic joints are locked — each choice, and where it came from, is passed to
     ``report``.
 
     Args:
