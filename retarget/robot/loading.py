@@ -316,6 +316,28 @@ def _complete_soles(
     return soles
 
 
+def _keep_knees_bent(
+    model: KinematicModel,
+    settings: RobotSettings,
+    ranges: Mapping[str, tuple[float, float]],
+    report: Reporter,
+) -> None:
+    """Narrow the knees' ranges in force to ``ranges`` (the found reference's: bent off straight),
+    but not those the settings give an operating range."""
+    limits = model.limits
+    lower, upper = limits.lower.copy(), limits.upper.copy()
+    kept = []
+    for name, (low, high) in ranges.items():
+        if name in settings.position_limits:
+            continue
+        i = model.joint_index(name)
+        lower[i], upper[i] = max(low, lower[i]), min(high, upper[i])
+        kept.append(f"{name} [{lower[i]:+.2f}, {upper[i]:+.2f}]")
+    if kept:
+        model.with_limits(JointLimits(lower=lower, upper=upper, velocity=limits.velocity))
+        report(f"knees kept bent off straight (operating ranges, rad): {', '.join(kept)}")
+
+
 def load_robot(
     robot: str | Path = DEFAULT_ROBOT,
     *,
@@ -396,6 +418,7 @@ def load_robot(
         pose = found.pose
         for note in found.notes:
             notes(f"reference pose: {note}")
+        _keep_knees_bent(model, settings, found.knee_ranges, notes)
     try:
         q = joint_configuration(model, pose)
     except UnknownNameError as e:

@@ -21,7 +21,7 @@ its neutral angles.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Final
 
 import numpy as np
@@ -53,6 +53,10 @@ LOWER: Final = 15.0
 LIMIT_MARGIN: Final = 0.02
 #: The reference's knees are bent this much into their range [rad] (as the shipped robots').
 KNEE_BEND: Final = 0.4
+#: A knee the reference bends is kept this far bent from straight while retargeting [rad]: a
+#: straight knee is a singularity of the leg (the shipped H1's [position_limits]: 0.2 rad; the
+#: bare H1 on a Bandai walk: 7 level-1 fallbacks without, none with).
+KNEE_STRAIGHT_MARGIN: Final = 0.2
 #: The reference's arm joints stay this far inside their ranges [rad] (``_arms_off_their_stops``).
 STOP_MARGIN: Final = 0.2
 #: Seeded random starts of an arm solve (besides the neutral pose).
@@ -74,10 +78,13 @@ class ReferencePose:
     Attributes:
         pose: actuated joint name -> angle [rad] of every joint a solve moved.
         notes: one line per limb, saying whether it was natural and what was found.
+        knee_ranges: knee joint -> ``(lower, upper)`` operating range [rad] that keeps it
+            ``KNEE_STRAIGHT_MARGIN`` bent (as the shipped H1's settings do by hand).
     """
 
     pose: dict[str, float]
     notes: tuple[str, ...]
+    knee_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
 
 
 def _chain(model: KinematicModel, top: str, bottom: str) -> list[int]:
@@ -254,12 +261,14 @@ def _bend_knees(
     ahead: FloatArray,
     notes: list[str],
     moved: set[int],
+    knee_ranges: dict[str, tuple[float, float]],
 ) -> FloatArray:
     """Each leg's knee bent ``KNEE_BEND`` the way that swings the foot backwards (``ahead``: the
     robot's forward, world), within its range, the leg's other joints solved so that
     the foot stays flat and under the hip (its height free): a stance with room to stretch and
     to crouch, away from the straight knee's singularity (and its stop, where the range starts
-    at straight)."""
+    at straight). Each knee bent gets, in ``knee_ranges``, the operating range that keeps it
+    ``KNEE_STRAIGHT_MARGIN`` bent from straight (its angle before the bend)."""
     pm = model.model
     data = pm.createData()
     names = model.joint_names
@@ -296,12 +305,17 @@ def _bend_knees(
                 f"the foot would tilt {tilt:.3f} rad and move {shift * 1e3:.1f} mm)"
             )
             continue
+        straight = float(q[model.joint_q_index[i]])
         q = bent
         moved.update(chain)
         notes.append(
             f"{foot.replace('_foot', ' leg')}: knee {pm.names[knee]} bent {angle:+.2f} rad, the "
             "foot kept flat under the hip"
         )
+        if back and straight + KNEE_STRAIGHT_MARGIN < min(angle, high):
+            knee_ranges[str(pm.names[knee])] = (max(low, straight + KNEE_STRAIGHT_MARGIN), high)
+        elif not back and straight - KNEE_STRAIGHT_MARGIN > max(angle, low):
+            knee_ranges[str(pm.names[knee])] = (low, min(high, straight - KNEE_STRAIGHT_MARGIN))
     return q
 
 
@@ -426,11 +440,12 @@ def find_reference_pose(
             f"{after[0]:.3f} m, {after[1]:.0f}° from straight down, within the limits"
         )
     q = _arms_off_their_stops(model, frames, q, notes, moved)
-    q = _bend_knees(model, frames, q, ahead, notes, moved)
+    knee_ranges: dict[str, tuple[float, float]] = {}
+    q = _bend_knees(model, frames, q, ahead, notes, moved, knee_ranges)
     names = model.joint_names
     pose = {
         str(pm.names[j]): float(q[model.joint_q_index[names.index(pm.names[j])]])
         for j in sorted(moved)
         if pm.names[j] in names
     }
-    return ReferencePose(pose=pose, notes=tuple(notes))
+    return ReferencePose(pose=pose, notes=tuple(notes), knee_ranges=knee_ranges)

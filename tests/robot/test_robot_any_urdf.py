@@ -14,7 +14,7 @@ from retarget.mocap.motion import load_motion
 from retarget.pipeline import RetargetResult, RunOptions, retarget_motion
 from retarget.robot import Robot, body_dimensions, describe_robot, load_robot
 from retarget.robot.geometry import ANKLE_HEIGHT_PER_LEG, FOOT_LENGTH_PER_LEG
-from retarget.robot.reference import STOP_MARGIN
+from retarget.robot.reference import KNEE_STRAIGHT_MARGIN, STOP_MARGIN
 from tests.robot.humanoid_urdf import humanoid_urdf
 
 #: ../shared/data/robots from the repository root (or from a folder above it: a worktree)
@@ -253,6 +253,19 @@ def test_a_reference_holds_no_arm_joint_at_a_stop(tmp_path: Path) -> None:
     (tmp_path / "plain").mkdir()
     _, plain_notes = _load(tmp_path / "plain")
     assert not any("joints at a stop" in n for n in plain_notes)  # 0.2 rad from its stop: kept
+
+
+def test_the_knees_the_reference_bends_stay_bent_off_straight(tmp_path: Path) -> None:
+    """The plain humanoid's knees ([0, 2.2] rad, straight at 0) bent in the reference are kept
+    ``KNEE_STRAIGHT_MARGIN`` off straight while retargeting (a straight knee is a singularity)."""
+    robot, notes = _load(tmp_path)
+    model = robot.model
+    for side in ("l", "r"):
+        i = model.joint_index(f"{side}_knee")
+        assert model.limits.lower[i] == pytest.approx(KNEE_STRAIGHT_MARGIN)
+        assert model.limits.upper[i] == pytest.approx(2.2)
+        assert robot.reference_configuration[model.joint_q_index[i]] > KNEE_STRAIGHT_MARGIN
+    assert any("knees kept bent off straight" in n and "l_knee [+0.20, +2.20]" in n for n in notes)
 
 
 def test_inspect_shows_each_choice_and_why(tmp_path: Path) -> None:
