@@ -12,13 +12,31 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 
-from retarget.body import FEET, HANDS, LANDMARKS, PELVIS, RobotBodyDimensions
+from retarget.body import (
+    FEET,
+    HANDS,
+    LANDMARKS,
+    LEFT_FOOT,
+    LEFT_HIP,
+    PELVIS,
+    RIGHT_HIP,
+    RobotBodyDimensions,
+)
 from retarget.errors import ConfigurationError, RobotModelError, UnknownNameError, UnknownRobotError
 from retarget.ik.model import JointLimits, KinematicModel
 from retarget.paths import robots_dir
 from retarget.robot.detection import Detection, detect_frames, finger_bases, mimic_joints
 from retarget.robot.dimensions import joint_configuration, measure_body_dimensions, place_on_ground
-from retarget.robot.geometry import Sole, measure_sole, sole_from_frames
+from retarget.robot.geometry import (
+    Sole,
+    SoleMeasurement,
+    body_inertia,
+    measure_sole,
+    sole_at_sole_frame,
+    sole_from_frames,
+    sole_from_inertia,
+    sole_from_leg,
+)
 from retarget.robot.reference import find_reference_pose
 from retarget.robot.settings import SETTINGS_FILE_NAME, RobotSettings, find_key_line, parse_settings
 from retarget.robot.structure import check_urdf_tree
@@ -34,8 +52,6 @@ DEFAULT_ROBOT: Final = "jvrc1"
 #: Frames every robot must map (the rest, torso and head, are optional; a robot detected without
 #: arms maps no hands and no shoulders).
 REQUIRED_FRAMES: Final = (PELVIS, *FEET, *HANDS, *LANDMARKS)
-#: Sole assumed for a foot with no settings and no readable geometry [m].
-FALLBACK_SOLE: Final = Sole(offset=np.zeros(3), length=0.2, width=0.1)
 
 
 @dataclass
@@ -245,38 +261,81 @@ def _joints_off_the_body(
     return [j for j in joints if j in model.joint_names and j not in on_body]
 
 
+def _leg_length(model: KinematicModel, frames: Mapping[str, str], foot: str) -> float:
+    """Hip-to-foot-frame distance [m] of a foot's leg in the neutral configuration."""
+    hip = LEFT_HIP if foot == LEFT_FOOT else RIGHT_HIP
+    model.update_placements(model.neutral_configuration())
+    points = [model.frame_pose(model.frame_id(frames[b])).translation for b in (hip, foot)]
+    return float(np.linalg.norm(np.asarray(points[0]) - np.asarray(points[1])))
+
+
+def _sole_without_geometry(
+    model: KinematicModel, frames: Mapping[str, str], foot: str
+) -> SoleMeasurement:
+    """A foot's sole when it has no readable geometry, from the best of what remains: the frames
+    fixed below it (contact points), the foot frame itself where it is a sole frame, the foot's
+    inertia (the equivalent box's bottom face), else the leg's length. A length or width the
+    source leaves unknown comes from the inertia, else from the leg's length; and then the
+    centre, unknown too, is put under the foot's centre of mass (where it has a mass)."""
+    frame = frames[foot]
+    leg = sole_from_leg(_leg_length(model, frames, foot))
+    inertia = sole_from_inertia(model, frame)
+    found = sole_from_frames(model, frame) or sole_at_sole_frame(model, frame) or inertia or leg
+    s = found.sole
+    if s.length > 0.0 and s.width > 0.0 and found is not leg:
+        return found
+    size = inertia or leg
+    length = s.length if s.length > 0.0 else size.sole.length
+    width = s.width if s.width > 0.0 else size.sole.width
+    offset = np.array(s.offset, dtype=float)
+    source = found.source if found is leg else f"{found.source}; its size from {size.source}"
+    mass, _ = body_inertia(model, frame)
+    if mass is not None and (found is leg or s.length <= 0.0):
+        offset[:2] = mass.centre[:2]
+        source += "; centred under the foot's centre of mass"
+    return SoleMeasurement(Sole(offset=offset, length=length, width=width), source)
+
+
 def _complete_soles(
     model: KinematicModel, settings: RobotSettings, frames: Mapping[str, str], report: Reporter
 ) -> dict[str, Sole]:
+    """The settings' soles, completed where they are silent: measured from the foot's geometry,
+    else found without it (:func:`_sole_without_geometry`); each with a note saying where it came
+    from."""
     soles = dict(settings.soles)
     for foot in FEET:
         if foot in soles:
             continue
-        measured = measure_sole(model, frames[foot])
-        if measured is None:
-            measured = sole_from_frames(model, frames[foot])
-            if measured is not None:
-                s = measured.sole
-                length = s.length if s.length > 0.0 else FALLBACK_SOLE.length
-                width = s.width if s.width > 0.0 else FALLBACK_SOLE.width
-                measured = dataclasses.replace(
-                    measured, sole=Sole(offset=s.offset, length=length, width=width)
-                )
-        if measured is None:
-            soles[foot] = FALLBACK_SOLE
-            report(
-                f"{foot}: no readable foot geometry; assuming a {FALLBACK_SOLE.length:.2f} x "
-                f"{FALLBACK_SOLE.width:.2f} m sole at the foot frame (set [soles.{foot}] in "
-                f"{SETTINGS_FILE_NAME})"
-            )
-        else:
-            soles[foot] = measured.sole
-            s = measured.sole
-            report(
-                f"{foot}: sole {s.length:.3f} x {s.width:.3f} m, {-s.offset[2]:.3f} m below "
-                f"{frames[foot]}, measured from {measured.source}"
-            )
+        measured = measure_sole(model, frames[foot]) or _sole_without_geometry(model, frames, foot)
+        soles[foot] = measured.sole
+        s = measured.sole
+        report(
+            f"{foot}: sole {s.length:.3f} x {s.width:.3f} m, {round(-s.offset[2], 3) + 0.0:.3f} m below "
+            f"{frames[foot]}, measured from {measured.source}"
+        )
     return soles
+
+
+def _keep_knees_bent(
+    model: KinematicModel,
+    settings: RobotSettings,
+    ranges: Mapping[str, tuple[float, float]],
+    report: Reporter,
+) -> None:
+    """Narrow the knees' ranges in force to ``ranges`` (the found reference's: bent off straight),
+    but not those the settings give an operating range."""
+    limits = model.limits
+    lower, upper = limits.lower.copy(), limits.upper.copy()
+    kept = []
+    for name, (low, high) in ranges.items():
+        if name in settings.position_limits:
+            continue
+        i = model.joint_index(name)
+        lower[i], upper[i] = max(low, lower[i]), min(high, upper[i])
+        kept.append(f"{name} [{lower[i]:+.2f}, {upper[i]:+.2f}]")
+    if kept:
+        model.with_limits(JointLimits(lower=lower, upper=upper, velocity=limits.velocity))
+        report(f"knees kept bent off straight (operating ranges, rad): {', '.join(kept)}")
 
 
 def load_robot(
@@ -289,7 +348,9 @@ def load_robot(
 
     A URDF path uses the ``retarget.toml`` beside it when there is one; otherwise (or for what that
     file leaves out) feet, hands, pelvis, hips and shoulders are detected from the kinematic tree,
-    soles are measured from the foot geometry and mimic joints are locked — each choice is passed to
+    soles are measured from the foot geometry (without readable geometry: from the contact frames
+    below the foot, a sole frame, the foot's inertia or the leg length), a standing reference pose
+    is found and mimic joints are locked — each choice, and where it came from, is passed to
     ``report``.
 
     Args:
@@ -357,6 +418,7 @@ def load_robot(
         pose = found.pose
         for note in found.notes:
             notes(f"reference pose: {note}")
+        _keep_knees_bent(model, settings, found.knee_ranges, notes)
     try:
         q = joint_configuration(model, pose)
     except UnknownNameError as e:

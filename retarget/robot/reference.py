@@ -21,7 +21,7 @@ its neutral angles.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Final
 
 import numpy as np
@@ -39,7 +39,7 @@ from retarget.body import (
     RIGHT_SHOULDER,
 )
 from retarget.ik.model import KinematicModel
-from retarget.robot.detection import knee_joint
+from retarget.robot.detection import joint_axis_local, knee_joint
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -53,6 +53,12 @@ LOWER: Final = 15.0
 LIMIT_MARGIN: Final = 0.02
 #: The reference's knees are bent this much into their range [rad] (as the shipped robots').
 KNEE_BEND: Final = 0.4
+#: A knee the reference bends is kept this far bent from straight while retargeting [rad]: a
+#: straight knee is a singularity of the leg (the shipped H1's [position_limits]: 0.2 rad; the
+#: bare H1 on a Bandai walk: 7 level-1 fallbacks without, none with).
+KNEE_STRAIGHT_MARGIN: Final = 0.2
+#: The reference's arm joints stay this far inside their ranges [rad] (``_arms_off_their_stops``).
+STOP_MARGIN: Final = 0.2
 #: Seeded random starts of an arm solve (besides the neutral pose).
 RANDOM_STARTS: Final = 12
 #: A joint goes back to its neutral angle where that moves the hand less than this [m].
@@ -72,10 +78,13 @@ class ReferencePose:
     Attributes:
         pose: actuated joint name -> angle [rad] of every joint a solve moved.
         notes: one line per limb, saying whether it was natural and what was found.
+        knee_ranges: knee joint -> ``(lower, upper)`` operating range [rad] that keeps it
+            ``KNEE_STRAIGHT_MARGIN`` bent (as the shipped H1's settings do by hand).
     """
 
     pose: dict[str, float]
     notes: tuple[str, ...]
+    knee_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
 
 
 def _chain(model: KinematicModel, top: str, bottom: str) -> list[int]:
@@ -166,21 +175,73 @@ def _error(model: KinematicModel, q: FloatArray, goal: _Goal) -> float:
     return float(np.linalg.norm(goal.target - data.oMf[goal.frame].translation))
 
 
-def _best_solve(model: KinematicModel, q: FloatArray, goal: _Goal, *, starts: bool) -> FloatArray:
-    """:func:`_solve` from ``q`` and (``starts``) from ``RANDOM_STARTS`` seeded starts within the
-    limits, the best kept; then each joint put back to its value in ``q`` where that costs less
+def _random_starts(model: KinematicModel, chain: list[int]) -> list[FloatArray]:
+    """``RANDOM_STARTS`` seeded angle vectors of ``chain``'s actuated joints, within the limits."""
+    actuated = _actuated(model, chain)
+    low = np.array([model.limits.lower[i] for i in actuated])
+    high = np.array([model.limits.upper[i] for i in actuated])
+    generator = np.random.default_rng(0)
+    return [generator.uniform(low, high) for _ in range(RANDOM_STARTS)]
+
+
+def _world_axis(model: KinematicModel, data: pin.Data, joint: int) -> FloatArray | None:
+    """World direction of a revolute joint's axis at the configuration ``data`` holds."""
+    local: tuple[float, ...] | None = {
+        "JointModelRX": (1.0, 0.0, 0.0),
+        "JointModelRY": (0.0, 1.0, 0.0),
+        "JointModelRZ": (0.0, 0.0, 1.0),
+    }.get(model.model.joints[joint].shortname())
+    if local is None:
+        local = joint_axis_local(model.model.joints[joint])
+    if local is None:
+        return None
+    return np.asarray(data.oMi[joint].rotation @ np.asarray(local, dtype=float))
+
+
+def _mirrored_starts(
+    model: KinematicModel,
+    chains: tuple[list[int], list[int]],
+    starts: list[FloatArray],
+    normal: FloatArray,
+) -> list[FloatArray] | None:
+    """The mirror images (in the plane through the root with normal ``normal``, the robot's
+    left) of ``starts`` of the first chain's actuated joints, as angles of the second chain's,
+    within its limits: a joint turning about ``a`` by ``θ`` mirrors to one about ``M a`` by
+    ``-θ``. None when the chains are no mirror pair (other joint counts or axes)."""
+    first, second = (_actuated(model, c) for c in chains)
+    ids = [[j for j in c if model.model.names[j] in model.joint_names] for c in chains]
+    if len(first) != len(second):
+        return None
+    data = model.model.createData()
+    pin.forwardKinematics(model.model, data, model.neutral_configuration())
+    mirror = np.eye(3) - 2.0 * np.outer(normal, normal)
+    signs = []
+    for a, b in zip(*ids, strict=True):
+        axis_a, axis_b = _world_axis(model, data, a), _world_axis(model, data, b)
+        if axis_a is None or axis_b is None:
+            return None
+        cosine = float(axis_b @ mirror @ axis_a)
+        if abs(cosine) < 0.9:
+            return None
+        signs.append(-1.0 if cosine > 0.0 else 1.0)
+    low = np.array([model.limits.lower[i] for i in second])
+    high = np.array([model.limits.upper[i] for i in second])
+    return [np.clip(np.asarray(signs) * start, low, high) for start in starts]
+
+
+def _best_solve(
+    model: KinematicModel, q: FloatArray, goal: _Goal, starts: list[FloatArray]
+) -> FloatArray:
+    """:func:`_solve` from ``q`` and from each of ``starts`` (angles of the chain's actuated
+    joints), the best kept; then each joint put back to its value in ``q`` where that costs less
     than ``KEEP_TOLERANCE`` (a wrist left twisted by a start is untwisted)."""
     actuated = _actuated(model, goal.chain)
     rows = [int(model.joint_q_index[i]) for i in actuated]
-    low = np.array([model.limits.lower[i] for i in actuated])
-    high = np.array([model.limits.upper[i] for i in actuated])
     candidates = [_solve(model, q, goal)]
-    if starts:
-        generator = np.random.default_rng(0)
-        for _ in range(RANDOM_STARTS):
-            start = np.array(q, dtype=float)
-            start[rows] = generator.uniform(low, high)
-            candidates.append(_solve(model, start, goal))
+    for angles in starts:
+        start = np.array(q, dtype=float)
+        start[rows] = angles
+        candidates.append(_solve(model, start, goal))
     errors = [_error(model, c, goal) for c in candidates]
     best = candidates[int(np.argmin(errors))]
     best_error = min(errors)
@@ -200,12 +261,14 @@ def _bend_knees(
     ahead: FloatArray,
     notes: list[str],
     moved: set[int],
+    knee_ranges: dict[str, tuple[float, float]],
 ) -> FloatArray:
     """Each leg's knee bent ``KNEE_BEND`` the way that swings the foot backwards (``ahead``: the
     robot's forward, world), within its range, the leg's other joints solved so that
     the foot stays flat and under the hip (its height free): a stance with room to stretch and
     to crouch, away from the straight knee's singularity (and its stop, where the range starts
-    at straight)."""
+    at straight). Each knee bent gets, in ``knee_ranges``, the operating range that keeps it
+    ``KNEE_STRAIGHT_MARGIN`` bent from straight (its angle before the bend)."""
     pm = model.model
     data = pm.createData()
     names = model.joint_names
@@ -242,12 +305,54 @@ def _bend_knees(
                 f"the foot would tilt {tilt:.3f} rad and move {shift * 1e3:.1f} mm)"
             )
             continue
+        straight = float(q[model.joint_q_index[i]])
         q = bent
         moved.update(chain)
         notes.append(
             f"{foot.replace('_foot', ' leg')}: knee {pm.names[knee]} bent {angle:+.2f} rad, the "
             "foot kept flat under the hip"
         )
+        if back and straight + KNEE_STRAIGHT_MARGIN < min(angle, high):
+            knee_ranges[str(pm.names[knee])] = (max(low, straight + KNEE_STRAIGHT_MARGIN), high)
+        elif not back and straight - KNEE_STRAIGHT_MARGIN > max(angle, low):
+            knee_ranges[str(pm.names[knee])] = (low, min(high, straight - KNEE_STRAIGHT_MARGIN))
+    return q
+
+
+def _arms_off_their_stops(
+    model: KinematicModel,
+    frames: Mapping[str, str],
+    q: FloatArray,
+    notes: list[str],
+    moved: set[int],
+) -> FloatArray:
+    """Each arm joint closer than ``STOP_MARGIN`` to a stop in ``q`` moved that far inside its
+    range (to its middle where the range is narrower): the posture task pulls towards the
+    reference, and a reference at a stop (iCub's straight elbows, at their lower limit) holds the
+    arm there, against the hand task, at the straight elbow's singularity."""
+    q = np.array(q, dtype=float)
+    for top, end in ((LEFT_SHOULDER, LEFT_HAND), (RIGHT_SHOULDER, RIGHT_HAND)):
+        if top not in frames or end not in frames:
+            continue
+        chain = _chain(model, frames[top], frames[end])
+        shifted = []
+        for i in _actuated(model, chain):
+            low, high = float(model.limits.lower[i]), float(model.limits.upper[i])
+            row = int(model.joint_q_index[i])
+            inside = (
+                float(np.clip(q[row], low + STOP_MARGIN, high - STOP_MARGIN))
+                if high - low > 2.0 * STOP_MARGIN
+                else 0.5 * (low + high)
+            )
+            if abs(inside - q[row]) > 1e-9:
+                q[row] = inside
+                shifted.append(f"{model.joint_names[i]} {inside:+.2f}")
+        if shifted:
+            moved.update(chain)
+            notes.append(
+                f"{end.replace('_hand', ' arm')}: joints at a stop moved {STOP_MARGIN:.2f} rad "
+                f"inside their ranges ({', '.join(shifted)})"
+            )
     return q
 
 
@@ -283,6 +388,7 @@ def find_reference_pose(
     left = np.cross([0.0, 0.0, 1.0], ahead)
     notes = []
     moved: set[int] = set()
+    arm_starts: tuple[list[int], list[FloatArray]] | None = None  # the left arm's chain, starts
     limbs = [
         (LEFT_SHOULDER, LEFT_HAND, 1.0, "arm"),
         (RIGHT_SHOULDER, RIGHT_HAND, -1.0, "arm"),
@@ -308,7 +414,15 @@ def find_reference_pose(
             offset = np.asarray(data.oMf[fid].translation) - start
             target = start + np.array([offset[0], offset[1], -2.0 * length])
             rotation = np.asarray(data.oMf[fid].rotation).copy()
-        found = _best_solve(model, q, _Goal(chain, fid, target, rotation), starts=kind == "arm")
+        goal = _Goal(chain, fid, target, rotation)
+        starts: list[FloatArray] = []
+        if kind == "arm":  # the right arm from the mirror images of the left's starts
+            mirrored = None
+            if arm_starts is not None:
+                mirrored = _mirrored_starts(model, (arm_starts[0], chain), arm_starts[1], left)
+            starts = mirrored if mirrored is not None else _random_starts(model, chain)
+            arm_starts = (chain, starts)
+        found = _best_solve(model, q, goal, starts)
         pin.framesForwardKinematics(pm, data, found)
         after = _reach(data, fid, start)
         label = f"{end.replace('_hand', ' arm').replace('_foot', ' leg')}"
@@ -325,11 +439,13 @@ def find_reference_pose(
             f"{label}: not natural in the neutral pose ({shown}); found "
             f"{after[0]:.3f} m, {after[1]:.0f}° from straight down, within the limits"
         )
-    q = _bend_knees(model, frames, q, ahead, notes, moved)
+    q = _arms_off_their_stops(model, frames, q, notes, moved)
+    knee_ranges: dict[str, tuple[float, float]] = {}
+    q = _bend_knees(model, frames, q, ahead, notes, moved, knee_ranges)
     names = model.joint_names
     pose = {
         str(pm.names[j]): float(q[model.joint_q_index[names.index(pm.names[j])]])
         for j in sorted(moved)
         if pm.names[j] in names
     }
-    return ReferencePose(pose=pose, notes=tuple(notes))
+    return ReferencePose(pose=pose, notes=tuple(notes), knee_ranges=knee_ranges)

@@ -13,6 +13,8 @@ from retarget.body import FEET, HANDS, LEFT_FOOT, LEFT_HAND, RIGHT_FOOT, RIGHT_H
 from retarget.mocap.motion import load_motion
 from retarget.pipeline import RetargetResult, RunOptions, retarget_motion
 from retarget.robot import Robot, body_dimensions, describe_robot, load_robot
+from retarget.robot.geometry import ANKLE_HEIGHT_PER_LEG, FOOT_LENGTH_PER_LEG
+from retarget.robot.reference import KNEE_STRAIGHT_MARGIN, STOP_MARGIN
 from tests.robot.humanoid_urdf import humanoid_urdf
 
 #: ../shared/data/robots from the repository root (or from a folder above it: a worktree)
@@ -102,6 +104,7 @@ def test_a_sole_frame_with_z_up_is_chosen_over_a_sensor_frame_with_z_down(tmp_pa
     robot, notes = _load(tmp_path, sensor_frames_under_feet=True)
     assert robot.frames[LEFT_FOOT] == "l_sole" and robot.frames[RIGHT_FOOT] == "r_sole"
     assert any("not" in n and "l_ft (z down)" in n for n in notes)
+    assert any("l_dh (z not up)" in n for n in notes)  # lower, but its z is horizontal
     # standing on it: the sole frame on the ground, the robot upright (head above the pelvis)
     assert _position(robot, LEFT_FOOT)[2] == pytest.approx(0.0, abs=1e-9)
     assert _position(robot, "head")[2] > _position(robot, "pelvis")[2] > 0.5
@@ -116,6 +119,58 @@ def test_a_foot_without_geometry_gets_its_sole_from_the_frames_below_it(tmp_path
     assert sole.length == pytest.approx(0.2)
     assert any("the frames fixed below the foot (l_heel, l_toe)" in n for n in notes)
     assert _position(robot, LEFT_FOOT)[2] == pytest.approx(0.05, abs=1e-9)
+
+
+def test_missing_meshes_give_the_soles_of_the_feet_inertia(tmp_path: Path) -> None:
+    """Meshes missing, nothing under the ankle: the sole is the bottom of the foot's equivalent
+    box (its uniform inertia: exactly the 0.2 x 0.1 m box 0.05 m below), not the ankle frame."""
+    robot, notes = _load(tmp_path, meshes_missing=True)
+    assert robot.frames[LEFT_FOOT] == "l_foot" and robot.frames[LEFT_HAND] == "l_hand"
+    for foot in FEET:
+        sole = robot.soles[foot]
+        np.testing.assert_allclose(sole.offset, [0.03, 0.0, -0.05], atol=1e-9)
+        assert sole.length == pytest.approx(0.2) and sole.width == pytest.approx(0.1)
+    assert any("measured from the inertia of l_foot" in n for n in notes)
+    model = robot.model
+    model.update_placements(robot.reference_configuration)
+    pose = model.frame_pose(model.frame_id(robot.frames[LEFT_FOOT]))
+    corners = np.array([pose.act(c) for c in robot.soles[LEFT_FOOT].corners()])
+    np.testing.assert_allclose(corners[:, 2], 0.0, atol=1e-9)  # the real sole on the ground
+    assert _position(robot, LEFT_FOOT)[2] == pytest.approx(0.05, abs=1e-9)
+
+
+def test_a_sole_frame_without_geometry_is_the_sole(tmp_path: Path) -> None:
+    """A massless sole frame (z up) fixed below the ankle, the foot without geometry, a
+    force-sensor frame with z down below it (iCub): the sole is at the sole frame, sized from
+    the leg."""
+    robot, notes = _load(tmp_path, sole_frames_only=True)
+    assert robot.frames[LEFT_FOOT] == "l_sole" and robot.frames[RIGHT_FOOT] == "r_sole"
+    sole = robot.soles[LEFT_FOOT]
+    np.testing.assert_allclose(sole.offset, 0.0, atol=1e-12)
+    leg = 0.8 + 0.05  # hip (yaw, roll, pitch at one point) to the sole frame, neutral pose
+    assert sole.length == pytest.approx(FOOT_LENGTH_PER_LEG * leg, rel=0.02)
+    assert any("the foot frame itself (a massless frame 0.050 m below" in n for n in notes)
+    assert _position(robot, LEFT_FOOT)[2] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_bare_feet_get_a_sole_from_the_leg_length(tmp_path: Path) -> None:
+    """Nothing but kinematics under the ankle: the sole is put ``ANKLE_HEIGHT_PER_LEG`` of the
+    leg below it (not at the ankle frame) and the note says it is a guess from the leg."""
+    robot, notes = _load(tmp_path, bare_feet=True)
+    sole = robot.soles[LEFT_FOOT]
+    assert sole.offset[2] == pytest.approx(-ANKLE_HEIGHT_PER_LEG * 0.8, rel=1e-6)
+    assert any("the leg length (0.800 m) alone" in n for n in notes)
+    assert _position(robot, LEFT_FOOT)[2] > 0.04  # the ankle above the ground
+
+
+def test_shoulders_on_the_midplane_are_arms_and_the_fingers_are_not(tmp_path: Path) -> None:
+    """Both shoulder joints at y = 0 (inside the chest) and free finger chains on the hands: the
+    arms are the long chains from the midplane, not the mirror pairs of fingers."""
+    robot, _ = _load(tmp_path, shoulders_on_midplane=True)
+    assert robot.frames[LEFT_HAND] == "l_hand" and robot.frames[RIGHT_HAND] == "r_hand"
+    assert robot.frames["left_shoulder"] == "l_shoulder_p"
+    assert _position(robot, LEFT_HAND)[1] > 0.1 > -0.1 > _position(robot, RIGHT_HAND)[1]
+    assert body_dimensions(robot).arm_length > 0.4
 
 
 def test_a_root_facing_minus_x_faces_plus_x_with_left_on_plus_y(tmp_path: Path) -> None:
@@ -134,6 +189,19 @@ def test_a_hand_link_whose_origin_is_the_elbow_gets_its_hand_point(tmp_path: Pat
     robot, notes = _load(tmp_path, hand_link_at_elbow=True)
     assert robot.frames[LEFT_HAND] == "retarget_left_hand"
     assert any("its origin is an elbow" in n for n in notes)
+    model = robot.model
+    model.update_placements(robot.reference_configuration)
+    hand = _position(robot, LEFT_HAND)
+    elbow = np.array(model.frame_pose(model.frame_id("l_hand")).translation)
+    assert float(np.linalg.norm(hand - elbow)) == pytest.approx(0.33, abs=0.01)
+
+
+def test_a_hand_link_at_the_elbow_without_meshes_gets_its_hand_point_from_its_inertia(
+    tmp_path: Path,
+) -> None:
+    robot, notes = _load(tmp_path, hand_link_at_elbow=True, meshes_missing=True)
+    assert robot.frames[LEFT_HAND] == "retarget_left_hand"
+    assert any("its inertia's equivalent box reaches" in n for n in notes)
     model = robot.model
     model.update_placements(robot.reference_configuration)
     hand = _position(robot, LEFT_HAND)
@@ -166,6 +234,40 @@ def test_bent_elbows_at_zero_give_a_reference_with_the_arms_down(tmp_path: Path)
     np.testing.assert_array_less(np.abs(bent.reference_configuration[7:]), np.pi)
 
 
+def test_a_reference_holds_no_arm_joint_at_a_stop(tmp_path: Path) -> None:
+    """Elbows straight at their stop in the neutral pose (iCub): the reference bends them
+    ``STOP_MARGIN`` into their range (else the posture task holds them at the stop, against the
+    hand task); the arms still hang down."""
+    robot, notes = _load(tmp_path, straight_elbow_stop=True)
+    model = robot.model
+    for side in ("l", "r"):
+        elbow = robot.reference_configuration[
+            model.joint_q_index[model.joint_index(f"{side}_elbow")]
+        ]
+        assert elbow == pytest.approx(STOP_MARGIN)
+    assert any("left arm: joints at a stop moved" in n and "l_elbow +0.20" in n for n in notes)
+    hand = _position(robot, LEFT_HAND)
+    shoulder = np.array(model.frame_pose(model.frame_id("l_shoulder_p")).translation)
+    reach = hand - shoulder
+    assert np.degrees(np.arccos(-reach[2] / np.linalg.norm(reach))) < 10.0
+    (tmp_path / "plain").mkdir()
+    _, plain_notes = _load(tmp_path / "plain")
+    assert not any("joints at a stop" in n for n in plain_notes)  # 0.2 rad from its stop: kept
+
+
+def test_the_knees_the_reference_bends_stay_bent_off_straight(tmp_path: Path) -> None:
+    """The plain humanoid's knees ([0, 2.2] rad, straight at 0) bent in the reference are kept
+    ``KNEE_STRAIGHT_MARGIN`` off straight while retargeting (a straight knee is a singularity)."""
+    robot, notes = _load(tmp_path)
+    model = robot.model
+    for side in ("l", "r"):
+        i = model.joint_index(f"{side}_knee")
+        assert model.limits.lower[i] == pytest.approx(KNEE_STRAIGHT_MARGIN)
+        assert model.limits.upper[i] == pytest.approx(2.2)
+        assert robot.reference_configuration[model.joint_q_index[i]] > KNEE_STRAIGHT_MARGIN
+    assert any("knees kept bent off straight" in n and "l_knee [+0.20, +2.20]" in n for n in notes)
+
+
 def test_inspect_shows_each_choice_and_why(tmp_path: Path) -> None:
     path = humanoid_urdf(tmp_path / "tiny.urdf", sensor_frames_under_feet=True, bent_elbows=True)
     text = describe_robot(path)
@@ -196,6 +298,10 @@ def test_every_training_robot_loads_as_a_bare_urdf_and_stands(name: str) -> None
         corners = np.array([pose.act(c) for c in robot.soles[foot].corners()])
         np.testing.assert_allclose(corners[:, 2], 0.0, atol=1e-5)  # iCub's rpy: 1e-6 digits
     assert _position(robot, "pelvis")[2] > 0.4
+    # the two arms' reference poses are mirror images (the right arm solved from the mirror
+    # images of the left's starts: H1-2's hands were 45 mm apart in y, 57 mm in x before)
+    mirrored = _position(robot, RIGHT_HAND) * np.array([1.0, -1.0, 1.0])
+    np.testing.assert_allclose(_position(robot, LEFT_HAND), mirrored, atol=0.002)
     # arms down in the reference, measured there: hands well below the shoulders, each arm at
     # least as long as in the neutral pose where that bends the elbows (G1-23: 0.233 m there,
     # 0.296 found) and not much shorter where it stretches them sideways (T1: 0.491, 0.439 down)
