@@ -3,7 +3,8 @@
 // clearance d = |p_b − p_a| − r is below d_i,
 //     −n·(J_pb − J_pa) Δq ≤ ξ (d − d_s) / (d_i − d_s) · T   and   ≤ d − d_s,
 // p_a, p_b the closest points of the two segments (closed form), n = (p_b − p_a)/|p_b − p_a|.
-// A bounding-sphere test comes first (the broad phase): a far pair costs no Jacobian and no row.
+// A bounding-sphere test comes first (the broad phase, on each capsule's axis placed once per
+// kinematics pass): a far pair costs no Jacobian and no row.
 #include <algorithm>
 #include <cmath>
 
@@ -66,28 +67,42 @@ void segment_closest(const double* p0, const double* p1, const double* q0, const
     }
 }
 
-void capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out) {
-    // d.points: the segment ends in their frames, [a0, a1] in d.frame, [b0, b1] in d.frame_end;
-    // d.radius: the two radii's sum [m]
-    const double* Ra = o.kin->frame_rotation(d.frame);
-    const double* ta = o.kin->frame_translation(d.frame);
-    const double* Rb = o.kin->frame_rotation(d.frame_end);
-    const double* tb = o.kin->frame_translation(d.frame_end);
-    double a0[3], a1[3], b0[3], b1[3];
-    place(Ra, ta, &d.points[0], a0);
-    place(Ra, ta, &d.points[3], a1);
-    place(Rb, tb, &d.points[6], b0);
-    place(Rb, tb, &d.points[9], b1);
-    // broad phase: the spheres around the two segments
-    double gap2 = 0.0, ha = 0.0, hb = 0.0;
-    for (int i = 0; i < 3; ++i) {
-        const double g = 0.5 * (a0[i] + a1[i] - b0[i] - b1[i]);
-        gap2 += g * g;
-        ha += (a1[i] - a0[i]) * (a1[i] - a0[i]);
-        hb += (b1[i] - b0[i]) * (b1[i] - b0[i]);
+const double* Native::capsule_world(int c) {
+    double* w = &capsule_cache[10 * static_cast<size_t>(c)];
+    if (capsule_stamp[c] != stamp) {
+        const Capsule& k = capsules[c];
+        const double* R = kin->frame_rotation(k.frame);
+        const double* t = kin->frame_translation(k.frame);
+        place(R, t, &k.ends[0], w);
+        place(R, t, &k.ends[3], w + 3);
+        double length2 = 0.0;
+        for (int i = 0; i < 3; ++i) {
+            w[6 + i] = 0.5 * (w[i] + w[3 + i]);
+            length2 += (w[3 + i] - w[i]) * (w[3 + i] - w[i]);
+        }
+        w[9] = 0.5 * std::sqrt(length2);
+        capsule_stamp[c] = stamp;
     }
-    const double reach = 0.5 * (std::sqrt(ha) + std::sqrt(hb)) + d.radius + d.influence;
-    if (gap2 >= reach * reach) return;
+    return w;
+}
+
+bool capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out, bool rows) {
+    // d.points: the segment ends in their frames, [a0, a1] in d.frame, [b0, b1] in d.frame_end
+    // (o.capsules[d.capsule_a], [d.capsule_b], placed once per kinematics pass);
+    // d.radius: the two radii's sum [m]
+    const double* wa = o.capsule_world(d.capsule_a);
+    const double* wb = o.capsule_world(d.capsule_b);
+    // broad phase: the spheres around the two segments
+    double gap2 = 0.0;
+    for (int i = 0; i < 3; ++i) gap2 += (wa[6 + i] - wb[6 + i]) * (wa[6 + i] - wb[6 + i]);
+    const double reach = wa[9] + wb[9] + d.radius + d.influence;
+    if (gap2 >= reach * reach) return false;
+    const double* a0 = wa;
+    const double* a1 = wa + 3;
+    const double* b0 = wb;
+    const double* b1 = wb + 3;
+    const double* ta = o.kin->frame_translation(d.frame);
+    const double* tb = o.kin->frame_translation(d.frame_end);
     double s, t;
     segment_closest(a0, a1, b0, b1, s, t);
     double pa[3], pb[3], n[3];
@@ -98,15 +113,16 @@ void capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out) {
     }
     const double centre_distance = std::sqrt(dot3(n, n));
     const double dist = centre_distance - d.radius;
-    if (!(dist < d.influence)) return;
+    if (!(dist < d.influence)) return false;
     if (centre_distance > 1e-12) {
         for (double& v : n) v /= centre_distance;
     } else {  // the axes cross: push along the line between the segments' midpoints
         for (int i = 0; i < 3; ++i) n[i] = 0.5 * (b0[i] + b1[i] - a0[i] - a1[i]);
         const double norm = std::sqrt(dot3(n, n));
-        if (norm < 1e-12) return;
+        if (norm < 1e-12) return false;
         for (double& v : n) v /= norm;
     }
+    if (!rows) return true;
     // v_p = J_v + ω × (p − o): n·v_p = n·J_v + ((p − o) × n)·J_ω
     double ra[3], rb[3], ma[3], mb[3];
     for (int i = 0; i < 3; ++i) {
@@ -138,6 +154,7 @@ void capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out) {
     out.b.push_back(0.0);
     out.c.push_back(dist - d.security);
     ++out.p;
+    return true;
 }
 
 }  // namespace rt

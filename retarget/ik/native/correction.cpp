@@ -17,22 +17,33 @@ using namespace detail;
 
 bool ModeSolver::min_norm(const double* J, int m, int ncols, const double* error,
                           const double* Qinv, double* out) const {
-    // Q⁻¹Jᵀ(JQ⁻¹Jᵀ)⁻¹ e
+    // Q⁻¹Jᵀ(JQ⁻¹Jᵀ)⁻¹ e, over the columns where J has a nonzero (the feet's chains): the
+    // terms of the others are zeros
     static thread_local std::vector<double> G, y;
+    static thread_local std::vector<int> cols;
+    cols.clear();
+    for (int c = 0; c < ncols; ++c)
+        for (int a = 0; a < m; ++a)
+            if (J[static_cast<size_t>(a) * ncols + c] != 0.0) {
+                cols.push_back(c);
+                break;
+            }
     G.assign(static_cast<size_t>(m) * m, 0.0);
     y.assign(error, error + m);
-    for (int a = 0; a < m; ++a)
+    for (int a = 0; a < m; ++a) {
+        const double* Ja = J + static_cast<size_t>(a) * ncols;
         for (int b = 0; b <= a; ++b) {
+            const double* Jb = J + static_cast<size_t>(b) * ncols;
             double v = 0.0;
-            for (int c = 0; c < ncols; ++c)
-                v += J[static_cast<size_t>(a) * ncols + c] * Qinv[c] *
-                     J[static_cast<size_t>(b) * ncols + c];
+            for (int c : cols) v += Ja[c] * Qinv[c] * Jb[c];
             G[a * m + b] = v;
             G[b * m + a] = v;
         }
+    }
     if (!cholesky(G.data(), m)) return false;
     cholesky_solve(G.data(), m, y.data(), 1);
-    for (int c = 0; c < ncols; ++c) {
+    std::fill(out, out + ncols, 0.0);
+    for (int c : cols) {
         double v = 0.0;
         for (int a = 0; a < m; ++a) v += J[static_cast<size_t>(a) * ncols + c] * y[a];
         out[c] = Qinv[c] * v;
@@ -108,7 +119,9 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
     o->forward(corrected_at.data());
     if (include_soft) std::copy(corrected_at.begin(), corrected_at.end(), o->observed.begin());
     static thread_local Rows l1;
-    stack(l1spec, fraction, l1, nullptr);
+    // the self-collision rows are left to the step (below): only whether a pair is near, which
+    // the midpoint asks of the end level
+    stack(l1spec, fraction, l1, nullptr, Inequalities::no_capsules);
     const double largest = max_abs(l1.e.data(), l1.m);
     has_end_level = fraction == 1.0;
     if (has_end_level) end_level = l1;
@@ -131,9 +144,9 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
         for (int j = 0; j < nj; ++j)
             if (jl[j] > ju[j]) return false;
     }
-    // (the self-collision rows, l1.yielding, are left to the step: a correction is small, and
-    // one bounded by a gap already closed could not remove level 1's error)
-    const int p1 = l1.p - l1.yielding;
+    // (the self-collision rows, not stacked here, are left to the step: a correction is small,
+    // and one bounded by a gap already closed could not remove level 1's error)
+    const int p1 = l1.p;
     std::vector<double> ineq_upper(p1);
     bool any_b = false;
     for (int r = 0; r < p1; ++r) any_b = any_b || l1.b[r] != 0.0;
@@ -151,7 +164,7 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
     for (int i = 0; i < nv; ++i) H[static_cast<size_t>(i) * nv + i] = o->Q[i];
     if (include_soft && !l2spec.tasks.empty()) {
         static thread_local Rows l2;
-        stack(l2spec, fraction, l2, nullptr);
+        stack(l2spec, fraction, l2, nullptr, Inequalities::none);
         for (int r = 0; r < l2.m; ++r) {
             const double W = o->s.slack_weight * l2.w[r];
             const double* Jr = &l2.J[static_cast<size_t>(r) * nv];
@@ -285,7 +298,8 @@ void ModeSolver::midpoint(const double* q, const Rows& start, const std::vector<
                 const double th = q[o->qi[j]] + out[o->vi[j]];
                 within = th >= o->lower[j] && th <= o->upper[j];
             }
-            if (within && (!(start.p || end.p) || clear_of_floor(q, out.data()))) {
+            if (within && (!(start.p || end.p || end.capsules_near) ||
+                           clear_of_floor(q, out.data()))) {
                 qp_extra = 1;
                 return;
             }

@@ -197,6 +197,7 @@ bool ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* t
     const int iT = nv;
     const bool feedback_T = s.feedback == "T";
     static thread_local std::vector<double> H, f, WJ, rhs, JtWJ, fsum, xl, xu, lo, hi, x;
+    static thread_local std::vector<int> nonzero;
     H.assign(static_cast<size_t>(n) * n, 0.0);
     f.assign(n, 0.0);
     for (int i = 0; i < nv; ++i) H[static_cast<size_t>(i) * n + i] = o->Q[i];
@@ -213,21 +214,29 @@ bool ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* t
             // nominal pace, so a persistent soft-task error does not make a longer step cheaper
             rhs[r] = feedback_T ? l2.r[r] : l2.r[r] + l2.fb[r] * eps;
         }
-        // H[:nv,:nv] += J2ᵀ W J2; f -= (WJ)ᵀ rhs. Row by row (contiguous), skipping the zero
-        // entries of J2 (a posture row has one): each sum still runs over the rows in order.
+        // H[:nv,:nv] += J2ᵀ W J2; f -= (WJ)ᵀ rhs. Row by row (contiguous), over the nonzero
+        // entries of J2's row only (a posture row has one, a limb's rows those of its chain):
+        // each sum still runs over the rows in order, the terms left out are zeros.
         JtWJ.assign(static_cast<size_t>(nv) * nv, 0.0);
         fsum.assign(nv, 0.0);
+        nonzero.resize(nv);
         for (int r = 0; r < m2; ++r) {
             const double* Jr = &l2.J[static_cast<size_t>(r) * nv];
             const double* WJr = &WJ[static_cast<size_t>(r) * nv];
-            for (int a = 0; a < nv; ++a) {
-                const double Ja = Jr[a];
-                if (Ja == 0.0) continue;
-                double* row = &JtWJ[static_cast<size_t>(a) * nv];
-                for (int b = 0; b < nv; ++b) row[b] += Ja * WJr[b];
-            }
+            int count = 0;
+            for (int a = 0; a < nv; ++a)
+                if (Jr[a] != 0.0) nonzero[count++] = a;
             const double rr = rhs[r];
-            for (int c = 0; c < nv; ++c) fsum[c] += WJr[c] * rr;
+            for (int i = 0; i < count; ++i) {
+                const int a = nonzero[i];
+                const double Ja = Jr[a];
+                double* row = &JtWJ[static_cast<size_t>(a) * nv];
+                for (int k = 0; k < count; ++k) {
+                    const int b = nonzero[k];
+                    row[b] += Ja * WJr[b];
+                }
+                fsum[a] += WJr[a] * rr;
+            }
         }
         for (int a = 0; a < nv; ++a) {
             double* Ha = &H[static_cast<size_t>(a) * n];

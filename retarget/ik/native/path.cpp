@@ -92,7 +92,7 @@ int ModeSolver::split_count(const double* q, const StepOut& res, double split_be
     const int nv = o->nv;
     static thread_local Rows rows;
     o->forward(q);
-    stack(l1spec, -1.0, rows, nullptr);
+    stack(l1spec, -1.0, rows, nullptr, Inequalities::none);
     const std::vector<double> initial = rows.e;
     std::vector<double> path(nv), at(o->nq);
     for (double tau : {0.25, 0.75}) {
@@ -101,7 +101,7 @@ int ModeSolver::split_count(const double* q, const StepOut& res, double split_be
                       tau * (2.0 * tau - 1.0) * res.increment[i];
         o->kin->integrate(q, path.data(), at.data());
         o->forward(at.data());
-        stack(l1spec, tau, rows, nullptr);
+        stack(l1spec, tau, rows, nullptr, Inequalities::none);
         for (int r = 0; r < rows.m; ++r) {
             const double off = rows.e[r] - (1.0 - tau) * initial[r];
             if (std::abs(off) > SPLIT_TOLERANCE)

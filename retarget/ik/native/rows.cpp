@@ -89,7 +89,7 @@ void ModeSolver::narrow(const LevelSpec& spec, std::vector<Target>& out, double 
 }
 
 void ModeSolver::stack(const LevelSpec& spec, double fraction, Rows& out,
-                       std::vector<double>* errors) {
+                       std::vector<double>* errors, Inequalities inequalities) {
     const int nv = o->nv;
     const int m = spec.size;
     const int k = o->step_index;
@@ -194,6 +194,8 @@ void ModeSolver::stack(const LevelSpec& spec, double fraction, Rows& out,
     out.b.clear();
     out.c.clear();
     out.yielding = 0;
+    out.capsules_near = false;
+    if (inequalities == Inequalities::none) return;
     for (int di : spec.dampers) {
         const DamperSpec& d = o->dampers[di];
         if (d.kind == 2) continue;  // after the others (collide.cpp)
@@ -271,6 +273,14 @@ void ModeSolver::stack(const LevelSpec& spec, double fraction, Rows& out,
     }
     // two link capsules (collide.cpp): the last rows, which may give way to level 1
     const int before = out.p;
+    if (inequalities == Inequalities::no_capsules) {
+        for (int di : spec.dampers)
+            if (o->dampers[di].kind == 2 && capsule_pair_rows(*o, o->dampers[di], out, false)) {
+                out.capsules_near = true;
+                break;
+            }
+        return;
+    }
     for (int di : spec.dampers)
         if (o->dampers[di].kind == 2) capsule_pair_rows(*o, o->dampers[di], out);
     out.yielding = out.p - before;

@@ -70,6 +70,29 @@ void Native::forward(const double* q) {
     ++stamp;
 }
 
+int Native::add_damper(DamperSpec d) {
+    if (d.kind == 2) {
+        if (d.points.size() != 12)
+            throw std::invalid_argument("a capsule pair damper needs 4 points (12 values)");
+        auto capsule = [this](int frame, const double* ends) {
+            for (size_t c = 0; c < capsules.size(); ++c)
+                if (capsules[c].frame == frame && std::equal(ends, ends + 6, capsules[c].ends))
+                    return static_cast<int>(c);
+            Capsule k;
+            k.frame = frame;
+            std::copy(ends, ends + 6, k.ends);
+            capsules.push_back(k);
+            capsule_cache.resize(10 * capsules.size(), 0.0);
+            capsule_stamp.push_back(-1);
+            return static_cast<int>(capsules.size()) - 1;
+        };
+        d.capsule_a = capsule(d.frame, &d.points[0]);
+        d.capsule_b = capsule(d.frame_end, &d.points[6]);
+    }
+    dampers.push_back(std::move(d));
+    return static_cast<int>(dampers.size()) - 1;
+}
+
 const double* Native::jacobian(int frame) {
     if (jac_stamp[frame] != stamp) {
         kin->frame_jacobian(frame, jac_cache[frame].data());

@@ -59,6 +59,22 @@ struct DamperSpec {
     bool geometric = false;
     int floor = -1;       // per-step security distance table (-1: fixed)
     double band = 0.0;    // influence = security + band with a floor table
+    int capsule_a = -1, capsule_b = -1;  // kind 2: its two Native::capsules (Native::add_damper)
+};
+
+/// A capsule's axis, a segment fixed on a link (collide.cpp): its ends in the frame [m]. The
+/// pairs of one capsule share it, so its world ends are placed once per kinematics pass.
+struct Capsule {
+    int frame = -1;
+    double ends[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+};
+
+/// Which inequality rows ModeSolver::stack builds.
+enum class Inequalities {
+    all,        // every damper's rows
+    no_capsules,  // not the self-collision rows: only whether some pair is within its influence
+                  // distance (Rows::capsules_near)
+    none,       // no inequality rows (the task rows and errors only)
 };
 
 struct LevelSpec {
@@ -76,6 +92,7 @@ struct Rows {
     std::vector<double> J, r, fb, w, e;  // (m, nv), (m,) x4
     std::vector<double> A, b, c;         // (p, nv), (p,), (p,)
     int yielding = 0;  // the last rows of A: self-collision rows that give way to level 1
+    bool capsules_near = false;  // Inequalities::no_capsules: a self-collision pair had rows
 };
 
 /// retarget.ik.solver.SolverSettings, field for field (built from it by
@@ -155,8 +172,9 @@ struct RunOut {
 
 class Native;
 
-/// Kind 2's row, if the capsules are within the influence distance (collide.cpp).
-void capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out);
+/// Kind 2's rows, if the capsules are within the influence distance (collide.cpp); with
+/// `rows` false none are added. True: within the influence distance.
+bool capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out, bool rows = true);
 /// Closest points p0 + s (p1 − p0), q0 + t (q1 − q0) of two segments, s, t in [0, 1].
 void segment_closest(const double* p0, const double* p1, const double* q0, const double* q1,
                      double& s, double& t);
@@ -202,7 +220,8 @@ public:
 
 private:
 
-    void stack(const LevelSpec& spec, double fraction, Rows& out, std::vector<double>* errors);
+    void stack(const LevelSpec& spec, double fraction, Rows& out, std::vector<double>* errors,
+               Inequalities inequalities = Inequalities::all);
     void frame_target(const TaskSpec& t, const Target* nt, double fraction, const double*& p,
                       const double*& R, double p_buf[3], double R_buf[9]) const;
     void narrow(const LevelSpec& spec, std::vector<Target>& out, double start, double stop,
@@ -253,6 +272,13 @@ public:
     std::vector<double> lower, upper, velocity;
     std::vector<double> Q, Qinv;      // (nv,) regularisation diagonal and its inverse
     std::vector<DamperSpec> dampers;
+    std::vector<Capsule> capsules;
+    /// Register a damper (a kind 2's two capsules among `capsules`, shared with its other
+    /// pairs); returns its index.
+    int add_damper(DamperSpec d);
+    /// Capsule c's world axis at the current kinematics pass: [a0 (3), a1 (3), centre (3),
+    /// half length] [m] (collide.cpp).
+    const double* capsule_world(int c);
     // per body: (S+1, 3), (S+1, 3, 3), (S, 6); with body_pair 2: (S, 2, 3), (S, 2, 3, 3), (S, 6),
     // each step's own pair of targets (k, k + 1)
     std::vector<const double*> body_p, body_R, body_inc;
@@ -293,6 +319,8 @@ public:
 private:
     std::vector<std::vector<double>> jac_cache;
     std::vector<int> jac_stamp;
+    std::vector<double> capsule_cache;  // per capsule: capsule_world's 10 values
+    std::vector<int> capsule_stamp;
     int stamp = 0;
 };
 

@@ -114,11 +114,8 @@ void bind_step(py::module_& m) {
              "The compiled step over a kinematics model (see retarget/ik/native_step.py).")
         .def(
             "add_damper",
-            [](Native& n, DamperSpec d) {
-                n.dampers.push_back(std::move(d));
-                return static_cast<int>(n.dampers.size()) - 1;
-            },
-            "Register a height damper; returns its index.")
+            [](Native& n, DamperSpec d) { return n.add_damper(std::move(d)); },
+            "Register a damper; returns its index.")
         .def(
             "add_body",
             [](Native& n, const Array& p, const Array& R, const Array& inc, bool paired) {

@@ -574,18 +574,24 @@ c_float daqp_get_proximal_regularization(const DAQPWorkspace *work){
 }
 
 // A blocked implementation of M <-- A*Rinv
+// (retarget: the sums skip the columns j where all four rows of A are zero, listed in nz by
+// daqp_update_M; the other terms are added in the same order, so M is the same)
 static void daqp_rinv_product_block(const c_float* Rinv, const c_float** a,
-        c_float** m, const int n){
-    int i0, j;
+        c_float** m, const int n, int* nz){
+    int i0, j, t, top = 0;
     const c_float *a0 = a[0], *a1 = a[1], *a2 = a[2], *a3 = a[3];
     const c_float* r;
+    for(j = 0; j < n; j++)
+        if(a0[j] != 0 || a1[j] != 0 || a2[j] != 0 || a3[j] != 0) nz[top++] = j;
     for(i0 = n-2; i0 >= 0; i0 -= 2){
         // Row i0+1 of Rinv only reaches the second column of the tile
         r = Rinv+DAQP_R_OFFSET((i0+1),n)+i0;
         c_float s01 = a0[i0+1]*r[1], s11 = a1[i0+1]*r[1];
         c_float s21 = a2[i0+1]*r[1], s31 = a3[i0+1]*r[1];
         c_float s00 = 0, s10 = 0, s20 = 0, s30 = 0;
-        for(j = i0; j >= 0; j--){
+        while(top > 0 && nz[top-1] > i0) top--;
+        for(t = top-1; t >= 0; t--){
+            j = nz[t];
             r = Rinv+DAQP_R_OFFSET(j,n)+i0;
             const c_float r0 = r[0], r1 = r[1];
             const c_float x0 = a0[j], x1 = a1[j], x2 = a2[j], x3 = a3[j];
@@ -613,6 +619,8 @@ int daqp_update_M(DAQPWorkspace *work, c_float *A){
     // The rows of Rinv of the simple bounds are scaled if Rinv is normalized
     const int ns = (work->state & DAQP_STATE_RINV_NORMALIZED) ? work->ms : 0;
     if(work->Rinv != NULL){
+        // (retarget: the working set, n+1 long and reset below, holds the nonzero columns)
+        int* nz = work->WS;
         for(k = 0; k < mA; k += 4){
             const c_float* a[4];
             c_float* m[4];
@@ -629,7 +637,7 @@ int daqp_update_M(DAQPWorkspace *work, c_float *A){
                 }
                 for(; i < 4; i++) a[i] = a[i-1];
             }
-            daqp_rinv_product_block(work->Rinv,a,m,n);
+            daqp_rinv_product_block(work->Rinv,a,m,n,nz);
         }
     }
     else{
