@@ -13,6 +13,21 @@
 #define DAQP_AVI_RETRY_RHO_REDUCTION ((c_float)16.0)
 #endif
 
+// (retarget) The size of the leading block of the packed upper triangle R (n x n): the rows
+// and columns after it have no nonzero off-diagonal entry (in a QP, e.g. slack variables or a
+// time decoupled from the others). The factorization and the inversion leave them alone: their
+// off-diagonal entries stay zeros, their pivots are their diagonals, and no entry of the leading
+// block depends on them, so R and Rinv are those of the whole matrix.
+static int daqp_leading_block(const c_float* R, const int n){
+    int n1, k;
+    for(n1 = n; n1 > 0; n1--){
+        const int i = n1-1;  // its column above the diagonal (its row: the columns after it)
+        for(k = 0; k < i; k++)
+            if(R[DAQP_R_OFFSET(k,n)+i] != 0) return n1;
+    }
+    return n1;
+}
+
 // Form packed R from H, retaining reciprocal diagonals as used throughout DAQP.
 // Return zero when an unfactored Hessian needs regularization.
 static int daqp_form_R(DAQPWorkspace *work, const c_float *H, int is_factored,
@@ -36,17 +51,21 @@ static int daqp_form_R(DAQPWorkspace *work, const c_float *H, int is_factored,
                     (work->n_prox > 0 && work->prox_mask[i])) ? eps : 0);
         for(j = i+1; j < n; j++) R[disp++] = (c_float)0.5*(H[i*n+j] + H[j*n+i]);
     }
+    // (retarget: within the leading block only, see daqp_leading_block)
+    const int n1 = daqp_leading_block(R, n);
     for(i = 0, disp = 0; i < n; disp += n-i, i++){
         c_float pivot = R[disp];
-        for(k = 0, disp2 = i; k < i; k++, disp2 += n-k) pivot -= R[disp2]*R[disp2];
+        if(i < n1)
+            for(k = 0, disp2 = i; k < i; k++, disp2 += n-k) pivot -= R[disp2]*R[disp2];
         if(pivot <= zero_tol) return 0;
         if(pivot < *min_pivot && (regularize_all || work->n_prox == 0 || !work->prox_mask[i]))
             *min_pivot = pivot;
         if(pivot > *max_pivot) *max_pivot = pivot;
         c_float inv_diag = 1/sqrt(pivot);
+        const int end = i < n1 ? n1-i : 1; // R[i,i+1:i+end]: the row's entries in the block
         // Four entries of row i per sweep over k, since R[k,j:j+4] are contiguous
         // (same order of summation; the sweep is too short to pay off for i < 2)
-        for(j = 1; i >= 2 && j+4 <= n-i; j += 4){
+        for(j = 1; i >= 2 && j+4 <= end; j += 4){
             c_float s0 = R[disp+j], s1 = R[disp+j+1], s2 = R[disp+j+2], s3 = R[disp+j+3];
             for(k = 0, disp2 = i; k < i; k++, disp2 += n-k){
                 const c_float c = R[disp2];
@@ -56,7 +75,7 @@ static int daqp_form_R(DAQPWorkspace *work, const c_float *H, int is_factored,
             R[disp+j] = s0*inv_diag; R[disp+j+1] = s1*inv_diag;
             R[disp+j+2] = s2*inv_diag; R[disp+j+3] = s3*inv_diag;
         }
-        for(; j < n-i; j++){
+        for(; j < end; j++){
             for(k = 0, disp2 = i; k < i; k++, disp2 += n-k) R[disp+j] -= R[disp2]*R[disp2+j];
             R[disp+j] *= inv_diag;
         }
@@ -66,16 +85,19 @@ static int daqp_form_R(DAQPWorkspace *work, const c_float *H, int is_factored,
 }
 
 static void daqp_invert_R(DAQPWorkspace *work){
-    int k, i, j, disp, disp2;
+    int k, i, j;
     const int n = work->n;
     c_float *R = work->Rinv;
-    for(k = 0, disp = 0; k < n; k++){
-        disp2 = disp;
-        R[disp] = R[disp2++];
-        for(j = k+1; j < n; j++) R[disp2++] *= -R[disp];
-        for(i = k+1, disp++; i < n; i++, disp++){
-            R[disp] *= R[disp2++];
-            for(j = 1; j < n-i; j++) R[disp+j] -= R[disp2++]*R[disp];
+    // (retarget: within the leading block only, see daqp_leading_block; the same operations
+    // in the same order as DAQP's loop over the packed rows, row k of Rinv from the rows after it)
+    const int n1 = daqp_leading_block(R, n);
+    for(k = 0; k < n1; k++){
+        c_float *Rk = R+DAQP_R_OFFSET(k,n); // Rk[j]: entry (k,j)
+        for(j = k+1; j < n1; j++) Rk[j] *= -Rk[k];
+        for(i = k+1; i < n1; i++){
+            const c_float *Ri = R+DAQP_R_OFFSET(i,n);
+            Rk[i] *= Ri[i];
+            for(j = i+1; j < n1; j++) Rk[j] -= Ri[j]*Rk[i];
         }
     }
 }
