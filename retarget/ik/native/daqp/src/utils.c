@@ -596,31 +596,42 @@ c_float daqp_get_proximal_regularization(const DAQPWorkspace *work){
 }
 
 // A blocked implementation of M <-- A*Rinv
-// (retarget: the sums skip the columns j where all four rows of A are zero, listed in nz by
-// daqp_update_M; the other terms are added in the same order, so M is the same)
+// (retarget: the sums skip the columns j where all four rows of A are zero, listed in nz with
+// their rows' offsets in Rinv in offs, and a column after the leading block of Rinv (size n1,
+// see daqp_leading_block) takes its diagonal term only: the other terms are zeros, those left
+// are added in the same order, so M is the same)
 static void daqp_rinv_product_block(const c_float* Rinv, const c_float** a,
-        c_float** m, const int n, int* nz){
+        c_float** m, const int n, const int n1, int* nz, int* offs){
     int i0, j, t, top = 0;
     const c_float *a0 = a[0], *a1 = a[1], *a2 = a[2], *a3 = a[3];
     const c_float* r;
-    for(j = 0; j < n; j++)
-        if(a0[j] != 0 || a1[j] != 0 || a2[j] != 0 || a3[j] != 0) nz[top++] = j;
+    for(j = 0; j < n1; j++)
+        if(a0[j] != 0 || a1[j] != 0 || a2[j] != 0 || a3[j] != 0){
+            nz[top] = j;
+            offs[top++] = DAQP_R_OFFSET(j,n);
+        }
     for(i0 = n-2; i0 >= 0; i0 -= 2){
         // Row i0+1 of Rinv only reaches the second column of the tile
         r = Rinv+DAQP_R_OFFSET((i0+1),n)+i0;
         c_float s01 = a0[i0+1]*r[1], s11 = a1[i0+1]*r[1];
         c_float s21 = a2[i0+1]*r[1], s31 = a3[i0+1]*r[1];
         c_float s00 = 0, s10 = 0, s20 = 0, s30 = 0;
-        while(top > 0 && nz[top-1] > i0) top--;
-        for(t = top-1; t >= 0; t--){
-            j = nz[t];
-            r = Rinv+DAQP_R_OFFSET(j,n)+i0;
-            const c_float r0 = r[0], r1 = r[1];
-            const c_float x0 = a0[j], x1 = a1[j], x2 = a2[j], x3 = a3[j];
-            s00 += x0*r0; s01 += x0*r1;
-            s10 += x1*r0; s11 += x1*r1;
-            s20 += x2*r0; s21 += x2*r1;
-            s30 += x3*r0; s31 += x3*r1;
+        if(i0 >= n1){ // both columns after the leading block: R[i0,i0] the one term left
+            const c_float r0 = Rinv[DAQP_R_OFFSET(i0,n)+i0];
+            s00 += a0[i0]*r0; s10 += a1[i0]*r0; s20 += a2[i0]*r0; s30 += a3[i0]*r0;
+        }
+        else{
+            while(top > 0 && nz[top-1] > i0) top--;
+            for(t = top-1; t >= 0; t--){
+                j = nz[t];
+                r = Rinv+offs[t]+i0;
+                const c_float r0 = r[0], r1 = r[1];
+                const c_float x0 = a0[j], x1 = a1[j], x2 = a2[j], x3 = a3[j];
+                s00 += x0*r0; s01 += x0*r1;
+                s10 += x1*r0; s11 += x1*r1;
+                s20 += x2*r0; s21 += x2*r1;
+                s30 += x3*r0; s31 += x3*r1;
+            }
         }
         m[0][i0] = s00; m[0][i0+1] = s01;
         m[1][i0] = s10; m[1][i0+1] = s11;
@@ -641,8 +652,10 @@ int daqp_update_M(DAQPWorkspace *work, c_float *A){
     // The rows of Rinv of the simple bounds are scaled if Rinv is normalized
     const int ns = (work->state & DAQP_STATE_RINV_NORMALIZED) ? work->ms : 0;
     if(work->Rinv != NULL){
-        // (retarget: the working set, n+1 long and reset below, holds the nonzero columns)
-        int* nz = work->WS;
+        // (retarget: the nonzero columns of a block of rows of A, their offsets in Rinv)
+        int* nz = malloc(2*sizeof(int)*(n > 0 ? n : 1));
+        if(nz == NULL) return DAQP_EXIT_NONCONVEX; // (out of memory)
+        const int n1 = daqp_leading_block(work->Rinv, n);
         for(k = 0; k < mA; k += 4){
             const c_float* a[4];
             c_float* m[4];
@@ -659,8 +672,9 @@ int daqp_update_M(DAQPWorkspace *work, c_float *A){
                 }
                 for(; i < 4; i++) a[i] = a[i-1];
             }
-            daqp_rinv_product_block(work->Rinv,a,m,n,nz);
+            daqp_rinv_product_block(work->Rinv,a,m,n,n1,nz,nz+n);
         }
+        free(nz);
     }
     else{
         if(work->RinvD == NULL){ // Copy A to M
