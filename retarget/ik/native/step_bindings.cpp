@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <stdexcept>
 
+#include "qp.hpp"
 #include "step.hpp"
 
 namespace py = pybind11;
@@ -329,4 +330,22 @@ void bind_step(py::module_& m) {
                 solver.state = state;
             },
             "Set the carried state of a mode's solver.");
+    m.def(
+        "daqp_solve",
+        [](const Array& H, const Array& f, const Array& C, const Array& lower, const Array& upper,
+           const Array& x_lower, const Array& x_upper) -> py::object {
+            const py::ssize_t n = f.size(), m = lower.size();
+            if (H.size() != n * n || C.size() != m * n || upper.size() != m ||
+                x_lower.size() != n || x_upper.size() != n)
+                throw std::invalid_argument(
+                    "daqp_solve: H (n, n), f (n,), C (m, n), lower/upper (m,), x_lower/x_upper (n,)");
+            std::vector<double> x(static_cast<size_t>(n), 0.0);
+            if (!daqp_solve(H.data(), f.data(), C.data(), static_cast<int>(n),
+                            static_cast<int>(m), lower.data(), upper.data(), x_lower.data(),
+                            x_upper.data(), x.data()))
+                return py::none();
+            return to_array(x);
+        },
+        "The compiled step's QP (qp.hpp, the vendored DAQP): min x'Hx/2 + f'x, lower <= C x <= "
+        "upper, x_lower <= x <= x_upper; x, or None where DAQP finds no solution.");
 }
