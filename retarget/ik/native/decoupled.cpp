@@ -204,7 +204,7 @@ bool ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* t
     H[static_cast<size_t>(iT) * n + iT] = s.time_weight;
     const int m2 = l2.m;
     if (m2) {
-        WJ.assign(static_cast<size_t>(m2) * nv, 0.0);
+        WJ.resize(static_cast<size_t>(m2) * nv);  // every entry written below
         rhs.assign(m2, 0.0);
         for (int r = 0; r < m2; ++r) {
             const double W = s.slack_weight * l2.w[r];

@@ -385,6 +385,25 @@ class Kinematics {
     }
   }
 
+  /// The supporting joints' columns of frame f's (6, nv) row-major LOCAL_WORLD_ALIGNED Jacobian
+  /// (frame_jacobian's values); the other columns of J are left as they are (zeros, in a Jacobian
+  /// of the same frame written before).
+  void frame_jacobian_support(int f, double* J) const {
+    const double* pf = &ofp_[3 * f];
+    for (int s = support_start_[f]; s < support_start_[f + 1]; ++s) {
+      const int c = support_[s];
+      const double* Jc = &Jw_[6 * static_cast<std::size_t>(c)];
+      double pxw[3];
+      detail::cross(pf, Jc + 3, pxw);  // v_out.linear() -= p_f x w
+      J[c] = Jc[0] - pxw[0];
+      J[nv_ + c] = Jc[1] - pxw[1];
+      J[2 * nv_ + c] = Jc[2] - pxw[2];
+      J[3 * nv_ + c] = Jc[3];
+      J[4 * nv_ + c] = Jc[4];
+      J[5 * nv_ + c] = Jc[5];
+    }
+  }
+
   /// out = pinocchio::integrate(model, q, v) (out may alias q).
   void integrate(const double* q, const double* v, double* out) const {
     for (int k = 0; k < n_; ++k) {

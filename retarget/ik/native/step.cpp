@@ -95,7 +95,8 @@ int Native::add_damper(DamperSpec d) {
 
 const double* Native::jacobian(int frame) {
     if (jac_stamp[frame] != stamp) {
-        kin->frame_jacobian(frame, jac_cache[frame].data());
+        // the cache's other columns stay the zeros they were filled with (one frame: one support)
+        kin->frame_jacobian_support(frame, jac_cache[frame].data());
         jac_stamp[frame] = stamp;
     }
     return jac_cache[frame].data();

@@ -92,10 +92,11 @@ static void daqp_invert_R(DAQPWorkspace *work){
     // in the same order as DAQP's loop over the packed rows, row k of Rinv from the rows after it)
     const int n1 = daqp_leading_block(R, n);
     for(k = 0; k < n1; k++){
-        c_float *Rk = R+DAQP_R_OFFSET(k,n); // Rk[j]: entry (k,j)
+        // (row k and the rows after it do not overlap: elementwise, each entry as before)
+        c_float *restrict Rk = R+DAQP_R_OFFSET(k,n); // Rk[j]: entry (k,j)
         for(j = k+1; j < n1; j++) Rk[j] *= -Rk[k];
         for(i = k+1; i < n1; i++){
-            const c_float *Ri = R+DAQP_R_OFFSET(i,n);
+            const c_float *restrict Ri = R+DAQP_R_OFFSET(i,n);
             Rk[i] *= Ri[i];
             for(j = i+1; j < n1; j++) Rk[j] -= Ri[j]*Rk[i];
         }
