@@ -13,6 +13,21 @@
 #define DAQP_AVI_RETRY_RHO_REDUCTION ((c_float)16.0)
 #endif
 
+// (retarget) The size of the leading block of the packed upper triangle R (n x n): the rows
+// and columns after it have no nonzero off-diagonal entry (in a QP, e.g. slack variables or a
+// time decoupled from the others). The factorization and the inversion leave them alone: their
+// off-diagonal entries stay zeros, their pivots are their diagonals, and no entry of the leading
+// block depends on them, so R and Rinv are those of the whole matrix.
+static int daqp_leading_block(const c_float* R, const int n){
+    int n1, k;
+    for(n1 = n; n1 > 0; n1--){
+        const int i = n1-1;  // its column above the diagonal (its row: the columns after it)
+        for(k = 0; k < i; k++)
+            if(R[DAQP_R_OFFSET(k,n)+i] != 0) return n1;
+    }
+    return n1;
+}
+
 // Form packed R from H, retaining reciprocal diagonals as used throughout DAQP.
 // Return zero when an unfactored Hessian needs regularization.
 static int daqp_form_R(DAQPWorkspace *work, const c_float *H, int is_factored,
@@ -36,17 +51,21 @@ static int daqp_form_R(DAQPWorkspace *work, const c_float *H, int is_factored,
                     (work->n_prox > 0 && work->prox_mask[i])) ? eps : 0);
         for(j = i+1; j < n; j++) R[disp++] = (c_float)0.5*(H[i*n+j] + H[j*n+i]);
     }
+    // (retarget: within the leading block only, see daqp_leading_block)
+    const int n1 = daqp_leading_block(R, n);
     for(i = 0, disp = 0; i < n; disp += n-i, i++){
         c_float pivot = R[disp];
-        for(k = 0, disp2 = i; k < i; k++, disp2 += n-k) pivot -= R[disp2]*R[disp2];
+        if(i < n1)
+            for(k = 0, disp2 = i; k < i; k++, disp2 += n-k) pivot -= R[disp2]*R[disp2];
         if(pivot <= zero_tol) return 0;
         if(pivot < *min_pivot && (regularize_all || work->n_prox == 0 || !work->prox_mask[i]))
             *min_pivot = pivot;
         if(pivot > *max_pivot) *max_pivot = pivot;
         c_float inv_diag = 1/sqrt(pivot);
+        const int end = i < n1 ? n1-i : 1; // R[i,i+1:i+end]: the row's entries in the block
         // Four entries of row i per sweep over k, since R[k,j:j+4] are contiguous
         // (same order of summation; the sweep is too short to pay off for i < 2)
-        for(j = 1; i >= 2 && j+4 <= n-i; j += 4){
+        for(j = 1; i >= 2 && j+4 <= end; j += 4){
             c_float s0 = R[disp+j], s1 = R[disp+j+1], s2 = R[disp+j+2], s3 = R[disp+j+3];
             for(k = 0, disp2 = i; k < i; k++, disp2 += n-k){
                 const c_float c = R[disp2];
@@ -56,7 +75,7 @@ static int daqp_form_R(DAQPWorkspace *work, const c_float *H, int is_factored,
             R[disp+j] = s0*inv_diag; R[disp+j+1] = s1*inv_diag;
             R[disp+j+2] = s2*inv_diag; R[disp+j+3] = s3*inv_diag;
         }
-        for(; j < n-i; j++){
+        for(; j < end; j++){
             for(k = 0, disp2 = i; k < i; k++, disp2 += n-k) R[disp+j] -= R[disp2]*R[disp2+j];
             R[disp+j] *= inv_diag;
         }
@@ -66,16 +85,20 @@ static int daqp_form_R(DAQPWorkspace *work, const c_float *H, int is_factored,
 }
 
 static void daqp_invert_R(DAQPWorkspace *work){
-    int k, i, j, disp, disp2;
+    int k, i, j;
     const int n = work->n;
     c_float *R = work->Rinv;
-    for(k = 0, disp = 0; k < n; k++){
-        disp2 = disp;
-        R[disp] = R[disp2++];
-        for(j = k+1; j < n; j++) R[disp2++] *= -R[disp];
-        for(i = k+1, disp++; i < n; i++, disp++){
-            R[disp] *= R[disp2++];
-            for(j = 1; j < n-i; j++) R[disp+j] -= R[disp2++]*R[disp];
+    // (retarget: within the leading block only, see daqp_leading_block; the same operations
+    // in the same order as DAQP's loop over the packed rows, row k of Rinv from the rows after it)
+    const int n1 = daqp_leading_block(R, n);
+    for(k = 0; k < n1; k++){
+        // (row k and the rows after it do not overlap: elementwise, each entry as before)
+        c_float *restrict Rk = R+DAQP_R_OFFSET(k,n); // Rk[j]: entry (k,j)
+        for(j = k+1; j < n1; j++) Rk[j] *= -Rk[k];
+        for(i = k+1; i < n1; i++){
+            const c_float *restrict Ri = R+DAQP_R_OFFSET(i,n);
+            Rk[i] *= Ri[i];
+            for(j = i+1; j < n1; j++) Rk[j] -= Ri[j]*Rk[i];
         }
     }
 }
@@ -574,25 +597,42 @@ c_float daqp_get_proximal_regularization(const DAQPWorkspace *work){
 }
 
 // A blocked implementation of M <-- A*Rinv
+// (retarget: the sums skip the columns j where all four rows of A are zero, listed in nz with
+// their rows' offsets in Rinv in offs, and a column after the leading block of Rinv (size n1,
+// see daqp_leading_block) takes its diagonal term only: the other terms are zeros, those left
+// are added in the same order, so M is the same)
 static void daqp_rinv_product_block(const c_float* Rinv, const c_float** a,
-        c_float** m, const int n){
-    int i0, j;
+        c_float** m, const int n, const int n1, int* nz, int* offs){
+    int i0, j, t, top = 0;
     const c_float *a0 = a[0], *a1 = a[1], *a2 = a[2], *a3 = a[3];
     const c_float* r;
+    for(j = 0; j < n1; j++)
+        if(a0[j] != 0 || a1[j] != 0 || a2[j] != 0 || a3[j] != 0){
+            nz[top] = j;
+            offs[top++] = DAQP_R_OFFSET(j,n);
+        }
     for(i0 = n-2; i0 >= 0; i0 -= 2){
         // Row i0+1 of Rinv only reaches the second column of the tile
         r = Rinv+DAQP_R_OFFSET((i0+1),n)+i0;
         c_float s01 = a0[i0+1]*r[1], s11 = a1[i0+1]*r[1];
         c_float s21 = a2[i0+1]*r[1], s31 = a3[i0+1]*r[1];
         c_float s00 = 0, s10 = 0, s20 = 0, s30 = 0;
-        for(j = i0; j >= 0; j--){
-            r = Rinv+DAQP_R_OFFSET(j,n)+i0;
-            const c_float r0 = r[0], r1 = r[1];
-            const c_float x0 = a0[j], x1 = a1[j], x2 = a2[j], x3 = a3[j];
-            s00 += x0*r0; s01 += x0*r1;
-            s10 += x1*r0; s11 += x1*r1;
-            s20 += x2*r0; s21 += x2*r1;
-            s30 += x3*r0; s31 += x3*r1;
+        if(i0 >= n1){ // both columns after the leading block: R[i0,i0] the one term left
+            const c_float r0 = Rinv[DAQP_R_OFFSET(i0,n)+i0];
+            s00 += a0[i0]*r0; s10 += a1[i0]*r0; s20 += a2[i0]*r0; s30 += a3[i0]*r0;
+        }
+        else{
+            while(top > 0 && nz[top-1] > i0) top--;
+            for(t = top-1; t >= 0; t--){
+                j = nz[t];
+                r = Rinv+offs[t]+i0;
+                const c_float r0 = r[0], r1 = r[1];
+                const c_float x0 = a0[j], x1 = a1[j], x2 = a2[j], x3 = a3[j];
+                s00 += x0*r0; s01 += x0*r1;
+                s10 += x1*r0; s11 += x1*r1;
+                s20 += x2*r0; s21 += x2*r1;
+                s30 += x3*r0; s31 += x3*r1;
+            }
         }
         m[0][i0] = s00; m[0][i0+1] = s01;
         m[1][i0] = s10; m[1][i0+1] = s11;
@@ -613,6 +653,10 @@ int daqp_update_M(DAQPWorkspace *work, c_float *A){
     // The rows of Rinv of the simple bounds are scaled if Rinv is normalized
     const int ns = (work->state & DAQP_STATE_RINV_NORMALIZED) ? work->ms : 0;
     if(work->Rinv != NULL){
+        // (retarget: the nonzero columns of a block of rows of A, their offsets in Rinv)
+        int* nz = malloc(2*sizeof(int)*(n > 0 ? n : 1));
+        if(nz == NULL) return DAQP_EXIT_NONCONVEX; // (out of memory)
+        const int n1 = daqp_leading_block(work->Rinv, n);
         for(k = 0; k < mA; k += 4){
             const c_float* a[4];
             c_float* m[4];
@@ -629,8 +673,9 @@ int daqp_update_M(DAQPWorkspace *work, c_float *A){
                 }
                 for(; i < 4; i++) a[i] = a[i-1];
             }
-            daqp_rinv_product_block(work->Rinv,a,m,n);
+            daqp_rinv_product_block(work->Rinv,a,m,n,n1,nz,nz+n);
         }
+        free(nz);
     }
     else{
         if(work->RinvD == NULL){ // Copy A to M
