@@ -41,7 +41,12 @@ from retarget.mapping.feet import (
 from retarget.mapping.rest import LEG_SIDES, rest_pose, rotate
 from retarget.mapping.rotations import transposed
 from retarget.mapping.settings import MappingSettings
-from retarget.mapping.stance import FootLocks, reachable_locks
+from retarget.mapping.stance import (
+    FootLocks,
+    PelvisHold,
+    reachable_locks,
+    swing_feet_within_reach,
+)
 from retarget.mocap.motion import Motion
 
 FloatArray = npt.NDArray[np.float64]
@@ -263,6 +268,52 @@ def swing_feet_within_legs(
                 robot.folded_leg_length if settings.keep_legs_foldable else None,
             )
     return positions
+
+
+def swing_feet_held(
+    positions: dict[str, FloatArray],
+    target_rotations: dict[str, FloatArray],
+    contacts: dict[str, BoolArray],
+    centre: FloatArray,
+    pelvis: FloatArray,
+    rest_centre: FloatArray,
+    robot: RobotBodyDimensions,
+    frame_period: float,
+) -> dict[str, FloatArray]:
+    """Swing feet moved where the legs reach them with the pelvis near its target
+    (``stance.swing_feet_within_reach``); unchanged for a robot whose stance check cannot tell
+    (no ``hold_pelvis``, no pelvis frame, a fixed base).
+
+    Args:
+        positions: foot -> (N, 3) positions [m] (:func:`swing_feet_within_legs`).
+        target_rotations: foot -> (N, 3, 3) rotations.
+        contacts: foot -> (N,) contact flags.
+        centre: (N, 3) hip centre targets [m].
+        pelvis: (N, 3, 3) the pelvis target's rotations (the performer's pelvis, turned).
+        rest_centre: (3,) the rest hip centre [m].
+        robot: the robot's dimensions (its ``stance_check``).
+        frame_period: time between frames [s].
+
+    Returns:
+        foot -> (N, 3) positions [m].
+    """
+    hold = robot.stance_check
+    if (
+        not isinstance(hold, PelvisHold)
+        or getattr(hold, "hold_id", None) is None
+        or body.PELVIS not in robot.rest_transforms
+        or any(foot not in positions for foot in body.FEET)
+    ):
+        return positions
+    rest_position, rest_rotation = rest_pose(robot, body.PELVIS)
+    held = swing_feet_within_reach(
+        hold,
+        {foot: (positions[foot], target_rotations[foot]) for foot in body.FEET},
+        contacts,
+        (centre + rotate(pelvis, rest_position - rest_centre), pelvis @ rest_rotation),
+        frame_period,
+    )
+    return {**positions, **held}
 
 
 def _sole_corners(robot: RobotBodyDimensions, foot: str) -> FloatArray:

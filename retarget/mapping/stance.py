@@ -39,6 +39,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
+from retarget.mapping.contacts import moving_average
+
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
@@ -228,3 +230,111 @@ def _landing(
         chosen = good
     p, y = candidate(chosen)
     return p, float(wrap_angle(y))
+
+
+@runtime_checkable
+class PelvisHold(Protocol):
+    """A stance check that can also find the pelvis poses the legs hold
+    (``retarget.robot.stance.StanceCheck.hold_pelvis``)."""
+
+    def hold_pelvis(
+        self, feet: FloatArray, pelvis: FloatArray, weights: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """(N, 4, 4) pelvis poses and (N, 2, 3) foot positions reached (row weights (N, 18))."""
+        ...
+
+
+#: Weight of the pelvis rows in ``swing_feet_within_reach`` (position; orientation
+#: ``PELVIS_PULL · PELVIS_TURN_LENGTH``), against a standing foot's 1 [-]: small, so that the
+#: standing feet are met (their remainder ≈ weight² x the pelvis's distance).
+PELVIS_PULL = 0.1
+#: Metres of pelvis position one radian of pelvis orientation weighs like [m/rad].
+PELVIS_TURN_LENGTH = 1.0
+#: Weight of a swinging foot's horizontal position rows (its height row weighs 1: a sole stays as
+#: high as its track lifts it) far from its contacts [-]: below ``PELVIS_PULL``, so that where the
+#: pelvis target and the swing foot cannot both be reached, the swing foot gives way (weights
+#: squared: 25x the pelvis's share).
+SWING_PULL = 0.02
+#: A swinging foot's weight rises linearly from ``SWING_PULL`` to 1 over this time before its
+#: landing and after its lift-off [s], so that it joins its locks where it touches the ground.
+SWING_RAMP_TIME = 0.2
+#: Width of the moving average of the swing feet's corrections [s].
+HOLD_SMOOTHING_TIME = 0.2
+
+
+def swing_feet_within_reach(
+    hold: PelvisHold,
+    feet: dict[str, tuple[FloatArray, FloatArray]],
+    contacts: dict[str, npt.NDArray[np.bool_]],
+    pelvis: tuple[FloatArray, FloatArray],
+    frame_period: float,
+) -> dict[str, FloatArray]:
+    """Swinging feet moved where the legs reach them with the pelvis near its target.
+
+    While one foot stands, the other's position is hard too (level 1), the pelvis soft: a swing
+    foot the swing leg cannot reach from where the standing leg holds the pelvis pulls the pelvis
+    away, and where the standing leg is pulled to its joint limits the step's level 1 falls back.
+    Measured on Booster T1 (LAFAN1, a pivot on the right foot, frames 1332-1340): the left foot
+    swung past the right leg beyond the left hip's roll range, the pelvis gave way by 0.47 m and
+    level 1 fell back at frame 1335. Here the legs' inverse kinematics (``hold.hold_pelvis``)
+    find, frame by frame, the pose nearest the targets with the standing feet hard (weight 1),
+    the pelvis pulled (``PELVIS_PULL``) and a swinging foot pulled less (``SWING_PULL`` on its
+    horizontal position and yaw, its height hard, rising to 1 over ``SWING_RAMP_TIME`` next to
+    its contacts), so the swing foot gives way where it and the pelvis cannot both be reached.
+    The swing feet's horizontal corrections (reached minus target) are smoothed over
+    ``HOLD_SMOOTHING_TIME`` and applied; feet in contact are never moved. (The pelvis pose the
+    solve reaches is not taken as the pelvis target: measured on iCub, LAFAN1 frames 2400-2650,
+    it left the pelvis further off its target in the step, 0.35 m against 0.22 m, and with the
+    swing feet moved too level 1 fell back on 3 steps.)
+
+    Args:
+        hold: the legs' inverse kinematics (``StanceCheck``).
+        feet: foot body -> ((N, 3) positions [m], (N, 3, 3) rotations) of the foot frames, the
+            left foot first.
+        contacts: foot body -> (N,) contact flags.
+        pelvis: ((N, 3) positions [m], (N, 3, 3) rotations) of the pelvis frame's targets.
+        frame_period: time between frames [s].
+
+    Returns:
+        foot body -> (N, 3) positions [m].
+    """
+    names = list(feet)
+    count = pelvis[0].shape[0]
+    poses = np.repeat(np.eye(4)[None, None], count, axis=0).repeat(2, axis=1)
+    weights = np.ones((count, 18))
+    ramp = max(1.0, SWING_RAMP_TIME / frame_period)
+    for side, name in enumerate(names):
+        poses[:, side, :3, :3] = feet[name][1]
+        poses[:, side, :3, 3] = feet[name][0]
+        down = np.asarray(contacts[name], dtype=bool)
+        share = np.clip((_frames_to_nearest(down) - 1.0) / ramp, 0.0, 1.0)
+        pull = np.where(down, 1.0, 1.0 + (SWING_PULL - 1.0) * share)
+        weights[:, 6 * side] = pull
+        weights[:, 6 * side + 1] = pull
+        weights[:, 6 * side + 3 : 6 * side + 6] = pull[:, None] * PELVIS_TURN_LENGTH
+    weights[:, 12:15] = PELVIS_PULL
+    weights[:, 15:18] = PELVIS_PULL * PELVIS_TURN_LENGTH
+    target = np.repeat(np.eye(4)[None], count, axis=0)
+    target[:, :3, :3] = pelvis[1]
+    target[:, :3, 3] = pelvis[0]
+    _, reached = hold.hold_pelvis(poses, target, weights)
+    width = max(1, int(round(HOLD_SMOOTHING_TIME / frame_period)) | 1)
+    positions = {}
+    for side, name in enumerate(names):
+        swing = ~np.asarray(contacts[name], dtype=bool)
+        shift = reached[:, side] - feet[name][0]
+        shift[:, 2] = 0.0
+        shift = moving_average(np.where(swing[:, None], shift, 0.0), width)
+        positions[name] = feet[name][0] + np.where(swing[:, None], shift, 0.0)
+    return positions
+
+
+def _frames_to_nearest(flags: npt.NDArray[np.bool_]) -> FloatArray:
+    """(N,) frames from each frame to the nearest flagged one (0 on one; inf with none)."""
+    count = flags.shape[0]
+    frames = np.arange(count, dtype=float)
+    before = np.where(flags, frames, -np.inf)
+    after = np.where(flags, frames, np.inf)
+    last = np.maximum.accumulate(before)
+    following = np.minimum.accumulate(after[::-1])[::-1]
+    return np.asarray(np.minimum(frames - last, following - frames), dtype=float)

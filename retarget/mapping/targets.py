@@ -34,6 +34,7 @@ from retarget.mapping.legs import (
     free_foot_targets,
     locked_foot_rotations,
     reachable_foot_locks,
+    swing_feet_held,
     swing_feet_within_legs,
 )
 from retarget.mapping.rest import hip_rest, rest_pose
@@ -147,6 +148,16 @@ def targets_from_calibration(
         settings,
     )
 
+    positions = swing_feet_held(
+        positions,
+        target_rotations,
+        contacts,
+        centre,
+        pelvis,
+        rest_centre,
+        robot,
+        motion.frame_period,
+    )
     parts = trunk_targets(robot, rotations, centre, rest_centre)
     parts.update(hand_targets(motion, robot, calibration, rotations, centre, rest_centre, settings))
     for name, (part_position, part_rotation) in parts.items():

@@ -32,7 +32,7 @@ stance reached, ~1e-8 on one out of reach (``tests/robot/test_stance_native.py``
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -70,6 +70,18 @@ _DAMPING = 1e-6
 PROJECTION_PULL = 0.01
 #: Metres of landing position one radian of landing yaw weighs like in a projection [m/rad].
 PROJECTION_YAW_LENGTH = 0.2
+#: Gauss-Newton iterations per frame of ``StanceCheck.hold_pelvis``: each frame starts from the
+#: previous frame's configuration, a small step away (LAFAN1 on JVRC-1: 3945 frames in 0.2 s
+#: compiled, against 6.3 s with ``STANCE_ITERATIONS``, whose last iterations move the free flyer
+#: by less than 1e-4).
+HOLD_ITERATIONS = 5
+#: Largest joint change of one ``hold_pelvis`` iteration [rad]: where the pelvis target is out
+#: of reach the soft rows' Gauss-Newton step overshoots into the straight-leg singularity (JVRC-1,
+#: the pelvis 5 cm above the reference: one 0.5 rad step straightened the knees and lifted the
+#: feet 2.3 cm off their hard rows); small steps from the previous frame's solution do not.
+HOLD_MAX_STEP = 0.1
+#: ``hold_pelvis`` stops a frame's solve when no variable moves more than this [m and rad].
+HOLD_CONVERGED = 1e-4
 #: A projection stops when no joint moves more than this in one iteration [rad].
 _CONVERGED_STEP = 1e-5
 
@@ -100,6 +112,8 @@ class StanceCheck:
         self.reference = np.array(reference, dtype=float)
         self.foot_ids = [model.frame_id(frames[foot]) for foot in FEET]
         self.pelvis_id = model.frame_id(frames[PELVIS]) if level_pelvis else None
+        #: the pelvis frame the ``hold_pelvis`` rows pull (None: the frames name no pelvis)
+        self.hold_id = model.frame_id(frames[PELVIS]) if PELVIS in frames else None
         names = model.joint_names
         columns = list(range(model.root_nv))
         q_index, lower, upper = [], [], []
@@ -129,11 +143,14 @@ class StanceCheck:
         self._native: Any = None
         #: the compiled kinematics do not cover this model (the Python loop runs)
         self._native_unsupported = False
+        #: the compiled solve of ``hold_pelvis`` (the pelvis pose rows), built on first use
+        self._native_hold: Any = None
 
     def __getstate__(self) -> dict[str, Any]:
         """Pickled without the compiled solver (rebuilt on the next solve)."""
         state = self.__dict__.copy()
         state["_native"] = None
+        state["_native_hold"] = None
         return state
 
     def _native_solver(self) -> Any:
@@ -167,6 +184,33 @@ class StanceCheck:
                 _DAMPING,
             )
         return self._native
+
+    def _native_hold_solver(self) -> Any:
+        """The compiled ``hold_pelvis`` solve (feet and the pelvis pose), or None."""
+        if self._native_solver() is None or self.hold_id is None:
+            return None
+        if self._native_hold is None:
+            from retarget.ik import _native  # type: ignore[attr-defined]  # compiled (setup.py)
+            from retarget.ik.native_model import native_kinematics
+
+            try:
+                kinematics = native_kinematics(self.model, [*self.foot_ids, self.hold_id])
+            except NotImplementedError:
+                return None
+            self._native_hold = _native.StanceSolver(
+                kinematics,
+                2,
+                self._columns.tolist(),
+                self._q_index.tolist(),
+                self._lower.tolist(),
+                self._upper.tolist(),
+                self._root,
+                HOLD_ITERATIONS,
+                HOLD_MAX_STEP,
+                _DAMPING,
+                pelvis_pose=True,
+            )
+        return self._native_hold
 
     def _start(self, targets: list[FloatArray]) -> FloatArray:
         """The reference configuration moved so that its feet sit on the targets on average."""
@@ -245,23 +289,39 @@ class StanceCheck:
             q, error = native.solve(q, targets[0], targets[1], w, float(enough), float(converged))
             pin.framesForwardKinematics(pm, data, q)  # the placements the Python loop leaves
             return q, float(error)
+        return self._iterate(q, lambda: self._error(targets), self._jacobian, w, enough, converged)
+
+    def _iterate(
+        self,
+        q: FloatArray,
+        error: Callable[[], FloatArray],
+        jacobian: Callable[[], FloatArray],
+        w: FloatArray,
+        enough: float,
+        converged: float,
+        iterations: int = STANCE_ITERATIONS,
+        max_step: float = _MAX_STEP,
+    ) -> tuple[FloatArray, float]:
+        """The Python Gauss-Newton loop of ``solve`` (and ``hold_pelvis``): rows ``error()``
+        and their Jacobian ``jacobian()`` at the model data's placements, weighted by ``w``."""
+        pm, data = self.model.model, self._data
         n = self._columns.size
         root = self._root
-        for _ in range(STANCE_ITERATIONS):
+        for _ in range(iterations):
             pin.computeJointJacobians(pm, data, q)
             pin.updateFramePlacements(pm, data)
-            error = w * self._error(targets)
-            if float(np.linalg.norm(error)) < enough:
-                return q, float(np.linalg.norm(error))
-            J = w[:, None] * self._jacobian()
+            weighted = w * error()
+            if float(np.linalg.norm(weighted)) < enough:
+                return q, float(np.linalg.norm(weighted))
+            J = w[:, None] * jacobian()
             theta = q[self._q_index]
             x_lower = np.full(n, -1e30)
             x_upper = np.full(n, 1e30)
-            x_lower[root:] = np.maximum(np.minimum(self._lower - theta, 0.0), -_MAX_STEP)
-            x_upper[root:] = np.minimum(np.maximum(self._upper - theta, 0.0), _MAX_STEP)
+            x_lower[root:] = np.maximum(np.minimum(self._lower - theta, 0.0), -max_step)
+            x_upper[root:] = np.minimum(np.maximum(self._upper - theta, 0.0), max_step)
             problem = qp.QPProblem(
                 J.T @ J + _DAMPING * np.eye(n),
-                -J.T @ error,
+                -J.T @ weighted,
                 np.zeros((0, n)),
                 np.zeros(0),
                 np.zeros(0),
@@ -277,7 +337,86 @@ class StanceCheck:
             if float(np.max(np.abs(solution.x))) < converged:
                 break
         pin.framesForwardKinematics(pm, data, q)
-        return q, float(np.linalg.norm(w * self._error(targets)))
+        return q, float(np.linalg.norm(w * error()))
+
+    def hold_pelvis(
+        self, feet: FloatArray, pelvis: FloatArray, weights: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """Per frame, the pelvis pose and foot positions the legs reach nearest the targets.
+
+        The legs' inverse kinematics of ``solve`` with 6 more rows, the pelvis frame's pose
+        (position, then orientation, world axes) towards ``pelvis``; each frame's solve starts
+        from the previous frame's configuration (the first from the reference pose between its
+        feet), so a sequence of nearby targets gives nearby poses.
+
+        Args:
+            feet: (N, 2, 4, 4) left and right foot frame targets in the world.
+            pelvis: (N, 4, 4) pelvis frame targets.
+            weights: (N, 18) row weights: left foot (position, orientation), right foot, pelvis
+                (position, orientation) [-].
+
+        Returns:
+            ``(pelvis_reached, feet_reached)``: (N, 4, 4) pelvis poses and (N, 2, 3) foot frame
+            positions [m] of the configurations reached.
+
+        Raises:
+            ValueError: the frames name no pelvis.
+        """
+        if self.hold_id is None:
+            raise ValueError("hold_pelvis: the stance check was given no pelvis frame")
+        feet = np.asarray(feet, dtype=float)
+        pelvis = np.asarray(pelvis, dtype=float)
+        weights = np.asarray(weights, dtype=float)
+        count = pelvis.shape[0]
+        pelvis_out = np.empty((count, 4, 4))
+        feet_out = np.empty((count, 2, 3))
+        native = self._native_hold_solver()
+        pm, data = self.model.model, self._data
+        q: FloatArray | None = None
+        for i in range(count):
+            targets = [feet[i, 0], feet[i, 1]]
+            if q is None:
+                q = self._start(targets)
+            if native is not None:
+                native.set_pelvis_target(pelvis[i])
+                q, _ = native.solve(q, targets[0], targets[1], weights[i], 1e-9, HOLD_CONVERGED)
+                pin.framesForwardKinematics(pm, data, q)
+            else:
+                target = pelvis[i]
+
+                def rows(
+                    targets: list[FloatArray] = targets, target: FloatArray = target
+                ) -> FloatArray:
+                    pose = self._data.oMf[self.hold_id]
+                    return np.concatenate(
+                        [
+                            self._error(targets)[:12],
+                            target[:3, 3] - pose.translation,
+                            pin.log3(target[:3, :3] @ pose.rotation.T),
+                        ]
+                    )
+
+                def jacobian() -> FloatArray:
+                    frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+                    ids = [*self.foot_ids, self.hold_id]
+                    return np.vstack([pin.getFrameJacobian(pm, data, f, frame) for f in ids])[
+                        :, self._columns
+                    ]
+
+                q, _ = self._iterate(
+                    q,
+                    rows,
+                    jacobian,
+                    weights[i],
+                    1e-9,
+                    HOLD_CONVERGED,
+                    HOLD_ITERATIONS,
+                    HOLD_MAX_STEP,
+                )
+            pelvis_out[i] = data.oMf[self.hold_id].homogeneous
+            for side, fid in enumerate(self.foot_ids):
+                feet_out[i, side] = data.oMf[fid].translation
+        return pelvis_out, feet_out
 
     def residual(self, left: FloatArray, right: FloatArray, *, enough: float = 1e-6) -> float:
         """Smallest foot error found [m and rad, Euclidean] with the legs inside their ranges.

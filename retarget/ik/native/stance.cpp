@@ -28,7 +28,7 @@ void yaw_matrix(double yaw, double* R) {
 StanceSolver::StanceSolver(std::shared_ptr<Kinematics> kin, int pelvis, std::vector<int> columns,
                            std::vector<int> q_index, std::vector<double> lower,
                            std::vector<double> upper, int root, int iterations, double max_step,
-                           double damping)
+                           double damping, bool pelvis_pose)
     : kin_(std::move(kin)),
       pelvis_(pelvis),
       columns_(std::move(columns)),
@@ -37,6 +37,7 @@ StanceSolver::StanceSolver(std::shared_ptr<Kinematics> kin, int pelvis, std::vec
       upper_(std::move(upper)),
       root_(root),
       iterations_(iterations),
+      pelvis_pose_(pelvis_pose),
       max_step_(max_step),
       damping_(damping) {
     if (!kin_) throw std::invalid_argument("no kinematics");
@@ -53,8 +54,10 @@ StanceSolver::StanceSolver(std::shared_ptr<Kinematics> kin, int pelvis, std::vec
     const int frames = pelvis_ >= 0 ? 3 : 2;
     if (pelvis_ >= 0 && pelvis_ != 2) throw std::invalid_argument("the pelvis must be frame 2");
     if (kin_->nframes() < frames) throw std::invalid_argument("too few registered frames");
-    // rows of the solve: 6 per foot, then 2 (pelvis roll and pitch) with level_pelvis
-    rows_ = 12 + (pelvis_ >= 0 ? 2 : 0);
+    if (pelvis_pose_ && pelvis_ < 0) throw std::invalid_argument("a pelvis pose needs the pelvis");
+    // rows of the solve: 6 per foot, then 2 (pelvis roll and pitch) with level_pelvis, or 6
+    // (its pose) with pelvis_pose
+    rows_ = 12 + (pelvis_ >= 0 ? (pelvis_pose_ ? 6 : 2) : 0);
     error_.assign(rows_, 0.0);
     full_.assign(static_cast<size_t>(rows_) * nv_, 0.0);
     J_.assign(static_cast<size_t>(rows_) * n_, 0.0);
@@ -81,7 +84,15 @@ void StanceSolver::weighted_error(const double* const targets[2], const double* 
         log3(M, lg);
         for (int i = 0; i < 3; ++i) e[3 + i] = lg[i];
     }
-    if (pelvis_ >= 0) {
+    if (pelvis_pose_) {  // StanceCheck._pelvis_error: like a foot's rows
+        const double* T = pelvis_target_;
+        const double* p = kin_->frame_translation(pelvis_);
+        const double* R = kin_->frame_rotation(pelvis_);
+        for (int i = 0; i < 3; ++i) out[12 + i] = T[4 * i + 3] - p[i];
+        mul_transposed(T, 4, R, 3, M);
+        log3(M, lg);
+        for (int i = 0; i < 3; ++i) out[15 + i] = lg[i];
+    } else if (pelvis_ >= 0) {
         const double* R = kin_->frame_rotation(pelvis_);
         // heading = rotation[:2, 0]; level = rpyToMatrix(0, 0, arctan2(heading[1], heading[0]))
         double level[9];
@@ -101,7 +112,9 @@ void StanceSolver::weighted_jacobian(const double* w) {
     //           + [getFrameJacobian(pelvis, LOCAL_WORLD_ALIGNED)[3:5]])
     kin_->frame_jacobian(0, full_.data());
     kin_->frame_jacobian(1, full_.data() + static_cast<size_t>(6) * nv_);
-    if (pelvis_ >= 0)
+    if (pelvis_pose_)
+        kin_->frame_jacobian(pelvis_, full_.data() + static_cast<size_t>(12) * nv_);
+    else if (pelvis_ >= 0)
         kin_->frame_jacobian_rows(pelvis_, 3, 5, full_.data() + static_cast<size_t>(12) * nv_, nv_);
     // J = w[:, None] * (...)[:, self._columns]
     for (int r = 0; r < rows_; ++r) {

@@ -3,6 +3,7 @@
 // (StanceCheck._start) is computed in Python and passed in.
 #pragma once
 
+#include <algorithm>
 #include <memory>
 #include <vector>
 
@@ -19,9 +20,16 @@ public:
     /// (columns[root:]), its q index and its range shrunk by the margin [rad]
     /// (StanceCheck._q_index, _lower, _upper). `iterations` (STANCE_ITERATIONS), `max_step` (_MAX_STEP [rad]) and `damping` (the
     /// Hessian's regularisation, _DAMPING) are stance.py's constants.
+    /// With `pelvis_pose` the pelvis rows are its whole pose (6: position, then orientation)
+    /// towards the target of `set_pelvis_target` instead of its roll and pitch
+    /// (StanceCheck.hold_pelvis).
     StanceSolver(std::shared_ptr<Kinematics> kin, int pelvis, std::vector<int> columns,
                  std::vector<int> q_index, std::vector<double> lower, std::vector<double> upper,
-                 int root, int iterations, double max_step, double damping);
+                 int root, int iterations, double max_step, double damping,
+                 bool pelvis_pose = false);
+
+    /// The (4, 4) row-major pelvis pose the `pelvis_pose` rows pull towards.
+    void set_pelvis_target(const double* pose) { std::copy(pose, pose + 16, pelvis_target_); }
 
     /// StanceCheck.solve from q (its _start, overwritten with the configuration reached) towards
     /// the (4, 4) row-major foot poses; `weights` (rows()). Returns the weighted error reached
@@ -45,6 +53,8 @@ private:
     std::vector<int> columns_, q_index_;
     std::vector<double> lower_, upper_;
     int root_, iterations_;
+    bool pelvis_pose_ = false;
+    double pelvis_target_[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
     double max_step_, damping_;
     int rows_, n_, nv_;
     int last_iterations_ = 0;

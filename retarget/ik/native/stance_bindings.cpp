@@ -29,20 +29,28 @@ void bind_stance(py::module_& m) {
         .def(py::init([](std::shared_ptr<rt::Kinematics> kin, int pelvis, std::vector<int> columns,
                          std::vector<int> q_index, std::vector<double> lower,
                          std::vector<double> upper, int root, int iterations, double max_step,
-                         double damping) {
+                         double damping, bool pelvis_pose) {
                  try {
                      return std::make_unique<StanceSolver>(
                          std::move(kin), pelvis, std::move(columns), std::move(q_index),
-                         std::move(lower), std::move(upper), root, iterations, max_step, damping);
+                         std::move(lower), std::move(upper), root, iterations, max_step, damping,
+                         pelvis_pose);
                  } catch (const std::invalid_argument& e) {
                      throw py::value_error(e.what());
                  }
              }),
              py::arg("kinematics"), py::arg("pelvis"), py::arg("columns"), py::arg("q_index"),
              py::arg("lower"), py::arg("upper"), py::arg("root"), py::arg("iterations"),
-             py::arg("max_step"), py::arg("damping"))
+             py::arg("max_step"), py::arg("damping"), py::arg("pelvis_pose") = false)
         .def_property_readonly("rows", &StanceSolver::rows)
         .def_property_readonly("last_iterations", &StanceSolver::last_iterations)
+        .def(
+            "set_pelvis_target",
+            [](StanceSolver& s, const DArray& pose) {
+                check_size(pose, 16, "pose");
+                s.set_pelvis_target(pose.data());
+            },
+            py::arg("pose"), "The (4, 4) pelvis pose the pelvis_pose rows pull towards.")
         .def(
             "solve",
             [](StanceSolver& s, const DArray& start, const DArray& left, const DArray& right,
