@@ -258,6 +258,15 @@ SWING_PULL = 0.02
 #: A swinging foot's weight rises linearly from ``SWING_PULL`` to 1 over this time before its
 #: landing and after its lift-off [s], so that it joins its locks where it touches the ground.
 SWING_RAMP_TIME = 0.2
+#: A swing foot's correction is taken only where, with the swing foot where it is, the pelvis
+#: would have to give way by more than this [m] (in full from ``PELVIS_GIVE_WAY +
+#: GIVE_WAY_RAMP``): the failure class (T1, LAFAN1 frame 1335: 0.34 m). Smaller corrections are
+#: left to the IK: moving every swing the solve corrects, or every one moved by more than 3 or
+#: 8 cm, cost fallbacks elsewhere (LAFAN1: iCub 4 -> 11-15, Unitree H1-2 4 -> 7, the shipped H1
+#: 0 -> 1 with every swing).
+PELVIS_GIVE_WAY = 0.15
+#: See ``PELVIS_GIVE_WAY`` [m].
+GIVE_WAY_RAMP = 0.1
 #: Width of the moving average of the swing feet's corrections [s].
 HOLD_SMOOTHING_TIME = 0.2
 
@@ -281,8 +290,11 @@ def swing_feet_within_reach(
     the pelvis pulled (``PELVIS_PULL``) and a swinging foot pulled less (``SWING_PULL`` on its
     horizontal position and yaw, its height hard, rising to 1 over ``SWING_RAMP_TIME`` next to
     its contacts), so the swing foot gives way where it and the pelvis cannot both be reached.
-    The swing feet's horizontal corrections (reached minus target) are smoothed over
-    ``HOLD_SMOOTHING_TIME`` and applied; feet in contact are never moved. (The pelvis pose the
+    A second solve with the swing feet's positions hard tells how far the pelvis would have to
+    give way with the swing feet where they are; the swing feet's horizontal corrections
+    (reached minus target) are taken only where that exceeds ``PELVIS_GIVE_WAY`` (in full from
+    ``PELVIS_GIVE_WAY + GIVE_WAY_RAMP``), smoothed over ``HOLD_SMOOTHING_TIME`` and applied;
+    feet in contact are never moved. (The pelvis pose the
     solve reaches is not taken as the pelvis target: measured on iCub, LAFAN1 frames 2400-2650,
     it left the pelvis further off its target in the step, 0.35 m against 0.22 m, and with the
     swing feet moved too level 1 fell back on 3 steps.)
@@ -318,13 +330,19 @@ def swing_feet_within_reach(
     target[:, :3, :3] = pelvis[1]
     target[:, :3, 3] = pelvis[0]
     _, reached = hold.hold_pelvis(poses, target, weights)
+    # the pelvis the legs reach with every foot where it is (the swing feet's positions hard)
+    fixed = weights.copy()
+    fixed[:, [0, 1, 6, 7]] = 1.0
+    pelvis_reached, _ = hold.hold_pelvis(poses, target, fixed)
+    give_way = np.linalg.norm(pelvis_reached[:, :3, 3] - pelvis[0], axis=1)
+    gate = np.clip((give_way - PELVIS_GIVE_WAY) / GIVE_WAY_RAMP, 0.0, 1.0)
     width = max(1, int(round(HOLD_SMOOTHING_TIME / frame_period)) | 1)
     positions = {}
     for side, name in enumerate(names):
         swing = ~np.asarray(contacts[name], dtype=bool)
         shift = reached[:, side] - feet[name][0]
         shift[:, 2] = 0.0
-        shift = moving_average(np.where(swing[:, None], shift, 0.0), width)
+        shift = moving_average(np.where(swing[:, None], gate[:, None] * shift, 0.0), width)
         positions[name] = feet[name][0] + np.where(swing[:, None], shift, 0.0)
     return positions
 
