@@ -176,6 +176,20 @@ void ModeSolver::step(const double* q, double epsilon, StepOut& out) {
                 }
                 duration = std::max(duration, peak / o->velocity[j]);
             }
+            // the floating base too: the corrections and the midpoint bend its tangent as well,
+            // which the QP's bound (root_velocity_limit T) did not see
+            if (s.root_velocity_limit) {
+                const double angular = s.root_angular_velocity_limit.value_or(*s.root_velocity_limit);
+                for (int i = 0; i < nv - nj; ++i) {  // [v (3), ω (3)] first
+                    const double a = applied[i];
+                    double peak = std::abs(a);
+                    if (mid) {
+                        const double m = out.midpoint[i];
+                        peak = std::max(std::abs(4.0 * m - a), std::abs(3.0 * a - 4.0 * m));
+                    }
+                    duration = std::max(duration, peak / (i < 3 ? *s.root_velocity_limit : angular));
+                }
+            }
         }
     }
     const auto stop = std::chrono::steady_clock::now();
