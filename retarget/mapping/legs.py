@@ -278,11 +278,13 @@ def swing_feet_held(
     pelvis: FloatArray,
     rest_centre: FloatArray,
     robot: RobotBodyDimensions,
+    settings: MappingSettings,
     frame_period: float,
 ) -> dict[str, FloatArray]:
     """Swing feet moved where the legs reach them with the pelvis near its target
-    (``stance.swing_feet_within_reach``); unchanged for a robot whose stance check cannot tell
-    (no ``hold_pelvis``, no pelvis frame, a fixed base).
+    (``stance.swing_feet_within_reach``); unchanged without ``settings.swing_feet_within_reach``
+    or for a robot whose stance check cannot tell (no ``hold_pelvis``, no pelvis frame, a fixed
+    base).
 
     Args:
         positions: foot -> (N, 3) positions [m] (:func:`swing_feet_within_legs`).
@@ -292,6 +294,7 @@ def swing_feet_held(
         pelvis: (N, 3, 3) the pelvis target's rotations (the performer's pelvis, turned).
         rest_centre: (3,) the rest hip centre [m].
         robot: the robot's dimensions (its ``stance_check``).
+        settings: mapping settings.
         frame_period: time between frames [s].
 
     Returns:
@@ -299,7 +302,8 @@ def swing_feet_held(
     """
     hold = robot.stance_check
     if (
-        not isinstance(hold, PelvisHold)
+        not settings.swing_feet_within_reach
+        or not isinstance(hold, PelvisHold)
         or getattr(hold, "hold_id", None) is None
         or body.PELVIS not in robot.rest_transforms
         or any(foot not in positions for foot in body.FEET)

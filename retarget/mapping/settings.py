@@ -55,6 +55,8 @@ class MappingSettings:
         keep_legs_foldable: no leg is asked to be shorter than the robot's knee range folds it
             (``RobotBodyDimensions.folded_leg_length``): the hip centre is raised above standing
             feet, swing feet are moved away from their hips.
+        swing_feet_within_reach: swing feet moved where the legs reach them with the pelvis near
+            its target (``legs.swing_feet_held``).
         swing_within_hip_roll: a swing foot of a leg without an ankle roll is kept where its hip
             yaw and roll can put it below the pelvis target (``legs._swing_foot_within_roll``;
             measured on H1, LAFAN1: the high kick asked for the hip roll past its 0.43 rad stop,
@@ -85,6 +87,7 @@ class MappingSettings:
     landing_anticipation_time: float = 0.1
     swing_within_leg_range: bool = True
     keep_legs_foldable: bool = True
+    swing_feet_within_reach: bool = True
     swing_within_hip_roll: bool = True
     foot_yaw_margin: float = float(np.radians(10.0))
     max_arm_correction: float = 0.0

@@ -156,6 +156,7 @@ def targets_from_calibration(
         pelvis,
         rest_centre,
         robot,
+        settings,
         motion.frame_period,
     )
     parts = trunk_targets(robot, rotations, centre, rest_centre)

@@ -43,7 +43,11 @@ def _leg_lengths(dims: RobotBodyDimensions, targets: BodyTargets, foot: str) -> 
 def test_crouches_and_high_knees_stay_within_the_knee_range(h1: RobotBodyDimensions) -> None:
     motion = load_motion(LAFAN)
     kept = compute_targets(motion, h1)
-    performer = compute_targets(motion, h1, settings=MappingSettings(keep_legs_foldable=False))
+    performer = compute_targets(
+        motion,
+        h1,
+        settings=MappingSettings(keep_legs_foldable=False, swing_feet_within_reach=False),
+    )
     assert h1.folded_leg_length is not None
     shortest = h1.folded_leg_length - 1e-3
     for foot in body.FEET:
