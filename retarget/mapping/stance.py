@@ -293,9 +293,9 @@ def swing_feet_within_reach(
     A second solve with the swing feet's positions hard tells how far the pelvis would have to
     give way with the swing feet where they are; the swing feet's horizontal corrections
     (reached minus target) are taken only where that exceeds ``PELVIS_GIVE_WAY`` (in full from
-    ``PELVIS_GIVE_WAY + GIVE_WAY_RAMP``), smoothed over ``HOLD_SMOOTHING_TIME``, faded in and
-    out like the pull (none on a swing's first and last frames: lift-off and touch-down stay
-    vertical) and applied; feet in contact are never moved. (The pelvis pose the
+    ``PELVIS_GIVE_WAY + GIVE_WAY_RAMP``), smoothed over ``HOLD_SMOOTHING_TIME`` and applied,
+    except on a swing's first and last frames (lift-off and touch-down stay vertical); feet in
+    contact are never moved. (The pelvis pose the
     solve reaches is not taken as the pelvis target: measured on iCub, LAFAN1 frames 2400-2650,
     it left the pelvis further off its target in the step, 0.35 m against 0.22 m, and with the
     swing feet moved too level 1 fell back on 3 steps.)
@@ -316,13 +316,13 @@ def swing_feet_within_reach(
     poses = np.repeat(np.eye(4)[None, None], count, axis=0).repeat(2, axis=1)
     weights = np.ones((count, 18))
     ramp = max(1.0, SWING_RAMP_TIME / frame_period)
-    shares = []
+    pinned = []
     for side, name in enumerate(names):
         poses[:, side, :3, :3] = feet[name][1]
         poses[:, side, :3, 3] = feet[name][0]
         down = np.asarray(contacts[name], dtype=bool)
         share = np.clip((_frames_to_nearest(down) - 1.0) / ramp, 0.0, 1.0)
-        shares.append(share)
+        pinned.append(np.clip(_frames_to_nearest(down) - 1.0, 0.0, 1.0))
         pull = np.where(down, 1.0, 1.0 + (SWING_PULL - 1.0) * share)
         weights[:, 6 * side] = pull
         weights[:, 6 * side + 1] = pull
@@ -346,9 +346,9 @@ def swing_feet_within_reach(
         shift = reached[:, side] - feet[name][0]
         shift[:, 2] = 0.0
         shift = moving_average(np.where(swing[:, None], gate[:, None] * shift, 0.0), width)
-        # faded in and out with the pull's ramp: none on a swing's first and last frames (the
-        # lift-off and touch-down stay vertical above the locks)
-        shift = shift * shares[side][:, None]
+        # none on a swing's first and last frames (the lift-off and touch-down stay vertical
+        # above the locks)
+        shift = shift * pinned[side][:, None]
         positions[name] = feet[name][0] + np.where(swing[:, None], shift, 0.0)
     return positions
 
