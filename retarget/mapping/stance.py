@@ -267,6 +267,9 @@ SWING_RAMP_TIME = 0.2
 PELVIS_GIVE_WAY = 0.15
 #: See ``PELVIS_GIVE_WAY`` [m].
 GIVE_WAY_RAMP = 0.1
+#: Frames solved before (and after) those a swing correction is taken on [frames]: a solve
+#: started far from the previous one's configuration converges over these.
+HOLD_WARM_UP = 10
 #: Width of the moving average of the swing feet's corrections [s].
 HOLD_SMOOTHING_TIME = 0.2
 
@@ -332,14 +335,25 @@ def swing_feet_within_reach(
     target = np.repeat(np.eye(4)[None], count, axis=0)
     target[:, :3, :3] = pelvis[1]
     target[:, :3, 3] = pelvis[0]
-    _, reached = hold.hold_pelvis(poses, target, weights)
-    # the pelvis the legs reach with every foot where it is (the swing feet's positions hard)
+    # the pelvis the legs reach with every foot where it is (the swing feet's positions hard),
+    # solved on the frames where a foot swings
     fixed = weights.copy()
     fixed[:, [0, 1, 6, 7]] = 1.0
-    pelvis_reached, _ = hold.hold_pelvis(poses, target, fixed)
-    give_way = np.linalg.norm(pelvis_reached[:, :3, 3] - pelvis[0], axis=1)
+    swinging = ~np.logical_and(*(np.asarray(contacts[name], dtype=bool) for name in names))
+    give_way = np.zeros(count)
+    rows = np.flatnonzero(swinging)
+    if rows.size:
+        pelvis_reached, _ = hold.hold_pelvis(poses[rows], target[rows], fixed[rows])
+        give_way[rows] = np.linalg.norm(pelvis_reached[:, :3, 3] - pelvis[0][rows], axis=1)
     gate = np.clip((give_way - PELVIS_GIVE_WAY) / GIVE_WAY_RAMP, 0.0, 1.0)
     width = max(1, int(round(HOLD_SMOOTHING_TIME / frame_period)) | 1)
+    # the swing feet's solve, on the frames the gate opens and around them (its starts there
+    # have ``HOLD_WARM_UP`` frames to converge before the gate's first frame)
+    reached = poses[:, :, :3, 3].copy()
+    near = _frames_to_nearest(gate > 0.0) <= width + HOLD_WARM_UP
+    rows = np.flatnonzero(near & swinging)
+    if rows.size:
+        _, reached[rows] = hold.hold_pelvis(poses[rows], target[rows], weights[rows])
     positions = {}
     for side, name in enumerate(names):
         swing = ~np.asarray(contacts[name], dtype=bool)

@@ -71,17 +71,17 @@ PROJECTION_PULL = 0.01
 #: Metres of landing position one radian of landing yaw weighs like in a projection [m/rad].
 PROJECTION_YAW_LENGTH = 0.2
 #: Gauss-Newton iterations per frame of ``StanceCheck.hold_pelvis``: each frame starts from the
-#: previous frame's configuration, a small step away (LAFAN1 on JVRC-1: 3945 frames in 0.2 s
-#: compiled, against 6.3 s with ``STANCE_ITERATIONS``, whose last iterations move the free flyer
-#: by less than 1e-4).
-HOLD_ITERATIONS = 5
+#: previous frame's configuration, a small step away (LAFAN1 on JVRC-1, the two solves of
+#: ``mapping.stance.swing_feet_within_reach``: 0.45 s more for the targets with 3 iterations and
+#: ``HOLD_CONVERGED`` 1e-3, 1.5-2.2 s with 5 and 1e-4, measured with the machine loaded).
+HOLD_ITERATIONS = 3
 #: Largest joint change of one ``hold_pelvis`` iteration [rad]: where the pelvis target is out
 #: of reach the soft rows' Gauss-Newton step overshoots into the straight-leg singularity (JVRC-1,
 #: the pelvis 5 cm above the reference: one 0.5 rad step straightened the knees and lifted the
 #: feet 2.3 cm off their hard rows); small steps from the previous frame's solution do not.
 HOLD_MAX_STEP = 0.1
 #: ``hold_pelvis`` stops a frame's solve when no variable moves more than this [m and rad].
-HOLD_CONVERGED = 1e-4
+HOLD_CONVERGED = 1e-3
 #: A projection stops when no joint moves more than this in one iteration [rad].
 _CONVERGED_STEP = 1e-5
 
