@@ -39,6 +39,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
+from retarget.mapping.contacts import moving_average
+
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
@@ -228,3 +230,149 @@ def _landing(
         chosen = good
     p, y = candidate(chosen)
     return p, float(wrap_angle(y))
+
+
+@runtime_checkable
+class PelvisHold(Protocol):
+    """A stance check that can also find the pelvis poses the legs hold
+    (``retarget.robot.stance.StanceCheck.hold_pelvis``)."""
+
+    def hold_pelvis(
+        self, feet: FloatArray, pelvis: FloatArray, weights: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """(N, 4, 4) pelvis poses and (N, 2, 3) foot positions reached (row weights (N, 18))."""
+        ...
+
+
+#: Weight of the pelvis rows in ``swing_feet_within_reach`` (position; orientation
+#: ``PELVIS_PULL · PELVIS_TURN_LENGTH``), against a standing foot's 1 [-]: small, so that the
+#: standing feet are met (their remainder ≈ weight² x the pelvis's distance).
+PELVIS_PULL = 0.1
+#: Metres of pelvis position one radian of pelvis orientation weighs like [m/rad].
+PELVIS_TURN_LENGTH = 1.0
+#: Weight of a swinging foot's horizontal position rows (its height row weighs 1: a sole stays as
+#: high as its track lifts it) far from its contacts [-]: below ``PELVIS_PULL``, so that where the
+#: pelvis target and the swing foot cannot both be reached, the swing foot gives way (weights
+#: squared: 25x the pelvis's share).
+SWING_PULL = 0.02
+#: A swinging foot's weight rises linearly from ``SWING_PULL`` to 1 over this time before its
+#: landing and after its lift-off [s], so that it joins its locks where it touches the ground.
+SWING_RAMP_TIME = 0.2
+#: A swing foot's correction is taken only where, with the swing foot where it is, the pelvis
+#: would have to give way by more than this [m] (in full from ``PELVIS_GIVE_WAY +
+#: GIVE_WAY_RAMP``): the failure class (T1, LAFAN1 frame 1335: 0.34 m). Smaller corrections are
+#: left to the IK: moving every swing the solve corrects, or every one moved by more than 3 or
+#: 8 cm, cost fallbacks elsewhere (LAFAN1: iCub 4 -> 11-15, Unitree H1-2 4 -> 7, the shipped H1
+#: 0 -> 1 with every swing).
+PELVIS_GIVE_WAY = 0.15
+#: See ``PELVIS_GIVE_WAY`` [m].
+GIVE_WAY_RAMP = 0.1
+#: Frames solved before (and after) those a swing correction is taken on [frames]: a solve
+#: started far from the previous one's configuration converges over these.
+HOLD_WARM_UP = 10
+#: Width of the moving average of the swing feet's corrections [s].
+HOLD_SMOOTHING_TIME = 0.2
+
+
+def swing_feet_within_reach(
+    hold: PelvisHold,
+    feet: dict[str, tuple[FloatArray, FloatArray]],
+    contacts: dict[str, npt.NDArray[np.bool_]],
+    pelvis: tuple[FloatArray, FloatArray],
+    frame_period: float,
+) -> dict[str, FloatArray]:
+    """Swinging feet moved where the legs reach them with the pelvis near its target.
+
+    While one foot stands, the other's position is hard too (level 1), the pelvis soft: a swing
+    foot the swing leg cannot reach from where the standing leg holds the pelvis pulls the pelvis
+    away, and where the standing leg is pulled to its joint limits the step's level 1 falls back.
+    Measured on Booster T1 (LAFAN1, a pivot on the right foot, frames 1332-1340): the left foot
+    swung past the right leg beyond the left hip's roll range, the pelvis gave way by 0.47 m and
+    level 1 fell back at frame 1335. Here the legs' inverse kinematics (``hold.hold_pelvis``)
+    find, frame by frame, the pose nearest the targets with the standing feet hard (weight 1),
+    the pelvis pulled (``PELVIS_PULL``) and a swinging foot pulled less (``SWING_PULL`` on its
+    horizontal position and yaw, its height hard, rising to 1 over ``SWING_RAMP_TIME`` next to
+    its contacts), so the swing foot gives way where it and the pelvis cannot both be reached.
+    A second solve with the swing feet's positions hard tells how far the pelvis would have to
+    give way with the swing feet where they are; the swing feet's horizontal corrections
+    (reached minus target) are taken only where that exceeds ``PELVIS_GIVE_WAY`` (in full from
+    ``PELVIS_GIVE_WAY + GIVE_WAY_RAMP``), smoothed over ``HOLD_SMOOTHING_TIME`` and applied,
+    except on a swing's first and last frames (lift-off and touch-down stay vertical); feet in
+    contact are never moved. (The pelvis pose the
+    solve reaches is not taken as the pelvis target: measured on iCub, LAFAN1 frames 2400-2650,
+    it left the pelvis further off its target in the step, 0.35 m against 0.22 m, and with the
+    swing feet moved too level 1 fell back on 3 steps.)
+
+    Args:
+        hold: the legs' inverse kinematics (``StanceCheck``).
+        feet: foot body -> ((N, 3) positions [m], (N, 3, 3) rotations) of the foot frames, the
+            left foot first.
+        contacts: foot body -> (N,) contact flags.
+        pelvis: ((N, 3) positions [m], (N, 3, 3) rotations) of the pelvis frame's targets.
+        frame_period: time between frames [s].
+
+    Returns:
+        foot body -> (N, 3) positions [m].
+    """
+    names = list(feet)
+    count = pelvis[0].shape[0]
+    poses = np.repeat(np.eye(4)[None, None], count, axis=0).repeat(2, axis=1)
+    weights = np.ones((count, 18))
+    ramp = max(1.0, SWING_RAMP_TIME / frame_period)
+    pinned = []
+    for side, name in enumerate(names):
+        poses[:, side, :3, :3] = feet[name][1]
+        poses[:, side, :3, 3] = feet[name][0]
+        down = np.asarray(contacts[name], dtype=bool)
+        share = np.clip((_frames_to_nearest(down) - 1.0) / ramp, 0.0, 1.0)
+        pinned.append(np.clip(_frames_to_nearest(down) - 1.0, 0.0, 1.0))
+        pull = np.where(down, 1.0, 1.0 + (SWING_PULL - 1.0) * share)
+        weights[:, 6 * side] = pull
+        weights[:, 6 * side + 1] = pull
+        weights[:, 6 * side + 3 : 6 * side + 6] = pull[:, None] * PELVIS_TURN_LENGTH
+    weights[:, 12:15] = PELVIS_PULL
+    weights[:, 15:18] = PELVIS_PULL * PELVIS_TURN_LENGTH
+    target = np.repeat(np.eye(4)[None], count, axis=0)
+    target[:, :3, :3] = pelvis[1]
+    target[:, :3, 3] = pelvis[0]
+    # the pelvis the legs reach with every foot where it is (the swing feet's positions hard),
+    # solved on the frames where a foot swings
+    fixed = weights.copy()
+    fixed[:, [0, 1, 6, 7]] = 1.0
+    swinging = ~np.logical_and(*(np.asarray(contacts[name], dtype=bool) for name in names))
+    give_way = np.zeros(count)
+    rows = np.flatnonzero(swinging)
+    if rows.size:
+        pelvis_reached, _ = hold.hold_pelvis(poses[rows], target[rows], fixed[rows])
+        give_way[rows] = np.linalg.norm(pelvis_reached[:, :3, 3] - pelvis[0][rows], axis=1)
+    gate = np.clip((give_way - PELVIS_GIVE_WAY) / GIVE_WAY_RAMP, 0.0, 1.0)
+    width = max(1, int(round(HOLD_SMOOTHING_TIME / frame_period)) | 1)
+    # the swing feet's solve, on the frames the gate opens and around them (its starts there
+    # have ``HOLD_WARM_UP`` frames to converge before the gate's first frame)
+    reached = poses[:, :, :3, 3].copy()
+    near = _frames_to_nearest(gate > 0.0) <= width + HOLD_WARM_UP
+    rows = np.flatnonzero(near & swinging)
+    if rows.size:
+        _, reached[rows] = hold.hold_pelvis(poses[rows], target[rows], weights[rows])
+    positions = {}
+    for side, name in enumerate(names):
+        swing = ~np.asarray(contacts[name], dtype=bool)
+        shift = reached[:, side] - feet[name][0]
+        shift[:, 2] = 0.0
+        shift = moving_average(np.where(swing[:, None], gate[:, None] * shift, 0.0), width)
+        # none on a swing's first and last frames (the lift-off and touch-down stay vertical
+        # above the locks)
+        shift = shift * pinned[side][:, None]
+        positions[name] = feet[name][0] + np.where(swing[:, None], shift, 0.0)
+    return positions
+
+
+def _frames_to_nearest(flags: npt.NDArray[np.bool_]) -> FloatArray:
+    """(N,) frames from each frame to the nearest flagged one (0 on one; inf with none)."""
+    count = flags.shape[0]
+    frames = np.arange(count, dtype=float)
+    before = np.where(flags, frames, -np.inf)
+    after = np.where(flags, frames, np.inf)
+    last = np.maximum.accumulate(before)
+    following = np.minimum.accumulate(after[::-1])[::-1]
+    return np.asarray(np.minimum(frames - last, following - frames), dtype=float)
