@@ -4,13 +4,18 @@ The exact-mesh measure (:mod:`retarget.quality.self_collision`) costs seconds pe
 costs a small share of the solve, so every ``retarget run`` reports it. For every output row and
 every pair the dampers keep apart (:func:`retarget.capsules.checked_pairs`: the measure's pairs,
 less those whose capsules already overlap deeply in the reference pose), the clearance of the two
-links' capsules (:mod:`retarget.capsules`: each covers its link's geometry), vectorised over rows
-with numpy:
+links' capsules (:mod:`retarget.capsules`: each covers its link's geometry):
 
 1. broad phase: the capsules' bounding spheres (axis midpoint, half length + radius); a pair
-   whose spheres stay :data:`REPORTED_WITHIN` apart is not evaluated further;
+   whose spheres stand :data:`REPORTED_WITHIN` apart is not evaluated further;
 2. narrow phase: the closest points of the two axes (Ericson's closed form, as the damper's row in
    ``retarget/ik/native/collide.cpp``), less both radii.
+
+The compiled extension does it row by row (``retarget/ik/native/clearance.cpp``: the placements
+once per row, then both phases; ~10x faster, ``benchmarks/capsule_check.py``); numpy
+does it vectorised over rows (the reference, and where the compiled kinematics lacks a joint
+type): the placements of all rows at once, the broad phase per block of :data:`BLOCK_ROWS` rows.
+Both give each pair's rows within ``REPORTED_WITHIN`` and the same clearances to rounding.
 
 A pair is *in contact* on a row where its capsules overlap by more than
 :data:`CONTACT_TOLERANCE`, and for a pair within ``d_s`` in the reference pose, where it comes
@@ -22,13 +27,16 @@ tolerance), not always the reverse; ``benchmarks/quality.py`` reports both.
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
 import numpy.typing as npt
+import pinocchio as pin
 
 from retarget.capsules import Capsule, checked_pairs
+from retarget.ik.native_model import native_kinematics
 from retarget.quality.link_kinematics import body_frame_trajectories
 from retarget.quality.metrics import joint_columns
 from retarget.robot.loading import Robot
@@ -143,8 +151,17 @@ class CapsuleContacts:
         }
 
 
-def check_capsule_contacts(robot: Robot, trajectory: Trajectory) -> CapsuleContacts:
+def check_capsule_contacts(
+    robot: Robot, trajectory: Trajectory, *, compiled: bool = True
+) -> CapsuleContacts:
     """The capsule clearance of every checked pair on every output row (module docstring).
+
+    Args:
+        robot: the robot the trajectory drives.
+        trajectory: its output rows.
+        compiled: check in the compiled extension (``retarget/ik/native/clearance.cpp``, rows
+            looped in C++); False, or a model the compiled kinematics does not cover: with numpy
+            (the reference; same results to rounding, ~10x slower).
 
     Raises:
         ConfigurationError: the trajectory's joints are not the robot's.
@@ -153,15 +170,113 @@ def check_capsule_contacts(robot: Robot, trajectory: Trajectory) -> CapsuleConta
     k = int(times.size)
     checked = checked_pairs(robot)
     p = len(checked.pairs)
-    min_distance = np.full(k, REPORTED_WITHIN)
     if k == 0 or p == 0:
-        return CapsuleContacts(times, p, min_distance, np.zeros(k, dtype=bool), {})
+        return CapsuleContacts(times, p, np.full(k, REPORTED_WITHIN), np.zeros(k, dtype=bool), {})
     links = sorted({name for pair in checked.pairs for name in pair})
     index = {name: i for i, name in enumerate(links)}
     ia = np.array([index[a] for a, _ in checked.pairs])
     ib = np.array([index[b] for _, b in checked.pairs])
-    radii = np.array([checked.capsules[n].radius for n in links])
-    centre, half = _capsule_axes(robot, trajectory, links, checked.capsules)
+    near = (
+        _compiled_clearances(robot, trajectory, links, checked.capsules, ia, ib)
+        if compiled
+        else None
+    )
+    if near is None:
+        near = _numpy_clearances(robot, trajectory, links, checked.capsules, ia, ib)
+    return _contacts(times, checked.pairs, checked.floors, near)
+
+
+#: Per checked pair, its output rows with a clearance below ``REPORTED_WITHIN`` (in time order)
+#: and those clearances [m].
+NearRows = list[tuple[IntArray, FloatArray]]
+
+
+def _contacts(
+    times: FloatArray,
+    pairs_checked: tuple[tuple[str, str], ...],
+    floors: FloatArray,
+    near: NearRows,
+) -> CapsuleContacts:
+    """The check's record from each pair's near rows (``floors``: the pairs' damper clearances)."""
+    k = int(times.size)
+    min_distance = np.full(k, REPORTED_WITHIN)
+    contact_rows = np.zeros(k, dtype=bool)
+    contact_below = np.minimum(0.0, floors) - CONTACT_TOLERANCE
+    pairs = {}
+    for j, (rows, d) in enumerate(near):
+        if rows.size == 0:
+            continue
+        np.minimum.at(min_distance, rows, d)
+        at = int(np.argmin(d))
+        touching = rows[d < contact_below[j]]
+        contact_rows[touching] = True
+        pairs[pairs_checked[j]] = CapsulePairContact(
+            links=pairs_checked[j],
+            min_distance=float(d[at]),
+            min_time=float(times[rows[at]]),
+            rows_in_contact=int(touching.size),
+            first_time=float(times[touching[0]]) if touching.size else float("nan"),
+            intervals=_intervals(touching, times),
+        )
+    return CapsuleContacts(times, len(pairs_checked), min_distance, contact_rows, pairs)
+
+
+def _configurations(robot: Robot, trajectory: Trajectory) -> FloatArray:
+    """(K, nq) pinocchio configurations of the output rows (root quaternions normalised)."""
+    model = robot.model
+    theta = joint_columns(robot, trajectory)
+    q = np.zeros((theta.shape[0], model.nq))
+    if model.floating_base:
+        quaternions = np.asarray(trajectory.base_quaternions, dtype=float)
+        q[:, :3] = trajectory.base_positions
+        q[:, 3:7] = quaternions / np.linalg.norm(quaternions, axis=1, keepdims=True)
+    q[:, model.joint_q_index] = theta
+    return q
+
+
+def _compiled_clearances(
+    robot: Robot,
+    trajectory: Trajectory,
+    links: list[str],
+    capsules: dict[str, Capsule],
+    ia: IntArray,
+    ib: IntArray,
+) -> NearRows | None:
+    """Each pair's near rows, rows looped in C++ (None: no extension, or a joint it lacks)."""
+    try:
+        native = importlib.import_module("retarget.ik._native")
+        pm = robot.model.model
+        frames = [pm.getFrameId(name, pin.FrameType.BODY) for name in links]
+        kinematics = native_kinematics(robot.model, frames)
+    except (ImportError, NotImplementedError):
+        return None
+    offsets, rows, clearances = native.capsule_clearances(
+        kinematics,
+        _configurations(robot, trajectory),
+        np.arange(len(links), dtype=np.int64),
+        np.stack([capsules[n].segment for n in links]),
+        np.array([capsules[n].radius for n in links]),
+        np.column_stack([ia, ib]).astype(np.int64),
+        REPORTED_WITHIN,
+    )
+    return [
+        (rows[offsets[j] : offsets[j + 1]], clearances[offsets[j] : offsets[j + 1]])
+        for j in range(ia.size)
+    ]
+
+
+def _numpy_clearances(
+    robot: Robot,
+    trajectory: Trajectory,
+    links: list[str],
+    capsules: dict[str, Capsule],
+    ia: IntArray,
+    ib: IntArray,
+) -> NearRows:
+    """Each pair's near rows, vectorised over rows with numpy (the reference)."""
+    k = int(np.asarray(trajectory.times).size)
+    radii = np.array([capsules[n].radius for n in links])
+    centre, half = _capsule_axes(robot, trajectory, links, capsules)
     # broad phase per block of BLOCK_ROWS rows: a point of a capsule axis moves at most
     # |Δcentre| + |Δhalf axis| from one row to the next
     step = np.zeros((len(links), k))
@@ -180,11 +295,12 @@ def check_capsule_contacts(robot: Robot, trajectory: Trajectory) -> CapsuleConta
         - (spheres[ia] + spheres[ib])[:, None]
     )
     near = gap < REPORTED_WITHIN  # (P, B)
-    contact_below = np.minimum(0.0, checked.floors) - CONTACT_TOLERANCE
-    contact = np.zeros((k, p), dtype=bool)
-    pairs = {}
-    for j in np.flatnonzero(near.any(axis=1)):
+    result: NearRows = []
+    for j in range(ia.size):
         a, b = ia[j], ib[j]
+        if not near[j].any():
+            result.append((np.zeros(0, dtype=np.int64), np.zeros(0)))
+            continue
         # the exact clearance at each near block's first row bounds the block's other rows
         blocks = np.flatnonzero(near[j])
         starts = first[blocks]
@@ -198,22 +314,11 @@ def check_capsule_contacts(robot: Robot, trajectory: Trajectory) -> CapsuleConta
         d -= radii[a] + radii[b]
         rows = np.concatenate([starts, rows])
         d = np.concatenate([at_start, d])
-        min_distance[rows] = np.minimum(min_distance[rows], d)
-        at = int(np.argmin(d))
-        if d[at] >= REPORTED_WITHIN:
-            continue
-        touching = rows[d < contact_below[j]]
-        contact[touching, j] = True
-        pairs[checked.pairs[j]] = CapsulePairContact(
-            links=checked.pairs[j],
-            min_distance=float(d[at]),
-            min_time=float(times[rows[at]]),
-            rows_in_contact=int(touching.size),
-            first_time=float(times[touching.min()]) if touching.size else float("nan"),
-            intervals=_intervals(contact[:, j], times),
-        )
-    contact_rows: BoolArray = np.asarray(contact.any(axis=1), dtype=bool)
-    return CapsuleContacts(times, p, min_distance, contact_rows, pairs)
+        order = np.argsort(rows, kind="stable")
+        rows, d = rows[order], d[order]
+        kept = d < REPORTED_WITHIN
+        result.append((rows[kept].astype(np.int64), d[kept]))
+    return result
 
 
 def _capsule_axes(
@@ -283,11 +388,11 @@ def _norms(vectors: FloatArray) -> FloatArray:
     return np.asarray(np.sqrt(np.einsum("...i,...i->...", vectors, vectors)), dtype=float)
 
 
-def _intervals(mask: BoolArray, times: FloatArray) -> FloatArray:
-    """(N, 2) start and end times of the runs of True in ``mask`` [s]."""
-    if not mask.any():
+def _intervals(rows: IntArray, times: FloatArray) -> FloatArray:
+    """(N, 2) start and end times of the runs of consecutive rows in ``rows`` (increasing) [s]."""
+    if rows.size == 0:
         return np.zeros((0, 2))
-    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    starts = np.flatnonzero(edges == 1)
-    ends = np.flatnonzero(edges == -1) - 1
+    breaks = np.flatnonzero(np.diff(rows) > 1)
+    starts = rows[np.concatenate([[0], breaks + 1])]
+    ends = rows[np.concatenate([breaks, [rows.size - 1]])]
     return np.column_stack([times[starts], times[ends]])

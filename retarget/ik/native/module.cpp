@@ -1,5 +1,5 @@
 // The compiled part of retarget: kinematics (kinematics.hpp), the IK step (step.hpp) and the
-// stance solve (stance.hpp).
+// stance solve (stance.hpp), the capsule clearances of a trajectory (clearance.cpp).
 #include <pybind11/pybind11.h>
 
 namespace py = pybind11;
@@ -7,6 +7,7 @@ namespace py = pybind11;
 void bind_kinematics(py::module_& m);
 void bind_step(py::module_& m);
 void bind_stance(py::module_& m);
+void bind_clearance(py::module_& m);
 
 PYBIND11_MODULE(_native, m) {
     m.doc() =
@@ -15,4 +16,5 @@ PYBIND11_MODULE(_native, m) {
     bind_kinematics(m);
     bind_step(m);
     bind_stance(m);
+    bind_clearance(m);
 }
