@@ -12,9 +12,9 @@ links' capsules (:mod:`retarget.capsules`: each covers its link's geometry):
    ``retarget/ik/native/collide.cpp``), less both radii.
 
 The compiled extension does it row by row (``retarget/ik/native/clearance.cpp``: the placements
-once per row, then both phases; ~10x faster, ``benchmarks/capsule_check.py``); numpy
+once per row, then both phases; ~4x faster, ``benchmarks/capsule_check.py``); numpy
 does it vectorised over rows (the reference, and where the compiled kinematics lacks a joint
-type): the placements of all rows at once, the broad phase per block of :data:`BLOCK_ROWS` rows.
+type): the placements :data:`CHUNK_ROWS` rows at once, the broad phase per block of :data:`BLOCK_ROWS` rows.
 Both give each pair's rows within ``REPORTED_WITHIN`` and the same clearances to rounding.
 
 A pair is *in contact* on a row where its capsules overlap by more than
@@ -161,7 +161,7 @@ def check_capsule_contacts(
         trajectory: its output rows.
         compiled: check in the compiled extension (``retarget/ik/native/clearance.cpp``, rows
             looped in C++); False, or a model the compiled kinematics does not cover: with numpy
-            (the reference; same results to rounding, ~10x slower).
+            (the reference; same results to rounding, ~4x slower).
 
     Raises:
         ConfigurationError: the trajectory's joints are not the robot's.
