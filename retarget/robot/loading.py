@@ -365,7 +365,7 @@ def load_robot(
         notes(f"robot '{settings.name}': reference pose = neutral configuration (found natural)")
     reference = place_on_ground(model, q, frames, soles, forward=forward)
     settings = dataclasses.replace(settings, frames=frames, soles=soles)
-    return Robot(
+    loaded = Robot(
         name=settings.name,
         settings=settings,
         model=model,
@@ -374,6 +374,11 @@ def load_robot(
         reference_configuration=reference,
         velocity_scale=float(velocity_scale),
     )
+    from retarget.robot.shoulder_branches import keep_shoulders_on_reference_side
+
+    for branch in keep_shoulders_on_reference_side(loaded):
+        notes(f"robot '{settings.name}': {branch.note()}")
+    return loaded
 
 
 def body_dimensions(robot: Robot) -> RobotBodyDimensions:
