@@ -59,7 +59,7 @@ def main() -> None:
     from retarget.mocap.motion import load_motion
     from retarget.pipeline import RunOptions, retarget_motion
     from retarget.quality.pose import measure_pose
-    from retarget.quality.segments import robot_points
+    from retarget.quality.segments import SEGMENTS, robot_points
     from retarget.robot import load_robot
 
     robot = load_robot(args.robot)
@@ -142,11 +142,14 @@ def main() -> None:
         ax.set_yticks([])
         ax.set_zticks([])
         sample = int(np.argmin(np.abs(pose.source_times - t)))
+        furthest = int(np.argmax(pose.angles[sample]))
         ax.set_title(
-            f"source {t:.2f} s\npose error {pose.angles[sample].mean():.1f} deg", fontsize=9
+            f"source {t:.2f} s\npose error {pose.angles[sample].mean():.1f} deg"
+            f"\n(worst {SEGMENTS[furthest]} {pose.angles[sample, furthest]:.0f} deg)",
+            fontsize=9,
         )
     fig.suptitle(
-        f"{args.clip.name} -> {robot.name}: robot (blue; thick: the segments compared) "
+        f"{args.clip.name} -> {robot.name}: robot (blue; thick: the segments compared)\n"
         "beside the performer (grey); "
         f"pose error mean {pose.mean:.1f} deg, unlike {100 * pose.unlike_share:.0f} %",
         fontsize=10,
