@@ -377,7 +377,8 @@ def load_robot(
     from retarget.robot.shoulder_branches import keep_shoulders_on_reference_side
 
     for branch in keep_shoulders_on_reference_side(loaded):
-        notes(f"robot '{settings.name}': {branch.note()}")
+        if settings.source is None:  # reported like every choice made without a settings file
+            notes(f"robot '{settings.name}': {branch.note()}")
     return loaded
 
 
