@@ -21,6 +21,7 @@ from retarget.robot.dimensions import joint_configuration, measure_body_dimensio
 from retarget.robot.geometry import Sole, measure_sole, sole_from_frames
 from retarget.robot.reference import find_reference_pose
 from retarget.robot.settings import SETTINGS_FILE_NAME, RobotSettings, find_key_line, parse_settings
+from retarget.robot.shoulder_branches import keep_shoulders_on_reference_side
 from retarget.robot.structure import check_urdf_tree
 from retarget.robot.urdf_text import CleanedUrdf, clean_urdf
 
@@ -374,9 +375,10 @@ def load_robot(
         reference_configuration=reference,
         velocity_scale=float(velocity_scale),
     )
-    from retarget.robot.shoulder_branches import keep_shoulders_on_reference_side
-
-    for branch in keep_shoulders_on_reference_side(loaded):
+    narrowed = keep_shoulders_on_reference_side(
+        model, frames, reference, fixed=set(settings.position_limits)
+    )
+    for branch in narrowed:
         if settings.source is None:  # reported like every choice made without a settings file
             notes(f"robot '{settings.name}': {branch.note()}")
     return loaded

@@ -32,7 +32,6 @@ import pinocchio as pin
 
 from retarget.body import HANDS
 from retarget.ik.model import JointLimits, KinematicModel
-from retarget.robot.loading import Robot
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -49,6 +48,13 @@ MAX_REACH_LOSS: Final = float(np.radians(20.0))
 SINGULAR_TOLERANCE: Final = float(np.radians(15.0))
 #: Two joint axes within this angle are taken as one axis [rad].
 PARALLEL: Final = float(np.radians(20.0))
+#: The shoulder joint bends the upper arm: its axis further than this from the line to the elbow
+#: [rad] (``retarget.quality.segments.BENDING_AXIS_ANGLE``).
+BENDING_AXIS: Final = float(np.radians(45.0))
+#: A joint nearer the elbow than this share of the upper arm is not the shoulder [-].
+AT_JOINT_SHARE: Final = 0.25
+#: Angles at which a joint's range is swept to find the elbow [-].
+ELBOW_SWEEP: Final = 9
 #: Samples of the middle joint's range when finding its singular angle [-].
 SWEEP: Final = 721
 #: Grid of (first, middle) joint angles on which the reach of each side is compared [-].
@@ -129,37 +135,93 @@ def shoulder_branches(
     return out
 
 
-def keep_shoulders_on_reference_side(robot: Robot) -> list[ShoulderBranch]:
-    """Narrow the operating range of ``robot``'s shoulders' middle joints (module docstring), in
-    place on ``robot.model``; the shoulders narrowed.
+def keep_shoulders_on_reference_side(
+    model: KinematicModel,
+    frames: dict[str, str],
+    reference: FloatArray,
+    fixed: set[str] | frozenset[str] = frozenset(),
+) -> list[ShoulderBranch]:
+    """Narrow the operating range of the robot's shoulders' middle joints (module docstring), in
+    place on ``model``; the shoulders narrowed.
 
-    The upper arms are the pose measure's (``retarget.quality.segments.robot_points``); a robot
-    without both hands is left as it is.
+    Args:
+        model: the robot's kinematic model (its operating limits are replaced).
+        frames: semantic body -> frame name; a robot without both hands is left as it is.
+        reference: (nq,) the standing reference configuration.
+        fixed: joints whose operating range the settings give (left as they are).
     """
-    from retarget.quality.segments import robot_points  # it imports this package
-
-    if any(hand not in robot.frames for hand in HANDS):
+    if any(hand not in frames for hand in HANDS):
         return []
-    found = robot_points(robot)
-    pmodel = robot.model.model
-    points = {
-        hand: (
-            pmodel.getJointId(found[f"{side}_shoulder"].joint),
-            pmodel.getJointId(found[f"{side}_elbow"].joint),
-        )
-        for hand, side in zip(HANDS, ("left", "right"), strict=True)
-        if found[f"{side}_shoulder"].joint and found[f"{side}_elbow"].joint
-    }
-    branches = shoulder_branches(
-        robot.model,
-        robot.frames,
-        robot.reference_configuration,
-        points,
-        fixed=set(robot.settings.position_limits),
-    )
+    points = upper_arm_joints(model, frames, reference)
+    branches = shoulder_branches(model, frames, reference, points, fixed=fixed)
     if branches:
-        robot.model.with_limits(narrowed_limits(robot.model, branches))
+        model.with_limits(narrowed_limits(model, branches))
     return branches
+
+
+def upper_arm_joints(
+    model: KinematicModel, frames: dict[str, str], reference: FloatArray
+) -> dict[str, tuple[int, int]]:
+    """``left_hand`` / ``right_hand`` -> (shoulder joint id, elbow joint id): the upper arm as the
+    pose measure finds it (``retarget.quality.segments``, which this package cannot import: it
+    imports the robot loader). The arm's chain is the joints to the hand frame the other hand's
+    chain does not share; the elbow the chain joint after the first whose sweep over its range most
+    changes the distance from the chain's first joint to the hand frame; the shoulder the last
+    joint before the elbow that bends the upper arm (its axis further than :data:`PARALLEL` from
+    the line to the elbow, at least :data:`AT_JOINT_SHARE` of the way from it), else the first.
+    """
+    pmodel = model.model
+    data = pmodel.createData()
+    ends = {hand: model.frame_id(frames[hand]) for hand in HANDS}
+    chains = {
+        hand: _support(pmodel, int(pmodel.frames[end].parentJoint)) for hand, end in ends.items()
+    }
+    out: dict[str, tuple[int, int]] = {}
+    for hand, chain in chains.items():
+        others = set().union(*(set(c) for h, c in chains.items() if h != hand))
+        arm = [j for j in chain if j not in others]
+        if len(arm) < 2:
+            continue
+        elbow = max(
+            arm[1:], key=lambda j: _reach_span(model, data, reference, arm[0], j, ends[hand])
+        )
+        pin.computeJointJacobians(pmodel, data, reference)
+        origin = np.asarray(data.oMi[elbow].translation)
+        before = arm[: arm.index(elbow)]
+        reach = float(np.linalg.norm(origin - data.oMi[before[0]].translation))
+        shoulder = before[0]
+        for joint in reversed(before):
+            vector = origin - np.asarray(data.oMi[joint].translation)
+            distance = float(np.linalg.norm(vector))
+            axis = _axis(data, pmodel, joint)
+            if distance < AT_JOINT_SHARE * reach or np.linalg.norm(axis) < 0.5:
+                continue
+            if np.arccos(min(abs(float(axis @ vector)) / distance, 1.0)) > BENDING_AXIS:
+                shoulder = joint
+                break
+        out[hand] = (shoulder, elbow)
+    return out
+
+
+def _reach_span(
+    model: KinematicModel, data: pin.Data, reference: FloatArray, top: int, joint: int, end: int
+) -> float:
+    """How much sweeping ``joint`` over its range changes the ``top`` joint -> ``end`` frame
+    distance [m] (others at ``reference``)."""
+    pmodel = model.model
+    jm = pmodel.joints[joint]
+    if jm.nq != 1:
+        return 0.0
+    low = max(float(pmodel.lowerPositionLimit[jm.idx_q]), -np.pi)
+    high = min(float(pmodel.upperPositionLimit[jm.idx_q]), np.pi)
+    lengths = []
+    for angle in np.linspace(low, high, ELBOW_SWEEP):
+        q = np.array(reference)
+        q[jm.idx_q] = angle
+        pin.forwardKinematics(pmodel, data, q)
+        pin.updateFramePlacements(pmodel, data)
+        lengths.append(float(np.linalg.norm(data.oMf[end].translation - data.oMi[top].translation)))
+    return max(lengths) - min(lengths)
 
 
 def narrowed_limits(model: KinematicModel, branches: list[ShoulderBranch]) -> JointLimits:
@@ -314,4 +376,5 @@ __all__ = [
     "keep_shoulders_on_reference_side",
     "narrowed_limits",
     "shoulder_branches",
+    "upper_arm_joints",
 ]

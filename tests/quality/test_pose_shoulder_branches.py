@@ -20,6 +20,7 @@ from retarget.robot.shoulder_branches import (
     SINGULAR_TOLERANCE,
     keep_shoulders_on_reference_side,
     shoulder_branches,
+    upper_arm_joints,
 )
 
 LAFAN1 = Path(__file__).parents[2] / "data" / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
@@ -61,8 +62,12 @@ def _upper_arm_points(robot: Robot) -> dict[str, tuple[int, int]]:
 def test_g1_shoulder_roll_stops_short_of_where_the_upper_arm_lies_along_the_pitch_axis(
     g1: Robot, urdf_g1: Robot
 ) -> None:
-    assert keep_shoulders_on_reference_side(g1) == []  # applied at loading; once is enough
-    branches = keep_shoulders_on_reference_side(urdf_g1)
+    assert (
+        keep_shoulders_on_reference_side(g1.model, g1.frames, g1.reference_configuration) == []
+    )  # applied at loading; once is enough
+    branches = keep_shoulders_on_reference_side(
+        urdf_g1.model, urdf_g1.frames, urdf_g1.reference_configuration
+    )
     model = g1.model.model
     assert [b.middle for b in branches] == ["left_shoulder_roll_joint", "right_shoulder_roll_joint"]
     data = model.createData()
@@ -84,6 +89,13 @@ def test_g1_shoulder_roll_stops_short_of_where_the_upper_arm_lies_along_the_pitc
         axis = data.J[3:6, first.idx_v]
         cosine = abs(upper_arm @ axis) / np.linalg.norm(upper_arm) / np.linalg.norm(axis)
         assert np.arccos(min(cosine, 1.0)) < SINGULAR_TOLERANCE
+
+
+@pytest.mark.parametrize("name", ["g1", "jvrc1", "h1"])
+def test_the_upper_arms_are_the_pose_measures(name: str) -> None:
+    robot = load_robot(name)
+    found = upper_arm_joints(robot.model, robot.frames, robot.reference_configuration)
+    assert found == _upper_arm_points(robot)
 
 
 def test_a_range_the_settings_give_is_left_as_they_say(urdf_g1: Robot) -> None:
