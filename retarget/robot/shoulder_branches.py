@@ -338,8 +338,11 @@ def _branch(
         directions = _directions(
             pmodel, data, reference, q1_index, q2_index, (low1, high1), far, (shoulder, elbow)
         )
-        nearest = np.clip(directions @ kept.T, -1.0, 1.0).max(axis=1)
-        loss = max(loss, float(np.arccos(nearest.min())))
+        # in blocks of GRID rows: the whole (GRID², GRID²) product would take 100 MB
+        nearest = min(
+            float((block @ kept.T).max(axis=1).min()) for block in np.array_split(directions, GRID)
+        )
+        loss = max(loss, float(np.arccos(np.clip(nearest, -1.0, 1.0))))
     return ShoulderBranch(
         arm=hand,
         first=str(pmodel.names[first]),
