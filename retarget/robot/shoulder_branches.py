@@ -39,7 +39,8 @@ FloatArray = npt.NDArray[np.float64]
 SINGULAR_MARGIN: Final = 0.1
 #: The far side is given up only where it reaches no direction the near side misses by more [rad]:
 #: G1 5.8 deg, G1-23 7.1, JVRC-1 8.4, H1 12.8 are (H1, LAFAN1: pose 21.4 -> 19.0 deg mean, unlike
-#: 49 -> 36 %; its arms-overhead clips unchanged); H1-2 43 and Booster T1 48 deg are not (their
+#: 49 -> 36 %; its wave-right-hand, where the raised arm needs the far side, 2.2 -> 5.5 deg, the right
+#: hand 30 -> 85 mm off); H1-2 43 and Booster T1 48 deg are not (their
 #: arms rise overhead by the roll).
 MAX_REACH_LOSS: Final = float(np.radians(20.0))
 #: The upper arm passes within this of the first joint's axis somewhere in the middle joint's
