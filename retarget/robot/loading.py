@@ -39,6 +39,7 @@ from retarget.robot.geometry import (
 )
 from retarget.robot.reference import find_reference_pose
 from retarget.robot.settings import SETTINGS_FILE_NAME, RobotSettings, find_key_line, parse_settings
+from retarget.robot.shoulder_branches import keep_shoulders_on_reference_side
 from retarget.robot.structure import check_urdf_tree
 from retarget.robot.urdf_text import CleanedUrdf, clean_urdf
 
@@ -427,7 +428,7 @@ def load_robot(
         notes(f"robot '{settings.name}': reference pose = neutral configuration (found natural)")
     reference = place_on_ground(model, q, frames, soles, forward=forward)
     settings = dataclasses.replace(settings, frames=frames, soles=soles)
-    return Robot(
+    loaded = Robot(
         name=settings.name,
         settings=settings,
         model=model,
@@ -436,6 +437,13 @@ def load_robot(
         reference_configuration=reference,
         velocity_scale=float(velocity_scale),
     )
+    narrowed = keep_shoulders_on_reference_side(
+        model, frames, reference, fixed=set(settings.position_limits)
+    )
+    for branch in narrowed:
+        if settings.source is None:  # reported like every choice made without a settings file
+            notes(f"robot '{settings.name}': {branch.note()}")
+    return loaded
 
 
 def body_dimensions(robot: Robot) -> RobotBodyDimensions:
