@@ -44,7 +44,7 @@ from __future__ import annotations
 import hashlib
 import json
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Final
 
@@ -57,11 +57,16 @@ from retarget.ik.constraints import CapsulePairDamper, segment_distance
 from retarget.ik.model import KinematicModel
 from retarget.ik.solver import PrioritizedIK
 from retarget.quality.collision_model import (
+    NEVER_SAMPLES,
+    NEVER_SEED,
     CollisionModel,
     LinkGeometry,
     collision_model,
+    exact_distance,
     link_poses,
+    mesh_sources,
     pair_distance,
+    sampled_configurations,
 )
 from retarget.robot.loading import Robot
 
@@ -78,6 +83,11 @@ DAMPING: Final = 2.0
 REFERENCE_MARGIN: Final = 0.005
 #: A pair whose capsules overlap more than this in the reference pose is left out [m].
 DEEPEST_OVERLAP: Final = 0.05
+#: A pair whose relative pose is this many joints or fewer is bounded by sampling (the measure's
+#: random configurations cover so few joints densely): :func:`contact_clearances` [-].
+SAMPLED_JOINTS_MAX: Final = 2
+#: Exact shapes this close are in contact [m].
+EXACT_CONTACT: Final = 1e-6
 
 
 @dataclass(frozen=True)
@@ -128,11 +138,15 @@ class RobotCapsules:
         reference_gaps: pair -> the measure's distance between its links' convex pieces in the
             robot's reference pose [m], for the pairs whose capsules stand within
             :data:`DEFAULT_INFLUENCE` there.
+        contact_clearances: pair -> the capsule clearance where its exact shapes first meet
+            (:func:`contact_clearances`) [m]; None: they never meet. Only the pairs of at most
+            :data:`SAMPLED_JOINTS_MAX` joints.
     """
 
     capsules: dict[str, Capsule]
     pairs: tuple[tuple[str, str], ...]
     reference_gaps: dict[tuple[str, str], float]
+    contact_clearances: dict[tuple[str, str], float | None] = field(default_factory=dict)
 
 
 def fitted_capsules(robot: Robot, collisions: CollisionModel | None = None) -> RobotCapsules:
@@ -152,7 +166,80 @@ def fitted_capsules(robot: Robot, collisions: CollisionModel | None = None) -> R
             at_a = (poses[a].rotations[0], poses[a].positions[0])
             at_b = (poses[b].rotations[0], poses[b].positions[0])
             gaps[(a, b)] = pair_distance(collisions.links[a], at_a, collisions.links[b], at_b)
-    return RobotCapsules(capsules, collisions.pairs, gaps)
+    return RobotCapsules(
+        capsules, collisions.pairs, gaps, contact_clearances(robot, collisions, capsules)
+    )
+
+
+def relative_joints(robot: Robot, a: str, b: str) -> frozenset[int]:
+    """The joints (pinocchio indices) that move link ``a`` relative to link ``b``: those on the
+    path between them, the free-flyer root left out."""
+    model = robot.model.model
+
+    def chain(name: str) -> set[int]:
+        joints = set()
+        j = int(model.frames[model.getFrameId(name)].parentJoint)
+        while j > 1:  # 0: the universe, 1: the free-flyer root
+            joints.add(j)
+            j = int(model.parents[j])
+        return joints
+
+    return frozenset(chain(a) ^ chain(b))
+
+
+def contact_clearances(
+    robot: Robot,
+    collisions: CollisionModel,
+    capsules: dict[str, Capsule],
+    *,
+    samples: int = NEVER_SAMPLES,
+    seed: int = NEVER_SEED,
+) -> dict[tuple[str, str], float | None]:
+    """Per pair moved relative to each other by at most :data:`SAMPLED_JOINTS_MAX` joints, the
+    largest capsule clearance over the measure's random configurations where the pair's exact
+    shapes meet [m] (None: they meet in none).
+
+    Capsules fitted around a joint overlap where the meshes do not: HighTorque Hi's elbow and
+    shoulder-roll capsules (two joints apart) overlap 10-70 mm wherever the elbow bends, their
+    meshes 15 mm apart until it bends past 1.8 rad, and a damper at ``d_s`` stopped the elbow at
+    0.7 rad. Over so few joints the samples cover the pair's relative poses densely, so the
+    capsules are known to stand at most this far apart wherever the meshes meet, and a damper
+    keeping them this much apart (plus ``d_s``) keeps the meshes apart (:func:`checked_pairs`).
+    Over more joints the samples are too sparse to say so; those pairs keep ``d_s``.
+    """
+    chosen = [
+        (a, b)
+        for a, b in collisions.pairs
+        if len(relative_joints(robot, a, b)) <= SAMPLED_JOINTS_MAX
+    ]
+    if not chosen:
+        return {}
+    theta = sampled_configurations(robot, samples, seed)
+    k = theta.shape[0]
+    names = sorted({name for pair in chosen for name in pair})
+    poses = link_poses(robot, names, np.zeros((k, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (k, 1)), theta)
+    world = {
+        name: np.einsum("kij,nj->kni", poses[name].rotations, capsules[name].segment)
+        + poses[name].positions[:, None, :]
+        for name in names
+    }
+    out: dict[tuple[str, str], float | None] = {}
+    for a, b in chosen:
+        ga, gb = collisions.links[a], collisions.links[b]
+        clearance = segment_distances(world[a], world[b]) - capsules[a].radius - capsules[b].radius
+        found: float | None = None
+        # the exact shapes meet only where their convex pieces do; the first such row in
+        # decreasing capsule clearance is the largest clearance at contact
+        for row in np.argsort(-clearance, kind="stable"):
+            at_a = (poses[a].rotations[row], poses[a].positions[row])
+            at_b = (poses[b].rotations[row], poses[b].positions[row])
+            if pair_distance(ga, at_a, gb, at_b) > EXACT_CONTACT:
+                continue
+            if exact_distance(ga, at_a, gb, at_b) <= EXACT_CONTACT:
+                found = float(clearance[row])
+                break
+        out[(a, b)] = found
+    return out
 
 
 def _capsule_clearances(
@@ -205,19 +292,25 @@ def write_capsules(robot: Robot, path: Path) -> RobotCapsules:
         "reference_gaps": [
             [a, b, round(g, 6)] for (a, b), g in sorted(fitted.reference_gaps.items())
         ],
+        "contact_clearances": [
+            [a, b, None if c is None else round(c, 6)]
+            for (a, b), c in sorted(fitted.contact_clearances.items())
+        ],
     }
     path.write_text(json.dumps(document, indent=1) + "\n")
     return fitted
 
 
-_LOADED: dict[tuple[str, str], RobotCapsules] = {}
+#: Capsules used in this process, by key, stored path and where the URDF's meshes resolve (a
+#: mesh-less copy of a URDF has the same text and no stored file, not the same capsules).
+_LOADED: dict[tuple[str, str, tuple[str, ...]], RobotCapsules] = {}
 
 
 def robot_capsules(robot: Robot) -> RobotCapsules:
     """The robot's capsules and pairs: stored ones when their key matches, else fitted."""
     key = _key(robot)
     path = stored_path(robot)
-    cache = (key, str(path))
+    cache = (key, str(path), mesh_sources(robot))
     if cache in _LOADED:
         return _LOADED[cache]
     fitted: RobotCapsules | None = None
@@ -231,6 +324,10 @@ def robot_capsules(robot: Robot) -> RobotCapsules:
                 },
                 tuple((str(a), str(b)) for a, b in document["pairs"]),
                 {(str(a), str(b)): float(g) for a, b, g in document.get("reference_gaps", [])},
+                {
+                    (str(a), str(b)): None if c is None else float(c)
+                    for a, b, c in document.get("contact_clearances", [])
+                },
             )
     if fitted is None:
         fitted = fitted_capsules(robot)
@@ -271,6 +368,9 @@ def checked_pairs(
     LAFAN1, pose 12.3 -> 20.8 deg on a turning walk). Not for the other pairs: a hand's or an
     elbow's capsule against the body overstates the gap at the reference by 50-86 mm on G1, and
     by far less where the hand reaches the hip (G1's rows in contact 2.1 -> 6.8 % with it).
+
+    A pair of few joints (:func:`contact_clearances`) keeps at most its capsule clearance where
+    its exact shapes first meet plus ``d_s``, and is left out where they never meet.
     """
     fitted = robot_capsules(robot) if capsules is None else capsules
     d_s = robot.settings.self_collision_security if security is None else security
@@ -281,11 +381,16 @@ def checked_pairs(
         if d < -DEEPEST_OVERLAP:
             continue
         floor = d_s
+        if pair in fitted.contact_clearances:
+            at_contact = fitted.contact_clearances[pair]
+            if at_contact is None:
+                continue  # the exact shapes never meet over its joints' ranges
+            floor = min(d_s, at_contact + d_s)
         if d < d_s + REFERENCE_MARGIN:
             allowance = REFERENCE_MARGIN
             if one_leg_pair(robot, pair, legs) and pair in fitted.reference_gaps:
                 allowance = max(0.0, fitted.reference_gaps[pair] - d_s)
-            floor = float(d) - allowance
+            floor = min(floor, float(d) - allowance)
         kept.append(pair)
         distances.append(float(d))
         floors.append(floor)

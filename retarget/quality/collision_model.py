@@ -6,6 +6,9 @@ Where they cover less (H1's 8 x 16 x 10 cm torso box inside a 20 x 34 x 76 cm to
 spheres) or are missing (G1's pelvis, waist and hands), the convex hull of the link's visual
 meshes. Every shape is tested as a convex (a primitive, or the hull of a mesh); where two convexes
 meet, the exact shapes (the meshes themselves) are tested again (:mod:`retarget.quality.self_collision`).
+A link whose geometry is only meshes that cannot be read (a URDF given without its mesh files)
+gets the box of its ``<inertial>`` (the box of equal mass and second moments,
+:meth:`retarget.robot.geometry.LinkInertia.box_corners`): its body is where its mass is.
 
 **Pairs**, chosen the way MoveIt's setup assistant chooses them: every pair of links with geometry,
 less the pairs on one rigid body, the adjacent ones (one link's joint is the parent of the
@@ -34,13 +37,14 @@ import pinocchio as pin
 
 from retarget.errors import ConfigurationError
 from retarget.quality.link_kinematics import body_frame_trajectories
+from retarget.robot.geometry import link_points
 from retarget.robot.kinematics import FramePoses
 from retarget.robot.loading import Robot
 from retarget.urdf_paths import resolve_mesh_path
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
-Source = Literal["collision", "visual"]
+Source = Literal["collision", "visual", "inertial"]
 
 #: A visual vertex is covered when a collision shape is at most this far from it [m].
 COVER_TOLERANCE: Final = 0.01
@@ -102,7 +106,8 @@ class LinkGeometry:
     Attributes:
         link: URDF link name (a body frame of the model).
         joint: the pinocchio joint the link moves with.
-        source: "collision" (the URDF's collision shapes) or "visual" (the hull of its visual meshes).
+        source: "collision" (the URDF's collision shapes), "visual" (the hull of its visual
+            meshes) or "inertial" (its inertia box, where no mesh could be read).
         coverage: share of the visual vertices the collision shapes cover (1 without visuals) [-].
         shapes: its convex pieces.
         centre: (3,) bounding-sphere centre in the link frame [m].
@@ -155,14 +160,33 @@ def collision_model(robot: Robot) -> CollisionModel:
     """
     settings = robot.settings
     add, drop = settings.self_collision_add, settings.self_collision_drop
-    key = (robot.name, str(robot.urdf_path), tuple(robot.model.joint_names), add, drop)
+    key = (
+        robot.name,
+        str(robot.urdf_path),
+        mesh_sources(robot),
+        tuple(robot.model.joint_names),
+        add,
+        drop,
+    )
     if key not in _MODELS:
         _MODELS[key] = select_pairs(robot, read_link_geometry(robot), add=add, drop=drop)
     return _MODELS[key]
 
 
-#: Collision models built in this process, by robot, URDF, joints and settings pairs.
+#: Collision models built in this process, by robot, URDF, meshes read, joints and settings pairs.
 _MODELS: dict[tuple[object, ...], CollisionModel] = {}
+
+
+def mesh_sources(robot: Robot) -> tuple[str, ...]:
+    """Where each ``<mesh>`` of the robot's URDF resolves, in document order ("" where it does
+    not): what the geometry is read from beside the URDF's own text."""
+    urdf = Path(robot.urdf_path)
+    root = ET.fromstring(urdf.read_text(encoding="utf-8", errors="replace"))
+    out = []
+    for mesh in root.iter("mesh"):
+        path = resolve_mesh_path(mesh.get("filename", ""), urdf)
+        out.append("" if path is None or not Path(path).is_file() else str(Path(path).resolve()))
+    return tuple(out)
 
 
 def _origin(element: ET.Element) -> tuple[FloatArray, FloatArray]:
@@ -335,6 +359,11 @@ def read_link_geometry(robot: Robot) -> dict[str, LinkGeometry]:
             shapes, source = tuple(collision), "collision"
         elif visual is not None:
             shapes, source = (visual,), "visual"
+        elif _declares_geometry(link):
+            box = _inertial_box(robot, name)
+            if box is None:
+                continue
+            shapes, source, coverage = (box,), "inertial", 0.0
         else:
             continue
         points = np.vstack([s.points() for s in shapes])
@@ -352,6 +381,30 @@ def read_link_geometry(robot: Robot) -> dict[str, LinkGeometry]:
             radius=radius,
         )
     return links
+
+
+def _declares_geometry(link: ET.Element) -> bool:
+    """The link names a ``<visual>`` or ``<collision>`` geometry (read or not)."""
+    return any(
+        e.find("geometry") is not None
+        for kind in ("visual", "collision")
+        for e in link.findall(kind)
+    )
+
+
+def _inertial_box(robot: Robot, name: str) -> Shape | None:
+    """The box of the link's own ``<inertial>`` (module docstring), None without a usable one
+    (no mass, a point mass, or a box flat in one direction)."""
+    points, labels = link_points(robot.model, name, kind="inertial")
+    label = f"{name}:inertia"
+    if label not in labels:
+        return None
+    i = labels.index(label)
+    corners = np.asarray(points[8 * i : 8 * i + 8], dtype=float)
+    centred = corners - corners.mean(axis=0)
+    if np.linalg.matrix_rank(centred, tol=1e-6) < 3:
+        return None
+    return Shape(name, np.eye(3), np.zeros(3), _hull(corners), corners, _hull_faces(corners))
 
 
 def link_poses(
@@ -413,7 +466,24 @@ def pair_distance(
     return float(best)
 
 
-def _configurations(robot: Robot, count: int, seed: int) -> FloatArray:
+def exact_distance(
+    a: LinkGeometry,
+    a_pose: tuple[FloatArray, FloatArray],
+    b: LinkGeometry,
+    b_pose: tuple[FloatArray, FloatArray],
+) -> float:
+    """Distance between two links' exact shapes (meshes, primitives) at one pose each [m]
+    (0 where they intersect; slower than :func:`pair_distance`)."""
+    request, result = coal.DistanceRequest(), coal.DistanceResult()
+    best = np.inf
+    for sa, ta in _placements(a, *a_pose):
+        for sb, tb in _placements(b, *b_pose):
+            result.clear()
+            best = min(best, float(coal.distance(sa.exact, ta, sb.exact, tb, request, result)))
+    return float(best)
+
+
+def sampled_configurations(robot: Robot, count: int, seed: int) -> FloatArray:
     """(count, J) joint positions uniform in the joint ranges (infinite ranges: +-pi)."""
     limits = robot.model.limits
     low = np.maximum(np.asarray(limits.lower, dtype=float), -np.pi)
@@ -462,7 +532,7 @@ def select_pairs(
 
     k = robot.model.limits.lower.size
     default = np.clip(np.zeros(k), robot.model.limits.lower, robot.model.limits.upper)
-    theta = np.vstack([default, _configurations(robot, samples, seed)])
+    theta = np.vstack([default, sampled_configurations(robot, samples, seed)])
     base_p = np.zeros((theta.shape[0], 3))
     base_q = np.tile([0.0, 0.0, 0.0, 1.0], (theta.shape[0], 1))
     poses = link_poses(robot, names, base_p, base_q, theta)
