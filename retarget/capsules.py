@@ -57,8 +57,6 @@ from retarget.ik.constraints import CapsulePairDamper, segment_distance
 from retarget.ik.model import KinematicModel
 from retarget.ik.solver import PrioritizedIK
 from retarget.quality.collision_model import (
-    NEVER_SAMPLES,
-    NEVER_SEED,
     CollisionModel,
     LinkGeometry,
     collision_model,
@@ -66,7 +64,6 @@ from retarget.quality.collision_model import (
     link_poses,
     mesh_sources,
     pair_distance,
-    sampled_configurations,
 )
 from retarget.robot.loading import Robot
 
@@ -83,9 +80,11 @@ DAMPING: Final = 2.0
 REFERENCE_MARGIN: Final = 0.005
 #: A pair whose capsules overlap more than this in the reference pose is left out [m].
 DEEPEST_OVERLAP: Final = 0.05
-#: A pair whose relative pose is this many joints or fewer is bounded by sampling (the measure's
-#: random configurations cover so few joints densely): :func:`contact_clearances` [-].
+#: A pair whose relative pose is this many joints or fewer is bounded where its exact shapes meet
+#: (:func:`contact_clearances`) [-].
 SAMPLED_JOINTS_MAX: Final = 2
+#: Grid positions per joint over which such a pair's contacts are found [-].
+GRID_STEPS: Final = 61
 #: Exact shapes this close are in contact [m].
 EXACT_CONTACT: Final = 1e-6
 
@@ -179,8 +178,9 @@ def relative_joints(robot: Robot, a: str, b: str) -> frozenset[int]:
     def chain(name: str) -> set[int]:
         joints = set()
         j = int(model.frames[model.getFrameId(name)].parentJoint)
-        while j > 1:  # 0: the universe, 1: the free-flyer root
-            joints.add(j)
+        while j > 0:  # 0: the universe
+            if model.joints[j].shortname() != "JointModelFreeFlyer":
+                joints.add(j)
             j = int(model.parents[j])
         return joints
 
@@ -192,43 +192,58 @@ def contact_clearances(
     collisions: CollisionModel,
     capsules: dict[str, Capsule],
     *,
-    samples: int = NEVER_SAMPLES,
-    seed: int = NEVER_SEED,
+    steps: int = GRID_STEPS,
 ) -> dict[tuple[str, str], float | None]:
     """Per pair moved relative to each other by at most :data:`SAMPLED_JOINTS_MAX` joints, the
-    largest capsule clearance over the measure's random configurations where the pair's exact
-    shapes meet [m] (None: they meet in none).
+    largest capsule clearance where the pair's exact shapes meet [m] (None: they never meet),
+    over a grid of ``steps`` positions per joint across those joints' ranges, raised by the
+    largest change of the clearance between neighbouring grid positions (what the grid may miss).
 
     Capsules fitted around a joint overlap where the meshes do not: HighTorque Hi's elbow and
     shoulder-roll capsules (two joints apart) overlap 10-70 mm wherever the elbow bends, their
     meshes 15 mm apart until it bends past 1.8 rad, and a damper at ``d_s`` stopped the elbow at
-    0.7 rad. Over so few joints the samples cover the pair's relative poses densely, so the
-    capsules are known to stand at most this far apart wherever the meshes meet, and a damper
-    keeping them this much apart (plus ``d_s``) keeps the meshes apart (:func:`checked_pairs`).
-    Over more joints the samples are too sparse to say so; those pairs keep ``d_s``.
+    0.7 rad. A damper keeping the capsules this much apart (plus ``d_s``, :func:`checked_pairs`)
+    keeps the meshes apart and lets the joints move where they do not meet. Over more joints a
+    grid is too costly to say so; those pairs keep ``d_s``.
     """
-    chosen = [
-        (a, b)
-        for a, b in collisions.pairs
-        if len(relative_joints(robot, a, b)) <= SAMPLED_JOINTS_MAX
-    ]
-    if not chosen:
-        return {}
-    theta = sampled_configurations(robot, samples, seed)
-    k = theta.shape[0]
-    names = sorted({name for pair in chosen for name in pair})
-    poses = link_poses(robot, names, np.zeros((k, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (k, 1)), theta)
-    world = {
-        name: np.einsum("kij,nj->kni", poses[name].rotations, capsules[name].segment)
-        + poses[name].positions[:, None, :]
-        for name in names
-    }
+    model = robot.model.model
+    names = list(robot.model.joint_names)
+    limits = robot.model.limits
+    low = np.maximum(np.asarray(limits.lower, dtype=float), -np.pi)
+    high = np.minimum(np.asarray(limits.upper, dtype=float), np.pi)
+    rest = np.clip(np.zeros(len(names)), low, high)
     out: dict[tuple[str, str], float | None] = {}
-    for a, b in chosen:
+    for a, b in collisions.pairs:
+        joints = relative_joints(robot, a, b)
+        if not 0 < len(joints) <= SAMPLED_JOINTS_MAX:
+            continue
+        columns = [
+            names.index(str(model.names[j])) for j in sorted(joints) if model.names[j] in names
+        ]
+        if len(columns) != len(joints):
+            continue  # a joint of more than one coordinate: not gridded
+        axes = [np.linspace(low[c], high[c], steps) for c in columns]
+        mesh = np.meshgrid(*axes, indexing="ij")
+        theta = np.tile(rest, (mesh[0].size, 1))
+        for c, values in zip(columns, mesh, strict=True):
+            theta[:, c] = values.ravel()
+        k = theta.shape[0]
+        poses = link_poses(
+            robot, [a, b], np.zeros((k, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (k, 1)), theta
+        )
+        ends = {
+            n: np.einsum("kij,nj->kni", poses[n].rotations, capsules[n].segment)
+            + poses[n].positions[:, None, :]
+            for n in (a, b)
+        }
+        clearance = segment_distances(ends[a], ends[b]) - capsules[a].radius - capsules[b].radius
+        grid = clearance.reshape(mesh[0].shape)
+        step = max(
+            (float(np.abs(np.diff(grid, axis=i)).max()) for i in range(grid.ndim)), default=0.0
+        )
         ga, gb = collisions.links[a], collisions.links[b]
-        clearance = segment_distances(world[a], world[b]) - capsules[a].radius - capsules[b].radius
         found: float | None = None
-        # the exact shapes meet only where their convex pieces do; the first such row in
+        # the exact shapes meet only where their convex pieces do; the first such pose in
         # decreasing capsule clearance is the largest clearance at contact
         for row in np.argsort(-clearance, kind="stable"):
             at_a = (poses[a].rotations[row], poses[a].positions[row])
@@ -236,7 +251,7 @@ def contact_clearances(
             if pair_distance(ga, at_a, gb, at_b) > EXACT_CONTACT:
                 continue
             if exact_distance(ga, at_a, gb, at_b) <= EXACT_CONTACT:
-                found = float(clearance[row])
+                found = float(clearance[row]) + step
                 break
         out[(a, b)] = found
     return out
