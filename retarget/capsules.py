@@ -13,7 +13,11 @@ left out; the robot settings' ``[self_collision]`` ``add`` / ``drop``). A capsul
 it is fatter than the link: a pair whose capsules are closer than ``d_s`` in the robot's reference
 pose may come closer than it stands there by the larger of :data:`REFERENCE_MARGIN` and how far
 its convex pieces stand beyond ``d_s`` (:func:`checked_pairs`), and a pair already overlapping by
-more than :data:`DEEPEST_OVERLAP` there is left out (its capsules say nothing of its meshes).
+more than :data:`DEEPEST_OVERLAP` there is left out (its capsules say nothing of its meshes). A
+pair moved relative to itself by at most :data:`SAMPLED_JOINTS_MAX` joints (an elbow and a
+shoulder link, fitted fat around the joint between them) keeps its capsules only as far apart as
+they stand where its exact shapes first meet, found on a grid over those joints
+(:func:`contact_clearances`), and is left out where they never meet.
 
 **Levels.** A pair of links on two different legs (links moved by the joints between the root and
 one foot, and the other's) is soft (level 2): the feet, hard, set how the two legs stand relative

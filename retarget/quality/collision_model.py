@@ -6,9 +6,6 @@ Where they cover less (H1's 8 x 16 x 10 cm torso box inside a 20 x 34 x 76 cm to
 spheres) or are missing (G1's pelvis, waist and hands), the convex hull of the link's visual
 meshes. Every shape is tested as a convex (a primitive, or the hull of a mesh); where two convexes
 meet, the exact shapes (the meshes themselves) are tested again (:mod:`retarget.quality.self_collision`).
-A link whose geometry is only meshes that cannot be read (a URDF given without its mesh files)
-gets the box of its ``<inertial>`` (the box of equal mass and second moments,
-:meth:`retarget.robot.geometry.LinkInertia.box_corners`): its body is where its mass is.
 
 **Pairs**, chosen the way MoveIt's setup assistant chooses them: every pair of links with geometry,
 less the pairs on one rigid body, the adjacent ones (one link's joint is the parent of the
@@ -37,14 +34,13 @@ import pinocchio as pin
 
 from retarget.errors import ConfigurationError
 from retarget.quality.link_kinematics import body_frame_trajectories
-from retarget.robot.geometry import link_points
 from retarget.robot.kinematics import FramePoses
 from retarget.robot.loading import Robot
 from retarget.urdf_paths import resolve_mesh_path
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
-Source = Literal["collision", "visual", "inertial"]
+Source = Literal["collision", "visual"]
 
 #: A visual vertex is covered when a collision shape is at most this far from it [m].
 COVER_TOLERANCE: Final = 0.01
@@ -106,8 +102,7 @@ class LinkGeometry:
     Attributes:
         link: URDF link name (a body frame of the model).
         joint: the pinocchio joint the link moves with.
-        source: "collision" (the URDF's collision shapes), "visual" (the hull of its visual
-            meshes) or "inertial" (its inertia box, where no mesh could be read).
+        source: "collision" (the URDF's collision shapes) or "visual" (the hull of its visual meshes).
         coverage: share of the visual vertices the collision shapes cover (1 without visuals) [-].
         shapes: its convex pieces.
         centre: (3,) bounding-sphere centre in the link frame [m].
@@ -359,11 +354,6 @@ def read_link_geometry(robot: Robot) -> dict[str, LinkGeometry]:
             shapes, source = tuple(collision), "collision"
         elif visual is not None:
             shapes, source = (visual,), "visual"
-        elif _declares_geometry(link):
-            box = _inertial_box(robot, name)
-            if box is None:
-                continue
-            shapes, source, coverage = (box,), "inertial", 0.0
         else:
             continue
         points = np.vstack([s.points() for s in shapes])
@@ -381,30 +371,6 @@ def read_link_geometry(robot: Robot) -> dict[str, LinkGeometry]:
             radius=radius,
         )
     return links
-
-
-def _declares_geometry(link: ET.Element) -> bool:
-    """The link names a ``<visual>`` or ``<collision>`` geometry (read or not)."""
-    return any(
-        e.find("geometry") is not None
-        for kind in ("visual", "collision")
-        for e in link.findall(kind)
-    )
-
-
-def _inertial_box(robot: Robot, name: str) -> Shape | None:
-    """The box of the link's own ``<inertial>`` (module docstring), None without a usable one
-    (no mass, a point mass, or a box flat in one direction)."""
-    points, labels = link_points(robot.model, name, kind="inertial")
-    label = f"{name}:inertia"
-    if label not in labels:
-        return None
-    i = labels.index(label)
-    corners = np.asarray(points[8 * i : 8 * i + 8], dtype=float)
-    centred = corners - corners.mean(axis=0)
-    if np.linalg.matrix_rank(centred, tol=1e-6) < 3:
-        return None
-    return Shape(name, np.eye(3), np.zeros(3), _hull(corners), corners, _hull_faces(corners))
 
 
 def link_poses(

@@ -1,5 +1,5 @@
-"""Capsule pairs of few joints bounded by where their exact shapes meet, links without readable
-meshes given their inertia boxes, and capsules kept apart per where the meshes resolve."""
+"""Capsule pairs of few joints bounded by where their exact shapes meet, and capsules kept apart
+per where the URDF's meshes resolve."""
 
 from __future__ import annotations
 
@@ -125,18 +125,14 @@ def test_a_pair_whose_exact_shapes_never_meet_is_left_out(folding: Robot) -> Non
     )
 
 
-def test_a_urdf_without_its_meshes_gets_inertia_boxes_and_its_own_capsules(
+def test_a_urdf_copied_without_its_meshes_does_not_reuse_the_meshes_capsules(
     tmp_path: Path,
 ) -> None:
     original = ROOT / "robots/jvrc1/jvrc_description/urdf/jvrc1.urdf"
     shutil.copy(original, tmp_path / "jvrc1.urdf")
-    bare = load_robot(tmp_path / "jvrc1.urdf")
-    links = collision_model(bare).links
-    assert links and {g.source for g in links.values()} == {"inertial"}
-    assert collision_model(bare).pairs
     with_meshes = robot_capsules(load_robot(original))
-    without = robot_capsules(bare)
+    assert with_meshes.capsules
+    without = robot_capsules(load_robot(tmp_path / "jvrc1.urdf"))
+    # jvrc1's links have only meshes: the copy has no geometry, so no capsules
     assert without is not with_meshes
-    assert without.capsules.keys() == links.keys()
-    thigh = next(n for n in links if "HIP_Y" in n.upper() or "THIGH" in n.upper())
-    assert without.capsules[thigh].radius != pytest.approx(with_meshes.capsules[thigh].radius)
+    assert not without.capsules and not without.pairs
