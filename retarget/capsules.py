@@ -13,7 +13,11 @@ left out; the robot settings' ``[self_collision]`` ``add`` / ``drop``). A capsul
 it is fatter than the link: a pair whose capsules are closer than ``d_s`` in the robot's reference
 pose may come closer than it stands there by the larger of :data:`REFERENCE_MARGIN` and how far
 its convex pieces stand beyond ``d_s`` (:func:`checked_pairs`), and a pair already overlapping by
-more than :data:`DEEPEST_OVERLAP` there is left out (its capsules say nothing of its meshes).
+more than :data:`DEEPEST_OVERLAP` there is left out (its capsules say nothing of its meshes). A
+pair moved relative to itself by at most :data:`SAMPLED_JOINTS_MAX` joints (an elbow and a
+shoulder link, fitted fat around the joint between them) keeps its capsules only as far apart as
+they stand where its exact shapes first meet, found on a grid over those joints
+(:func:`contact_clearances`), and is left out where they never meet.
 
 **Levels.** A pair of links on two different legs (links moved by the joints between the root and
 one foot, and the other's) is soft (level 2): the feet, hard, set how the two legs stand relative
@@ -44,7 +48,7 @@ from __future__ import annotations
 import hashlib
 import json
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Final
 
@@ -60,7 +64,9 @@ from retarget.quality.collision_model import (
     CollisionModel,
     LinkGeometry,
     collision_model,
+    exact_distance,
     link_poses,
+    mesh_sources,
     pair_distance,
 )
 from retarget.robot.loading import Robot
@@ -78,6 +84,13 @@ DAMPING: Final = 2.0
 REFERENCE_MARGIN: Final = 0.005
 #: A pair whose capsules overlap more than this in the reference pose is left out [m].
 DEEPEST_OVERLAP: Final = 0.05
+#: A pair whose relative pose is this many joints or fewer is bounded where its exact shapes meet
+#: (:func:`contact_clearances`) [-].
+SAMPLED_JOINTS_MAX: Final = 2
+#: Grid positions per joint over which such a pair's contacts are found [-].
+GRID_STEPS: Final = 61
+#: Exact shapes this close are in contact [m].
+EXACT_CONTACT: Final = 1e-6
 
 
 @dataclass(frozen=True)
@@ -128,11 +141,15 @@ class RobotCapsules:
         reference_gaps: pair -> the measure's distance between its links' convex pieces in the
             robot's reference pose [m], for the pairs whose capsules stand within
             :data:`DEFAULT_INFLUENCE` there.
+        contact_clearances: pair -> the capsule clearance where its exact shapes first meet
+            (:func:`contact_clearances`) [m]; None: they never meet. Only the pairs of at most
+            :data:`SAMPLED_JOINTS_MAX` joints.
     """
 
     capsules: dict[str, Capsule]
     pairs: tuple[tuple[str, str], ...]
     reference_gaps: dict[tuple[str, str], float]
+    contact_clearances: dict[tuple[str, str], float | None] = field(default_factory=dict)
 
 
 def fitted_capsules(robot: Robot, collisions: CollisionModel | None = None) -> RobotCapsules:
@@ -152,7 +169,96 @@ def fitted_capsules(robot: Robot, collisions: CollisionModel | None = None) -> R
             at_a = (poses[a].rotations[0], poses[a].positions[0])
             at_b = (poses[b].rotations[0], poses[b].positions[0])
             gaps[(a, b)] = pair_distance(collisions.links[a], at_a, collisions.links[b], at_b)
-    return RobotCapsules(capsules, collisions.pairs, gaps)
+    return RobotCapsules(
+        capsules, collisions.pairs, gaps, contact_clearances(robot, collisions, capsules)
+    )
+
+
+def relative_joints(robot: Robot, a: str, b: str) -> frozenset[int]:
+    """The joints (pinocchio indices) that move link ``a`` relative to link ``b``: those on the
+    path between them, the free-flyer root left out."""
+    model = robot.model.model
+
+    def chain(name: str) -> set[int]:
+        joints = set()
+        j = int(model.frames[model.getFrameId(name)].parentJoint)
+        while j > 0:  # 0: the universe
+            if model.joints[j].shortname() != "JointModelFreeFlyer":
+                joints.add(j)
+            j = int(model.parents[j])
+        return joints
+
+    return frozenset(chain(a) ^ chain(b))
+
+
+def contact_clearances(
+    robot: Robot,
+    collisions: CollisionModel,
+    capsules: dict[str, Capsule],
+    *,
+    steps: int = GRID_STEPS,
+) -> dict[tuple[str, str], float | None]:
+    """Per pair moved relative to each other by at most :data:`SAMPLED_JOINTS_MAX` joints, the
+    largest capsule clearance where the pair's exact shapes meet [m] (None: they never meet),
+    over a grid of ``steps`` positions per joint across those joints' ranges, raised by the
+    largest change of the clearance between neighbouring grid positions (what the grid may miss).
+
+    Capsules fitted around a joint overlap where the meshes do not: HighTorque Hi's elbow and
+    shoulder-roll capsules (two joints apart) overlap 10-70 mm wherever the elbow bends, their
+    meshes 15 mm apart until it bends past 1.8 rad, and a damper at ``d_s`` stopped the elbow at
+    0.7 rad. A damper keeping the capsules this much apart (plus ``d_s``, :func:`checked_pairs`)
+    keeps the meshes apart and lets the joints move where they do not meet. Over more joints a
+    grid is too costly to say so; those pairs keep ``d_s``.
+    """
+    model = robot.model.model
+    names = list(robot.model.joint_names)
+    limits = robot.model.limits
+    low = np.maximum(np.asarray(limits.lower, dtype=float), -np.pi)
+    high = np.minimum(np.asarray(limits.upper, dtype=float), np.pi)
+    rest = np.clip(np.zeros(len(names)), low, high)
+    out: dict[tuple[str, str], float | None] = {}
+    for a, b in collisions.pairs:
+        joints = relative_joints(robot, a, b)
+        if not 0 < len(joints) <= SAMPLED_JOINTS_MAX:
+            continue
+        columns = [
+            names.index(str(model.names[j])) for j in sorted(joints) if model.names[j] in names
+        ]
+        if len(columns) != len(joints):
+            continue  # a joint of more than one coordinate: not gridded
+        axes = [np.linspace(low[c], high[c], steps) for c in columns]
+        mesh = np.meshgrid(*axes, indexing="ij")
+        theta = np.tile(rest, (mesh[0].size, 1))
+        for c, values in zip(columns, mesh, strict=True):
+            theta[:, c] = values.ravel()
+        k = theta.shape[0]
+        poses = link_poses(
+            robot, [a, b], np.zeros((k, 3)), np.tile([0.0, 0.0, 0.0, 1.0], (k, 1)), theta
+        )
+        ends = {
+            n: np.einsum("kij,nj->kni", poses[n].rotations, capsules[n].segment)
+            + poses[n].positions[:, None, :]
+            for n in (a, b)
+        }
+        clearance = segment_distances(ends[a], ends[b]) - capsules[a].radius - capsules[b].radius
+        grid = clearance.reshape(mesh[0].shape)
+        step = max(
+            (float(np.abs(np.diff(grid, axis=i)).max()) for i in range(grid.ndim)), default=0.0
+        )
+        ga, gb = collisions.links[a], collisions.links[b]
+        found: float | None = None
+        # the exact shapes meet only where their convex pieces do; the first such pose in
+        # decreasing capsule clearance is the largest clearance at contact
+        for row in np.argsort(-clearance, kind="stable"):
+            at_a = (poses[a].rotations[row], poses[a].positions[row])
+            at_b = (poses[b].rotations[row], poses[b].positions[row])
+            if pair_distance(ga, at_a, gb, at_b) > EXACT_CONTACT:
+                continue
+            if exact_distance(ga, at_a, gb, at_b) <= EXACT_CONTACT:
+                found = float(clearance[row]) + step
+                break
+        out[(a, b)] = found
+    return out
 
 
 def _capsule_clearances(
@@ -205,19 +311,25 @@ def write_capsules(robot: Robot, path: Path) -> RobotCapsules:
         "reference_gaps": [
             [a, b, round(g, 6)] for (a, b), g in sorted(fitted.reference_gaps.items())
         ],
+        "contact_clearances": [
+            [a, b, None if c is None else round(c, 6)]
+            for (a, b), c in sorted(fitted.contact_clearances.items())
+        ],
     }
     path.write_text(json.dumps(document, indent=1) + "\n")
     return fitted
 
 
-_LOADED: dict[tuple[str, str], RobotCapsules] = {}
+#: Capsules used in this process, by key, stored path and where the URDF's meshes resolve (a
+#: mesh-less copy of a URDF has the same text and no stored file, not the same capsules).
+_LOADED: dict[tuple[str, str, tuple[str, ...]], RobotCapsules] = {}
 
 
 def robot_capsules(robot: Robot) -> RobotCapsules:
     """The robot's capsules and pairs: stored ones when their key matches, else fitted."""
     key = _key(robot)
     path = stored_path(robot)
-    cache = (key, str(path))
+    cache = (key, str(path), mesh_sources(robot))
     if cache in _LOADED:
         return _LOADED[cache]
     fitted: RobotCapsules | None = None
@@ -231,6 +343,10 @@ def robot_capsules(robot: Robot) -> RobotCapsules:
                 },
                 tuple((str(a), str(b)) for a, b in document["pairs"]),
                 {(str(a), str(b)): float(g) for a, b, g in document.get("reference_gaps", [])},
+                {
+                    (str(a), str(b)): None if c is None else float(c)
+                    for a, b, c in document.get("contact_clearances", [])
+                },
             )
     if fitted is None:
         fitted = fitted_capsules(robot)
@@ -271,6 +387,9 @@ def checked_pairs(
     LAFAN1, pose 12.3 -> 20.8 deg on a turning walk). Not for the other pairs: a hand's or an
     elbow's capsule against the body overstates the gap at the reference by 50-86 mm on G1, and
     by far less where the hand reaches the hip (G1's rows in contact 2.1 -> 6.8 % with it).
+
+    A pair of few joints (:func:`contact_clearances`) keeps at most its capsule clearance where
+    its exact shapes first meet plus ``d_s``, and is left out where they never meet.
     """
     fitted = robot_capsules(robot) if capsules is None else capsules
     d_s = robot.settings.self_collision_security if security is None else security
@@ -281,11 +400,16 @@ def checked_pairs(
         if d < -DEEPEST_OVERLAP:
             continue
         floor = d_s
+        if pair in fitted.contact_clearances:
+            at_contact = fitted.contact_clearances[pair]
+            if at_contact is None:
+                continue  # the exact shapes never meet over its joints' ranges
+            floor = min(d_s, at_contact + d_s)
         if d < d_s + REFERENCE_MARGIN:
             allowance = REFERENCE_MARGIN
             if one_leg_pair(robot, pair, legs) and pair in fitted.reference_gaps:
                 allowance = max(0.0, fitted.reference_gaps[pair] - d_s)
-            floor = float(d) - allowance
+            floor = min(floor, float(d) - allowance)
         kept.append(pair)
         distances.append(float(d))
         floors.append(floor)

@@ -155,14 +155,33 @@ def collision_model(robot: Robot) -> CollisionModel:
     """
     settings = robot.settings
     add, drop = settings.self_collision_add, settings.self_collision_drop
-    key = (robot.name, str(robot.urdf_path), tuple(robot.model.joint_names), add, drop)
+    key = (
+        robot.name,
+        str(robot.urdf_path),
+        mesh_sources(robot),
+        tuple(robot.model.joint_names),
+        add,
+        drop,
+    )
     if key not in _MODELS:
         _MODELS[key] = select_pairs(robot, read_link_geometry(robot), add=add, drop=drop)
     return _MODELS[key]
 
 
-#: Collision models built in this process, by robot, URDF, joints and settings pairs.
+#: Collision models built in this process, by robot, URDF, meshes read, joints and settings pairs.
 _MODELS: dict[tuple[object, ...], CollisionModel] = {}
+
+
+def mesh_sources(robot: Robot) -> tuple[str, ...]:
+    """Where each ``<mesh>`` of the robot's URDF resolves, in document order ("" where it does
+    not): what the geometry is read from beside the URDF's own text."""
+    urdf = Path(robot.urdf_path)
+    root = ET.fromstring(urdf.read_text(encoding="utf-8", errors="replace"))
+    out = []
+    for mesh in root.iter("mesh"):
+        path = resolve_mesh_path(mesh.get("filename", ""), urdf)
+        out.append("" if path is None or not Path(path).is_file() else str(Path(path).resolve()))
+    return tuple(out)
 
 
 def _origin(element: ET.Element) -> tuple[FloatArray, FloatArray]:
@@ -413,7 +432,24 @@ def pair_distance(
     return float(best)
 
 
-def _configurations(robot: Robot, count: int, seed: int) -> FloatArray:
+def exact_distance(
+    a: LinkGeometry,
+    a_pose: tuple[FloatArray, FloatArray],
+    b: LinkGeometry,
+    b_pose: tuple[FloatArray, FloatArray],
+) -> float:
+    """Distance between two links' exact shapes (meshes, primitives) at one pose each [m]
+    (0 where they intersect; slower than :func:`pair_distance`)."""
+    request, result = coal.DistanceRequest(), coal.DistanceResult()
+    best = np.inf
+    for sa, ta in _placements(a, *a_pose):
+        for sb, tb in _placements(b, *b_pose):
+            result.clear()
+            best = min(best, float(coal.distance(sa.exact, ta, sb.exact, tb, request, result)))
+    return float(best)
+
+
+def sampled_configurations(robot: Robot, count: int, seed: int) -> FloatArray:
     """(count, J) joint positions uniform in the joint ranges (infinite ranges: +-pi)."""
     limits = robot.model.limits
     low = np.maximum(np.asarray(limits.lower, dtype=float), -np.pi)
@@ -462,7 +498,7 @@ def select_pairs(
 
     k = robot.model.limits.lower.size
     default = np.clip(np.zeros(k), robot.model.limits.lower, robot.model.limits.upper)
-    theta = np.vstack([default, _configurations(robot, samples, seed)])
+    theta = np.vstack([default, sampled_configurations(robot, samples, seed)])
     base_p = np.zeros((theta.shape[0], 3))
     base_q = np.tile([0.0, 0.0, 0.0, 1.0], (theta.shape[0], 1))
     poses = link_poses(robot, names, base_p, base_q, theta)
