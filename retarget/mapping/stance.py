@@ -15,7 +15,12 @@ contact that begins while the other foot's contact holds (already decided) is ch
    kinematics), the landing foot is *projected* onto the stances they reach when the check can
    (``StanceProjection``, ``retarget.robot.stance.StanceCheck.project``): the legs' inverse
    kinematics with the standing foot fixed and the landing foot flat on the floor, its horizontal
-   position and yaw pulled softly towards the performer's; the landing pose reached is the lock.
+   position and yaw pulled softly towards the performer's; the landing pose reached is the lock
+   when the check, solving from its own start, reaches it too. A projection it does not reach is
+   one found only along the projection's path, a stance the retargeting IK does not find either
+   (Unitree H1-2, LAFAN1 source frame 2393: the left foot landing 0.9 rad turned from the standing
+   right one was projected to a pose the check then missed by 0.12, at straight knees; level 1
+   fell back on 8 steps, the right foot 52 mm off. The blend below reached a stance: 0 fallbacks).
    A blend cannot do that for legs whose reachable stances form a thin set (Unitree H1, no ankle
    roll: the feet stand nearly at the hips' spacing and parallel up to the hip yaw): a blend meets
    the set only at its far end, the reference stance. Where there is no projection, or it finds
@@ -211,9 +216,14 @@ def _landing(
         )
         if projected is not None:
             heading = projected[:3, :3] @ landing.rest_rotation.T
-            return projected[:3, 3].copy(), float(
-                wrap_angle(np.arctan2(heading[1, 0], heading[0, 0]))
-            )
+            p = projected[:3, 3].copy()
+            y = float(wrap_angle(np.arctan2(heading[1, 0], heading[0, 0])))
+            poses = [landing.pose(p, y), standing.pose(stand_position, stand_yaw)]
+            # a projection the check does not reach from its own start is a stance found only
+            # along the projection's path (module docstring): the blend decides instead
+            ok = bool(stance_check(*(poses if side == 0 else poses[::-1])))
+            if ok:
+                return p, y
     # the smallest blend that the check reaches (a reference stance it does not reach says the
     # check cannot be trusted here: the lock is left as it is)
     chosen = 0.0

@@ -246,3 +246,62 @@ def test_a_stance_check_that_projects_moves_the_landing_onto_its_projection() ->
     np.testing.assert_array_equal(new_left.positions, left.positions)  # the standing foot stays
     np.testing.assert_allclose(new_right.positions[0], [0.5, -0.2, 0.1])  # only y given way
     np.testing.assert_allclose(new_right.yaws, right.yaws)
+
+
+def test_a_projection_the_check_does_not_reach_gives_way_to_the_blend() -> None:
+    # the projection's answer is checked from the check's own start; here it never passes, so
+    # the landing is blended towards a stance the check reaches (the reference stance, y = -0.2)
+    left = _locks([(0, 20)], [0.0], 1.0)
+    right = _locks([(10, 30)], [0.0], -1.0)
+    right.positions[0] = [0.5, -0.6, 0.1]
+
+    class ProjectingAstray:
+        def __call__(self, left_pose: np.ndarray, right_pose: np.ndarray) -> bool:
+            return bool(abs(left_pose[1, 3] - right_pose[1, 3]) <= 0.2)
+
+        def project(
+            self, standing: np.ndarray, landing: np.ndarray, landing_side: int
+        ) -> np.ndarray:
+            out = landing.copy()
+            out[1, 3] = standing[1, 3] - 0.3  # a pose the check does not pass
+            return out
+
+    check = ProjectingAstray()
+    new_left, new_right = reachable_locks(left, right, RANGE, check)
+    np.testing.assert_array_equal(new_left.positions, left.positions)
+    landing = new_right.pose(new_right.positions[0], float(new_right.yaws[0]))
+    assert check(new_left.pose(new_left.positions[0], float(new_left.yaws[0])), landing)
+
+
+SHARED_ROBOTS = next(
+    (
+        d / "shared" / "data" / "robots"
+        for d in ROOT.parents
+        if (d / "shared" / "data" / "robots").is_dir()
+    ),
+    ROOT.parent / "shared" / "data" / "robots",
+)
+H1_2 = SHARED_ROBOTS / "unitree_h1_2" / "h1_2_description" / "h1_2.urdf"
+
+
+@pytest.mark.skipif(not H1_2.is_file(), reason="../shared/data/robots is absent")
+def test_h1_2s_turned_landing_on_lafan1_is_a_stance_its_legs_reach() -> None:
+    # LAFAN1 source frame 2393: the left foot lands 0.9 rad turned from the standing right foot;
+    # the projection's pose was one the check (from its start, straight knees) missed by 0.12,
+    # and level 1 fell back on 8 steps. Every two-feet stance of the targets must pass the check.
+    dims = body_dimensions(load_robot(H1_2))
+    check = dims.stance_check
+    assert check is not None
+    targets = compute_targets(load_motion(LAFAN, start=2370, end=2420), dims)
+    left, right = (targets.contacts[foot] for foot in (body.LEFT_FOOT, body.RIGHT_FOOT))
+    both = np.flatnonzero(left & right)
+    assert both.size > 0
+    for run in intervals(left & right):
+        frame = run[0]
+        poses = []
+        for foot in (body.LEFT_FOOT, body.RIGHT_FOOT):
+            pose = np.eye(4)
+            pose[:3, :3] = targets.rotations[foot][frame]
+            pose[:3, 3] = targets.positions[foot][frame]
+            poses.append(pose)
+        assert check.residual(*poses, enough=1e-9) < CHECK_TOLERANCE, frame
