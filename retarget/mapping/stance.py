@@ -16,11 +16,13 @@ contact that begins while the other foot's contact holds (already decided) is ch
    (``StanceProjection``, ``retarget.robot.stance.StanceCheck.project``): the legs' inverse
    kinematics with the standing foot fixed and the landing foot flat on the floor, its horizontal
    position and yaw pulled softly towards the performer's; the landing pose reached is the lock
-   when the check, solving from its own start, reaches it too. A projection it does not reach is
-   one found only along the projection's path, a stance the retargeting IK does not find either
-   (Unitree H1-2, LAFAN1 source frame 2393: the left foot landing 0.9 rad turned from the standing
-   right one was projected to a pose the check then missed by 0.12, at straight knees; level 1
-   fell back on 8 steps, the right foot 52 mm off. The blend below reached a stance: 0 fallbacks).
+   when the check, solving from its own start, reaches it too. One it misses can be a stance found
+   only along the projection's path, in a deep crouch the retargeting IK does not find (Unitree
+   H1-2, LAFAN1 source frame 2393: the left foot landing 0.9 rad turned from the standing right one
+   was projected with the pelvis 0.22 m below its reference height; the check then missed it by
+   0.12, at straight knees, and level 1 fell back on 8 steps, the right foot 52 mm off): then the
+   blend below decides, unless it reaches only its far end, the reference stance (a thin set, as
+   H1's, where the projection is the nearer lock and the IK holds it: kept).
    A blend cannot do that for legs whose reachable stances form a thin set (Unitree H1, no ankle
    roll: the feet stand nearly at the hips' spacing and parallel up to the hip yaw): a blend meets
    the set only at its far end, the reference stance. Where there is no projection, or it finds
@@ -210,20 +212,20 @@ def _landing(
     p, y = candidate(0.0)
     if reachable(0.0):
         return p, float(wrap_angle(y))
+    unverified: tuple[FloatArray, float] | None = None
     if isinstance(stance_check, StanceProjection):
         projected = stance_check.project(
             standing.pose(stand_position, stand_yaw), landing.pose(p, y), side
         )
         if projected is not None:
             heading = projected[:3, :3] @ landing.rest_rotation.T
-            p = projected[:3, 3].copy()
-            y = float(wrap_angle(np.arctan2(heading[1, 0], heading[0, 0])))
-            poses = [landing.pose(p, y), standing.pose(stand_position, stand_yaw)]
-            # a projection the check does not reach from its own start is a stance found only
-            # along the projection's path (module docstring): the blend decides instead
-            ok = bool(stance_check(*(poses if side == 0 else poses[::-1])))
-            if ok:
-                return p, y
+            unverified = (
+                projected[:3, 3].copy(),
+                float(wrap_angle(np.arctan2(heading[1, 0], heading[0, 0]))),
+            )
+            poses = [landing.pose(*unverified), standing.pose(stand_position, stand_yaw)]
+            if stance_check(*(poses if side == 0 else poses[::-1])):
+                return unverified
     # the smallest blend that the check reaches (a reference stance it does not reach says the
     # check cannot be trusted here: the lock is left as it is)
     chosen = 0.0
@@ -238,6 +240,10 @@ def _landing(
             else:
                 bad = middle
         chosen = good
+    if unverified is not None and (not ends or chosen >= 2.0):
+        # the blend meets the stances only at the reference stance (a thin set): the projection,
+        # although the check misses it from its own start, is the nearer lock (module docstring)
+        return unverified
     p, y = candidate(chosen)
     return p, float(wrap_angle(y))
 

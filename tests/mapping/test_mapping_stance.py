@@ -248,29 +248,46 @@ def test_a_stance_check_that_projects_moves_the_landing_onto_its_projection() ->
     np.testing.assert_allclose(new_right.yaws, right.yaws)
 
 
-def test_a_projection_the_check_does_not_reach_gives_way_to_the_blend() -> None:
-    # the projection's answer is checked from the check's own start; here it never passes, so
-    # the landing is blended towards a stance the check reaches (the reference stance, y = -0.2)
+class _ProjectingAstray:
+    """Passes feet at most ``reach`` apart sideways; projects 0.45 m apart (a pose it fails)."""
+
+    def __init__(self, reach: float) -> None:
+        self.reach = reach
+
+    def __call__(self, left_pose: np.ndarray, right_pose: np.ndarray) -> bool:
+        return bool(abs(left_pose[1, 3] - right_pose[1, 3]) <= self.reach)
+
+    def project(self, standing: np.ndarray, landing: np.ndarray, landing_side: int) -> np.ndarray:
+        out = landing.copy()
+        out[1, 3] = standing[1, 3] + (0.45 if landing_side == 0 else -0.45)
+        return out
+
+
+def _landing_right(check: _ProjectingAstray) -> tuple[FootLocks, FootLocks]:
     left = _locks([(0, 20)], [0.0], 1.0)
     right = _locks([(10, 30)], [0.0], -1.0)
     right.positions[0] = [0.5, -0.6, 0.1]
-
-    class ProjectingAstray:
-        def __call__(self, left_pose: np.ndarray, right_pose: np.ndarray) -> bool:
-            return bool(abs(left_pose[1, 3] - right_pose[1, 3]) <= 0.2)
-
-        def project(
-            self, standing: np.ndarray, landing: np.ndarray, landing_side: int
-        ) -> np.ndarray:
-            out = landing.copy()
-            out[1, 3] = standing[1, 3] - 0.3  # a pose the check does not pass
-            return out
-
-    check = ProjectingAstray()
     new_left, new_right = reachable_locks(left, right, RANGE, check)
-    np.testing.assert_array_equal(new_left.positions, left.positions)
+    np.testing.assert_array_equal(new_left.positions, left.positions)  # the standing foot stays
+    return new_left, new_right
+
+
+def test_a_projection_the_check_does_not_reach_gives_way_to_the_blend() -> None:
+    # the projection's answer is checked from the check's own start; here it fails, and the blend
+    # reaches a stance short of the reference stance (right foot at y = -0.1): the blend's lock
+    check = _ProjectingAstray(reach=0.3)
+    new_left, new_right = _landing_right(check)
     landing = new_right.pose(new_right.positions[0], float(new_right.yaws[0]))
     assert check(new_left.pose(new_left.positions[0], float(new_left.yaws[0])), landing)
+    assert -0.2 - 1e-9 < new_right.positions[0, 1] < -0.1 - 1e-3  # not the projection's -0.35
+
+
+def test_a_projection_is_kept_where_the_blend_meets_only_the_reference_stance() -> None:
+    # a thin set of stances (H1's): the check passes only the reference stance, 0.2 m apart; the
+    # projection (0.35 m apart) is the nearer lock and is kept although the check misses it
+    check = _ProjectingAstray(reach=0.2 + 1e-9)
+    _, new_right = _landing_right(check)
+    np.testing.assert_allclose(new_right.positions[0], [0.5, -0.35, 0.1])
 
 
 SHARED_ROBOTS = next(
