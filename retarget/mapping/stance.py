@@ -21,8 +21,9 @@ contact that begins while the other foot's contact holds (already decided) is ch
    H1-2, LAFAN1 source frame 2393: the left foot landing 0.9 rad turned from the standing right one
    was projected with the pelvis 0.22 m below its reference height; the check then missed it by
    0.12, at straight knees, and level 1 fell back on 8 steps, the right foot 52 mm off): then the
-   blend below decides, unless it reaches only its far end, the reference stance (a thin set, as
-   H1's, where the projection is the nearer lock and the IK holds it: kept).
+   blend below decides, unless it reaches only its far end, the reference stance (then the
+   projection is the nearer lock: kept). Legs whose stances form a thin set (``thin_stances``,
+   H1: no ankle roll) keep their projections unchecked: the check misses many the IK holds.
    A blend cannot do that for legs whose reachable stances form a thin set (Unitree H1, no ankle
    roll: the feet stand nearly at the hips' spacing and parallel up to the hip yaw): a blend meets
    the set only at its far end, the reference stance. Where there is no projection, or it finds
@@ -224,7 +225,9 @@ def _landing(
                 float(wrap_angle(np.arctan2(heading[1, 0], heading[0, 0]))),
             )
             poses = [landing.pose(*unverified), standing.pose(stand_position, stand_yaw)]
-            if stance_check(*(poses if side == 0 else poses[::-1])):
+            if getattr(stance_check, "thin_stances", False) or stance_check(
+                *(poses if side == 0 else poses[::-1])
+            ):
                 return unverified
     # the smallest blend that the check reaches (a reference stance it does not reach says the
     # check cannot be trusted here: the lock is left as it is)

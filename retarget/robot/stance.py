@@ -112,6 +112,11 @@ class StanceCheck:
         self.reference = np.array(reference, dtype=float)
         self.foot_ids = [model.frame_id(frames[foot]) for foot in FEET]
         self.pelvis_id = model.frame_id(frames[PELVIS]) if level_pelvis else None
+        #: the stances the legs reach form a thin set (``level_pelvis``: no ankle roll): a solve
+        #: from the reference start misses projections the retargeting IK holds (H1, LAFAN1: with
+        #: those re-checked and blended instead, level 1 fell back on 808 steps), so
+        #: ``mapping.stance`` keeps a projection of such legs without re-checking it
+        self.thin_stances = level_pelvis
         #: the pelvis frame the ``hold_pelvis`` rows pull (None: the frames name no pelvis)
         self.hold_id = model.frame_id(frames[PELVIS]) if PELVIS in frames else None
         names = model.joint_names
