@@ -15,7 +15,7 @@ from retarget.mapping.stance import FootLocks, StanceProjection, reachable_locks
 from retarget.mapping.targets import compute_targets
 from retarget.mocap.motion import load_motion
 from retarget.robot import body_dimensions, load_robot
-from retarget.robot.stance import CHECK_TOLERANCE, STANCE_TOLERANCE
+from retarget.robot.stance import CHECK_TOLERANCE, STANCE_TOLERANCE, StanceCheck
 
 ROOT = Path(__file__).resolve().parents[2]
 LAFAN = ROOT / "data" / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
@@ -308,7 +308,7 @@ def test_h1_2s_turned_landing_on_lafan1_is_a_stance_its_legs_reach() -> None:
     # and level 1 fell back on 8 steps. Every two-feet stance of the targets must pass the check.
     dims = body_dimensions(load_robot(H1_2))
     check = dims.stance_check
-    assert check is not None
+    assert isinstance(check, StanceCheck)
     targets = compute_targets(load_motion(LAFAN, start=2370, end=2420), dims)
     left, right = (targets.contacts[foot] for foot in (body.LEFT_FOOT, body.RIGHT_FOOT))
     both = np.flatnonzero(left & right)
@@ -322,3 +322,12 @@ def test_h1_2s_turned_landing_on_lafan1_is_a_stance_its_legs_reach() -> None:
             pose[:3, 3] = targets.positions[foot][frame]
             poses.append(pose)
         assert check.residual(*poses, enough=1e-9) < CHECK_TOLERANCE, frame
+
+
+def test_legs_with_a_thin_set_of_stances_keep_their_projection_unchecked() -> None:
+    # H1 (no ankle roll, level-pelvis check): the check misses projections the IK holds, so the
+    # projection is the lock even where the blend would reach a stance short of the reference one
+    check = _ProjectingAstray(reach=0.3)
+    check.thin_stances = True  # type: ignore[attr-defined]
+    _, new_right = _landing_right(check)
+    np.testing.assert_allclose(new_right.positions[0], [0.5, -0.35, 0.1])
