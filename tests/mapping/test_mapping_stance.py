@@ -15,7 +15,7 @@ from retarget.mapping.stance import FootLocks, StanceProjection, reachable_locks
 from retarget.mapping.targets import compute_targets
 from retarget.mocap.motion import load_motion
 from retarget.robot import body_dimensions, load_robot
-from retarget.robot.stance import CHECK_TOLERANCE, STANCE_TOLERANCE
+from retarget.robot.stance import CHECK_TOLERANCE, STANCE_TOLERANCE, StanceCheck
 
 ROOT = Path(__file__).resolve().parents[2]
 LAFAN = ROOT / "data" / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
@@ -246,3 +246,88 @@ def test_a_stance_check_that_projects_moves_the_landing_onto_its_projection() ->
     np.testing.assert_array_equal(new_left.positions, left.positions)  # the standing foot stays
     np.testing.assert_allclose(new_right.positions[0], [0.5, -0.2, 0.1])  # only y given way
     np.testing.assert_allclose(new_right.yaws, right.yaws)
+
+
+class _ProjectingAstray:
+    """Passes feet at most ``reach`` apart sideways; projects 0.45 m apart (a pose it fails)."""
+
+    def __init__(self, reach: float) -> None:
+        self.reach = reach
+
+    def __call__(self, left_pose: np.ndarray, right_pose: np.ndarray) -> bool:
+        return bool(abs(left_pose[1, 3] - right_pose[1, 3]) <= self.reach)
+
+    def project(self, standing: np.ndarray, landing: np.ndarray, landing_side: int) -> np.ndarray:
+        out = landing.copy()
+        out[1, 3] = standing[1, 3] + (0.45 if landing_side == 0 else -0.45)
+        return out
+
+
+def _landing_right(check: _ProjectingAstray) -> tuple[FootLocks, FootLocks]:
+    left = _locks([(0, 20)], [0.0], 1.0)
+    right = _locks([(10, 30)], [0.0], -1.0)
+    right.positions[0] = [0.5, -0.6, 0.1]
+    new_left, new_right = reachable_locks(left, right, RANGE, check)
+    np.testing.assert_array_equal(new_left.positions, left.positions)  # the standing foot stays
+    return new_left, new_right
+
+
+def test_a_projection_the_check_does_not_reach_gives_way_to_the_blend() -> None:
+    # the projection's answer is checked from the check's own start; here it fails, and the blend
+    # reaches a stance short of the reference stance (right foot at y = -0.1): the blend's lock
+    check = _ProjectingAstray(reach=0.3)
+    new_left, new_right = _landing_right(check)
+    landing = new_right.pose(new_right.positions[0], float(new_right.yaws[0]))
+    assert check(new_left.pose(new_left.positions[0], float(new_left.yaws[0])), landing)
+    assert -0.2 - 1e-9 < new_right.positions[0, 1] < -0.1 - 1e-3  # not the projection's -0.35
+
+
+def test_a_projection_is_kept_where_the_blend_meets_only_the_reference_stance() -> None:
+    # a thin set of stances (H1's): the check passes only the reference stance, 0.2 m apart; the
+    # projection (0.35 m apart) is the nearer lock and is kept although the check misses it
+    check = _ProjectingAstray(reach=0.2 + 1e-9)
+    _, new_right = _landing_right(check)
+    np.testing.assert_allclose(new_right.positions[0], [0.5, -0.35, 0.1])
+
+
+SHARED_ROBOTS = next(
+    (
+        d / "shared" / "data" / "robots"
+        for d in ROOT.parents
+        if (d / "shared" / "data" / "robots").is_dir()
+    ),
+    ROOT.parent / "shared" / "data" / "robots",
+)
+H1_2 = SHARED_ROBOTS / "unitree_h1_2" / "h1_2_description" / "h1_2.urdf"
+
+
+@pytest.mark.skipif(not H1_2.is_file(), reason="../shared/data/robots is absent")
+def test_h1_2s_turned_landing_on_lafan1_is_a_stance_its_legs_reach() -> None:
+    # LAFAN1 source frame 2393: the left foot lands 0.9 rad turned from the standing right foot;
+    # the projection's pose was one the check (from its start, straight knees) missed by 0.12,
+    # and level 1 fell back on 8 steps. Every two-feet stance of the targets must pass the check.
+    dims = body_dimensions(load_robot(H1_2))
+    check = dims.stance_check
+    assert isinstance(check, StanceCheck)
+    targets = compute_targets(load_motion(LAFAN, start=2370, end=2420), dims)
+    left, right = (targets.contacts[foot] for foot in (body.LEFT_FOOT, body.RIGHT_FOOT))
+    both = np.flatnonzero(left & right)
+    assert both.size > 0
+    for run in intervals(left & right):
+        frame = run[0]
+        poses = []
+        for foot in (body.LEFT_FOOT, body.RIGHT_FOOT):
+            pose = np.eye(4)
+            pose[:3, :3] = targets.rotations[foot][frame]
+            pose[:3, 3] = targets.positions[foot][frame]
+            poses.append(pose)
+        assert check.residual(*poses, enough=1e-9) < CHECK_TOLERANCE, frame
+
+
+def test_legs_with_a_thin_set_of_stances_keep_their_projection_unchecked() -> None:
+    # H1 (no ankle roll, level-pelvis check): the check misses projections the IK holds, so the
+    # projection is the lock even where the blend would reach a stance short of the reference one
+    check = _ProjectingAstray(reach=0.3)
+    check.thin_stances = True  # type: ignore[attr-defined]
+    _, new_right = _landing_right(check)
+    np.testing.assert_allclose(new_right.positions[0], [0.5, -0.35, 0.1])
