@@ -10,7 +10,8 @@ foot of a leg without an ankle roll turned only as far as its hip yaw and roll c
 Feet positions: horizontal ``s * x_ankle`` plus a lateral correction (in the pelvis heading) that
 puts the feet under the robot's hips as the performer's are under theirs; height ``ankle_height +
 s * (z_ankle - z_ankle_ground)``. Once the hip centre is known (``trunk``), swing feet are kept
-where the knee's fold and the hip roll let the leg put them (``swing_feet_within_legs``).
+where the knee's fold and the hip roll let the leg put them, and sideways clear of the standing
+foot (``swing_feet_within_legs``, ``swing_clearance.swing_feet_apart``).
 """
 
 from __future__ import annotations
@@ -47,6 +48,7 @@ from retarget.mapping.stance import (
     reachable_locks,
     swing_feet_within_reach,
 )
+from retarget.mapping.swing_clearance import swing_feet_apart
 from retarget.mocap.motion import Motion
 
 FloatArray = npt.NDArray[np.float64]
@@ -267,6 +269,17 @@ def swing_feet_within_legs(
                 rest_hip[LEG_SIDES[foot][0]],
                 robot.folded_leg_length if settings.keep_legs_foldable else None,
             )
+    if settings.swing_foot_gap is not None:
+        corners = {foot: _sole_corners(robot, foot) for foot in positions if foot in body.FEET}
+        positions = swing_feet_apart(
+            positions,
+            target_rotations,
+            contacts,
+            corners,
+            body.LEFT_FOOT,
+            body.RIGHT_FOOT,
+            settings.swing_foot_gap,
+        )
     return positions
 
 

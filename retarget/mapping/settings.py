@@ -61,6 +61,8 @@ class MappingSettings:
             yaw and roll can put it below the pelvis target (``legs._swing_foot_within_roll``;
             measured on H1, LAFAN1: the high kick asked for the hip roll past its 0.43 rad stop,
             3 level-1 fallbacks at scale 1 and 6 at 0.2, feet 10 / 491 mm off, against none).
+        swing_foot_gap: a swing foot's sole is kept this far sideways from the standing foot's
+            while they pass each other [m] (``swing_clearance.swing_feet_apart``); None: not kept.
         foot_yaw_margin: feet on the ground together keep their relative yaw this far inside the
             range the robot's hip yaw joints allow (``RobotBodyDimensions.foot_yaw_range``) [rad].
         max_arm_correction: largest rest-arm correction [rad] (0, the default: none; the
@@ -89,6 +91,7 @@ class MappingSettings:
     keep_legs_foldable: bool = True
     swing_feet_within_reach: bool = True
     swing_within_hip_roll: bool = True
+    swing_foot_gap: float | None = 0.04
     foot_yaw_margin: float = float(np.radians(10.0))
     max_arm_correction: float = 0.0
     hand_smoothing_time: float = 0.0

@@ -1,0 +1,155 @@
+"""Swing feet kept clear of the standing foot sideways, so the legs never pass through each other.
+
+While one foot passes the other, the performer's feet may be nearer sideways than the robot's
+feet are wide (JVRC-1 walking: 84-112 mm between the ankles against 84 mm wide soles, 192 mm at
+the reference): the swing foot's position target is hard (level 1), so a target inside the
+standing foot puts the robot's feet, ankles and shins through each other whatever the soft
+collision dampers ask.
+
+Where a swing foot's sole comes sideways nearer the standing foot's sole than ``gap`` [m] while
+the two soles overlap front to back (both soles seen in the standing foot's heading, the swing
+foot's orientation included, so a pitched or turned foot counts with its real extent), the swing
+target is moved sideways away from the standing foot by what is missing. The moves are spread over
+the swing (a running maximum then a moving average of the same width, so each frame keeps at
+least its own move) and faded to nothing next to the contacts (``FADE_FRAMES``): the lift-off and
+touch-down stay vertical and the locks unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from retarget.mapping.contacts import moving_average
+from retarget.mapping.feet import smoothstep
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+
+#: Half width of the running maximum and of the moving average spreading the moves [frames]
+#: (on LAFAN1's 30 fps, 0.1 s each side).
+SPREAD_FRAMES = 3
+#: The moves fade in over this many frames after a lift-off and out before a touch-down, none on
+#: the first and last swing frames [frames].
+FADE_FRAMES = 3
+
+
+def swing_feet_apart(
+    positions: dict[str, FloatArray],
+    rotations: dict[str, FloatArray],
+    contacts: dict[str, BoolArray],
+    sole_corners: dict[str, FloatArray],
+    left_foot: str,
+    right_foot: str,
+    gap: float,
+) -> dict[str, FloatArray]:
+    """Both swing feet moved sideways clear of the other foot while it stands (module docstring).
+
+    Args:
+        positions: foot -> (N, 3) foot frame position targets [m].
+        rotations: foot -> (N, 3, 3) foot frame orientation targets (world from foot frame).
+        contacts: foot -> (N,) contact flags.
+        sole_corners: foot -> (C, 3) sole corners in the foot frame [m].
+        left_foot: the left foot's body name (its outward side is the heading's +Y).
+        right_foot: the right foot's body name.
+        gap: the least sideways distance kept between the soles' facing edges [m], and the
+            front-to-back distance over which the requirement fades once the soles no longer
+            overlap.
+
+    Returns:
+        foot -> (N, 3) positions [m] (the given arrays where nothing moved).
+    """
+    out = dict(positions)
+    pairs = ((left_foot, right_foot, 1.0), (right_foot, left_foot, -1.0))
+    for swing, stand, side in pairs:
+        if swing not in positions or stand not in positions:
+            continue
+        move = _sideways_moves(
+            positions[swing],
+            rotations[swing],
+            positions[stand],
+            rotations[stand],
+            ~contacts[swing] & contacts[stand],
+            sole_corners[swing],
+            sole_corners[stand],
+            side,
+            gap,
+        )
+        spread = _spread(move, contacts[swing])
+        if np.any(spread):
+            out[swing] = positions[swing] + spread
+    return out
+
+
+def _sideways_moves(
+    swing_position: FloatArray,
+    swing_rotation: FloatArray,
+    stand_position: FloatArray,
+    stand_rotation: FloatArray,
+    active: BoolArray,
+    swing_corners: FloatArray,
+    stand_corners: FloatArray,
+    side: float,
+    gap: float,
+) -> FloatArray:
+    """(N, 3) horizontal moves putting the swing sole ``gap`` beside the standing one where needed.
+
+    ``side`` is +1 for a swing foot on the standing foot's left (+Y of its heading), -1 on its
+    right. Zero where ``active`` is False.
+    """
+    move = np.zeros_like(swing_position)
+    frames = np.flatnonzero(active)
+    if frames.size == 0:
+        return move
+    forward = stand_rotation[frames][:, :, 0].copy()
+    forward[:, 2] = 0.0
+    # A standing foot's forward axis is never vertical; its heading is the horizontal part.
+    forward /= np.maximum(np.linalg.norm(forward, axis=1, keepdims=True), 1e-9)
+    left = np.column_stack([-forward[:, 1], forward[:, 0], np.zeros(frames.size)])
+    origin = stand_position[frames]
+
+    def extents(position: FloatArray, rotation: FloatArray, corners: FloatArray) -> FloatArray:
+        """(M, C, 2) sole corners in the standing foot's heading: forward, left [m]."""
+        world = position[frames][:, None, :] + np.einsum("nij,cj->nci", rotation[frames], corners)
+        relative = world - origin[:, None, :]
+        return np.stack(
+            [
+                np.einsum("nci,ni->nc", relative, forward),
+                np.einsum("nci,ni->nc", relative, left),
+            ],
+            axis=-1,
+        )
+
+    moving = extents(swing_position, swing_rotation, swing_corners)
+    standing = extents(stand_position, stand_rotation, stand_corners)
+    inner_swing = (side * moving[..., 1]).min(axis=1)
+    inner_stand = (side * standing[..., 1]).max(axis=1)
+    separation = np.maximum(
+        moving[..., 0].min(axis=1) - standing[..., 0].max(axis=1),
+        standing[..., 0].min(axis=1) - moving[..., 0].max(axis=1),
+    )
+    overlap = 1.0 - smoothstep(separation / gap)
+    missing = np.maximum(gap - (inner_swing - inner_stand), 0.0) * overlap
+    move[frames] = (side * missing)[:, None] * left
+    return move
+
+
+def _spread(move: FloatArray, contact: BoolArray) -> FloatArray:
+    """Moves spread over the swing and faded next to the contacts (module docstring)."""
+    if not np.any(move):
+        return move
+    size = 2 * SPREAD_FRAMES + 1
+    magnitude = np.linalg.norm(move, axis=1)
+    padded = np.pad(magnitude, SPREAD_FRAMES)
+    window = np.lib.stride_tricks.sliding_window_view(padded, size)
+    biggest = window.argmax(axis=1) + np.arange(magnitude.size)  # index in ``padded``
+    source = np.clip(biggest - SPREAD_FRAMES, 0, magnitude.size - 1)
+    held = move[source]  # each frame takes the largest move within SPREAD_FRAMES
+    spread = moving_average(held, size)
+    down = np.flatnonzero(contact)
+    if down.size:
+        at = np.arange(contact.size)
+        j = np.clip(np.searchsorted(down, at), 1, down.size)
+        gap = np.minimum(np.abs(at - down[j - 1]), np.abs(down[np.minimum(j, down.size - 1)] - at))
+        spread = spread * smoothstep((gap - 1.0) / FADE_FRAMES)[:, None]
+    return np.asarray(spread)
