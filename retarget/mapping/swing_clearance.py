@@ -129,7 +129,10 @@ def _sideways_moves(
         standing[..., 0].min(axis=1) - moving[..., 0].max(axis=1),
     )
     overlap = 1.0 - smoothstep(separation / gap)
-    missing = np.maximum(gap - (inner_swing - inner_stand), 0.0) * overlap
+    # A swing foot crossing far over the standing one (a turn, a cross step) is moved no further
+    # than a foot that half overlaps it: ``gap`` and half the swing sole's width.
+    width = np.ptp(moving[..., 1], axis=1)
+    missing = np.clip(gap - (inner_swing - inner_stand), 0.0, gap + 0.5 * width) * overlap
     move[frames] = (side * missing)[:, None] * left
     return move
 
