@@ -9,7 +9,9 @@ collision dampers ask.
 Where a swing foot's sole comes sideways nearer the standing foot's sole than ``gap`` [m] while
 the two soles overlap front to back (both soles seen in the standing foot's heading, the swing
 foot's orientation included, so a pitched or turned foot counts with its real extent), the swing
-target is moved sideways away from the standing foot by what is missing. The moves are spread over
+target is moved sideways away from the standing foot by what is missing, at most ``gap`` and half
+its sole's width (a swing foot crossing far over the standing one, in LAFAN1's turns, was asked to
+move up to 0.6 m: skating 0.5 -> 2.0 mm/s, against 0.7 with the bound). The moves are spread over
 the swing (a running maximum then a moving average of the same width, so each frame keeps at
 least its own move) and faded to nothing next to the contacts (``FADE_FRAMES``): the lift-off and
 touch-down stay vertical and the locks unchanged.
