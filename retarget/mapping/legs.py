@@ -10,8 +10,9 @@ foot of a leg without an ankle roll turned only as far as its hip yaw and roll c
 Feet positions: horizontal ``s * x_ankle`` plus a lateral correction (in the pelvis heading) that
 puts the feet under the robot's hips as the performer's are under theirs; height ``ankle_height +
 s * (z_ankle - z_ankle_ground)``. Once the hip centre is known (``trunk``), swing feet are kept
-where the knee's fold and the hip roll let the leg put them, and sideways clear of the standing
-foot (``swing_feet_within_legs``, ``swing_clearance.swing_feet_apart``).
+where the knee's fold and the hip roll let the leg put them (``swing_feet_within_legs``).
+Swing feet are kept sideways clear of the standing foot before the hip centre is placed over
+the feet (``foot_tracks``, ``swing_clearance.swing_feet_apart``).
 """
 
 from __future__ import annotations
@@ -168,7 +169,8 @@ def foot_tracks(
     motion: Motion,
 ) -> tuple[dict[str, FloatArray], dict[str, FloatArray]]:
     """Each foot held at its locks in contact, lifted clear and kept within its leg's reach in
-    the air (``feet.foot_track``).
+    the air (``feet.foot_track``), sideways clear of the standing foot
+    (``swing_clearance.swing_feet_apart``).
 
     Args:
         free_targets: foot -> (free positions, rotations) (:func:`free_foot_targets`).
@@ -204,6 +206,17 @@ def foot_tracks(
         )
         positions[foot] = track.positions
         target_rotations[foot] = track.rotations
+    if settings.swing_foot_gap is not None:
+        corners = {foot: _sole_corners(robot, foot) for foot in positions if foot in body.FEET}
+        positions = swing_feet_apart(
+            positions,
+            target_rotations,
+            contacts,
+            corners,
+            body.LEFT_FOOT,
+            body.RIGHT_FOOT,
+            settings.swing_foot_gap,
+        )
     return positions, target_rotations
 
 
@@ -269,17 +282,6 @@ def swing_feet_within_legs(
                 rest_hip[LEG_SIDES[foot][0]],
                 robot.folded_leg_length if settings.keep_legs_foldable else None,
             )
-    if settings.swing_foot_gap is not None:
-        corners = {foot: _sole_corners(robot, foot) for foot in positions if foot in body.FEET}
-        positions = swing_feet_apart(
-            positions,
-            target_rotations,
-            contacts,
-            corners,
-            body.LEFT_FOOT,
-            body.RIGHT_FOOT,
-            settings.swing_foot_gap,
-        )
     return positions
 
 

@@ -130,7 +130,7 @@ def _sideways_moves(
         moving[..., 0].min(axis=1) - standing[..., 0].max(axis=1),
         standing[..., 0].min(axis=1) - moving[..., 0].max(axis=1),
     )
-    overlap = 1.0 - smoothstep(separation / gap)
+    overlap = 1.0 - smoothstep(separation / max(gap, 1e-9))
     # A swing foot crossing far over the standing one (a turn, a cross step) is moved no further
     # than a foot that half overlaps it: ``gap`` and half the swing sole's width.
     width = np.ptp(moving[..., 1], axis=1)

@@ -34,7 +34,9 @@ def targets_of(path: Path, leg: float, clearance: float | None = None) -> BodyTa
     settings = (
         MappingSettings()
         if clearance is None
-        else MappingSettings(swing_clearance=clearance, swing_lift_clearance=clearance)
+        else MappingSettings(
+            swing_clearance=clearance, swing_lift_clearance=clearance, swing_foot_gap=None
+        )
     )
     return compute_targets(motion_of(path), TALL if leg == 0.7 else SMALL, settings=settings)
 
@@ -146,7 +148,8 @@ def test_no_jumps_at_contact_transitions() -> None:
 
 @pytest.mark.parametrize("path", [LAFAN1, WALK, CMU], ids=lambda p: p.name)
 def test_targets_scale_with_the_legs(path: Path) -> None:
-    """Everything scales with the legs, but for the swing clearances (absolute: 0 here)."""
+    """Everything scales with the legs, but for the swing clearances (absolute: 0 here) and the
+    feet's sideways gap (absolute: not kept here)."""
     tall, small = targets_of(path, 0.7, 0.0), targets_of(path, 0.45, 0.0)
     ratio = 0.45 / 0.7
     assert small.leg_scale / tall.leg_scale == pytest.approx(ratio)
