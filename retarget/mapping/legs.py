@@ -11,6 +11,8 @@ Feet positions: horizontal ``s * x_ankle`` plus a lateral correction (in the pel
 puts the feet under the robot's hips as the performer's are under theirs; height ``ankle_height +
 s * (z_ankle - z_ankle_ground)``. Once the hip centre is known (``trunk``), swing feet are kept
 where the knee's fold and the hip roll let the leg put them (``swing_feet_within_legs``).
+Swing feet are kept sideways clear of the standing foot before the hip centre is placed over
+the feet (``foot_tracks``, ``swing_clearance.swing_feet_apart``).
 """
 
 from __future__ import annotations
@@ -47,6 +49,7 @@ from retarget.mapping.stance import (
     reachable_locks,
     swing_feet_within_reach,
 )
+from retarget.mapping.swing_clearance import swing_feet_apart
 from retarget.mocap.motion import Motion
 
 FloatArray = npt.NDArray[np.float64]
@@ -166,7 +169,8 @@ def foot_tracks(
     motion: Motion,
 ) -> tuple[dict[str, FloatArray], dict[str, FloatArray]]:
     """Each foot held at its locks in contact, lifted clear and kept within its leg's reach in
-    the air (``feet.foot_track``).
+    the air (``feet.foot_track``), sideways clear of the standing foot
+    (``swing_clearance.swing_feet_apart``).
 
     Args:
         free_targets: foot -> (free positions, rotations) (:func:`free_foot_targets`).
@@ -202,6 +206,17 @@ def foot_tracks(
         )
         positions[foot] = track.positions
         target_rotations[foot] = track.rotations
+    if settings.swing_foot_gap is not None:
+        corners = {foot: _sole_corners(robot, foot) for foot in positions if foot in body.FEET}
+        positions = swing_feet_apart(
+            positions,
+            target_rotations,
+            contacts,
+            corners,
+            body.LEFT_FOOT,
+            body.RIGHT_FOOT,
+            settings.swing_foot_gap,
+        )
     return positions, target_rotations
 
 
