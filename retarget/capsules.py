@@ -54,6 +54,7 @@ from typing import Final
 
 import numpy as np
 import numpy.typing as npt
+import pinocchio as pin
 import qpsolvers
 
 from retarget.body import FEET
@@ -181,7 +182,7 @@ def relative_joints(robot: Robot, a: str, b: str) -> frozenset[int]:
 
     def chain(name: str) -> set[int]:
         joints = set()
-        j = int(model.frames[model.getFrameId(name)].parentJoint)
+        j = int(model.frames[model.getFrameId(name, pin.FrameType.BODY)].parentJoint)
         while j > 0:  # 0: the universe
             if model.joints[j].shortname() != "JointModelFreeFlyer":
                 joints.add(j)
@@ -529,7 +530,9 @@ def one_leg_pair(robot: Robot, pair: tuple[str, str], legs: tuple[frozenset[int]
     """Both links of ``pair`` are the root body or links of one and the same leg: their relative
     pose is that leg's joints alone."""
     model = robot.model.model
-    joints = [int(model.frames[model.getFrameId(name)].parentJoint) for name in pair]
+    joints = [
+        int(model.frames[model.getFrameId(name, pin.FrameType.BODY)].parentJoint) for name in pair
+    ]
     return any(all(j == 1 or j in leg for j in joints) for leg in legs) and joints[0] != joints[1]
 
 

@@ -136,3 +136,20 @@ def test_a_urdf_copied_without_its_meshes_does_not_reuse_the_meshes_capsules(
     # jvrc1's links have only meshes: the copy has no geometry, so no capsules
     assert without is not with_meshes
     assert not without.capsules and not without.pairs
+
+
+def test_a_link_named_like_a_joint(tmp_path: Path) -> None:
+    """A link sharing its name with a joint (Booster T1's ``Waist``): the link's own body frame is
+    the one whose joints count (pinocchio refuses an untyped lookup of such a name)."""
+    text = FOLDING_URDF.replace('"knuckle"', '"yaw"')  # link "yaw" beside joint "yaw"
+    path = tmp_path / "named.urdf"
+    path.write_text(text, encoding="utf-8")
+    model = KinematicModel.from_urdf(path, floating_base=False)
+    settings = RobotSettings(name="named", urdf=path, frames={}, soles={})
+    robot = Robot("named", settings, model, path, {}, np.zeros(model.nq))
+    pm = model.model
+    assert set(relative_joints(robot, "upper", "fore")) == {
+        pm.getJointId("yaw"),
+        pm.getJointId("fold"),
+    }
+    assert set(relative_joints(robot, "yaw", "fore")) == {pm.getJointId("fold")}
