@@ -16,16 +16,7 @@ from retarget.robot import Robot, body_dimensions, describe_robot, load_robot
 from retarget.robot.geometry import ANKLE_HEIGHT_PER_LEG, FOOT_LENGTH_PER_LEG
 from retarget.robot.reference import KNEE_STRAIGHT_MARGIN, STOP_MARGIN
 from tests.robot.humanoid_urdf import humanoid_urdf
-
-#: ../shared/data/robots from the repository root (or from a folder above it: a worktree)
-SHARED_ROBOTS = next(
-    (
-        d / "shared" / "data" / "robots"
-        for d in Path(__file__).resolve().parents[2].parents
-        if (d / "shared" / "data" / "robots").is_dir()
-    ),
-    Path(__file__).resolve().parents[3] / "shared" / "data" / "robots",
-)
+from tests.shared_data import SHARED_ROBOTS
 
 
 def _load(tmp_path: Path, **features: bool) -> tuple[Robot, list[str]]:

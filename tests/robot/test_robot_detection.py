@@ -13,8 +13,9 @@ from retarget.errors import RobotModelError
 from retarget.ik.model import KinematicModel
 from retarget.robot import ROBOTS_DIR, detect_frames, load_robot, parse_settings
 from retarget.robot.geometry import ANKLE_HEIGHT_PER_LEG
+from tests.shared_data import SHARED_ROBOTS
 
-SHARED_G1 = Path("/work/shared/data/robots/unitree_g1_upstream_urdf_only")
+SHARED_G1 = SHARED_ROBOTS / "unitree_g1_upstream_urdf_only"
 
 #: shipped robot -> (folder to copy, URDF inside it)
 COPIES = {

@@ -28,6 +28,7 @@ from retarget.writers.outputs import (
     write_outputs,
 )
 from retarget.writers.rerun import display_indices, display_peaks, step_peaks
+from tests.shared_data import SHARED_ROBOTS
 
 ROOT = Path(__file__).resolve().parents[2]
 WALK = ROOT / "data" / "bandai_namco" / "dataset-2" / "dataset-2_walk_normal_001.bvh"
@@ -271,8 +272,8 @@ def test_cli_run_with_a_urdf_rerun_cannot_read_keeps_csv_and_mcap(tmp_path: Path
     assert summary.statistics.message_count > table.shape[0]
 
 
-ICUB = Path("/work/shared/data/robots/icub/example-robot-data/robots/icub_description/robots")
-H1_2 = Path("/work/shared/data/robots/unitree_h1_2/h1_2_description")
+ICUB = SHARED_ROBOTS / "icub/example-robot-data/robots/icub_description/robots"
+H1_2 = SHARED_ROBOTS / "unitree_h1_2/h1_2_description"
 
 
 @pytest.mark.parametrize(

@@ -28,8 +28,9 @@ from retarget.writers.rerun import (
     view,
     write_recording,
 )
+from tests.shared_data import SHARED_ROBOTS
 
-UPSTREAM_G1 = Path("/work/shared/data/robots/unitree_g1_upstream_urdf_only")
+UPSTREAM_G1 = SHARED_ROBOTS / "unitree_g1_upstream_urdf_only"
 
 
 class Recording:
