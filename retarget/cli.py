@@ -251,6 +251,11 @@ def batch(
 ) -> None:
     """Retarget every clip under MOCAP_DIR (resumable; exit 1 if some clips failed, a clip whose
     hard tasks failed included: its outputs are written, its row says what failed where)."""
+    chosen = _formats(formats)
+    if engine == "local":
+        from retarget.batch.local import start_worker_server
+
+        start_worker_server(chosen)  # the workers' imports overlap the robot loading below
     from retarget.batch import run_batch
     from retarget.pipeline import RunOptions
 
@@ -259,7 +264,7 @@ def batch(
         mocap_dir,
         output_dir,
         opts,
-        formats=_formats(formats),
+        formats=chosen,
         jobs=jobs,
         engine=engine,
         address=address,

@@ -10,19 +10,42 @@ clip in a worker), ``local`` / ``ray_engine`` (engines), ``outcome`` and ``summa
 files), ``runner`` (``run_batch``).
 """
 
-from retarget.batch.discovery import (
-    CLIP_READERS,
-    ClipReader,
-    LibraryClip,
-    find_clips,
-    read_bvh_motion,
-    register_reader,
-)
-from retarget.batch.fingerprint import Fingerprint, is_up_to_date
-from retarget.batch.outcome import ClipOutcome
-from retarget.batch.runner import ENGINES, default_jobs, plan, prepare, run_batch, write_summary
-from retarget.batch.summary import BatchSummary, format_table
-from retarget.batch.worker import ClipTask, convert_clip
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+#: Where each public name lives; loaded on first use (PEP 562), so that the command line can start
+#: the workers' fork server (``retarget.batch.local``) before the pipeline is imported here.
+_LAZY = {
+    "CLIP_READERS": "retarget.batch.discovery",
+    "ClipReader": "retarget.batch.discovery",
+    "LibraryClip": "retarget.batch.discovery",
+    "find_clips": "retarget.batch.discovery",
+    "read_bvh_motion": "retarget.batch.discovery",
+    "register_reader": "retarget.batch.discovery",
+    "Fingerprint": "retarget.batch.fingerprint",
+    "is_up_to_date": "retarget.batch.fingerprint",
+    "ClipOutcome": "retarget.batch.outcome",
+    "ENGINES": "retarget.batch.runner",
+    "default_jobs": "retarget.batch.runner",
+    "plan": "retarget.batch.runner",
+    "prepare": "retarget.batch.runner",
+    "run_batch": "retarget.batch.runner",
+    "write_summary": "retarget.batch.runner",
+    "BatchSummary": "retarget.batch.summary",
+    "format_table": "retarget.batch.summary",
+    "ClipTask": "retarget.batch.worker",
+    "convert_clip": "retarget.batch.worker",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """Load a public name of the package on first use."""
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "CLIP_READERS",

@@ -1,31 +1,69 @@
 """Local engine: clips converted by a pool of worker processes on this machine.
 
-The pool uses the ``spawn`` start method (no state forked from the coordinator; the same on Linux,
-macOS and Windows). At most one clip per worker is in flight, so when a worker process dies (killed,
-out of memory, a crash in native code) the clips that were lost are exactly the ones in flight: the
-pool is restarted and those clips are retried one at a time, alone, so that only the clip that kills
-its worker on its own is recorded as failed and every other clip goes on.
+The workers are forked from a ``forkserver`` (Linux, macOS; ``spawn`` elsewhere): a clean
+single-threaded process, started by :func:`start_worker_server` as early as the command allows,
+that imports the pipeline and the writers of the chosen formats once (``PRELOAD``), while the
+coordinator loads the robot and plans the clips. A worker then starts in milliseconds instead of
+importing for ~1.5 s, and exits without tearing an interpreter down (``spawn`` workers took
+~1.3 s to exit, measured 2026-12-22). Nothing is forked from the coordinator itself.
+
+At most one clip per worker is in flight, so when a worker process dies (killed, out of memory, a
+crash in native code) the clips that were lost are exactly the ones in flight: the pool is
+restarted and those clips are retried one at a time, alone, so that only the clip that kills its
+worker on its own is recorded as failed and every other clip goes on.
 """
 
 from __future__ import annotations
 
 import multiprocessing
+import multiprocessing.context
 from collections import deque
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 
 from retarget.batch.outcome import ClipOutcome
 from retarget.batch.worker import ClipTask, convert_clip, describe_error, initialize_worker
+from retarget.writers.outputs import output_suffix
 
-#: Start method of the worker processes.
-START_METHOD = "spawn"
+#: Start method of the worker processes: ``forkserver`` where the platform has it.
+START_METHOD = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+#: Modules the fork server imports once for every worker: the stages, and each format's writer.
+PRELOAD = ("retarget.batch.worker", "retarget.pipeline")
+FORMAT_MODULES = {
+    "csv": "retarget.writers.csv",
+    "mcap": "retarget.writers.mcap",
+    "rrd": "retarget.writers.rerun",
+}
 #: How often the coordinator wakes up while waiting for clips [s] (keeps Ctrl-C responsive).
 POLL_INTERVAL = 0.5
 WORKER_DIED = (
     "the worker process died while converting this clip (killed by a signal, out of memory or "
     "a crash in native code); it died again when retried alone"
 )
+
+
+def start_worker_server(formats: Sequence[str]) -> None:
+    """Start the fork server the workers are forked from, importing what they need (no-op with
+    ``spawn``, or when it runs already).
+
+    It returns at once: the server imports in the background, beside the coordinator's own work.
+
+    Args:
+        formats: the batch's output formats (``rrd:30`` counts as ``rrd``): their writers are
+            imported in the server too.
+    """
+    if START_METHOD != "forkserver":
+        return
+    from multiprocessing import forkserver
+
+    modules = [*PRELOAD]
+    modules += [FORMAT_MODULES[s] for s in map(output_suffix, formats) if s in FORMAT_MODULES]
+    context = multiprocessing.get_context(START_METHOD)
+    if not isinstance(context, multiprocessing.context.ForkServerContext):
+        return
+    context.set_forkserver_preload(modules)
+    forkserver.ensure_running()
 
 
 def run_local(

@@ -25,6 +25,7 @@ from retarget.batch.fingerprint import (
     options_sha256,
     read_report,
 )
+from retarget.batch.local import start_worker_server
 from retarget.batch.outcome import ClipOutcome
 from retarget.batch.summary import CSV_NAME, JSON_NAME, BatchSummary
 from retarget.batch.worker import ClipTask
@@ -57,8 +58,9 @@ def run_batch(
     process killed) is recorded with its error and the others go on. At the end
     ``output_dir/batch.json`` and ``output_dir/batch.csv`` list every clip.
 
-    The local workers are started with ``spawn``: a script that calls this function must do so
-    under ``if __name__ == "__main__":`` (as for any ``multiprocessing`` program).
+    The local workers are forked from a fork server (``spawn`` where there is none,
+    ``retarget.batch.local``): a script that calls this function must do so under
+    ``if __name__ == "__main__":`` (as for any ``multiprocessing`` program).
 
     Args:
         mocap_dir: the library's root folder (searched recursively).
@@ -86,6 +88,8 @@ def run_batch(
     """
     started = time.perf_counter()
     workers = _check_arguments(formats, jobs, engine, address)
+    if engine == "local":
+        start_worker_server(formats)  # imports for the workers while the robot loads here
     if timeout is not None and not timeout > 0:
         raise ConfigurationError(f"--timeout must be > 0 s, got {timeout:g}")
     output_dir = Path(output_dir).resolve()

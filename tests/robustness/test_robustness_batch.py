@@ -44,7 +44,17 @@ def start_batch(library: Path, out: Path) -> subprocess.Popen[str]:
 
 
 def workers_of(pid: int) -> list[int]:
-    """Worker processes (multiprocessing spawn children) of process ``pid``."""
+    """Worker processes of process ``pid``: its spawn children, or its fork server's children."""
+    children = _children(pid)
+    found = [child for child, cmdline in children if "spawn_main" in cmdline]
+    for server, cmdline in children:
+        if "forkserver" in cmdline:
+            found += [worker for worker, _ in _children(server)]
+    return found
+
+
+def _children(pid: int) -> list[tuple[int, str]]:
+    """(pid, command line) of every child process of ``pid``."""
     found = []
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
@@ -54,9 +64,8 @@ def workers_of(pid: int) -> list[int]:
             cmdline = (entry / "cmdline").read_bytes().decode(errors="replace")
         except OSError:
             continue
-        parent = int(stat.rsplit(")", 1)[1].split()[1])
-        if parent == pid and "spawn_main" in cmdline:
-            found.append(int(entry.name))
+        if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+            found.append((int(entry.name), cmdline))
     return found
 
 
