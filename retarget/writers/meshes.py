@@ -9,11 +9,20 @@ their mean, the triangles that collapse dropped), with smooth vertex normals and
 colour (``albedo_factor``); lighter files stay as they are. A simplified mesh keeps the link's
 shape to within a cell (1/32 of the part's size: 3-10 mm on a humanoid); its textures, if any,
 are dropped. Binary STL is read here with numpy; other formats through ``trimesh``.
+
+COLLADA files (``.dae``, JVRC-1's meshes) are text several times the size of their triangles
+(coordinates, normals and texture coordinates written out as decimals; 1.55 MB for JVRC-1's 6,000
+triangles): every one is read here (:func:`read_collada`: Z-up, metre files of ``<triangles>`` and
+``<polylist>`` placed by node matrices, translations, rotations and scales; anything else is logged
+as it is) and logged as its exact triangles, simplified only when heavier than
+``HEAVY_MESH_BYTES`` as a binary STL would be (~50 bytes a triangle). Their textures cannot be
+drawn from a recording either way (the image files are not in it).
 """
 
 from __future__ import annotations
 
 import io
+import xml.etree.ElementTree as ET
 from typing import Final
 
 import numpy as np
@@ -32,6 +41,9 @@ _ALBEDO: Final = "Asset3D:albedo_factor"
 _STL_TRIANGLE: Final = np.dtype(
     [("normal", "<f4", 3), ("vertices", "<f4", (3, 3)), ("attribute", "<u2")]
 )
+_COLLADA: Final = "model/vnd.collada+xml"
+#: Bytes of one triangle in a binary STL file (how heavy a COLLADA mesh is, compared).
+_STL_TRIANGLE_BYTES: Final = 50
 #: trimesh's file type of a media type (``rr.Asset3D``'s), for the formats other than STL.
 _FILE_TYPES: Final = {"model/gltf-binary": "glb", "model/gltf+json": "gltf", "model/obj": "obj"}
 
@@ -47,8 +59,156 @@ def read_binary_stl(data: bytes) -> npt.NDArray[np.float32] | None:
     return np.ascontiguousarray(triangles["vertices"])
 
 
+def _local_name(element: ET.Element) -> str:
+    return element.tag.rpartition("}")[2]
+
+
+def _children(element: ET.Element, name: str) -> list[ET.Element]:
+    return [child for child in element if _local_name(child) == name]
+
+
+def _floats(element: ET.Element | None) -> npt.NDArray[np.float64]:
+    text = "" if element is None or element.text is None else element.text
+    return np.array(text.split(), dtype=np.float64)
+
+
+def _node_transform(node: ET.Element) -> npt.NDArray[np.float64] | None:
+    """The 4x4 transform of a COLLADA ``<node>`` (its transform elements in order), None for a
+    kind not handled here (``lookat``, ``skew``)."""
+    transform = np.eye(4)
+    for child in node:
+        kind = _local_name(child)
+        values = _floats(child) if kind in ("matrix", "translate", "rotate", "scale") else None
+        step = np.eye(4)
+        if kind == "matrix" and values is not None and values.size == 16:
+            step = values.reshape(4, 4)
+        elif kind == "translate" and values is not None and values.size == 3:
+            step[:3, 3] = values
+        elif kind == "scale" and values is not None and values.size == 3:
+            step[:3, :3] = np.diag(values)
+        elif kind == "rotate" and values is not None and values.size == 4:
+            axis = values[:3] / max(float(np.linalg.norm(values[:3])), 1e-12)
+            angle = np.radians(values[3])
+            cross = np.array(
+                [[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]]
+            )
+            step[:3, :3] = np.eye(3) + np.sin(angle) * cross + (1 - np.cos(angle)) * cross @ cross
+        elif kind in ("lookat", "skew", "matrix", "translate", "scale", "rotate"):
+            return None
+        transform = transform @ step
+    return transform
+
+
+def _collada_meshes(root: ET.Element) -> dict[str, list[npt.NDArray[np.float64]]] | None:
+    """Geometry id -> its (F, 3, 3) triangle corners in the geometry's frame, None when a
+    primitive is not ``<triangles>`` or ``<polylist>`` of triangles."""
+    meshes: dict[str, list[npt.NDArray[np.float64]]] = {}
+    for geometry in root.iter():
+        if _local_name(geometry) != "geometry":
+            continue
+        for mesh in _children(geometry, "mesh"):
+            sources = {}
+            for source in _children(mesh, "source"):
+                values = _floats(next(iter(_children(source, "float_array")), None))
+                accessor = next((e for e in source.iter() if _local_name(e) == "accessor"), None)
+                stride = int(accessor.get("stride", "1")) if accessor is not None else 3
+                if stride >= 3 and values.size % stride == 0:  # not texture coordinates
+                    sources[source.get("id", "")] = values.reshape(-1, stride)[:, :3]
+            for vertices in _children(mesh, "vertices"):
+                for put in _children(vertices, "input"):
+                    if put.get("semantic") == "POSITION":
+                        sources[vertices.get("id", "")] = sources.get(
+                            put.get("source", "").lstrip("#"), np.zeros((0, 3))
+                        )
+            for primitive in mesh:
+                kind = _local_name(primitive)
+                if kind in ("source", "vertices", "extra"):
+                    continue
+                if kind not in ("triangles", "polylist"):
+                    return None
+                if kind == "polylist" and np.any(
+                    _floats(next(iter(_children(primitive, "vcount")), None)) != 3
+                ):
+                    return None
+                inputs = _children(primitive, "input")
+                stride = 1 + max((int(i.get("offset", "0")) for i in inputs), default=0)
+                vertex = next((i for i in inputs if i.get("semantic") == "VERTEX"), None)
+                if vertex is None:
+                    return None
+                positions = sources.get(vertex.get("source", "").lstrip("#"))
+                indices = _floats(next(iter(_children(primitive, "p")), None)).astype(np.int64)
+                corners = indices[int(vertex.get("offset", "0")) :: stride]
+                if positions is None or corners.size % 3 or np.any(corners >= len(positions)):
+                    return None
+                meshes.setdefault(geometry.get("id", ""), []).append(
+                    positions[corners].reshape(-1, 3, 3)
+                )
+    return meshes
+
+
+def _placed(
+    node: ET.Element,
+    parent: npt.NDArray[np.float64],
+    meshes: dict[str, list[npt.NDArray[np.float64]]],
+    placed: list[npt.NDArray[np.float64]],
+) -> bool:
+    """Append the triangles of ``node`` and its children in the file's frame; False when a
+    transform or an instance is of a kind not handled here."""
+    local = _node_transform(node)
+    if local is None:
+        return False
+    transform = parent @ local
+    for child in node:
+        kind = _local_name(child)
+        if kind == "instance_geometry":
+            for corners in meshes.get(child.get("url", "").lstrip("#"), []):
+                placed.append(corners @ transform[:3, :3].T + transform[:3, 3])
+        elif kind in ("instance_node", "instance_controller") or (
+            kind == "node" and not _placed(child, transform, meshes, placed)
+        ):
+            return False
+    return True
+
+
+def read_collada(data: bytes) -> npt.NDArray[np.float64] | None:
+    """The (F, 3, 3) triangle corners [m] of a COLLADA file's visual scene, None when the file is
+    not one read here: not Z-up metres, or primitives, transforms or instances of other kinds."""
+    try:
+        root = ET.fromstring(data)
+    except ET.ParseError:
+        return None
+    asset = next(iter(_children(root, "asset")), None)
+    unit = next(iter(_children(asset, "unit")), None) if asset is not None else None
+    up = next(iter(_children(asset, "up_axis")), None) if asset is not None else None
+    if up is None or (up.text or "").strip() != "Z_UP":
+        return None  # the COLLADA default is Y up
+    if unit is not None and float(unit.get("meter", "1")) != 1.0:
+        return None
+    meshes = _collada_meshes(root)
+    if not meshes:
+        return None
+    placed: list[npt.NDArray[np.float64]] = []
+    scenes = [e for e in root.iter() if _local_name(e) == "visual_scene"]
+    if len(scenes) != 1:
+        return None
+    for node in _children(scenes[0], "node"):
+        if not _placed(node, np.eye(4), meshes, placed):
+            return None
+    return np.concatenate(placed) if placed else None
+
+
+def unique_vertices(
+    corners: npt.NDArray[np.float64],
+) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32]]:
+    """A triangle soup as (V, 3) distinct vertices and (F, 3) triangles over them (exact)."""
+    vertices, inverse = np.unique(corners.reshape(-1, 3), axis=0, return_inverse=True)
+    return vertices.astype(np.float32), inverse.reshape(-1, 3).astype(np.uint32)
+
+
 def _triangles(data: bytes, media_type: str) -> npt.NDArray[np.float64] | None:
     """The (F, 3, 3) triangle corners of a mesh file [its units], None if it cannot be read."""
+    if media_type == _COLLADA:
+        return read_collada(data)
     corners = read_binary_stl(data) if media_type == "model/stl" else None
     if corners is not None:
         return corners.astype(np.float64)
@@ -148,16 +308,19 @@ def compact_mesh_chunk(chunk: rr.chunk.Chunk) -> rr.chunk.Chunk:
     if len(blobs) != 1:
         return chunk
     data = pa.array(blobs[0].values).to_numpy(zero_copy_only=False).tobytes()
-    if len(data) <= HEAVY_MESH_BYTES:
-        return chunk
     media_type = ""
     if _MEDIA_TYPE in batch.schema.names and batch.column(_MEDIA_TYPE)[0].values is not None:
         types = batch.column(_MEDIA_TYPE)[0].values.to_pylist()
         media_type = types[0] if types else ""
+    if len(data) <= HEAVY_MESH_BYTES and media_type != _COLLADA:
+        return chunk
     corners = _triangles(data, media_type)
     if corners is None or corners.shape[0] == 0:
         return chunk
-    vertices, faces = cluster_vertices(corners)
+    if media_type == _COLLADA and corners.shape[0] * _STL_TRIANGLE_BYTES <= HEAVY_MESH_BYTES:
+        vertices, faces = unique_vertices(corners)  # text of light triangles: kept exact
+    else:
+        vertices, faces = cluster_vertices(corners)
     if faces.shape[0] == 0:
         return chunk
     albedo = None

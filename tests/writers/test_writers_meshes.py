@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -14,11 +15,13 @@ from retarget.writers.meshes import (
     HEAVY_MESH_BYTES,
     cluster_vertices,
     read_binary_stl,
+    read_collada,
     vertex_normals,
 )
 from retarget.writers.rerun import _urdf_geometry
 
 G1_MESHES = URDFS["g1"].parents[1] / "meshes"
+JVRC1_MESHES = URDFS["jvrc1"].parents[1] / "meshes"
 
 
 def test_binary_stl_is_read_and_ascii_is_not(tmp_path: Path) -> None:
@@ -66,8 +69,26 @@ def test_heavy_meshes_of_g1_are_simplified_and_light_ones_kept() -> None:
     assert simplified >= len(heavy) and files > 0
     total = sum(p.stat().st_size for p in G1_MESHES.glob("*.STL"))
     assert size < total / 4  # 14 MB of STL files
-    simplified, files, _ = _mesh_kinds(URDFS["jvrc1"])  # COLLADA: kept as they are
-    assert simplified == 0 and files == 35
+    simplified, files, size = _mesh_kinds(URDFS["jvrc1"])  # COLLADA: as triangles
+    assert simplified == 35 and files == 0
+    assert size < sum(p.stat().st_size for p in JVRC1_MESHES.glob("*.dae")) / 5
+
+
+def test_collada_triangles_are_read_where_their_nodes_place_them() -> None:
+    text = (JVRC1_MESHES / "L_KNEE_S.dae").read_text()
+    corners = read_collada(text.encode())
+    assert corners is not None
+    counts = [int(count) for count in re.findall(r'<triangles [^>]*count="(\d+)"', text)]
+    assert corners.shape == (sum(counts), 3, 3)
+    # its second part is turned a quarter about z and moved 0.357 m down (its node's matrix)
+    assert corners[..., 2].min() < -0.3 and corners[..., 2].max() < 0.1
+    assert read_collada(text.replace("Z_UP", "Y_UP").encode()) is None
+    assert read_collada(text.replace('meter="1"', 'meter="0.001"').encode()) is None
+    assert (
+        read_collada(text.replace("<matrix", "<skew").replace("</matrix", "</skew").encode())
+        is None
+    )
+    assert read_collada(b"<COLLADA><not closed") is None
 
 
 def test_simplified_meshes_load_back_from_a_recording(tmp_path: Path) -> None:
