@@ -1,8 +1,9 @@
 """A run's outputs: which writers run, side by side, and what one failing writer leaves.
 
 Formats (``--format``, comma-separated): ``csv``, ``mcap``, and ``rrd`` (the rerun recording with
-the robot, performer and targets at ``DISPLAY_RATE`` Hz), ``rrd:HZ`` (at ``HZ``) or ``rrd:all``
-(every grid sample and source frame). The report (``<stem>.report.json``) is always written.
+the robot, performer and targets at ``DISPLAY_RATE`` Hz and the plots at ``PLOT_RATE`` Hz, each
+plot interval at its peak), ``rrd:HZ`` (both at ``HZ``) or ``rrd:all`` (every grid sample, step
+and source frame). The report (``<stem>.report.json``) is always written.
 
 The writers can run side by side in threads (``concurrent``: the MCAP's zstd compression, rerun's
 chunk encoding and the file writes release the GIL); by default (``CONCURRENT``) they run one
@@ -38,6 +39,9 @@ DEFAULT_FORMATS: Final = ("csv", "mcap", "rrd")
 FORMAT_NAMES: Final = ("csv", "mcap", "rrd")
 #: Rate of the robot, performer and targets in the default recording [Hz].
 DISPLAY_RATE: Final = 30.0
+#: Rate of the plots in the default recording [Hz]: each 0.1 s drawn at its peak (its least
+#: clearance), so a plot of a minute of motion has 600 points, more than a plot is pixels wide.
+PLOT_RATE: Final = 10.0
 #: The value of ``rrd:...`` that keeps every sample.
 FULL_RATE: Final = "all"
 #: Whether the writers of a run run side by side in threads by default (see the module docstring).
@@ -51,10 +55,12 @@ class OutputFormat:
     Attributes:
         name: ``csv``, ``mcap`` or ``rrd`` (also the file suffix).
         rate: for ``rrd``, the display rate [Hz], None for every sample; unused otherwise.
+        plot_rate: for ``rrd``, the rate of the plots [Hz], None for every sample.
     """
 
     name: str
     rate: float | None = None
+    plot_rate: float | None = None
 
     @property
     def suffix(self) -> str:
@@ -91,7 +97,7 @@ def parse_format(text: str) -> OutputFormat:
             f"{', '.join(FORMAT_NAMES)} (rrd:HZ or rrd:{FULL_RATE} for the recording's rate)"
         )
     if not rate_text:
-        return OutputFormat(name, DISPLAY_RATE if name == "rrd" else None)
+        return OutputFormat(name, DISPLAY_RATE, PLOT_RATE) if name == "rrd" else OutputFormat(name)
     if name != "rrd":
         raise ConfigurationError(f"output format {text.strip()}: only rrd takes a rate (rrd:HZ)")
     if rate_text == FULL_RATE:
@@ -105,7 +111,7 @@ def parse_format(text: str) -> OutputFormat:
             f"output format {text.strip()}: the recording's rate must be a positive number of Hz "
             f"or {FULL_RATE}"
         )
-    return OutputFormat(name, rate)
+    return OutputFormat(name, rate, rate)
 
 
 def parse_formats(formats: Sequence[str]) -> tuple[OutputFormat, ...]:
@@ -193,6 +199,7 @@ def _writers(
                 output.rate,
                 _pose_errors(result),
                 getattr(result, "self_collision", None),
+                output.plot_rate,
             )
     return writers
 
@@ -229,11 +236,13 @@ def _write_recording(
     rate: float | None,
     pose_errors: tuple[Any, dict[str, Any]] | None,
     self_collision: Any,
+    plot_rate: float | None,
     path: Path,
 ) -> None:
     """The rerun recording with the robot, performer and targets at ``rate`` [Hz] (None: all),
-    the pose errors against the performer where they were measured, and the self-collision
-    check (``retarget.quality.capsule_check.CapsuleContacts``, None: not checked)."""
+    the plots at ``plot_rate`` [Hz] (None: all), the pose errors against the performer where
+    they were measured, and the self-collision check
+    (``retarget.quality.capsule_check.CapsuleContacts``, None: not checked)."""
     from retarget.writers.rerun import write_recording
 
     write_recording(
@@ -245,6 +254,7 @@ def _write_recording(
         display_rate=rate,
         pose_errors=pose_errors,
         self_collision=self_collision,
+        plot_rate=plot_rate,
     )
 
 
@@ -334,6 +344,7 @@ __all__ = [
     "DEFAULT_FORMATS",
     "CONCURRENT",
     "DISPLAY_RATE",
+    "PLOT_RATE",
     "FORMAT_NAMES",
     "OutputFormat",
     "OutputsIncompleteError",

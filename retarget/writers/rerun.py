@@ -18,18 +18,22 @@ Layout of the recording (timeline ``time``, a duration in seconds on the output 
 - ``/paths/<name>`` (static polylines, e.g. the paper's desired path), ``/obstacles`` (spheres).
 - ``/plots/step_duration/{qp,grid,source_frame_period}`` [s] (the paper's Figs. 6, 8, 10),
   ``/plots/time_dilation`` [-], ``/plots/joint_velocity`` (joint velocity / its limit, one series
-  per joint, limits at +-1; Fig. 5), ``/plots/task_error/level_<L>/<task>`` [m or rad] (Fig. 3),
-  ``/plots/fallback`` (1 where level 1 needed its slack fallback).
+  per joint, limits at +-1; Fig. 5), ``/plots/task_error/level_<L>_<kind>`` and
+  ``/plots/task_error/posture`` [m or rad] (one series per task; Fig. 3), ``/plots/pose`` [deg]
+  (one series per segment), ``/plots/self_collision`` [m], ``/plots/fallback`` (1 where level 1
+  needed its slack fallback). Series drawn together share one entity: one time column, one
+  chunk.
 
-What is logged at which rate (``write_recording``'s ``display_rate``; ``retarget run --format
-rrd:HZ`` or ``rrd:all``): the robot, the performer, the targets and the contacts at the display
-rate (``retarget.writers.outputs.DISPLAY_RATE`` by default: the output grid sample or source frame
-at or after each display tick, the last one always included), enough to watch the motion; the
-plots at the display rate too, each display interval drawn at its peak (the value of largest
-magnitude of the steps or samples in it: ``T``, time dilation, fallbacks, task errors, pose
-errors, and the joint velocities over every grid sample), so that no slow-down, error or limit
-touch is hidden. Without a display rate every step, grid sample and pose sample is plotted. The
-full-rate motion is in the CSV and the MCAP.
+What is logged at which rate (``write_recording``'s ``display_rate`` and ``plot_rate``;
+``retarget run --format rrd:HZ`` or ``rrd:all``): the robot, the performer, the targets and the
+contacts at the display rate (``retarget.writers.outputs.DISPLAY_RATE`` by default: the output
+grid sample or source frame at or after each display tick, the last one always included), enough
+to watch the motion; the plots at the plot rate (``retarget.writers.outputs.PLOT_RATE`` by
+default), each plot interval drawn at its peak (the value of largest magnitude of the steps or
+samples in it: ``T``, time dilation, fallbacks, task errors, pose errors, and the joint velocities
+over every grid sample; the least capsule clearance of the rows in it), so that no slow-down,
+error, limit touch or near contact is hidden. Without a display rate every step, grid sample and
+pose sample is plotted. The full-rate motion is in the CSV and the MCAP.
 
 Everything time-varying is sent with ``send_columns`` (one call per entity for the whole clip).
 """
@@ -274,6 +278,21 @@ def display_peaks(
     return peak_times, peaks[:, 0] if flat else peaks
 
 
+def display_least(
+    times: FloatArray, values: FloatArray, rate: float | None
+) -> tuple[FloatArray, FloatArray]:
+    """``values`` (N,) at ``rate``: per interval (as :func:`display_peaks`) its least value, at the
+    interval's first time (None or not positive: every value)."""
+    times = np.asarray(times, dtype=np.float64)
+    values = np.asarray(values, dtype=np.float64)
+    if rate is None or rate <= 0 or times.shape[0] <= 2:
+        return times, values
+    ticks = times[0] + np.arange(int(np.floor((times[-1] - times[0]) * rate)) + 1) / rate
+    first = np.unique(np.clip(np.searchsorted(times, ticks - 1e-9), 0, times.shape[0] - 1))
+    first[0] = 0
+    return times[first], np.minimum.reduceat(values, first)
+
+
 def infer_bones(joint_positions: FloatArray) -> list[tuple[int, int]]:
     """Bones of a skeleton from its joints' motion: the joint pairs at constant distance.
 
@@ -367,6 +386,7 @@ def write_recording(
     display_rate: float | None = None,
     pose_errors: tuple[FloatArray, dict[str, FloatArray]] | None = None,
     self_collision: CapsuleContacts | None = None,
+    plot_rate: float | None = None,
 ) -> None:
     """Write the rerun recording of a retargeted motion (layout in the module docstring).
 
@@ -384,11 +404,12 @@ def write_recording(
             frame.
         pose_errors: ``(times (N,) [s], segment -> (N,) angle [deg])``: the pose-fidelity angle
             of each segment against the performer (``retarget.quality.pose``), plotted under
-            ``/plots/pose/<segment>``; None: not plotted.
+            ``/plots/pose`` (one series per segment); None: not plotted.
         self_collision: the capsule check of every output row
             (``retarget.quality.capsule_check``): the least clearance per row under
             ``/plots/self_collision/min_distance``, each pair in contact as a 0/1 step series
             under ``/plots/self_collision/contact/<link>__<link>``; None: not plotted.
+        plot_rate: rate of the plots [Hz], each interval at its peak (None: ``display_rate``).
 
     Raises:
         InputFileError: the URDF cannot be read.
@@ -444,26 +465,28 @@ def write_recording(
             ),
             static=True,
         )
-    _log_plots(recording, trajectory, display_rate)
+    plots = display_rate if plot_rate is None else plot_rate
+    _log_plots(recording, trajectory, plots)
     if pose_errors is not None:
         pose_times, angles = pose_errors
-        for segment, values in angles.items():
-            _send_series(
-                recording, f"/plots/pose/{segment}", pose_times, values, segment, rate=display_rate
-            )
+        _send_series_group(recording, "/plots/pose", pose_times, angles, rate=plots)
     if self_collision is not None:
-        _log_self_collision(recording, self_collision)
+        _log_self_collision(recording, self_collision, plots)
     recording.flush()
     recording.disconnect()
 
 
-def _log_self_collision(recording: rr.RecordingStream, contacts: CapsuleContacts) -> None:
-    """The least capsule clearance per row [m], and each pair in contact as a 0/1 step series."""
+def _log_self_collision(
+    recording: rr.RecordingStream, contacts: CapsuleContacts, rate: float | None
+) -> None:
+    """The least capsule clearance [m] (per interval of ``rate`` [Hz], None: per row), and each
+    pair in contact as a 0/1 step series."""
+    times, least = display_least(contacts.times, contacts.min_distance, rate)
     _send_series(
         recording,
         "/plots/self_collision/min_distance",
-        contacts.times,
-        contacts.min_distance,
+        times,
+        least,
         "least capsule clearance [m]",
         color=_RED,
     )
@@ -789,6 +812,29 @@ def _send_series(
     )
 
 
+def _send_series_group(
+    recording: rr.RecordingStream,
+    entity: str,
+    times: FloatArray,
+    series: dict[str, FloatArray],
+    *,
+    rate: float | None = None,
+) -> None:
+    """Series sampled at the same ``times`` as one entity (one time column, one chunk): name ->
+    (N,) values, at their peaks per interval of ``rate`` [Hz] (None: every value)."""
+    if not series:
+        return
+    names = list(series)
+    _log_static(recording, entity, tuple(names), lambda: rr.SeriesLines(names=names))
+    values = np.stack([np.asarray(series[name], dtype=np.float64) for name in names], axis=1)
+    peak_times, peaks = display_peaks(times, values, rate)
+    recording.send_columns(
+        entity,
+        indexes=[rr.TimeColumn(TIMELINE, duration=peak_times)],
+        columns=rr.Scalars.columns(scalars=peaks),
+    )
+
+
 def _log_plots(recording: rr.RecordingStream, trajectory: Trajectory, rate: float | None) -> None:
     """Log the time series: step durations, time dilation, joint velocities, task errors, at their
     peaks per display interval of ``rate`` [Hz] (None: every step and grid sample)."""
@@ -868,15 +914,12 @@ def _log_plots(recording: rr.RecordingStream, trajectory: Trajectory, rate: floa
             f"{label} limit",
             color=_RED,
         )
+    groups: dict[str, dict[str, FloatArray]] = {}
     for task, errors in trajectory.task_errors.items():
-        _send_series(
-            recording,
-            f"/plots/task_error/{_error_group(trajectory, task)}/{task.replace('.', '/')}",
-            ends,
-            errors,
-            f"{task} [{'rad' if task.endswith('orientation') or task == 'posture' else 'm'}]",
-            rate=rate,
-        )
+        unit = "rad" if task.endswith("orientation") or task == "posture" else "m"
+        groups.setdefault(_error_group(trajectory, task), {})[f"{task} [{unit}]"] = errors
+    for group, series in groups.items():
+        _send_series_group(recording, f"/plots/task_error/{group}", ends, series, rate=rate)
 
 
 def _error_group(trajectory: Trajectory, task: str) -> str:

@@ -112,7 +112,7 @@ def test_recordings_hold_path_obstacle_and_plots(paper_output: tuple[Path, dict[
         "/paths/end_effector_path",
         "/obstacles",
         "/plots/step_duration/grid",
-        "/plots/task_error/level_1_position/end_effector/path_distance",
+        "/plots/task_error/level_1_position",  # one series per task, path_distance among them
     ):
         assert entity in entities
     free = {

@@ -22,6 +22,7 @@ from retarget.writers.atomic import OutputSet
 from retarget.writers.csv import BASE_COLUMNS, RESOLUTION, read_csv
 from retarget.writers.outputs import (
     DISPLAY_RATE,
+    PLOT_RATE,
     OutputFormat,
     OutputsIncompleteError,
     parse_formats,
@@ -57,9 +58,12 @@ def written(walk: tuple[RetargetResult, object], tmp_path_factory: pytest.TempPa
 
 
 def test_formats_take_a_recording_rate() -> None:
-    assert parse_formats(["csv", "rrd"]) == (OutputFormat("csv"), OutputFormat("rrd", 30.0))
-    assert parse_formats(["rrd:50"]) == (OutputFormat("rrd", 50.0),)
-    assert parse_formats(["RRD:all"]) == (OutputFormat("rrd", None),)
+    assert parse_formats(["csv", "rrd"]) == (
+        OutputFormat("csv"),
+        OutputFormat("rrd", DISPLAY_RATE, PLOT_RATE),
+    )
+    assert parse_formats(["rrd:50"]) == (OutputFormat("rrd", 50.0, 50.0),)
+    assert parse_formats(["RRD:all"]) == (OutputFormat("rrd", None, None),)
     for bad in (["rrd:0"], ["rrd:fast"], ["csv:10"], ["json"], [], ["rrd", "rrd:10"]):
         with pytest.raises(ConfigurationError):
             parse_formats(bad)
@@ -143,18 +147,26 @@ def test_recording_holds_the_entities_at_display_and_step_rates(
     joints = [e for e in recording.rows if e.startswith("/robot_motion/joints/")]
     assert len(joints) == len(trajectory.joint_names)
     assert all(recording.rows[e] == shown for e in joints)
-    assert any("Asset3D:blob" in c for e, c in recording.static.items() if e.startswith("/robot"))
+    assert any(
+        any(m in c for m in ("Asset3D:blob", "Mesh3D:vertex_positions"))
+        for e, c in recording.static.items()
+        if e.startswith("/robot")
+    )
     assert recording.rows["/performer/joints"] > 0 and recording.rows["/performer/bones"] > 0
     assert recording.rows["/targets/left_foot"] > 0 and recording.rows["/targets/contacts"] > 0
-    # the plots at the display rate, each interval at its peak: none hidden
+    # the plots at the plot rate, each interval at its peak: none hidden
     steps = len(trajectory.step_durations)
-    ticks = int(np.floor((trajectory.step_start_times[-1] - trajectory.step_start_times[0]) * 30))
+    span = trajectory.step_start_times[-1] - trajectory.step_start_times[0]
+    ticks = int(np.floor(span * PLOT_RATE))
     assert recording.rows["/plots/step_duration/qp"] <= ticks + 1 < steps
     qp = recording.column("/plots/step_duration/qp", "Scalars:scalars")
     assert qp.max() == trajectory.step_durations_qp.max()
-    assert recording.rows["/plots/joint_velocity/ratio"] <= shown
+    assert recording.rows["/plots/joint_velocity/ratio"] <= shown * PLOT_RATE / DISPLAY_RATE + 1
     level_1 = [e for e in recording.rows if e.startswith("/plots/task_error/level_1")]
     assert level_1 and all(recording.rows[e] <= ticks + 1 for e in level_1)
+    least = recording.column("/plots/self_collision/min_distance", "Scalars:scalars")
+    assert recording.rows["/plots/self_collision/min_distance"] <= ticks + 2
+    assert least.min() == result.self_collision.min_distance.min()  # the nearest kept
     ratio = recording.column("/plots/joint_velocity/ratio", "Scalars:scalars")
     full = trajectory.joint_velocities / trajectory.joint_velocity_limits
     assert np.abs(ratio).max() == pytest.approx(np.abs(full).max())  # the peak is kept
@@ -168,15 +180,12 @@ def test_recording_plots_the_pose_errors_against_the_performer(
     pose = result.pose
     assert pose is not None and not isinstance(pose, str)
     recording = Recording(written / f"{STEM}.rrd")
-    for i, segment in enumerate(("left_thigh", "right_forearm", "trunk")):
-        entity = f"/plots/pose/{segment}"
-        column = list(pose.segments).index(segment)
-        # at the display rate, each interval at its largest angle
-        times, peaks = display_peaks(pose.robot_times, pose.angles[:, column], DISPLAY_RATE)
-        assert recording.rows[entity] == len(times) < pose.sample_count
-        values = np.ravel(recording.column(entity, "Scalars:scalars"))
-        np.testing.assert_allclose(values, peaks, err_msg=segment)
-        assert values.max() == pose.angles[:, column].max(), i
+    # one entity, one series per segment, at the plot rate: each interval at its largest angle
+    times, peaks = display_peaks(pose.robot_times, pose.angles, PLOT_RATE)
+    assert recording.rows["/plots/pose"] == len(times) < pose.sample_count
+    values = recording.column("/plots/pose", "Scalars:scalars")
+    np.testing.assert_allclose(values, peaks)
+    np.testing.assert_array_equal(values.max(axis=0), pose.angles.max(axis=0))
 
 
 def test_recording_grows_by_less_than_10_mb_per_minute_of_motion(
@@ -322,5 +331,9 @@ def test_off_spec_visuals_are_drawn_with_one_warning(
     warnings = [line for line in capsys.readouterr().err.splitlines() if line.strip()]
     assert len(warnings) == 1 and repair in warnings[0] and str(urdf) in warnings[0]
     recording = Recording(tmp_path / "robot.rrd")
-    assert any("Asset3D:blob" in c for e, c in recording.static.items() if e.startswith("/robot"))
+    assert any(
+        any(m in c for m in ("Asset3D:blob", "Mesh3D:vertex_positions"))
+        for e, c in recording.static.items()
+        if e.startswith("/robot")
+    )
     assert recording.rows["/robot_motion/base"] == count

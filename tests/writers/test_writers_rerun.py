@@ -101,11 +101,12 @@ def test_recording_has_robot_targets_plots_and_a_blueprint(
         assert recording.rows[entity] == shown_frames
     assert recording.rows["/plots/joint_velocity/ratio"] == trajectory.sample_count
     assert recording.rows["/plots/step_duration/qp"] == trajectory.step_count
+    groups = set()
     for task, level in trajectory.task_levels.items():
         kind = "orientation" if task.endswith("orientation") else "position"
-        group = "posture" if task == "posture" else f"level_{level}_{kind}"
-        entity = f"/plots/task_error/{group}/{task.replace('.', '/')}"
-        assert recording.rows[entity] == trajectory.step_count
+        groups.add("posture" if task == "posture" else f"level_{level}_{kind}")
+    for group in groups:  # one entity per group, one series per task
+        assert recording.rows[f"/plots/task_error/{group}"] == trajectory.step_count
     assert "LineStrips3D:strips" in recording.static["/paths/desired"]
     assert "Ellipsoids3D:centers" in recording.static["/obstacles"]
     assert recording.time_range == pytest.approx((trajectory.times[0], trajectory.times[-1]))
