@@ -172,8 +172,8 @@ def _run_options(func: F) -> F:
             default="csv,mcap,rrd",
             show_default=True,
             help="Comma-separated outputs: csv, mcap, rrd (the report is always written). The "
-            "recording shows the robot, performer and targets at 30 Hz (plots per solver step); "
-            "rrd:HZ for another rate, rrd:all for every sample.",
+            "recording shows the robot, performer and targets at 25 Hz and the plots at 10 Hz "
+            "(each 0.1 s at its peak); rrd:HZ for both at HZ, rrd:all for every sample.",
         ),
     ]
     for decorator in reversed(decorators):

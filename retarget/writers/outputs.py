@@ -37,8 +37,10 @@ from retarget.writers.atomic import OutputSet
 #: The formats of a run by default (what ``retarget run`` and ``retarget batch`` write).
 DEFAULT_FORMATS: Final = ("csv", "mcap", "rrd")
 FORMAT_NAMES: Final = ("csv", "mcap", "rrd")
-#: Rate of the robot, performer and targets in the default recording [Hz].
-DISPLAY_RATE: Final = 30.0
+#: Rate of the robot, performer and targets in the default recording [Hz]: film and PAL video's
+#: rate, smooth to the eye; a robot row costs ~45 bytes a joint (its transform, frame names and
+#: rerun's row id and time), so 30 Hz would put a recording of LAFAN1 over 10 MB a minute.
+DISPLAY_RATE: Final = 25.0
 #: Rate of the plots in the default recording [Hz]: each 0.1 s drawn at its peak (its least
 #: clearance), so a plot of a minute of motion has 600 points, more than a plot is pixels wide.
 PLOT_RATE: Final = 10.0

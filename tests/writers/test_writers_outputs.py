@@ -142,7 +142,7 @@ def test_recording_holds_the_entities_at_display_and_step_rates(
         (trajectory.times[0], trajectory.times[-1]), abs=1e-9
     )
     shown = len(display_indices(trajectory.times, DISPLAY_RATE))
-    assert trajectory.sample_count > 4 * shown  # 200 Hz grid, 30 Hz display
+    assert trajectory.sample_count > 4 * shown  # 200 Hz grid, 25 Hz display
     assert recording.rows["/robot_motion/base"] == shown
     joints = [e for e in recording.rows if e.startswith("/robot_motion/joints/")]
     assert len(joints) == len(trajectory.joint_names)
