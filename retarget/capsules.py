@@ -48,6 +48,7 @@ from __future__ import annotations
 import hashlib
 import json
 import sys
+import weakref
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Final
@@ -55,7 +56,6 @@ from typing import Final
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
-import qpsolvers
 
 from retarget.body import FEET
 from retarget.ik.constraints import CapsulePairDamper, segment_distance
@@ -326,8 +326,22 @@ def write_capsules(robot: Robot, path: Path) -> RobotCapsules:
 _LOADED: dict[tuple[str, str, tuple[str, ...]], RobotCapsules] = {}
 
 
+#: robot_capsules of the Robot objects asked about, by identity: a batch worker converts clip
+#: after clip with one Robot, and the key (its URDF's meshes) took ~30 ms to build per clip.
+_OF_ROBOT: dict[int, tuple[weakref.ref[Robot], RobotCapsules]] = {}
+
+
 def robot_capsules(robot: Robot) -> RobotCapsules:
     """The robot's capsules and pairs: stored ones when their key matches, else fitted."""
+    known = _OF_ROBOT.get(id(robot))
+    if known is not None and known[0]() is robot:
+        return known[1]
+    capsules = _robot_capsules(robot)
+    _OF_ROBOT[id(robot)] = (weakref.ref(robot), capsules)
+    return capsules
+
+
+def _robot_capsules(robot: Robot) -> RobotCapsules:
     key = _key(robot)
     path = stored_path(robot)
     cache = (key, str(path), mesh_sources(robot))
@@ -464,6 +478,8 @@ def parted_correction(ik: PrioritizedIK, q: FloatArray, delta: FloatArray) -> Fl
         return delta
     if bool(np.all(rows.A[gap] @ delta <= rows.c[gap] + 1e-12)):
         return delta
+    import qpsolvers  # here: ~0.4 s to import (scipy.sparse), and most runs never get here
+
     solution = qpsolvers.solve_qp(
         np.eye(delta.size),
         -np.asarray(delta, dtype=float),
