@@ -27,7 +27,8 @@ numpy (the per-message pure-Python encoder of ``mcap_ros2.writer.Writer`` takes 
 joint states); the tests check that the bytes are identical to that encoder's and decode with
 ``mcap_ros2.decoder.DecoderFactory``. The file is written a topic at a time by
 ``retarget.writers.mcap_batch.BatchMcapWriter`` (mcap's own writer spends ~6 us of Python per
-message): the records of ``mcap.writer.Writer``, chunks compressed at zstd level ``ZSTD_LEVEL``.
+message): the records of ``mcap.writer.Writer``, chunks compressed at zstd level ``ZSTD_LEVEL``,
+with every index (``MESSAGE_INDEXES``).
 """
 
 from __future__ import annotations
@@ -51,6 +52,12 @@ WORLD_FRAME: Final = "world"
 #: zstd level of the chunks: level 1 compresses ~2.5x faster than mcap's default 3 (0.09 s instead
 #: of 0.22 s for the 48 MB of a 36,000-row clip) for a file 1 % larger.
 ZSTD_LEVEL: Final = 1
+
+#: Whether the file has message index records (16 bytes a message, uncompressed; optional in the
+#: MCAP specification): yes. Without them LAFAN1 -> JVRC-1 is 12.4 MB instead of 17.1 MB, but
+#: ``mcap``'s Python reader reads one second of ``/joint_states`` in 8 s instead of 0.3 s (it
+#: falls back to reading the whole file; measured 2026-12-22 under load).
+MESSAGE_INDEXES: Final = True
 
 #: Grid of the written positions [rad, m, s] and velocities [rad/s, m/s] (see the module docstring).
 POSITION_QUANTUM: Final = 2.0**-24
@@ -310,7 +317,11 @@ def write_mcap(
     step_start, step_end = _step_times(trajectory)
     with Path(path).open("wb") as stream:
         writer = BatchMcapWriter(
-            stream, profile="ros2", library=f"retarget {__version__}", zstd_level=ZSTD_LEVEL
+            stream,
+            profile="ros2",
+            library=f"retarget {__version__}",
+            zstd_level=ZSTD_LEVEL,
+            message_indexes=MESSAGE_INDEXES,
         )
         topics = _Topics(writer, {}, {})
         if urdf_text is not None and ns.size:

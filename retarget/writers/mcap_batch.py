@@ -11,8 +11,12 @@ with its defaults (chunks of
 1 MiB, zstd, every index, schemas and channels repeated in the summary, statistics, summary offsets,
 summary CRC, no data-section CRC) fed the same calls, one ``add_message`` per row: the same chunk
 boundaries (a chunk is closed after the message that takes it past ``chunk_size``), the same
-records in the same order. ``tests/writers/test_writers_mcap_batch.py`` checks that on clips of a
-few chunks, so an ``mcap`` upgrade that changes its layout shows up there.
+records in the same order; with ``message_indexes=False`` the file of
+``mcap.writer.Writer(stream, index_types=IndexType.ALL & ~IndexType.MESSAGE)``: no message index
+records (16 bytes a message, uncompressed, after each chunk: 28 % of LAFAN1 -> JVRC-1's file),
+which the MCAP specification makes optional (readers then find the messages through the chunk
+indexes and the chunks' own records, ``mcap``'s Python reader far slower). ``tests/writers/test_writers_mcap_batch.py`` checks both on
+clips of a few chunks, so an ``mcap`` upgrade that changes its layout shows up there.
 """
 
 from __future__ import annotations
@@ -97,6 +101,8 @@ class BatchMcapWriter:
         zstd_level: zstd compression level of the chunks; at ``MCAP_ZSTD_LEVEL`` the file is the
             one ``mcap.writer.Writer`` writes, at other levels only the compressed chunk bytes (and
             the offsets after them) differ.
+        message_indexes: write a message index record per channel after each chunk (False: the
+            chunk indexes only, see the module docstring).
     """
 
     def __init__(
@@ -107,8 +113,10 @@ class BatchMcapWriter:
         library: str,
         chunk_size: int = CHUNK_SIZE,
         zstd_level: int = MCAP_ZSTD_LEVEL,
+        message_indexes: bool = True,
     ) -> None:
         self._stream = stream
+        self._message_indexes = message_indexes
         self._compressor = zstandard.ZstdCompressor(level=zstd_level)
         self._position = stream.tell()  # [bytes]
         self._chunk_size = chunk_size
@@ -263,7 +271,7 @@ class BatchMcapWriter:
         offsets: dict[int, int] = {}
         index_records = []
         index_length = 0
-        for channel_id, pieces in chunk.indexes.items():
+        for channel_id, pieces in chunk.indexes.items() if self._message_indexes else ():
             entries = pieces[0] if len(pieces) == 1 else np.concatenate(pieces)
             body = entries.astype("<u8").tobytes()
             offsets[channel_id] = index_start + index_length

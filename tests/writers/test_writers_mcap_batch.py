@@ -7,7 +7,7 @@ import io
 import numpy as np
 import pytest
 from mcap.reader import make_reader
-from mcap.writer import CompressionType
+from mcap.writer import CompressionType, IndexType
 from mcap.writer import Writer as McapWriter
 
 from retarget.writers.mcap_batch import BatchMcapWriter
@@ -33,9 +33,12 @@ def _batches(seed: int) -> list[Batch]:
     return batches
 
 
-def _reference(batches: list[Batch], chunk_size: int) -> bytes:
+def _reference(batches: list[Batch], chunk_size: int, message_indexes: bool = True) -> bytes:
     stream = io.BytesIO()
-    writer = McapWriter(stream, chunk_size=chunk_size, compression=CompressionType.ZSTD)
+    indexes = IndexType.ALL if message_indexes else IndexType.ALL & ~IndexType.MESSAGE
+    writer = McapWriter(
+        stream, chunk_size=chunk_size, compression=CompressionType.ZSTD, index_types=indexes
+    )
     writer.start(profile="ros2", library="test")
     schema = writer.register_schema("pkg/msg/Raw", "ros2msg", b"uint8[] data\n")
     for topic, times, payloads in batches:
@@ -47,9 +50,15 @@ def _reference(batches: list[Batch], chunk_size: int) -> bytes:
     return stream.getvalue()
 
 
-def _batched(batches: list[Batch], chunk_size: int) -> bytes:
+def _batched(batches: list[Batch], chunk_size: int, message_indexes: bool = True) -> bytes:
     stream = io.BytesIO()
-    writer = BatchMcapWriter(stream, profile="ros2", library="test", chunk_size=chunk_size)
+    writer = BatchMcapWriter(
+        stream,
+        profile="ros2",
+        library="test",
+        chunk_size=chunk_size,
+        message_indexes=message_indexes,
+    )
     schema = writer.register_schema("pkg/msg/Raw", "ros2msg", b"uint8[] data\n")
     for topic, times, payloads in batches:
         writer.add_messages(writer.register_channel(topic, "cdr", schema), times, payloads)
@@ -58,11 +67,14 @@ def _batched(batches: list[Batch], chunk_size: int) -> bytes:
     return stream.getvalue()
 
 
+@pytest.mark.parametrize("message_indexes", [True, False])
 @pytest.mark.parametrize("chunk_size", [1024 * 1024, 4096, 10])
-def test_file_is_byte_identical_to_the_mcap_writer(chunk_size: int) -> None:
+def test_file_is_byte_identical_to_the_mcap_writer(chunk_size: int, message_indexes: bool) -> None:
     batches = _batches(seed=chunk_size)
-    ours = _batched(batches, chunk_size)
-    assert ours == _reference(batches, chunk_size)
+    ours = _batched(batches, chunk_size, message_indexes)
+    assert ours == _reference(batches, chunk_size, message_indexes)
+    if not message_indexes:
+        assert len(ours) < len(_batched(batches, chunk_size)) - 16 * 20000
     reader = make_reader(io.BytesIO(ours))
     summary = reader.get_summary()
     assert summary is not None and summary.statistics is not None
