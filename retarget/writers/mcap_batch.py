@@ -15,8 +15,9 @@ records in the same order; with ``message_indexes=False`` the file of
 ``mcap.writer.Writer(stream, index_types=IndexType.ALL & ~IndexType.MESSAGE)``: no message index
 records (16 bytes a message, uncompressed, after each chunk: 28 % of LAFAN1 -> JVRC-1's file),
 which the MCAP specification makes optional (readers then find the messages through the chunk
-indexes and the chunks' own records, ``mcap``'s Python reader far slower). ``tests/writers/test_writers_mcap_batch.py`` checks both on
-clips of a few chunks, so an ``mcap`` upgrade that changes its layout shows up there.
+indexes and the chunks' own records, ``mcap``'s Python reader far slower).
+``tests/writers/test_writers_mcap_batch.py`` checks both on clips of a few chunks, so an ``mcap``
+upgrade that changes its layout shows up there.
 """
 
 from __future__ import annotations
