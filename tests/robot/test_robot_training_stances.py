@@ -1,0 +1,43 @@
+"""Training robots on short excerpts of the shipped clips where level 1 has fallen back (issue 19).
+
+Each test retargets a few dozen source frames of a clip onto a bare training URDF
+(``../shared/data/robots``) and asserts the hard tasks are met. A known failure is marked
+``xfail(strict=True)`` with its measured cause, so that the fix makes it pass (and the mark must
+then go).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from retarget.mocap.motion import load_motion
+from retarget.pipeline import RunOptions, retarget_motion
+from retarget.robot import load_robot
+from tests.shared_data import SHARED_ROBOTS
+
+ROOT = Path(__file__).resolve().parents[2]
+LAFAN = ROOT / "data" / "lafan1" / "lafan1_clip_3945f__bvhtools_test2.bvh"
+ICUB = SHARED_ROBOTS / "icub" / "example-robot-data/robots/icub_description/robots/icub.urdf"
+
+
+@pytest.mark.skipif(not ICUB.is_file(), reason="../shared/data/robots is absent")
+@pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "issue 19, iCub LAFAN1 1960-1962: the pelvis falls behind its target while the left "
+        "foot stands (source 1947-1950, the swinging right foot's position hard) and stays "
+        "0.6-0.9 rad behind through the double stance (1951-1957); the left foot then lands "
+        "(a 3-frame swing) 93 deg from the standing right one, reachable with the pelvis at its "
+        "target (the stance check) but not from where the IK holds it: the left hip yaw is at "
+        "its stop before the touch-down and level 1 falls back on 4 steps"
+    ),
+)
+def test_icub_lands_the_turned_left_foot_of_lafan1_without_a_fallback() -> None:
+    options = RunOptions(robot=str(ICUB), start="1940", end="1972")
+    robot = load_robot(ICUB)
+    motion = load_motion(LAFAN, start=options.start, end=options.end)
+    result = retarget_motion(motion, robot, options)
+    assert int(result.trajectory.fallback_steps.sum()) == 0, result.hard_tasks.describe()
+    assert result.hard_tasks.met, result.hard_tasks.describe()
