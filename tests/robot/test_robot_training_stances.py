@@ -26,12 +26,13 @@ ICUB = SHARED_ROBOTS / "icub" / "example-robot-data/robots/icub_description/robo
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "issue 19, iCub LAFAN1 1960-1962: the pelvis falls behind its target while the left "
-        "foot stands (source 1947-1950, the swinging right foot's position hard) and stays "
-        "0.6-0.9 rad behind through the double stance (1951-1957); the left foot then lands "
-        "(a 3-frame swing) 93 deg from the standing right one, reachable with the pelvis at its "
-        "target (the stance check) but not from where the IK holds it: the left hip yaw is at "
-        "its stop before the touch-down and level 1 falls back on 4 steps"
+        "issue 19, iCub LAFAN1 1960-1962: the performer spins on both feet (the right foot "
+        "pivots -0.51 -> +0.54 rad on the ground over 1951-1963, the left lands at 0.94 and "
+        "pivots on); each lock is its contact's mean yaw, so the left lands 93 deg from the "
+        "standing right lock where the performer's feet stood 29-62 deg apart. The stance check "
+        "(pelvis free) passes it, but the IK's pelvis is 0.6-0.9 rad behind its target from the "
+        "double stance before (1951-1957): the left hip yaw is at its stop before the touch-down "
+        "and level 1 falls back on 4 steps"
     ),
 )
 def test_icub_lands_the_turned_left_foot_of_lafan1_without_a_fallback() -> None:
