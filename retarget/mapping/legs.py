@@ -374,8 +374,10 @@ def reachable_foot_locks(
     contacts: dict[str, BoolArray],
     robot: RobotBodyDimensions,
     settings: MappingSettings,
+    frame_period: float | None = None,
 ) -> dict[str, tuple[FloatArray, FloatArray]]:
-    """Each foot's contact locks, two-feet stances kept where the robot can stand (``stance``)."""
+    """Each foot's contact locks, two-feet stances kept where the robot can stand (``stance``;
+    ``frame_period`` [s]: the landings' touch-down yaw rule, None: not applied)."""
     locks = {}
     for foot, (free, free_rotation) in free_targets.items():
         rest_position, rest_rotation = rest_pose(robot, foot)
@@ -383,7 +385,9 @@ def reachable_foot_locks(
             free, free_rotation, contacts[foot], rest_rotation, robot.ankle_height[foot]
         )
         runs = np.array(intervals(contacts[foot]), dtype=np.int64).reshape(-1, 2)
-        locks[foot] = FootLocks(runs, position, yaw, rest_rotation, rest_position)
+        heading = (free_rotation @ rest_rotation.T)[:, :, 0]  # the performer's yaw per frame
+        track = np.arctan2(heading[:, 1], heading[:, 0])
+        locks[foot] = FootLocks(runs, position, yaw, rest_rotation, rest_position, track)
     if len(locks) < 2 or not settings.reachable_stances:
         return {foot: (lock.positions, lock.yaws) for foot, lock in locks.items()}
     yaw_range = None
@@ -392,7 +396,7 @@ def reachable_foot_locks(
         margin = min(settings.foot_yaw_margin, 0.25 * (high - low))
         yaw_range = (min(low + margin, 0.0), max(high - margin, 0.0))
     left, right = reachable_locks(
-        locks[body.LEFT_FOOT], locks[body.RIGHT_FOOT], yaw_range, robot.stance_check
+        locks[body.LEFT_FOOT], locks[body.RIGHT_FOOT], yaw_range, robot.stance_check, frame_period
     )
     return {
         body.LEFT_FOOT: (left.positions, left.yaws),
