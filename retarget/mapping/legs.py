@@ -374,10 +374,8 @@ def reachable_foot_locks(
     contacts: dict[str, BoolArray],
     robot: RobotBodyDimensions,
     settings: MappingSettings,
-    frame_period: float | None = None,
 ) -> dict[str, tuple[FloatArray, FloatArray]]:
-    """Each foot's contact locks, two-feet stances kept where the robot can stand (``stance``;
-    ``frame_period`` [s]: the landings' touch-down yaw rule, None: not applied)."""
+    """Each foot's contact locks, two-feet stances kept where the robot can stand (``stance``)."""
     locks = {}
     for foot, (free, free_rotation) in free_targets.items():
         rest_position, rest_rotation = rest_pose(robot, foot)
@@ -385,9 +383,7 @@ def reachable_foot_locks(
             free, free_rotation, contacts[foot], rest_rotation, robot.ankle_height[foot]
         )
         runs = np.array(intervals(contacts[foot]), dtype=np.int64).reshape(-1, 2)
-        heading = (free_rotation @ rest_rotation.T)[:, :, 0]  # the performer's yaw per frame
-        track = np.arctan2(heading[:, 1], heading[:, 0])
-        locks[foot] = FootLocks(runs, position, yaw, rest_rotation, rest_position, track)
+        locks[foot] = FootLocks(runs, position, yaw, rest_rotation, rest_position)
     if len(locks) < 2 or not settings.reachable_stances:
         return {foot: (lock.positions, lock.yaws) for foot, lock in locks.items()}
     yaw_range = None
@@ -396,7 +392,7 @@ def reachable_foot_locks(
         margin = min(settings.foot_yaw_margin, 0.25 * (high - low))
         yaw_range = (min(low + margin, 0.0), max(high - margin, 0.0))
     left, right = reachable_locks(
-        locks[body.LEFT_FOOT], locks[body.RIGHT_FOOT], yaw_range, robot.stance_check, frame_period
+        locks[body.LEFT_FOOT], locks[body.RIGHT_FOOT], yaw_range, robot.stance_check
     )
     return {
         body.LEFT_FOOT: (left.positions, left.yaws),

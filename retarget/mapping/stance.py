@@ -9,15 +9,6 @@ stand wider or more crossed than a robot's hips let it.
 The rule is decided contact by contact, in the order the contacts begin, when a foot *lands*: a
 contact that begins while the other foot's contact holds (already decided) is checked against it:
 
-0. its yaw relative to the standing foot's lock is kept within the performer's relative yaw at the
-   touch-down (over its first ``TOUCH_DOWN_TIME``, ``FootLocks.yaw_track``), widened by
-   ``PIVOT_TOLERANCE``: each lock is its contact's *mean* yaw, and a performer pivoting on the
-   ground (a spin) combines the late part of the standing contact with the landing one's into
-   a stance turned further than the performer stood. Measured on iCub, LAFAN1 source frames
-   1951-1963: the right foot pivots from -0.51 to +0.54 rad on the ground, the left lands at
-   0.94 rad and pivots on; their locks (-0.33, 1.27) stood 93° apart where the performer's feet
-   were 62° apart at the touch-down; the IK, its pelvis behind its target, had the left hip yaw
-   at its stop before the touch-down and level 1 fell back on 4 steps (none with the rule);
 1. its yaw relative to the standing foot is kept within the robot's range (``yaw_range``), turned
    back towards the standing foot's yaw as little as needed;
 2. when the robot's legs cannot reach the two poses (``stance_check``, the legs' inverse
@@ -79,15 +70,6 @@ class StanceProjection(Protocol):
 
 #: Bisection steps of the blend towards the reference stance (resolution 2⁻⁶ ≈ 1.6 %).
 BLEND_STEPS = 6
-#: Rule 0: a landing's yaw relative to the standing foot's lock stays within the performer's
-#: relative yaw over the first ``TOUCH_DOWN_TIME`` of the stance [s], widened by
-#: ``PIVOT_TOLERANCE`` [rad]. Measured on iCub, LAFAN1 (bare URDF): over the whole overlap of
-#: the two contacts instead, 1 fallback elsewhere (frame 907) and pose 19.2° mean; over its first
-#: frame only, fallbacks at 7 places; over 0.1 s, none (pose 16.7 -> 17.9° mean, unlike 37 ->
-#: 37 %).
-TOUCH_DOWN_TIME = 0.1
-#: See ``TOUCH_DOWN_TIME`` [rad].
-PIVOT_TOLERANCE = 0.1
 
 
 @dataclass(frozen=True)
@@ -100,8 +82,6 @@ class FootLocks:
         yaws: (R,) lock yaws [rad]: the turn about +Z from the foot frame's rest orientation.
         rest_rotation: (3, 3) the foot frame's orientation standing in the reference pose.
         rest_position: (3,) the foot frame's position in the reference pose [m].
-        yaw_track: (N,) the performer's foot yaw on every frame [rad] (as ``yaws``); None: not
-            known (rule 0 is then not applied).
     """
 
     runs: IntArray
@@ -109,7 +89,6 @@ class FootLocks:
     yaws: FloatArray
     rest_rotation: FloatArray
     rest_position: FloatArray
-    yaw_track: FloatArray | None = None
 
     def pose(self, position: FloatArray, yaw: float) -> FloatArray:
         """(4, 4) pose of the foot frame locked at ``position`` with ``yaw``."""
@@ -135,7 +114,6 @@ def reachable_locks(
     right: FootLocks,
     yaw_range: tuple[float, float] | None,
     stance_check: StanceCheck | None,
-    frame_period: float | None = None,
 ) -> tuple[FootLocks, FootLocks]:
     """The locks with every two-feet stance made one the robot can stand in (module docstring).
 
@@ -147,8 +125,6 @@ def reachable_locks(
         yaw_range: ``(low, high)`` allowed left yaw minus right yaw [rad] (``low <= 0 <= high``);
             None: not bounded.
         stance_check: whether the legs reach two foot poses; None: only the yaw range is kept.
-        frame_period: time between frames [s]; None (or feet without ``yaw_track``): rule 0 is
-            not applied.
 
     Returns:
         The left and right locks, corrected.
@@ -167,16 +143,6 @@ def reachable_locks(
         j = int(np.searchsorted(runs[:, 0], start, side="right")) - 1
         if j < 0 or runs[j, 1] < start or (runs[j, 0] == start and side == 0):
             continue  # the other foot has left the ground before the step onto this contact
-        if frame_period is not None:
-            yaws[side][i] = _as_at_touch_down(
-                feet[side],
-                feet[other],
-                i,
-                j,
-                float(yaws[side][i]),
-                float(yaws[other][j]),
-                max(1, int(round(TOUCH_DOWN_TIME / frame_period))),
-            )
         positions[side][i], yaws[side][i] = _landing(
             feet[side],
             feet[other],
@@ -188,45 +154,9 @@ def reachable_locks(
             stance_check,
         )
     return (
-        FootLocks(
-            left.runs, positions[0], yaws[0], left.rest_rotation, left.rest_position, left.yaw_track
-        ),
-        FootLocks(
-            right.runs,
-            positions[1],
-            yaws[1],
-            right.rest_rotation,
-            right.rest_position,
-            right.yaw_track,
-        ),
+        FootLocks(left.runs, positions[0], yaws[0], left.rest_rotation, left.rest_position),
+        FootLocks(right.runs, positions[1], yaws[1], right.rest_rotation, right.rest_position),
     )
-
-
-def _as_at_touch_down(
-    landing: FootLocks,
-    standing: FootLocks,
-    i: int,
-    j: int,
-    yaw: float,
-    stand_yaw: float,
-    frames: int,
-) -> float:
-    """Rule 0: the landing lock's yaw [rad] with its yaw relative to the standing lock
-    (``stand_yaw``) within the performer's relative yaw over the first ``frames`` the two
-    contacts share, widened by ``PIVOT_TOLERANCE`` (unchanged without yaw tracks)."""
-    if landing.yaw_track is None or standing.yaw_track is None:
-        return yaw
-    first = int(landing.runs[i, 0])
-    last = int(min(landing.runs[i, 1], standing.runs[j, 1], first + frames))
-    if last <= first:
-        return yaw
-    performer = wrap_angle(landing.yaw_track[first:last] - standing.yaw_track[first:last])
-    centre = float(np.angle(np.mean(np.exp(1j * performer))))
-    spread = wrap_angle(performer - centre)
-    low = centre + float(spread.min()) - PIVOT_TOLERANCE
-    high = centre + float(spread.max()) + PIVOT_TOLERANCE
-    relative = centre + float(wrap_angle(yaw - stand_yaw - centre))
-    return float(wrap_angle(stand_yaw + np.clip(relative, low, high)))
 
 
 def _landing(

@@ -108,7 +108,7 @@ def targets_from_calibration(
     free_targets, ankle_ground = free_foot_targets(
         motion, robot, calibration, rotations, pelvis_heading, rest_hip, settings
     )
-    locks = reachable_foot_locks(free_targets, contacts, robot, settings, motion.frame_period)
+    locks = reachable_foot_locks(free_targets, contacts, robot, settings)
     if settings.pelvis_yaw_from_feet and robot.leg_yaw_ranges:
         rotations = dict(rotations)
         standing = {

@@ -9,7 +9,6 @@ import pytest
 
 from retarget import body
 from retarget.body import RobotBodyDimensions
-from retarget.mapping import stance
 from retarget.mapping.contacts import intervals
 from retarget.mapping.feet import yaw_rotations
 from retarget.mapping.stance import FootLocks, StanceProjection, reachable_locks, wrap_angle
@@ -332,40 +331,3 @@ def test_legs_with_a_thin_set_of_stances_keep_their_projection_unchecked() -> No
     check.thin_stances = True  # type: ignore[attr-defined]
     _, new_right = _landing_right(check)
     np.testing.assert_allclose(new_right.positions[0], [0.5, -0.35, 0.1])
-
-
-def test_a_landing_is_turned_from_the_standing_lock_as_the_performer_was_at_touch_down() -> None:
-    """Rule 0: the standing foot pivots on the ground (0 -> 60°, its lock its mean yaw, 30°); the
-    other foot lands at 60° and pivots on (its lock 90°): locks 60° apart where the performer's
-    feet stood 29-31° apart at the touch-down. The landing is turned back to within the
-    performer's relative yaw at the touch-down plus the tolerance; without the frame period it
-    is not."""
-    count = 40
-    right_track = np.radians(np.linspace(0.0, 60.0, count))  # pivots 0 -> 60° over frames 0-39
-    left_track = np.radians(np.concatenate([np.zeros(20), np.linspace(60.0, 120.0, 20)]))
-    right = FootLocks(
-        np.array([(0, 40)]),
-        np.array([[0.0, -0.1, 0.0]]),
-        np.radians([30.0]),
-        np.eye(3),
-        np.array([0.0, -0.1, 0.1]),
-        right_track,
-    )
-    left = FootLocks(
-        np.array([(20, 40)]),
-        np.array([[0.0, 0.1, 0.0]]),
-        np.radians([90.0]),
-        np.eye(3),
-        np.array([0.0, 0.1, 0.1]),
-        left_track,
-    )
-    wide = (np.radians(-170.0), np.radians(170.0))
-    turned, _ = reachable_locks(left, right, wide, None, frame_period=0.05)
-    # touch-down: frames 20-21 (0.1 s); the performer's left-minus-right yaw there is 60 - 30.8
-    # and 63.2 - 32.3 deg: about 29-31 deg
-    at_touch_down = left_track[20:22] - right_track[20:22]
-    expected = np.radians(30.0) + at_touch_down.max() + stance.PIVOT_TOLERANCE
-    assert float(turned.yaws[0]) == pytest.approx(expected, abs=1e-9)
-    assert float(turned.yaws[0]) < np.radians(90.0) - 0.3
-    unchanged, _ = reachable_locks(left, right, wide, None)
-    assert float(unchanged.yaws[0]) == pytest.approx(np.radians(90.0))

@@ -4,10 +4,6 @@ Each test retargets a few dozen source frames of a clip onto a bare training URD
 (``../shared/data/robots``) and asserts the hard tasks are met. A known failure is marked
 ``xfail(strict=True)`` with its measured cause, so that the fix makes it pass (and the mark must
 then go).
-
-iCub, LAFAN1 1960-1962 (a spin, both feet pivoting on the ground: the mean-yaw locks stood 93°
-apart where the performer's feet were 62° apart at the touch-down; level 1 fell back on 4 steps):
-fixed by ``retarget.mapping.stance`` rule 0.
 """
 
 from __future__ import annotations
@@ -27,6 +23,18 @@ ICUB = SHARED_ROBOTS / "icub" / "example-robot-data/robots/icub_description/robo
 
 
 @pytest.mark.skipif(not ICUB.is_file(), reason="../shared/data/robots is absent")
+@pytest.mark.xfail(
+    strict=True,
+    reason=(
+        "issue 19, iCub LAFAN1 1960-1962: the performer spins on both feet (the right foot "
+        "pivots -0.51 -> +0.54 rad on the ground over 1951-1963, the left lands at 0.94 and "
+        "pivots on); each lock is its contact's mean yaw, so the left lands 93 deg from the "
+        "standing right lock where the performer's feet stood 29-62 deg apart. The stance check "
+        "(pelvis free) passes it, but the IK's pelvis is 0.6-0.9 rad behind its target from the "
+        "double stance before (1951-1957): the left hip yaw is at its stop before the touch-down "
+        "and level 1 falls back on 4 steps"
+    ),
+)
 def test_icub_lands_the_turned_left_foot_of_lafan1_without_a_fallback() -> None:
     options = RunOptions(robot=str(ICUB), start="1940", end="1972")
     robot = load_robot(ICUB)
