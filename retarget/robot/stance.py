@@ -377,47 +377,48 @@ class StanceCheck:
         feet_out = np.empty((count, 2, 3))
         native = self._native_hold_solver()
         pm, data = self.model.model, self._data
+        if native is not None and count:  # every frame in one compiled call
+            last, pelvis_out, feet_out = native.hold_sequence(
+                self._start([feet[0, 0], feet[0, 1]]), feet, pelvis, weights, 1e-9, HOLD_CONVERGED
+            )
+            pin.framesForwardKinematics(pm, data, last)  # the placements the per-frame loop leaves
+            return pelvis_out, feet_out
         q: FloatArray | None = None
         for i in range(count):
             targets = [feet[i, 0], feet[i, 1]]
             if q is None:
                 q = self._start(targets)
-            if native is not None:
-                native.set_pelvis_target(pelvis[i])
-                q, _ = native.solve(q, targets[0], targets[1], weights[i], 1e-9, HOLD_CONVERGED)
-                pin.framesForwardKinematics(pm, data, q)
-            else:
-                target = pelvis[i]
+            target = pelvis[i]
 
-                def rows(
-                    targets: list[FloatArray] = targets, target: FloatArray = target
-                ) -> FloatArray:
-                    pose = self._data.oMf[self.hold_id]
-                    return np.concatenate(
-                        [
-                            self._error(targets)[:12],
-                            target[:3, 3] - pose.translation,
-                            pin.log3(target[:3, :3] @ pose.rotation.T),
-                        ]
-                    )
-
-                def jacobian() -> FloatArray:
-                    frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-                    ids = [*self.foot_ids, self.hold_id]
-                    return np.vstack([pin.getFrameJacobian(pm, data, f, frame) for f in ids])[
-                        :, self._columns
+            def rows(
+                targets: list[FloatArray] = targets, target: FloatArray = target
+            ) -> FloatArray:
+                pose = self._data.oMf[self.hold_id]
+                return np.concatenate(
+                    [
+                        self._error(targets)[:12],
+                        target[:3, 3] - pose.translation,
+                        pin.log3(target[:3, :3] @ pose.rotation.T),
                     ]
-
-                q, _ = self._iterate(
-                    q,
-                    rows,
-                    jacobian,
-                    weights[i],
-                    1e-9,
-                    HOLD_CONVERGED,
-                    HOLD_ITERATIONS,
-                    HOLD_MAX_STEP,
                 )
+
+            def jacobian() -> FloatArray:
+                frame = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+                ids = [*self.foot_ids, self.hold_id]
+                return np.vstack([pin.getFrameJacobian(pm, data, f, frame) for f in ids])[
+                    :, self._columns
+                ]
+
+            q, _ = self._iterate(
+                q,
+                rows,
+                jacobian,
+                weights[i],
+                1e-9,
+                HOLD_CONVERGED,
+                HOLD_ITERATIONS,
+                HOLD_MAX_STEP,
+            )
             pelvis_out[i] = data.oMf[self.hold_id].homogeneous
             for side, fid in enumerate(self.foot_ids):
                 feet_out[i, side] = data.oMf[fid].translation

@@ -12,6 +12,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from retarget.body import LEFT_FOOT
 from retarget.ik.model import KinematicModel
 from retarget.ik.native_model import native_kinematics
 from retarget.robot import load_robot
@@ -90,6 +91,26 @@ def test_frame_poses_and_jacobians_match_pinocchio(
             assert rows.shape == (3, model.nv)
             np.testing.assert_array_equal(rows, J[2:5])
     assert worst <= TOL
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_a_kinematics_of_one_leg_places_it_as_pinocchio_does(name: str) -> None:
+    """Registered frames on one branch only (a foot): ``forward`` then places only the joints
+    that branch hangs from, bitwise as pinocchio, whatever the other joints' values."""
+    robot = load_robot(name)
+    model = robot.model
+    foot = model.frame_id(robot.frames[LEFT_FOOT])
+    kin = native_kinematics(model, [foot])
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q = _random_configuration(model, rng)
+        model.update(q)
+        kin.forward(q)
+        R, p = kin.frame_pose(0)
+        pose = model.frame_pose(foot)
+        np.testing.assert_array_equal(R, pose.rotation)
+        np.testing.assert_array_equal(p, pose.translation)
+        np.testing.assert_array_equal(kin.frame_jacobian(0), model.frame_jacobian(foot))
 
 
 def test_integrate_and_difference_match_pinocchio(

@@ -205,13 +205,20 @@ class Kinematics {
     ofR_.assign(9 * nf, 0.0);
     ofp_.assign(3 * nf, 0.0);
     support_start_.assign(nf + 1, 0);
+    std::vector<char> supports(n, 0);
     for (int f = 0; f < nf; ++f) {
       if (fparent_[f] < 0 || fparent_[f] > n)
         throw std::invalid_argument("frame " + std::to_string(f) + ": bad parent joint");
-      for (int j = fparent_[f]; j > 0; j = parent_[j - 1])
+      for (int j = fparent_[f]; j > 0; j = parent_[j - 1]) {
+        supports[j - 1] = 1;
         for (int c = 0; c < joint_nv_[j - 1]; ++c) support_.push_back(iv_[j - 1] + c);
+      }
       support_start_[f + 1] = static_cast<int>(support_.size());
     }
+    // forward() places only the joints some registered frame hangs from (parents first): no
+    // other joint's placement or Jacobian column is ever read
+    for (int k = 0; k < n; ++k)
+      if (supports[k]) active_.push_back(k);
     prec2_ = detail::taylor_precision(2);
     prec3_ = detail::taylor_precision(3);
     // a valid configuration until the first forward(): identity everywhere
@@ -223,10 +230,11 @@ class Kinematics {
   int njoints() const { return n_ + 1; }
   int nframes() const { return nf_; }
 
-  /// Placements of every joint and registered frame, and the joints' world Jacobian columns.
+  /// Placements of the registered frames and of the joints they hang from, and those joints'
+  /// world Jacobian columns (the other joints are not placed: nothing reads them).
   void forward(const double* q) {
     double lR[9], lp[3], M[9], tmp[3];
-    for (int k = 0; k < n_; ++k) {
+    for (const int k : active_) {
       const double* R0 = &jR_[9 * k];
       const double* p0 = &jp_[3 * k];
       const double* a = &axis_[3 * k];
@@ -354,9 +362,18 @@ class Kinematics {
   const double* frame_rotation(int f) const { return &ofR_[9 * f]; }
   /// World position (3) of registered frame f after forward().
   const double* frame_translation(int f) const { return &ofp_[3 * f]; }
-  /// World rotation / position of joint j (pinocchio index, 0 = universe) after forward().
+  /// World rotation / position of joint j (pinocchio index, 0 = universe) after forward(), for a
+  /// joint that supports a registered frame (the others are not placed).
   const double* joint_rotation(int j) const { return &oR_[9 * j]; }
   const double* joint_translation(int j) const { return &op_[3 * j]; }
+
+  /// Whether tangent index c is a column of a joint registered frame f hangs from (the other
+  /// columns of f's Jacobian are zero).
+  bool frame_supported_by(int f, int c) const {
+    for (int s = support_start_[f]; s < support_start_[f + 1]; ++s)
+      if (support_[s] == c) return true;
+    return false;
+  }
 
   /// (6, nv) row-major LOCAL_WORLD_ALIGNED Jacobian of registered frame f (after forward()).
   void frame_jacobian(int f, double* J) const { frame_jacobian_rows(f, 0, 6, J, nv_); }
@@ -520,6 +537,8 @@ class Kinematics {
   std::vector<double> axis_, jR_, jp_;
   std::vector<double> oR_, op_, Jw_;
   std::vector<int> fparent_, support_, support_start_;
+  /// joints (0-based entries) supporting a registered frame, in increasing order (parents first)
+  std::vector<int> active_;
   std::vector<double> fR_, fp_, ofR_, ofp_;
   double prec2_ = 0.0, prec3_ = 0.0;
 };

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <stdexcept>
 #include <string>
 
@@ -67,6 +68,19 @@ StanceSolver::StanceSolver(std::shared_ptr<Kinematics> kin, int pelvis, std::vec
     x_upper_.assign(n_, QP_BIG);
     x_.assign(n_, 0.0);
     step_.assign(nv_, 0.0);
+    // the frame each row belongs to: 6 per foot, then the pelvis rows
+    std::vector<int> row_frame(rows_, 0);
+    for (int r = 0; r < rows_; ++r) row_frame[r] = r < 6 ? 0 : (r < 12 ? 1 : pelvis_);
+    nonzero_rows_.assign(n_, {});
+    for (int c = 0; c < n_; ++c)
+        for (int r = 0; r < rows_; ++r)
+            if (kin_->frame_supported_by(row_frame[r], columns_[c])) nonzero_rows_[c].push_back(r);
+    common_rows_.assign(static_cast<size_t>(n_) * n_, {});
+    for (int i = 0; i < n_; ++i)
+        for (int j = i; j < n_; ++j)
+            std::set_intersection(nonzero_rows_[i].begin(), nonzero_rows_[i].end(),
+                                  nonzero_rows_[j].begin(), nonzero_rows_[j].end(),
+                                  std::back_inserter(common_rows_[i * n_ + j]));
 }
 
 void StanceSolver::weighted_error(const double* const targets[2], const double* w,
@@ -144,17 +158,19 @@ double StanceSolver::solve(double* q, const double* left, const double* right, c
         if (reached < enough) return reached;
         // J = w[:, None] * self._jacobian()
         weighted_jacobian(w);
-        // H = J.T @ J + 1e-6 * np.eye(n); f = -J.T @ error
+        // H = J.T @ J + 1e-6 * np.eye(n); f = -J.T @ error (the sums over the rows, in order,
+        // without the structural zeros: adding a product with a zero factor to a sum started at
+        // +0 changes no bit)
         for (int i = 0; i < n; ++i) {
             for (int j = i; j < n; ++j) {
                 double s = 0.0;
-                for (int r = 0; r < m; ++r) s += J_[r * n + i] * J_[r * n + j];
+                for (const int r : common_rows_[i * n + j]) s += J_[r * n + i] * J_[r * n + j];
                 H_[i * n + j] = s;
                 H_[j * n + i] = s;
             }
             H_[i * n + i] += damping_;
             double g = 0.0;
-            for (int r = 0; r < m; ++r) g += J_[r * n + i] * error_[r];
+            for (const int r : nonzero_rows_[i]) g += J_[r * n + i] * error_[r];
             f_[i] = -g;
         }
         // theta = q[self._q_index]; the root free (±1e30), the leg joints inside their margins
@@ -181,6 +197,31 @@ double StanceSolver::solve(double* q, const double* left, const double* right, c
     kin_->forward(q);
     weighted_error(targets, w, error_.data());
     return norm(error_.data());
+}
+
+void StanceSolver::hold_sequence(double* q, int count, const double* feet, const double* pelvis,
+                                 const double* weights, double enough, double converged,
+                                 double* pelvis_out, double* feet_out) {
+    if (pelvis_ < 0) throw std::invalid_argument("hold_sequence needs the pelvis frame");
+    for (int i = 0; i < count; ++i) {
+        const double* left = feet + static_cast<size_t>(32) * i;
+        // native.set_pelvis_target(pelvis[i]); native.solve(q, left, right, weights[i], ...)
+        set_pelvis_target(pelvis + static_cast<size_t>(16) * i);
+        solve(q, left, left + 16, weights + static_cast<size_t>(rows_) * i, enough, converged);
+        // pelvis_out[i] = data.oMf[hold_id].homogeneous; feet_out[i, side] = oMf[foot].translation
+        const double* R = kin_->frame_rotation(pelvis_);
+        const double* p = kin_->frame_translation(pelvis_);
+        double* T = pelvis_out + static_cast<size_t>(16) * i;
+        for (int r = 0; r < 3; ++r) {
+            for (int c = 0; c < 3; ++c) T[4 * r + c] = R[3 * r + c];
+            T[4 * r + 3] = p[r];
+        }
+        T[12] = T[13] = T[14] = 0.0;
+        T[15] = 1.0;
+        for (int side = 0; side < 2; ++side)
+            std::copy(kin_->frame_translation(side), kin_->frame_translation(side) + 3,
+                      feet_out + static_cast<size_t>(6) * i + 3 * side);
+    }
 }
 
 }  // namespace rt

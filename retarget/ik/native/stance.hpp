@@ -37,6 +37,15 @@ public:
     double solve(double* q, const double* left, const double* right, const double* weights,
                  double enough, double converged);
 
+    /// StanceCheck.hold_pelvis over `count` frames in one call: frame i solves (`solve`) from the
+    /// configuration frame i-1 reached (frame 0 from q) towards feet[i] ((2, 4, 4) row-major:
+    /// left, right), the pelvis target pelvis[i] ((4, 4)) and weights[i] (rows()); writes the
+    /// pose of registered frame 2 reached to pelvis_out[i] ((4, 4)) and the feet frames'
+    /// positions to feet_out[i] ((2, 3) [m]). q is left at the last frame's configuration.
+    void hold_sequence(double* q, int count, const double* feet, const double* pelvis,
+                       const double* weights, double enough, double converged,
+                       double* pelvis_out, double* feet_out);
+
     int rows() const { return rows_; }
     int nq() const { return kin_->nq(); }
     /// Gauss-Newton iterations of the last solve (QPs solved).
@@ -58,6 +67,11 @@ private:
     double max_step_, damping_;
     int rows_, n_, nv_;
     int last_iterations_ = 0;
+    /// per solve variable, the rows of J that can be non-zero (the rows of the registered frames
+    /// its joint supports), increasing: J.T @ J and J.T @ e skip the structural zeros
+    std::vector<std::vector<int>> nonzero_rows_;
+    /// per pair (i, j >= i) of variables, the rows both can be non-zero in, increasing
+    std::vector<std::vector<int>> common_rows_;
     // workspaces (sized by the constructor; the iterations do not allocate)
     std::vector<double> error_, full_, J_, H_, f_, x_lower_, x_upper_, x_, step_;
 };

@@ -67,5 +67,32 @@ void bind_stance(py::module_& m) {
             },
             py::arg("start"), py::arg("left"), py::arg("right"), py::arg("weights"),
             py::arg("enough"), py::arg("converged"),
-            "(q, error): StanceCheck.solve from `start` towards the (4, 4) foot poses.");
+            "(q, error): StanceCheck.solve from `start` towards the (4, 4) foot poses.")
+        .def(
+            "hold_sequence",
+            [](StanceSolver& s, const DArray& start, const DArray& feet, const DArray& pelvis,
+               const DArray& weights, double enough, double converged) {
+                check_size(start, s.nq(), "start");
+                const py::ssize_t count = pelvis.ndim() == 3 ? pelvis.shape(0) : -1;
+                if (count < 0 || pelvis.shape(1) != 4 || pelvis.shape(2) != 4)
+                    throw py::value_error("pelvis: expected (N, 4, 4) poses");
+                check_size(feet, count * 32, "feet");
+                check_size(weights, count * s.rows(), "weights");
+                py::array_t<double> q(s.nq());
+                std::copy(start.data(), start.data() + s.nq(), q.mutable_data());
+                py::array_t<double> pelvis_out({count, py::ssize_t(4), py::ssize_t(4)});
+                py::array_t<double> feet_out({count, py::ssize_t(2), py::ssize_t(3)});
+                try {
+                    s.hold_sequence(q.mutable_data(), static_cast<int>(count), feet.data(),
+                                    pelvis.data(), weights.data(), enough, converged,
+                                    pelvis_out.mutable_data(), feet_out.mutable_data());
+                } catch (const std::invalid_argument& e) {
+                    throw py::value_error(e.what());
+                }
+                return py::make_tuple(q, pelvis_out, feet_out);
+            },
+            py::arg("start"), py::arg("feet"), py::arg("pelvis"), py::arg("weights"),
+            py::arg("enough"), py::arg("converged"),
+            "(q, pelvis (N, 4, 4), feet (N, 2, 3)): StanceCheck.hold_pelvis's frames, each solved "
+            "from the previous one's configuration (the first from `start`); q: the last one's.");
 }
