@@ -2,7 +2,8 @@
 
 Walking the joint chain from the root to each frame with batched rotations is ~10x faster than one
 pinocchio call per row for the handful of frames quality evaluation and display need (measured on
-JVRC-1, 26 000 rows, two feet: 0.22 s with ``pin.framesForwardKinematics`` per row). Joints other
+JVRC-1, 26 000 rows, two feet: 0.22 s with ``pin.framesForwardKinematics`` per row); the joints
+frames share are placed once (JVRC-1, 35 frames: 2.5x faster than one walk per frame). Joints other
 than 1-DoF revolute or prismatic ones fall back to pinocchio row by row.
 """
 
@@ -127,6 +128,8 @@ def frame_trajectories(
         base_r = np.broadcast_to(np.eye(3), (k, 3, 3))
         base_p = np.zeros((k, 3))
     result = {}
+    #: joint -> (rotation, position) of its frame over the rows, for chains frames share
+    placed: dict[int, tuple[FloatArray, FloatArray]] = {}
     for name in frames:
         fid = model.frame_id(name)
         frame = model.model.frames[fid]
@@ -141,8 +144,10 @@ def frame_trajectories(
         if len(known) != len(motions):
             result[name] = _pinocchio_rows(model, base_positions, base_quaternions, q_columns, fid)
             continue
-        rotation, position = np.array(base_r), np.array(base_p)
-        for j, (kind, axis) in zip(reversed(chain), reversed(known), strict=True):
+        # from the deepest joint of the chain another frame's chain already placed
+        done = next((i for i, j in enumerate(chain) if j in placed), len(chain))
+        rotation, position = placed[chain[done]] if done < len(chain) else (base_r, base_p)
+        for j, (kind, axis) in zip(reversed(chain[:done]), reversed(known[:done]), strict=True):
             placement = model.model.jointPlacements[j]
             position = position + _times(rotation, placement.translation)
             rotation = _times(rotation, placement.rotation)
@@ -151,6 +156,7 @@ def frame_trajectories(
                 rotation = _rotate_columns(rotation, axis, angles)
             else:
                 position = position + _times(rotation, axis) * angles[:, None]
+            placed[j] = (rotation, position)
         position = position + _times(rotation, frame.placement.translation)
         rotation = _times(rotation, frame.placement.rotation)
         result[name] = FramePoses(rotations=rotation, positions=position)

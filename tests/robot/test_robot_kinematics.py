@@ -45,6 +45,21 @@ def test_batched_frames_equal_pinocchio_on_shipped_robots(name: str) -> None:
     assert _check_against_pinocchio(robot.model, frames, q) < 1e-12
 
 
+def test_frames_sharing_a_chain_are_placed_as_alone() -> None:
+    """Frames asked together share the joints their chains have in common (placed once): each
+    is bitwise what it is when asked alone."""
+    robot = load_robot("jvrc1")
+    model = robot.model
+    frames = sorted(set(robot.frames.values()))
+    q = _random_rows(model, 20, seed=2)
+    args = (q[:, :3], q[:, 3:7], q[:, model.joint_q_index])
+    together = frame_trajectories(model, *args, frames)
+    for name in frames:
+        alone = frame_trajectories(model, *args, [name])[name]
+        np.testing.assert_array_equal(together[name].rotations, alone.rotations)
+        np.testing.assert_array_equal(together[name].positions, alone.positions)
+
+
 def test_unaligned_and_prismatic_joints(tmp_path: Path) -> None:
     urdf = tmp_path / "mixed.urdf"
     urdf.write_text(
