@@ -127,6 +127,15 @@ def root_velocity_bounds(motion: Motion, targets: BodyTargets) -> tuple[float, f
     return linear, angular
 
 
+#: A corrective solve whose largest entry is below this [rad or m] ends the corrections unchecked
+#: (``SolverSettings.corrective_converged_step``). Newton's remainder after a correction ``c`` is
+#: ``≈ K c²``; the legs' ``K`` measured on LAFAN1 is ~2.5 m/rad² (Unitree H1, the left foot 0.0101
+#: mm off after one correction just below 2 mrad, source frame 924; JVRC-1 0.0094 mm): 1.5 mrad
+#: leaves ≤ 0.0056 mm, under the feet's 0.01 mm with room (LAFAN1: H1 0.0101 -> 0.0089 mm, the
+#: rest a knee at its limit; JVRC-1 0.0094 -> 0.0047 mm), for 1.5-3 % more QPs (1e-3: 2-5 %).
+CORRECTIVE_CONVERGED_STEP = 1.5e-3
+
+
 def solver_settings(
     options: RunOptions,
     *,
@@ -159,9 +168,9 @@ def solver_settings(
         corrective_tolerance=1e-6,
         corrective_extends_time=True,
         # with the corrections composed on the free-flyer (PrioritizedIK._compose) Newton converges
-        # quadratically: after a correction below 2 mrad / 2 mm the remainder is µm-level (LAFAN1 on
-        # jvrc1: feet ≤ 0.010 mm, 1.65 corrections a step instead of 2.0)
-        corrective_converged_step=2e-3,
+        # quadratically: after a correction below CORRECTIVE_CONVERGED_STEP the remainder is
+        # µm-level, and is not evaluated again
+        corrective_converged_step=CORRECTIVE_CONVERGED_STEP,
         midpoint_correction=True,
         soft_correction=False,
         # a step that leaves level 1 > 0.1 mm off (corrections not converging) counts as a fallback
