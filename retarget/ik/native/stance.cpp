@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <iterator>
 #include <stdexcept>
 #include <string>
 
@@ -68,19 +67,16 @@ StanceSolver::StanceSolver(std::shared_ptr<Kinematics> kin, int pelvis, std::vec
     x_upper_.assign(n_, QP_BIG);
     x_.assign(n_, 0.0);
     step_.assign(nv_, 0.0);
-    // the frame each row belongs to: 6 per foot, then the pelvis rows
-    std::vector<int> row_frame(rows_, 0);
-    for (int r = 0; r < rows_; ++r) row_frame[r] = r < 6 ? 0 : (r < 12 ? 1 : pelvis_);
-    nonzero_rows_.assign(n_, {});
-    for (int c = 0; c < n_; ++c)
-        for (int r = 0; r < rows_; ++r)
-            if (kin_->frame_supported_by(row_frame[r], columns_[c])) nonzero_rows_[c].push_back(r);
-    common_rows_.assign(static_cast<size_t>(n_) * n_, {});
-    for (int i = 0; i < n_; ++i)
-        for (int j = i; j < n_; ++j)
-            std::set_intersection(nonzero_rows_[i].begin(), nonzero_rows_[i].end(),
-                                  nonzero_rows_[j].begin(), nonzero_rows_[j].end(),
-                                  std::back_inserter(common_rows_[i * n_ + j]));
+    // the blocks of rows: 6 per foot, then the pelvis rows
+    block_rows_ = {{0, 6}, {6, 12}};
+    if (rows_ > 12) block_rows_.emplace_back(12, rows_);
+    for (size_t b = 0; b < block_rows_.size(); ++b) {
+        const int frame = b < 2 ? static_cast<int>(b) : pelvis_;
+        std::vector<int> supported;
+        for (int c = 0; c < n_; ++c)
+            if (kin_->frame_supported_by(frame, columns_[c])) supported.push_back(c);
+        block_columns_.push_back(std::move(supported));
+    }
 }
 
 void StanceSolver::weighted_error(const double* const targets[2], const double* w,
@@ -124,10 +120,11 @@ void StanceSolver::weighted_error(const double* const targets[2], const double* 
 void StanceSolver::weighted_jacobian(const double* w) {
     // np.vstack([getFrameJacobian(foot, LOCAL_WORLD_ALIGNED) for the feet]
     //           + [getFrameJacobian(pelvis, LOCAL_WORLD_ALIGNED)[3:5]])
-    kin_->frame_jacobian(0, full_.data());
-    kin_->frame_jacobian(1, full_.data() + static_cast<size_t>(6) * nv_);
+    // (the supporting joints' columns only: the others stay the zeros the constructor wrote)
+    kin_->frame_jacobian_support(0, full_.data());
+    kin_->frame_jacobian_support(1, full_.data() + static_cast<size_t>(6) * nv_);
     if (pelvis_pose_)
-        kin_->frame_jacobian(pelvis_, full_.data() + static_cast<size_t>(12) * nv_);
+        kin_->frame_jacobian_support(pelvis_, full_.data() + static_cast<size_t>(12) * nv_);
     else if (pelvis_ >= 0)
         kin_->frame_jacobian_rows(pelvis_, 3, 5, full_.data() + static_cast<size_t>(12) * nv_, nv_);
     // J = w[:, None] * (...)[:, self._columns]
@@ -158,20 +155,30 @@ double StanceSolver::solve(double* q, const double* left, const double* right, c
         if (reached < enough) return reached;
         // J = w[:, None] * self._jacobian()
         weighted_jacobian(w);
-        // H = J.T @ J + 1e-6 * np.eye(n); f = -J.T @ error (the sums over the rows, in order,
-        // without the structural zeros: adding a product with a zero factor to a sum started at
-        // +0 changes no bit)
-        for (int i = 0; i < n; ++i) {
-            for (int j = i; j < n; ++j) {
-                double s = 0.0;
-                for (const int r : common_rows_[i * n + j]) s += J_[r * n + i] * J_[r * n + j];
-                H_[i * n + j] = s;
-                H_[j * n + i] = s;
+        // H = J.T @ J + 1e-6 * np.eye(n); f = -J.T @ error: every entry summed over the rows in
+        // their order, started at +0, without the structural zeros (a block's rows where a
+        // variable's column is zero: adding a product with a zero factor to such a sum changes
+        // no bit), row by row so that the entries' sums run side by side
+        std::fill(H_.begin(), H_.end(), 0.0);
+        std::fill(f_.begin(), f_.end(), 0.0);
+        for (size_t b = 0; b < block_rows_.size(); ++b) {
+            const std::vector<int>& cols = block_columns_[b];
+            const int k = static_cast<int>(cols.size());
+            for (int r = block_rows_[b].first; r < block_rows_[b].second; ++r) {
+                const double* Jr = &J_[static_cast<size_t>(r) * n];
+                for (int a = 0; a < k; ++a) {
+                    const int i = cols[a];
+                    const double x = Jr[i];
+                    double* Hi = &H_[static_cast<size_t>(i) * n];
+                    for (int c = a; c < k; ++c) Hi[cols[c]] += x * Jr[cols[c]];
+                    f_[i] += x * error_[r];
+                }
             }
+        }
+        for (int i = 0; i < n; ++i) {
+            for (int j = i + 1; j < n; ++j) H_[j * n + i] = H_[i * n + j];
             H_[i * n + i] += damping_;
-            double g = 0.0;
-            for (const int r : nonzero_rows_[i]) g += J_[r * n + i] * error_[r];
-            f_[i] = -g;
+            f_[i] = -f_[i];
         }
         // theta = q[self._q_index]; the root free (±1e30), the leg joints inside their margins
         // and _MAX_STEP:

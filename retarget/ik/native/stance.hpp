@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include "kinematics.hpp"
@@ -67,11 +68,11 @@ private:
     double max_step_, damping_;
     int rows_, n_, nv_;
     int last_iterations_ = 0;
-    /// per solve variable, the rows of J that can be non-zero (the rows of the registered frames
-    /// its joint supports), increasing: J.T @ J and J.T @ e skip the structural zeros
-    std::vector<std::vector<int>> nonzero_rows_;
-    /// per pair (i, j >= i) of variables, the rows both can be non-zero in, increasing
-    std::vector<std::vector<int>> common_rows_;
+    /// the rows' blocks (a foot's 6, the pelvis's): [first, last) rows and the solve variables
+    /// whose columns of J can be non-zero there (the frame hangs from their joints), increasing;
+    /// J.T @ J and J.T @ e skip the structural zeros
+    std::vector<std::pair<int, int>> block_rows_;
+    std::vector<std::vector<int>> block_columns_;
     // workspaces (sized by the constructor; the iterations do not allocate)
     std::vector<double> error_, full_, J_, H_, f_, x_lower_, x_upper_, x_, step_;
 };
