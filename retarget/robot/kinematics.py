@@ -9,6 +9,7 @@ than 1-DoF revolute or prismatic ones fall back to pinocchio row by row.
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Iterable
 from typing import NamedTuple
 
@@ -128,17 +129,23 @@ def frame_trajectories(
         base_r = np.broadcast_to(np.eye(3), (k, 3, 3))
         base_p = np.zeros((k, 3))
     result = {}
-    #: joint -> (rotation, position) of its frame over the rows, for chains frames share
-    placed: dict[int, tuple[FloatArray, FloatArray]] = {}
+    first = 2 if model.floating_base else 1
+    chains = {}  # frame name -> its joints, from the frame's parent up to the root's child
     for name in frames:
-        fid = model.frame_id(name)
-        frame = model.model.frames[fid]
         chain = []
-        j = int(frame.parentJoint)
-        first = 2 if model.floating_base else 1
+        j = int(model.model.frames[model.frame_id(name)].parentJoint)
         while j >= first:
             chain.append(j)
             j = int(model.model.parents[j])
+        chains[name] = chain
+    # the joints on more than one chain are placed once and kept (only those: keeping every
+    # joint's (K, 3, 3) arrays costs more in fresh memory than it saves)
+    shared = {j for j, n in Counter(j for c in chains.values() for j in c).items() if n > 1}
+    #: shared joint -> (rotation, position) of its frame over the rows
+    placed: dict[int, tuple[FloatArray, FloatArray]] = {}
+    for name, chain in chains.items():
+        fid = model.frame_id(name)
+        frame = model.model.frames[fid]
         motions = [_joint_motion(model.model.joints[j]) for j in chain]
         known = [m for m in motions if m is not None]
         if len(known) != len(motions):
@@ -156,7 +163,8 @@ def frame_trajectories(
                 rotation = _rotate_columns(rotation, axis, angles)
             else:
                 position = position + _times(rotation, axis) * angles[:, None]
-            placed[j] = (rotation, position)
+            if j in shared:
+                placed[j] = (rotation, position)
         position = position + _times(rotation, frame.placement.translation)
         rotation = _times(rotation, frame.placement.rotation)
         result[name] = FramePoses(rotations=rotation, positions=position)
