@@ -1,10 +1,12 @@
 """Sweep of the segment-direction weight: pose fidelity against hand error and time dilation.
 
-    python benchmarks/fidelity_sweep.py [--weights 0,0.01,0.03,0.1] [--robots jvrc1,g1,h1]
+    python benchmarks/fidelity_sweep.py [--weights 0,0.01,0.03,0.1] [--key segments|leg_segments]
+        [--robots jvrc1,g1,h1]
         [--clips lafan1,byebye] [-o benchmarks/results/fidelity_sweep.md]
 
-For each weight (``[weights] segments`` of the robot settings, ``retarget.problem``; 0: no
-direction tasks) retargets every shipped clip (or those whose name contains one of ``--clips``)
+For each weight (``[weights] segments`` of the robot settings, the arms' directions, or with
+``--key leg_segments`` the thighs' and shins', ``retarget.mapping.segments.segment_weight``; 0: no
+such direction tasks) retargets every shipped clip (or those whose name contains one of ``--clips``)
 onto each robot and measures pose fidelity (``retarget.quality.pose.measure_pose``: mean / p95
 segment angle, unlike share, root speed ratio), the hands' mean error (report ``task_errors``), the
 time dilation, limit violations and level-1 fallbacks. Writes a markdown table (one row per
@@ -28,15 +30,17 @@ def clips(filters: list[str]) -> list[Path]:
     return [p for p in found if not filters or any(f in p.name for f in filters)]
 
 
-def evaluate(clip: Path, robot_name: str, weight: float) -> dict[str, object]:
-    """Retarget one clip with a segment weight; its figures."""
+def evaluate(
+    clip: Path, robot_name: str, weight: float, key: str = "segments"
+) -> dict[str, object]:
+    """Retarget one clip with a segment weight (``[weights] <key>``); its figures."""
     from retarget.mocap.motion import load_motion
     from retarget.pipeline import RunOptions, retarget_motion
     from retarget.quality.pose import measure_pose
     from retarget.robot import load_robot
 
     robot = load_robot(robot_name)
-    robot.settings.weights["segments"] = weight
+    robot.settings.weights[key] = weight
     motion = load_motion(clip)
     start = time.perf_counter()
     result = retarget_motion(motion, robot, RunOptions(robot=robot_name))
@@ -68,6 +72,7 @@ def evaluate(clip: Path, robot_name: str, weight: float) -> dict[str, object]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--weights", default="0,0.01,0.03,0.1")
+    parser.add_argument("--key", default="segments", choices=("segments", "leg_segments"))
     parser.add_argument("--robots", default="jvrc1,g1,h1")
     parser.add_argument("--clips", default="", help="comma-separated name parts (default: all)")
     parser.add_argument("-o", "--output", type=Path, default=RESULTS / "fidelity_sweep.md")
@@ -79,7 +84,7 @@ def main() -> None:
     for weight in weights:
         for robot in robots:
             for clip in chosen:
-                row = evaluate(clip, robot, weight)
+                row = evaluate(clip, robot, weight, args.key)
                 rows.append(row)
                 print(
                     f"w={weight} {robot} {clip.name}: pose {row['pose_mean']:.1f} / "
@@ -92,7 +97,8 @@ def main() -> None:
     lines = [
         "# Segment-direction weight sweep",
         "",
-        f"Command: `python benchmarks/fidelity_sweep.py --weights {args.weights} --robots "
+        f"Command: `python benchmarks/fidelity_sweep.py --weights {args.weights} --key {args.key} "
+        f"--robots "
         f"{args.robots}{' --clips ' + args.clips if args.clips else ''}` — "
         f"{time.strftime('%Y-%m-%d %H:%M')}, {platform.machine()}, Python "
         f"{platform.python_version()} (2-core machine, other work running).",

@@ -1,13 +1,15 @@
 """Quality of `retarget run` on every shipped clip, for every shipped humanoid (SPEC §5).
 
-    python benchmarks/quality.py [--velocity-scale 1.0] [--robots jvrc1,g1,h1]
+    python benchmarks/quality.py [--velocity-scale 1.0] [--robots jvrc1,g1,h1] [--clips lafan1,01_01]
+        [--name quality_mine]
 
-Writes `benchmarks/results/quality[_vs<scale>].md` and `.json`: per clip and robot, frames, time
-dilation, limit violations, level-1 fallbacks, feet (level-1) error, hands/pelvis errors, foot skating
-and ground penetration, as measured by `retarget.quality` on the output rows; pose fidelity
-(`retarget.quality.pose`: segment angles to the performer, mean / p95 / unlike share, root speed and
-hip path against the performer's scaled ones) and self-collision (`retarget.quality.self_collision`:
-share of rows in contact, deepest penetration), with the time each measure took.
+Writes `benchmarks/results/quality[_vs<scale>].md` and `.json` (or `<name>.md`, `.json`): per clip
+and robot, frames, time dilation, limit violations, level-1 fallbacks, feet (level-1) error,
+hands/pelvis errors, foot skating and ground penetration, as measured by `retarget.quality` on the
+output rows; pose fidelity (`retarget.quality.pose`: segment angles to the performer, mean / p95 /
+unlike share, root speed and hip path against the performer's scaled ones, and the root speed
+against issue 16's bar) and self-collision (`retarget.quality.self_collision`: share of rows in
+contact, deepest penetration), with the time each measure took.
 """
 
 from __future__ import annotations
@@ -22,9 +24,20 @@ ROOT = Path(__file__).resolve().parents[1]
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
-def clips() -> list[Path]:
-    """Every BVH under data/ with at least 10 frames' worth of motion (Geno poses are 2 frames)."""
-    return sorted(p for p in (ROOT / "data").rglob("*.bvh") if "geno" not in p.parts)
+def clips(filters: tuple[str, ...] = ()) -> list[Path]:
+    """Every BVH under data/ with at least 10 frames' worth of motion (Geno poses are 2 frames),
+    those whose name contains one of ``filters`` if any."""
+    found = sorted(p for p in (ROOT / "data").rglob("*.bvh") if "geno" not in p.parts)
+    return [p for p in found if not filters or any(f in p.name for f in filters)]
+
+
+def root_speed_bar(performer_hip_speed_max: float) -> float:
+    """Issue 16's largest allowed root-link speed [m/s] for a performer's fastest hip speed scaled
+    by leg length [m/s]: ``2 x speed + 0.2 m/s`` (the bound the solver keeps the floating base
+    within, ``retarget.pipeline.solve.ROOT_SPEED_FACTOR`` and ``ROOT_SPEED_MARGIN``)."""
+    from retarget.pipeline.solve import ROOT_SPEED_FACTOR, ROOT_SPEED_MARGIN
+
+    return ROOT_SPEED_FACTOR * performer_hip_speed_max + ROOT_SPEED_MARGIN
 
 
 def evaluate(clip: Path, robot_name: str, velocity_scale: float) -> dict[str, object]:
@@ -80,6 +93,9 @@ def evaluate(clip: Path, robot_name: str, velocity_scale: float) -> dict[str, ob
         "pose_unlike_share": pose.unlike_share,
         "pose_worst_segment": max(pose.segments, key=lambda n: pose.segments[n].mean),
         "root_speed_ratio": pose.root_speed_ratio,
+        "root_speed_max_m_s": pose.root_speed_max,
+        "root_speed_bar_m_s": root_speed_bar(pose.performer_hip_speed_max),
+        "root_speed_ok": pose.root_speed_max <= root_speed_bar(pose.performer_hip_speed_max),
         "hip_path_ratio": pose.path_ratio,
         "contact_share": contact.contact_share,
         "contact_deepest_m": contact.deepest,
@@ -104,33 +120,43 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--velocity-scale", type=float, default=1.0)
     parser.add_argument("--robots", default="jvrc1,g1,h1")
+    parser.add_argument(
+        "--clips", default="", help="comma separated parts of clip names (default: every clip)"
+    )
+    parser.add_argument(
+        "--name", default=None, help="results file stem (default: quality[_vs<scale>])"
+    )
     args = parser.parse_args()
+    filters = tuple(f for f in args.clips.split(",") if f)
     rows = [
         evaluate(clip, robot, args.velocity_scale)
         for robot in args.robots.split(",")
-        for clip in clips()
+        for clip in clips(filters)
     ]
     suffix = "" if args.velocity_scale == 1.0 else f"_vs{args.velocity_scale:g}"
+    stem = args.name or f"quality{suffix}"
     RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / f"quality{suffix}.json").write_text(json.dumps(rows, indent=2) + "\n")
+    (RESULTS / f"{stem}.json").write_text(json.dumps(rows, indent=2) + "\n")
     header = (
         "| robot | clip | frames | dilation | pos/vel violations | fallbacks | feet max [mm] | "
         "hands mean [mm] | pelvis mean [mm] | skating [mm/s] | penetration [mm] | frames/s | "
-        "pose mean / p95 [deg] | unlike | root speed | hip path | in contact | deepest [mm] | "
-        "capsules in contact |"
+        "pose mean / p95 [deg] | unlike | root speed | root max / bar [m/s] | hip path | "
+        "in contact | deepest [mm] | capsules in contact |"
     )
     lines = [
         f"# Quality on every shipped clip (velocity scale {args.velocity_scale:g})",
         "",
         f"Command: `python benchmarks/quality.py --velocity-scale {args.velocity_scale:g} "
-        f"--robots {args.robots}` — "
+        f"--robots {args.robots}{' --clips ' + args.clips if args.clips else ''}` — "
         f"{time.strftime('%Y-%m-%d %H:%M')}, {platform.machine()}, Python "
         f"{platform.python_version()} (2-core machine, other work running).",
         "",
         "Pose: angle between each robot segment (thighs, shins, upper arms, forearms, trunk) and "
         "the performer's at the same source time, every 20 ms of robot time; *unlike*: some limb "
         "> 45 deg or the trunk > 30 deg; root speed: the root link's fastest speed / the "
-        "performer's fastest hip speed scaled by leg length; hip path: the hip centre's path / the "
+        "performer's fastest hip speed scaled by leg length; root max / bar: the root link's fastest "
+        "speed against issue 16's bar, 2 x the performer's fastest scaled hip speed + 0.2 m/s "
+        "(**over**: above it); hip path: the hip centre's path / the "
         "performer's scaled path (`retarget.quality.pose`). In contact: share of output rows where "
         "two links' exact shapes intersect; deepest: the deepest penetration, on the meshes (the "
         "deepest triangle of each inside the other's convex piece, the smaller) at each pair's "
@@ -138,7 +164,7 @@ def main() -> None:
         "every run (`retarget.quality.capsule_check`, the report's `self_collision`).",
         "",
         header,
-        "|" + "---|" * 19,
+        "|" + "---|" * 20,
     ]
     for r in rows:
         lines.append(
@@ -148,13 +174,15 @@ def main() -> None:
             f"{r['pelvis_error_mean_m'] * 1e3:.1f} | {r['skate_mean_mm_s']:.2f} | "
             f"{r['penetration_max_m'] * 1e3:.2f} | {r['frames_per_second']:.0f} | "
             f"{r['pose_mean_deg']:.1f} / {r['pose_p95_deg']:.1f} | "
-            f"{r['pose_unlike_share'] * 100:.0f} % | {r['root_speed_ratio']:.1f}x | "
+            f"{r['pose_unlike_share'] * 100:.1f} % | {r['root_speed_ratio']:.1f}x | "
+            f"{r['root_speed_max_m_s']:.2f} / {r['root_speed_bar_m_s']:.2f}"
+            f"{'' if r['root_speed_ok'] else ' **over**'} | "
             f"{r['hip_path_ratio']:.2f}x | {r['contact_share'] * 100:.1f} % | "
             f"{r['contact_deepest_m'] * 1e3:.0f} | {r['capsule_contact_share'] * 100:.1f} % |"
         )
     lines += ["", *_robot_summary(rows)]
     text = "\n".join(lines) + "\n"
-    (RESULTS / f"quality{suffix}.md").write_text(text)
+    (RESULTS / f"{stem}.md").write_text(text)
     print(text)
 
 

@@ -29,6 +29,7 @@ from retarget.ik.tasks import (
 )
 from retarget.ik.tracking import track_path
 from retarget.mapping.feet import lowest_corner_heights
+from retarget.mapping.segments import segment_weight
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -42,13 +43,6 @@ POSTURE_WEIGHT_SCALE = 1e-3
 #: fast and JVRC-1's forearm-twist joints are slow (3.6 rad/s), so following hand orientation mostly
 #: slows the motion down. A robot's settings may enable it (``[weights] hand_orientation``).
 DEFAULT_HAND_ORIENTATION = 0.0
-#: Weight of a segment-direction task (``[weights] segments``): 1 rad of a limb's direction weighs
-#: like ``sqrt(weight)`` metres of hand error. Chosen by benchmarks/fidelity_sweep.py over the
-#: shipped clips (benchmarks/results/fidelity_sweep.md); LAFAN1 -> G1 / JVRC-1 pose mean, p95,
-#: unlike, worse hand's mean error: 0.03: 7.8 / 18.1 / 18 %, 21 mm and 9.0 / 22.7 / 8 %, 23 mm;
-#: 0.1: 8.6 / 18.9 / 14 %, 32 mm and 7.4 / 18.0 / 6 %, 36 mm; 0.3: 5.9 / 13.1 / 3 %, 33 mm and
-#: 6.1 / 15.3 / 3 %, 47 mm (every run 0 violations, 0 fallbacks). H1 takes 0.1 (its settings).
-DEFAULT_SEGMENT_WEIGHT = 0.3
 #: Gain of the level-2 tasks' error feedback K [1/s]: K ε ≈ 1 at 30 fps removes the previous
 #: step's remainder in one step (measured: halves hand and pelvis errors against K = 10).
 SOFT_GAIN = 30.0
@@ -348,15 +342,14 @@ def build_problem(
             task = OrientationTask(body, model, frames[body], gain=SOFT_GAIN, weight=weights[body])
             level2.append(task)
             frame_tasks.append(task)
-    segment_weight = float(weights.get("segments", DEFAULT_SEGMENT_WEIGHT))
     direction_tasks: dict[str, SegmentDirectionTask] = {}
-    if segments and segment_weight > 0.0:
-        for name, (top, bottom) in segments.items():
-            if name in targets.directions:
-                direction_tasks[name] = SegmentDirectionTask(
-                    name, model, top, bottom, gain=SOFT_GAIN, weight=segment_weight
-                )
-        level2 += direction_tasks.values()
+    for name, (top, bottom) in (segments or {}).items():
+        weight = segment_weight(weights, name)
+        if name in targets.directions and weight > 0.0:
+            direction_tasks[name] = SegmentDirectionTask(
+                name, model, top, bottom, gain=SOFT_GAIN, weight=weight
+            )
+    level2 += direction_tasks.values()
     posture_weight = weights.get("posture", 0.01) * POSTURE_WEIGHT_SCALE
     if posture_weight > 0.0:
         level2.append(

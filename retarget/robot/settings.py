@@ -61,7 +61,9 @@ DEFAULT_CONTROL_PERIOD: Final = 0.005
 #: Task weights used when a robot's settings give none.
 DEFAULT_WEIGHTS: Final = {"pelvis": 1.0, "hands": 1.0, "torso": 0.3, "head": 0.3, "posture": 0.01}
 #: Keys allowed in ``[weights]``.
-WEIGHT_KEYS: Final = frozenset({*TASK_BODIES, "feet", "hands", "posture", "segments"})
+WEIGHT_KEYS: Final = frozenset(
+    {*TASK_BODIES, "feet", "hands", "posture", "segments", "leg_segments"}
+)
 #: Keys allowed in ``[frames]``.
 FRAME_KEYS: Final = (*TASK_BODIES, *LANDMARKS)
 
