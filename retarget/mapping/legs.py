@@ -430,7 +430,7 @@ def _swing_reach(
     if not settings.swing_within_leg_range or plane is None:
         return None
     yaw_range, roll_range = robot.leg_yaw_ranges.get(foot), plane.roll_range
-    margin = 0.5 * settings.foot_yaw_margin
+    margin = settings.hip_yaw_margin
 
     def inside(bounds: tuple[float, float] | None) -> tuple[float, float]:
         if bounds is None:
@@ -542,7 +542,7 @@ def _swing_foot_within_roll(
     swing = np.flatnonzero(~contact)
     if swing.size == 0:
         return out
-    margin = 0.5 * settings.foot_yaw_margin
+    margin = settings.hip_yaw_margin
 
     def inside(bounds: tuple[float, float]) -> tuple[float, float]:
         shrink = min(margin, 0.25 * (bounds[1] - bounds[0]))

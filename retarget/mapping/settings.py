@@ -65,6 +65,16 @@ class MappingSettings:
             while they pass each other [m] (``swing_clearance.swing_feet_apart``); None: not kept.
         foot_yaw_margin: feet on the ground together keep their relative yaw this far inside the
             range the robot's hip yaw joints allow (``RobotBodyDimensions.foot_yaw_range``) [rad].
+            0 (was 10 deg): the margin held the landing feet, and with them the pelvis, turned
+            away from a performer who turns further than the hip yaw joints allow, the largest
+            class of unlike samples on JVRC-1 and H1 (``benchmarks/unlike_classes.py``); LAFAN1
+            pose mean / unlike, 10 deg -> 0: JVRC-1 6.0 deg / 3.9 % -> 5.9 / 3.2 %, H1 18.6 / 34 %
+            -> 17.9 / 29 % (hands 141 -> 118 mm), G1 unchanged (``benchmarks/quality.py``).
+        hip_yaw_margin: the pelvis yaw above standing feet (``trunk._pelvis_turn``) and a swing
+            foot's yaw and roll below the pelvis (``legs._swing_reach``) keep this far inside the
+            hip yaw (and roll) ranges [rad]: the smoothed turn and the pelvis's tilt take the
+            pelvis past a range's end by as much (H1, LAFAN1's pirouette at frames 1964-1978:
+            0.51 rad from the standing foot without it, the range 0.43).
         max_arm_correction: largest rest-arm correction [rad] (0, the default: none; the
             segment-direction tasks make resting arms hang like the performer's: on LAFAN1 -> G1
             with 30 deg the pose mean was 8.6 deg, p95 20.5, unlike 21 %; with 0 7.7 / 18.0 / 18 %;
@@ -92,7 +102,8 @@ class MappingSettings:
     swing_feet_within_reach: bool = True
     swing_within_hip_roll: bool = True
     swing_foot_gap: float | None = 0.04
-    foot_yaw_margin: float = float(np.radians(10.0))
+    foot_yaw_margin: float = 0.0
+    hip_yaw_margin: float = float(np.radians(5.0))
     max_arm_correction: float = 0.0
     hand_smoothing_time: float = 0.0
     reference_frame: int | None = None

@@ -167,7 +167,7 @@ def _pelvis_turn(
     yaw = np.arctan2(pelvis[:, 1, 0], pelvis[:, 0, 0])
     low = np.full(yaw.shape, -np.inf)
     high = np.full(yaw.shape, np.inf)
-    margin = 0.5 * settings.foot_yaw_margin
+    margin = settings.hip_yaw_margin
     for foot, (leg_low, leg_high) in robot.leg_yaw_ranges.items():
         if foot not in feet:
             continue

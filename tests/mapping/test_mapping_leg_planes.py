@@ -135,7 +135,7 @@ def test_swing_feet_turn_no_further_than_the_hips_let_them(
     # H1's hip yaw and roll are -0.43..0.43 rad; LAFAN1's performer kicks and spins with swing
     # feet turned 1-2 rad from the pelvis, which the 5-DoF leg cannot follow
     reached, performer = lafan_on_h1["reached"], lafan_on_h1["performer"]
-    limit = 0.43 - 0.5 * MappingSettings().foot_yaw_margin
+    limit = 0.43 - MappingSettings().hip_yaw_margin
     for foot in body.FEET:
         contact = reached.contacts[foot]
         frames = np.arange(contact.size)

@@ -1,0 +1,48 @@
+"""Feet standing together use the whole relative yaw the hip yaw joints allow (no margin).
+
+With the landing foot's yaw kept 10 deg inside the range (the old ``foot_yaw_margin``) the robot
+stood turned away from a performer who turned further than its hip yaw joints allow, the largest
+class of unlike samples on JVRC-1 and H1 (``benchmarks/unlike_classes.py``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+
+from retarget import body
+from retarget.mapping.settings import MappingSettings
+from retarget.mapping.targets import compute_targets
+from retarget.mocap.motion import load_motion
+from retarget.pipeline import RunOptions, load_run_robot
+from retarget.robot.loading import body_dimensions
+
+LAFAN1 = Path(__file__).resolve().parents[2] / "data/lafan1/lafan1_clip_3945f__bvhtools_test2.bvh"
+
+
+def _relative_yaws(settings: MappingSettings) -> tuple[np.ndarray, tuple[float, float]]:
+    """Left foot yaw minus right [rad] on the double-support frames of LAFAN1's first 1200
+    frames on JVRC-1, and the robot's range for it."""
+    dims = body_dimensions(load_run_robot(RunOptions(robot="jvrc1")))
+    assert dims.foot_yaw_range is not None
+    targets = compute_targets(load_motion(LAFAN1, end=1200), dims, settings=settings)
+    both = targets.contacts[body.LEFT_FOOT] & targets.contacts[body.RIGHT_FOOT]
+    yaws = []
+    for foot in (body.LEFT_FOOT, body.RIGHT_FOOT):
+        turn = targets.rotations[foot][both] @ dims.rest_transforms[foot][:3, :3].T
+        yaws.append(np.arctan2(turn[:, 1, 0], turn[:, 0, 0]))
+    return np.angle(np.exp(1j * (yaws[0] - yaws[1]))), dims.foot_yaw_range
+
+
+def test_standing_feet_turn_as_far_as_the_hip_yaw_joints_allow() -> None:
+    default = MappingSettings()
+    assert default.foot_yaw_margin == 0.0
+    relative, (low, high) = _relative_yaws(default)
+    assert relative.min() >= low - 1e-9 and relative.max() <= high + 1e-9
+    # the performer turns further: the feet reach an end of the range, not 10 deg inside it
+    margin = float(np.radians(10.0))
+    held, _ = _relative_yaws(dataclasses.replace(default, foot_yaw_margin=margin))
+    assert held.min() >= low + margin - 1e-9 and held.max() <= high - margin + 1e-9
+    assert relative.min() < low + margin - 0.05 or relative.max() > high - margin + 0.05
