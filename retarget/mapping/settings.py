@@ -65,11 +65,13 @@ class MappingSettings:
             while they pass each other [m] (``swing_clearance.swing_feet_apart``); None: not kept.
         foot_yaw_margin: feet on the ground together keep their relative yaw this far inside the
             range the robot's hip yaw joints allow (``RobotBodyDimensions.foot_yaw_range``) [rad].
-            0 (was 10 deg): the margin held the landing feet, and with them the pelvis, turned
-            away from a performer who turns further than the hip yaw joints allow, the largest
-            class of unlike samples on JVRC-1 and H1 (``benchmarks/unlike_classes.py``); LAFAN1
-            pose mean / unlike, 10 deg -> 0: JVRC-1 6.0 deg / 3.9 % -> 5.9 / 3.2 %, H1 18.6 / 34 %
-            -> 17.9 / 29 % (hands 141 -> 118 mm), G1 unchanged (``benchmarks/quality.py``).
+            The margin holds the landing feet, and with them the pelvis, turned away from a
+            performer who turns further than the hip yaw joints allow, the largest class of
+            unlike samples on JVRC-1 and H1 (``benchmarks/unlike_classes.py``). 0 instead of
+            10 deg (``benchmarks/quality.py``): LAFAN1 pose mean / unlike JVRC-1 6.0 deg / 3.9 % ->
+            5.9 / 3.2 %, H1 18.6 / 34 % -> 17.8 / 29 %, G1 unchanged, but JVRC-1 on CMU 131_01
+            then has its links in contact on 3.3 % of the rows instead of 0 (exact meshes): kept
+            at 10 deg until the feet's capsules keep such stances apart.
         hip_yaw_margin: the pelvis yaw above standing feet (``trunk._pelvis_turn``) and a swing
             foot's yaw and roll below the pelvis (``legs._swing_reach``) keep this far inside the
             hip yaw (and roll) ranges [rad]: the smoothed turn and the pelvis's tilt take the
@@ -102,7 +104,7 @@ class MappingSettings:
     swing_feet_within_reach: bool = True
     swing_within_hip_roll: bool = True
     swing_foot_gap: float | None = 0.04
-    foot_yaw_margin: float = 0.0
+    foot_yaw_margin: float = float(np.radians(10.0))
     hip_yaw_margin: float = float(np.radians(5.0))
     max_arm_correction: float = 0.0
     hand_smoothing_time: float = 0.0

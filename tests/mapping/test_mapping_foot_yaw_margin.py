@@ -1,8 +1,8 @@
-"""Feet standing together use the whole relative yaw the hip yaw joints allow (no margin).
+"""Feet standing together keep their relative yaw ``foot_yaw_margin`` inside the hip yaw range.
 
-With the landing foot's yaw kept 10 deg inside the range (the old ``foot_yaw_margin``) the robot
-stood turned away from a performer who turned further than its hip yaw joints allow, the largest
-class of unlike samples on JVRC-1 and H1 (``benchmarks/unlike_classes.py``).
+With the margin the robot stands turned away from a performer who turns further than its hip yaw
+joints allow, the largest class of unlike samples on JVRC-1 and H1 (``benchmarks/unlike_classes.py``);
+at 0 the feet use the whole range.
 """
 
 from __future__ import annotations
@@ -36,10 +36,9 @@ def _relative_yaws(settings: MappingSettings) -> tuple[np.ndarray, tuple[float, 
     return np.angle(np.exp(1j * (yaws[0] - yaws[1]))), dims.foot_yaw_range
 
 
-def test_standing_feet_turn_as_far_as_the_hip_yaw_joints_allow() -> None:
+def test_standing_feet_turn_as_far_as_the_margin_lets_them() -> None:
     default = MappingSettings()
-    assert default.foot_yaw_margin == 0.0
-    relative, (low, high) = _relative_yaws(default)
+    relative, (low, high) = _relative_yaws(dataclasses.replace(default, foot_yaw_margin=0.0))
     assert relative.min() >= low - 1e-9 and relative.max() <= high + 1e-9
     # the performer turns further: the feet reach an end of the range, not 10 deg inside it
     margin = float(np.radians(10.0))
