@@ -92,6 +92,10 @@ SAMPLED_JOINTS_MAX: Final = 2
 GRID_STEPS: Final = 61
 #: Exact shapes this close are in contact [m].
 EXACT_CONTACT: Final = 1e-6
+#: Weight of a two-leg pair's soft damper (:func:`leg_pair`): its slack costs this many times a
+#: soft task's metre of error [-]. At 1 the soft tasks pulled LAFAN1 -> JVRC-1's knees and thighs
+#: through each other (the legs crossed by up to 15 cm on 2 % of the rows).
+LEG_PAIR_WEIGHT: Final = 1e2
 
 
 @dataclass(frozen=True)
@@ -431,6 +435,7 @@ def capsule_dampers(
     checked = checked_pairs(robot, capsules, security=security)
     model: KinematicModel = robot.model
     capsules_of = checked.capsules
+    legs = leg_joints(robot)
     dampers = []
     for (a, b), floor in zip(checked.pairs, checked.floors, strict=True):
         damper = CapsulePairDamper(
@@ -449,6 +454,8 @@ def capsule_dampers(
         if floor != security:
             damper.security_distance = float(floor)
             damper.influence_distance = float(floor) + (influence - security)
+        if leg_pair(robot, damper, legs):
+            damper.scale = float(np.sqrt(LEG_PAIR_WEIGHT))
         dampers.append(damper)
     return dampers
 

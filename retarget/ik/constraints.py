@@ -184,6 +184,8 @@ class CapsulePairDamper(InequalityConstraint):
         influence_distance: ``d_i`` [m].
         security_distance: ``d_s`` [m], ``0 <= d_s < d_i``.
         damping: ``ξ`` [m/s].
+        weight: rows scaled by ``√weight`` (:attr:`scale`): as a soft (level-2) constraint its
+            slack then costs ``weight`` times more [-].
     """
 
     def __init__(
@@ -200,9 +202,13 @@ class CapsulePairDamper(InequalityConstraint):
         influence_distance: float,
         security_distance: float,
         damping: float,
+        weight: float = 1.0,
     ) -> None:
         super().__init__(name)
         check_damper(name, influence_distance, security_distance, damping)
+        if not weight > 0.0:
+            raise ConfigurationError(f"damper '{name}': weight must be > 0, got {weight}")
+        self.scale = float(np.sqrt(weight))
         self.frame_id = model.frame_id(frame_a)
         self.frame_b_id = model.frame_id(frame_b)
         self.segment_a = np.asarray(segment_a, dtype=float).reshape(2, 3)

@@ -347,6 +347,7 @@ def _build(
                 spec.frame_end = frame_index(c.frame_b_id)
                 spec.points = np.concatenate([c.segment_a, c.segment_b]).ravel().tolist()
                 spec.radius = c.radius
+                spec.scale = c.scale
             else:
                 assert isinstance(c, FramePointHeightDamper)
                 spec.frame = frame_index(c.frame_id)

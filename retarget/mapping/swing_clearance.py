@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from retarget.mapping.contacts import moving_average
+from retarget.mapping.contacts import intervals, moving_average
 from retarget.mapping.feet import smoothstep
 
 FloatArray = npt.NDArray[np.float64]
@@ -31,6 +31,9 @@ BoolArray = npt.NDArray[np.bool_]
 #: Half width of the running maximum and of the moving average spreading the moves [frames]
 #: (on LAFAN1's 30 fps, 0.1 s each side).
 SPREAD_FRAMES = 3
+#: A landing foot's lock is moved where its sole comes within this share of ``gap`` of the
+#: standing sole [-].
+LOCK_GAP_SHARE = 0.5
 #: The moves fade in over this many frames after a lift-off and out before a touch-down, none on
 #: the first and last swing frames [frames].
 FADE_FRAMES = 3
@@ -61,15 +64,16 @@ def swing_feet_apart(
     Returns:
         foot -> (N, 3) positions [m] (the given arrays where nothing moved).
     """
-    out = dict(positions)
+    out = stances_apart(positions, rotations, contacts, sole_corners, left_foot, right_foot, gap)
+    moved_locks = dict(out)
     pairs = ((left_foot, right_foot, 1.0), (right_foot, left_foot, -1.0))
     for swing, stand, side in pairs:
         if swing not in positions or stand not in positions:
             continue
         move = _sideways_moves(
-            positions[swing],
+            moved_locks[swing],
             rotations[swing],
-            positions[stand],
+            moved_locks[stand],
             rotations[stand],
             ~contacts[swing] & contacts[stand],
             sole_corners[swing],
@@ -79,8 +83,101 @@ def swing_feet_apart(
         )
         spread = _spread(move, contacts[swing])
         if np.any(spread):
-            out[swing] = positions[swing] + spread
+            out[swing] = moved_locks[swing] + spread
     return out
+
+
+def stances_apart(
+    positions: dict[str, FloatArray],
+    rotations: dict[str, FloatArray],
+    contacts: dict[str, BoolArray],
+    sole_corners: dict[str, FloatArray],
+    left_foot: str,
+    right_foot: str,
+    gap: float,
+) -> dict[str, FloatArray]:
+    """Each landing foot's lock moved sideways clear of the foot already standing (module
+    docstring): the whole contact by one horizontal move, blended in over the swing before it and
+    out over the swing after, so the lock stays a lock and the track stays smooth.
+
+    The contacts are taken in the order they begin; a contact that begins while the other foot
+    stands is the one moved (it stepped into the other's place), by the largest move any of its
+    frames standing on both feet needs (:func:`_sideways_moves`, at most ``gap`` and the sole's
+    width). Arguments and result as :func:`swing_feet_apart`.
+    """
+    out = {foot: np.asarray(p, dtype=float).copy() for foot, p in positions.items()}
+    if left_foot not in positions or right_foot not in positions:
+        return dict(positions)
+    sides = {left_foot: (right_foot, 1.0), right_foot: (left_foot, -1.0)}
+    runs = sorted(
+        (start, stop, foot) for foot in sides for start, stop in intervals(contacts[foot])
+    )
+    moved = False
+    done: set[tuple[str, int]] = set()
+    for start, stop, foot in runs:
+        done.add((foot, start))
+        other, side = sides[foot]
+        if not contacts[other][start]:
+            continue  # the other foot lands later: its own contact is moved
+        began = _run_start(contacts[other], start)
+        if (other, began) not in done:
+            continue
+        standing = np.zeros(contacts[foot].size, dtype=bool)
+        end = began + int(np.argmin(np.append(contacts[other][began:], False)))
+        standing[start : min(stop, end)] = True
+        move = _sideways_moves(
+            out[foot],
+            rotations[foot],
+            out[other],
+            rotations[other],
+            standing,
+            sole_corners[foot],
+            sole_corners[other],
+            side,
+            LOCK_GAP_SHARE * gap,
+            bound=gap + _sole_width(sole_corners[foot]),
+        )
+        size = np.linalg.norm(move, axis=1)
+        if size.max() <= 0.0:
+            continue
+        out[foot] += _lock_shift(move[int(np.argmax(size))], contacts[foot], start, stop)
+        moved = True
+    return out if moved else dict(positions)
+
+
+def _run_start(contact: BoolArray, frame: int) -> int:
+    """The first frame of the contact run holding ``frame`` (``contact[frame]`` True)."""
+    before = np.flatnonzero(~contact[:frame])
+    return int(before[-1]) + 1 if before.size else 0
+
+
+def _sole_width(corners: FloatArray) -> float:
+    """A sole's width: the spread of its corners across the foot (the foot frame's Y) [m]."""
+    return float(np.ptp(np.asarray(corners, dtype=float)[:, 1]))
+
+
+def _lock_shift(shift: FloatArray, contact: BoolArray, start: int, stop: int) -> FloatArray:
+    """(N, 3) ``shift`` on the contact ``[start, stop)``, blended from nothing over the swing
+    before it (from the previous contact's last frame) and back over the swing after it (to the
+    next contact's first frame); held to the clip's ends where there is no such contact."""
+    n = contact.size
+    weight = np.zeros(n)
+    weight[start:stop] = 1.0
+    before = np.flatnonzero(contact[:start])
+    if before.size:
+        last = int(before[-1])
+        u = (np.arange(last + 1, start) - last) / (start - last)
+        weight[last + 1 : start] = smoothstep(u)
+    else:
+        weight[:start] = 1.0
+    after = np.flatnonzero(contact[stop:])
+    if after.size:
+        nxt = stop + int(after[0])
+        u = (nxt - np.arange(stop, nxt)) / (nxt - stop + 1)
+        weight[stop:nxt] = smoothstep(u)
+    else:
+        weight[stop:] = 1.0
+    return weight[:, None] * np.asarray(shift, dtype=float)[None, :]
 
 
 def _sideways_moves(
@@ -93,11 +190,14 @@ def _sideways_moves(
     stand_corners: FloatArray,
     side: float,
     gap: float,
+    *,
+    bound: float | None = None,
 ) -> FloatArray:
     """(N, 3) horizontal moves putting the swing sole ``gap`` beside the standing one where needed.
 
     ``side`` is +1 for a swing foot on the standing foot's left (+Y of its heading), -1 on its
-    right. Zero where ``active`` is False.
+    right. Zero where ``active`` is False. ``bound``: the largest move [m]; None: ``gap`` and half
+    the swing sole's width.
     """
     move = np.zeros_like(swing_position)
     frames = np.flatnonzero(active)
@@ -134,7 +234,8 @@ def _sideways_moves(
     # A swing foot crossing far over the standing one (a turn, a cross step) is moved no further
     # than a foot that half overlaps it: ``gap`` and half the swing sole's width.
     width = np.ptp(moving[..., 1], axis=1)
-    missing = np.clip(gap - (inner_swing - inner_stand), 0.0, gap + 0.5 * width) * overlap
+    largest = gap + 0.5 * width if bound is None else bound
+    missing = np.clip(gap - (inner_swing - inner_stand), 0.0, largest) * overlap
     move[frames] = (side * missing)[:, None] * left
     return move
 

@@ -28,7 +28,7 @@ tolerance), not always the reverse; ``benchmarks/quality.py`` reports both.
 from __future__ import annotations
 
 import importlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Final
 
 import numpy as np
@@ -59,6 +59,14 @@ BLOCK_ROWS: Final = 16
 CHUNK_ROWS: Final = 4096
 #: Pairs listed in the report (the deepest first).
 REPORTED_PAIRS: Final = 20
+#: What the report's ``self_collision`` section measures (its ``measure`` field).
+REPORT_MEASURE: Final = (
+    "capsule clearance beyond each pair's contact threshold (contact_below_mm: -1 mm, lower for "
+    "a pair its damper lets overlap), every output row: min_distance_mm is negative exactly when "
+    "samples_in_contact > 0, deepest_mm = max(0, -min_distance_mm); min_capsule_clearance_mm is "
+    "the capsules' own least clearance (negative also where overlapping is allowed); distances "
+    "above 10 mm are reported as 10 mm"
+)
 
 
 @dataclass(frozen=True)
@@ -72,6 +80,8 @@ class CapsulePairContact:
         rows_in_contact: output rows in contact (module docstring).
         first_time: robot time of the first of them [s] (NaN if none).
         intervals: (N, 2) start and end robot times of the spans in contact [s].
+        contact_below: the clearance below which the pair is in contact [m] (module docstring:
+            ``-CONTACT_TOLERANCE``, lower for a pair its damper lets overlap).
     """
 
     links: tuple[str, str]
@@ -80,6 +90,12 @@ class CapsulePairContact:
     rows_in_contact: int
     first_time: float
     intervals: FloatArray
+    contact_below: float = -CONTACT_TOLERANCE
+
+    @property
+    def margin(self) -> float:
+        """Least clearance beyond the contact threshold [m]: negative exactly when in contact."""
+        return self.min_distance - self.contact_below
 
 
 @dataclass(frozen=True)
@@ -90,9 +106,13 @@ class CapsuleContacts:
         times: (K,) robot time of every output row [s].
         pairs_checked: pairs of links checked.
         min_distance: (K,) least clearance over the pairs on each row [m] (``REPORTED_WITHIN``
-            where no pair is nearer).
+            where no pair is nearer); negative also where a pair's capsules overlap as its damper
+            allows (JVRC-1's pelvis and hip-yaw capsules, 30 mm in the reference pose).
         contact_rows: (K,) True where some pair is in contact.
         pairs: pair -> record, for every pair within ``REPORTED_WITHIN`` at least once.
+        margins: (K,) least clearance beyond each pair's contact threshold over the pairs on each
+            row [m] (:attr:`CapsulePairContact.margin`): negative exactly on ``contact_rows``;
+            ``REPORTED_WITHIN`` where no pair is nearer.
     """
 
     times: FloatArray
@@ -100,6 +120,7 @@ class CapsuleContacts:
     min_distance: FloatArray
     contact_rows: BoolArray
     pairs: dict[tuple[str, str], CapsulePairContact]
+    margins: FloatArray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def sample_count(self) -> int:
@@ -113,9 +134,15 @@ class CapsuleContacts:
 
     @property
     def in_contact(self) -> list[CapsulePairContact]:
-        """The pairs in contact at least once, the deepest first."""
+        """The pairs in contact at least once, the deepest (beyond its threshold) first."""
         touching = [p for p in self.pairs.values() if p.rows_in_contact]
-        return sorted(touching, key=lambda p: p.min_distance)
+        return sorted(touching, key=lambda p: p.margin)
+
+    @property
+    def least_margin(self) -> float:
+        """Least clearance beyond a pair's contact threshold over every row [m] (negative exactly
+        when some row is in contact; at most ``REPORTED_WITHIN``)."""
+        return float(self.margins.min()) if self.margins.size else REPORTED_WITHIN
 
     @property
     def first_row_in_contact(self) -> bool:
@@ -125,22 +152,29 @@ class CapsuleContacts:
     def to_report(self) -> dict[str, object]:
         """The report's ``self_collision`` section (JSON-ready)."""
         touching = self.in_contact
-        nearest = sorted(self.pairs.values(), key=lambda p: p.min_distance)
+        nearest = sorted(self.pairs.values(), key=lambda p: p.margin)
+        least = self.least_margin
         return {
             "geometry": "capsules (retarget.capsules), every output row",
+            "measure": REPORT_MEASURE,
             "pairs_checked": self.pairs_checked,
             "pairs_in_contact": len(touching),
             "samples": self.sample_count,
             "samples_in_contact": int(self.contact_rows.sum()),
             "samples_in_contact_share": self.contact_share,
             "first_row_in_contact": self.first_row_in_contact,
-            "deepest_mm": max(0.0, -touching[0].min_distance) * 1e3 if touching else 0.0,
+            "deepest_mm": max(0.0, -least) * 1e3,
             "deepest_pair": list(touching[0].links) if touching else None,
-            "min_distance_mm": float(self.min_distance.min()) * 1e3 if self.sample_count else None,
+            "min_distance_mm": least * 1e3 if self.sample_count else None,
+            "min_capsule_clearance_mm": (
+                float(self.min_distance.min()) * 1e3 if self.sample_count else None
+            ),
             "pairs": [
                 {
                     "links": list(p.links),
-                    "min_distance_mm": p.min_distance * 1e3,
+                    "min_distance_mm": p.margin * 1e3,
+                    "capsule_clearance_mm": p.min_distance * 1e3,
+                    "contact_below_mm": p.contact_below * 1e3,
                     "min_s": p.min_time,
                     "samples_in_contact": p.rows_in_contact,
                     "first_s": p.first_time if p.rows_in_contact else None,
@@ -171,7 +205,8 @@ def check_capsule_contacts(
     checked = checked_pairs(robot)
     p = len(checked.pairs)
     if k == 0 or p == 0:
-        return CapsuleContacts(times, p, np.full(k, REPORTED_WITHIN), np.zeros(k, dtype=bool), {})
+        far = np.full(k, REPORTED_WITHIN)
+        return CapsuleContacts(times, p, far, np.zeros(k, dtype=bool), {}, far.copy())
     links = sorted({name for pair in checked.pairs for name in pair})
     index = {name: i for i, name in enumerate(links)}
     ia = np.array([index[a] for a, _ in checked.pairs])
@@ -200,6 +235,7 @@ def _contacts(
     """The check's record from each pair's near rows (``floors``: the pairs' damper clearances)."""
     k = int(times.size)
     min_distance = np.full(k, REPORTED_WITHIN)
+    margins = np.full(k, REPORTED_WITHIN)
     contact_rows = np.zeros(k, dtype=bool)
     contact_below = np.minimum(0.0, floors) - CONTACT_TOLERANCE
     pairs = {}
@@ -207,6 +243,7 @@ def _contacts(
         if rows.size == 0:
             continue
         np.minimum.at(min_distance, rows, d)
+        np.minimum.at(margins, rows, d - contact_below[j])
         at = int(np.argmin(d))
         touching = rows[d < contact_below[j]]
         contact_rows[touching] = True
@@ -217,8 +254,9 @@ def _contacts(
             rows_in_contact=int(touching.size),
             first_time=float(times[touching[0]]) if touching.size else float("nan"),
             intervals=_intervals(touching, times),
+            contact_below=float(contact_below[j]),
         )
-    return CapsuleContacts(times, len(pairs_checked), min_distance, contact_rows, pairs)
+    return CapsuleContacts(times, len(pairs_checked), min_distance, contact_rows, pairs, margins)
 
 
 def _configurations(robot: Robot, trajectory: Trajectory) -> FloatArray:

@@ -61,6 +61,13 @@ REFINED_ROWS: Final = 5
 MAX_DEPTH_CONTACTS: Final = 100_000
 #: Pairs listed in the report (the deepest first).
 REPORTED_PAIRS: Final = 20
+#: What the section of :meth:`SelfCollisionMeasure.to_report` measures (its ``measure`` field).
+REPORT_MEASURE: Final = (
+    "exact shapes (meshes; their convex pieces for the distances), every output row: "
+    "samples_in_contact counts rows where the exact shapes intersect; deepest_mm is the deepest "
+    "triangle of each mesh inside the other's convex piece (the smaller); min_distance_mm is "
+    "-deepest_mm when some row is in contact (<= 0), else the convex pieces' least distance"
+)
 
 
 @dataclass(frozen=True)
@@ -104,6 +111,10 @@ class SelfCollisionMeasure:
         measured_distances: convex-piece distances measured (narrow phase) [-].
         exact_tests: exact-shape re-tests of overlapping convexes [-].
         model: the collision model used.
+        least_distance: least signed distance of the convex pieces measured over every pair [m]
+            (exact where <= ``NEAR_DISTANCE``; above it approximate: rows where a pair could not
+            touch are skipped, and a pair whose bounding spheres never meet counts with their
+            least gap; inf without pairs).
     """
 
     sample_count: int
@@ -113,6 +124,17 @@ class SelfCollisionMeasure:
     measured_distances: int
     exact_tests: int
     model: CollisionModel
+    least_distance: float = float("inf")
+
+    @property
+    def min_distance(self) -> float:
+        """The report's ``min_distance``: minus the deepest penetration on the meshes when some
+        row is in contact (<= 0), else the convex pieces' least distance, at least 0
+        (``least_distance``) [m]: <= 0 exactly when in contact (0 also where convex pieces
+        overlap without their meshes meeting)."""
+        if self.pairs:
+            return -self.deepest
+        return max(0.0, self.least_distance)
 
     @property
     def contact_share(self) -> float:
@@ -141,6 +163,7 @@ class SelfCollisionMeasure:
         """The ``self_collision`` section of the report (JSON-ready)."""
         ordered = sorted(self.pairs.values(), key=lambda p: -p.convex_depth)
         return {
+            "measure": REPORT_MEASURE,
             "pairs_checked": self.pairs_checked,
             "pairs_in_contact": len(self.pairs),
             "samples": self.sample_count,
@@ -149,6 +172,9 @@ class SelfCollisionMeasure:
             "first_row_in_contact": self.first_row_in_contact,
             "deepest_mm": self.deepest * 1e3,
             "deepest_pair": list(self.deepest_pair) if self.deepest_pair else None,
+            "min_distance_mm": (
+                self.min_distance * 1e3 if np.isfinite(self.min_distance) else None
+            ),
             "pairs": [
                 {
                     "links": list(p.links),
@@ -215,9 +241,11 @@ def measure_self_collision(
     times = np.asarray(trajectory.times, dtype=float)[checked]
     pending: dict[tuple[str, str], tuple[_PairPlacements, IntArray, PairContact]] = {}
     evaluations = exact_tests = 0
+    overall = float("inf")
     for i, (a, b) in enumerate(model.pairs):
         candidates = np.flatnonzero(gaps[:, i] <= NEAR_DISTANCE)
         if candidates.size == 0:
+            overall = min(overall, float(gaps[:, i].min()))  # the spheres' gap: a lower bound
             continue
         placed = _relative_placements(links[a], poses[a], links[b], poses[b], candidates)
         moved = travel[a] + travel[b]
@@ -243,6 +271,7 @@ def measure_self_collision(
                 c = max(c + 1, int(np.searchsorted(candidates, reach, side="left")))
             else:
                 c += 1
+        overall = min(overall, float(least))
         if in_contact:
             rows = np.asarray(in_contact, dtype=np.int64)
             contact_rows[rows] = True
@@ -262,7 +291,7 @@ def measure_self_collision(
             )
     pairs = _mesh_depths(pending, times)
     return SelfCollisionMeasure(
-        k, len(model.pairs), contact_rows, pairs, evaluations, exact_tests, model
+        k, len(model.pairs), contact_rows, pairs, evaluations, exact_tests, model, overall
     )
 
 

@@ -2,6 +2,7 @@
 // plus a radius, kept apart by the velocity damper of Kanehiro et al. (SPEC §1): while their
 // clearance d = |p_b − p_a| − r is below d_i,
 //     −n·(J_pb − J_pa) Δq ≤ ξ (d − d_s) / (d_i − d_s) · T   and   ≤ d − d_s,
+// each row scaled by d.scale (√weight: a soft damper's slack costs `weight` times more),
 // p_a, p_b the closest points of the two segments (closed form), n = (p_b − p_a)/|p_b − p_a|.
 // A bounding-sphere test comes first (the broad phase, on each capsule's axis placed once per
 // kinematics pass): a far pair costs no Jacobian and no row.
@@ -14,6 +15,9 @@
 namespace rt {
 
 namespace {
+
+/// The fastest a pair closer than its security distance is asked to part [m/s].
+constexpr double RECOVERY_SPEED = 0.3;
 
 inline double dot3(const double* a, const double* b) {
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
@@ -142,9 +146,14 @@ bool capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out, bool rows) {
             vb += n[i] * Jb[i * nv + c] + mb[i] * Jb[(3 + i) * nv + c];
             va += n[i] * Ja[i * nv + c] + ma[i] * Ja[(3 + i) * nv + c];
         }
-        out.A[base + c] = -(vb - va);
+        out.A[base + c] = -d.scale * (vb - va);
     }
-    out.b.push_back(d.damping * (dist - d.security) / (d.influence - d.security));
+    // closer than d_s (a step that gave way, or the settle): part at the damper's pace, no more
+    // than RECOVERY_SPEED, and never close further; asking the whole gap back in one step made
+    // the rows infeasible with the feet, so that every pair gave way on that step
+    const double gap = dist - d.security;
+    out.b.push_back(d.scale *
+                    std::max(d.damping * gap / (d.influence - d.security), -RECOVERY_SPEED));
     out.c.push_back(0.0);
     ++out.p;
     // the same row bounded by the gap itself, −J_d Δq ≤ d − d_s: a long step (large T) may not
@@ -152,7 +161,7 @@ bool capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out, bool rows) {
     out.A.resize(base + 2 * static_cast<size_t>(nv));
     std::copy(out.A.begin() + base, out.A.begin() + base + nv, out.A.begin() + base + nv);
     out.b.push_back(0.0);
-    out.c.push_back(dist - d.security);
+    out.c.push_back(d.scale * std::max(gap, 0.0));
     ++out.p;
     return true;
 }
