@@ -23,6 +23,11 @@ closer than its damper allows (:func:`retarget.capsules.checked_pairs`: JVRC-1's
 hip-yaw capsules overlap by 30 mm in its reference, its meshes are 11 mm apart). The capsules
 cover the meshes, so they are fatter: a mesh contact is a capsule contact (up to the fit's
 tolerance), not always the reverse; ``benchmarks/quality.py`` reports both.
+
+The report's ``min_distance_mm`` and ``deepest_mm`` are measured beyond each pair's contact
+threshold (a pair's *margin*), so they agree with ``samples_in_contact``: negative exactly when
+some row is in contact, the deepest its depth; the capsules' own least clearance, negative also
+where a damper lets a pair overlap, is ``min_capsule_clearance_mm`` (:data:`REPORT_MEASURE`).
 """
 
 from __future__ import annotations

@@ -130,8 +130,8 @@ class SelfCollisionMeasure:
     def min_distance(self) -> float:
         """The report's ``min_distance``: minus the deepest penetration on the meshes when some
         row is in contact (<= 0), else the convex pieces' least distance, at least 0
-        (``least_distance``) [m]: <= 0 exactly when in contact (0 also where convex pieces
-        overlap without their meshes meeting)."""
+        (``least_distance``) [m]: negative only in contact; 0 also where convex pieces overlap
+        without their meshes meeting."""
         if self.pairs:
             return -self.deepest
         return max(0.0, self.least_distance)
