@@ -14,7 +14,15 @@ its sole's width (a swing foot crossing far over the standing one, in LAFAN1's t
 move up to 0.6 m: skating 0.5 -> 2.0 mm/s, against 0.7 with the bound). The moves are spread over
 the swing (a running maximum then a moving average of the same width, so each frame keeps at
 least its own move) and faded to nothing next to the contacts (``FADE_FRAMES``): the lift-off and
-touch-down stay vertical and the locks unchanged.
+touch-down stay vertical.
+
+First, a foot landing while the other stands, its sole nearer the standing sole sideways than
+``LOCK_GAP_SHARE * gap`` (LAFAN1 -> JVRC-1: 75 mm between the ankles, the hard feet targets
+putting the ankles 43 mm into each other), has its whole lock moved sideways away by what is
+missing (at most ``gap`` and its sole's width), blended in over the swing before and out over the
+swing after (:func:`stances_apart`): the lock stays a lock. Half the swing's gap: with the whole
+of it, a 5 mm move of one of H1's LAFAN1 locks ended in six level-1 fallbacks; on LAFAN1 -> JVRC-1
+the frames whose ankle targets overlap went 111 -> 36 with the whole gap.
 """
 
 from __future__ import annotations
