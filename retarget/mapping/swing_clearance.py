@@ -22,7 +22,7 @@ putting the ankles 43 mm into each other), has its whole lock moved sideways awa
 missing (at most ``gap`` and its sole's width), blended in over the swing before and out over the
 swing after (:func:`stances_apart`): the lock stays a lock. Half the swing's gap: with the whole
 of it, a 5 mm move of one of H1's LAFAN1 locks ended in six level-1 fallbacks; on LAFAN1 -> JVRC-1
-the frames whose ankle targets overlap went 111 -> 36 with the whole gap.
+the frames whose ankle targets overlap (convex pieces) went 111 -> 61 (36 with the whole gap).
 """
 
 from __future__ import annotations
