@@ -148,9 +148,8 @@ bool capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out, bool rows) {
         }
         out.A[base + c] = -d.scale * (vb - va);
     }
-    // closer than d_s (a step that gave way, or the settle): part at the damper's pace, no more
-    // than RECOVERY_SPEED, and never close further; asking the whole gap back in one step made
-    // the rows infeasible with the feet, so that every pair gave way on that step
+    // closer than d_s (a step that gave way): part at the damper's pace, no faster than
+    // RECOVERY_SPEED (the gap row below still asks the gap back within the step)
     const double gap = dist - d.security;
     out.b.push_back(d.scale *
                     std::max(d.damping * gap / (d.influence - d.security), -RECOVERY_SPEED));
@@ -161,7 +160,7 @@ bool capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out, bool rows) {
     out.A.resize(base + 2 * static_cast<size_t>(nv));
     std::copy(out.A.begin() + base, out.A.begin() + base + nv, out.A.begin() + base + nv);
     out.b.push_back(0.0);
-    out.c.push_back(d.scale * std::max(gap, 0.0));
+    out.c.push_back(d.scale * gap);
     ++out.p;
     return true;
 }
