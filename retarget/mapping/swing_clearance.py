@@ -148,7 +148,10 @@ def stances_apart(
         size = np.linalg.norm(move, axis=1)
         if size.max() <= 0.0:
             continue
-        out[foot] += _lock_shift(move[int(np.argmax(size))], contacts[foot], start, stop)
+        shift = _lock_shift(move[int(np.argmax(size))], contacts[foot], start, stop)
+        if shift is None:
+            continue
+        out[foot] += shift
         moved = True
     return out if moved else dict(positions)
 
@@ -164,25 +167,35 @@ def _sole_width(corners: FloatArray) -> float:
     return float(np.ptp(np.asarray(corners, dtype=float)[:, 1]))
 
 
-def _lock_shift(shift: FloatArray, contact: BoolArray, start: int, stop: int) -> FloatArray:
-    """(N, 3) ``shift`` on the contact ``[start, stop)``, blended from nothing over the swing
-    before it (from the previous contact's last frame) and back over the swing after it (to the
-    next contact's first frame); held to the clip's ends where there is no such contact."""
+def _lock_shift(shift: FloatArray, contact: BoolArray, start: int, stop: int) -> FloatArray | None:
+    """(N, 3) ``shift`` on the contact ``[start, stop)`` and on the swing frames next to it,
+    blended from nothing over the swing before it and back over the swing after it, the first
+    and last frame of each swing at its neighbouring lock (lift-off and touch-down stay vertical);
+    held to the clip's ends where there is no contact beyond. None: a swing of a single frame
+    next to the contact (it cannot stand above both locks)."""
     n = contact.size
     weight = np.zeros(n)
     weight[start:stop] = 1.0
     before = np.flatnonzero(contact[:start])
     if before.size:
-        last = int(before[-1])
-        u = (np.arange(last + 1, start) - last) / (start - last)
-        weight[last + 1 : start] = smoothstep(u)
+        first, last = int(before[-1]) + 1, start - 1  # the swing's frames
+        if last == first:
+            return None
+        if last > first:
+            weight[first : last + 1] = smoothstep(
+                (np.arange(first, last + 1) - first) / (last - first)
+            )
     else:
         weight[:start] = 1.0
     after = np.flatnonzero(contact[stop:])
     if after.size:
-        nxt = stop + int(after[0])
-        u = (nxt - np.arange(stop, nxt)) / (nxt - stop + 1)
-        weight[stop:nxt] = smoothstep(u)
+        first, last = stop, stop + int(after[0]) - 1
+        if last == first:
+            return None
+        if last > first:
+            weight[first : last + 1] = smoothstep(
+                (last - np.arange(first, last + 1)) / (last - first)
+            )
     else:
         weight[stop:] = 1.0
     return weight[:, None] * np.asarray(shift, dtype=float)[None, :]
