@@ -70,7 +70,7 @@ def _both_runs(
         # four split touch-downs, the self-collision dampers) and a G1 touch-down split in two
         # (on its path without the dampers)
         (LAFAN, "h1", {"start": 2200, "end": 2500}, True, True),
-        (LAFAN, "g1", {"start": 700, "end": 850}, True, False),
+        (LAFAN, "g1", {"start": 900, "end": 1050}, True, False),
     ],
 )
 def test_the_compiled_loop_solves_the_path_the_python_step_solves(
