@@ -38,8 +38,11 @@ DEFAULT_SEGMENT_WEIGHT: Final = 0.3
 #: 6.1 / 12.4 / 2.6 %, 33 and 6.4 / 16.1 / 4.5 %, 47; 1: 5.4 / 11.2 / 1.4 %, 34 and
 #: 6.0 / 15.7 / 3.9 %, 50; 3: 5.3 / 11.8 / 2.5 %, 41 (a level-1 fallback) and 5.7 / 14.6 / 3.0 %,
 #: 53. Over the 51 runs of benchmarks/quality.py, 1 against 0.3: 46 instead of 44 runs within
-#: mean 12 deg and unlike 5 %, no violation or fallback.
-DEFAULT_LEG_SEGMENT_WEIGHT: Final = 1.0
+#: mean 12 deg and unlike 5 %, no violation or fallback: the shipped robots set 1 in their
+#: settings. The default stays 0.3: at 1, with the two-leg dampers that part a pair at a bounded
+#: pace, Unitree H1-2 given as a bare URDF fell back on the Bandai walk's first two frames (its
+#: right foot 2.2 rad off, 770 mm; benchmarks/robots.py: 17 -> 15 of 20 runs), which 0.3 does not.
+DEFAULT_LEG_SEGMENT_WEIGHT: Final = 0.3
 #: Limbs whose segment directions weigh ``leg_segments``.
 LEG_LIMBS: Final = frozenset({"thigh", "shin"})
 

@@ -164,7 +164,10 @@ def solver_settings(
         # (retarget.ik.timing.resample_to_grid), so no eq. 11 stretch can push past a limit
         control_period=None,
         corrective_solve=True,
-        corrective_iterations=6,
+        # 10, not 6: with a knee near its stop Newton converges slower, and H1's feet were left
+        # 0.0101 mm off after 6 corrections at LAFAN1's end (source ~3830; after 10: 0.0056 mm
+        # over the clip, benchmarks/quality.py); a step stops as soon as it meets the tolerance
+        corrective_iterations=10,
         corrective_tolerance=1e-6,
         corrective_extends_time=True,
         # with the corrections composed on the free-flyer (PrioritizedIK._compose) Newton converges
