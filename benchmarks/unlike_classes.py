@@ -61,47 +61,32 @@ def classify(clip: Path, robot_name: str) -> None:
     from retarget import body
     from retarget.mocap.motion import load_motion
     from retarget.pipeline import RunOptions, retarget_motion
-    from retarget.quality.metrics import joint_columns
     from retarget.quality.pose import (
         SAMPLE_PERIOD,
         UNLIKE_LIMB,
         UNLIKE_TRUNK,
-        _heading,
-        _interpolate,
+        heading,
         measure_pose,
+        sample_points,
     )
-    from retarget.quality.segments import SEGMENTS, TRUNK, performer_points, robot_points
+    from retarget.quality.segments import SEGMENTS, TRUNK
     from retarget.robot import load_robot
-    from retarget.robot.kinematics import frame_trajectories
 
     robot = load_robot(robot_name)
     motion = load_motion(clip)
     result = retarget_motion(motion, robot, RunOptions(robot=robot_name))
     trajectory, targets = result.trajectory, result.targets
     pose = measure_pose(robot, motion, trajectory)
-    stride = max(1, int(round(SAMPLE_PERIOD / trajectory.control_period)))
-    rows = np.arange(0, trajectory.sample_count, stride)
-    source = trajectory.source_times()[rows]
+    sampled = sample_points(robot, motion, trajectory)
+    rows, source = sampled.rows, sampled.source_times
     angles = pose.angles
     trunk = SEGMENTS.index(TRUNK)
     limbs = [i for i, n in enumerate(SEGMENTS) if n != TRUNK]
     limb_off = angles[:, limbs] > UNLIKE_LIMB
     unlike = limb_off.any(axis=1) | (angles[:, trunk] > UNLIKE_TRUNK)
 
-    points = robot_points(robot)
-    theta = joint_columns(robot, trajectory)
-    frames = sorted({p.frame for p in points.values()})
-    poses = frame_trajectories(
-        robot.model,
-        trajectory.base_positions[rows],
-        trajectory.base_quaternions[rows],
-        theta[rows],
-        frames,
-    )
-    at = {n: poses[p.frame].positions for n, p in points.items()}
-    performer_all = _interpolate(motion, source)
-    performer = {n: performer_all[:, j] for n, j in performer_points(motion).items()}
-    turned = _heading(at) - _heading(performer)
+    at, performer = sampled.robot, sampled.performer
+    turned = heading(at) - heading(performer)
     turned = np.degrees(np.abs(np.angle(np.exp(1j * (turned - turned[0])))))
 
     step = np.searchsorted(trajectory.step_start_times, trajectory.times[rows], side="right") - 1

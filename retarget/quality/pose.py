@@ -188,14 +188,24 @@ def _ratio(value: float, reference: float) -> float:
     return value / reference if reference > 0.0 else float("inf") if value > 0.0 else 1.0
 
 
-def measure_pose(robot: Robot, motion: Motion, trajectory: Trajectory) -> PoseMeasure:
-    """Pose fidelity of ``trajectory`` (made for ``robot``) against ``motion`` (module docstring).
+@dataclass(frozen=True)
+class SampledPoints:
+    """The robot's and the performer's segment end points at the measure's samples."""
 
-    Args:
-        robot: the robot the trajectory was made for.
-        motion: the performer's motion the trajectory was retargeted from (frame 0 = the
-            trajectory's source time 0).
-        trajectory: the output trajectory.
+    #: (S,) output rows sampled (every SAMPLE_PERIOD of robot time).
+    rows: npt.NDArray[np.intp]
+    #: (S,) source (performer) time of each sample [s].
+    source_times: FloatArray
+    #: point name (``retarget.quality.segments.POINTS`` per side) -> (S, 3) robot positions [m].
+    robot: dict[str, FloatArray]
+    #: the same names -> (S, 3) performer positions at the same source times [m].
+    performer: dict[str, FloatArray]
+
+
+def sample_points(robot: Robot, motion: Motion, trajectory: Trajectory) -> SampledPoints:
+    """The points :func:`measure_pose` compares, every SAMPLE_PERIOD of robot time: the robot's by
+    forward kinematics of the output rows, the performer's interpolated at the same source times
+    (not yet turned to face the robot's way).
 
     Raises:
         ConfigurationError: the trajectory has no rows, its joints are not the robot's, or the
@@ -227,10 +237,30 @@ def measure_pose(robot: Robot, motion: Motion, trajectory: Trajectory) -> PoseMe
     )
     robot_at = {name: poses[p.frame].positions for name, p in points.items()}
     performer_index = performer_points(motion)
-    performer_all = _interpolate(motion, source)
+    performer_all = interpolate(motion, source)
     performer_at = {name: performer_all[:, j] for name, j in performer_index.items()}
 
-    turn = _heading(robot_at)[0] - _heading(performer_at)[0]
+    return SampledPoints(rows=rows, source_times=source, robot=robot_at, performer=performer_at)
+
+
+def measure_pose(robot: Robot, motion: Motion, trajectory: Trajectory) -> PoseMeasure:
+    """Pose fidelity of ``trajectory`` (made for ``robot``) against ``motion`` (module docstring).
+
+    Args:
+        robot: the robot the trajectory was made for.
+        motion: the performer's motion the trajectory was retargeted from (frame 0 = the
+            trajectory's source time 0).
+        trajectory: the output trajectory.
+
+    Raises:
+        ConfigurationError: the trajectory has no rows, its joints are not the robot's, or the
+            robot's limbs or the performer's legs lack the joints compared.
+    """
+    sampled = sample_points(robot, motion, trajectory)
+    rows, source = sampled.rows, sampled.source_times
+    robot_at, performer_at = sampled.robot, sampled.performer
+
+    turn = heading(robot_at)[0] - heading(performer_at)[0]
     c, s = np.cos(turn), np.sin(turn)
     yaw = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     robot_dirs = _directions(robot_at)
@@ -274,7 +304,7 @@ def measure_pose(robot: Robot, motion: Motion, trajectory: Trajectory) -> PoseMe
     )
 
 
-def _interpolate(motion: Motion, source_times: FloatArray) -> FloatArray:
+def interpolate(motion: Motion, source_times: FloatArray) -> FloatArray:
     """(samples, J, 3) the performer's joint positions at the source times, linear in time."""
     frame = np.clip(source_times / motion.frame_period, 0.0, motion.frame_count - 1)
     low = np.minimum(np.floor(frame).astype(np.int64), motion.frame_count - 1)
@@ -290,7 +320,7 @@ def _mid(points: dict[str, FloatArray], point: str) -> FloatArray:
     return mid
 
 
-def _heading(points: dict[str, FloatArray]) -> FloatArray:
+def heading(points: dict[str, FloatArray]) -> FloatArray:
     """(samples,) facing angle about +Z [rad]: the hips' right-to-left line turned -90 deg."""
     left = points["left_hip"] - points["right_hip"]
     return np.asarray(np.arctan2(-left[:, 0], left[:, 1]), dtype=float)
