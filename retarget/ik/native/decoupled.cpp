@@ -16,6 +16,14 @@ namespace rt {
 
 using namespace detail;
 
+namespace {
+
+/// Weight of a self-collision row's slack where the rows give way to level 1, against a soft
+/// task's metre of error [-].
+constexpr double YIELD_WEIGHT = 1e4;
+
+}  // namespace
+
 void ModeSolver::position_bounds(const double* theta, double trust, std::vector<double>& lo,
                                  std::vector<double>& hi) const {
     const int n = o->nj;
@@ -330,17 +338,51 @@ bool ModeSolver::solve_decoupled(const Rows& l1, const Rows& l2, const double* t
         }
     }
     if (l1.yielding > 0) {
-        // level 1 out of reach with the self-collision rows: they give way to the feet (the
-        // links may touch on this step) before level 1 itself does
-        static thread_local Rows firm;
-        firm = l1;
-        firm.p = l1.p - l1.yielding;
-        firm.A.resize(static_cast<size_t>(firm.p) * nv);
-        firm.b.resize(firm.p);
-        firm.c.resize(firm.p);
+        // level 1 out of reach with the self-collision rows: those rows give way to the feet,
+        // each only as far as level 1 needs (elastic: a slack per row at YIELD_WEIGHT times a
+        // soft task's, so the pairs that leave level 1 room keep their bounds). Level 1 keeps
+        // its other rows; the self-collision rows join level 2's inequalities, H, f, xl, xu
+        // grown by their slacks.
+        const int y = l1.yielding, n2 = n + y;
+        const size_t kept = static_cast<size_t>(l1.p - y) * nv;
+        static thread_local Rows firm, elastic;
+        static thread_local std::vector<double> H2, f2, xl2, xu2;
+        firm.m = l1.m;
+        firm.J.assign(l1.J.begin(), l1.J.end());
+        firm.r.assign(l1.r.begin(), l1.r.end());
+        firm.fb.assign(l1.fb.begin(), l1.fb.end());
+        firm.w.assign(l1.w.begin(), l1.w.end());
+        firm.p = l1.p - y;
+        firm.A.assign(l1.A.begin(), l1.A.begin() + kept);
+        firm.b.assign(l1.b.begin(), l1.b.begin() + firm.p);
+        firm.c.assign(l1.c.begin(), l1.c.begin() + firm.p);
         firm.yielding = 0;
+        elastic.m = 0;
+        elastic.p = l2.p + y;
+        elastic.A.assign(l2.A.begin(), l2.A.end());
+        elastic.b.assign(l2.b.begin(), l2.b.end());
+        elastic.c.assign(l2.c.begin(), l2.c.end());
+        const double scale = std::sqrt(YIELD_WEIGHT);
+        for (size_t i = kept; i < l1.A.size(); ++i) elastic.A.push_back(scale * l1.A[i]);
+        for (int r = firm.p; r < l1.p; ++r) {
+            elastic.b.push_back(scale * l1.b[r]);
+            elastic.c.push_back(scale * l1.c[r]);
+        }
+        H2.assign(static_cast<size_t>(n2) * n2, 0.0);
+        for (int a = 0; a < n; ++a)
+            std::copy(&H[static_cast<size_t>(a) * n], &H[static_cast<size_t>(a) * n] + n,
+                      &H2[static_cast<size_t>(a) * n2]);
+        for (int i = n; i < n2; ++i) H2[static_cast<size_t>(i) * n2 + i] = o->s.slack_weight;
+        f2.assign(f.begin(), f.end());
+        f2.resize(n2, 0.0);
+        xl2.assign(xl.begin(), xl.end());
+        xl2.resize(n2, 0.0);
+        xu2.assign(xu.begin(), xu.end());
+        xu2.resize(n2, INF);
         int more = 0;
-        const bool yielded = solve_screened(H, f, n, firm, l2, xl, xu, eps, x, more);
+        bool yielded = solve_screened(H2, f2, n2, firm, elastic, xl2, xu2, eps, x, more);
+        // numerically out of reach: every self-collision row gives way for this step
+        if (!yielded) yielded = solve_screened(H, f, n, firm, l2, xl, xu, eps, x, more);
         count += more;
         if (yielded) {
             dq.assign(x.begin(), x.begin() + nv);
