@@ -70,6 +70,7 @@ from retarget.quality.collision_model import (
     mesh_sources,
     pair_distance,
 )
+from retarget.quality.support_bounds import support_table
 from retarget.robot.loading import Robot
 
 FloatArray = npt.NDArray[np.float64]
@@ -83,6 +84,8 @@ DEFAULT_SECURITY: Final = 0.005
 DAMPING: Final = 2.0
 #: A pair closer than d_s in the reference pose keeps this much less than it stands at [m].
 REFERENCE_MARGIN: Final = 0.005
+#: Support tables are stored rounded up to 1 / this [m] (10 um).
+SUPPORT_STORED: Final = 1e5
 #: A pair whose capsules overlap more than this in the reference pose is left out [m].
 DEEPEST_OVERLAP: Final = 0.05
 #: A pair whose relative pose is this many joints or fewer is bounded where its exact shapes meet
@@ -136,6 +139,13 @@ def link_capsule(geometry: LinkGeometry) -> Capsule:
     return fit_capsule(geometry.link, np.vstack([s.points() for s in geometry.shapes]))
 
 
+def link_support(geometry: LinkGeometry, capsule: Capsule) -> FloatArray:
+    """The support table of one link's geometry about its capsule's axis midpoint
+    (:func:`retarget.quality.support_bounds.support_table`) [m]."""
+    points = np.vstack([s.points() for s in geometry.shapes])
+    return support_table(points, capsule.segment.mean(axis=0))
+
+
 @dataclass(frozen=True)
 class RobotCapsules:
     """A robot's capsules and the pairs to keep apart.
@@ -149,12 +159,16 @@ class RobotCapsules:
         contact_clearances: pair -> the capsule clearance where its exact shapes first meet
             (:func:`contact_clearances`) [m]; None: they never meet. Only the pairs of at most
             :data:`SAMPLED_JOINTS_MAX` joints.
+        supports: by link name, the support table of its geometry about its capsule's axis
+            midpoint (:func:`link_support`) [m]; the capsule check proves links apart with them
+            where their capsules overlap (empty: a file written before them).
     """
 
     capsules: dict[str, Capsule]
     pairs: tuple[tuple[str, str], ...]
     reference_gaps: dict[tuple[str, str], float]
     contact_clearances: dict[tuple[str, str], float | None] = field(default_factory=dict)
+    supports: dict[str, FloatArray] = field(default_factory=dict)
 
 
 def fitted_capsules(robot: Robot, collisions: CollisionModel | None = None) -> RobotCapsules:
@@ -174,8 +188,13 @@ def fitted_capsules(robot: Robot, collisions: CollisionModel | None = None) -> R
             at_a = (poses[a].rotations[0], poses[a].positions[0])
             at_b = (poses[b].rotations[0], poses[b].positions[0])
             gaps[(a, b)] = pair_distance(collisions.links[a], at_a, collisions.links[b], at_b)
+    supports = {name: link_support(g, capsules[name]) for name, g in collisions.links.items()}
     return RobotCapsules(
-        capsules, collisions.pairs, gaps, contact_clearances(robot, collisions, capsules)
+        capsules,
+        collisions.pairs,
+        gaps,
+        contact_clearances(robot, collisions, capsules),
+        supports,
     )
 
 
@@ -321,7 +340,16 @@ def write_capsules(robot: Robot, path: Path) -> RobotCapsules:
             for (a, b), c in sorted(fitted.contact_clearances.items())
         ],
     }
-    path.write_text(json.dumps(document, indent=1) + "\n")
+    # rounded up (still upper bounds of the support function), one line per link
+    tables = {
+        name: json.dumps((np.ceil(t.ravel() * SUPPORT_STORED) / SUPPORT_STORED).tolist())
+        for name, t in sorted(fitted.supports.items())
+    }
+    document["supports"] = {name: f"@{name}@" for name in tables}
+    text = json.dumps(document, indent=1)
+    for name, values in tables.items():
+        text = text.replace(json.dumps(f"@{name}@"), values)
+    path.write_text(text + "\n")
     return fitted
 
 
@@ -366,11 +394,22 @@ def _robot_capsules(robot: Robot) -> RobotCapsules:
                     (str(a), str(b)): None if c is None else float(c)
                     for a, b, c in document.get("contact_clearances", [])
                 },
+                {
+                    str(name): _support_of(values)
+                    for name, values in document.get("supports", {}).items()
+                },
             )
     if fitted is None:
         fitted = fitted_capsules(robot)
     _LOADED[cache] = fitted
     return fitted
+
+
+def _support_of(values: list[float]) -> FloatArray:
+    """A stored support table, (6, n + 1, n + 1) from its flat list."""
+    table = np.asarray(values, dtype=float)
+    side = int(round(np.sqrt(table.size / 6)))
+    return table.reshape(6, side, side)
 
 
 @dataclass(frozen=True)
@@ -383,12 +422,14 @@ class CheckedPairs:
             than :data:`DEEPEST_OVERLAP` in the reference pose.
         reference_distance: (P,) the pairs' capsule clearance in the reference pose [m].
         floors: (P,) the clearance each pair's damper keeps (its security distance) [m].
+        supports: by link name, its support table (:attr:`RobotCapsules.supports`) [m].
     """
 
     capsules: dict[str, Capsule]
     pairs: tuple[tuple[str, str], ...]
     reference_distance: FloatArray
     floors: FloatArray
+    supports: dict[str, FloatArray] = field(default_factory=dict)
 
 
 def checked_pairs(
@@ -433,7 +474,11 @@ def checked_pairs(
         distances.append(float(d))
         floors.append(floor)
     return CheckedPairs(
-        fitted.capsules, tuple(kept), np.asarray(distances), np.asarray(floors, dtype=float)
+        fitted.capsules,
+        tuple(kept),
+        np.asarray(distances),
+        np.asarray(floors, dtype=float),
+        fitted.supports,
     )
 
 

@@ -20,14 +20,20 @@ Both give each pair's rows within ``REPORTED_WITHIN`` and the same clearances to
 A pair is *in contact* on a row where its capsules overlap by more than
 :data:`CONTACT_TOLERANCE`, and for a pair within ``d_s`` in the reference pose, where it comes
 closer than its damper allows (:func:`retarget.capsules.checked_pairs`: JVRC-1's pelvis and
-hip-yaw capsules overlap by 30 mm in its reference, its meshes are 11 mm apart). The capsules
-cover the meshes, so they are fatter: a mesh contact is a capsule contact (up to the fit's
-tolerance), not always the reverse; ``benchmarks/quality.py`` reports both.
+hip-yaw capsules overlap by 30 mm in its reference, its meshes are 11 mm apart), unless the
+links' geometry is proven apart there: on such a row, the separating-axis bound along the
+capsules' closest-point direction from each link's support table
+(:mod:`retarget.quality.support_bounds`, stored in ``capsules.json``) exceeding
+:data:`SEPARATION_TOLERANCE` (JVRC-1's feet, flat boxes in 75 mm capsules, side by side: the
+capsules overlap, the boxes stand 60 mm apart). The capsules and the bounds cover the meshes: a
+mesh contact is a contact here (up to the fit's tolerance), not always the reverse;
+``benchmarks/quality.py`` reports both.
 
 The report's ``min_distance_mm`` and ``deepest_mm`` are measured beyond each pair's contact
-threshold (a pair's *margin*), so they agree with ``samples_in_contact``: negative exactly when
-some row is in contact, the deepest its depth; the capsules' own least clearance, negative also
-where a damper lets a pair overlap, is ``min_capsule_clearance_mm`` (:data:`REPORT_MEASURE`).
+threshold (a pair's *margin*; on a row proven apart, the separation bound), so they agree with
+``samples_in_contact``: negative exactly when some row is in contact, the deepest its depth;
+the capsules' own least clearance, negative also where a damper lets a pair overlap, is
+``min_capsule_clearance_mm`` (:data:`REPORT_MEASURE`).
 """
 
 from __future__ import annotations
@@ -40,10 +46,11 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from retarget.capsules import Capsule, checked_pairs
+from retarget.capsules import Capsule, CheckedPairs, checked_pairs
 from retarget.ik.native_model import native_kinematics
 from retarget.quality.link_kinematics import body_frame_trajectories
 from retarget.quality.metrics import joint_columns
+from retarget.quality.support_bounds import support_bounds
 from retarget.robot.loading import Robot
 from retarget.trajectory import Trajectory
 
@@ -57,6 +64,9 @@ IntArray = npt.NDArray[np.int64]
 REPORTED_WITHIN: Final = 0.01
 #: A pair is in contact where its capsules overlap by more than this [m] (module docstring).
 CONTACT_TOLERANCE: Final = 0.001
+#: Links whose separation bound exceeds this are apart [m] (the exact measure's contact distance,
+#: 1 um, and the stored tables' and capsule ends' rounding, 10 um and 1 um).
+SEPARATION_TOLERANCE: Final = 1e-5
 #: Rows of one broad-phase block: a pair is evaluated on every row of a block it may come within
 #: ``REPORTED_WITHIN`` in, bounded from the block's first row and how far its links move in it.
 BLOCK_ROWS: Final = 16
@@ -67,7 +77,8 @@ REPORTED_PAIRS: Final = 20
 #: What the report's ``self_collision`` section measures (its ``measure`` field).
 REPORT_MEASURE: Final = (
     "capsule clearance beyond each pair's contact threshold (contact_below_mm: -1 mm, lower for "
-    "a pair its damper lets overlap), every output row: min_distance_mm is negative exactly when "
+    "a pair its damper lets overlap; where the capsules are past it, the links' separating-axis "
+    "bound if it proves them apart), every output row: min_distance_mm is negative exactly when "
     "samples_in_contact > 0, deepest_mm = max(0, -min_distance_mm); min_capsule_clearance_mm is "
     "the capsules' own least clearance (negative also where overlapping is allowed); distances "
     "above 10 mm are reported as 10 mm"
@@ -86,7 +97,9 @@ class CapsulePairContact:
         first_time: robot time of the first of them [s] (NaN if none).
         intervals: (N, 2) start and end robot times of the spans in contact [s].
         contact_below: the clearance below which the pair is in contact [m] (module docstring:
-            ``-CONTACT_TOLERANCE``, lower for a pair its damper lets overlap).
+            ``-CONTACT_TOLERANCE``, lower for a pair its damper lets overlap) unless proven apart.
+        least_margin: least clearance beyond the contact threshold, or the separation bound
+            where that proves the links apart [m] (NaN: ``min_distance - contact_below``).
     """
 
     links: tuple[str, str]
@@ -96,11 +109,15 @@ class CapsulePairContact:
     first_time: float
     intervals: FloatArray
     contact_below: float = -CONTACT_TOLERANCE
+    least_margin: float = float("nan")
 
     @property
     def margin(self) -> float:
-        """Least clearance beyond the contact threshold [m]: negative exactly when in contact."""
-        return self.min_distance - self.contact_below
+        """Least clearance beyond the contact threshold (or the separation bound where the links
+        are proven apart) [m]: negative exactly when in contact."""
+        if np.isnan(self.least_margin):
+            return self.min_distance - self.contact_below
+        return self.least_margin
 
 
 @dataclass(frozen=True)
@@ -216,41 +233,57 @@ def check_capsule_contacts(
     index = {name: i for i, name in enumerate(links)}
     ia = np.array([index[a] for a, _ in checked.pairs])
     ib = np.array([index[b] for _, b in checked.pairs])
-    near = (
-        _compiled_clearances(robot, trajectory, links, checked.capsules, ia, ib)
-        if compiled
-        else None
-    )
+    geometry = _Geometry(links, checked.capsules, checked.supports, contact_thresholds(checked))
+    near = _compiled_clearances(robot, trajectory, geometry, ia, ib) if compiled else None
     if near is None:
-        near = _numpy_clearances(robot, trajectory, links, checked.capsules, ia, ib)
-    return _contacts(times, checked.pairs, checked.floors, near)
+        near = _numpy_clearances(robot, trajectory, geometry, ia, ib)
+    return _contacts(times, checked.pairs, geometry.below, near)
 
 
-#: Per checked pair, its output rows with a clearance below ``REPORTED_WITHIN`` (in time order)
-#: and those clearances [m].
-NearRows = list[tuple[IntArray, FloatArray]]
+def contact_thresholds(checked: CheckedPairs) -> FloatArray:
+    """(P,) the capsule clearance below which each checked pair is in contact [m] (module
+    docstring: ``-CONTACT_TOLERANCE``, lower for a pair its damper lets overlap)."""
+    return np.asarray(np.minimum(0.0, checked.floors) - CONTACT_TOLERANCE, dtype=float)
+
+
+@dataclass(frozen=True)
+class _Geometry:
+    """What the check evaluates: the links (capsule indices), their capsules and support tables,
+    each pair's contact threshold (:func:`contact_thresholds`) [m]."""
+
+    links: list[str]
+    capsules: dict[str, Capsule]
+    supports: dict[str, FloatArray]
+    below: FloatArray
+
+
+#: Per checked pair, its output rows with a clearance below ``REPORTED_WITHIN`` (in time order),
+#: those clearances and the separation bounds (NaN where not evaluated) [m].
+NearRows = list[tuple[IntArray, FloatArray, FloatArray]]
 
 
 def _contacts(
     times: FloatArray,
     pairs_checked: tuple[tuple[str, str], ...],
-    floors: FloatArray,
+    contact_below: FloatArray,
     near: NearRows,
 ) -> CapsuleContacts:
-    """The check's record from each pair's near rows (``floors``: the pairs' damper clearances)."""
+    """The check's record from each pair's near rows (``contact_below``: the pairs' contact
+    thresholds, :func:`contact_thresholds`)."""
     k = int(times.size)
     min_distance = np.full(k, REPORTED_WITHIN)
     margins = np.full(k, REPORTED_WITHIN)
     contact_rows = np.zeros(k, dtype=bool)
-    contact_below = np.minimum(0.0, floors) - CONTACT_TOLERANCE
     pairs = {}
-    for j, (rows, d) in enumerate(near):
+    for j, (rows, d, separation) in enumerate(near):
         if rows.size == 0:
             continue
         np.minimum.at(min_distance, rows, d)
-        np.minimum.at(margins, rows, d - contact_below[j])
+        apart = separation > SEPARATION_TOLERANCE  # NaN: not evaluated, False
+        margin = np.where(apart, separation, d - contact_below[j])
+        np.minimum.at(margins, rows, margin)
         at = int(np.argmin(d))
-        touching = rows[d < contact_below[j]]
+        touching = rows[(d < contact_below[j]) & ~apart]
         contact_rows[touching] = True
         pairs[pairs_checked[j]] = CapsulePairContact(
             links=pairs_checked[j],
@@ -260,6 +293,7 @@ def _contacts(
             first_time=float(times[touching[0]]) if touching.size else float("nan"),
             intervals=_intervals(touching, times),
             contact_below=float(contact_below[j]),
+            least_margin=float(margin.min()),
         )
     return CapsuleContacts(times, len(pairs_checked), min_distance, contact_rows, pairs, margins)
 
@@ -278,14 +312,10 @@ def _configurations(robot: Robot, trajectory: Trajectory) -> FloatArray:
 
 
 def _compiled_clearances(
-    robot: Robot,
-    trajectory: Trajectory,
-    links: list[str],
-    capsules: dict[str, Capsule],
-    ia: IntArray,
-    ib: IntArray,
+    robot: Robot, trajectory: Trajectory, geometry: _Geometry, ia: IntArray, ib: IntArray
 ) -> NearRows | None:
     """Each pair's near rows, rows looped in C++ (None: no extension, or a joint it lacks)."""
+    links, capsules = geometry.links, geometry.capsules
     try:
         native = importlib.import_module("retarget.ik._native")
         pm = robot.model.model
@@ -293,7 +323,8 @@ def _compiled_clearances(
         kinematics = native_kinematics(robot.model, frames)
     except (ImportError, NotImplementedError):
         return None
-    offsets, rows, clearances = native.capsule_clearances(
+    tables, tabled = _support_tables(geometry)
+    offsets, rows, clearances, separations = native.capsule_clearances(
         kinematics,
         _configurations(robot, trajectory),
         np.arange(len(links), dtype=np.int64),
@@ -301,25 +332,35 @@ def _compiled_clearances(
         np.array([capsules[n].radius for n in links]),
         np.column_stack([ia, ib]).astype(np.int64),
         REPORTED_WITHIN,
+        geometry.below,
+        tables,
+        tabled.astype(np.int64),
     )
-    return [
-        (rows[offsets[j] : offsets[j + 1]], clearances[offsets[j] : offsets[j + 1]])
-        for j in range(ia.size)
-    ]
+    spans = [slice(offsets[j], offsets[j + 1]) for j in range(ia.size)]
+    return [(rows[s], clearances[s], separations[s]) for s in spans]
+
+
+def _support_tables(geometry: _Geometry) -> tuple[FloatArray, BoolArray]:
+    """(L, 6, n + 1, n + 1) the links' support tables (zeros where a link has none) and (L,)
+    which links have one; (0,) and all False where none has."""
+    known = [geometry.supports.get(n) for n in geometry.links]
+    shapes = {t.shape for t in known if t is not None}
+    if len(shapes) != 1:  # none stored, or tables of two grids: no proof
+        return np.zeros(0), np.zeros(len(known), dtype=bool)
+    (shape,) = shapes
+    tables = np.stack([np.zeros(shape) if t is None else t for t in known])
+    return tables, np.array([t is not None for t in known])
 
 
 def _numpy_clearances(
-    robot: Robot,
-    trajectory: Trajectory,
-    links: list[str],
-    capsules: dict[str, Capsule],
-    ia: IntArray,
-    ib: IntArray,
+    robot: Robot, trajectory: Trajectory, geometry: _Geometry, ia: IntArray, ib: IntArray
 ) -> NearRows:
     """Each pair's near rows, vectorised over rows with numpy (the reference)."""
+    links, capsules = geometry.links, geometry.capsules
+    tables, tabled = _support_tables(geometry)
     k = int(np.asarray(trajectory.times).size)
     radii = np.array([capsules[n].radius for n in links])
-    centre, half = _capsule_axes(robot, trajectory, links, capsules)
+    centre, half, rotation = _capsule_axes(robot, trajectory, links, capsules)
     # broad phase per block of BLOCK_ROWS rows: a point of a capsule axis moves at most
     # |Δcentre| + |Δhalf axis| from one row to the next
     step = np.zeros((len(links), k))
@@ -342,7 +383,7 @@ def _numpy_clearances(
     for j in range(ia.size):
         a, b = ia[j], ib[j]
         if not near[j].any():
-            result.append((np.zeros(0, dtype=np.int64), np.zeros(0)))
+            result.append((np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0)))
             continue
         # the exact clearance at each near block's first row bounds the block's other rows
         blocks = np.flatnonzero(near[j])
@@ -360,19 +401,60 @@ def _numpy_clearances(
         order = np.argsort(rows, kind="stable")
         rows, d = rows[order], d[order]
         kept = d < REPORTED_WITHIN
-        result.append((rows[kept].astype(np.int64), d[kept]))
+        rows, d = rows[kept].astype(np.int64), d[kept]
+        separation = np.full(rows.size, np.nan)
+        if tables.size and tabled[a] and tabled[b]:
+            proved = d < geometry.below[j]
+            separation[proved] = _separations(
+                centre[a, rows[proved]],
+                half[a, rows[proved]],
+                rotation[a, rows[proved]],
+                tables[a],
+                centre[b, rows[proved]],
+                half[b, rows[proved]],
+                rotation[b, rows[proved]],
+                tables[b],
+            )
+        result.append((rows, d, separation))
     return result
+
+
+def _separations(
+    centre_a: FloatArray,
+    half_a: FloatArray,
+    rotation_a: FloatArray,
+    table_a: FloatArray,
+    centre_b: FloatArray,
+    half_b: FloatArray,
+    rotation_b: FloatArray,
+    table_b: FloatArray,
+) -> FloatArray:
+    """(N,) the separating-axis bound of two links along their capsules' closest-point direction
+    (from b to a) [m] (> 0: apart; NaN where the axes meet): centres and half axes (N, 3),
+    rotations (N, 3, 3), support tables about the centres (module docstring)."""
+    w = capsule_axis_offsets(centre_a, half_a, centre_b, half_b)
+    norm = _norms(w)
+    u = w / np.where(norm > 1e-12, norm, 1.0)[:, None]
+    local_a = -np.einsum("nji,nj->ni", rotation_a, u)  # -R_a^T u
+    local_b = np.einsum("nji,nj->ni", rotation_b, u)
+    separation = (
+        np.einsum("ni,ni->n", u, centre_a - centre_b)
+        - support_bounds(table_a, local_a)
+        - support_bounds(table_b, local_b)
+    )
+    return np.asarray(np.where(norm > 1e-12, separation, np.nan), dtype=float)
 
 
 def _capsule_axes(
     robot: Robot, trajectory: Trajectory, links: list[str], capsules: dict[str, Capsule]
-) -> tuple[FloatArray, FloatArray]:
-    """(L, K, 3) world centres and half axes of the links' capsule axes on every row [m]
-    (link-major: each link's rows contiguous)."""
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """(L, K, 3) world centres and half axes of the links' capsule axes on every row [m], and
+    (L, K, 3, 3) the links' rotations (link-major: each link's rows contiguous)."""
     theta = joint_columns(robot, trajectory)
     k = theta.shape[0]
     centre = np.empty((len(links), k, 3))
     half = np.empty((len(links), k, 3))
+    rotations = np.empty((len(links), k, 3, 3))
     middles = [capsules[n].segment.mean(axis=0) for n in links]
     halves = [(capsules[n].segment[1] - capsules[n].segment[0]) / 2.0 for n in links]
     for start in range(0, k, CHUNK_ROWS):
@@ -386,12 +468,13 @@ def _capsule_axes(
         )
         for i, name in enumerate(links):
             rotation = poses[name].rotations
+            rotations[i, rows] = rotation
             np.add(poses[name].positions, rotation[:, :, 0] * middles[i][0], out=centre[i, rows])
             np.multiply(rotation[:, :, 0], halves[i][0], out=half[i, rows])
             for axis in (1, 2):  # R @ v as columns: faster than a stacked matmul
                 centre[i, rows] += rotation[:, :, axis] * middles[i][axis]
                 half[i, rows] += rotation[:, :, axis] * halves[i][axis]
-    return centre, half
+    return centre, half, rotations
 
 
 def capsule_axis_distances(
@@ -399,6 +482,15 @@ def capsule_axis_distances(
 ) -> FloatArray:
     """(N,) distance between the segments ``centre ± half`` of a and b, (N, 3) each [m]
     (Ericson's closed form on ``s, t`` in [-1, 1], vectorised)."""
+    closest = capsule_axis_offsets(centre_a, half_a, centre_b, half_b)
+    return np.sqrt(np.einsum("ni,ni->n", closest, closest))
+
+
+def capsule_axis_offsets(
+    centre_a: FloatArray, half_a: FloatArray, centre_b: FloatArray, half_b: FloatArray
+) -> FloatArray:
+    """(N, 3) the vector from the closest point of segment b to that of segment a [m]
+    (:func:`capsule_axis_distances`)."""
     r = centre_a - centre_b
     aa = np.einsum("ni,ni->n", half_a, half_a)
     ee = np.einsum("ni,ni->n", half_b, half_b)
@@ -422,8 +514,7 @@ def capsule_axis_distances(
     np.copyto(t, np.clip(f / safe_ee, -1.0, 1.0), where=point_a & ~point_b)
     np.copyto(s, np.clip(-c / safe_aa, -1.0, 1.0), where=point_b & ~point_a)
     t[point_b] = 0.0
-    closest = r + s[:, None] * half_a - t[:, None] * half_b
-    return np.sqrt(np.einsum("ni,ni->n", closest, closest))
+    return np.asarray(r + s[:, None] * half_a - t[:, None] * half_b, dtype=float)
 
 
 def _norms(vectors: FloatArray) -> FloatArray:

@@ -78,7 +78,9 @@ def test_every_row_equals_the_dampers_distance(crossing: tuple[object, np.ndarra
             if (a, b) in check.pairs and d < REPORTED_WITHIN:
                 assert check.pairs[(a, b)].min_distance <= d + 1e-9
     np.testing.assert_allclose(check.min_distance, np.minimum(least, REPORTED_WITHIN), atol=1e-9)
-    np.testing.assert_array_equal(check.contact_rows, in_contact)
+    # in contact: the capsules past the threshold, less the rows where the links' support
+    # tables prove them apart (tests/self_collision/test_support_bounds.py)
+    assert (in_contact | ~check.contact_rows).all()
     # the leg swung through the other: the check sees the legs' capsules meet, not the first row
     assert in_contact.any() and not check.first_row_in_contact
     legs = [p.links for p in check.in_contact]

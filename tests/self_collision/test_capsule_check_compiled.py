@@ -41,12 +41,14 @@ def _assert_same(compiled: CapsuleContacts, reference: CapsuleContacts) -> None:
     np.testing.assert_array_equal(compiled.times, reference.times)
     np.testing.assert_allclose(compiled.min_distance, reference.min_distance, rtol=0, atol=1e-9)
     np.testing.assert_array_equal(compiled.contact_rows, reference.contact_rows)
+    np.testing.assert_allclose(compiled.margins, reference.margins, rtol=0, atol=1e-9)
     assert compiled.pairs.keys() == reference.pairs.keys()
     for pair, ours in compiled.pairs.items():
         theirs = reference.pairs[pair]
         assert ours.min_distance == pytest.approx(theirs.min_distance, abs=1e-9), pair
         assert ours.min_time == theirs.min_time, pair
         assert ours.rows_in_contact == theirs.rows_in_contact, pair
+        assert ours.margin == pytest.approx(theirs.margin, abs=1e-9), pair
         np.testing.assert_array_equal(ours.intervals, theirs.intervals)
 
 
@@ -76,7 +78,7 @@ def test_the_compiled_clearances_of_every_pair_on_every_row(
     q[:, model.joint_q_index] = trajectory.joint_positions
     ends = np.stack([checked.capsules[n].segment for n in links])
     radii = np.array([checked.capsules[n].radius for n in links])
-    offsets, rows, clearances = _native.capsule_clearances(
+    offsets, rows, clearances, separations = _native.capsule_clearances(
         native_kinematics(model, frames),
         q,
         np.arange(len(links), dtype=np.int64),
@@ -86,6 +88,7 @@ def test_the_compiled_clearances_of_every_pair_on_every_row(
         np.inf,
     )
     k = q.shape[0]
+    assert np.isnan(separations).all()  # no support tables given: no separation evaluated
     np.testing.assert_array_equal(offsets, np.arange(len(pairs) + 1) * k)
     np.testing.assert_array_equal(rows, np.tile(np.arange(k), len(pairs)))
     world = np.empty((len(links), k, 2, 3))  # capsule axis ends placed by pinocchio [m]

@@ -78,10 +78,11 @@ def test_legs_through_each_other_are_negative_in_both_checks(jvrc1: Robot) -> No
     assert section["samples_in_contact"] > 0 and section["min_distance_mm"] < 0.0  # type: ignore[operator]
     # the row margins say the same as the rows in contact
     np.testing.assert_array_equal(check.margins < 0.0, check.contact_rows)
-    # each listed pair: its distance beyond its own threshold, negative exactly when in contact
+    # each listed pair: its distance beyond its own threshold (larger where the links are proven
+    # apart), negative exactly when in contact
     for pair in section["pairs"]:  # type: ignore[attr-defined]
-        assert pair["min_distance_mm"] == pytest.approx(
-            pair["capsule_clearance_mm"] - pair["contact_below_mm"]
+        assert pair["min_distance_mm"] >= (
+            pair["capsule_clearance_mm"] - pair["contact_below_mm"] - 1e-9
         )
         assert (pair["min_distance_mm"] < 0.0) == (pair["samples_in_contact"] > 0)
     exact = measure_self_collision(jvrc1, None, trajectory).to_report()

@@ -8,13 +8,19 @@
 //   2. narrow phase: the closest points of the two axes c ± h (Ericson, Real-Time Collision
 //      Detection 5.1.9, on s, t in [−1, 1], in the operation order of the numpy reference
 //      capsule_axis_distances), less both radii.
-// A clearance below `within` is returned, pair-major (each pair's rows in time order).
+// A clearance below `within` is returned, pair-major (each pair's rows in time order). Where it is
+// also below the pair's contact threshold (`below`) and both links have a support table
+// (retarget/quality/support_bounds.py, the same arithmetic), the separating-axis bound along the
+// capsules' closest-point direction u (from b to a) is returned with it,
+//   u·c_a − h_a(−R_aᵀu) − u·c_b − h_b(R_bᵀu)  (> 0: the links' geometry is apart),
+// NaN elsewhere.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -33,8 +39,10 @@ inline double dot3(const double* a, const double* b) {
 
 inline double clip1(double x) { return std::min(1.0, std::max(-1.0, x)); }
 
-/// Distance between the segments ca ± ha and cb ± hb (the numpy reference's closed form).
-double axis_distance(const double* ca, const double* ha, const double* cb, const double* hb) {
+/// Distance between the segments ca ± ha and cb ± hb (the numpy reference's closed form); `w`
+/// (optional): the vector between the closest points, from b's to a's.
+double axis_distance(const double* ca, const double* ha, const double* cb, const double* hb,
+                     double* w = nullptr) {
   const double r[3] = {ca[0] - cb[0], ca[1] - cb[1], ca[2] - cb[2]};
   const double aa = dot3(ha, ha), ee = dot3(hb, hb), bb = dot3(ha, hb);
   const double c = dot3(ha, r), f = dot3(hb, r);
@@ -60,10 +68,33 @@ double axis_distance(const double* ca, const double* ha, const double* cb, const
   }
   double d2 = 0.0;
   for (int i = 0; i < 3; ++i) {
-    const double w = r[i] + s * ha[i] - t * hb[i];
-    d2 += w * w;
+    const double v = r[i] + s * ha[i] - t * hb[i];
+    if (w != nullptr) w[i] = v;
+    d2 += v * v;
   }
   return std::sqrt(d2);
+}
+
+/// Upper bound on the support function tabulated in `table` ((6, n + 1, n + 1)) along unit `u`
+/// (support_bounds.support_bounds).
+double support_bound(const double* table, int n, const double* u) {
+  int k = 0;
+  for (int i = 1; i < 3; ++i)
+    if (std::abs(u[i]) > std::abs(u[k])) k = i;
+  const double major = u[k];
+  const double scale = std::abs(major);
+  const int face = 2 * k + (major > 0 ? 1 : 0);
+  const double x = (u[(k + 1) % 3] / scale + 1.0) * 0.5 * n;
+  const double y = (u[(k + 2) % 3] / scale + 1.0) * 0.5 * n;
+  const int ix = std::min(std::max(static_cast<int>(std::floor(x)), 0), n - 1);
+  const int iy = std::min(std::max(static_cast<int>(std::floor(y)), 0), n - 1);
+  const double fx = x - ix, fy = y - iy;
+  const int side = n + 1;
+  const double* f = table + static_cast<size_t>(face) * side * side;
+  const double h00 = f[ix * side + iy], h10 = f[(ix + 1) * side + iy];
+  const double h01 = f[ix * side + iy + 1], h11 = f[(ix + 1) * side + iy + 1];
+  if (fx + fy <= 1.0) return scale * ((1.0 - fx - fy) * h00 + fx * h10 + fy * h01);
+  return scale * ((fx + fy - 1.0) * h11 + (1.0 - fx) * h01 + (1.0 - fy) * h10);
 }
 
 void check_count(const py::array& a, py::ssize_t expected, const char* what) {
@@ -75,7 +106,8 @@ void check_count(const py::array& a, py::ssize_t expected, const char* what) {
 /// The clearances below `within` of the capsule pairs over the rows of `q` (file comment).
 py::tuple capsule_clearances(rt::Kinematics& kin, const DArray& q, const IArray& frames,
                              const DArray& ends, const DArray& radii, const IArray& pairs,
-                             double within) {
+                             double within, const DArray& below, const DArray& supports,
+                             const IArray& has_support) {
   if (q.ndim() != 2 || q.shape(1) != kin.nq())
     throw py::value_error("q: expected (K, " + std::to_string(kin.nq()) + ") configurations");
   const py::ssize_t n_rows = q.shape(0);
@@ -93,6 +125,22 @@ py::tuple capsule_clearances(rt::Kinematics& kin, const DArray& q, const IArray&
     if (pair[j] < 0 || pair[j] >= n_links)
       throw py::index_error("pairs: capsule index " + std::to_string(pair[j]) + " out of range");
   if (std::isnan(within)) throw py::value_error("within: not a number");
+  // support tables: (L, 6, n + 1, n + 1), used where has_support[l]; none (size 0) for no proof
+  const bool proving = supports.size() > 0;
+  int grid = 0;
+  if (proving) {
+    check_count(below, n_pairs, "below (P,)");
+    check_count(has_support, n_links, "has_support (L,)");
+    const double side = std::sqrt(static_cast<double>(supports.size()) / (6.0 * n_links));
+    const int s = static_cast<int>(std::lround(side));
+    if (s < 2 || static_cast<py::ssize_t>(6) * s * s * n_links != supports.size())
+      throw py::value_error("supports: expected (L, 6, n + 1, n + 1) values");
+    grid = s - 1;
+  }
+  const double* bound = proving ? below.data() : nullptr;
+  const double* table = proving ? supports.data() : nullptr;
+  const std::int64_t* tabled = proving ? has_support.data() : nullptr;
+  const size_t table_size = static_cast<size_t>(6) * (grid + 1) * (grid + 1);
 
   // each capsule's axis in its link frame: midpoint m, half axis h; bounding sphere |h| + r
   std::vector<double> middle(3 * n_links), half(3 * n_links), sphere(n_links);
@@ -106,10 +154,10 @@ py::tuple capsule_clearances(rt::Kinematics& kin, const DArray& q, const IArray&
   }
   const double* radius = radii.data();
   std::vector<std::vector<std::int64_t>> rows_of(n_pairs);
-  std::vector<std::vector<double>> clearance_of(n_pairs);
+  std::vector<std::vector<double>> clearance_of(n_pairs), separation_of(n_pairs);
   {
     py::gil_scoped_release release;
-    std::vector<double> centre(3 * n_links), axis(3 * n_links);
+    std::vector<double> centre(3 * n_links), axis(3 * n_links), rotation(9 * n_links);
     const double* qs = q.data();
     for (py::ssize_t k = 0; k < n_rows; ++k) {
       kin.forward(qs + k * kin.nq());
@@ -118,6 +166,7 @@ py::tuple capsule_clearances(rt::Kinematics& kin, const DArray& q, const IArray&
         const double* p = kin.frame_translation(static_cast<int>(frame[l]));
         const double* m = &middle[3 * l];
         const double* h = &half[3 * l];
+        if (proving) std::copy(R, R + 9, &rotation[9 * l]);
         for (int i = 0; i < 3; ++i) {
           const double* row = R + 3 * i;
           centre[3 * l + i] = p[i] + row[0] * m[0] + row[1] * m[1] + row[2] * m[2];
@@ -131,10 +180,28 @@ py::tuple capsule_clearances(rt::Kinematics& kin, const DArray& q, const IArray&
         const double g[3] = {ca[0] - cb[0], ca[1] - cb[1], ca[2] - cb[2]};
         const double reach = sphere[a] + sphere[b] + within;
         if (reach <= 0.0 || dot3(g, g) >= reach * reach) continue;  // reach <= 0: never within
-        const double d = axis_distance(ca, &axis[3 * a], cb, &axis[3 * b]) - (radius[a] + radius[b]);
+        double w[3];
+        const double d =
+            axis_distance(ca, &axis[3 * a], cb, &axis[3 * b], w) - (radius[a] + radius[b]);
         if (d < within) {
           rows_of[j].push_back(k);
           clearance_of[j].push_back(d);
+          double separation = std::numeric_limits<double>::quiet_NaN();
+          const double norm = std::sqrt(dot3(w, w));
+          if (proving && d < bound[j] && tabled[a] && tabled[b] && norm > 1e-12) {
+            // u in each link's frame: Rᵀu
+            double u[3], ua[3], ub[3];
+            for (int i = 0; i < 3; ++i) u[i] = w[i] / norm;
+            const double* Ra = &rotation[9 * a];
+            const double* Rb = &rotation[9 * b];
+            for (int i = 0; i < 3; ++i) {
+              ua[i] = -(Ra[i] * u[0] + Ra[3 + i] * u[1] + Ra[6 + i] * u[2]);
+              ub[i] = Rb[i] * u[0] + Rb[3 + i] * u[1] + Rb[6 + i] * u[2];
+            }
+            separation = dot3(u, ca) - support_bound(table + a * table_size, grid, ua) -
+                         dot3(u, cb) - support_bound(table + b * table_size, grid, ub);
+          }
+          separation_of[j].push_back(separation);
         }
       }
     }
@@ -145,13 +212,15 @@ py::tuple capsule_clearances(rt::Kinematics& kin, const DArray& q, const IArray&
   for (py::ssize_t j = 0; j < n_pairs; ++j)
     offset[j + 1] = offset[j] + static_cast<std::int64_t>(rows_of[j].size());
   IArray rows(offset[n_pairs]);
-  DArray clearances(offset[n_pairs]);
+  DArray clearances(offset[n_pairs]), separations(offset[n_pairs]);
   for (py::ssize_t j = 0; j < n_pairs; ++j) {
     std::copy(rows_of[j].begin(), rows_of[j].end(), rows.mutable_data() + offset[j]);
     std::copy(clearance_of[j].begin(), clearance_of[j].end(),
               clearances.mutable_data() + offset[j]);
+    std::copy(separation_of[j].begin(), separation_of[j].end(),
+              separations.mutable_data() + offset[j]);
   }
-  return py::make_tuple(offsets, rows, clearances);
+  return py::make_tuple(offsets, rows, clearances, separations);
 }
 
 }  // namespace
@@ -159,9 +228,14 @@ py::tuple capsule_clearances(rt::Kinematics& kin, const DArray& q, const IArray&
 void bind_clearance(py::module_& m) {
   m.def("capsule_clearances", &capsule_clearances, py::arg("kinematics"), py::arg("q"),
         py::arg("frames"), py::arg("ends"), py::arg("radii"), py::arg("pairs"),
-        py::arg("within"),
+        py::arg("within"), py::arg("below") = DArray(0), py::arg("supports") = DArray(0),
+        py::arg("has_support") = IArray(0),
         "Clearances [m] below `within` of capsule pairs on every row of q (K, nq).\n\n"
         "Capsule l: segment ends[l] (2, 3) in registered frame frames[l] of the kinematics, radius\n"
-        "radii[l] [m]; pairs (P, 2) capsule indices. Returns (offsets (P+1,), rows, clearances):\n"
-        "pair j's rows (in time order) and clearances are [offsets[j], offsets[j+1]).");
+        "radii[l] [m]; pairs (P, 2) capsule indices. Returns (offsets (P+1,), rows, clearances,\n"
+        "separations): pair j's rows (in time order), clearances and separations are\n"
+        "[offsets[j], offsets[j+1]). separations: where the clearance is below below[j] and both\n"
+        "links have a support table (supports (L, 6, n+1, n+1) about each capsule's axis\n"
+        "midpoint, used where has_support[l]), the separating-axis bound along the closest-point\n"
+        "direction [m] (> 0: apart); NaN elsewhere (and everywhere without supports).");
 }
