@@ -27,17 +27,20 @@ leg against itself included: their relative pose is one leg's joints, which the 
 root can change with the feet where they are (soft, JVRC-1's pelvis met its hip-yaw links on
 8-12 % of the rows of a turning walk and CMU 131_01). Where the hard dampers and the feet cannot
 all be met on a step, the dampers give way for that step (``retarget/ik/native/decoupled.cpp``),
-not the feet.
+not the feet: each row with a slack of its own, heavily weighted, so only the pairs in level 1's
+way give way, and only as far as it needs (all at once, LAFAN1 -> JVRC-1's pelvis met its hip-yaw
+links on 871 rows, 110 so).
 
 **The first row.** The settle onto frame 0's targets ends with Newton iterations on the soft tasks,
 which know no dampers; :func:`parted_correction` keeps each of them within the dampers' gap rows
 (G1's hand went 95 mm into its hip on CMU 01_01's first row).
 
 **Stored.** Reading the link geometry takes seconds (meshes, hulls, 2,000 sampled poses), so the
-capsules, pairs and reference gaps of a robot are kept in ``capsules.json`` beside its settings
-file (written by ``python -m retarget.capsules ROBOT``), used while its key (the URDF's SHA-256,
-the model's joints, the settings' add / drop pairs, the reference configuration) matches; else
-they are fitted anew.
+capsules, pairs, reference gaps and each link's support table (:func:`link_support`: what the
+capsule check of every run proves links apart with) of a robot are kept in ``capsules.json``
+beside its settings file (written by ``python -m retarget.capsules ROBOT``), used while its key
+(the URDF's SHA-256, the model's joints, the settings' add / drop pairs, the reference
+configuration) matches; else they are fitted anew.
 
 The settings: ``[self_collision]`` ``dampers`` (default true), ``influence`` (``d_i``, default
 :data:`DEFAULT_INFLUENCE`), ``security`` (``d_s``, default :data:`DEFAULT_SECURITY`) [m].
