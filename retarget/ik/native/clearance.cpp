@@ -157,7 +157,7 @@ py::tuple capsule_clearances(rt::Kinematics& kin, const DArray& q, const IArray&
   std::vector<std::vector<double>> clearance_of(n_pairs), separation_of(n_pairs);
   {
     py::gil_scoped_release release;
-    std::vector<double> centre(3 * n_links), axis(3 * n_links), rotation(9 * n_links);
+    std::vector<double> centre(3 * n_links), axis(3 * n_links);
     const double* qs = q.data();
     for (py::ssize_t k = 0; k < n_rows; ++k) {
       kin.forward(qs + k * kin.nq());
@@ -166,7 +166,6 @@ py::tuple capsule_clearances(rt::Kinematics& kin, const DArray& q, const IArray&
         const double* p = kin.frame_translation(static_cast<int>(frame[l]));
         const double* m = &middle[3 * l];
         const double* h = &half[3 * l];
-        if (proving) std::copy(R, R + 9, &rotation[9 * l]);
         for (int i = 0; i < 3; ++i) {
           const double* row = R + 3 * i;
           centre[3 * l + i] = p[i] + row[0] * m[0] + row[1] * m[1] + row[2] * m[2];
@@ -192,8 +191,8 @@ py::tuple capsule_clearances(rt::Kinematics& kin, const DArray& q, const IArray&
             // u in each link's frame: Rᵀu
             double u[3], ua[3], ub[3];
             for (int i = 0; i < 3; ++i) u[i] = w[i] / norm;
-            const double* Ra = &rotation[9 * a];
-            const double* Rb = &rotation[9 * b];
+            const double* Ra = kin.frame_rotation(static_cast<int>(frame[a]));  // this row's
+            const double* Rb = kin.frame_rotation(static_cast<int>(frame[b]));
             for (int i = 0; i < 3; ++i) {
               ua[i] = -(Ra[i] * u[0] + Ra[3 + i] * u[1] + Ra[6 + i] * u[2]);
               ub[i] = Rb[i] * u[0] + Rb[3 + i] * u[1] + Rb[6 + i] * u[2];
