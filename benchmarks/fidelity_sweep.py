@@ -1,16 +1,19 @@
 """Sweep of the segment-direction weight: pose fidelity against hand error and time dilation.
 
-    python benchmarks/fidelity_sweep.py [--weights 0,0.01,0.03,0.1] [--key segments|leg_segments]
-        [--robots jvrc1,g1,h1]
+    python benchmarks/fidelity_sweep.py [--weights 0,0.01,0.03,0.1]
+        [--key segments|leg_segments|leg_reach] [--set leg_segments=3] [--robots jvrc1,g1,h1]
         [--clips lafan1,byebye] [-o benchmarks/results/fidelity_sweep.md]
 
 For each weight (``[weights] segments`` of the robot settings, the arms' directions, or with
 ``--key leg_segments`` the thighs' and shins', ``retarget.mapping.segments.segment_weight``; 0: no
-such direction tasks) retargets every shipped clip (or those whose name contains one of ``--clips``)
-onto each robot and measures pose fidelity (``retarget.quality.pose.measure_pose``: mean / p95
-segment angle, unlike share, root speed ratio), the hands' mean error (report ``task_errors``), the
-time dilation, limit violations and level-1 fallbacks. Writes a markdown table (one row per
-weight x robot x clip, then per weight x robot the means over clips).
+such direction tasks; with ``--key leg_reach`` the share of the legs' direction targets joining
+the robot's hip and ankle targets, ``retarget.mapping.segments.target_directions``; ``--set``:
+other ``[weights]`` held fixed) retargets every shipped clip (or those whose name contains one of
+``--clips``) onto each robot and measures pose fidelity (``retarget.quality.pose.measure_pose``:
+mean / p95 segment angle, unlike share, root speed ratio, hip path ratio), the pelvis's and the
+hands' mean error (report ``task_errors``), the time dilation, limit violations and level-1
+fallbacks. Writes a markdown table (one row per weight x robot x clip, then per weight x robot
+the means over clips).
 """
 
 from __future__ import annotations
@@ -31,15 +34,21 @@ def clips(filters: list[str]) -> list[Path]:
 
 
 def evaluate(
-    clip: Path, robot_name: str, weight: float, key: str = "segments"
+    clip: Path,
+    robot_name: str,
+    weight: float,
+    key: str = "segments",
+    fixed: dict[str, float] | None = None,
 ) -> dict[str, object]:
-    """Retarget one clip with a segment weight (``[weights] <key>``); its figures."""
+    """Retarget one clip with a segment weight (``[weights] <key>``, and the ``fixed`` ones);
+    its figures."""
     from retarget.mocap.motion import load_motion
     from retarget.pipeline import RunOptions, retarget_motion
     from retarget.quality.pose import measure_pose
     from retarget.robot import load_robot
 
     robot = load_robot(robot_name)
+    robot.settings.weights.update(fixed or {})
     robot.settings.weights[key] = weight
     motion = load_motion(clip)
     start = time.perf_counter()
@@ -65,6 +74,10 @@ def evaluate(
         "pose_p95": pose.p95,
         "unlike": pose.unlike_share,
         "root_speed": pose.root_speed_ratio,
+        "hip_path": pose.path_ratio,
+        "pelvis_mm": 1e3 * errors["pelvis.position"]["mean"]
+        if "pelvis.position" in errors
+        else 0.0,
         "seconds": seconds,
     }
 
@@ -72,23 +85,30 @@ def evaluate(
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--weights", default="0,0.01,0.03,0.1")
-    parser.add_argument("--key", default="segments", choices=("segments", "leg_segments"))
+    parser.add_argument(
+        "--key", default="segments", choices=("segments", "leg_segments", "leg_reach")
+    )
     parser.add_argument("--robots", default="jvrc1,g1,h1")
+    parser.add_argument(
+        "--set", default="", help="other [weights] held fixed, e.g. leg_segments=3,hands=1"
+    )
     parser.add_argument("--clips", default="", help="comma-separated name parts (default: all)")
     parser.add_argument("-o", "--output", type=Path, default=RESULTS / "fidelity_sweep.md")
     args = parser.parse_args()
     weights = [float(w) for w in args.weights.split(",")]
+    fixed = {k: float(v) for k, v in (kv.split("=") for kv in args.set.split(",") if kv)}
     robots = args.robots.split(",")
     chosen = clips([c for c in args.clips.split(",") if c])
     rows = []
     for weight in weights:
         for robot in robots:
             for clip in chosen:
-                row = evaluate(clip, robot, weight, args.key)
+                row = evaluate(clip, robot, weight, args.key, fixed)
                 rows.append(row)
                 print(
                     f"w={weight} {robot} {clip.name}: pose {row['pose_mean']:.1f} / "
-                    f"{row['pose_p95']:.1f} deg, unlike {100 * float(row['unlike']):.0f} %, "  # type: ignore[arg-type]
+                    f"{row['pose_p95']:.1f} deg, unlike {100 * float(row['unlike']):.1f} %, "  # type: ignore[arg-type]
+                    f"hip path {row['hip_path']:.2f}x, pelvis {row['pelvis_mm']:.0f} mm, "
                     f"hands {row['hands_mm']:.1f} mm, dilation {row['dilation']:.3f}, "
                     f"root {row['root_speed']:.1f}x, viol {row['violations']}, "
                     f"fallbacks {row['fallbacks']}",
@@ -98,7 +118,7 @@ def main() -> None:
         "# Segment-direction weight sweep",
         "",
         f"Command: `python benchmarks/fidelity_sweep.py --weights {args.weights} --key {args.key} "
-        f"--robots "
+        f"{' --set ' + args.set if args.set else ''} --robots "
         f"{args.robots}{' --clips ' + args.clips if args.clips else ''}` — "
         f"{time.strftime('%Y-%m-%d %H:%M')}, {platform.machine()}, Python "
         f"{platform.python_version()} (2-core machine, other work running).",
@@ -131,14 +151,15 @@ def main() -> None:
     lines += [
         "",
         "| weight | robot | clip | pose mean / p95 [deg] | unlike | hands [mm] | dilation | "
-        "root speed |",
-        "|---|---|---|---|---|---|---|---|",
+        "root speed | hip path | pelvis mean [mm] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['weight']:g} | {r['robot']} | {r['clip']} | {r['pose_mean']:.1f} / "
-            f"{r['pose_p95']:.1f} | {100 * float(r['unlike']):.0f} % | {r['hands_mm']:.1f} | "  # type: ignore[arg-type]
-            f"{r['dilation']:.3f} | {r['root_speed']:.1f}x |"
+            f"{r['pose_p95']:.1f} | {100 * float(r['unlike']):.1f} % | {r['hands_mm']:.1f} | "  # type: ignore[arg-type]
+            f"{r['dilation']:.3f} | {r['root_speed']:.1f}x | {r['hip_path']:.2f}x | "
+            f"{r['pelvis_mm']:.0f} |"
         )
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text("\n".join(lines) + "\n")

@@ -14,7 +14,7 @@ import numpy.typing as npt
 from retarget.body import HEAD, PELVIS, TORSO, BodyTargets
 from retarget.errors import ConfigurationError, RetargetError
 from retarget.ik.model import KinematicModel
-from retarget.mapping.segments import segment_directions
+from retarget.mapping.segments import target_directions
 from retarget.mapping.targets import compute_targets
 from retarget.mapping.upper_body import within_single_axis
 from retarget.mocap.motion import Motion, load_motion
@@ -45,7 +45,7 @@ def body_targets(motion: Motion, robot: Robot, options: RunOptions) -> BodyTarge
     targets = upper_body_within_joints(
         robot.model, robot.frames, robot.reference_configuration, targets
     )
-    targets = dataclasses.replace(targets, directions=segment_directions(motion))
+    targets = dataclasses.replace(targets, directions=target_directions(motion, targets, robot))
     if targets.frame_count < 2:
         raise ConfigurationError(f"{motion.source}: the clip needs at least 2 frames to retarget")
     return targets
