@@ -52,11 +52,12 @@ DEFAULT_LEG_SEGMENT_WEIGHT: Final = 0.3
 #: Limbs whose segment directions weigh ``leg_segments``.
 LEG_LIMBS: Final = frozenset({"thigh", "shin"})
 #: Share of the reachable leg directions in the legs' direction targets (``[weights] leg_reach``,
-#: :func:`target_directions`) [-]. 0 (the performer's alone) for a bare URDF and H1: the shipped
-#: JVRC-1 and G1 set 0.5 (benchmarks/fidelity_sweep.py --key leg_reach, with their leg_segments
-#: 3 and 2: LAFAN1 hip path 1.56 -> 1.41x and 1.36 -> 1.25x, pelvis 62 -> 46 and 49 -> 40 mm;
-#: benchmarks/results/fid.md). On H1 (leg_segments 1) 0.5 took its pelvis closer (CMU 131_01
-#: 107 -> 87 mm) but its pose further (unlike 17.7 -> 19.9 %): not measured on bare URDFs yet.
+#: :func:`target_directions`) [-]. 0 (the performer's alone) for a bare URDF: G1 sets 0.5 with
+#: leg_segments 2 (benchmarks/fidelity_sweep.py --key leg_reach: LAFAN1 hip path 1.36 -> 1.25x,
+#: pelvis 49 -> 40 mm, unlike 1.5 -> 2.9 %; benchmarks/results/fid.md). JVRC-1 at 0.5 with
+#: leg_segments 3 (hip path 1.56 -> 1.41x) skated 0.97 -> 1.34 mm/s on LAFAN1, over its 1 mm/s;
+#: H1 at 0.5 took its pelvis closer (CMU 131_01 107 -> 87 mm) but its pose further (unlike 17.7
+#: -> 19.9 %). Not measured on bare URDFs.
 DEFAULT_LEG_REACH: Final = 0.0
 #: Where the performer's leg is straight, the robot's knee bends forward: the performer's knee
 #: offset from its hip-ankle line gets this share of the thigh's length along the pelvis's forward
