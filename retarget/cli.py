@@ -135,7 +135,8 @@ def _run_options(func: F) -> F:
             "output_period",
             type=float,
             default=None,
-            help="Output grid T_s [s] (default: the robot's control period).",
+            help="The solver's grid T_s [s] (default: the robot's control period); the MCAP has "
+            "every sample of it, the CSV rows on a multiple of it (see --format).",
         ),
         click.option(
             "--velocity-scale",
@@ -172,8 +173,11 @@ def _run_options(func: F) -> F:
             default="csv,mcap,rrd",
             show_default=True,
             help="Comma-separated outputs: csv, mcap, rrd (the report is always written). The "
-            "recording shows the robot, performer and targets at 25 Hz and the plots at 10 Hz "
-            "(each 0.1 s at its peak); rrd:HZ for both at HZ, rrd:all for every sample.",
+            "CSV has a row every 20 ms (the multiple of the control period nearest 50 Hz; "
+            "csv:HZ for another rate, csv:all for every control period), the MCAP every "
+            "control period. The recording shows the robot, performer and targets at 25 Hz and "
+            "the plots at 10 Hz (each 0.1 s at its peak); rrd:HZ for both at HZ, rrd:all for "
+            "every sample.",
         ),
     ]
     for decorator in reversed(decorators):

@@ -1,4 +1,9 @@
-"""The CSV trajectory (SPEC section 4): one header row, then one row per control-grid sample.
+"""The CSV trajectory (SPEC section 4): one header row, then one row per sample of its grid.
+
+The grid is ``k · T_out``, ``T_out = n · T_s`` a whole number ``n`` of the trajectory's control
+periods ``T_s`` (``rows_every``): the rows are every ``n``-th control-grid sample, exactly as
+solved (no resampling). ``retarget run`` writes it at ``retarget.writers.outputs.CSV_RATE`` by
+default (``--format csv:HZ`` for another rate, ``csv:all`` for every control-grid sample).
 
 Columns: ``time, base_x, base_y, base_z, base_qx, base_qy, base_qz, base_qw``, then one column per
 actuated joint named by its URDF joint name, in ``Trajectory.joint_names`` order. Times [s], base
@@ -55,12 +60,23 @@ def trajectory_table(trajectory: Trajectory) -> FloatArray:
     )
 
 
-def write_csv(trajectory: Trajectory, path: Path) -> None:
+def rows_every(control_period: float, rate: float | None) -> int:
+    """How many control-grid samples one CSV row stands for at ``rate`` [Hz]: the whole number
+    ``n >= 1`` of control periods [s] nearest ``1 / rate`` (None or not positive: 1, every
+    sample). 50 Hz on a 5 ms grid: 4 (rows every 20 ms); on a 3 ms grid: 7 (21 ms)."""
+    if rate is None or not rate > 0 or not control_period > 0:
+        return 1
+    return max(1, round(1.0 / (rate * control_period)))
+
+
+def write_csv(trajectory: Trajectory, path: Path, *, every: int = 1) -> None:
     """Write ``trajectory`` as the CSV of SPEC section 4.
 
     Args:
         trajectory: the motion to write (K rows, J joints).
         path: file to write (overwritten).
+        every: write every ``every``-th sample (rows at ``k · every · T_s``, see
+            :func:`rows_every`); 1 writes them all.
 
     Raises:
         ValueError: the trajectory's arrays disagree in shape with its joint names.
@@ -69,7 +85,9 @@ def write_csv(trajectory: Trajectory, path: Path) -> None:
     for name in header:
         if "," in name or any(ch.isspace() for ch in name):
             raise ValueError(f"joint name {name!r} cannot be a CSV column name")
-    table = trajectory_table(trajectory)
+    if every < 1:
+        raise ValueError(f"every must be a positive number of samples, got {every}")
+    table = trajectory_table(trajectory)[::every]
     if table.shape[1] != len(header):
         raise ValueError(
             f"trajectory has {table.shape[1] - len(BASE_COLUMNS)} joint columns "

@@ -334,3 +334,42 @@ def compact_mesh_chunk(chunk: rr.chunk.Chunk) -> rr.chunk.Chunk:
         albedo_factor=albedo,
     )
     return _static_chunk(chunk.entity_path, mesh)
+
+
+def merge_static_chunks(chunks: list[rr.chunk.Chunk]) -> list[rr.chunk.Chunk]:
+    """``chunks`` with the single-row static chunks of each entity merged into one chunk.
+
+    rerun's URDF loader logs a visual as three static chunks (its mesh, its pose in the link,
+    its frame); a chunk carries its Arrow schema and metadata, ~2 kB in the file whatever its
+    size, so JVRC-1's 35 visuals cost ~0.2 MB in every recording as 105 chunks. One row per
+    entity stays one row: a component logged twice keeps its last value, as rerun's static data
+    would. Temporal and multi-row chunks are left as they are, in their order.
+    """
+    merged: list[rr.chunk.Chunk] = []
+    pending: dict[str, list[pa.RecordBatch]] = {}
+    order: list[str | rr.chunk.Chunk] = []
+    for chunk in chunks:
+        if not chunk.is_static or chunk.num_rows != 1:
+            order.append(chunk)
+            continue
+        if chunk.entity_path not in pending:
+            pending[chunk.entity_path] = []
+            order.append(chunk.entity_path)
+        pending[chunk.entity_path].append(chunk.to_record_batch())
+    for item in order:
+        if not isinstance(item, str):
+            merged.append(item)
+            continue
+        batches = pending[item]
+        if len(batches) == 1:
+            merged.extend(rr.chunk.Chunk.from_record_batch(batches[0]))
+            continue
+        fields: dict[str, tuple[pa.Field, pa.Array]] = {}
+        for batch in batches:
+            for field, column in zip(batch.schema, batch.columns, strict=True):
+                if field.name not in fields or ":" in field.name:  # the first row id, last values
+                    fields[field.name] = (field, column)
+        schema = pa.schema([field for field, _ in fields.values()], batches[0].schema.metadata)
+        record = pa.RecordBatch.from_arrays([column for _, column in fields.values()], schema=schema)
+        merged.extend(rr.chunk.Chunk.from_record_batch(record))
+    return merged

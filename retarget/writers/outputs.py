@@ -1,9 +1,12 @@
 """A run's outputs: which writers run, side by side, and what one failing writer leaves.
 
-Formats (``--format``, comma-separated): ``csv``, ``mcap``, and ``rrd`` (the rerun recording with
-the robot, performer and targets at ``DISPLAY_RATE`` Hz and the plots at ``PLOT_RATE`` Hz, each
-plot interval at its peak), ``rrd:HZ`` (both at ``HZ``) or ``rrd:all`` (every grid sample, step
-and source frame). The report (``<stem>.report.json``) is always written.
+Formats (``--format``, comma-separated): ``csv`` (rows every ``T_out``, the whole number of
+control periods nearest ``1 / CSV_RATE``: 20 ms on a 5 ms grid; ``csv:HZ`` for another rate,
+``csv:all`` for every control-grid sample), ``mcap`` (every control-grid sample), and ``rrd`` (the
+rerun recording with the robot, performer and targets at ``DISPLAY_RATE`` Hz and the plots at
+``PLOT_RATE`` Hz, each plot interval at its peak), ``rrd:HZ`` (both at ``HZ``) or ``rrd:all``
+(every grid sample, step and source frame). The report (``<stem>.report.json``) is always written;
+it gives the CSV's grid (``csv_period`` [s]).
 
 The writers can run side by side in threads (``concurrent``: the MCAP's zstd compression, rerun's
 chunk encoding and the file writes release the GIL); by default (``CONCURRENT``) they run one
@@ -44,7 +47,11 @@ DISPLAY_RATE: Final = 25.0
 #: Rate of the plots in the default recording [Hz]: each 0.1 s drawn at its peak (its least
 #: clearance), so a plot of a minute of motion has 600 points, more than a plot is pixels wide.
 PLOT_RATE: Final = 10.0
-#: The value of ``rrd:...`` that keeps every sample.
+#: Rate of the CSV's rows by default [Hz]: the rate motion datasets for learning use; the solver
+#: still runs on the control grid ``T_s`` (the MCAP has every sample of it, ``csv:all`` too). At
+#: the control period (5 ms) the CSVs of the shipped clips are 27 MB, at 20 ms 6.7 MB.
+CSV_RATE: Final = 50.0
+#: The value of ``rrd:...`` and ``csv:...`` that keeps every sample.
 FULL_RATE: Final = "all"
 #: Whether the writers of a run run side by side in threads by default (see the module docstring).
 CONCURRENT: Final = False
@@ -56,7 +63,8 @@ class OutputFormat:
 
     Attributes:
         name: ``csv``, ``mcap`` or ``rrd`` (also the file suffix).
-        rate: for ``rrd``, the display rate [Hz], None for every sample; unused otherwise.
+        rate: for ``rrd``, the display rate [Hz]; for ``csv``, the rate of the rows [Hz]; None for
+            every sample; unused for ``mcap``.
         plot_rate: for ``rrd``, the rate of the plots [Hz], None for every sample.
     """
 
@@ -87,7 +95,8 @@ class OutputsIncompleteError(OutputError):
 
 
 def parse_format(text: str) -> OutputFormat:
-    """``csv``, ``mcap``, ``rrd``, ``rrd:HZ`` or ``rrd:all`` as an :class:`OutputFormat`.
+    """``csv``, ``csv:HZ``, ``csv:all``, ``mcap``, ``rrd``, ``rrd:HZ`` or ``rrd:all`` as an
+    :class:`OutputFormat`.
 
     Raises:
         ConfigurationError: an unknown format or a bad rate.
@@ -96,12 +105,17 @@ def parse_format(text: str) -> OutputFormat:
     if name not in FORMAT_NAMES:
         raise ConfigurationError(
             f"unknown output format {text.strip() or '(none)'}; choose from "
-            f"{', '.join(FORMAT_NAMES)} (rrd:HZ or rrd:{FULL_RATE} for the recording's rate)"
+            f"{', '.join(FORMAT_NAMES)} (csv:HZ, rrd:HZ or :{FULL_RATE} for the rate)"
         )
     if not rate_text:
-        return OutputFormat(name, DISPLAY_RATE, PLOT_RATE) if name == "rrd" else OutputFormat(name)
-    if name != "rrd":
-        raise ConfigurationError(f"output format {text.strip()}: only rrd takes a rate (rrd:HZ)")
+        if name == "rrd":
+            return OutputFormat(name, DISPLAY_RATE, PLOT_RATE)
+        return OutputFormat(name, CSV_RATE) if name == "csv" else OutputFormat(name)
+    if name == "mcap":
+        raise ConfigurationError(
+            f"output format {text.strip()}: the MCAP has every sample (a rate is for csv:HZ or "
+            "rrd:HZ)"
+        )
     if rate_text == FULL_RATE:
         return OutputFormat(name, None)
     try:
@@ -110,10 +124,10 @@ def parse_format(text: str) -> OutputFormat:
         rate = math.nan
     if not (math.isfinite(rate) and rate > 0):
         raise ConfigurationError(
-            f"output format {text.strip()}: the recording's rate must be a positive number of Hz "
+            f"output format {text.strip()}: the rate must be a positive number of Hz "
             f"or {FULL_RATE}"
         )
-    return OutputFormat(name, rate, rate)
+    return OutputFormat(name, rate, rate if name == "rrd" else None)
 
 
 def parse_formats(formats: Sequence[str]) -> tuple[OutputFormat, ...]:
@@ -187,7 +201,7 @@ def _writers(
     urdf_path = Path(robot.urdf_path)
     for output in formats:
         if output.name == "csv":
-            writers["csv"] = functools.partial(_write_csv, result.trajectory)
+            writers["csv"] = functools.partial(_write_csv, result.trajectory, output.rate)
         elif output.name == "mcap":
             writers["mcap"] = functools.partial(
                 _write_mcap, result.trajectory, urdf_path, root_link(robot)
@@ -206,11 +220,18 @@ def _writers(
     return writers
 
 
-def _write_csv(trajectory: Any, path: Path) -> None:
-    """The CSV (SPEC section 4)."""
+def csv_every(trajectory: Any, rate: float | None) -> int:
+    """Control-grid samples per CSV row at ``rate`` [Hz] (None: 1, every sample)."""
+    from retarget.writers.csv import rows_every
+
+    return rows_every(float(trajectory.control_period), rate)
+
+
+def _write_csv(trajectory: Any, rate: float | None, path: Path) -> None:
+    """The CSV (SPEC section 4), rows at ``rate`` [Hz] (None: every control-grid sample)."""
     from retarget.writers.csv import write_csv
 
-    write_csv(trajectory, path)
+    write_csv(trajectory, path, every=csv_every(trajectory, rate))
 
 
 def _write_mcap(trajectory: Any, urdf_path: Path, link: str, path: Path) -> None:
@@ -328,6 +349,10 @@ def write_outputs(
         result.timings["write"] = time.perf_counter() - started
         result.timings.update({f"write_{kind}": value for kind, value in seconds.items()})
         result.report["timings_s"] = dict(result.timings)
+        for output in chosen:
+            if output.name == "csv":
+                every = csv_every(result.trajectory, output.rate)
+                result.report["csv_period"] = every * float(result.trajectory.control_period)
         result.report["outputs"] = {
             kind: "ok" if errors[kind] is None else f"failed: {failures[names[kind]]}"
             for kind in writers
@@ -345,11 +370,13 @@ def write_outputs(
 __all__ = [
     "DEFAULT_FORMATS",
     "CONCURRENT",
+    "CSV_RATE",
     "DISPLAY_RATE",
     "PLOT_RATE",
     "FORMAT_NAMES",
     "OutputFormat",
     "OutputsIncompleteError",
+    "csv_every",
     "describe_failure",
     "jsonable",
     "output_suffix",

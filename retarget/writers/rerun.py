@@ -64,7 +64,7 @@ from retarget.errors import InputFileError, OutputError
 from retarget.trajectory import FloatArray, Trajectory
 from retarget.urdf_paths import resolve_mesh_path
 from retarget.writers.mcap import time_dilation
-from retarget.writers.meshes import compact_mesh_chunk
+from retarget.writers.meshes import compact_mesh_chunk, merge_static_chunks
 from retarget.writers.quaternions import matrix_quaternions, rotate, rpy_quaternion
 
 if TYPE_CHECKING:
@@ -166,7 +166,7 @@ def _urdf_geometry(
             ) from error
         # Geometry only: every joint's transform is logged by _log_robot, on its own entity.
         geometry = tree.stream(include_joint_transforms=False).to_chunks()
-    return resolved, tree, [compact_mesh_chunk(chunk) for chunk in geometry]
+    return resolved, tree, merge_static_chunks([compact_mesh_chunk(chunk) for chunk in geometry])
 
 
 def _repair_visuals(root: ET.Element) -> tuple[str, ...]:
@@ -531,54 +531,137 @@ def _log_robot(
             file=sys.stderr,
         )
         _log_link_sticks(recording, tree)
-    columns = {name: index for index, name in enumerate(trajectory.joint_names)}
     known = {joint.name for joint in tree.joints()}
     unknown = [name for name in trajectory.joint_names if name not in known]
     if unknown:
         raise InputFileError(urdf_path, f"has no joint '{unknown[0]}' of the trajectory")
-    count = len(shown)
+    moving = _moving_joints(tree, tuple(trajectory.joint_names))
+    recording.send_chunks(_joint_frames_chunk(tree, tuple(joint.name for joint, _ in moving)))
     joint_positions = np.asarray(trajectory.joint_positions)[shown]
-    for joint in tree.joints():
-        entity = f"/robot_motion/joints/{joint.name}"
-        origin = _origin_rotation(tuple(joint.origin_rpy))
-        motion = None
-        if joint.name in columns:
-            motion = joint_motion(
-                joint.joint_type,
-                np.asarray(joint.origin_xyz, dtype=np.float64),
-                origin,
-                np.asarray(joint.axis, dtype=np.float64),
-                joint_positions[:, columns[joint.name]],
-            )
-        if motion is None:
-            fixed = (tuple(joint.origin_xyz), tuple(joint.origin_rpy), joint.parent_link)
-            _log_static(
-                recording,
-                entity,
-                (*fixed, joint.child_link),
-                functools.partial(
-                    rr.Transform3D,
-                    translation=joint.origin_xyz,
-                    quaternion=rr.Quaternion(xyzw=origin),
-                    parent_frame=joint.parent_link,
-                    child_frame=joint.child_link,
-                ),
-            )
-            continue
-        # Every row must be a whole transform (rerun resets the fields a row leaves out), and
-        # static data would shadow it: the frames are repeated on every row.
-        translations, quaternions = motion
-        recording.send_columns(
-            entity,
-            indexes=[times],
-            columns=rr.Transform3D.columns(
-                translation=translations,
-                quaternion=quaternions,
-                parent_frame=_repeat(joint.parent_link, count),
-                child_frame=_repeat(joint.child_link, count),
-            ),
-        )
+    for joint, column in moving:
+        values = joint_positions[:, column]
+        norm = float(np.linalg.norm(joint.axis))
+        axis = np.asarray(joint.axis, dtype=np.float32) / norm if norm > 0 else _X_AXIS
+        if joint.joint_type == "prismatic":
+            columns = rr.Transform3D.columns(translation=np.outer(values, axis).astype(np.float32))
+        else:
+            columns = rr.Transform3D.columns(rotation_axis_angle=_axis_angles(axis, values))
+        recording.send_columns(motion_entity(joint.name), indexes=[times], columns=columns)
     return tree.root_link().name
+    joint_positions = np.asarray(trajectory.joint_positions)[shown]
+    translations = np.empty((len(shown), len(moving), 3), dtype=np.float32)
+    quaternions = np.empty((len(shown), len(moving), 4), dtype=np.float32)
+    for slot, (joint, column) in enumerate(moving):
+        motion = joint_motion(
+            joint.joint_type,
+            np.asarray(joint.origin_xyz, dtype=np.float64),
+            _origin_rotation(tuple(joint.origin_rpy)),
+            np.asarray(joint.axis, dtype=np.float64),
+            joint_positions[:, column],
+        )
+        assert motion is not None  # _moving_joints keeps the joints that move
+        translations[:, slot], quaternions[:, slot] = motion
+    # One row per joint and shown sample, time-major (rerun's pattern for a transform tree: one
+    # entity, one chunk; a row per child frame). Every row is a whole transform: rerun resets the
+    # fields a row leaves out.
+    slots = pa.array(np.tile(np.arange(len(moving), dtype=np.int32), len(shown)))
+    parents = pa.array([joint.parent_link for joint, _ in moving], pa.utf8()).take(slots)
+    children = pa.array([joint.child_link for joint, _ in moving], pa.utf8()).take(slots)
+    row_times = np.repeat(np.asarray(trajectory.times, dtype=np.float64)[shown], len(moving))
+    recording.send_columns(
+        JOINTS_ENTITY,
+        indexes=[rr.TimeColumn(TIMELINE, duration=row_times)],
+        columns=rr.Transform3D.columns(
+            translation=translations.reshape(-1, 3),
+            quaternion=quaternions.reshape(-1, 4),
+            parent_frame=parents,
+            child_frame=children,
+        ),
+    )
+    return tree.root_link().name
+
+
+#: The joints' transforms. Each moving joint ``j`` is three transform frames: its parent link
+#: -> ``tf#/robot_motion/joints/<j>`` (the joint origin) and ``tf#/robot_motion/joints/<j>/motion``
+#: -> its child link (identity), both static in ``JOINT_FRAMES_ENTITY`` with the fixed joints'
+#: origins (as rerun's URDF loader logs ``/tf_static``: one row per child frame); and between
+#: them, on the entity ``/robot_motion/joints/<j>/motion`` (frames implicit), the joint's motion
+#: per shown sample: its angle about its axis (``rotation_axis_angle``) or its slide along it
+#: (``translation``), ~15 bytes a row in the file against ~40 for a whole transform with both
+#: frames named on every row.
+JOINTS_ENTITY: Final = "/robot_motion/joints"
+JOINT_FRAMES_ENTITY: Final = "/robot_motion/joint_frames"
+_X_AXIS: Final = np.array([1.0, 0.0, 0.0], dtype=np.float32)
+
+
+def motion_entity(joint_name: str) -> str:
+    """The entity of a moving joint's motion (see ``JOINTS_ENTITY``)."""
+    return f"{JOINTS_ENTITY}/{rr.escape_entity_path_part(joint_name)}/motion"
+
+
+def _moving_joints(
+    tree: rr.urdf.UrdfTree, names: tuple[str, ...]
+) -> list[tuple[rr.urdf.UrdfJoint, int]]:
+    """The URDF joints that ``names`` (the trajectory's joint columns) move, with their column."""
+    columns = {name: index for index, name in enumerate(names)}
+    return [
+        (joint, columns[joint.name])
+        for joint in tree.joints()
+        if joint.name in columns and joint.joint_type in ("revolute", "continuous", "prismatic")
+    ]
+
+
+def _axis_angles(axis: npt.NDArray[np.float32], angles: FloatArray) -> pa.Array:
+    """Rotations by ``angles`` [rad] about one unit ``axis`` as rerun's RotationAxisAngle array."""
+    datatype = rr.components.RotationAxisAngleBatch._ARROW_DATATYPE
+    axes = pa.FixedSizeListArray.from_arrays(
+        pa.array(np.tile(axis, len(angles)), pa.float32()), type=datatype.field("axis").type
+    )
+    return pa.StructArray.from_arrays(
+        [axes, pa.array(np.asarray(angles, dtype=np.float32), pa.float32())],
+        fields=list(datatype),
+    )
+
+
+#: Static chunks of the joints' frames, by (URDF tree, moving joints): a batch worker writes one
+#: recording per clip of the same robot. The tree is kept with its chunk: its id stays its own.
+_JOINT_FRAMES: dict[tuple[int, tuple[str, ...]], tuple[rr.urdf.UrdfTree, rr.chunk.Chunk]] = {}
+
+
+def _joint_frames_chunk(tree: rr.urdf.UrdfTree, moving: tuple[str, ...]) -> rr.chunk.Chunk:
+    """The static chunk of the joints' frames (see ``JOINTS_ENTITY``): a row per fixed (or not
+    moved) joint, parent link -> child link at its origin, and two rows per moving joint."""
+    key = (id(tree), moving)
+    if key in _JOINT_FRAMES:
+        return _JOINT_FRAMES[key][1]
+    moves = set(moving)
+    parents: list[str] = []
+    children: list[str] = []
+    translations: list[tuple[float, ...]] = []
+    rotations: list[FloatArray] = []
+    for joint in tree.joints():
+        origin = _origin_rotation(tuple(joint.origin_rpy))
+        if joint.name not in moves:
+            parents.append(joint.parent_link)
+            children.append(joint.child_link)
+            translations.append(tuple(joint.origin_xyz))
+            rotations.append(origin)
+            continue
+        frame = "tf#" + motion_entity(joint.name).removesuffix("/motion")
+        parents += [joint.parent_link, frame + "/motion"]
+        children += [frame, joint.child_link]
+        translations += [tuple(joint.origin_xyz), (0.0, 0.0, 0.0)]
+        rotations += [origin, np.array([0.0, 0.0, 0.0, 1.0])]
+    columns = rr.Transform3D.columns(
+        translation=np.array(translations, dtype=np.float32).reshape(-1, 3),
+        quaternion=np.array(rotations, dtype=np.float32).reshape(-1, 4),
+        parent_frame=parents,
+        child_frame=children,
+    )
+    chunk = rr.chunk.Chunk.from_columns(JOINT_FRAMES_ENTITY, [], columns)
+    if len(_JOINT_FRAMES) < _STATIC_CHUNKS_MAX:
+        _JOINT_FRAMES[key] = (tree, chunk)
+    return chunk
 
 
 @functools.lru_cache(maxsize=4096)
