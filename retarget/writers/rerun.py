@@ -406,8 +406,9 @@ def write_recording(
             of each segment against the performer (``retarget.quality.pose``), plotted under
             ``/plots/pose`` (one series per segment); None: not plotted.
         self_collision: the capsule check of every output row
-            (``retarget.quality.capsule_check``): the least clearance per row under
-            ``/plots/self_collision/min_distance``, each pair in contact as a 0/1 step series
+            (``retarget.quality.capsule_check``): the least clearance beyond the pairs' contact
+            thresholds per row under ``/plots/self_collision/min_distance`` (the report's
+            ``min_distance_mm``), each pair in contact as a 0/1 step series
             under ``/plots/self_collision/contact/<link>__<link>``; None: not plotted.
         plot_rate: rate of the plots [Hz], each interval at its peak (None: ``display_rate``).
 
@@ -479,15 +480,20 @@ def write_recording(
 def _log_self_collision(
     recording: rr.RecordingStream, contacts: CapsuleContacts, rate: float | None
 ) -> None:
-    """The least capsule clearance [m] (per interval of ``rate`` [Hz], None: per row), and each
-    pair in contact as a 0/1 step series."""
-    times, least = display_least(contacts.times, contacts.min_distance, rate)
+    """The least clearance beyond the pairs' contact thresholds [m] (the report's
+    ``self_collision.min_distance_mm``: negative exactly on the rows in contact; per interval of
+    ``rate`` [Hz], None: per row), and each pair in contact as a 0/1 step series. Without
+    margins (an older check), the capsules' own least clearance."""
+    margins = np.asarray(contacts.margins, dtype=np.float64)
+    measured = margins.shape == np.shape(contacts.times)
+    values = margins if measured else np.asarray(contacts.min_distance, dtype=np.float64)
+    times, least = display_least(contacts.times, values, rate)
     _send_series(
         recording,
         "/plots/self_collision/min_distance",
         times,
         least,
-        "least capsule clearance [m]",
+        "least clearance beyond contact [m]" if measured else "least capsule clearance [m]",
         color=_RED,
     )
     for pair in contacts.in_contact:

@@ -21,6 +21,7 @@ from retarget.pipeline import RetargetResult, RunOptions, retarget_motion
 from retarget.writers.atomic import OutputSet
 from retarget.writers.csv import BASE_COLUMNS, RESOLUTION, read_csv
 from retarget.writers.outputs import (
+    CSV_RATE,
     DISPLAY_RATE,
     PLOT_RATE,
     OutputFormat,
@@ -58,13 +59,16 @@ def written(walk: tuple[RetargetResult, object], tmp_path_factory: pytest.TempPa
 
 
 def test_formats_take_a_recording_rate() -> None:
-    assert parse_formats(["csv", "rrd"]) == (
-        OutputFormat("csv"),
+    assert parse_formats(["csv", "rrd", "mcap"]) == (
+        OutputFormat("csv", CSV_RATE),
         OutputFormat("rrd", DISPLAY_RATE, PLOT_RATE),
+        OutputFormat("mcap"),
     )
     assert parse_formats(["rrd:50"]) == (OutputFormat("rrd", 50.0, 50.0),)
     assert parse_formats(["RRD:all"]) == (OutputFormat("rrd", None, None),)
-    for bad in (["rrd:0"], ["rrd:fast"], ["csv:10"], ["json"], [], ["rrd", "rrd:10"]):
+    assert parse_formats(["csv:100"]) == (OutputFormat("csv", 100.0),)
+    assert parse_formats(["csv:all"]) == (OutputFormat("csv", None),)
+    for bad in (["rrd:0"], ["rrd:fast"], ["mcap:10"], ["csv:-5"], ["json"], [], ["rrd", "rrd:10"]):
         with pytest.raises(ConfigurationError):
             parse_formats(bad)
 
@@ -100,15 +104,39 @@ def test_display_peaks_keep_the_largest_value_of_each_interval() -> None:
 
 
 def test_csv_contract_unchanged(written: Path, walk: tuple[RetargetResult, object]) -> None:
+    """Rows on the grid k T_out, T_out = 4 T_s = 20 ms by default: every 4th solved sample."""
     trajectory = walk[0].trajectory
     header, table = read_csv(written / f"{STEM}.csv")
+    every = round(1 / (CSV_RATE * trajectory.control_period))
+    assert every == 4 and trajectory.control_period == 0.005
     assert header == [*BASE_COLUMNS, *trajectory.joint_names]
-    assert table.shape == (trajectory.sample_count, 8 + len(trajectory.joint_names))
-    np.testing.assert_allclose(table[:, 0], np.arange(len(table)) * trajectory.control_period)
+    assert table.shape == (len(range(0, trajectory.sample_count, every)), len(header))
+    np.testing.assert_allclose(table[:, 0], np.arange(len(table)) * 0.02, atol=1e-9)
     # every value to the nearest 1e-7 (RESOLUTION): SPEC's limit checks hold at 1e-6 rad
     np.testing.assert_allclose(
-        table[:, 8:], trajectory.joint_positions, rtol=0, atol=0.5 * RESOLUTION * (1 + 1e-6)
+        table[:, 8:],
+        trajectory.joint_positions[::every],
+        rtol=0,
+        atol=0.5 * RESOLUTION * (1 + 1e-6),
     )
+    report = json.loads((written / f"{STEM}.report.json").read_text())
+    assert report["csv_period"] == pytest.approx(0.02)
+
+
+def test_csv_all_keeps_every_control_period(
+    walk: tuple[RetargetResult, object], tmp_path: Path
+) -> None:
+    result, robot = walk
+    trajectory = result.trajectory
+    write_outputs(result, robot, tmp_path, STEM, ("csv:all",))
+    _, table = read_csv(tmp_path / f"{STEM}.csv")
+    assert table.shape[0] == trajectory.sample_count
+    np.testing.assert_allclose(table[:, 0], trajectory.times, atol=1e-9)
+    np.testing.assert_allclose(table[:, 8:], trajectory.joint_positions, atol=1e-7)
+    write_outputs(result, robot, tmp_path / "100", STEM, ("csv:100",))
+    _, every_10_ms = read_csv(tmp_path / "100" / f"{STEM}.csv")
+    np.testing.assert_allclose(np.diff(every_10_ms[:, 0]), 0.01, atol=1e-9)
+    np.testing.assert_allclose(every_10_ms, table[::2], atol=1e-12)
     assert np.all(table[:, 8:] >= trajectory.joint_lower_limits - 1e-6)
     assert np.all(table[:, 8:] <= trajectory.joint_upper_limits + 1e-6)
 
@@ -145,7 +173,7 @@ def test_recording_holds_the_entities_at_display_and_step_rates(
     assert trajectory.sample_count > 4 * shown  # 200 Hz grid, 25 Hz display
     assert recording.rows["/robot_motion/base"] == shown
     joints = [e for e in recording.rows if e.startswith("/robot_motion/joints/")]
-    assert len(joints) == len(trajectory.joint_names)
+    assert sorted(joints) == sorted(f"/robot_motion/joints/{n}/motion" for n in trajectory.joint_names)
     assert all(recording.rows[e] == shown for e in joints)
     assert any(
         any(m in c for m in ("Asset3D:blob", "Mesh3D:vertex_positions"))
@@ -166,7 +194,10 @@ def test_recording_holds_the_entities_at_display_and_step_rates(
     assert level_1 and all(recording.rows[e] <= ticks + 1 for e in level_1)
     least = recording.column("/plots/self_collision/min_distance", "Scalars:scalars")
     assert recording.rows["/plots/self_collision/min_distance"] <= ticks + 2
-    assert least.min() == result.self_collision.min_distance.min()  # the nearest kept
+    # the report's measure (beyond each pair's contact threshold), its least value kept
+    assert least.min() == result.self_collision.margins.min()
+    report = json.loads((written / f"{STEM}.report.json").read_text())
+    assert least.min() * 1e3 == pytest.approx(report["self_collision"]["min_distance_mm"])
     ratio = recording.column("/plots/joint_velocity/ratio", "Scalars:scalars")
     full = trajectory.joint_velocities / trajectory.joint_velocity_limits
     assert np.abs(ratio).max() == pytest.approx(np.abs(full).max())  # the peak is kept
@@ -244,7 +275,7 @@ def test_a_failing_writer_leaves_the_others_written(
         f"{STEM}.report.json",
         f"{STEM}.rrd",
     ]
-    assert read_csv(tmp_path / f"{STEM}.csv")[1].shape[0] == result.trajectory.sample_count
+    assert read_csv(tmp_path / f"{STEM}.csv")[1].shape[0] == len(result.trajectory.times[::4])
     assert Recording(tmp_path / f"{STEM}.rrd").rows["/robot_motion/base"] > 0
     report = json.loads((tmp_path / f"{STEM}.report.json").read_text())
     assert report["outputs"]["csv"] == "ok" and report["outputs"]["mcap"].startswith("failed:")

@@ -92,7 +92,7 @@ def test_recording_has_robot_targets_plots_and_a_blueprint(
     assert len(meshes) == 35  # every visual mesh of JVRC-1 (COLLADA, as triangles), static
     assert all(e.startswith("/robot/jvrc1/visual_geometries/") for e in meshes)
     for name in trajectory.joint_names:
-        assert recording.rows[f"/robot_motion/joints/{name}"] == trajectory.sample_count
+        assert recording.rows[f"/robot_motion/joints/{name}/motion"] == trajectory.sample_count
     assert recording.rows["/robot_motion/base"] == trajectory.sample_count
     shown_frames = len(source_frame_times(trajectory)[0])
     for body in jvrc1_targets.bodies:
@@ -260,3 +260,82 @@ def test_performer_drawn_from_a_real_clip_has_no_bone_to_the_floor_origin() -> N
     bones = np.array(infer_bones(joints))
     lengths = np.linalg.norm(joints[:, bones[:, 0]] - joints[:, bones[:, 1]], axis=-1)
     assert lengths.max() < 0.6  # body segments only
+
+
+def _recorded_link_poses(path: Path, time: float) -> dict[str, np.ndarray]:
+    """World pose (4x4) of every link frame of a recording at ``time`` [s] (a logged one), as
+    rerun documents its transform frames: a ``Transform3D`` row maps its child frame into its
+    parent frame (named ``parent_frame``/``child_frame``, or an entity's implicit frame
+    ``tf#<entity>`` as the child of ``tf#<parent entity>``), rotation applied before translation;
+    a row of ``rotation_axis_angle`` alone has no translation."""
+    parent_of: dict[str, tuple[str, np.ndarray]] = {}
+
+    def matrix(translation: object, quaternion: object = None, axis_angle: object = None):
+        pose = np.eye(4)
+        if quaternion is not None:
+            pose[:3, :3] = Rotation.from_quat(np.asarray(quaternion, dtype=float)).as_matrix()
+        if axis_angle is not None:
+            axis = np.asarray(axis_angle["axis"], dtype=float)  # type: ignore[index]
+            angle = float(axis_angle["angle"])  # type: ignore[index]
+            pose[:3, :3] = Rotation.from_rotvec(axis * angle).as_matrix()
+        if translation is not None:
+            pose[:3, 3] = np.asarray(translation, dtype=float)
+        return pose
+
+    for chunk in rr.chunk.RrdReader(path).stream():
+        entity = chunk.entity_path
+        if not entity.startswith("/robot_motion"):
+            continue
+        batch = chunk.to_record_batch()
+        names = [n for n in batch.schema.names if n.startswith("Transform3D:")]
+        table = batch.select(names).to_pylist()
+        if not chunk.is_static:
+            times = batch.column("time").cast(pa.int64()).to_numpy()
+            table = [table[int(np.flatnonzero(times == round(time * 1e9))[0])]]
+        for values in table:
+
+            def first(name: str) -> object:
+                value = values.get(f"Transform3D:{name}")
+                return value[0] if value else None
+
+            pose = matrix(first("translation"), first("quaternion"), first("rotation_axis_angle"))
+            child = first("child_frame") or f"tf#{entity}"
+            parent = first("parent_frame") or f"tf#{entity.rsplit('/', 1)[0]}"
+            parent_of[str(child)] = (str(parent), pose)
+
+    def world(frame: str) -> np.ndarray:
+        if frame not in parent_of:
+            return np.eye(4)  # "world" is the root's identity here
+        parent, pose = parent_of[frame]
+        return world(parent) @ pose
+
+    return {frame: world(frame) for frame in parent_of if not frame.startswith("tf#")}
+
+
+def test_recorded_joint_frames_chain_to_the_links_forward_kinematics(
+    jvrc1_trajectory: Trajectory, tmp_path: Path
+) -> None:
+    """Every link of the recording where pinocchio puts it (its motion logged as angles between
+    static frames, see ``retarget.writers.rerun.JOINTS_ENTITY``)."""
+    import pinocchio
+    from writers_trajectories import configuration_at, load_model
+
+    path = tmp_path / "chain.rrd"
+    write_recording(jvrc1_trajectory, path, urdf_path=URDFS["jvrc1"])
+    model = load_model(URDFS["jvrc1"])
+    data = model.createData()
+    for row in (0, jvrc1_trajectory.sample_count // 2, jvrc1_trajectory.sample_count - 1):
+        links = _recorded_link_poses(path, float(jvrc1_trajectory.times[row]))
+        pinocchio.framesForwardKinematics(
+            model, data, configuration_at(model, jvrc1_trajectory, row)
+        )
+        checked = 0
+        for frame in model.frames:
+            if frame.type != pinocchio.FrameType.BODY or frame.name not in links:
+                continue
+            expected = data.oMf[model.getFrameId(frame.name)]
+            np.testing.assert_allclose(links[frame.name][:3, 3], expected.translation, atol=2e-5)
+            np.testing.assert_allclose(links[frame.name][:3, :3], expected.rotation, atol=2e-5)
+            checked += 1
+        bodies = {f.name for f in model.frames if f.type == pinocchio.FrameType.BODY}
+        assert checked == len(bodies & set(links)) and checked >= len(model.names) - 1
