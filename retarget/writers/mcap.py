@@ -13,13 +13,15 @@ Topics (log time = publish time = header stamp = trajectory time, in nanoseconds
   time the robot is at [s from the clip's first frame] (``Trajectory.source_times``).
 - ``/retarget/task_error/<task>`` (``std_msgs/msg/Float64``), one per step at its end, with ``.`` in
   task names made a ``/`` (``left_foot.position`` -> ``/retarget/task_error/left_foot/position``),
-  [m] or [rad].
+  [m] or [rad]. (8.3 of the 29.8 MB of the shipped clips' files: 21 topics x 14,771 steps, a
+  message index entry of 16 bytes each.)
 
 Resolution: the positions of ``/joint_states`` and the base pose of ``/tf`` are rounded to the
 nearest multiple of ``POSITION_QUANTUM`` (2^-24 ~ 6e-8 rad or m, at most 3e-8 off), the
-velocities to ``VELOCITY_QUANTUM`` (2^-20 ~ 1e-6 rad/s): a float64 on a binary grid ends in zero
-bits, which the chunks' zstd compresses (LAFAN1 -> JVRC-1: 26.7 MB -> 16.5 MB); the source times
-and the step-rate topics keep every bit.
+velocities to ``VELOCITY_QUANTUM`` (2^-14 ~ 6e-5 rad/s, 1e-5 of a 6 rad/s limit), the task errors
+to ``ERROR_QUANTUM`` (2^-30 ~ 1e-9 m or rad): a float64 on a binary grid ends in zero bits, which
+the chunks' zstd compresses (the 19 shipped clips onto JVRC-1: 29.8 MB with velocities at 2^-20
+and full task errors, 27.4 MB so); the source times and the step durations keep every bit.
 
 The schemas are the ROS 2 ``.msg`` definitions, concatenated as ROS 2 bags and
 ``mcap-ros2-support`` expect. The messages are CDR-encoded here, vectorised over the whole clip with
@@ -59,9 +61,11 @@ ZSTD_LEVEL: Final = 1
 #: falls back to reading the whole file; measured 2026-12-22 under load).
 MESSAGE_INDEXES: Final = True
 
-#: Grid of the written positions [rad, m, s] and velocities [rad/s, m/s] (see the module docstring).
+#: Grid of the written positions [rad, m, s], velocities [rad/s, m/s] and task errors [m, rad]
+#: (see the module docstring).
 POSITION_QUANTUM: Final = 2.0**-24
-VELOCITY_QUANTUM: Final = 2.0**-20
+VELOCITY_QUANTUM: Final = 2.0**-14
+ERROR_QUANTUM: Final = 2.0**-30
 
 _SEPARATOR: Final = "=" * 80
 _TIME_MSG: Final = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
@@ -376,7 +380,8 @@ def write_mcap(
             encode_float64s(time_dilation(trajectory)),
         )
         for task, errors in trajectory.task_errors.items():
-            topics.write(task_error_topic(task), float64, step_end, encode_float64s(errors))
+            quantized = quantize(errors, ERROR_QUANTUM)
+            topics.write(task_error_topic(task), float64, step_end, encode_float64s(quantized))
         writer.add_metadata("retarget", _metadata(trajectory, root_link))
         writer.finish()
 

@@ -408,8 +408,8 @@ def write_recording(
         self_collision: the capsule check of every output row
             (``retarget.quality.capsule_check``): the least clearance beyond the pairs' contact
             thresholds per row under ``/plots/self_collision/min_distance`` (the report's
-            ``min_distance_mm``), each pair in contact as a 0/1 step series
-            under ``/plots/self_collision/contact/<link>__<link>``; None: not plotted.
+            ``min_distance_mm``), each pair in contact as a 0/1 step series ``<link>__<link>``
+            of ``/plots/self_collision/contact``; None: not plotted.
         plot_rate: rate of the plots [Hz], each interval at its peak (None: ``display_rate``).
 
     Raises:
@@ -496,14 +496,30 @@ def _log_self_collision(
         "least clearance beyond contact [m]" if measured else "least capsule clearance [m]",
         color=_RED,
     )
-    for pair in contacts.in_contact:
-        spans = pair.intervals
-        times = np.column_stack([spans[:, 0], spans[:, 1]]).ravel()
-        values = np.tile([1.0, 0.0], spans.shape[0])
-        name = "__".join(pair.links)
-        _send_series(
-            recording, f"/plots/self_collision/contact/{name}", times, values, name, step=True
-        )
+    pairs = contacts.in_contact
+    if not pairs:
+        return
+    # every pair one series of one entity (one time column, one chunk: a chunk costs ~2 kB in the
+    # file): 1 from each contact's start, 0 from its end, at every pair's transitions
+    spans = [np.asarray(pair.intervals, dtype=np.float64).reshape(-1, 2) for pair in pairs]
+    times = np.unique(np.concatenate([span.ravel() for span in spans]))
+    values = np.zeros((times.size, len(pairs)))
+    for column, span in enumerate(spans):
+        inside = np.searchsorted(span.ravel(), times, side="right") % 2 == 1
+        values[:, column] = inside
+    names = ["__".join(pair.links) for pair in pairs]
+    entity = "/plots/self_collision/contact"
+    _log_static(
+        recording,
+        entity,
+        ("contact", *names),
+        lambda: rr.SeriesLines(names=names, interpolation_mode="StepAfter"),
+    )
+    recording.send_columns(
+        entity,
+        indexes=[rr.TimeColumn(TIMELINE, duration=times)],
+        columns=rr.Scalars.columns(scalars=values),
+    )
 
 
 def _log_robot(

@@ -17,6 +17,7 @@ from retarget.trajectory import Trajectory
 from retarget.writers.csv import read_csv, write_csv
 from retarget.writers.mcap import (
     MESSAGE_DEFINITIONS,
+    ERROR_QUANTUM,
     POSITION_QUANTUM,
     VELOCITY_QUANTUM,
     encode_float64s,
@@ -130,7 +131,7 @@ def test_step_topics_and_robot_description(decoded: Any, jvrc1_trajectory: Traje
     assert dilation.max() > 2.0  # the synthetic clip slows down 3x in its middle
     for task, errors in jvrc1_trajectory.task_errors.items():
         messages = topics[task_error_topic(task)]
-        np.testing.assert_array_equal([m.data for _, m in messages], errors)
+        _assert_on_grid(np.array([m.data for _, m in messages]), errors, ERROR_QUANTUM)
     assert "/retarget/task_error/left_foot/position" in topics
 
 

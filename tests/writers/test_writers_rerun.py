@@ -339,3 +339,34 @@ def test_recorded_joint_frames_chain_to_the_links_forward_kinematics(
             checked += 1
         bodies = {f.name for f in model.frames if f.type == pinocchio.FrameType.BODY}
         assert checked == len(bodies & set(links)) and checked >= len(model.names) - 1
+
+
+def test_self_collision_plots_the_reports_clearance_and_every_contact_in_one_entity(
+    jvrc1_trajectory: Trajectory, tmp_path: Path
+) -> None:
+    from retarget.quality.capsule_check import CapsuleContacts, CapsulePairContact
+
+    times = np.asarray(jvrc1_trajectory.times)
+    margins = np.linspace(0.004, -0.002, times.size)  # in contact from 2/3 of the way
+    spans = {
+        ("a", "b"): np.array([[times[2], times[5]], [times[9], times[12]]]),
+        ("c", "d"): np.array([[times[5], times[7]]]),
+    }
+    pairs = {
+        links: CapsulePairContact(links, -0.002, float(span[0, 0]), 3, float(span[0, 0]), span)
+        for links, span in spans.items()
+    }
+    contacts = CapsuleContacts(
+        times, len(pairs), margins - 0.001, margins < 0, pairs, margins=margins
+    )
+    path = tmp_path / "contacts.rrd"
+    write_recording(jvrc1_trajectory, path, urdf_path=None, self_collision=contacts)
+    recording = Recording(path)
+    least = recording.column("/plots/self_collision/min_distance", "Scalars:scalars")
+    np.testing.assert_allclose(least[:, 0], margins)  # the report's measure, not the raw one
+    contact = recording.column("/plots/self_collision/contact", "Scalars:scalars")
+    transitions = recording.batches["/plots/self_collision/contact"][0].column("time")
+    seconds = transitions.cast(pa.int64()).to_numpy() * 1e-9
+    np.testing.assert_allclose(seconds, times[[2, 5, 7, 9, 12]], atol=1e-9)
+    np.testing.assert_array_equal(contact, [[1, 0], [0, 1], [0, 0], [1, 0], [0, 0]])
+    assert not [e for e in recording.rows if e.startswith("/plots/self_collision/contact/")]
