@@ -370,6 +370,8 @@ def merge_static_chunks(chunks: list[rr.chunk.Chunk]) -> list[rr.chunk.Chunk]:
                 if field.name not in fields or ":" in field.name:  # the first row id, last values
                     fields[field.name] = (field, column)
         schema = pa.schema([field for field, _ in fields.values()], batches[0].schema.metadata)
-        record = pa.RecordBatch.from_arrays([column for _, column in fields.values()], schema=schema)
+        record = pa.RecordBatch.from_arrays(
+            [column for _, column in fields.values()], schema=schema
+        )
         merged.extend(rr.chunk.Chunk.from_record_batch(record))
     return merged

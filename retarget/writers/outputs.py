@@ -124,8 +124,7 @@ def parse_format(text: str) -> OutputFormat:
         rate = math.nan
     if not (math.isfinite(rate) and rate > 0):
         raise ConfigurationError(
-            f"output format {text.strip()}: the rate must be a positive number of Hz "
-            f"or {FULL_RATE}"
+            f"output format {text.strip()}: the rate must be a positive number of Hz or {FULL_RATE}"
         )
     return OutputFormat(name, rate, rate if name == "rrd" else None)
 

@@ -16,8 +16,8 @@ from writers_trajectories import URDFS
 from retarget.trajectory import Trajectory
 from retarget.writers.csv import read_csv, write_csv
 from retarget.writers.mcap import (
-    MESSAGE_DEFINITIONS,
     ERROR_QUANTUM,
+    MESSAGE_DEFINITIONS,
     POSITION_QUANTUM,
     VELOCITY_QUANTUM,
     encode_float64s,

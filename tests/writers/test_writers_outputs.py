@@ -173,7 +173,9 @@ def test_recording_holds_the_entities_at_display_and_step_rates(
     assert trajectory.sample_count > 4 * shown  # 200 Hz grid, 25 Hz display
     assert recording.rows["/robot_motion/base"] == shown
     joints = [e for e in recording.rows if e.startswith("/robot_motion/joints/")]
-    assert sorted(joints) == sorted(f"/robot_motion/joints/{n}/motion" for n in trajectory.joint_names)
+    assert sorted(joints) == sorted(
+        f"/robot_motion/joints/{n}/motion" for n in trajectory.joint_names
+    )
     assert all(recording.rows[e] == shown for e in joints)
     assert any(
         any(m in c for m in ("Asset3D:blob", "Mesh3D:vertex_positions"))

@@ -293,14 +293,15 @@ def _recorded_link_poses(path: Path, time: float) -> dict[str, np.ndarray]:
             times = batch.column("time").cast(pa.int64()).to_numpy()
             table = [table[int(np.flatnonzero(times == round(time * 1e9))[0])]]
         for values in table:
-
-            def first(name: str) -> object:
-                value = values.get(f"Transform3D:{name}")
-                return value[0] if value else None
-
-            pose = matrix(first("translation"), first("quaternion"), first("rotation_axis_angle"))
-            child = first("child_frame") or f"tf#{entity}"
-            parent = first("parent_frame") or f"tf#{entity.rsplit('/', 1)[0]}"
+            first = {
+                name.removeprefix("Transform3D:"): value[0] if value else None
+                for name, value in values.items()
+            }
+            pose = matrix(
+                first.get("translation"), first.get("quaternion"), first.get("rotation_axis_angle")
+            )
+            child = first.get("child_frame") or f"tf#{entity}"
+            parent = first.get("parent_frame") or f"tf#{entity.rsplit('/', 1)[0]}"
             parent_of[str(child)] = (str(parent), pose)
 
     def world(frame: str) -> np.ndarray:
