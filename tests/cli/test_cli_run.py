@@ -35,7 +35,8 @@ def test_run_writes_csv_report_mcap_rrd(tmp_path: Path) -> None:
     header, data = read_csv(tmp_path / f"{stem}.csv")
     assert header[:8] == list(BASE_COLUMNS)  # their names: tests/writers/test_writers_csv.py
     assert np.all(np.diff(data[:, 0]) > 0)
-    np.testing.assert_allclose(np.diff(data[:, 0]), 0.005, atol=1e-9)  # jvrc1's control period
+    # rows every 20 ms: 4 of jvrc1's 5 ms control periods (``csv:all`` for every one)
+    np.testing.assert_allclose(np.diff(data[:, 0]), 0.02, atol=1e-9)
     report = json.loads((tmp_path / f"{stem}.report.json").read_text())
     assert report["robot"] == "jvrc1"
     assert report["quality"]["position_violations"] == 0
@@ -45,7 +46,8 @@ def test_run_writes_csv_report_mcap_rrd(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("flag", ["--output-period", "--control-period"])
 def test_output_period_sets_the_grid_under_either_name(flag: str, tmp_path: Path) -> None:
-    args = ["run", str(WALK), "--end", "20", flag, "0.01", "-o", str(tmp_path), "--format", "csv"]
+    args = ["run", str(WALK), "--end", "20", flag, "0.01", "-o", str(tmp_path), "--format"]
+    args.append("csv:all")  # every sample of the solver's grid (the default CSV: every 20 ms)
     result = CliRunner().invoke(main, args)
     assert result.exit_code == 0, result.output
     _, data = read_csv(tmp_path / f"{WALK.stem}.csv")
