@@ -147,7 +147,8 @@ def format_summary(report: Report) -> str:
     return (
         f"{report['robot']} <- {Path(report['clip']).name}: {report['frames_in']} frames "
         f"({report['duration_in']:.2f} s){skip_note} -> {report['frames_out']} rows at "
-        f"{report['control_period'] * 1e3:g} ms ({report['duration_out']:.2f} s, time dilation "
+        f"{report['control_period'] * 1e3:g} ms{_csv_note(report)} ({report['duration_out']:.2f} s, "
+        "time dilation "
         f"{report['time_dilation']:.3f}, {report['slowed_steps']} steps slowed, up to "
         f"{report['max_step_dilation']:.2f}x). Worst errors: feet {worst(1, 'position')}, "
         f"soft tasks {worst(2, 'position')}. Limit violations: {q['position_violations']} position, "
@@ -161,6 +162,14 @@ def format_summary(report: Report) -> str:
         + gave
         + _hard_task_note(report)
     )
+
+
+def _csv_note(report: Report) -> str:
+    """`` (the CSV every 20 ms)`` when the CSV's grid is coarser than the control grid."""
+    period = report.get("csv_period")
+    if not period or period <= report["control_period"] * (1 + 1e-9):
+        return ""
+    return f" (the CSV every {period * 1e3:g} ms)"
 
 
 def _pose_note(report: Report) -> str:
