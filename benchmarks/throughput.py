@@ -7,7 +7,9 @@ Runs, as subprocesses of the installed command line (``python -m retarget.cli``)
 ``--repeat`` times:
 
 - ``retarget batch data -o OUT -j JOBS`` with the default outputs, and the same with
-  ``--format csv``: wall time, source frames per second, bytes written per format;
+  ``--format csv``: wall time, CPU time (user + system of the command and its workers, which a
+  shared machine inflates far less than the wall time), source frames per second, bytes written
+  per format;
 - ``retarget run`` of the 3945-frame LAFAN1 clip onto JVRC-1 with the default outputs: wall time
   and frames per second including start-up; where the time goes from the clip's report
   (``timings_s``: targets, solve, quality, each writer) and from ``python -X importtime`` (one more
@@ -31,6 +33,7 @@ import json
 import os
 import platform
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -77,13 +80,26 @@ def _environment() -> dict[str, str]:
     return environment
 
 
+def _children_cpu() -> float:
+    """User + system CPU time of the finished child processes so far [s]."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+#: CPU time [s] of the last command run by :func:`_timed` (it and its workers).
+LAST_CPU = [0.0]
+
+
 def _timed(command: list[str], *, stderr_to: list[str] | None = None) -> float:
-    """Run ``command``; returns its wall time [s] (raises on a non-zero exit status)."""
+    """Run ``command``; returns its wall time [s] (raises on a non-zero exit status); its CPU
+    time is in ``LAST_CPU[0]``."""
     started = time.perf_counter()
+    cpu = _children_cpu()
     done = subprocess.run(
         command, capture_output=True, text=True, env=_environment(), cwd=CODE, check=False
     )
     seconds = time.perf_counter() - started
+    LAST_CPU[0] = _children_cpu() - cpu
     if done.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} exited {done.returncode}: {done.stderr[-2000:]}")
     if stderr_to is not None:
@@ -108,6 +124,7 @@ def _load() -> str:
 def measure_batch(repeat: int, jobs: int, formats: str | None) -> dict[str, object]:
     """Wall times, frames/s and sizes of ``retarget batch data -o OUT -j JOBS [--format ...]``."""
     walls: list[float] = []
+    cpus: list[float] = []
     frames = 0
     sizes: dict[str, int] = {}
     per_clip: dict[str, float] = {}
@@ -118,6 +135,7 @@ def measure_batch(repeat: int, jobs: int, formats: str | None) -> dict[str, obje
             walls.append(
                 _timed(_command("batch", str(DATA), "-o", str(out), "-j", str(jobs), *extra))
             )
+            cpus.append(LAST_CPU[0])
             summary = json.loads((out / "batch.json").read_text())
             frames = int(summary["frames_converted"])
             sizes = _sizes(out)
@@ -125,7 +143,7 @@ def measure_batch(repeat: int, jobs: int, formats: str | None) -> dict[str, obje
             for report in out.rglob("*.report.json"):
                 for stage, seconds in json.loads(report.read_text())["timings_s"].items():
                     per_clip[stage] = per_clip.get(stage, 0.0) + float(seconds)
-    return {"walls": walls, "frames": frames, "sizes": sizes, "stages": per_clip}
+    return {"walls": walls, "cpus": cpus, "frames": frames, "sizes": sizes, "stages": per_clip}
 
 
 def _import_times(stderr: str) -> dict[str, float]:
@@ -142,6 +160,7 @@ def _import_times(stderr: str) -> dict[str, float]:
 def measure_run(repeat: int, clip: Path) -> dict[str, object]:
     """Wall times of ``retarget run CLIP`` (default outputs), its report's stages, its imports."""
     walls: list[float] = []
+    cpus: list[float] = []
     stages: dict[str, float] = {}
     frames = 0
     for index in range(repeat + 1):
@@ -155,10 +174,11 @@ def measure_run(repeat: int, clip: Path) -> dict[str, object]:
                 imports = _import_times(errors[0])
                 continue
             walls.append(_timed(_command(*arguments)))
+            cpus.append(LAST_CPU[0])
             report = json.loads(next(out.glob("*.report.json")).read_text())
             frames = int(report["frames_in"])
             stages = {k: float(v) for k, v in report["timings_s"].items()}
-    return {"walls": walls, "frames": frames, "stages": stages, "imports": imports}
+    return {"walls": walls, "cpus": cpus, "frames": frames, "stages": stages, "imports": imports}
 
 
 def measure_startup(repeat: int) -> dict[str, list[float]]:
@@ -207,9 +227,10 @@ def report(
         lines += [
             f"### `retarget batch data -o OUT -j {jobs}` ({frames:,} source frames, 19 files)",
             "",
-            "| outputs | wall [s] (runs) | frames/s (best) | written [MB] |",
-            "|---|---|---|---|",
-            f"| default (csv, mcap, rrd) | {', '.join(f'{w:.2f}' for w in walls)} | {best:,.0f} | "
+            "| outputs | wall [s] (runs) | CPU [s] (runs) | frames/s (best wall) | written [MB] |",
+            "|---|---|---|---|---|",
+            f"| default (csv, mcap, rrd) | {', '.join(f'{w:.2f}' for w in walls)} | "
+            f"{', '.join(f'{c:.2f}' for c in batch['cpus'])} | {best:,.0f} | "
             f"{_mb(total)} (rrd {_mb(sizes['rrd'])}, mcap {_mb(sizes['mcap'])}, "
             f"csv {_mb(sizes['csv'])}, reports {_mb(sizes['report.json'])}) |",
         ]
@@ -217,9 +238,15 @@ def report(
             csv_best = csv_batch["frames"] / min(csv_batch["walls"])
             lines.append(
                 f"| `--format csv` | {', '.join(f'{w:.2f}' for w in csv_batch['walls'])} | "
+                f"{', '.join(f'{c:.2f}' for c in csv_batch['cpus'])} | "
                 f"{csv_best:,.0f} | {_mb(sum(csv_batch['sizes'].values()))} |"
             )
-            lines += ["", f"Default / csv only: {best / csv_best:.2f} (bar {CSV_RATIO_BAR})."]
+            cpu_ratio = min(csv_batch["cpus"]) / min(batch["cpus"])
+            lines += [
+                "",
+                f"Default / csv only: {best / csv_best:.2f} by the best walls, {cpu_ratio:.2f} by "
+                f"the least CPU times (bar {CSV_RATIO_BAR}).",
+            ]
         stages = batch["stages"]
         lines += [
             "",
@@ -241,7 +268,8 @@ def report(
             f"### `retarget run {LAFAN.relative_to(ROOT)}` (JVRC-1, default outputs, {frames:,} "
             "frames)",
             "",
-            f"Wall (runs): {', '.join(f'{w:.2f}' for w in walls)} s; best "
+            f"Wall (runs): {', '.join(f'{w:.2f}' for w in walls)} s (CPU "
+            f"{', '.join(f'{c:.2f}' for c in run['cpus'])} s); best "
             f"**{frames / min(walls):,.0f} frames/s** including start-up (bar {RUN_BAR:,.0f}).",
             "",
             "| where | seconds |",
