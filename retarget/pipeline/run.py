@@ -11,8 +11,6 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from tqdm import tqdm
-
 from retarget.body import BodyTargets
 from retarget.mocap.motion import Motion
 from retarget.pipeline.hard_tasks import check_hard_tasks
@@ -161,6 +159,8 @@ def run_clip(
     outputs = OutputSet(output_dir)  # checks the directory can be written before the work
     bar = None
     if verbose and progress is None and sys.stderr.isatty():
+        from tqdm import tqdm  # here: only a terminal needs it (~20 ms of start-up)
+
         bar = tqdm(total=None, unit="frame", desc=clip.stem, leave=False)
 
         def progress(done: int, total: int) -> None:
