@@ -7,8 +7,10 @@ Layout of the recording (timeline ``time``, a duration in seconds on the output 
   ``retarget.writers.meshes.HEAVY_MESH_BYTES`` are simplified (``retarget.writers.meshes``).
   ``package://NAME/...`` mesh paths resolve to a folder
   ``NAME`` above the URDF (SPEC section 3) or in ``package_dirs``; collision geometry is left out.
-  Joints move by one ``Transform3D`` column per actuated joint (``/robot_motion/joints/<joint>``),
-  the root link by ``/robot_motion/base`` (``world`` -> root link). Missing meshes: every link is
+  The joints' origins are static named transforms (``/robot_motion/joint_frames``, one row per
+  joint); each actuated joint moves by its angle (or slide) alone per shown sample, on
+  ``/robot_motion/joints/<joint>/motion`` (see ``JOINTS_ENTITY``); the root link by
+  ``/robot_motion/base`` (``world`` -> root link). Missing meshes: every link is
   drawn as lines from its origin to its child joints (one line on stderr says so).
 - ``/performer``: the performer's joints and bones (unscaled, as captured), offset sideways by
   ``PERFORMER_OFFSET`` (a static transform on ``/performer``, editable in the viewer).
@@ -22,7 +24,7 @@ Layout of the recording (timeline ``time``, a duration in seconds on the output 
   ``/plots/task_error/posture`` [m or rad] (one series per task; Fig. 3), ``/plots/pose`` [deg]
   (one series per segment), ``/plots/self_collision`` [m], ``/plots/fallback`` (1 where level 1
   needed its slack fallback). Series drawn together share one entity: one time column, one
-  chunk.
+  chunk (a chunk costs ~2 kB of the file whatever it holds).
 
 What is logged at which rate (``write_recording``'s ``display_rate`` and ``plot_rate``;
 ``retarget run --format rrd:HZ`` or ``rrd:all``): the robot, the performer, the targets and the
@@ -31,9 +33,10 @@ grid sample or source frame at or after each display tick, the last one always i
 to watch the motion; the plots at the plot rate (``retarget.writers.outputs.PLOT_RATE`` by
 default), each plot interval drawn at its peak (the value of largest magnitude of the steps or
 samples in it: ``T``, time dilation, fallbacks, task errors, pose errors, and the joint velocities
-over every grid sample; the least capsule clearance of the rows in it), so that no slow-down,
+over every grid sample; the least clearance beyond contact of the rows in it), so that no slow-down,
 error, limit touch or near contact is hidden. Without a display rate every step, grid sample and
-pose sample is plotted. The full-rate motion is in the CSV and the MCAP.
+pose sample is plotted. The full-rate motion is in the MCAP (every control period) and the CSV
+(``csv:all``; every 20 ms by default).
 
 Everything time-varying is sent with ``send_columns`` (one call per entity for the whole clip).
 """
