@@ -19,7 +19,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from retarget.writers.outputs import output_suffix
+from retarget.errors import RetargetError
+from retarget.writers.outputs import output_suffix, parse_format
 
 #: Key of the fingerprint block inside a clip's report.
 REPORT_KEY = "batch"
@@ -95,11 +96,19 @@ def is_up_to_date(report_path: Path, fingerprint: Fingerprint, formats: Sequence
         formats: output formats whose files must exist beside the report (``csv``, ``rrd:50``).
 
     Returns:
-        True when the report exists, parses, carries ``fingerprint`` and every requested
-        ``<stem>.<format>`` file exists.
+        True when the report exists, parses, carries ``fingerprint``, was written with every
+        requested format at the requested rate (``csv`` and ``csv:all`` differ: its ``formats``)
+        and every requested ``<stem>.<format>`` file exists.
     """
     report = read_report(report_path)
-    if report is None or report.get(REPORT_KEY, {}).get("fingerprint") != fingerprint.as_dict():
+    made = report.get(REPORT_KEY, {}) if report is not None else {}
+    if made.get("fingerprint") != fingerprint.as_dict():
+        return False
+    try:
+        written = {parse_format(f) for f in made.get("formats", ())}
+        if not all(parse_format(f) in written for f in formats):
+            return False
+    except (RetargetError, TypeError, AttributeError):  # a report not written by this code
         return False
     stem = report_path.name.removesuffix(".report.json")
     return all((report_path.parent / f"{stem}.{output_suffix(f)}").is_file() for f in formats)

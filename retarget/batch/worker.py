@@ -97,6 +97,7 @@ def convert_clip(task: ClipTask) -> ClipOutcome:
         result.report[REPORT_KEY] = {
             "clip": task.clip.name,
             "fingerprint": task.fingerprint.as_dict(),
+            "formats": list(task.formats),  # their rates too: csv (every 20 ms) is not csv:all
             "seconds": time.perf_counter() - started,
         }
         write_outputs(result, robot, task.output_dir, task.stem, task.formats)

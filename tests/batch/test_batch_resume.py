@@ -50,7 +50,9 @@ def test_second_run_skips_then_redoes_exactly_what_changed(tmp_path: Path) -> No
     _, fingerprint_of = prepare(OPTIONS)
     (geno,) = [c for c in find_clips(library) if c.name == "sub/geno.bvh"]
     assert is_up_to_date(report, fingerprint_of(geno), ("csv",))
+    assert is_up_to_date(report, fingerprint_of(geno), ("csv:50",))  # the default's rate
     assert not is_up_to_date(report, fingerprint_of(geno), ("csv", "mcap"))  # never written
+    assert not is_up_to_date(report, fingerprint_of(geno), ("csv:all",))  # another grid
 
     slower, slower_fingerprint = prepare(RunOptions(robot="g1", velocity_scale=0.5))
     tasks, known = plan(find_clips(library), out, slower, ("csv",), slower_fingerprint)
