@@ -68,7 +68,7 @@ from retarget.trajectory import FloatArray, Trajectory
 from retarget.urdf_paths import resolve_mesh_path
 from retarget.writers.mcap import time_dilation
 from retarget.writers.meshes import compact_mesh_chunk, merge_static_chunks
-from retarget.writers.quaternions import matrix_quaternions, rotate, rpy_quaternion
+from retarget.writers.quaternions import matrix_quaternions, rpy_quaternion
 
 if TYPE_CHECKING:
     from retarget.quality.capsule_check import CapsuleContacts
@@ -573,37 +573,6 @@ def _log_robot(
             columns = rr.Transform3D.columns(rotation_axis_angle=_axis_angles(axis, values))
         recording.send_columns(motion_entity(joint.name), indexes=[times], columns=columns)
     return tree.root_link().name
-    joint_positions = np.asarray(trajectory.joint_positions)[shown]
-    translations = np.empty((len(shown), len(moving), 3), dtype=np.float32)
-    quaternions = np.empty((len(shown), len(moving), 4), dtype=np.float32)
-    for slot, (joint, column) in enumerate(moving):
-        motion = joint_motion(
-            joint.joint_type,
-            np.asarray(joint.origin_xyz, dtype=np.float64),
-            _origin_rotation(tuple(joint.origin_rpy)),
-            np.asarray(joint.axis, dtype=np.float64),
-            joint_positions[:, column],
-        )
-        assert motion is not None  # _moving_joints keeps the joints that move
-        translations[:, slot], quaternions[:, slot] = motion
-    # One row per joint and shown sample, time-major (rerun's pattern for a transform tree: one
-    # entity, one chunk; a row per child frame). Every row is a whole transform: rerun resets the
-    # fields a row leaves out.
-    slots = pa.array(np.tile(np.arange(len(moving), dtype=np.int32), len(shown)))
-    parents = pa.array([joint.parent_link for joint, _ in moving], pa.utf8()).take(slots)
-    children = pa.array([joint.child_link for joint, _ in moving], pa.utf8()).take(slots)
-    row_times = np.repeat(np.asarray(trajectory.times, dtype=np.float64)[shown], len(moving))
-    recording.send_columns(
-        JOINTS_ENTITY,
-        indexes=[rr.TimeColumn(TIMELINE, duration=row_times)],
-        columns=rr.Transform3D.columns(
-            translation=translations.reshape(-1, 3),
-            quaternion=quaternions.reshape(-1, 4),
-            parent_frame=parents,
-            child_frame=children,
-        ),
-    )
-    return tree.root_link().name
 
 
 #: The joints' transforms. Each moving joint ``j`` is three transform frames: its parent link
@@ -694,47 +663,6 @@ def _origin_rotation(rpy: tuple[float, ...]) -> FloatArray:
     """A URDF origin's rotation (fixed-axis roll, pitch, yaw [rad]) as a quaternion (x, y, z, w);
     kept per process."""
     return rpy_quaternion(rpy)
-
-
-def joint_motion(
-    joint_type: str,
-    origin_xyz: FloatArray,
-    origin_quaternion: FloatArray,
-    axis: FloatArray,
-    values: FloatArray,
-) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]] | None:
-    """Parent-to-child transforms of a URDF joint at each of ``values``.
-
-    Revolute/continuous joints rotate by ``values`` [rad] about ``axis`` after the joint origin
-    (``origin_xyz`` [m], ``origin_quaternion`` (x, y, z, w)); prismatic joints slide by ``values``
-    [m] along ``axis``. Other joint types do not move: None.
-
-    Returns:
-        (K, 3) translations [m] and (K, 4) quaternions (x, y, z, w), float32, or None.
-    """
-    norm = float(np.linalg.norm(axis))
-    unit_axis = axis / norm if norm > 0 else np.array([1.0, 0.0, 0.0])
-    values = np.asarray(values, dtype=np.float64)
-    origin_quaternion = np.asarray(origin_quaternion, dtype=np.float64)
-    count = values.shape[0]
-    if joint_type in ("revolute", "continuous"):
-        # origin (x) axis-angle(q) = cos(q/2) [v, w] + sin(q/2) [w a + v x a, -v.a],
-        # with origin = [v, w] (vector, scalar parts).
-        vector_part, scalar_part = origin_quaternion[:3], origin_quaternion[3]
-        sine_term = np.append(
-            scalar_part * unit_axis + np.cross(vector_part, unit_axis),
-            -float(vector_part @ unit_axis),
-        )
-        # (4, K) then transposed: numpy's loops are slow over a last axis of length 4
-        half = 0.5 * values
-        quaternions = np.cos(half) * origin_quaternion[:, None] + np.sin(half) * sine_term[:, None]
-        translations = np.broadcast_to(origin_xyz.astype(np.float32), (count, 3))
-        return np.ascontiguousarray(translations), quaternions.T.astype(np.float32, order="C")
-    if joint_type == "prismatic":
-        offsets = rotate(origin_quaternion, values[:, None] * unit_axis[None, :])
-        quaternions = np.broadcast_to(origin_quaternion, (count, 4))
-        return (origin_xyz + offsets).astype(np.float32), quaternions.astype(np.float32)
-    return None
 
 
 def _log_link_sticks(recording: rr.RecordingStream, tree: rr.urdf.UrdfTree) -> None:

@@ -21,7 +21,6 @@ from retarget.writers.rerun import (
     PERFORMER_OFFSET,
     bone_chains,
     infer_bones,
-    joint_motion,
     resolve_mesh_path,
     resolve_urdf,
     source_frame_times,
@@ -165,34 +164,6 @@ def test_bone_chains_draw_every_bone_once(
     assert bone_chains([(0, 1), (1, 2)]) == [[0, 1, 2]]
 
 
-@pytest.mark.parametrize("robot", ["jvrc1", "g1", "h1"])
-def test_joint_transforms_equal_rerun_urdf_joint_transforms(robot: str) -> None:
-    tree = rr.urdf.UrdfTree.from_file_path(URDFS[robot])
-    rng = np.random.default_rng(1)
-    checked = 0
-    for joint in tree.joints():
-        values = rng.uniform(-2.5, 2.5, size=5)
-        motion = joint_motion(
-            joint.joint_type,
-            np.asarray(joint.origin_xyz),
-            Rotation.from_euler("xyz", joint.origin_rpy).as_quat(),
-            np.asarray(joint.axis),
-            values,
-        )
-        if joint.joint_type == "fixed":
-            assert motion is None
-            continue
-        assert motion is not None
-        translations, quaternions = motion
-        for value, translation, quaternion in zip(values, translations, quaternions, strict=True):
-            reference = joint._inner.compute_transform(float(value), clamp=False)
-            np.testing.assert_allclose(translation, reference["translation"], atol=1e-6)
-            dot = abs(float(np.dot(quaternion, reference["quaternion_xyzw"])))
-            assert dot == pytest.approx(1.0, abs=1e-6)
-            checked += 1
-    assert checked >= 5 * len(make_trajectory(robot, steps=2).joint_names)
-
-
 def test_g1_package_uri_resolves_above_the_urdf() -> None:
     filename = "package://example-robot-data/robots/g1_description/meshes/pelvis.STL"
     resolved = resolve_mesh_path(filename, URDFS["g1"])
@@ -313,23 +284,23 @@ def _recorded_link_poses(path: Path, time: float) -> dict[str, np.ndarray]:
     return {frame: world(frame) for frame in parent_of if not frame.startswith("tf#")}
 
 
+@pytest.mark.parametrize("robot", ["jvrc1", "g1", "h1"])
 def test_recorded_joint_frames_chain_to_the_links_forward_kinematics(
-    jvrc1_trajectory: Trajectory, tmp_path: Path
+    robot: str, tmp_path: Path
 ) -> None:
     """Every link of the recording where pinocchio puts it (its motion logged as angles between
     static frames, see ``retarget.writers.rerun.JOINTS_ENTITY``)."""
     import pinocchio
     from writers_trajectories import configuration_at, load_model
 
+    trajectory = make_trajectory(robot, steps=12)
     path = tmp_path / "chain.rrd"
-    write_recording(jvrc1_trajectory, path, urdf_path=URDFS["jvrc1"])
-    model = load_model(URDFS["jvrc1"])
+    write_recording(trajectory, path, urdf_path=URDFS[robot])
+    model = load_model(URDFS[robot])
     data = model.createData()
-    for row in (0, jvrc1_trajectory.sample_count // 2, jvrc1_trajectory.sample_count - 1):
-        links = _recorded_link_poses(path, float(jvrc1_trajectory.times[row]))
-        pinocchio.framesForwardKinematics(
-            model, data, configuration_at(model, jvrc1_trajectory, row)
-        )
+    for row in (0, trajectory.sample_count // 2, trajectory.sample_count - 1):
+        links = _recorded_link_poses(path, float(trajectory.times[row]))
+        pinocchio.framesForwardKinematics(model, data, configuration_at(model, trajectory, row))
         checked = 0
         for frame in model.frames:
             if frame.type != pinocchio.FrameType.BODY or frame.name not in links:
