@@ -7,11 +7,12 @@ Runs, as subprocesses of the installed command line (``python -m retarget.cli``)
 ``--repeat`` times:
 
 - ``retarget batch data -o OUT -j JOBS`` with the default outputs, and the same with
-  ``--format csv``: wall time, CPU time (user + system of the command and its workers, which a
-  shared machine inflates far less than the wall time), source frames per second, bytes written
-  per format;
-- ``retarget run`` of the 3945-frame LAFAN1 clip onto JVRC-1 with the default outputs: wall time
-  and frames per second including start-up; where the time goes from the clip's report
+  ``--format csv``: wall time, source frames per second, bytes written per format (no CPU time:
+  the batch's workers are forked by a fork server whose children's times do not reach this
+  process);
+- ``retarget run`` of the 3945-frame LAFAN1 clip onto JVRC-1 with the default outputs: wall time,
+  CPU time (user + system, rerun's threads included: a shared machine inflates it far less than
+  the wall time) and frames per second including start-up; where the time goes from the clip's report
   (``timings_s``: targets, solve, quality, each writer) and from ``python -X importtime`` (one more
   run: the imports of the command, of the pipeline and of each writer).
 
@@ -86,7 +87,7 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-#: CPU time [s] of the last command run by :func:`_timed` (it and its workers).
+#: CPU time [s] of the last command run by :func:`_timed` (it and the children it waited for).
 LAST_CPU = [0.0]
 
 
@@ -124,7 +125,6 @@ def _load() -> str:
 def measure_batch(repeat: int, jobs: int, formats: str | None) -> dict[str, object]:
     """Wall times, frames/s and sizes of ``retarget batch data -o OUT -j JOBS [--format ...]``."""
     walls: list[float] = []
-    cpus: list[float] = []
     frames = 0
     sizes: dict[str, int] = {}
     per_clip: dict[str, float] = {}
@@ -135,7 +135,6 @@ def measure_batch(repeat: int, jobs: int, formats: str | None) -> dict[str, obje
             walls.append(
                 _timed(_command("batch", str(DATA), "-o", str(out), "-j", str(jobs), *extra))
             )
-            cpus.append(LAST_CPU[0])
             summary = json.loads((out / "batch.json").read_text())
             frames = int(summary["frames_converted"])
             sizes = _sizes(out)
@@ -143,7 +142,7 @@ def measure_batch(repeat: int, jobs: int, formats: str | None) -> dict[str, obje
             for report in out.rglob("*.report.json"):
                 for stage, seconds in json.loads(report.read_text())["timings_s"].items():
                     per_clip[stage] = per_clip.get(stage, 0.0) + float(seconds)
-    return {"walls": walls, "cpus": cpus, "frames": frames, "sizes": sizes, "stages": per_clip}
+    return {"walls": walls, "frames": frames, "sizes": sizes, "stages": per_clip}
 
 
 def _import_times(stderr: str) -> dict[str, float]:
@@ -227,10 +226,9 @@ def report(
         lines += [
             f"### `retarget batch data -o OUT -j {jobs}` ({frames:,} source frames, 19 files)",
             "",
-            "| outputs | wall [s] (runs) | CPU [s] (runs) | frames/s (best wall) | written [MB] |",
-            "|---|---|---|---|---|",
-            f"| default (csv, mcap, rrd) | {', '.join(f'{w:.2f}' for w in walls)} | "
-            f"{', '.join(f'{c:.2f}' for c in batch['cpus'])} | {best:,.0f} | "
+            "| outputs | wall [s] (runs) | frames/s (best) | written [MB] |",
+            "|---|---|---|---|",
+            f"| default (csv, mcap, rrd) | {', '.join(f'{w:.2f}' for w in walls)} | {best:,.0f} | "
             f"{_mb(total)} (rrd {_mb(sizes['rrd'])}, mcap {_mb(sizes['mcap'])}, "
             f"csv {_mb(sizes['csv'])}, reports {_mb(sizes['report.json'])}) |",
         ]
@@ -238,15 +236,9 @@ def report(
             csv_best = csv_batch["frames"] / min(csv_batch["walls"])
             lines.append(
                 f"| `--format csv` | {', '.join(f'{w:.2f}' for w in csv_batch['walls'])} | "
-                f"{', '.join(f'{c:.2f}' for c in csv_batch['cpus'])} | "
                 f"{csv_best:,.0f} | {_mb(sum(csv_batch['sizes'].values()))} |"
             )
-            cpu_ratio = min(csv_batch["cpus"]) / min(batch["cpus"])
-            lines += [
-                "",
-                f"Default / csv only: {best / csv_best:.2f} by the best walls, {cpu_ratio:.2f} by "
-                f"the least CPU times (bar {CSV_RATIO_BAR}).",
-            ]
+            lines += ["", f"Default / csv only: {best / csv_best:.2f} (bar {CSV_RATIO_BAR})."]
         stages = batch["stages"]
         lines += [
             "",
