@@ -7,9 +7,12 @@ Runs, as subprocesses of the installed command line (``python -m retarget.cli``)
 ``--repeat`` times:
 
 - ``retarget batch data -o OUT -j JOBS`` with the default outputs, and the same with
-  ``--format csv``: wall time, source frames per second, bytes written per format;
-- ``retarget run`` of the 3945-frame LAFAN1 clip onto JVRC-1 with the default outputs: wall time
-  and frames per second including start-up; where the time goes from the clip's report
+  ``--format csv``: wall time, source frames per second, bytes written per format (no CPU time:
+  the batch's workers are forked by a fork server whose children's times do not reach this
+  process);
+- ``retarget run`` of the 3945-frame LAFAN1 clip onto JVRC-1 with the default outputs: wall time,
+  CPU time (user + system, rerun's threads included: a shared machine inflates it far less than
+  the wall time) and frames per second including start-up; where the time goes from the clip's report
   (``timings_s``: targets, solve, quality, each writer) and from ``python -X importtime`` (one more
   run: the imports of the command, of the pipeline and of each writer).
 
@@ -31,6 +34,7 @@ import json
 import os
 import platform
 import re
+import resource
 import statistics
 import subprocess
 import sys
@@ -77,13 +81,26 @@ def _environment() -> dict[str, str]:
     return environment
 
 
+def _children_cpu() -> float:
+    """User + system CPU time of the finished child processes so far [s]."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+#: CPU time [s] of the last command run by :func:`_timed` (it and the children it waited for).
+LAST_CPU = [0.0]
+
+
 def _timed(command: list[str], *, stderr_to: list[str] | None = None) -> float:
-    """Run ``command``; returns its wall time [s] (raises on a non-zero exit status)."""
+    """Run ``command``; returns its wall time [s] (raises on a non-zero exit status); its CPU
+    time is in ``LAST_CPU[0]``."""
     started = time.perf_counter()
+    cpu = _children_cpu()
     done = subprocess.run(
         command, capture_output=True, text=True, env=_environment(), cwd=CODE, check=False
     )
     seconds = time.perf_counter() - started
+    LAST_CPU[0] = _children_cpu() - cpu
     if done.returncode != 0:
         raise RuntimeError(f"{' '.join(command)} exited {done.returncode}: {done.stderr[-2000:]}")
     if stderr_to is not None:
@@ -142,6 +159,7 @@ def _import_times(stderr: str) -> dict[str, float]:
 def measure_run(repeat: int, clip: Path) -> dict[str, object]:
     """Wall times of ``retarget run CLIP`` (default outputs), its report's stages, its imports."""
     walls: list[float] = []
+    cpus: list[float] = []
     stages: dict[str, float] = {}
     frames = 0
     for index in range(repeat + 1):
@@ -155,10 +173,11 @@ def measure_run(repeat: int, clip: Path) -> dict[str, object]:
                 imports = _import_times(errors[0])
                 continue
             walls.append(_timed(_command(*arguments)))
+            cpus.append(LAST_CPU[0])
             report = json.loads(next(out.glob("*.report.json")).read_text())
             frames = int(report["frames_in"])
             stages = {k: float(v) for k, v in report["timings_s"].items()}
-    return {"walls": walls, "frames": frames, "stages": stages, "imports": imports}
+    return {"walls": walls, "cpus": cpus, "frames": frames, "stages": stages, "imports": imports}
 
 
 def measure_startup(repeat: int) -> dict[str, list[float]]:
@@ -241,7 +260,8 @@ def report(
             f"### `retarget run {LAFAN.relative_to(ROOT)}` (JVRC-1, default outputs, {frames:,} "
             "frames)",
             "",
-            f"Wall (runs): {', '.join(f'{w:.2f}' for w in walls)} s; best "
+            f"Wall (runs): {', '.join(f'{w:.2f}' for w in walls)} s (CPU "
+            f"{', '.join(f'{c:.2f}' for c in run['cpus'])} s); best "
             f"**{frames / min(walls):,.0f} frames/s** including start-up (bar {RUN_BAR:,.0f}).",
             "",
             "| where | seconds |",

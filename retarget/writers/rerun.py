@@ -7,8 +7,10 @@ Layout of the recording (timeline ``time``, a duration in seconds on the output 
   ``retarget.writers.meshes.HEAVY_MESH_BYTES`` are simplified (``retarget.writers.meshes``).
   ``package://NAME/...`` mesh paths resolve to a folder
   ``NAME`` above the URDF (SPEC section 3) or in ``package_dirs``; collision geometry is left out.
-  Joints move by one ``Transform3D`` column per actuated joint (``/robot_motion/joints/<joint>``),
-  the root link by ``/robot_motion/base`` (``world`` -> root link). Missing meshes: every link is
+  The joints' origins are static named transforms (``/robot_motion/joint_frames``, one row per
+  joint); each actuated joint moves by its angle (or slide) alone per shown sample, on
+  ``/robot_motion/joints/<joint>/motion`` (see ``JOINTS_ENTITY``); the root link by
+  ``/robot_motion/base`` (``world`` -> root link). Missing meshes: every link is
   drawn as lines from its origin to its child joints (one line on stderr says so).
 - ``/performer``: the performer's joints and bones (unscaled, as captured), offset sideways by
   ``PERFORMER_OFFSET`` (a static transform on ``/performer``, editable in the viewer).
@@ -22,7 +24,7 @@ Layout of the recording (timeline ``time``, a duration in seconds on the output 
   ``/plots/task_error/posture`` [m or rad] (one series per task; Fig. 3), ``/plots/pose`` [deg]
   (one series per segment), ``/plots/self_collision`` [m], ``/plots/fallback`` (1 where level 1
   needed its slack fallback). Series drawn together share one entity: one time column, one
-  chunk.
+  chunk (a chunk costs ~2 kB of the file whatever it holds).
 
 What is logged at which rate (``write_recording``'s ``display_rate`` and ``plot_rate``;
 ``retarget run --format rrd:HZ`` or ``rrd:all``): the robot, the performer, the targets and the
@@ -31,9 +33,10 @@ grid sample or source frame at or after each display tick, the last one always i
 to watch the motion; the plots at the plot rate (``retarget.writers.outputs.PLOT_RATE`` by
 default), each plot interval drawn at its peak (the value of largest magnitude of the steps or
 samples in it: ``T``, time dilation, fallbacks, task errors, pose errors, and the joint velocities
-over every grid sample; the least capsule clearance of the rows in it), so that no slow-down,
+over every grid sample; the least clearance beyond contact of the rows in it), so that no slow-down,
 error, limit touch or near contact is hidden. Without a display rate every step, grid sample and
-pose sample is plotted. The full-rate motion is in the CSV and the MCAP.
+pose sample is plotted. The full-rate motion is in the MCAP (every control period) and the CSV
+(``csv:all``; every 20 ms by default).
 
 Everything time-varying is sent with ``send_columns`` (one call per entity for the whole clip).
 """
@@ -64,8 +67,8 @@ from retarget.errors import InputFileError, OutputError
 from retarget.trajectory import FloatArray, Trajectory
 from retarget.urdf_paths import resolve_mesh_path
 from retarget.writers.mcap import time_dilation
-from retarget.writers.meshes import compact_mesh_chunk
-from retarget.writers.quaternions import matrix_quaternions, rotate, rpy_quaternion
+from retarget.writers.meshes import compact_mesh_chunk, merge_static_chunks
+from retarget.writers.quaternions import matrix_quaternions, rpy_quaternion
 
 if TYPE_CHECKING:
     from retarget.quality.capsule_check import CapsuleContacts
@@ -166,7 +169,7 @@ def _urdf_geometry(
             ) from error
         # Geometry only: every joint's transform is logged by _log_robot, on its own entity.
         geometry = tree.stream(include_joint_transforms=False).to_chunks()
-    return resolved, tree, [compact_mesh_chunk(chunk) for chunk in geometry]
+    return resolved, tree, merge_static_chunks([compact_mesh_chunk(chunk) for chunk in geometry])
 
 
 def _repair_visuals(root: ET.Element) -> tuple[str, ...]:
@@ -406,9 +409,10 @@ def write_recording(
             of each segment against the performer (``retarget.quality.pose``), plotted under
             ``/plots/pose`` (one series per segment); None: not plotted.
         self_collision: the capsule check of every output row
-            (``retarget.quality.capsule_check``): the least clearance per row under
-            ``/plots/self_collision/min_distance``, each pair in contact as a 0/1 step series
-            under ``/plots/self_collision/contact/<link>__<link>``; None: not plotted.
+            (``retarget.quality.capsule_check``): the least clearance beyond the pairs' contact
+            thresholds per row under ``/plots/self_collision/min_distance`` (the report's
+            ``min_distance_mm``), each pair in contact as a 0/1 step series ``<link>__<link>``
+            of ``/plots/self_collision/contact``; None: not plotted.
         plot_rate: rate of the plots [Hz], each interval at its peak (None: ``display_rate``).
 
     Raises:
@@ -479,25 +483,46 @@ def write_recording(
 def _log_self_collision(
     recording: rr.RecordingStream, contacts: CapsuleContacts, rate: float | None
 ) -> None:
-    """The least capsule clearance [m] (per interval of ``rate`` [Hz], None: per row), and each
-    pair in contact as a 0/1 step series."""
-    times, least = display_least(contacts.times, contacts.min_distance, rate)
+    """The least clearance beyond the pairs' contact thresholds [m] (the report's
+    ``self_collision.min_distance_mm``: negative exactly on the rows in contact; per interval of
+    ``rate`` [Hz], None: per row), and each pair in contact as a 0/1 step series. Without
+    margins (an older check), the capsules' own least clearance."""
+    margins = np.asarray(contacts.margins, dtype=np.float64)
+    measured = margins.shape == np.shape(contacts.times)
+    values = margins if measured else np.asarray(contacts.min_distance, dtype=np.float64)
+    times, least = display_least(contacts.times, values, rate)
     _send_series(
         recording,
         "/plots/self_collision/min_distance",
         times,
         least,
-        "least capsule clearance [m]",
+        "least clearance beyond contact [m]" if measured else "least capsule clearance [m]",
         color=_RED,
     )
-    for pair in contacts.in_contact:
-        spans = pair.intervals
-        times = np.column_stack([spans[:, 0], spans[:, 1]]).ravel()
-        values = np.tile([1.0, 0.0], spans.shape[0])
-        name = "__".join(pair.links)
-        _send_series(
-            recording, f"/plots/self_collision/contact/{name}", times, values, name, step=True
-        )
+    pairs = contacts.in_contact
+    if not pairs:
+        return
+    # every pair one series of one entity (one time column, one chunk: a chunk costs ~2 kB in the
+    # file): 1 from each contact's start, 0 from its end, at every pair's transitions
+    spans = [np.asarray(pair.intervals, dtype=np.float64).reshape(-1, 2) for pair in pairs]
+    times = np.unique(np.concatenate([span.ravel() for span in spans]))
+    values = np.zeros((times.size, len(pairs)))
+    for column, span in enumerate(spans):
+        inside = np.searchsorted(span.ravel(), times, side="right") % 2 == 1
+        values[:, column] = inside
+    names = ["__".join(pair.links) for pair in pairs]
+    entity = "/plots/self_collision/contact"
+    _log_static(
+        recording,
+        entity,
+        ("contact", *names),
+        lambda: rr.SeriesLines(names=names, interpolation_mode="StepAfter"),
+    )
+    recording.send_columns(
+        entity,
+        indexes=[rr.TimeColumn(TIMELINE, duration=times)],
+        columns=rr.Scalars.columns(scalars=values),
+    )
 
 
 def _log_robot(
@@ -531,54 +556,106 @@ def _log_robot(
             file=sys.stderr,
         )
         _log_link_sticks(recording, tree)
-    columns = {name: index for index, name in enumerate(trajectory.joint_names)}
     known = {joint.name for joint in tree.joints()}
     unknown = [name for name in trajectory.joint_names if name not in known]
     if unknown:
         raise InputFileError(urdf_path, f"has no joint '{unknown[0]}' of the trajectory")
-    count = len(shown)
+    moving = _moving_joints(tree, tuple(trajectory.joint_names))
+    recording.send_chunks(_joint_frames_chunk(tree, tuple(joint.name for joint, _ in moving)))
     joint_positions = np.asarray(trajectory.joint_positions)[shown]
-    for joint in tree.joints():
-        entity = f"/robot_motion/joints/{joint.name}"
-        origin = _origin_rotation(tuple(joint.origin_rpy))
-        motion = None
-        if joint.name in columns:
-            motion = joint_motion(
-                joint.joint_type,
-                np.asarray(joint.origin_xyz, dtype=np.float64),
-                origin,
-                np.asarray(joint.axis, dtype=np.float64),
-                joint_positions[:, columns[joint.name]],
-            )
-        if motion is None:
-            fixed = (tuple(joint.origin_xyz), tuple(joint.origin_rpy), joint.parent_link)
-            _log_static(
-                recording,
-                entity,
-                (*fixed, joint.child_link),
-                functools.partial(
-                    rr.Transform3D,
-                    translation=joint.origin_xyz,
-                    quaternion=rr.Quaternion(xyzw=origin),
-                    parent_frame=joint.parent_link,
-                    child_frame=joint.child_link,
-                ),
-            )
-            continue
-        # Every row must be a whole transform (rerun resets the fields a row leaves out), and
-        # static data would shadow it: the frames are repeated on every row.
-        translations, quaternions = motion
-        recording.send_columns(
-            entity,
-            indexes=[times],
-            columns=rr.Transform3D.columns(
-                translation=translations,
-                quaternion=quaternions,
-                parent_frame=_repeat(joint.parent_link, count),
-                child_frame=_repeat(joint.child_link, count),
-            ),
-        )
+    for joint, column in moving:
+        values = joint_positions[:, column]
+        norm = float(np.linalg.norm(joint.axis))
+        axis = np.asarray(joint.axis, dtype=np.float32) / norm if norm > 0 else _X_AXIS
+        if joint.joint_type == "prismatic":
+            columns = rr.Transform3D.columns(translation=np.outer(values, axis).astype(np.float32))
+        else:
+            columns = rr.Transform3D.columns(rotation_axis_angle=_axis_angles(axis, values))
+        recording.send_columns(motion_entity(joint.name), indexes=[times], columns=columns)
     return tree.root_link().name
+
+
+#: The joints' transforms. Each moving joint ``j`` is three transform frames: its parent link
+#: -> ``tf#/robot_motion/joints/<j>`` (the joint origin) and ``tf#/robot_motion/joints/<j>/motion``
+#: -> its child link (identity), both static in ``JOINT_FRAMES_ENTITY`` with the fixed joints'
+#: origins (as rerun's URDF loader logs ``/tf_static``: one row per child frame); and between
+#: them, on the entity ``/robot_motion/joints/<j>/motion`` (frames implicit), the joint's motion
+#: per shown sample: its angle about its axis (``rotation_axis_angle``) or its slide along it
+#: (``translation``), ~15 bytes a row in the file against ~40 for a whole transform with both
+#: frames named on every row.
+JOINTS_ENTITY: Final = "/robot_motion/joints"
+JOINT_FRAMES_ENTITY: Final = "/robot_motion/joint_frames"
+_X_AXIS: Final = np.array([1.0, 0.0, 0.0], dtype=np.float32)
+
+
+def motion_entity(joint_name: str) -> str:
+    """The entity of a moving joint's motion (see ``JOINTS_ENTITY``)."""
+    return f"{JOINTS_ENTITY}/{rr.escape_entity_path_part(joint_name)}/motion"
+
+
+def _moving_joints(
+    tree: rr.urdf.UrdfTree, names: tuple[str, ...]
+) -> list[tuple[rr.urdf.UrdfJoint, int]]:
+    """The URDF joints that ``names`` (the trajectory's joint columns) move, with their column."""
+    columns = {name: index for index, name in enumerate(names)}
+    return [
+        (joint, columns[joint.name])
+        for joint in tree.joints()
+        if joint.name in columns and joint.joint_type in ("revolute", "continuous", "prismatic")
+    ]
+
+
+def _axis_angles(axis: npt.NDArray[np.float32], angles: FloatArray) -> pa.Array:
+    """Rotations by ``angles`` [rad] about one unit ``axis`` as rerun's RotationAxisAngle array."""
+    datatype = rr.components.RotationAxisAngleBatch._ARROW_DATATYPE
+    axes = pa.FixedSizeListArray.from_arrays(
+        pa.array(np.tile(axis, len(angles)), pa.float32()), type=datatype.field("axis").type
+    )
+    return pa.StructArray.from_arrays(
+        [axes, pa.array(np.asarray(angles, dtype=np.float32), pa.float32())],
+        fields=list(datatype),
+    )
+
+
+#: Static chunks of the joints' frames, by (URDF tree, moving joints): a batch worker writes one
+#: recording per clip of the same robot. The tree is kept with its chunk: its id stays its own.
+_JOINT_FRAMES: dict[tuple[int, tuple[str, ...]], tuple[rr.urdf.UrdfTree, rr.chunk.Chunk]] = {}
+
+
+def _joint_frames_chunk(tree: rr.urdf.UrdfTree, moving: tuple[str, ...]) -> rr.chunk.Chunk:
+    """The static chunk of the joints' frames (see ``JOINTS_ENTITY``): a row per fixed (or not
+    moved) joint, parent link -> child link at its origin, and two rows per moving joint."""
+    key = (id(tree), moving)
+    if key in _JOINT_FRAMES:
+        return _JOINT_FRAMES[key][1]
+    moves = set(moving)
+    parents: list[str] = []
+    children: list[str] = []
+    translations: list[tuple[float, ...]] = []
+    rotations: list[FloatArray] = []
+    for joint in tree.joints():
+        origin = _origin_rotation(tuple(joint.origin_rpy))
+        if joint.name not in moves:
+            parents.append(joint.parent_link)
+            children.append(joint.child_link)
+            translations.append(tuple(joint.origin_xyz))
+            rotations.append(origin)
+            continue
+        frame = "tf#" + motion_entity(joint.name).removesuffix("/motion")
+        parents += [joint.parent_link, frame + "/motion"]
+        children += [frame, joint.child_link]
+        translations += [tuple(joint.origin_xyz), (0.0, 0.0, 0.0)]
+        rotations += [origin, np.array([0.0, 0.0, 0.0, 1.0])]
+    columns = rr.Transform3D.columns(
+        translation=np.array(translations, dtype=np.float32).reshape(-1, 3),
+        quaternion=np.array(rotations, dtype=np.float32).reshape(-1, 4),
+        parent_frame=parents,
+        child_frame=children,
+    )
+    chunk = rr.chunk.Chunk.from_columns(JOINT_FRAMES_ENTITY, [], columns)
+    if len(_JOINT_FRAMES) < _STATIC_CHUNKS_MAX:
+        _JOINT_FRAMES[key] = (tree, chunk)
+    return chunk
 
 
 @functools.lru_cache(maxsize=4096)
@@ -586,47 +663,6 @@ def _origin_rotation(rpy: tuple[float, ...]) -> FloatArray:
     """A URDF origin's rotation (fixed-axis roll, pitch, yaw [rad]) as a quaternion (x, y, z, w);
     kept per process."""
     return rpy_quaternion(rpy)
-
-
-def joint_motion(
-    joint_type: str,
-    origin_xyz: FloatArray,
-    origin_quaternion: FloatArray,
-    axis: FloatArray,
-    values: FloatArray,
-) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]] | None:
-    """Parent-to-child transforms of a URDF joint at each of ``values``.
-
-    Revolute/continuous joints rotate by ``values`` [rad] about ``axis`` after the joint origin
-    (``origin_xyz`` [m], ``origin_quaternion`` (x, y, z, w)); prismatic joints slide by ``values``
-    [m] along ``axis``. Other joint types do not move: None.
-
-    Returns:
-        (K, 3) translations [m] and (K, 4) quaternions (x, y, z, w), float32, or None.
-    """
-    norm = float(np.linalg.norm(axis))
-    unit_axis = axis / norm if norm > 0 else np.array([1.0, 0.0, 0.0])
-    values = np.asarray(values, dtype=np.float64)
-    origin_quaternion = np.asarray(origin_quaternion, dtype=np.float64)
-    count = values.shape[0]
-    if joint_type in ("revolute", "continuous"):
-        # origin (x) axis-angle(q) = cos(q/2) [v, w] + sin(q/2) [w a + v x a, -v.a],
-        # with origin = [v, w] (vector, scalar parts).
-        vector_part, scalar_part = origin_quaternion[:3], origin_quaternion[3]
-        sine_term = np.append(
-            scalar_part * unit_axis + np.cross(vector_part, unit_axis),
-            -float(vector_part @ unit_axis),
-        )
-        # (4, K) then transposed: numpy's loops are slow over a last axis of length 4
-        half = 0.5 * values
-        quaternions = np.cos(half) * origin_quaternion[:, None] + np.sin(half) * sine_term[:, None]
-        translations = np.broadcast_to(origin_xyz.astype(np.float32), (count, 3))
-        return np.ascontiguousarray(translations), quaternions.T.astype(np.float32, order="C")
-    if joint_type == "prismatic":
-        offsets = rotate(origin_quaternion, values[:, None] * unit_axis[None, :])
-        quaternions = np.broadcast_to(origin_quaternion, (count, 4))
-        return (origin_xyz + offsets).astype(np.float32), quaternions.astype(np.float32)
-    return None
 
 
 def _log_link_sticks(recording: rr.RecordingStream, tree: rr.urdf.UrdfTree) -> None:

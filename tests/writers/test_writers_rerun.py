@@ -21,7 +21,6 @@ from retarget.writers.rerun import (
     PERFORMER_OFFSET,
     bone_chains,
     infer_bones,
-    joint_motion,
     resolve_mesh_path,
     resolve_urdf,
     source_frame_times,
@@ -92,7 +91,7 @@ def test_recording_has_robot_targets_plots_and_a_blueprint(
     assert len(meshes) == 35  # every visual mesh of JVRC-1 (COLLADA, as triangles), static
     assert all(e.startswith("/robot/jvrc1/visual_geometries/") for e in meshes)
     for name in trajectory.joint_names:
-        assert recording.rows[f"/robot_motion/joints/{name}"] == trajectory.sample_count
+        assert recording.rows[f"/robot_motion/joints/{name}/motion"] == trajectory.sample_count
     assert recording.rows["/robot_motion/base"] == trajectory.sample_count
     shown_frames = len(source_frame_times(trajectory)[0])
     for body in jvrc1_targets.bodies:
@@ -165,34 +164,6 @@ def test_bone_chains_draw_every_bone_once(
     assert bone_chains([(0, 1), (1, 2)]) == [[0, 1, 2]]
 
 
-@pytest.mark.parametrize("robot", ["jvrc1", "g1", "h1"])
-def test_joint_transforms_equal_rerun_urdf_joint_transforms(robot: str) -> None:
-    tree = rr.urdf.UrdfTree.from_file_path(URDFS[robot])
-    rng = np.random.default_rng(1)
-    checked = 0
-    for joint in tree.joints():
-        values = rng.uniform(-2.5, 2.5, size=5)
-        motion = joint_motion(
-            joint.joint_type,
-            np.asarray(joint.origin_xyz),
-            Rotation.from_euler("xyz", joint.origin_rpy).as_quat(),
-            np.asarray(joint.axis),
-            values,
-        )
-        if joint.joint_type == "fixed":
-            assert motion is None
-            continue
-        assert motion is not None
-        translations, quaternions = motion
-        for value, translation, quaternion in zip(values, translations, quaternions, strict=True):
-            reference = joint._inner.compute_transform(float(value), clamp=False)
-            np.testing.assert_allclose(translation, reference["translation"], atol=1e-6)
-            dot = abs(float(np.dot(quaternion, reference["quaternion_xyzw"])))
-            assert dot == pytest.approx(1.0, abs=1e-6)
-            checked += 1
-    assert checked >= 5 * len(make_trajectory(robot, steps=2).joint_names)
-
-
 def test_g1_package_uri_resolves_above_the_urdf() -> None:
     filename = "package://example-robot-data/robots/g1_description/meshes/pelvis.STL"
     resolved = resolve_mesh_path(filename, URDFS["g1"])
@@ -260,3 +231,114 @@ def test_performer_drawn_from_a_real_clip_has_no_bone_to_the_floor_origin() -> N
     bones = np.array(infer_bones(joints))
     lengths = np.linalg.norm(joints[:, bones[:, 0]] - joints[:, bones[:, 1]], axis=-1)
     assert lengths.max() < 0.6  # body segments only
+
+
+def _recorded_link_poses(path: Path, time: float) -> dict[str, np.ndarray]:
+    """World pose (4x4) of every link frame of a recording at ``time`` [s] (a logged one), as
+    rerun documents its transform frames: a ``Transform3D`` row maps its child frame into its
+    parent frame (named ``parent_frame``/``child_frame``, or an entity's implicit frame
+    ``tf#<entity>`` as the child of ``tf#<parent entity>``), rotation applied before translation;
+    a row of ``rotation_axis_angle`` alone has no translation."""
+    parent_of: dict[str, tuple[str, np.ndarray]] = {}
+
+    def matrix(translation: object, quaternion: object = None, axis_angle: object = None):
+        pose = np.eye(4)
+        if quaternion is not None:
+            pose[:3, :3] = Rotation.from_quat(np.asarray(quaternion, dtype=float)).as_matrix()
+        if axis_angle is not None:
+            axis = np.asarray(axis_angle["axis"], dtype=float)  # type: ignore[index]
+            angle = float(axis_angle["angle"])  # type: ignore[index]
+            pose[:3, :3] = Rotation.from_rotvec(axis * angle).as_matrix()
+        if translation is not None:
+            pose[:3, 3] = np.asarray(translation, dtype=float)
+        return pose
+
+    for chunk in rr.chunk.RrdReader(path).stream():
+        entity = chunk.entity_path
+        if not entity.startswith("/robot_motion"):
+            continue
+        batch = chunk.to_record_batch()
+        names = [n for n in batch.schema.names if n.startswith("Transform3D:")]
+        table = batch.select(names).to_pylist()
+        if not chunk.is_static:
+            times = batch.column("time").cast(pa.int64()).to_numpy()
+            table = [table[int(np.flatnonzero(times == round(time * 1e9))[0])]]
+        for values in table:
+            first = {
+                name.removeprefix("Transform3D:"): value[0] if value else None
+                for name, value in values.items()
+            }
+            pose = matrix(
+                first.get("translation"), first.get("quaternion"), first.get("rotation_axis_angle")
+            )
+            child = first.get("child_frame") or f"tf#{entity}"
+            parent = first.get("parent_frame") or f"tf#{entity.rsplit('/', 1)[0]}"
+            parent_of[str(child)] = (str(parent), pose)
+
+    def world(frame: str) -> np.ndarray:
+        if frame not in parent_of:
+            return np.eye(4)  # "world" is the root's identity here
+        parent, pose = parent_of[frame]
+        return world(parent) @ pose
+
+    return {frame: world(frame) for frame in parent_of if not frame.startswith("tf#")}
+
+
+@pytest.mark.parametrize("robot", ["jvrc1", "g1", "h1"])
+def test_recorded_joint_frames_chain_to_the_links_forward_kinematics(
+    robot: str, tmp_path: Path
+) -> None:
+    """Every link of the recording where pinocchio puts it (its motion logged as angles between
+    static frames, see ``retarget.writers.rerun.JOINTS_ENTITY``)."""
+    import pinocchio
+    from writers_trajectories import configuration_at, load_model
+
+    trajectory = make_trajectory(robot, steps=12)
+    path = tmp_path / "chain.rrd"
+    write_recording(trajectory, path, urdf_path=URDFS[robot])
+    model = load_model(URDFS[robot])
+    data = model.createData()
+    for row in (0, trajectory.sample_count // 2, trajectory.sample_count - 1):
+        links = _recorded_link_poses(path, float(trajectory.times[row]))
+        pinocchio.framesForwardKinematics(model, data, configuration_at(model, trajectory, row))
+        checked = 0
+        for frame in model.frames:
+            if frame.type != pinocchio.FrameType.BODY or frame.name not in links:
+                continue
+            expected = data.oMf[model.getFrameId(frame.name)]
+            np.testing.assert_allclose(links[frame.name][:3, 3], expected.translation, atol=2e-5)
+            np.testing.assert_allclose(links[frame.name][:3, :3], expected.rotation, atol=2e-5)
+            checked += 1
+        bodies = {f.name for f in model.frames if f.type == pinocchio.FrameType.BODY}
+        assert checked == len(bodies & set(links)) and checked >= len(model.names) - 1
+
+
+def test_self_collision_plots_the_reports_clearance_and_every_contact_in_one_entity(
+    jvrc1_trajectory: Trajectory, tmp_path: Path
+) -> None:
+    from retarget.quality.capsule_check import CapsuleContacts, CapsulePairContact
+
+    times = np.asarray(jvrc1_trajectory.times)
+    margins = np.linspace(0.004, -0.002, times.size)  # in contact from 2/3 of the way
+    spans = {
+        ("a", "b"): np.array([[times[2], times[5]], [times[9], times[12]]]),
+        ("c", "d"): np.array([[times[5], times[7]]]),
+    }
+    pairs = {
+        links: CapsulePairContact(links, -0.002, float(span[0, 0]), 3, float(span[0, 0]), span)
+        for links, span in spans.items()
+    }
+    contacts = CapsuleContacts(
+        times, len(pairs), margins - 0.001, margins < 0, pairs, margins=margins
+    )
+    path = tmp_path / "contacts.rrd"
+    write_recording(jvrc1_trajectory, path, urdf_path=None, self_collision=contacts)
+    recording = Recording(path)
+    least = recording.column("/plots/self_collision/min_distance", "Scalars:scalars")
+    np.testing.assert_allclose(least[:, 0], margins)  # the report's measure, not the raw one
+    contact = recording.column("/plots/self_collision/contact", "Scalars:scalars")
+    transitions = recording.batches["/plots/self_collision/contact"][0].column("time")
+    seconds = transitions.cast(pa.int64()).to_numpy() * 1e-9
+    np.testing.assert_allclose(seconds, times[[2, 5, 7, 9, 12]], atol=1e-9)
+    np.testing.assert_array_equal(contact, [[1, 0], [0, 1], [0, 0], [1, 0], [0, 0]])
+    assert not [e for e in recording.rows if e.startswith("/plots/self_collision/contact/")]
