@@ -23,6 +23,7 @@ import numpy.typing as npt
 
 from retarget.ik.integration import integrate_base_batch, matrix_to_quaternion, quaternion_to_matrix
 from retarget.ik.model import KinematicModel
+from retarget.ik.native_step import _native
 from retarget.trajectory import Trajectory
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -121,50 +122,26 @@ def resample_to_grid(
     Returns:
         As :func:`expand_to_grid`; the last row is the final configuration, at the first grid time at
         or after the end of the motion. Velocities are forward differences between rows.
+
+    Computed in one pass over the rows by the compiled ``resample_grid`` (``native/grid.cpp``).
     """
     configurations = np.asarray(configurations, dtype=float)
     durations = np.asarray(step_durations, dtype=float)
-    S = durations.shape[0]
-    knots = np.concatenate([[0.0], np.cumsum(durations)])
-    total = float(knots[-1])
-    K = int(math.ceil(total / control_period - 1e-9)) + 1
-    times: FloatArray = np.arange(K, dtype=np.float64) * float(control_period)
-    step = np.clip(np.searchsorted(knots, times, side="right") - 1, 0, max(S - 1, 0))
-    frac = np.clip((times - knots[step]) / np.maximum(durations[step], 1e-300), 0.0, 1.0)
-    theta = configurations[:, model.joint_q_index]
-    dtheta = np.diff(theta, axis=0)
-    if midpoints is None:
-        shape_full, shape_mid = frac, np.zeros_like(frac)
-    else:
-        shape_full, shape_mid = frac * (2.0 * frac - 1.0), 4.0 * frac * (1.0 - frac)
-    joints = theta[step] + shape_full[:, None] * dtheta[step]
-    if midpoints is not None:
-        joints += shape_mid[:, None] * midpoints[step][:, model.joint_v_index]
-        # the bulge through a corrected midpoint is tiny; never let it cross a limit
-        joints = np.clip(joints, model.limits.lower, model.limits.upper)
-    joints[-1] = theta[-1]
-    velocities = np.zeros_like(joints)
-    if K > 1:
-        velocities[:-1] = np.diff(joints, axis=0) / control_period
-        velocities[-1] = velocities[-2]
-    if model.floating_base and S:
-        p = configurations[:, :3]
-        R = quaternion_to_matrix(configurations[:, 3:7])
-        twists = (
-            _base_twists(model, configurations)
-            if increments is None
-            else np.asarray(increments, dtype=float)[:, :6]
-        )
-        base_twist = shape_full[:, None] * twists[step]
-        if midpoints is not None:
-            base_twist = base_twist + shape_mid[:, None] * midpoints[step][:, :6]
-        bp, bR = integrate_base_batch(p[step], R[step], base_twist)
-        bp[-1] = p[-1]
-        bR[-1] = R[-1]
-        base_p, base_q = bp, matrix_to_quaternion(bR)
-    else:
-        base_p = np.zeros((K, 3))
-        base_q = np.tile([0.0, 0.0, 0.0, 1.0], (K, 1))
+    none = np.zeros((0, 0))
+    if model.floating_base and durations.shape[0] and increments is None:
+        increments = _base_twists(model, configurations)
+    times, base_p, base_q, joints, velocities = _native.resample_grid(
+        configurations,
+        durations,
+        float(control_period),
+        none if midpoints is None else np.asarray(midpoints, dtype=float),
+        none if increments is None else np.asarray(increments, dtype=float),
+        np.asarray(model.joint_q_index, dtype=np.int64),
+        np.asarray(model.joint_v_index, dtype=np.int64),
+        np.asarray(model.limits.lower, dtype=float),
+        np.asarray(model.limits.upper, dtype=float),
+        bool(model.floating_base),
+    )
     return times, base_p, base_q, joints, velocities
 
 

@@ -74,16 +74,22 @@ def _times(rotation: FloatArray, constant: FloatArray) -> FloatArray:
 
 
 def _rotate_columns(rotation: FloatArray, axis: FloatArray, angles: FloatArray) -> FloatArray:
-    """``rotation @ R(axis, angle)`` row by row, (K, 3, 3); cheap for a principal axis."""
+    """``rotation @ R(axis, angle)`` row by row, (K, 3, 3); cheap for a principal axis (the two
+    columns it mixes written in place, the third copied)."""
     principal = np.flatnonzero(np.abs(axis) > 1.0 - 1e-12)
     if principal.size != 1:
         return np.asarray(rotation @ _axis_rotations(axis, angles))
-    j, k = _MIXED_COLUMNS[int(principal[0])]
-    s = np.sin(angles * np.sign(axis[principal[0]]))[:, None]
+    i = int(principal[0])
+    j, k = _MIXED_COLUMNS[i]
+    s = np.sin(angles * np.sign(axis[i]))[:, None]
     c = np.cos(angles)[:, None]
-    out = np.array(rotation)
-    out[:, :, j] = rotation[:, :, j] * c + rotation[:, :, k] * s
-    out[:, :, k] = rotation[:, :, k] * c - rotation[:, :, j] * s
+    out = np.empty_like(rotation)
+    column_j, column_k = rotation[:, :, j], rotation[:, :, k]
+    out[:, :, i] = rotation[:, :, i]
+    np.multiply(column_j, c, out=out[:, :, j])
+    out[:, :, j] += column_k * s
+    np.multiply(column_k, c, out=out[:, :, k])
+    out[:, :, k] -= column_j * s
     return out
 
 

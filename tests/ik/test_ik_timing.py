@@ -69,3 +69,63 @@ def test_eq14_and_pinocchio_integrate_agree_to_second_order(jvrc1: KinematicMode
     assert gaps[0] > 1e-4
     assert gaps[1] / gaps[0] == pytest.approx(1e-2, rel=0.2)
     assert gaps[2] / gaps[1] == pytest.approx(1e-2, rel=0.2)
+
+
+def test_so3_and_se3_exp_are_pinocchios_exponentials() -> None:
+    """The entry-by-entry Rodrigues forms equal pinocchio's exp3 / exp6 (also below θ = 1e-8)."""
+    import pinocchio as pin
+
+    from retarget.ik.integration import se3_exp
+
+    rng = np.random.default_rng(6)
+    twists = rng.normal(size=(40, 6)) * 0.7
+    twists[:5, 3:] *= 1e-10  # the series branch
+    R, p = se3_exp(twists)
+    for k, twist in enumerate(twists):
+        M = pin.exp6(pin.Motion(twist[:3], twist[3:]))
+        np.testing.assert_allclose(R[k], M.rotation, atol=1e-14)
+        np.testing.assert_allclose(p[k], M.translation, atol=1e-14)
+        np.testing.assert_allclose(so3_exp(twist[3:]), pin.exp3(twist[3:]), atol=1e-14)
+
+
+@pytest.mark.parametrize("curved", [False, True])
+def test_resampled_grid_rows_are_the_steps_motion_at_grid_times(
+    jvrc1: KinematicModel, curved: bool
+) -> None:
+    """Each grid row of the compiled resampler is its step's start ⊕ the quadratic (or straight)
+    tangent at that row's fraction of the step, joints clipped to their limits, the last row the
+    final configuration; velocities are forward differences."""
+    from retarget.ik.timing import resample_to_grid
+
+    rng = np.random.default_rng(7)
+    S, period = 5, 0.005
+    durations = np.array([0.012, 0.004, 0.0, 0.021, 0.0075])
+    increments = rng.normal(size=(S, jvrc1.nv)) * 0.05
+    midpoints = 0.5 * increments + rng.normal(size=(S, jvrc1.nv)) * 0.01 if curved else None
+    q = [jvrc1.neutral_configuration()]
+    for s in range(S):
+        q.append(jvrc1.integrate(q[-1], increments[s]))
+    configurations = np.stack(q)
+    times, base_p, base_q, joints, velocities = resample_to_grid(
+        jvrc1, configurations, durations, period, midpoints=midpoints, increments=increments
+    )
+    knots = np.concatenate([[0.0], np.cumsum(durations)])
+    assert times.shape == (int(np.ceil(knots[-1] / period - 1e-9)) + 1,)
+    lower, upper = jvrc1.limits.lower, jvrc1.limits.upper
+    for k, t in enumerate(times[:-1]):
+        s = min(int(np.searchsorted(knots, t, side="right")) - 1, S - 1)
+        tau = min(max((t - knots[s]) / max(durations[s], 1e-300), 0.0), 1.0)
+        tangent = tau * increments[s]
+        if curved:
+            tangent = 4 * tau * (1 - tau) * midpoints[s] + tau * (2 * tau - 1) * increments[s]
+        expected = jvrc1.integrate(configurations[s], tangent)
+        theta = expected[jvrc1.joint_q_index]
+        if curved:
+            theta = np.clip(theta, lower, upper)
+        np.testing.assert_allclose(joints[k], theta, atol=1e-12)
+        np.testing.assert_allclose(base_p[k], expected[:3], atol=1e-12)
+        assert abs(abs(float(base_q[k] @ expected[3:7])) - 1.0) < 1e-12
+    np.testing.assert_array_equal(joints[-1], configurations[-1, jvrc1.joint_q_index])
+    np.testing.assert_allclose(base_p[-1], configurations[-1, :3], atol=1e-15)
+    np.testing.assert_allclose(velocities[:-1], np.diff(joints, axis=0) / period, atol=1e-9)
+    np.testing.assert_array_equal(velocities[-1], velocities[-2])

@@ -1,5 +1,6 @@
 // The compiled part of retarget: kinematics (kinematics.hpp), the IK step (step.hpp) and the
-// stance solve (stance.hpp), the capsule clearances of a trajectory (clearance.cpp).
+// stance solve (stance.hpp), the capsule clearances of a trajectory (clearance.cpp), the solved
+// path sampled on the output grid (grid.cpp).
 #include <pybind11/pybind11.h>
 
 namespace py = pybind11;
@@ -8,6 +9,7 @@ void bind_kinematics(py::module_& m);
 void bind_step(py::module_& m);
 void bind_stance(py::module_& m);
 void bind_clearance(py::module_& m);
+void bind_grid(py::module_& m);
 
 PYBIND11_MODULE(_native, m) {
     m.doc() =
@@ -17,4 +19,5 @@ PYBIND11_MODULE(_native, m) {
     bind_step(m);
     bind_stance(m);
     bind_clearance(m);
+    bind_grid(m);
 }
