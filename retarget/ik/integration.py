@@ -34,55 +34,31 @@ def skew(v: FloatArray) -> FloatArray:
 
 
 def so3_exp(omega: FloatArray) -> FloatArray:
-    """Rodrigues' formula over a batch: (..., 3) rotation vectors [rad] -> (..., 3, 3).
-
-    ``I + a [ω]^ + b [ω]^²`` with ``a = sin θ / θ``, ``b = (1 − cos θ) / θ²`` (their series below
-    θ = 1e-8), written entry by entry (``[ω]^² = ω ωᵀ − θ² I``): no batched 3×3 products.
-    """
+    """Rodrigues' formula over a batch: (..., 3) rotation vectors [rad] -> (..., 3, 3)."""
     omega = np.asarray(omega, dtype=float)
-    x, y, z = omega[..., 0], omega[..., 1], omega[..., 2]
-    a, b, _ = _rodrigues_coefficients(x * x + y * y + z * z)
-    out = np.empty(omega.shape[:-1] + (3, 3))
-    bxy, bxz, byz = b * x * y, b * x * z, b * y * z
-    out[..., 0, 0] = 1.0 - b * (y * y + z * z)
-    out[..., 1, 1] = 1.0 - b * (x * x + z * z)
-    out[..., 2, 2] = 1.0 - b * (x * x + y * y)
-    out[..., 0, 1] = bxy - a * z
-    out[..., 1, 0] = bxy + a * z
-    out[..., 0, 2] = bxz + a * y
-    out[..., 2, 0] = bxz - a * y
-    out[..., 1, 2] = byz - a * x
-    out[..., 2, 1] = byz + a * x
-    return out
-
-
-def _rodrigues_coefficients(
-    squared_angle: FloatArray,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """``sin θ / θ``, ``(1 − cos θ) / θ²`` and ``(θ − sin θ) / θ³`` from ``θ²`` [rad²] (series
-    below θ = 1e-8)."""
-    theta = np.sqrt(squared_angle)
+    theta = np.linalg.norm(omega, axis=-1)[..., None, None]
+    K = skew(omega)
     small = theta < 1e-8
     safe = np.where(small, 1.0, theta)
-    sine, cosine = np.sin(safe), np.cos(safe)
-    a = np.where(small, 1.0 - squared_angle / 6.0, sine / safe)
-    b = np.where(small, 0.5 - squared_angle / 24.0, (1.0 - cosine) / (safe * safe))
-    c = np.where(small, 1.0 / 6.0 - squared_angle / 120.0, (safe - sine) / (safe * safe * safe))
-    return a, b, c
+    a = np.where(small, 1.0 - theta**2 / 6.0, np.sin(safe) / safe)
+    b = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
+    eye = np.broadcast_to(np.eye(3), K.shape)
+    return np.asarray(eye + a * K + b * (K @ K))
 
 
 def se3_exp(twist: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """SE(3) exponential over a batch: (..., 6) twists ``[ν, ω]`` -> (R (..., 3, 3), p (..., 3)).
-
-    ``p = V ν`` with ``V = I + b [ω]^ + c [ω]^²``, as ``ν + b ω×ν + c ω×(ω×ν)``.
-    """
+    """SE(3) exponential over a batch: (..., 6) twists ``[ν, ω]`` -> (R (..., 3, 3), p (..., 3))."""
     twist = np.asarray(twist, dtype=float)
     nu, omega = twist[..., :3], twist[..., 3:]
-    x, y, z = omega[..., 0], omega[..., 1], omega[..., 2]
-    _, b, c = _rodrigues_coefficients(x * x + y * y + z * z)
-    once = np.cross(omega, nu)
-    twice = np.cross(omega, once)
-    return so3_exp(omega), nu + b[..., None] * once + c[..., None] * twice
+    theta = np.linalg.norm(omega, axis=-1)[..., None, None]
+    K = skew(omega)
+    small = theta < 1e-8
+    safe = np.where(small, 1.0, theta)
+    b = np.where(small, 0.5 - theta**2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
+    c = np.where(small, 1.0 / 6.0 - theta**2 / 120.0, (safe - np.sin(safe)) / safe**3)
+    eye = np.broadcast_to(np.eye(3), K.shape)
+    V = eye + b * K + c * (K @ K)
+    return so3_exp(omega), np.einsum("...ij,...j->...i", V, nu)
 
 
 def quaternion_to_matrix(quat_xyzw: FloatArray) -> FloatArray:

@@ -54,32 +54,25 @@ static int daqp_form_R(DAQPWorkspace *work, const c_float *H, int is_factored,
     // (retarget: within the leading block only, see daqp_leading_block)
     const int n1 = daqp_leading_block(R, n);
     for(i = 0, disp = 0; i < n; disp += n-i, i++){
-        c_float pivot = R[disp];
+        // (retarget: row i less R[k,i] times row k for k = 0..i-1 in turn, over the row's
+        // entries in the block at once (contiguous in the packed rows): each entry the same
+        // subtractions in the same order as DAQP's loop over k per entry, so the same R)
+        c_float *restrict Ri = R+disp; // Ri[j]: entry (i,i+j)
+        const int end = i < n1 ? n1-i : 1; // R[i,i:i+end]: the row's entries in the block
         if(i < n1)
-            for(k = 0, disp2 = i; k < i; k++, disp2 += n-k) pivot -= R[disp2]*R[disp2];
+            for(k = 0, disp2 = i; k < i; k++, disp2 += n-k){
+                const c_float *restrict Rk = R+disp2; // Rk[j]: entry (k,i+j)
+                const c_float c = Rk[0];
+                for(j = 0; j < end; j++) Ri[j] -= c*Rk[j];
+            }
+        c_float pivot = Ri[0];
         if(pivot <= zero_tol) return 0;
         if(pivot < *min_pivot && (regularize_all || work->n_prox == 0 || !work->prox_mask[i]))
             *min_pivot = pivot;
         if(pivot > *max_pivot) *max_pivot = pivot;
         c_float inv_diag = 1/sqrt(pivot);
-        const int end = i < n1 ? n1-i : 1; // R[i,i+1:i+end]: the row's entries in the block
-        // Four entries of row i per sweep over k, since R[k,j:j+4] are contiguous
-        // (same order of summation; the sweep is too short to pay off for i < 2)
-        for(j = 1; i >= 2 && j+4 <= end; j += 4){
-            c_float s0 = R[disp+j], s1 = R[disp+j+1], s2 = R[disp+j+2], s3 = R[disp+j+3];
-            for(k = 0, disp2 = i; k < i; k++, disp2 += n-k){
-                const c_float c = R[disp2];
-                s0 -= c*R[disp2+j]; s1 -= c*R[disp2+j+1];
-                s2 -= c*R[disp2+j+2]; s3 -= c*R[disp2+j+3];
-            }
-            R[disp+j] = s0*inv_diag; R[disp+j+1] = s1*inv_diag;
-            R[disp+j+2] = s2*inv_diag; R[disp+j+3] = s3*inv_diag;
-        }
-        for(; j < end; j++){
-            for(k = 0, disp2 = i; k < i; k++, disp2 += n-k) R[disp+j] -= R[disp2]*R[disp2+j];
-            R[disp+j] *= inv_diag;
-        }
-        R[disp] = inv_diag;
+        for(j = 1; j < end; j++) Ri[j] *= inv_diag;
+        Ri[0] = inv_diag;
     }
     return 1;
 }
