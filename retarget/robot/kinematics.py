@@ -1,10 +1,10 @@
-"""Forward kinematics of a few frames over many trajectory rows at once (numpy, no per-row loop).
+"""Forward kinematics of a few frames over many trajectory rows at once.
 
-Walking the joint chain from the root to each frame with batched rotations is ~10x faster than one
-pinocchio call per row for the handful of frames quality evaluation and display need (measured on
-JVRC-1, 26 000 rows, two feet: 0.22 s with ``pin.framesForwardKinematics`` per row); the joints
-frames share are placed once (JVRC-1, 35 frames: 2.5x faster than one walk per frame). Joints other
-than 1-DoF revolute or prismatic ones fall back to pinocchio row by row.
+The compiled kinematics (``native/kinematics.hpp``, placements only, the joints the frames hang
+from) walks the rows in one call: LAFAN1 -> JVRC-1, 43 929 rows, the two feet in ~10 ms. A model
+with a joint it lacks takes the numpy walk: each frame's chain from the root with batched rotations
+(~10x faster than one pinocchio call per row; the joints frames share placed once), joints other
+than 1-DoF revolute or prismatic ones through pinocchio row by row.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from retarget.ik.model import KinematicModel
+from retarget.ik.native_model import native_kinematics
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -26,6 +27,7 @@ _AXES = {
     "Y": np.array([0.0, 1.0, 0.0]),
     "Z": np.array([0.0, 0.0, 1.0]),
 }
+_IDENTITY = np.eye(3)
 #: For a rotation about principal axis i, the two columns (j, k) it mixes (cyclic order).
 _MIXED_COLUMNS = {0: (1, 2), 1: (2, 0), 2: (0, 1)}
 
@@ -71,6 +73,20 @@ def _times(rotation: FloatArray, constant: FloatArray) -> FloatArray:
     c = np.ascontiguousarray(constant, dtype=float)
     product = np.ascontiguousarray(rotation).reshape(3 * k, 3) @ c
     return product.reshape((k, 3) if c.ndim == 1 else (k, 3, 3))
+
+
+def _placed(
+    position: FloatArray, rotation: FloatArray, placement: pin.SE3
+) -> tuple[FloatArray, FloatArray]:
+    """``(p + R t, R R_c)`` row by row for a constant placement ``(R_c, t)``; a zero ``t`` or an
+    identity ``R_c`` (most URDF joints) leaves its term as it is: the same values, no product."""
+    translation = np.asarray(placement.translation, dtype=float)
+    if translation.any():
+        position = position + _times(rotation, translation)
+    turn = np.asarray(placement.rotation, dtype=float)
+    if not np.array_equal(turn, _IDENTITY):
+        rotation = _times(rotation, turn)
+    return position, rotation
 
 
 def _rotate_columns(rotation: FloatArray, axis: FloatArray, angles: FloatArray) -> FloatArray:
@@ -124,6 +140,33 @@ def frame_trajectories(
     Raises:
         UnknownNameError: a frame is not in the model.
     """
+    names = list(dict.fromkeys(frames))
+    ids = [model.frame_id(name) for name in names]
+    try:
+        kinematics = native_kinematics(model, ids)
+    except NotImplementedError:  # a joint the compiled kinematics lacks: the numpy walk
+        return _walked_frames(model, names, (base_positions, base_quaternions, joint_positions))
+    theta = np.asarray(joint_positions, dtype=float)
+    q = np.zeros((theta.shape[0], model.nq))
+    q[:, model.joint_q_index] = theta
+    if model.floating_base:
+        quaternions = np.asarray(base_quaternions, dtype=float)
+        q[:, :3] = base_positions
+        q[:, 3:7] = quaternions / np.linalg.norm(quaternions, axis=1, keepdims=True)
+    rotations, positions = kinematics.frame_poses_rows(q)
+    return {
+        name: FramePoses(rotations=rotations[i], positions=positions[i])
+        for i, name in enumerate(names)
+    }
+
+
+def _walked_frames(
+    model: KinematicModel, frames: list[str], rows: tuple[FloatArray, FloatArray, FloatArray]
+) -> dict[str, FramePoses]:
+    """:func:`frame_trajectories` in numpy (``rows``: its base positions, base quaternions and
+    joint positions), each frame's chain walked from the root over all rows at once (joints
+    other than 1-DoF revolute or prismatic ones: pinocchio row by row)."""
+    base_positions, base_quaternions, joint_positions = rows
     theta = np.asarray(joint_positions, dtype=float)
     k = theta.shape[0]
     q_columns = np.zeros((k, model.nq))
@@ -135,6 +178,7 @@ def frame_trajectories(
         base_r = np.broadcast_to(np.eye(3), (k, 3, 3))
         base_p = np.zeros((k, 3))
     result = {}
+    handed = [base_r, base_p]
     first = 2 if model.floating_base else 1
     chains = {}  # frame name -> its joints, from the frame's parent up to the root's child
     for name in frames:
@@ -162,8 +206,7 @@ def frame_trajectories(
         rotation, position = placed[chain[done]] if done < len(chain) else (base_r, base_p)
         for j, (kind, axis) in zip(reversed(chain[:done]), reversed(known[:done]), strict=True):
             placement = model.model.jointPlacements[j]
-            position = position + _times(rotation, placement.translation)
-            rotation = _times(rotation, placement.rotation)
+            position, rotation = _placed(position, rotation, placement)
             angles = q_columns[:, model.model.joints[j].idx_q]
             if kind == "revolute":
                 rotation = _rotate_columns(rotation, axis, angles)
@@ -171,10 +214,20 @@ def frame_trajectories(
                 position = position + _times(rotation, axis) * angles[:, None]
             if j in shared:
                 placed[j] = (rotation, position)
-        position = position + _times(rotation, frame.placement.translation)
-        rotation = _times(rotation, frame.placement.rotation)
+        position, rotation = _placed(position, rotation, frame.placement)
+        # each frame its own arrays, none of the caller's (an identity placement passes them on)
+        rotation, position = (_own(a, handed) for a in (rotation, position))
         result[name] = FramePoses(rotations=rotation, positions=position)
     return result
+
+
+def _own(array: FloatArray, handed: list[FloatArray]) -> FloatArray:
+    """``array``, or a copy of it where it is in ``handed`` (arrays handed out or borrowed);
+    recorded in ``handed``."""
+    if any(array is other for other in handed):
+        array = np.array(array)
+    handed.append(array)
+    return array
 
 
 def _pinocchio_rows(

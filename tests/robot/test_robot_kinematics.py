@@ -91,3 +91,20 @@ def test_quaternions_to_matrices_normalises() -> None:
         unit = quat / np.linalg.norm(quat)
         expected = pin.Quaternion(unit[3], unit[0], unit[1], unit[2]).toRotationMatrix()
         np.testing.assert_allclose(matrix, expected, atol=1e-12)
+
+
+def test_numpy_walk_where_the_compiled_kinematics_lacks_a_joint(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A model the compiled kinematics cannot build (NotImplementedError) takes the numpy walk,
+    which equals pinocchio as well."""
+    import retarget.robot.kinematics as kinematics
+
+    def lacking(*_: object) -> None:
+        raise NotImplementedError("a joint the compiled kinematics lacks")
+
+    monkeypatch.setattr(kinematics, "native_kinematics", lacking)
+    robot = load_robot("g1")
+    frames = sorted(set(robot.frames.values()))
+    q = _random_rows(robot.model, 30, seed=4)
+    assert _check_against_pinocchio(robot.model, frames, q) < 1e-12

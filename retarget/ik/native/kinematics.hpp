@@ -232,7 +232,11 @@ class Kinematics {
 
   /// Placements of the registered frames and of the joints they hang from, and those joints'
   /// world Jacobian columns (the other joints are not placed: nothing reads them).
-  void forward(const double* q) {
+  void forward(const double* q) { forward(q, true); }
+
+  /// forward(q), with the joints' Jacobian columns only if `jacobians` (placements alone for a
+  /// trajectory's frame poses, frame_poses_rows).
+  void forward(const double* q, bool jacobians) {
     double lR[9], lp[3], M[9], tmp[3];
     for (const int k : active_) {
       const double* R0 = &jR_[9 * k];
@@ -300,6 +304,7 @@ class Kinematics {
         for (int i = 0; i < 9; ++i) R[i] = lR[i];
         for (int i = 0; i < 3; ++i) p[i] = lp[i];
       }
+      if (!jacobians) continue;
       // world Jacobian columns oMi.act(S) (pinocchio's data.J), stored column-major
       double* J = &Jw_[6 * static_cast<std::size_t>(iv_[k])];
       switch (t) {

@@ -107,6 +107,34 @@ void bind_kinematics(py::module_& m) {
           },
           py::arg("f"), py::arg("r0"), py::arg("r1"), "Rows r0..r1-1 of frame_jacobian(f).")
       .def(
+          "frame_poses_rows",
+          [](rt::Kinematics& k, const DArray& q) {
+            if (q.ndim() != 2 || q.shape(1) != k.nq())
+              throw py::value_error("q: expected (K, " + std::to_string(k.nq()) + ") rows");
+            const py::ssize_t rows = q.shape(0), nf = k.nframes();
+            DArray R({nf, rows, py::ssize_t(3), py::ssize_t(3)});
+            DArray p({nf, rows, py::ssize_t(3)});
+            double* Ro = R.mutable_data();
+            double* po = p.mutable_data();
+            const double* qd = q.data();
+            {
+              py::gil_scoped_release release;
+              for (py::ssize_t r = 0; r < rows; ++r) {
+                k.forward(qd + r * k.nq(), false);
+                for (py::ssize_t f = 0; f < nf; ++f) {
+                  const double* fr = k.frame_rotation(static_cast<int>(f));
+                  const double* ft = k.frame_translation(static_cast<int>(f));
+                  std::copy(fr, fr + 9, Ro + (f * rows + r) * 9);
+                  std::copy(ft, ft + 3, po + (f * rows + r) * 3);
+                }
+              }
+            }
+            return py::make_tuple(R, p);
+          },
+          py::arg("q"),
+          "(R (F, K, 3, 3), p (F, K, 3)): the registered frames' world poses at each row of q "
+          "(K, nq), placements only (no Jacobians; the last row's left in the object).")
+      .def(
           "integrate",
           [](const rt::Kinematics& k, const DArray& q, const DArray& v) {
             check_size(q, k.nq(), "q");
