@@ -166,7 +166,8 @@ def joint_columns(robot: Robot, trajectory: Trajectory) -> FloatArray:
 def _position_violations(
     theta: FloatArray, lower: FloatArray, upper: FloatArray
 ) -> tuple[int, float, int]:
-    excess = np.maximum(lower - theta, theta - upper)
+    excess = lower - theta  # then max(lower − θ, θ − upper), in place
+    np.maximum(excess, theta - upper, out=excess)
     count = int(np.count_nonzero(excess > POSITION_TOLERANCE))
     if excess.size == 0:
         return 0, 0.0, -1
@@ -180,8 +181,9 @@ def _velocity_violations(
 ) -> tuple[int, float, int]:
     if theta.shape[0] < 2:
         return 0, 0.0, -1
-    speed = np.abs(np.diff(theta, axis=0)) / np.diff(times)[:, None]
-    ratio = speed / limits
+    ratio = np.abs(np.diff(theta, axis=0))  # |Δθ| / Δt / limit, in place
+    ratio /= np.diff(times)[:, None]
+    ratio /= limits
     count = int(np.count_nonzero(ratio > 1.0 + VELOCITY_TOLERANCE))
     flat = int(np.argmax(ratio))
     return count, float(ratio.flat[flat]), flat % theta.shape[1]
