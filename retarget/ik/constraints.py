@@ -12,6 +12,8 @@ so the bodies slow down as they approach and never come closer than ``d_s``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import numpy.typing as npt
 
@@ -234,29 +236,32 @@ class CapsulePairDamper(InequalityConstraint):
 
 
 def segment_distance(a: FloatArray, b: FloatArray) -> float:
-    """Distance between segments ``a`` and ``b``, (2, 3) each [m] (Ericson's closed form)."""
+    """Distance between segments ``a`` and ``b``, (2, 3) each [m] (Ericson's closed form; scalar
+    clamps and ``sqrt(v·v)``, the values numpy's clip and norm give, without their overhead)."""
     d1, d2, r = a[1] - a[0], b[1] - b[0], a[0] - b[0]
     aa, ee, f = float(d1 @ d1), float(d2 @ d2), float(d2 @ r)
     tiny = 1e-18
     if aa <= tiny and ee <= tiny:
-        return float(np.linalg.norm(r))
+        return math.sqrt(float(r @ r))
     if aa <= tiny:
-        s, t = 0.0, float(np.clip(f / ee, 0.0, 1.0))
+        s, t = 0.0, _unit_clamp(f / ee)
     else:
         c = float(d1 @ r)
         if ee <= tiny:
-            s, t = float(np.clip(-c / aa, 0.0, 1.0)), 0.0
+            s, t = _unit_clamp(-c / aa), 0.0
         else:
             bb = float(d1 @ d2)
             denom = aa * ee - bb * bb
-            s = (
-                float(np.clip((bb * f - c * ee) / denom, 0.0, 1.0))
-                if denom > tiny * aa * ee
-                else 0.0
-            )
+            s = _unit_clamp((bb * f - c * ee) / denom) if denom > tiny * aa * ee else 0.0
             t = (bb * s + f) / ee
             if t < 0.0:
-                s, t = float(np.clip(-c / aa, 0.0, 1.0)), 0.0
+                s, t = _unit_clamp(-c / aa), 0.0
             elif t > 1.0:
-                s, t = float(np.clip((bb - c) / aa, 0.0, 1.0)), 1.0
-    return float(np.linalg.norm(a[0] + s * d1 - b[0] - t * d2))
+                s, t = _unit_clamp((bb - c) / aa), 1.0
+    gap = a[0] + s * d1 - b[0] - t * d2
+    return math.sqrt(float(gap @ gap))
+
+
+def _unit_clamp(x: float) -> float:
+    """``x`` clamped to [0, 1] (NaN stays NaN, as with ``np.clip``)."""
+    return min(max(x, 0.0), 1.0)
