@@ -147,6 +147,17 @@ def contact_locks(
     return positions, np.asarray(yaw)
 
 
+def foot_yaws(free_rotations: FloatArray, rest_rotation: FloatArray) -> FloatArray:
+    """(N,) yaw [rad] of the foot's forward axis on every frame, as ``contact_locks``'s yaws.
+
+    Args:
+        free_rotations: (N, 3, 3) the performer's foot orientations, robot rest offset included.
+        rest_rotation: (3, 3) the robot foot frame's orientation when standing flat facing +X.
+    """
+    heading = (free_rotations @ rest_rotation.T)[:, :, 0]
+    return np.asarray(np.arctan2(heading[:, 1], heading[:, 0]))
+
+
 def _pin_weights(
     contact: BoolArray, runs: IntArray, lift_frames: float
 ) -> tuple[FloatArray, IntArray]:

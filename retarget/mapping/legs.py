@@ -34,6 +34,7 @@ from retarget.mapping.feet import (
     SwingReach,
     contact_locks,
     foot_track,
+    foot_yaws,
     lift_soles_to,
     lowest_corner_heights,
     smoothstep,
@@ -383,7 +384,8 @@ def reachable_foot_locks(
             free, free_rotation, contacts[foot], rest_rotation, robot.ankle_height[foot]
         )
         runs = np.array(intervals(contacts[foot]), dtype=np.int64).reshape(-1, 2)
-        locks[foot] = FootLocks(runs, position, yaw, rest_rotation, rest_position)
+        turned = foot_yaws(free_rotation, rest_rotation)
+        locks[foot] = FootLocks(runs, position, yaw, rest_rotation, rest_position, turned)
     if len(locks) < 2 or not settings.reachable_stances:
         return {foot: (lock.positions, lock.yaws) for foot, lock in locks.items()}
     yaw_range = None

@@ -9,6 +9,10 @@ stand wider or more crossed than a robot's hips let it.
 The rule is decided contact by contact, in the order the contacts begin, when a foot *lands*: a
 contact that begins while the other foot's contact holds (already decided) is checked against it:
 
+0. a lock turned further from the standing foot's (both the performer's, each its contact's mean
+   yaw) than the performer's feet are while both stand is turned back to within
+   ``PIVOT_YAW_TOLERANCE`` of their relative yaw: a performer pivoting on both feet has mean-yaw
+   locks further apart than the feet ever stood;
 1. its yaw relative to the standing foot is kept within the robot's range (``yaw_range``), turned
    back towards the standing foot's yaw as little as needed;
 2. when the robot's legs cannot reach the two poses (``stance_check``, the legs' inverse
@@ -70,6 +74,13 @@ class StanceProjection(Protocol):
 
 #: Bisection steps of the blend towards the reference stance (resolution 2⁻⁶ ≈ 1.6 %).
 BLEND_STEPS = 6
+#: A landing lock's yaw relative to the standing foot's lock stays within this of the performer's
+#: feet's relative yaw while both stand (their circular mean over the frames both contacts share)
+#: [rad]. Each lock is its contact's mean yaw: where the performer pivots on both feet the two
+#: means come from different frames, and the locks stand further apart than the performer's feet
+#: ever did (iCub, LAFAN1 1960: 78 deg against the performer's 28-62, the landing hip yaw at its
+#: stop and level 1 falling back on 4 steps).
+PIVOT_YAW_TOLERANCE = 0.3
 
 
 @dataclass(frozen=True)
@@ -82,6 +93,9 @@ class FootLocks:
         yaws: (R,) lock yaws [rad]: the turn about +Z from the foot frame's rest orientation.
         rest_rotation: (3, 3) the foot frame's orientation standing in the reference pose.
         rest_position: (3,) the foot frame's position in the reference pose [m].
+        frame_yaws: (N,) the performer's foot yaw on every frame [rad] (as ``yaws``), or None:
+            the stances of feet pivoting on the ground are then not compared with the
+            performer's (``PIVOT_YAW_TOLERANCE``).
     """
 
     runs: IntArray
@@ -89,6 +103,7 @@ class FootLocks:
     yaws: FloatArray
     rest_rotation: FloatArray
     rest_position: FloatArray
+    frame_yaws: FloatArray | None = None
 
     def pose(self, position: FloatArray, yaw: float) -> FloatArray:
         """(4, 4) pose of the foot frame locked at ``position`` with ``yaw``."""
@@ -149,13 +164,28 @@ def reachable_locks(
             (positions[side][i], float(yaws[side][i])),
             (positions[other][j], float(yaws[other][j])),
             (feet[other].positions[j], float(feet[other].yaws[j])),
+            _performer_turn(feet[side], feet[other], i, j),
             side,
             yaw_range,
             stance_check,
         )
     return (
-        FootLocks(left.runs, positions[0], yaws[0], left.rest_rotation, left.rest_position),
-        FootLocks(right.runs, positions[1], yaws[1], right.rest_rotation, right.rest_position),
+        FootLocks(
+            left.runs,
+            positions[0],
+            yaws[0],
+            left.rest_rotation,
+            left.rest_position,
+            left.frame_yaws,
+        ),
+        FootLocks(
+            right.runs,
+            positions[1],
+            yaws[1],
+            right.rest_rotation,
+            right.rest_position,
+            right.frame_yaws,
+        ),
     )
 
 
@@ -165,6 +195,7 @@ def _landing(
     lock: tuple[FloatArray, float],
     stand: tuple[FloatArray, float],
     performer_stand: tuple[FloatArray, float],
+    performer_turn: float | None,
     side: int,
     yaw_range: tuple[float, float] | None,
     stance_check: StanceCheck | None,
@@ -175,10 +206,19 @@ def _landing(
     taken from where the standing foot really is (1: the performer's stance, relative to a standing
     foot that gave way itself), then to the robot's reference stance beside the standing foot (2).
     So a landing stays where the performer's foot is whenever it can (the path is not left for
-    good after one correction) and is moved no further than the check requires.
+    good after one correction) and is moved no further than the check requires. First, a
+    performer's lock turned further from the standing foot's performer lock than
+    ``performer_turn`` (the performer's feet's relative yaw while both stand; None: kept) is
+    turned back to within ``PIVOT_YAW_TOLERANCE`` of it (never turned further away: a lock less
+    turned than the performer's feet is kept).
     """
     (position, yaw), (stand_position, stand_yaw) = lock, stand
     performer_position, performer_yaw = performer_stand
+    if performer_turn is not None:
+        turn = float(wrap_angle(yaw - performer_yaw))
+        excess = float(wrap_angle(turn - performer_turn))
+        if excess * turn > 0.0:  # only turned back towards the standing foot, never away
+            yaw -= excess - float(np.clip(excess, -PIVOT_YAW_TOLERANCE, PIVOT_YAW_TOLERANCE))
     if yaw_range is None:
         low, high = -np.pi, np.pi
     else:  # bounds of "landing - standing"
@@ -249,6 +289,20 @@ def _landing(
         return unverified
     p, y = candidate(chosen)
     return p, float(wrap_angle(y))
+
+
+def _performer_turn(landing: FootLocks, standing: FootLocks, i: int, j: int) -> float | None:
+    """The performer's landing foot's yaw minus the standing foot's, their circular mean over the
+    frames contact ``i`` of ``landing`` and ``j`` of ``standing`` share [rad]; None without
+    ``frame_yaws``."""
+    if landing.frame_yaws is None or standing.frame_yaws is None:
+        return None
+    start = int(landing.runs[i, 0])
+    stop = int(min(landing.runs[i, 1], standing.runs[j, 1]))
+    if stop <= start:
+        return None
+    turn = landing.frame_yaws[start:stop] - standing.frame_yaws[start:stop]
+    return float(np.arctan2(np.sin(turn).sum(), np.cos(turn).sum()))
 
 
 @runtime_checkable

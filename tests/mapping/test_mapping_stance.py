@@ -11,7 +11,13 @@ from retarget import body
 from retarget.body import RobotBodyDimensions
 from retarget.mapping.contacts import intervals
 from retarget.mapping.feet import yaw_rotations
-from retarget.mapping.stance import FootLocks, StanceProjection, reachable_locks, wrap_angle
+from retarget.mapping.stance import (
+    PIVOT_YAW_TOLERANCE,
+    FootLocks,
+    StanceProjection,
+    reachable_locks,
+    wrap_angle,
+)
 from retarget.mapping.targets import compute_targets
 from retarget.mocap.motion import load_motion
 from retarget.robot import body_dimensions, load_robot
@@ -331,3 +337,46 @@ def test_legs_with_a_thin_set_of_stances_keep_their_projection_unchecked() -> No
     check.thin_stances = True  # type: ignore[attr-defined]
     _, new_right = _landing_right(check)
     np.testing.assert_allclose(new_right.positions[0], [0.5, -0.35, 0.1])
+
+
+def _pivoting_on_both_feet() -> tuple[FootLocks, FootLocks]:
+    """The right foot stands 0-40 pivoting -30° -> +30° (mean 0°); the left lands at 20 and
+    pivots 60° -> 100° (mean 80°): the performer's feet stand 48-70° apart while both are down,
+    the mean-yaw locks 80°."""
+    count = 60
+    frame_yaws = np.zeros((2, count))
+    frame_yaws[1, :40] = np.linspace(-30.0, 30.0, 40)
+    frame_yaws[0, 20:60] = np.linspace(60.0, 100.0, 40)
+    left = _locks([(20, 60)], [80.0], 1.0)
+    right = _locks([(0, 40)], [0.0], -1.0)
+    return (
+        FootLocks(**{**vars(left), "frame_yaws": np.radians(frame_yaws[0])}),
+        FootLocks(**{**vars(right), "frame_yaws": np.radians(frame_yaws[1])}),
+    )
+
+
+def test_a_foot_landing_while_the_other_pivots_keeps_near_the_performers_relative_yaw() -> None:
+    left, right = _pivoting_on_both_feet()
+    shared = np.degrees(left.frame_yaws[20:40] - right.frame_yaws[20:40]).mean()  # type: ignore[index]
+    new_left, new_right = reachable_locks(left, right, None, None)
+    # the landing turns back to within the tolerance of the performer's mean relative yaw
+    np.testing.assert_allclose(
+        np.degrees(new_left.yaws), shared + np.degrees(PIVOT_YAW_TOLERANCE), atol=1e-9
+    )
+    np.testing.assert_array_equal(new_right.yaws, right.yaws)  # the standing foot is not moved
+    # without the performer's frame yaws the mean-yaw lock stays
+    plain, _ = reachable_locks(
+        _locks([(20, 60)], [80.0], 1.0), _locks([(0, 40)], [0.0], -1.0), None, None
+    )
+    np.testing.assert_allclose(np.degrees(plain.yaws), 80.0)
+
+
+def test_a_landing_near_the_performers_relative_yaw_is_kept() -> None:
+    left, right = _pivoting_on_both_feet()
+    near = FootLocks(**{**vars(left), "yaws": np.radians([65.0])})
+    new_left, _ = reachable_locks(near, right, None, None)
+    np.testing.assert_allclose(np.degrees(new_left.yaws), 65.0)
+    # a lock turned less than the performer's feet is never turned further from the standing foot
+    less = FootLocks(**{**vars(left), "yaws": np.radians([10.0])})
+    new_left, _ = reachable_locks(less, right, None, None)
+    np.testing.assert_allclose(np.degrees(new_left.yaws), 10.0)

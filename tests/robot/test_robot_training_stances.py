@@ -23,19 +23,13 @@ ICUB = SHARED_ROBOTS / "icub" / "example-robot-data/robots/icub_description/robo
 
 
 @pytest.mark.skipif(not ICUB.is_file(), reason="../shared/data/robots is absent")
-@pytest.mark.xfail(
-    strict=True,
-    reason=(
-        "issue 19, iCub LAFAN1 1960-1962: the performer spins on both feet (the right foot "
-        "pivots -0.51 -> +0.54 rad on the ground over 1951-1963, the left lands at 0.94 and "
-        "pivots on); each lock is its contact's mean yaw, so the left lands 93 deg from the "
-        "standing right lock where the performer's feet stood 29-62 deg apart. The stance check "
-        "(pelvis free) passes it, but the IK's pelvis is 0.6-0.9 rad behind its target from the "
-        "double stance before (1951-1957): the left hip yaw is at its stop before the touch-down "
-        "and level 1 falls back on 4 steps"
-    ),
-)
 def test_icub_lands_the_turned_left_foot_of_lafan1_without_a_fallback() -> None:
+    """Issue 19, iCub LAFAN1 1960-1962: the performer spins on both feet (the right foot pivots
+    -0.51 -> +0.54 rad on the ground over 1951-1963, the left lands and pivots on). Each lock is
+    its contact's mean yaw, so the left locks landed 78 deg from the standing right one where the
+    performer's feet stood 28-62 deg apart; the left hip yaw was at its stop and level 1 fell back
+    on 4 steps. The landing is now turned back to within ``PIVOT_YAW_TOLERANCE`` of the
+    performer's feet's relative yaw (``mapping.stance``)."""
     options = RunOptions(robot=str(ICUB), start="1940", end="1972")
     robot = load_robot(ICUB)
     motion = load_motion(LAFAN, start=options.start, end=options.end)
