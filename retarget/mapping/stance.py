@@ -293,14 +293,15 @@ def _landing(
 
 def _performer_turn(landing: FootLocks, standing: FootLocks, i: int, j: int) -> float | None:
     """The performer's landing foot's yaw minus the standing foot's, their circular mean over the
-    frames contact ``i`` of ``landing`` and ``j`` of ``standing`` share [rad]; None without
+    frames contact ``i`` of ``landing`` and ``j`` of ``standing`` share (a foot landing as the
+    other lifts: on the landing frame; iCub, LAFAN1 2178: the left foot landed 142 deg from the
+    right lock, both hip yaws at their stops, level 1 fell back on 2 steps) [rad]; None without
     ``frame_yaws``."""
     if landing.frame_yaws is None or standing.frame_yaws is None:
         return None
     start = int(landing.runs[i, 0])
     stop = int(min(landing.runs[i, 1], standing.runs[j, 1]))
-    if stop <= start:
-        return None
+    stop = max(stop, start + 1)  # a foot landing as the other lifts: the landing frame
     turn = landing.frame_yaws[start:stop] - standing.frame_yaws[start:stop]
     return float(np.arctan2(np.sin(turn).sum(), np.cos(turn).sum()))
 

@@ -380,3 +380,14 @@ def test_a_landing_near_the_performers_relative_yaw_is_kept() -> None:
     less = FootLocks(**{**vars(left), "yaws": np.radians([10.0])})
     new_left, _ = reachable_locks(less, right, None, None)
     np.testing.assert_allclose(np.degrees(new_left.yaws), 10.0)
+
+
+def test_a_foot_landing_as_the_other_lifts_keeps_near_the_performers_relative_yaw() -> None:
+    left, right = _pivoting_on_both_feet()
+    lifted = FootLocks(**{**vars(right), "runs": np.array([[0, 20]], dtype=np.int64)})
+    new_left, _ = reachable_locks(left, lifted, None, None)
+    # the contacts share no frame: the performer's relative yaw on the landing frame (20) counts
+    shared = np.degrees(left.frame_yaws[20] - right.frame_yaws[20])  # type: ignore[index]
+    np.testing.assert_allclose(
+        np.degrees(new_left.yaws), shared + np.degrees(PIVOT_YAW_TOLERANCE), atol=1e-9
+    )
