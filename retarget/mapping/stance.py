@@ -11,8 +11,12 @@ contact that begins while the other foot's contact holds (already decided) is ch
 
 0. a lock turned further from the standing foot's (both the performer's, each its contact's mean
    yaw) than the performer's feet are while both stand is turned back to within
-   ``PIVOT_YAW_TOLERANCE`` of their relative yaw: a performer pivoting on both feet has mean-yaw
-   locks further apart than the feet ever stood;
+   ``PIVOT_YAW_TOLERANCE`` of their relative yaw, unless the legs reach that stance with room to
+   spare (``StanceCheck.roomy``: every leg joint ``ROOMY_MARGIN`` further inside its range): a
+   performer pivoting on both feet has mean-yaw locks further apart than the feet ever stood,
+   and a stance at the hip yaw stops is one the IK, its pelvis lagging, may not reach (iCub);
+   turning every such landing back made JVRC-1 and G1 turn less than they can (LAFAN1 unlike
+   5.4 -> 6.3 %, 1.5 -> 2.8 %; JVRC-1's skating 0.97 -> 1.19 mm/s);
 1. its yaw relative to the standing foot is kept within the robot's range (``yaw_range``), turned
    back towards the standing foot's yaw as little as needed;
 2. when the robot's legs cannot reach the two poses (``stance_check``, the legs' inverse
@@ -217,8 +221,20 @@ def _landing(
     if performer_turn is not None:
         turn = float(wrap_angle(yaw - performer_yaw))
         excess = float(wrap_angle(turn - performer_turn))
-        if excess * turn > 0.0:  # only turned back towards the standing foot, never away
-            yaw -= excess - float(np.clip(excess, -PIVOT_YAW_TOLERANCE, PIVOT_YAW_TOLERANCE))
+        back = excess - float(np.clip(excess, -PIVOT_YAW_TOLERANCE, PIVOT_YAW_TOLERANCE))
+        # only turned back towards the standing foot, never away, and only a stance the legs
+        # reach with no room to spare
+        if (
+            excess * turn > 0.0
+            and back != 0.0
+            and not _roomy(
+                landing.pose(position, yaw),
+                standing.pose(stand_position, stand_yaw),
+                side,
+                stance_check,
+            )
+        ):
+            yaw -= back
     if yaw_range is None:
         low, high = -np.pi, np.pi
     else:  # bounds of "landing - standing"
@@ -289,6 +305,18 @@ def _landing(
         return unverified
     p, y = candidate(chosen)
     return p, float(wrap_angle(y))
+
+
+def _roomy(
+    landing: FloatArray, standing: FloatArray, side: int, stance_check: StanceCheck | None
+) -> bool:
+    """Whether the legs reach the (4, 4) landing and standing poses with room to spare
+    (``retarget.robot.stance.StanceCheck.roomy``); False for a check that cannot tell."""
+    roomy = getattr(stance_check, "roomy", None)
+    if roomy is None:
+        return False
+    poses = [landing, standing]
+    return bool(roomy(*(poses if side == 0 else poses[::-1])))
 
 
 def _performer_turn(landing: FootLocks, standing: FootLocks, i: int, j: int) -> float | None:

@@ -60,6 +60,10 @@ STANCE_TOLERANCE = 1e-3
 #: rad, pelvis 0.23 m below its target) with the ankles at their margins; level 1 fell back on the
 #: 6 steps of that stance, the feet 67 mm off. With 1e-4 the landing is projected (21 mm) and met.
 CHECK_TOLERANCE = 1e-4
+#: Extra margin [rad] of ``StanceCheck.roomy``: a stance the legs reach only nearer their stops
+#: than this is one the retargeting IK, arriving from elsewhere, may not find (``mapping.stance``,
+#: ``PIVOT_YAW_TOLERANCE``).
+ROOMY_MARGIN = 0.2
 #: Largest joint change of one iteration [rad].
 _MAX_STEP = 0.5
 #: Regularisation of the iterations' QP Hessian ``JᵀJ + _DAMPING I`` [-].
@@ -108,6 +112,11 @@ class StanceCheck:
         level_pelvis: bool = False,
     ) -> None:
         self.model = model
+        self._frames = dict(frames)
+        self._margin = margin
+        self._level_pelvis = level_pelvis
+        #: the check with ``ROOMY_MARGIN`` more margin (``roomy``), built on first use
+        self._roomy: StanceCheck | None = None
         self._data = model.model.createData()  # its own: the IK's model data is left alone
         self.reference = np.array(reference, dtype=float)
         self.foot_ids = [model.frame_id(frames[foot]) for foot in FEET]
@@ -156,6 +165,7 @@ class StanceCheck:
         state = self.__dict__.copy()
         state["_native"] = None
         state["_native_hold"] = None
+        state["_roomy"] = None
         return state
 
     def _native_solver(self) -> Any:
@@ -438,6 +448,19 @@ class StanceCheck:
         """Whether the legs reach both poses (``residual`` under ``CHECK_TOLERANCE``)."""
         # a yes needs no more precision than the tolerance (Gauss-Newton's last digits are slow)
         return self.residual(left, right, enough=0.5 * CHECK_TOLERANCE) < CHECK_TOLERANCE
+
+    def roomy(self, left: FloatArray, right: FloatArray) -> bool:
+        """Whether the legs reach both poses with every leg joint ``ROOMY_MARGIN`` further inside
+        its range than this check keeps it (a stance with room to move, not one at the stops)."""
+        if self._roomy is None:
+            self._roomy = StanceCheck(
+                self.model,
+                self.reference,
+                self._frames,
+                margin=self._margin + ROOMY_MARGIN,
+                level_pelvis=self._level_pelvis,
+            )
+        return self._roomy(left, right)
 
     def project(
         self,

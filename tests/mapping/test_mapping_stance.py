@@ -340,12 +340,12 @@ def test_legs_with_a_thin_set_of_stances_keep_their_projection_unchecked() -> No
 
 
 def _pivoting_on_both_feet() -> tuple[FootLocks, FootLocks]:
-    """The right foot stands 0-40 pivoting -30° -> +30° (mean 0°); the left lands at 20 and
-    pivots 60° -> 100° (mean 80°): the performer's feet stand 48-70° apart while both are down,
-    the mean-yaw locks 80°."""
+    """The right foot stands 0-40 pivoting -60° -> +60° (mean 0°); the left lands at 20 and
+    pivots 60° -> 100° (mean 80°): the performer's feet stand 20-59° apart while both are down
+    (the right foot 2-60° off its lock), the mean-yaw locks 80°."""
     count = 60
     frame_yaws = np.zeros((2, count))
-    frame_yaws[1, :40] = np.linspace(-30.0, 30.0, 40)
+    frame_yaws[1, :40] = np.linspace(-60.0, 60.0, 40)
     frame_yaws[0, 20:60] = np.linspace(60.0, 100.0, 40)
     left = _locks([(20, 60)], [80.0], 1.0)
     right = _locks([(0, 40)], [0.0], -1.0)
@@ -373,9 +373,9 @@ def test_a_foot_landing_while_the_other_pivots_keeps_near_the_performers_relativ
 
 def test_a_landing_near_the_performers_relative_yaw_is_kept() -> None:
     left, right = _pivoting_on_both_feet()
-    near = FootLocks(**{**vars(left), "yaws": np.radians([65.0])})
+    near = FootLocks(**{**vars(left), "yaws": np.radians([50.0])})
     new_left, _ = reachable_locks(near, right, None, None)
-    np.testing.assert_allclose(np.degrees(new_left.yaws), 65.0)
+    np.testing.assert_allclose(np.degrees(new_left.yaws), 50.0)
     # a lock turned less than the performer's feet is never turned further from the standing foot
     less = FootLocks(**{**vars(left), "yaws": np.radians([10.0])})
     new_left, _ = reachable_locks(less, right, None, None)
@@ -384,10 +384,55 @@ def test_a_landing_near_the_performers_relative_yaw_is_kept() -> None:
 
 def test_a_foot_landing_as_the_other_lifts_keeps_near_the_performers_relative_yaw() -> None:
     left, right = _pivoting_on_both_feet()
-    lifted = FootLocks(**{**vars(right), "runs": np.array([[0, 20]], dtype=np.int64)})
+    # the right contact is 0-20, its lock at its mean yaw (-31.5°)
+    lifted = FootLocks(
+        **{
+            **vars(right),
+            "runs": np.array([[0, 20]], dtype=np.int64),
+            "yaws": np.radians([-31.5]),
+        }
+    )
     new_left, _ = reachable_locks(left, lifted, None, None)
     # the contacts share no frame: the performer's relative yaw on the landing frame (20) counts
     shared = np.degrees(left.frame_yaws[20] - right.frame_yaws[20])  # type: ignore[index]
     np.testing.assert_allclose(
-        np.degrees(new_left.yaws), shared + np.degrees(PIVOT_YAW_TOLERANCE), atol=1e-9
+        np.degrees(new_left.yaws), -31.5 + shared + np.degrees(PIVOT_YAW_TOLERANCE), atol=1e-9
     )
+
+
+class _RoomyCheck:
+    """A stance check that reaches every stance, with room to spare where ``roomy`` says so."""
+
+    def __init__(self, roomy: bool) -> None:
+        self._roomy = roomy
+
+    def __call__(self, left: np.ndarray, right: np.ndarray) -> bool:
+        return True
+
+    def roomy(self, left: np.ndarray, right: np.ndarray) -> bool:
+        return self._roomy
+
+
+def test_a_pivoting_landing_the_legs_reach_with_room_to_spare_is_kept() -> None:
+    left, right = _pivoting_on_both_feet()
+    kept, _ = reachable_locks(left, right, None, _RoomyCheck(True))
+    np.testing.assert_allclose(np.degrees(kept.yaws), 80.0)
+    turned, _ = reachable_locks(left, right, None, _RoomyCheck(False))
+    assert np.degrees(turned.yaws[0]) < 80.0 - 1.0
+
+
+def test_a_stance_at_the_hip_yaw_stops_is_reached_but_has_no_room(
+    jvrc1: RobotBodyDimensions,
+) -> None:
+    check = jvrc1.stance_check
+    assert isinstance(check, StanceCheck)
+    left = np.array(jvrc1.rest_transforms[body.LEFT_FOOT], dtype=float)
+    right = np.array(jvrc1.rest_transforms[body.RIGHT_FOOT], dtype=float)
+    assert check.roomy(left, right)
+    # the left foot turned -80° from the right: JVRC-1's legs reach it (its hip yaws allow -90°)
+    # with their joints 0.05 rad inside the stops, not 0.05 + ROOMY_MARGIN inside them (-60° is
+    # reached with room; measured)
+    turned = left.copy()
+    turned[:3, :3] = yaw_rotations(np.array([np.radians(-80.0)]))[0] @ left[:3, :3]
+    assert check(turned, right)
+    assert not check.roomy(turned, right)
