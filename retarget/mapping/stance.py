@@ -9,6 +9,14 @@ stand wider or more crossed than a robot's hips let it.
 The rule is decided contact by contact, in the order the contacts begin, when a foot *lands*: a
 contact that begins while the other foot's contact holds (already decided) is checked against it:
 
+0. a lock turned further from the standing foot's (both the performer's, each its contact's mean
+   yaw) than the performer's feet are while both stand is turned back to within
+   ``PIVOT_YAW_TOLERANCE`` of their relative yaw, unless the legs reach that stance with room to
+   spare (``StanceCheck.roomy``: every leg joint ``ROOMY_MARGIN`` further inside its range): a
+   performer pivoting on both feet has mean-yaw locks further apart than the feet ever stood,
+   and a stance at the hip yaw stops is one the IK, its pelvis lagging, may not reach (iCub);
+   turning every such landing back made JVRC-1 and G1 turn less than they can (LAFAN1 unlike
+   5.4 -> 6.3 %, 1.5 -> 2.8 %; JVRC-1's skating 0.97 -> 1.19 mm/s);
 1. its yaw relative to the standing foot is kept within the robot's range (``yaw_range``), turned
    back towards the standing foot's yaw as little as needed;
 2. when the robot's legs cannot reach the two poses (``stance_check``, the legs' inverse
@@ -70,6 +78,13 @@ class StanceProjection(Protocol):
 
 #: Bisection steps of the blend towards the reference stance (resolution 2⁻⁶ ≈ 1.6 %).
 BLEND_STEPS = 6
+#: A landing lock's yaw relative to the standing foot's lock stays within this of the performer's
+#: feet's relative yaw while both stand (their circular mean over the frames both contacts share)
+#: [rad]. Each lock is its contact's mean yaw: where the performer pivots on both feet the two
+#: means come from different frames, and the locks stand further apart than the performer's feet
+#: ever did (iCub, LAFAN1 1960: 78 deg against the performer's 28-62, the landing hip yaw at its
+#: stop and level 1 falling back on 4 steps).
+PIVOT_YAW_TOLERANCE = 0.3
 
 
 @dataclass(frozen=True)
@@ -82,6 +97,9 @@ class FootLocks:
         yaws: (R,) lock yaws [rad]: the turn about +Z from the foot frame's rest orientation.
         rest_rotation: (3, 3) the foot frame's orientation standing in the reference pose.
         rest_position: (3,) the foot frame's position in the reference pose [m].
+        frame_yaws: (N,) the performer's foot yaw on every frame [rad] (as ``yaws``), or None:
+            the stances of feet pivoting on the ground are then not compared with the
+            performer's (``PIVOT_YAW_TOLERANCE``).
     """
 
     runs: IntArray
@@ -89,6 +107,7 @@ class FootLocks:
     yaws: FloatArray
     rest_rotation: FloatArray
     rest_position: FloatArray
+    frame_yaws: FloatArray | None = None
 
     def pose(self, position: FloatArray, yaw: float) -> FloatArray:
         """(4, 4) pose of the foot frame locked at ``position`` with ``yaw``."""
@@ -149,13 +168,28 @@ def reachable_locks(
             (positions[side][i], float(yaws[side][i])),
             (positions[other][j], float(yaws[other][j])),
             (feet[other].positions[j], float(feet[other].yaws[j])),
+            _performer_turn(feet[side], feet[other], i, j),
             side,
             yaw_range,
             stance_check,
         )
     return (
-        FootLocks(left.runs, positions[0], yaws[0], left.rest_rotation, left.rest_position),
-        FootLocks(right.runs, positions[1], yaws[1], right.rest_rotation, right.rest_position),
+        FootLocks(
+            left.runs,
+            positions[0],
+            yaws[0],
+            left.rest_rotation,
+            left.rest_position,
+            left.frame_yaws,
+        ),
+        FootLocks(
+            right.runs,
+            positions[1],
+            yaws[1],
+            right.rest_rotation,
+            right.rest_position,
+            right.frame_yaws,
+        ),
     )
 
 
@@ -165,6 +199,7 @@ def _landing(
     lock: tuple[FloatArray, float],
     stand: tuple[FloatArray, float],
     performer_stand: tuple[FloatArray, float],
+    performer_turn: float | None,
     side: int,
     yaw_range: tuple[float, float] | None,
     stance_check: StanceCheck | None,
@@ -175,10 +210,31 @@ def _landing(
     taken from where the standing foot really is (1: the performer's stance, relative to a standing
     foot that gave way itself), then to the robot's reference stance beside the standing foot (2).
     So a landing stays where the performer's foot is whenever it can (the path is not left for
-    good after one correction) and is moved no further than the check requires.
+    good after one correction) and is moved no further than the check requires. First, a
+    performer's lock turned further from the standing foot's performer lock than
+    ``performer_turn`` (the performer's feet's relative yaw while both stand; None: kept) is
+    turned back to within ``PIVOT_YAW_TOLERANCE`` of it (never turned further away: a lock less
+    turned than the performer's feet is kept).
     """
     (position, yaw), (stand_position, stand_yaw) = lock, stand
     performer_position, performer_yaw = performer_stand
+    if performer_turn is not None:
+        turn = float(wrap_angle(yaw - performer_yaw))
+        excess = float(wrap_angle(turn - performer_turn))
+        back = excess - float(np.clip(excess, -PIVOT_YAW_TOLERANCE, PIVOT_YAW_TOLERANCE))
+        # only turned back towards the standing foot, never away, and only a stance the legs
+        # reach with no room to spare
+        if (
+            excess * turn > 0.0
+            and back != 0.0
+            and not _roomy(
+                landing.pose(position, yaw),
+                standing.pose(stand_position, stand_yaw),
+                side,
+                stance_check,
+            )
+        ):
+            yaw -= back
     if yaw_range is None:
         low, high = -np.pi, np.pi
     else:  # bounds of "landing - standing"
@@ -249,6 +305,33 @@ def _landing(
         return unverified
     p, y = candidate(chosen)
     return p, float(wrap_angle(y))
+
+
+def _roomy(
+    landing: FloatArray, standing: FloatArray, side: int, stance_check: StanceCheck | None
+) -> bool:
+    """Whether the legs reach the (4, 4) landing and standing poses with room to spare
+    (``retarget.robot.stance.StanceCheck.roomy``); False for a check that cannot tell."""
+    roomy = getattr(stance_check, "roomy", None)
+    if roomy is None:
+        return False
+    poses = [landing, standing]
+    return bool(roomy(*(poses if side == 0 else poses[::-1])))
+
+
+def _performer_turn(landing: FootLocks, standing: FootLocks, i: int, j: int) -> float | None:
+    """The performer's landing foot's yaw minus the standing foot's, their circular mean over the
+    frames contact ``i`` of ``landing`` and ``j`` of ``standing`` share (a foot landing as the
+    other lifts: on the landing frame; iCub, LAFAN1 2178: the left foot landed 142 deg from the
+    right lock, both hip yaws at their stops, level 1 fell back on 2 steps) [rad]; None without
+    ``frame_yaws``."""
+    if landing.frame_yaws is None or standing.frame_yaws is None:
+        return None
+    start = int(landing.runs[i, 0])
+    stop = int(min(landing.runs[i, 1], standing.runs[j, 1]))
+    stop = max(stop, start + 1)  # a foot landing as the other lifts: the landing frame
+    turn = landing.frame_yaws[start:stop] - standing.frame_yaws[start:stop]
+    return float(np.arctan2(np.sin(turn).sum(), np.cos(turn).sum()))
 
 
 @runtime_checkable
