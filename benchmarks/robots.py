@@ -65,6 +65,21 @@ POSE_MEAN_BAR = 15.0  # [deg]
 UNLIKE_BAR = 0.10
 
 
+def shipped_clips() -> list[Path]:
+    """Every shipped motion clip (not Geno's poses), sorted."""
+    return sorted(p for p in (ROOT / "data").rglob("*.bvh") if "geno" not in p.parts)
+
+
+def clip_path(name: str) -> Path:
+    """The clip ``name``: a key of ``CLIPS`` or a shipped clip's file name without ``.bvh``."""
+    if name in CLIPS:
+        return ROOT / "data" / CLIPS[name]
+    found = [p for p in shipped_clips() if p.stem == name]
+    if not found:
+        raise SystemExit(f"error: no shipped clip '{name}' (of {', '.join(CLIPS)} or a file stem)")
+    return found[0]
+
+
 def evaluate(urdf: Path, clip: Path, true_soles: dict[str, Any] | None = None) -> dict[str, Any]:
     """Retarget one clip onto one bare URDF; the row (``error`` set where the run stopped).
 
@@ -226,7 +241,11 @@ def main() -> None:
         help=f"comma-separated, of {', '.join([*ROBOTS, *SHIPPED])} (default: the training "
         "robots; with --no-meshes the shipped ones too)",
     )
-    parser.add_argument("--clips", default=",".join(CLIPS), help=f"of {', '.join(CLIPS)}")
+    parser.add_argument(
+        "--clips",
+        default=",".join(CLIPS),
+        help=f"of {', '.join(CLIPS)}, or any shipped clip's file name without .bvh",
+    )
     parser.add_argument(
         "--all-clips", action="store_true", help="every shipped motion clip (not Geno's poses)"
     )
@@ -264,9 +283,7 @@ def main() -> None:
                 }
                 urdf = without_meshes(urdf, Path(scratch) / name, args.no_meshes)
             clips = (
-                sorted(p for p in (ROOT / "data").rglob("*.bvh") if "geno" not in p.parts)
-                if args.all_clips
-                else [ROOT / "data" / CLIPS[c] for c in args.clips.split(",")]
+                shipped_clips() if args.all_clips else [clip_path(c) for c in args.clips.split(",")]
             )
             for clip in clips:
                 row = {"robot": name, **evaluate(urdf, clip, true_soles)}

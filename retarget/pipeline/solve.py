@@ -293,6 +293,9 @@ def settle(ik: PrioritizedIK, q0: FloatArray, problem: RetargetingProblem) -> Fl
         delta = None if delta is None else parted_correction(ik, q, delta)
         if delta is None:
             break
+        # within the step's trust region: a soft target out of reach asks a weak joint for
+        # radians (bare H1-2 on CMU 131_01: its wrist rolls 1.4-2.2 rad, then the base 66 m)
+        delta = delta * min(1.0, MAX_JOINT_STEP / max(float(np.abs(delta).max()), 1e-12))
         q = model.integrate(q, delta)
         if float(np.abs(delta).max()) < 1e-10:
             break

@@ -317,14 +317,16 @@ def _complete_soles(
     return soles
 
 
-def _keep_knees_bent(
+def _keep_bent(
     model: KinematicModel,
     settings: RobotSettings,
     ranges: Mapping[str, tuple[float, float]],
+    joints: str,
     report: Reporter,
 ) -> None:
-    """Narrow the knees' ranges in force to ``ranges`` (the found reference's: bent off straight),
-    but not those the settings give an operating range."""
+    """Narrow the ranges in force of the knees or elbows (``joints``, for the note) to ``ranges``
+    (the found reference's: bent off straight), but not those the settings give an operating
+    range."""
     limits = model.limits
     lower, upper = limits.lower.copy(), limits.upper.copy()
     kept = []
@@ -336,7 +338,7 @@ def _keep_knees_bent(
         kept.append(f"{name} [{lower[i]:+.2f}, {upper[i]:+.2f}]")
     if kept:
         model.with_limits(JointLimits(lower=lower, upper=upper, velocity=limits.velocity))
-        report(f"knees kept bent off straight (operating ranges, rad): {', '.join(kept)}")
+        report(f"{joints} kept bent off straight (operating ranges, rad): {', '.join(kept)}")
 
 
 def load_robot(
@@ -419,7 +421,8 @@ def load_robot(
         pose = found.pose
         for note in found.notes:
             notes(f"reference pose: {note}")
-        _keep_knees_bent(model, settings, found.knee_ranges, notes)
+        _keep_bent(model, settings, found.knee_ranges, "knees", notes)
+        _keep_bent(model, settings, found.elbow_ranges, "elbows", notes)
     try:
         q = joint_configuration(model, pose)
     except UnknownNameError as e:

@@ -7,15 +7,20 @@ leg lengths in the reference pose and the posture task pulls towards it, so such
 the arms short and bent. :func:`find_reference_pose` checks each limb in the neutral configuration
 (root at the origin) and, where it is not natural, solves the limb's inverse kinematics for it:
 
-* an **arm**'s hand is pulled straight down beside the body (tilted ``ARM_OUTWARD`` outwards), to
-  twice the arm's chain length: the arm stretches as far as its limits allow;
+* an **arm**'s elbow is pulled straight down below the shoulder (tilted ``ARM_OUTWARD`` outwards)
+  and its hand to where the forearm, bent ``ELBOW_BEND`` forwards, puts it (the shipped robots'
+  reference arms): the upper arm's twist is then the one that bends the elbow forwards, as a
+  performer's does (with the hand alone pulled down, a straight arm leaves the twist free, and
+  H1-2's reference came out twisted 141 deg, its elbow bending backwards). Without both
+  hands' upper arms found, the hand is pulled straight down to twice the arm's chain length;
 * a **leg**'s foot is pulled straight down the same way, its orientation kept (flat, as in the
   neutral pose).
 
 Each solve is a damped Gauss-Newton on the limb's joints alone, every joint kept ``LIMIT_MARGIN``
 inside its range. The limb takes the pose found only when it reaches ``LONGER`` farther than in the
-neutral pose, or (an arm) hangs ``LOWER`` nearer to straight down: a limb already natural keeps
-its neutral angles.
+neutral pose, or (an arm) hangs ``LOWER`` nearer to straight down, or (an arm) its elbow is bent
+more than ``BENT`` but not forwards (``FORWARD_SHARE``): a limb already natural keeps its neutral
+angles.
 """
 
 from __future__ import annotations
@@ -40,11 +45,22 @@ from retarget.body import (
 )
 from retarget.ik.model import KinematicModel
 from retarget.robot.detection import joint_axis_local, knee_joint
+from retarget.robot.shoulder_branches import upper_arm_joints
 
 FloatArray = npt.NDArray[np.float64]
 
 #: A found arm pose hangs this far outwards from the vertical [rad].
 ARM_OUTWARD: Final = np.radians(6.0)
+#: A found arm's elbow is bent this much forwards [rad] (the shipped robots' reference arms).
+ELBOW_BEND: Final = 0.3
+#: A neutral arm whose elbow is bent more than this [deg] ...
+BENT: Final = 10.0
+#: ... is natural only where its forearm bends forwards: this share of the bend's direction [-]
+#: along the robot's forward (HighTorque Hi's neutral forearms bend inwards, across the body).
+FORWARD_SHARE: Final = 0.5
+#: A chain joint after the elbow nearer it than this share of the elbow -> hand distance is no
+#: wrist [-].
+AT_ELBOW: Final = 0.25
 #: A limb is not natural when the found pose reaches this fraction farther [-] ...
 LONGER: Final = 0.03
 #: ... or (an arm) hangs this much nearer to straight down [deg].
@@ -57,6 +73,14 @@ KNEE_BEND: Final = 0.4
 #: straight knee is a singularity of the leg (the shipped H1's [position_limits]: 0.2 rad; the
 #: bare H1 on a Bandai walk: 7 level-1 fallbacks without, none with).
 KNEE_STRAIGHT_MARGIN: Final = 0.2
+#: An elbow is kept this far bent from straight, on the reference's side, while retargeting [rad]:
+#: at a straight elbow the upper arm's twist moves neither hand nor forearm, and drifts (bare iCub
+#: on CMU 01_01: its right shoulder yaw spun to its stop within 0.2 s while the elbow was straight,
+#: and the elbow then could only bend sideways: forearm 20 deg mean off, 13 % unlike); and a
+#: human elbow never bends the other way (H1-2's range reaches 90 deg past straight).
+ELBOW_STRAIGHT_MARGIN: Final = 0.2
+#: Samples of an elbow's range when finding its straight angle [-].
+ELBOW_SAMPLES: Final = 181
 #: The reference's arm joints stay this far inside their ranges [rad] (``_arms_off_their_stops``).
 STOP_MARGIN: Final = 0.2
 #: Seeded random starts of an arm solve (besides the neutral pose).
@@ -80,11 +104,14 @@ class ReferencePose:
         notes: one line per limb, saying whether it was natural and what was found.
         knee_ranges: knee joint -> ``(lower, upper)`` operating range [rad] that keeps it
             ``KNEE_STRAIGHT_MARGIN`` bent (as the shipped H1's settings do by hand).
+        elbow_ranges: elbow joint -> ``(lower, upper)`` operating range [rad] that keeps it
+            ``ELBOW_STRAIGHT_MARGIN`` bent on the reference's side of straight.
     """
 
     pose: dict[str, float]
     notes: tuple[str, ...]
     knee_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+    elbow_ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
 
 
 def _chain(model: KinematicModel, top: str, bottom: str) -> list[int]:
@@ -119,12 +146,18 @@ def _actuated(model: KinematicModel, chain: list[int]) -> list[int]:
 @dataclass(frozen=True)
 class _Goal:
     """Where a limb is solved to: the joints of ``chain`` (pinocchio joint ids) take frame
-    ``frame`` to ``target`` (world, [m]) and, when given, to ``rotation`` (world)."""
+    ``frame`` to ``target`` (world, [m]; None: the frame is free) and, when given, to
+    ``rotation`` (world), the origin of each joint of ``via`` to its point (world, [m]), and the
+    axis of each revolute joint of ``axes`` to its direction (world, unit; 1 m per unit of
+    difference).
+    """
 
     chain: list[int]
     frame: int
-    target: FloatArray
+    target: FloatArray | None
     rotation: FloatArray | None
+    via: tuple[tuple[int, FloatArray], ...] = ()
+    axes: tuple[tuple[int, FloatArray], ...] = ()
 
 
 def _solve(
@@ -149,14 +182,26 @@ def _solve(
         pin.computeJointJacobians(pm, data, q)
         pin.updateFramePlacements(pm, data)
         pose = data.oMf[frame]
-        error = [target - pose.translation]
+        error, rows_J = [], []
         J = pin.getFrameJacobian(pm, data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        if target is not None:
+            error.append(target - pose.translation)
+            rows_J.append(J[:3])
         if rotation is not None:
             error.append(pin.log3(rotation @ pose.rotation.T))  # 1 m per rad
-            J = np.vstack([J[:3], J[3:]])
-        else:
-            J = J[:3]
-        e = np.concatenate(error)
+            rows_J.append(J[3:])
+        for joint, point in goal.via:
+            error.append(point - data.oMi[joint].translation)
+            Jv = pin.getJointJacobian(pm, data, joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            rows_J.append(Jv[:3])
+        for joint, direction in goal.axes:
+            axis = _world_axis(model, data, joint)
+            if axis is None:
+                continue
+            Jw = pin.getJointJacobian(pm, data, joint, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+            error.append(direction - axis)
+            rows_J.append(-pin.skew(axis) @ Jw[3:])  # d(axis)/dt = w x axis
+        e, J = np.concatenate(error), np.vstack(rows_J)
         if free_height:
             e, J = np.delete(e, 2), np.delete(J, 2, axis=0)
         if float(np.linalg.norm(e)) < 1e-6:
@@ -169,10 +214,91 @@ def _solve(
 
 
 def _error(model: KinematicModel, q: FloatArray, goal: _Goal) -> float:
-    """Distance [m] of ``goal.frame`` from ``goal.target`` at ``q``."""
+    """Distance [m] of ``goal.frame`` from ``goal.target`` at ``q``, plus each ``goal.via``
+    joint's from its point."""
     data = model.model.createData()
     pin.framesForwardKinematics(model.model, data, q)
-    return float(np.linalg.norm(goal.target - data.oMf[goal.frame].translation))
+    error = sum(float(np.linalg.norm(p - data.oMi[j].translation)) for j, p in goal.via)
+    for joint, direction in goal.axes:
+        axis = _world_axis(model, data, joint)
+        error += 0.0 if axis is None else float(np.linalg.norm(direction - axis))
+    if goal.target is not None:
+        error += float(np.linalg.norm(goal.target - data.oMf[goal.frame].translation))
+    return error
+
+
+def _forearm_end(
+    pm: pin.Model, data: pin.Data, chain: list[int], elbow: int, hand: int
+) -> tuple[int | None, FloatArray]:
+    """The wrist: the origin of the chain joint after ``elbow`` farthest from it (None and the
+    ``hand`` frame's origin where every such joint sits within ``AT_ELBOW`` of the elbow -> hand
+    distance: H1's arm ends at the elbow link), and its position at the configuration ``data``
+    holds."""
+    at_elbow = np.asarray(data.oMi[elbow].translation)
+    end = np.asarray(data.oMf[hand].translation)
+    after = chain[chain.index(elbow) + 1 :] if elbow in chain else []
+    reach = float(np.linalg.norm(end - at_elbow))
+    far = max(
+        after,
+        key=lambda j: float(np.linalg.norm(data.oMi[j].translation - at_elbow)),
+        default=None,
+    )
+    if far is None or np.linalg.norm(data.oMi[far].translation - at_elbow) < AT_ELBOW * reach:
+        return None, end
+    return far, np.asarray(data.oMi[far].translation)
+
+
+def _forearm_bend(
+    pm: pin.Model,
+    data: pin.Data,
+    chain: list[int],
+    upper_arm: tuple[int, int],
+    hand: int,
+    ahead: FloatArray,
+) -> tuple[float, float]:
+    """The elbow's bend [deg] (the angle between the upper arm and the forearm, elbow -> wrist)
+    and the share [-] of the bend's direction (the forearm's part across the upper arm) along
+    ``ahead``, at the configuration ``data`` holds."""
+    shoulder, elbow = (np.asarray(data.oMi[j].translation) for j in upper_arm)
+    u = elbow - shoulder
+    u = u / max(float(np.linalg.norm(u)), 1e-12)
+    f = _forearm_end(pm, data, chain, upper_arm[1], hand)[1] - elbow
+    f = f / max(float(np.linalg.norm(f)), 1e-12)
+    across = f - float(f @ u) * u
+    size = float(np.linalg.norm(across))
+    bend = float(np.degrees(np.arccos(np.clip(float(f @ u), -1.0, 1.0))))
+    return bend, (float(across @ ahead) / size if size > 1e-9 else 1.0)
+
+
+def _bent_arm_goal(
+    pm: pin.Model,
+    data: pin.Data,
+    chain: list[int],
+    hand: int,
+    upper_arm: tuple[int, int],
+    down: FloatArray,
+    ahead: FloatArray,
+    side: float,
+) -> _Goal:
+    """The elbow ``upper_arm[1]`` below the shoulder ``upper_arm[0]`` along ``down``, the wrist
+    (:func:`_forearm_end`) where the forearm bent ``ELBOW_BEND`` towards ``ahead`` puts it
+    (lengths at the configuration ``data`` holds), the elbow's axis across the body (``side``:
+    +1 along the robot's left, -1 its right) so that it bends the forearm forwards, not sideways;
+    the hand frame free where the wrist is a joint."""
+    shoulder, elbow = (np.asarray(data.oMi[j].translation) for j in upper_arm)
+    wrist, at_wrist = _forearm_end(pm, data, chain, upper_arm[1], hand)
+    upper = float(np.linalg.norm(elbow - shoulder))
+    fore = float(np.linalg.norm(at_wrist - elbow))
+    at_elbow = shoulder + upper * down
+    goal_wrist = at_elbow + fore * (np.cos(ELBOW_BEND) * down + np.sin(ELBOW_BEND) * ahead)
+    via = ((upper_arm[1], at_elbow),)
+    # the joints below the elbow keep their angles (a forearm twist moves an off-axis wrist a
+    # little: solved, it turned H1-2's hands 105 deg)
+    chain = chain[: chain.index(upper_arm[1]) + 1] if upper_arm[1] in chain else chain
+    across = ((upper_arm[1], side * np.cross(down, ahead) / np.linalg.norm(np.cross(down, ahead))),)
+    if wrist is None:
+        return _Goal(chain, hand, goal_wrist, None, via=via, axes=across)
+    return _Goal(chain, hand, None, None, via=(*via, (wrist, goal_wrist)), axes=across)
 
 
 def _random_starts(model: KinematicModel, chain: list[int]) -> list[FloatArray]:
@@ -240,7 +366,7 @@ def _best_solve(
     candidates = [_solve(model, q, goal)]
     for angles in starts:
         start = np.array(q, dtype=float)
-        start[rows] = angles
+        start[rows] = angles[: len(rows)]  # a goal's chain may be the first part of the limb's
         candidates.append(_solve(model, start, goal))
     errors = [_error(model, c, goal) for c in candidates]
     best = candidates[int(np.argmin(errors))]
@@ -356,6 +482,73 @@ def _arms_off_their_stops(
     return q
 
 
+def _bend_elbows(
+    model: KinematicModel,
+    frames: Mapping[str, str],
+    q: FloatArray,
+    upper_arms: Mapping[str, tuple[int, int]],
+    notes: list[str],
+    moved: set[int],
+) -> tuple[FloatArray, dict[str, tuple[float, float]]]:
+    """Each elbow bent at least ``ELBOW_BEND`` from straight on the reference's side (straight:
+    the elbow angle, others as in ``q``, at which the forearm, elbow -> wrist, is most nearly in
+    line with the upper arm), and its operating range on that side, ``ELBOW_STRAIGHT_MARGIN``
+    short of straight. An elbow whose straight angle lies further outside its range than the
+    margin is left as it is. Returns the configuration and the ranges."""
+    pm = model.model
+    data = pm.createData()
+    names = model.joint_names
+    q = np.array(q, dtype=float)
+    out: dict[str, tuple[float, float]] = {}
+    for hand, (shoulder, elbow) in upper_arms.items():
+        name = str(pm.names[elbow])
+        if hand not in frames or name not in names:
+            continue
+        i = names.index(name)
+        low, high = float(model.limits.lower[i]), float(model.limits.upper[i])
+        row = int(model.joint_q_index[i])
+        hand_id = model.frame_id(frames[hand])
+        chain = [int(j) for j in pm.supports[int(pm.frames[hand_id].parentJoint)]]
+        angles = np.linspace(
+            low - ELBOW_STRAIGHT_MARGIN, high + ELBOW_STRAIGHT_MARGIN, ELBOW_SAMPLES
+        )
+        bends = []
+        for angle in angles:
+            trial = np.array(q, dtype=float)
+            trial[row] = angle
+            pin.framesForwardKinematics(pm, data, trial)
+            at_elbow = np.asarray(data.oMi[elbow].translation)
+            upper = at_elbow - np.asarray(data.oMi[shoulder].translation)
+            fore = _forearm_end(pm, data, chain, elbow, hand_id)[1] - at_elbow
+            cosine = float(upper @ fore) / max(
+                float(np.linalg.norm(upper) * np.linalg.norm(fore)), 1e-12
+            )
+            bends.append(np.arccos(np.clip(cosine, -1.0, 1.0)))
+        best = int(np.argmin(bends))
+        if best in (0, ELBOW_SAMPLES - 1):  # straight is further outside the range
+            continue
+        straight = float(angles[best])
+        side = 1.0 if float(q[row]) >= straight else -1.0
+        if side * (float(q[row]) - straight) < ELBOW_BEND:
+            bent = float(
+                np.clip(straight + side * ELBOW_BEND, low + LIMIT_MARGIN, high - LIMIT_MARGIN)
+            )
+            if abs(bent - float(q[row])) > 1e-3:
+                q[row] = bent
+                moved.add(elbow)
+                notes.append(
+                    f"{hand.replace('_hand', ' arm')}: elbow {name} bent to {bent:+.2f} rad"
+                )
+        kept = (
+            (max(low, straight + ELBOW_STRAIGHT_MARGIN), high)
+            if side > 0.0
+            else (low, min(high, straight - ELBOW_STRAIGHT_MARGIN))
+        )
+        if kept != (low, high) and kept[0] < float(q[row]) < kept[1]:
+            out[name] = kept
+    return q, out
+
+
 def _reach(data: pin.Data, frame: int, start: FloatArray) -> tuple[float, float]:
     """Distance [m] from ``start`` to ``frame`` and its angle from straight down [deg]."""
     reach = np.asarray(data.oMf[frame].translation) - start
@@ -388,6 +581,11 @@ def find_reference_pose(
     left = np.cross([0.0, 0.0, 1.0], ahead)
     notes = []
     moved: set[int] = set()
+    upper_arms = (
+        upper_arm_joints(model, dict(frames), q)
+        if all(h in frames for h in (LEFT_HAND, RIGHT_HAND))
+        else {}
+    )
     arm_starts: tuple[list[int], list[FloatArray]] | None = None  # the left arm's chain, starts
     limbs = [
         (LEFT_SHOULDER, LEFT_HAND, 1.0, "arm"),
@@ -406,15 +604,23 @@ def find_reference_pose(
         start = np.asarray(data.oMi[chain[0]].translation)
         length = _chain_length(model, data, chain, fid)
         before = _reach(data, fid, start)
+        upper_arm = upper_arms.get(end) if kind == "arm" else None
+        backwards = False  # a neutral elbow bent, but not forwards
         if kind == "arm":
             direction = np.cos(ARM_OUTWARD) * np.array([0.0, 0.0, -1.0])
             direction = direction + side * np.sin(ARM_OUTWARD) * left
-            target, rotation = start + 2.0 * length * direction, None
+            goals = [_Goal(chain, fid, start + 2.0 * length * direction, None)]
+            if upper_arm is not None:
+                goals = [
+                    _bent_arm_goal(pm, data, chain, fid, upper_arm, direction, ahead, sign)
+                    for sign in (1.0, -1.0)
+                ]
+                bend, forwards = _forearm_bend(pm, data, chain, upper_arm, fid, ahead)
+                backwards = bend > BENT and forwards < FORWARD_SHARE
         else:
             offset = np.asarray(data.oMf[fid].translation) - start
             target = start + np.array([offset[0], offset[1], -2.0 * length])
-            rotation = np.asarray(data.oMf[fid].rotation).copy()
-        goal = _Goal(chain, fid, target, rotation)
+            goals = [_Goal(chain, fid, target, np.asarray(data.oMf[fid].rotation).copy())]
         starts: list[FloatArray] = []
         if kind == "arm":  # the right arm from the mirror images of the left's starts
             mirrored = None
@@ -422,14 +628,17 @@ def find_reference_pose(
                 mirrored = _mirrored_starts(model, (arm_starts[0], chain), arm_starts[1], left)
             starts = mirrored if mirrored is not None else _random_starts(model, chain)
             arm_starts = (chain, starts)
-        found = _best_solve(model, q, goal, starts)
+        solved = [(_best_solve(model, q, goal, starts), goal) for goal in goals]
+        found = min(solved, key=lambda pair: _error(model, *pair))[0]
         pin.framesForwardKinematics(pm, data, found)
         after = _reach(data, fid, start)
         label = f"{end.replace('_hand', ' arm').replace('_foot', ' leg')}"
         longer = after[0] > (1.0 + LONGER) * before[0]
         lower = kind == "arm" and after[1] < before[1] - LOWER
         shown = f"{before[0]:.3f} m, {before[1]:.0f}° from straight down"
-        if not (longer or lower):
+        if backwards:
+            shown += ", the elbow bent but not forwards"
+        if not (longer or lower or backwards):
             notes.append(f"{label}: natural in the neutral pose ({shown})")
             pin.framesForwardKinematics(pm, data, q)
             continue
@@ -440,6 +649,7 @@ def find_reference_pose(
             f"{after[0]:.3f} m, {after[1]:.0f}° from straight down, within the limits"
         )
     q = _arms_off_their_stops(model, frames, q, notes, moved)
+    q, elbow_ranges = _bend_elbows(model, frames, q, upper_arms, notes, moved)
     knee_ranges: dict[str, tuple[float, float]] = {}
     q = _bend_knees(model, frames, q, ahead, notes, moved, knee_ranges)
     names = model.joint_names
@@ -448,4 +658,6 @@ def find_reference_pose(
         for j in sorted(moved)
         if pm.names[j] in names
     }
-    return ReferencePose(pose=pose, notes=tuple(notes), knee_ranges=knee_ranges)
+    return ReferencePose(
+        pose=pose, notes=tuple(notes), knee_ranges=knee_ranges, elbow_ranges=elbow_ranges
+    )

@@ -65,6 +65,7 @@ def humanoid_urdf(
     sole_frames_only: bool = False,
     bare_feet: bool = False,
     straight_elbow_stop: bool = False,
+    twisting_upper_arm: bool = False,
 ) -> Path:
     """Write the humanoid (module docstring) to ``path`` with the features asked for; ``path``.
 
@@ -79,6 +80,9 @@ def humanoid_urdf(
     ``bare_feet``: the feet without geometry and nothing fixed below them.
     ``straight_elbow_stop``: the elbows' range starts at straight (``[0, 2]`` rad, as iCub's), so
     the neutral pose holds them at a stop.
+    ``twisting_upper_arm``: an upper-arm twist joint (z, [-3, 3] rad) half-way down each upper arm
+    and elbows that bend up to 1.5 rad past straight (``[-0.2, 3.1]`` rad; with ``bent_elbows``
+    straight at pi/2, as H1-2's): with the arm straight the twist is free.
     """
     parts = []
     visual = ""
@@ -244,14 +248,33 @@ def humanoid_urdf(
                 upper=0.3 if s > 0 else 1.5,
             ),
             _link(f"{side}_upper_arm", '<cylinder radius="0.03" length="0.25"/>', "0 0 -0.125"),
+        ]
+        above_elbow = f"{side}_upper_arm"
+        if twisting_upper_arm:
+            # an upper-arm twist joint half-way down, and an elbow that bends 1.5 rad past
+            # straight (H1-2): a straight arm leaves the twist free
+            parts += [
+                _joint(
+                    f"{side}_shoulder_yaw",
+                    above_elbow,
+                    f"{side}_upper_arm_2",
+                    "0 0 -0.125",
+                    "0 0 1",
+                    lower=-3.0,
+                    upper=3.0,
+                ),
+                _link(f"{side}_upper_arm_2"),
+            ]
+            above_elbow = f"{side}_upper_arm_2"
+        parts += [
             _joint(
                 f"{side}_elbow",
-                f"{side}_upper_arm",
+                above_elbow,
                 f"{side}_{forearm}",
-                "0 0 -0.25",
+                "0 0 -0.125" if twisting_upper_arm else "0 0 -0.25",
                 kind=arm_kind,
                 lower=0.0 if straight_elbow_stop else -0.2,
-                upper=2.0,
+                upper=3.1 if twisting_upper_arm else 2.0,
                 rpy=elbow_rpy,
             ),
         ]

@@ -14,7 +14,11 @@ from retarget.mocap.motion import load_motion
 from retarget.pipeline import RetargetResult, RunOptions, retarget_motion
 from retarget.robot import Robot, body_dimensions, describe_robot, load_robot
 from retarget.robot.geometry import ANKLE_HEIGHT_PER_LEG, FOOT_LENGTH_PER_LEG
-from retarget.robot.reference import KNEE_STRAIGHT_MARGIN, STOP_MARGIN
+from retarget.robot.reference import (
+    ELBOW_BEND,
+    ELBOW_STRAIGHT_MARGIN,
+    KNEE_STRAIGHT_MARGIN,
+)
 from tests.robot.humanoid_urdf import humanoid_urdf
 from tests.shared_data import SHARED_ROBOTS
 
@@ -212,11 +216,15 @@ def test_bent_elbows_at_zero_give_a_reference_with_the_arms_down(tmp_path: Path)
     assert any("left arm: not natural" in n for n in notes)
     model = bent.model
     elbow = bent.reference_configuration[model.joint_q_index[model.joint_index("l_elbow")]]
-    assert elbow == pytest.approx(np.pi / 2, abs=0.1)
+    # straight at pi/2, bent ELBOW_BEND the way that takes the hand forwards (as the shipped
+    # robots' reference arms)
+    assert elbow == pytest.approx(np.pi / 2 - ELBOW_BEND, abs=0.1)
     hand = _position(bent, LEFT_HAND)  # (placements at the reference)
+    assert hand[0] > np.array(model.frame_pose(model.frame_id("l_elbow")).translation)[0] + 0.05
     shoulder = np.array(model.frame_pose(model.frame_id("l_shoulder_p")).translation)
     reach = hand - shoulder
-    assert np.degrees(np.arccos(-reach[2] / np.linalg.norm(reach))) < 10.0
+    # down: 6 deg outwards, the bent forearm 9 deg forwards
+    assert np.degrees(np.arccos(-reach[2] / np.linalg.norm(reach))) < 12.0
     # the arm measured as long as on the same robot built straight (0.5 m to the hand frame)
     straight = load_robot(humanoid_urdf(tmp_path / "straight.urdf"))
     assert body_dimensions(bent).arm_length == pytest.approx(
@@ -226,17 +234,21 @@ def test_bent_elbows_at_zero_give_a_reference_with_the_arms_down(tmp_path: Path)
 
 
 def test_a_reference_holds_no_arm_joint_at_a_stop(tmp_path: Path) -> None:
-    """Elbows straight at their stop in the neutral pose (iCub): the reference bends them
-    ``STOP_MARGIN`` into their range (else the posture task holds them at the stop, against the
-    hand task); the arms still hang down."""
+    """Elbows straight at their stop in the neutral pose (iCub): the reference bends them into
+    their range (``STOP_MARGIN``, then ``ELBOW_BEND`` from straight: else the posture task holds
+    them at the stop, against the hand task); the arms still hang down, and the elbows stay
+    ``ELBOW_STRAIGHT_MARGIN`` bent while retargeting (at a straight elbow the upper arm's twist
+    drifts: bare iCub's shoulder yaw spun to its stop on CMU 01_01)."""
     robot, notes = _load(tmp_path, straight_elbow_stop=True)
     model = robot.model
     for side in ("l", "r"):
-        elbow = robot.reference_configuration[
-            model.joint_q_index[model.joint_index(f"{side}_elbow")]
-        ]
-        assert elbow == pytest.approx(STOP_MARGIN)
+        i = model.joint_index(f"{side}_elbow")
+        elbow = robot.reference_configuration[model.joint_q_index[i]]
+        assert elbow == pytest.approx(ELBOW_BEND, abs=0.02)
+        assert model.limits.lower[i] == pytest.approx(ELBOW_STRAIGHT_MARGIN, abs=0.02)
+        assert model.limits.upper[i] == pytest.approx(2.0)
     assert any("left arm: joints at a stop moved" in n and "l_elbow +0.20" in n for n in notes)
+    assert any("elbows kept bent off straight" in n for n in notes)
     hand = _position(robot, LEFT_HAND)
     shoulder = np.array(model.frame_pose(model.frame_id("l_shoulder_p")).translation)
     reach = hand - shoulder
@@ -244,6 +256,33 @@ def test_a_reference_holds_no_arm_joint_at_a_stop(tmp_path: Path) -> None:
     (tmp_path / "plain").mkdir()
     _, plain_notes = _load(tmp_path / "plain")
     assert not any("joints at a stop" in n for n in plain_notes)  # 0.2 rad from its stop: kept
+
+
+def test_a_free_upper_arm_twist_gives_a_reference_whose_elbows_bend_forwards(
+    tmp_path: Path,
+) -> None:
+    """Elbows bent 90 deg at zero, an upper-arm twist joint and elbows that bend past straight
+    (H1-2): pulled straight down the arm left the twist free, and the reference came out twisted
+    (2.2 rad here, 141 deg on H1-2) with the forearm bending backwards; now the elbow is put
+    below the shoulder, the forearm ``ELBOW_BEND`` forwards and the elbow's axis across the
+    body, and the elbow keeps ``ELBOW_STRAIGHT_MARGIN`` short of straight on that side."""
+    robot, notes = _load(tmp_path, bent_elbows=True, twisting_upper_arm=True)
+    model = robot.model
+    q = robot.reference_configuration
+    for side in ("l", "r"):
+        twist = q[model.joint_q_index[model.joint_index(f"{side}_shoulder_yaw")]]
+        assert abs(twist) < 0.1
+        i = model.joint_index(f"{side}_elbow")
+        assert q[model.joint_q_index[i]] == pytest.approx(np.pi / 2 - ELBOW_BEND, abs=0.05)
+        assert model.limits.upper[i] == pytest.approx(np.pi / 2 - ELBOW_STRAIGHT_MARGIN, abs=0.03)
+        assert model.limits.lower[i] == pytest.approx(-0.2)
+    hand = _position(robot, LEFT_HAND)  # (placements at the reference)
+    elbow = np.array(model.frame_pose(model.frame_id("l_forearm")).translation)
+    assert hand[0] - elbow[0] > 0.05  # the forearm bends forwards
+    assert abs(hand[1] - elbow[1]) < 0.05  # not sideways
+    assert any(
+        "elbows kept bent off straight" in n and "l_elbow [-0.20, +1.37]" in n for n in notes
+    )
 
 
 def test_the_knees_the_reference_bends_stay_bent_off_straight(tmp_path: Path) -> None:
