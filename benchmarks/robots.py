@@ -297,8 +297,10 @@ def main() -> None:
         "stripped": "Each robot given as a bare URDF path with every mesh element removed (no "
         "settings file, primitive shapes only)",
     }[args.no_meshes]
-    command = "python benchmarks/robots.py" + (
-        f" --no-meshes {args.no_meshes}" if args.no_meshes else ""
+    command = (
+        "python benchmarks/robots.py"
+        + (" --all-clips" if args.all_clips else "")
+        + (f" --no-meshes {args.no_meshes}" if args.no_meshes else "")
     )
     text = "\n".join(
         [
