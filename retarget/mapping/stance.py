@@ -83,8 +83,10 @@ BLEND_STEPS = 6
 #: [rad]. Each lock is its contact's mean yaw: where the performer pivots on both feet the two
 #: means come from different frames, and the locks stand further apart than the performer's feet
 #: ever did (iCub, LAFAN1 1960: 78 deg against the performer's 28-62, the landing hip yaw at its
-#: stop and level 1 falling back on 4 steps).
-PIVOT_YAW_TOLERANCE = 0.3
+#: stop and level 1 falling back on 4 steps). 0.2 rather than 0.3: at 0.3 LAFAN1 -> JVRC-1's feet
+#: skated 1.02 mm/s (bar 1) and iCub still fell back once (source frame 907); at 0.2 0.97 mm/s and
+#: none (H1 CMU 131_01 15.2 deg, 10.8 % unlike either way).
+PIVOT_YAW_TOLERANCE = 0.2
 
 
 @dataclass(frozen=True)
