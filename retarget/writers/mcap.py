@@ -11,17 +11,19 @@ Topics (log time = publish time = header stamp = trajectory time, in nanoseconds
   ``/retarget/time_dilation``: step duration / source time covered by the step [-].
 - ``/retarget/source_time`` (``std_msgs/msg/Float64``), one per grid sample: the source (performer)
   time the robot is at [s from the clip's first frame] (``Trajectory.source_times``).
-- ``/retarget/task_error/<task>`` (``std_msgs/msg/Float64``), one per step at its end, with ``.`` in
-  task names made a ``/`` (``left_foot.position`` -> ``/retarget/task_error/left_foot/position``),
-  [m] or [rad]. (8.3 of the 29.8 MB of the shipped clips' files: 21 topics x 14,771 steps, a
-  message index entry of 16 bytes each.)
+- ``/retarget/task_errors`` (``std_msgs/msg/Float32MultiArray``), one per solver step at its end:
+  every task's error [m or rad] (NaN where the task is inactive in the step), in the order of
+  the layout's one dimension, whose label names the tasks (``left_foot.position,...``; the
+  same list is the metadata record's ``task_errors``). One message a step for all tasks: as 21
+  ``std_msgs/msg/Float64`` topics (one per task) the errors were 8.8 of the shipped clips' 27.4
+  MB (310,485 messages, each with its 31-byte record header and a 16-byte message index entry
+  that no compression reaches); as one topic of float32 arrays, ~1.2 MB.
 
 Resolution: the positions of ``/joint_states`` and the base pose of ``/tf`` are rounded to the
 nearest multiple of ``POSITION_QUANTUM`` (2^-24 ~ 6e-8 rad or m, at most 3e-8 off), the
-velocities to ``VELOCITY_QUANTUM`` (2^-14 ~ 6e-5 rad/s, 1e-5 of a 6 rad/s limit), the task errors
-to ``ERROR_QUANTUM`` (2^-30 ~ 1e-9 m or rad): a float64 on a binary grid ends in zero bits, which
-the chunks' zstd compresses (the 19 shipped clips onto JVRC-1: 29.8 MB with velocities at 2^-20
-and full task errors, 27.4 MB so); the source times and the step durations keep every bit.
+velocities to ``VELOCITY_QUANTUM`` (2^-14 ~ 6e-5 rad/s, 1e-5 of a 6 rad/s limit): a float64 on a
+binary grid ends in zero bits, which the chunks' zstd compresses. The task errors are float32 (6e-8
+of their value); the source times and the step durations keep every bit.
 
 The schemas are the ROS 2 ``.msg`` definitions, concatenated as ROS 2 bags and
 ``mcap-ros2-support`` expect. The messages are CDR-encoded here, vectorised over the whole clip with
@@ -36,8 +38,8 @@ with every index (``MESSAGE_INDEXES``).
 from __future__ import annotations
 
 import json
-import re
 import struct
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
@@ -61,11 +63,12 @@ ZSTD_LEVEL: Final = 1
 #: falls back to reading the whole file; measured 2026-12-22 under load).
 MESSAGE_INDEXES: Final = True
 
-#: Grid of the written positions [rad, m, s], velocities [rad/s, m/s] and task errors [m, rad]
-#: (see the module docstring).
+#: Grid of the written positions [rad, m, s] and velocities [rad/s, m/s] (see the module
+#: docstring).
 POSITION_QUANTUM: Final = 2.0**-24
 VELOCITY_QUANTUM: Final = 2.0**-14
-ERROR_QUANTUM: Final = 2.0**-30
+#: Topic of every task's error per step (see the module docstring).
+TASK_ERRORS_TOPIC: Final = "/retarget/task_errors"
 
 _SEPARATOR: Final = "=" * 80
 _TIME_MSG: Final = "MSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"
@@ -96,6 +99,11 @@ MESSAGE_DEFINITIONS: Final[dict[str, str]] = {
         "MSG: geometry_msgs/Quaternion\nfloat64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n",
     ),
     "std_msgs/msg/Float64": "float64 data\n",
+    "std_msgs/msg/Float32MultiArray": _concatenate(
+        "MultiArrayLayout layout\nfloat32[] data\n",
+        "MSG: std_msgs/MultiArrayLayout\nMultiArrayDimension[] dim\nuint32 data_offset\n",
+        "MSG: std_msgs/MultiArrayDimension\nstring label\nuint32 size\nuint32 stride\n",
+    ),
     "std_msgs/msg/String": "string data\n",
 }
 
@@ -133,6 +141,14 @@ class _CdrLayout:
             self._align(8)
         offset = len(self.buffer)
         self.buffer.extend(b"\0" * (8 * count))
+        return offset
+
+    def float32s(self, count: int) -> int:
+        """Reserve ``count`` float32 values; returns their offset."""
+        if count:
+            self._align(4)
+        offset = len(self.buffer)
+        self.buffer.extend(b"\0" * (4 * count))
         return offset
 
     def stamp(self) -> int:
@@ -222,6 +238,25 @@ def encode_float64s(values: FloatArray) -> npt.NDArray[np.uint8]:
     return messages
 
 
+def encode_float32_arrays(label: str, values: FloatArray) -> npt.NDArray[np.uint8]:
+    """CDR-encoded ``std_msgs/msg/Float32MultiArray`` messages, one per row of ``values``
+    (count, n): one layout dimension named ``label`` of size and stride ``n``, no offset."""
+    rows = np.asarray(values, dtype="<f4")
+    rows = rows.reshape(rows.shape[0], -1)
+    width = rows.shape[1]
+    layout = _CdrLayout()
+    layout.uint32(1)  # one dimension
+    layout.string(label)
+    layout.uint32(width)  # size
+    layout.uint32(width)  # stride
+    layout.uint32(0)  # data_offset
+    layout.uint32(width)
+    offset = layout.float32s(width)
+    messages = layout.template(rows.shape[0])
+    _put(messages, offset, rows)
+    return messages
+
+
 def encode_string(text: str) -> bytes:
     """CDR-encoded ``std_msgs/msg/String``."""
     layout = _CdrLayout()
@@ -239,14 +274,9 @@ def to_nanoseconds(times: FloatArray) -> npt.NDArray[np.int64]:
     return np.rint(np.asarray(times, dtype=np.float64) * 1e9).astype(np.int64)
 
 
-def task_error_topic(task_name: str) -> str:
-    """ROS 2 topic of a task's error (``.`` is not allowed in ROS 2 names).
-
-    ``left_foot.position`` -> ``/retarget/task_error/left_foot/position``.
-    """
-    parts = [re.sub(r"[^A-Za-z0-9_]", "_", p) or "_" for p in task_name.split(".")]
-    parts = [p if not p[0].isdigit() else f"_{p}" for p in parts]
-    return "/retarget/task_error/" + "/".join(parts)
+def task_error_label(task_names: Sequence[str]) -> str:
+    """The label of ``/retarget/task_errors``' dimension: the task names in order, comma-separated."""
+    return ",".join(task_names)
 
 
 @dataclass
@@ -379,9 +409,15 @@ def write_mcap(
             step_start,
             encode_float64s(time_dilation(trajectory)),
         )
-        for task, errors in trajectory.task_errors.items():
-            quantized = quantize(errors, ERROR_QUANTUM)
-            topics.write(task_error_topic(task), float64, step_end, encode_float64s(quantized))
+        tasks = tuple(trajectory.task_errors)
+        if tasks:
+            errors = np.stack([trajectory.task_errors[task] for task in tasks], axis=1)
+            topics.write(
+                TASK_ERRORS_TOPIC,
+                "std_msgs/msg/Float32MultiArray",
+                step_end,
+                encode_float32_arrays(task_error_label(tasks), errors),
+            )
         writer.add_metadata("retarget", _metadata(trajectory, root_link))
         writer.finish()
 
@@ -396,6 +432,7 @@ def _metadata(trajectory: Trajectory, root_link: str) -> dict[str, str]:
         "source_frame_period": repr(float(trajectory.source_frame_period)),
         "fixed_base": str(trajectory.fixed_base).lower(),
         "task_levels": json.dumps(trajectory.task_levels, sort_keys=True),
+        "task_errors": json.dumps(list(trajectory.task_errors)),
         "fallback_steps": str(int(np.count_nonzero(trajectory.fallback_steps))),
         "metadata": json.dumps(trajectory.metadata, default=str, sort_keys=True),
     }

@@ -16,14 +16,15 @@ from writers_trajectories import URDFS
 from retarget.trajectory import Trajectory
 from retarget.writers.csv import read_csv, write_csv
 from retarget.writers.mcap import (
-    ERROR_QUANTUM,
     MESSAGE_DEFINITIONS,
     POSITION_QUANTUM,
+    TASK_ERRORS_TOPIC,
     VELOCITY_QUANTUM,
+    encode_float32_arrays,
     encode_float64s,
     encode_joint_states,
     encode_transforms,
-    task_error_topic,
+    task_error_label,
     to_nanoseconds,
     write_mcap,
 )
@@ -129,10 +130,20 @@ def test_step_topics_and_robot_description(decoded: Any, jvrc1_trajectory: Traje
         dilation, jvrc1_trajectory.step_durations / jvrc1_trajectory.source_frame_period
     )
     assert dilation.max() > 2.0  # the synthetic clip slows down 3x in its middle
-    for task, errors in jvrc1_trajectory.task_errors.items():
-        messages = topics[task_error_topic(task)]
-        _assert_on_grid(np.array([m.data for _, m in messages]), errors, ERROR_QUANTUM)
-    assert "/retarget/task_error/left_foot/position" in topics
+    assert schemas[TASK_ERRORS_TOPIC] == "std_msgs/msg/Float32MultiArray"
+    messages = topics[TASK_ERRORS_TOPIC]
+    tasks = list(jvrc1_trajectory.task_errors)
+    assert "left_foot.position" in tasks
+    step_ends = jvrc1_trajectory.step_start_times + jvrc1_trajectory.step_durations
+    np.testing.assert_array_equal([t for t, _ in messages], to_nanoseconds(step_ends))
+    for _, message in messages:
+        (dimension,) = message.layout.dim
+        assert dimension.label.split(",") == tasks
+        assert dimension.size == dimension.stride == len(tasks) == len(message.data)
+    written = np.array([m.data for _, m in messages])
+    for column, task in enumerate(tasks):  # every step's error, as float32 (NaN: inactive)
+        exact = np.asarray(jvrc1_trajectory.task_errors[task], dtype=np.float32)
+        np.testing.assert_array_equal(written[:, column].astype(np.float32), exact)
 
 
 def test_source_time_is_the_performer_time_of_every_sample(
@@ -194,12 +205,18 @@ def test_vectorised_cdr_is_byte_identical_to_mcap_ros2(jvrc1_trajectory: Traject
         assert ours_tf[i].tobytes() == _reference_bytes("tf2_msgs/msg/TFMessage", tf)
     value = encode_float64s(np.array([0.125]))[0].tobytes()
     assert value == _reference_bytes("std_msgs/msg/Float64", {"data": 0.125})
+    errors = np.array([[0.5, -1.25, np.nan], [3e-9, 0.0, 2.0]])
+    arrays = encode_float32_arrays("a.position,b,c", errors)
+    for row, message in zip(errors, arrays, strict=True):
+        layout = {"dim": [{"label": "a.position,b,c", "size": 3, "stride": 3}], "data_offset": 0}
+        reference = _reference_bytes(
+            "std_msgs/msg/Float32MultiArray", {"layout": layout, "data": row.tolist()}
+        )
+        assert message.tobytes() == reference
 
 
-def test_task_names_become_valid_ros2_topics() -> None:
-    assert task_error_topic("left_foot.position") == "/retarget/task_error/left_foot/position"
-    assert task_error_topic("head-2.orientation") == "/retarget/task_error/head_2/orientation"
-    assert task_error_topic("3d.x") == "/retarget/task_error/_3d/x"
+def test_the_task_errors_label_names_the_tasks_in_order() -> None:
+    assert task_error_label(["left_foot.position", "posture"]) == "left_foot.position,posture"
 
 
 def test_without_urdf_there_is_no_robot_description(
