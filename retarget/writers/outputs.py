@@ -40,13 +40,15 @@ from retarget.writers.atomic import OutputSet
 #: The formats of a run by default (what ``retarget run`` and ``retarget batch`` write).
 DEFAULT_FORMATS: Final = ("csv", "mcap", "rrd")
 FORMAT_NAMES: Final = ("csv", "mcap", "rrd")
-#: Rate of the robot, performer and targets in the default recording [Hz]: film and PAL video's
-#: rate, smooth to the eye; a robot row costs ~45 bytes a joint (its transform, frame names and
-#: rerun's row id and time), so 30 Hz would put a recording of LAFAN1 over 10 MB a minute.
-DISPLAY_RATE: Final = 25.0
-#: Rate of the plots in the default recording [Hz]: each 0.1 s drawn at its peak (its least
-#: clearance), so a plot of a minute of motion has 600 points, more than a plot is pixels wide.
-PLOT_RATE: Final = 10.0
+#: Rate of the robot, performer and targets in the default recording [Hz]: an animation preview's
+#: rate (30 fps "on twos"), enough to step through and judge a retargeting; a robot row costs
+#: ~19 bytes a joint (its angle, rerun's row id and time). The shipped clips' recordings onto
+#: JVRC-1, plots at 10 Hz: 25.4 MB at 25 Hz, 21.8 MB at 15 Hz (``rrd:25``: both at 25 Hz).
+DISPLAY_RATE: Final = 15.0
+#: Rate of the plots in the default recording [Hz]: each 0.2 s drawn at its peak (its least
+#: clearance), so a plot of a minute of motion has 300 points and hides no peak; at 10 Hz the
+#: shipped clips' recordings are 1.2 MB larger.
+PLOT_RATE: Final = 5.0
 #: Rate of the CSV's rows by default [Hz]: the rate motion datasets for learning use; the solver
 #: still runs on the control grid ``T_s`` (the MCAP has every sample of it, ``csv:all`` too). At
 #: the control period (5 ms) the CSVs of the shipped clips are 27 MB, at 20 ms 6.7 MB.

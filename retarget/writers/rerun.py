@@ -12,7 +12,8 @@ Layout of the recording (timeline ``time``, a duration in seconds on the output 
   ``/robot_motion/joints/<joint>/motion`` (see ``JOINTS_ENTITY``); the root link by
   ``/robot_motion/base`` (``world`` -> root link). Missing meshes: every link is
   drawn as lines from its origin to its child joints (one line on stderr says so).
-- ``/performer``: the performer's joints and bones (unscaled, as captured), offset sideways by
+- ``/performer``: the performer's bones (unscaled, as captured; one line strip per chain of bones,
+  through every joint), offset sideways by
   ``PERFORMER_OFFSET`` (a static transform on ``/performer``, editable in the viewer).
 - ``/targets/<body>``: the task targets (position + orientation axes) and ``/targets/contacts``: the
   feet, green and large while in contact. Source frame ``f`` is shown from the end of the step that
@@ -704,12 +705,14 @@ def _log_targets(
             indexes=index,
             columns=rr.Transform3D.columns(translation=positions, quaternion=quaternions),
         )
-        _log_static(recording, entity, ("axes",), lambda: rr.TransformAxes3D(TARGET_AXIS_LENGTH))
-        _log_static(
+        _log_static(  # one static chunk for both (a chunk costs ~3 kB of the file)
             recording,
             entity,
-            ("point",),
-            lambda: rr.Points3D([(0.0, 0.0, 0.0)], radii=0.015, colors=[_ORANGE]),
+            ("axes", "point"),
+            lambda: (
+                rr.TransformAxes3D(TARGET_AXIS_LENGTH),
+                rr.Points3D([(0.0, 0.0, 0.0)], radii=0.015, colors=[_ORANGE]),
+            ),
         )
     feet = [foot for foot in targets.contacts if foot in targets.positions]
     if feet:
@@ -736,7 +739,12 @@ def _log_performer(
     frames: npt.NDArray[np.int64],
     index: list[rr.TimeColumn],
 ) -> None:
-    """Log the performer's joints and inferred bones per shown source frame."""
+    """Log the performer's inferred bones per shown source frame: one line strip per chain of
+    bones, through every joint (without bones, e.g. a single joint: the joints as points).
+
+    The joints are the strips' vertices, so they are not logged a second time as points (as
+    both, the performer was ~4.7 of the 27.7 MB of the shipped clips' recordings onto JVRC-1).
+    """
     names = list(targets.source_positions)
     joints = np.stack([targets.source_positions[n] for n in names], axis=1)  # (N, J, 3)
     bones = infer_bones(joints)
@@ -744,36 +752,37 @@ def _log_performer(
         recording, "/performer", ("offset",), lambda: rr.Transform3D(translation=PERFORMER_OFFSET)
     )
     shown = joints[frames]
-    recording.send_columns(
-        "/performer/joints",
-        indexes=index,
-        columns=rr.Points3D.columns(positions=shown.reshape(-1, 3)).partition(
-            [len(names)] * len(frames)
-        ),
-    )
-    _log_static(
-        recording,
-        "/performer/joints",
-        ("style",),
-        lambda: rr.Points3D.from_fields(radii=0.015, colors=_GREY),
-    )
-    if bones:
-        chains = bone_chains(bones)
-        points = shown[:, np.concatenate(chains)]  # (F, P, 3): every chain's joints, in order
-        lengths = np.tile([len(chain) for chain in chains], len(frames))
+    if not bones:
         recording.send_columns(
-            "/performer/bones",
+            "/performer/joints",
             indexes=index,
-            columns=rr.LineStrips3D.columns(
-                strips=_strips_array(points.reshape(-1, 3), lengths)
-            ).partition([len(chains)] * len(frames)),
+            columns=rr.Points3D.columns(positions=shown.reshape(-1, 3)).partition(
+                [len(names)] * len(frames)
+            ),
         )
         _log_static(
             recording,
-            "/performer/bones",
+            "/performer/joints",
             ("style",),
-            lambda: rr.LineStrips3D.from_fields(radii=0.008, colors=_GREY),
+            lambda: rr.Points3D.from_fields(radii=0.015, colors=_GREY),
         )
+        return
+    chains = bone_chains(bones)
+    points = shown[:, np.concatenate(chains)]  # (F, P, 3): every chain's joints, in order
+    lengths = np.tile([len(chain) for chain in chains], len(frames))
+    recording.send_columns(
+        "/performer/bones",
+        indexes=index,
+        columns=rr.LineStrips3D.columns(
+            strips=_strips_array(points.reshape(-1, 3), lengths)
+        ).partition([len(chains)] * len(frames)),
+    )
+    _log_static(
+        recording,
+        "/performer/bones",
+        ("style",),
+        lambda: rr.LineStrips3D.from_fields(radii=0.008, colors=_GREY),
+    )
 
 
 #: Static chunks built once per process, by (entity, what was logged): a batch worker writes one
@@ -786,16 +795,22 @@ def _log_static(
     recording: rr.RecordingStream,
     entity: str,
     key: Hashable,
-    make: Callable[[], rr.AsComponents],
+    make: Callable[[], rr.AsComponents | tuple[rr.AsComponents, ...]],
 ) -> None:
-    """Log ``make()`` at ``entity`` as static data; ``key`` names what ``make`` builds (its
-    arguments), so the chunk is built once per process and sent as is afterwards."""
+    """Log ``make()`` (one archetype or several) at ``entity`` as static data, in one chunk;
+    ``key`` names what ``make`` builds (its arguments), so the chunk is built once per process
+    and sent as is afterwards."""
     chunk = _STATIC_CHUNKS.get((entity, key))
     if chunk is None:
+        made = make()
+        archetypes = made if isinstance(made, tuple) else (made,)
         columns = []
-        for batch in make().as_component_batches():
-            count = len(batch.as_arrow_array())
-            columns.append(rr.ComponentColumn(batch.component_descriptor(), batch, lengths=[count]))
+        for archetype in archetypes:
+            for batch in archetype.as_component_batches():
+                count = len(batch.as_arrow_array())
+                columns.append(
+                    rr.ComponentColumn(batch.component_descriptor(), batch, lengths=[count])
+                )
         chunk = rr.chunk.Chunk.from_columns(entity, [], columns)
         if len(_STATIC_CHUNKS) < _STATIC_CHUNKS_MAX:
             _STATIC_CHUNKS[(entity, key)] = chunk

@@ -182,7 +182,8 @@ def test_recording_holds_the_entities_at_display_and_step_rates(
         for e, c in recording.static.items()
         if e.startswith("/robot")
     )
-    assert recording.rows["/performer/joints"] > 0 and recording.rows["/performer/bones"] > 0
+    assert recording.rows["/performer/bones"] > 0  # its joints are the strips' vertices
+    assert "/performer/joints" not in recording.rows
     assert recording.rows["/targets/left_foot"] > 0 and recording.rows["/targets/contacts"] > 0
     # the plots at the plot rate, each interval at its peak: none hidden
     steps = len(trajectory.step_durations)

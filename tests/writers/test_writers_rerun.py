@@ -96,8 +96,9 @@ def test_recording_has_robot_targets_plots_and_a_blueprint(
     shown_frames = len(source_frame_times(trajectory)[0])
     for body in jvrc1_targets.bodies:
         assert recording.rows[f"/targets/{body}"] == shown_frames
-    for entity in ("/targets/contacts", "/performer/joints", "/performer/bones"):
+    for entity in ("/targets/contacts", "/performer/bones"):
         assert recording.rows[entity] == shown_frames
+    assert "/performer/joints" not in recording.rows  # the joints are the bones' vertices
     assert recording.rows["/plots/joint_velocity/ratio"] == trajectory.sample_count
     assert recording.rows["/plots/step_duration/qp"] == trajectory.step_count
     groups = set()
@@ -143,7 +144,7 @@ def test_performer_is_drawn_beside_with_rigid_bones(
 
 
 def test_bone_chains_draw_every_bone_once(
-    jvrc1_recording: Recording, jvrc1_targets: BodyTargets
+    jvrc1_recording: Recording, jvrc1_targets: BodyTargets, jvrc1_trajectory: Trajectory
 ) -> None:
     joints = np.stack(list(jvrc1_targets.source_positions.values()), axis=1)
     bones = infer_bones(joints)
@@ -155,6 +156,11 @@ def test_bone_chains_draw_every_bone_once(
     assert sum(len(c) for c in chains) == len(bones) + len(chains) < 2 * len(bones)
     strips = jvrc1_recording.batches["/performer/bones"][0].column("LineStrips3D:strips")
     assert len(strips[0]) == len(chains)  # one frame: one strip per chain
+    # the strips of a frame pass through every joint of the performer at that frame
+    frames, _ = source_frame_times(jvrc1_trajectory)
+    vertices = np.array([p for strip in strips[0].as_py() for p in strip], dtype=np.float32)
+    first = joints[int(np.clip(frames[0], 0, joints.shape[0] - 1))].astype(np.float32)
+    assert {tuple(v) for v in vertices} == {tuple(j) for j in first}
     # a branching tree and a single path
     assert sorted(map(sorted, bone_chains([(0, 1), (1, 2), (1, 3), (3, 4)]))) == [
         [0, 1],
