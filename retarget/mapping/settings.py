@@ -83,6 +83,9 @@ class MappingSettings:
             JVRC-1 9.0 / 22.5 / 8 %).
         hand_smoothing_time: width of the moving average applied to hand orientations [s]
             (0: none).
+        ankle_roll_margin: the hip centre above standing feet keeps each leg's sideways lean
+            this far inside the ankle roll range (``RobotBodyDimensions.ankle_roll_range``;
+            ``trunk._lean_within_ankle_roll``) [rad]; None: not kept.
         reference_frame: standing frame for calibration; automatic when None.
     """
 
@@ -106,6 +109,7 @@ class MappingSettings:
     swing_foot_gap: float | None = 0.04
     foot_yaw_margin: float = float(np.radians(10.0))
     hip_yaw_margin: float = float(np.radians(5.0))
+    ankle_roll_margin: float | None = float(np.radians(2.0))
     max_arm_correction: float = 0.0
     hand_smoothing_time: float = 0.0
     reference_frame: int | None = None

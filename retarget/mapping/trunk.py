@@ -5,7 +5,8 @@
   scale like the legs. For legs without an ankle roll it is moved onto the planes their standing
   feet must lie on (``_shift_onto_leg_planes``); it is raised where a standing leg would fold
   beyond its knee's range and lowered where a leg would otherwise be stretched beyond
-  ``max_leg_extension`` of the robot's leg;
+  ``max_leg_extension`` of the robot's leg; above standing feet it is moved sideways where a leg
+  would lean further than its ankle roll turns (``_lean_within_ankle_roll``);
 - pelvis, torso, head: the hip centre plus the robot's rest offset from its own hip centre, turned
   by the performer's pelvis (pelvis) or torso (torso, head) orientation; the pelvis yaw is kept
   within the hip yaw ranges of the standing feet (``pelvis_turned_to_feet``).
@@ -32,6 +33,8 @@ BoolArray = npt.NDArray[np.bool_]
 #: Damping of the least-squares hip-centre move onto two legs' planes [-] (``_shift_onto_leg_planes``):
 #: small against the unit normals, so one plane is met to 0.1 %.
 LEG_PLANE_DAMPING = 1e-3
+#: Passes of the standing legs' lean clips over both feet (``_lean_within_ankle_roll``) [-].
+LEAN_PASSES = 3
 
 
 def pelvis_turned_to_feet(
@@ -89,10 +92,21 @@ def hip_centre_targets(
             robot,
             rest_centre,
         )
-        landing_frames = int(round(settings.landing_anticipation_time / motion.frame_period))
-        shift = _ramp_into_landings(shift, contacts, landing_frames)
-        width = max(1, int(round(settings.leg_plane_smoothing_time / motion.frame_period)) | 1)
-        centre = centre + moving_average(shift, width)
+        centre = centre + _eased_move(shift, contacts, settings, motion.frame_period)
+    if settings.ankle_roll_margin is not None and robot.ankle_roll_range:
+        lean = _lean_within_ankle_roll(
+            centre,
+            pelvis,
+            foot_positions,
+            foot_rotations,
+            contacts,
+            robot,
+            rest_hip,
+            rest_centre,
+            robot.ankle_roll_range - settings.ankle_roll_margin,
+        )
+        if lean.any():
+            centre = centre + _eased_move(lean, contacts, settings, motion.frame_period)
     if settings.keep_legs_foldable and robot.folded_leg_length is not None:
         centre = _raise_over_folded_legs(
             centre, pelvis, rest_hip, rest_centre, foot_positions, contacts, robot
@@ -237,6 +251,67 @@ def _shift_onto_leg_planes(
     gram = normals @ np.transpose(normals, (0, 2, 1)) + LEG_PLANE_DAMPING * np.eye(2)
     weights = np.linalg.solve(gram, residuals[:, :, None])[:, :, 0]
     return np.asarray(np.einsum("nki,nk->ni", normals, weights))
+
+
+def _lean_within_ankle_roll(
+    centre: FloatArray,
+    pelvis: FloatArray,
+    foot_positions: dict[str, FloatArray],
+    foot_rotations: dict[str, FloatArray],
+    contacts: dict[str, BoolArray],
+    robot: RobotBodyDimensions,
+    rest_hip: dict[str, FloatArray],
+    rest_centre: FloatArray,
+    limit: float,
+) -> FloatArray:
+    """(N, 3) horizontal move [m] of the hip centre that keeps every standing leg's sideways lean
+    within ``limit`` [rad] of its lean in the reference pose.
+
+    With its foot flat on the ground a leg leans sideways (its hip point off the ankle along the
+    foot's lateral axis) only as far as the ankle roll joint turns: the hip, knee and ankle pitch
+    axes are parallel, so the ankle roll is the tilt of the hip-ankle line about the foot's
+    forward axis. A performer sways further over a standing foot than a robot ankle with a short
+    roll range allows (G1: 15 deg; measured on LAFAN1, the targets asked 14-21 deg on 5 % of the
+    stance frames of each foot): there the pelvis, at level 2, gave way (the ankle roll at its
+    stop on 25 % of the steps, with 41 % of the pelvis error; benchmarks/fidelity_hip_path.py).
+    Each standing foot's lean is clipped, the hip centre moved along that foot's lateral axis by
+    what the clip takes; with both feet down the two moves are applied in turn, ``LEAN_PASSES``
+    times. G1, pelvis error: LAFAN1 40 -> 37 mm, CMU 131_01 48 -> 45 mm (benchmarks/results/fid7.md).
+    """
+    shift = np.zeros_like(centre)
+    for _ in range(LEAN_PASSES):
+        for foot, (hip, _, _) in LEG_SIDES.items():
+            if foot not in foot_positions or hip not in rest_hip:
+                continue
+            down = contacts[foot]
+            if not down.any():
+                continue
+            rest_position, rest_rotation = rest_pose(robot, foot)
+            reference = rest_hip[hip] - rest_position
+            lean_reference = np.arctan2(reference[1], reference[2])
+            flat = foot_rotations[foot][down] @ rest_rotation.T  # world from the flat foot
+            hip_point = (
+                centre[down] + shift[down] + rotate(pelvis[down], rest_hip[hip] - rest_centre)
+            )
+            leg = np.einsum("nji,nj->ni", flat, hip_point - foot_positions[foot][down])
+            lean = np.arctan2(leg[:, 1], leg[:, 2])
+            allowed = np.clip(lean, lean_reference - limit, lean_reference + limit)
+            lateral = np.where(allowed != lean, leg[:, 2] * np.tan(allowed) - leg[:, 1], 0.0)
+            shift[down] += lateral[:, None] * flat[:, :, 1]
+    return shift
+
+
+def _eased_move(
+    move: FloatArray, contacts: dict[str, BoolArray], settings: MappingSettings, period: float
+) -> FloatArray:
+    """(N, 3) a hip-centre move [m] ramped into each touch-down over the
+    ``landing_anticipation_time`` (``_ramp_into_landings``) and smoothed over the
+    ``leg_plane_smoothing_time`` (a contact beginning or ending changes it at once);
+    ``period``: the source frame period [s]."""
+    landing_frames = int(round(settings.landing_anticipation_time / period))
+    ramped = _ramp_into_landings(move, contacts, landing_frames)
+    width = max(1, int(round(settings.leg_plane_smoothing_time / period)) | 1)
+    return np.asarray(moving_average(ramped, width))
 
 
 def _landing_frames(
