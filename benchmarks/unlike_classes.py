@@ -1,10 +1,11 @@
 """Why the robot looks unlike the performer: the unlike samples of a run, by cause (issue 16).
 
-    python benchmarks/unlike_classes.py CLIP [--robots g1,jvrc1,h1]
+    python benchmarks/unlike_classes.py CLIP [--robots g1,jvrc1,h1] [--set leg_reach=1]
 
-Retargets ``CLIP`` onto each robot (default options, in memory), measures pose fidelity
-(``retarget.quality.pose``) and sorts every *unlike* sample (some limb > 45 deg or the trunk > 30
-deg off the performer) into the first class that applies:
+Retargets ``CLIP`` onto each robot (default options, in memory; ``--set`` overrides
+``[weights]``), measures pose fidelity (``retarget.quality.pose``) and sorts every *unlike*
+sample (some limb > 45 deg or the trunk > 30 deg off the performer) into the first class that
+applies:
 
 1. *turned*: the robot's hips face more than 30 deg away from the performer's (after the one turn
    at the start): every world direction is then off; the pelvis yaw follows the feet locks, which
@@ -56,7 +57,7 @@ def _path(x: np.ndarray) -> float:
     return float(np.linalg.norm(np.diff(x, axis=0), axis=1).sum())
 
 
-def classify(clip: Path, robot_name: str) -> None:
+def classify(clip: Path, robot_name: str, weights: dict[str, float] | None = None) -> None:
     """Retarget ``clip`` onto ``robot_name`` and print its unlike samples by class."""
     from retarget import body
     from retarget.mocap.motion import load_motion
@@ -73,6 +74,7 @@ def classify(clip: Path, robot_name: str) -> None:
     from retarget.robot import load_robot
 
     robot = load_robot(robot_name)
+    robot.settings.weights.update(weights or {})
     motion = load_motion(clip)
     result = retarget_motion(motion, robot, RunOptions(robot=robot_name))
     trajectory, targets = result.trajectory, result.targets
@@ -169,9 +171,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("clip", type=Path)
     parser.add_argument("--robots", default="g1,jvrc1,h1")
+    parser.add_argument("--set", default="", help="[weights] overrides, e.g. leg_reach=1")
     args = parser.parse_args()
+    weights = {k: float(v) for k, v in (kv.split("=") for kv in args.set.split(",") if kv)}
     for robot in args.robots.split(","):
-        classify(args.clip, robot)
+        classify(args.clip, robot, weights)
 
 
 if __name__ == "__main__":
