@@ -153,7 +153,14 @@ def free_foot_targets(
         if robot.ankle_roll_range is not None:
             reach = robot_half_width + robot.leg_length * np.sin(robot.ankle_roll_range)
             free = _within_lateral_reach(
-                free, motion, leg_scale, pelvis_heading, side_sign, robot_half_width, reach
+                free,
+                motion,
+                leg_scale,
+                pelvis_heading,
+                side_sign,
+                robot_half_width,
+                reach,
+                settings.foot_inward,
             )
         free[:, 2] = robot.ankle_height[foot] + leg_scale * (ankle[:, 2] - ankle_ground)
         free_targets[foot] = (free, rotations[foot] @ rest_rotation)
@@ -352,18 +359,20 @@ def _within_lateral_reach(
     side_sign: float,
     hip_offset: float,
     reach: float,
+    inward: float | None = None,
 ) -> FloatArray:
     """Feet kept sideways (in the pelvis heading) where a flat foot can stand.
 
     The lateral offset from the scaled hip centre stays between ``hip_offset - (reach -
     hip_offset)`` and ``reach`` on the foot's side: a leg leans sideways only as far as the ankle
-    roll range lets its foot stay flat (exactly the hip offset without an ankle roll).
+    roll range lets its foot stay flat (exactly the hip offset without an ankle roll); with
+    ``inward`` [m] (``MappingSettings.foot_inward``) no more than that inward of the hip offset.
     """
     centre = 0.5 * (motion.positions(body.LEFT_HIP) + motion.positions(body.RIGHT_HIP))
     left_axis = heading[:, :, 1]  # the heading frame's +Y in the world, (N, 3)
     relative = feet[:, :2] - leg_scale * centre[:, :2]
     offset = side_sign * np.einsum("ij,ij->i", relative, left_axis[:, :2])  # outward > 0
-    lean = reach - hip_offset
+    lean = reach - hip_offset if inward is None else min(reach - hip_offset, inward)
     clamped = np.clip(offset, hip_offset - lean, reach)
     out = feet.copy()
     out[:, :2] += (side_sign * (clamped - offset))[:, None] * left_axis[:, :2]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -86,6 +87,11 @@ class MappingSettings:
         ankle_roll_margin: the hip centre above standing feet keeps each leg's sideways lean
             this far inside the ankle roll range (``RobotBodyDimensions.ankle_roll_range``;
             ``trunk._lean_within_ankle_roll``) [rad]; None: not kept.
+        foot_inward: the feet stand at most this far inward (towards the other foot, in the
+            pelvis heading) of the robot's hip [m] (``legs._within_lateral_reach``); None: as far
+            as the ankle roll lets a flat foot. A robot's ``[weights] foot_inward``
+            (:func:`robot_mapping_settings`): JVRC-1's thighs meet its pelvis where its hips
+            turn the legs inwards past their reference.
         reference_frame: standing frame for calibration; automatic when None.
     """
 
@@ -110,6 +116,14 @@ class MappingSettings:
     foot_yaw_margin: float = float(np.radians(10.0))
     hip_yaw_margin: float = float(np.radians(5.0))
     ankle_roll_margin: float | None = float(np.radians(2.0))
+    foot_inward: float | None = None
     max_arm_correction: float = 0.0
     hand_smoothing_time: float = 0.0
     reference_frame: int | None = None
+
+
+def robot_mapping_settings(weights: Mapping[str, float]) -> MappingSettings:
+    """The mapping settings of a robot: the defaults, with the mapping keys of its
+    ``[weights]`` (``foot_inward`` [m])."""
+    inward = weights.get("foot_inward")
+    return MappingSettings(foot_inward=None if inward is None else float(inward))

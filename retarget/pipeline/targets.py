@@ -15,6 +15,7 @@ from retarget.body import HEAD, PELVIS, TORSO, BodyTargets
 from retarget.errors import ConfigurationError, RetargetError
 from retarget.ik.model import KinematicModel
 from retarget.mapping.segments import target_directions
+from retarget.mapping.settings import robot_mapping_settings
 from retarget.mapping.targets import compute_targets
 from retarget.mapping.upper_body import within_single_axis
 from retarget.mocap.motion import Motion, load_motion
@@ -40,7 +41,10 @@ def body_targets(motion: Motion, robot: Robot, options: RunOptions) -> BodyTarge
         ConfigurationError: the clip has fewer than 2 frames.
     """
     targets = compute_targets(
-        motion, body_dimensions(robot), calibration_motion=whole_clip(motion, options)
+        motion,
+        body_dimensions(robot),
+        settings=robot_mapping_settings(robot.settings.weights),
+        calibration_motion=whole_clip(motion, options),
     )
     targets = upper_body_within_joints(
         robot.model, robot.frames, robot.reference_configuration, targets

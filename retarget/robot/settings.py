@@ -60,9 +60,11 @@ SETTINGS_FILE_NAME: Final = "retarget.toml"
 DEFAULT_CONTROL_PERIOD: Final = 0.005
 #: Task weights used when a robot's settings give none.
 DEFAULT_WEIGHTS: Final = {"pelvis": 1.0, "hands": 1.0, "torso": 0.3, "head": 0.3, "posture": 0.01}
-#: Keys allowed in ``[weights]`` (``leg_reach``: a share in 0..1, ``retarget.mapping.segments``).
+#: Keys allowed in ``[weights]`` (``leg_reach``: a share in 0..1, ``retarget.mapping.segments``;
+#: ``foot_inward`` [m], ``retarget.mapping.settings.robot_mapping_settings``).
 WEIGHT_KEYS: Final = frozenset(
     {*TASK_BODIES, "feet", "hands", "posture", "segments", "leg_segments", "leg_reach"}
+    | {"foot_inward"}
 )
 #: Keys allowed in ``[frames]``.
 FRAME_KEYS: Final = (*TASK_BODIES, *LANDMARKS)
