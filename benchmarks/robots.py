@@ -4,6 +4,10 @@
     python benchmarks/robots.py --all-clips --output benchmarks/results/robots_all.md
     python benchmarks/robots.py --no-meshes alone     # -> results/robots_no_meshes.md
     python benchmarks/robots.py --no-meshes stripped  # -> results/robots_stripped.md
+    python benchmarks/robots.py --urdf /tmp/urdf_zoo/*.urdf --output results/robots_zoo.md
+
+``--urdf PATH...`` runs any other URDFs as they are given (each named by its file stem; no true
+sole columns: the real soles are unknown without meshes), instead of the training robots.
 
 ``--no-meshes`` gives each robot (the training ones and the shipped jvrc1, g1, h1) as the robots
 kept aside are given: ``alone``, its .urdf copied alone into an empty folder (every ``<mesh>``
@@ -255,12 +259,25 @@ def main() -> None:
         default=None,
         help="give each URDF without its meshes (module docstring)",
     )
+    parser.add_argument(
+        "--urdf",
+        type=Path,
+        nargs="+",
+        default=None,
+        metavar="PATH",
+        help="any other URDFs, run as given (named by file stem) instead of the training robots",
+    )
     parser.add_argument("--output", type=Path, default=None, help="(results/robots*.md)")
     args = parser.parse_args()
     from retarget.robot import load_robot
 
+    given_paths = {p.stem: p.resolve() for p in args.urdf or ()}
     names = (
-        args.robots.split(",") if args.robots else [*ROBOTS, *(SHIPPED if args.no_meshes else ())]
+        list(given_paths)
+        if given_paths
+        else args.robots.split(",")
+        if args.robots
+        else [*ROBOTS, *(SHIPPED if args.no_meshes else ())]
     )
     output = args.output or RESULTS / (
         {"alone": "robots_no_meshes.md", "stripped": "robots_stripped.md"}.get(
@@ -271,12 +288,14 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="robots_no_meshes_") as scratch:
         for name in names:
             urdf = (
-                ROOT / "robots" / SHIPPED[name]
+                given_paths[name]
+                if name in given_paths
+                else ROOT / "robots" / SHIPPED[name]
                 if name in SHIPPED
                 else (args.robots_dir / name / ROBOTS[name])
             )
             true_soles = None
-            if args.no_meshes:
+            if args.no_meshes and name not in given_paths:
                 with_meshes = load_robot(urdf)
                 true_soles = {
                     with_meshes.frames[f]: with_meshes.soles[f] for f in with_meshes.soles
@@ -299,6 +318,7 @@ def main() -> None:
     }[args.no_meshes]
     command = (
         "python benchmarks/robots.py"
+        + (f" --urdf {' '.join(str(p) for p in given_paths.values())}" if given_paths else "")
         + (" --all-clips" if args.all_clips else "")
         + (f" --no-meshes {args.no_meshes}" if args.no_meshes else "")
     )

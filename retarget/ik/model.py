@@ -244,8 +244,11 @@ class KinematicModel:
         except ValueError:  # a link and a joint of the same name: the link's body frame
             return int(self.model.getFrameId(name, pin.FrameType.BODY))
 
-    def add_point_frame(self, name: str, parent: str, offset: FloatArray) -> str:
-        """Add a frame ``name`` at ``offset`` [m] in frame ``parent`` (same orientation).
+    def add_point_frame(
+        self, name: str, parent: str, offset: FloatArray, rotation: FloatArray | None = None
+    ) -> str:
+        """Add a frame ``name`` at ``offset`` [m] in frame ``parent`` (same orientation, or
+        turned by the (3, 3) ``rotation``: the new frame's axes in ``parent``).
 
         Returns:
             ``name``.
@@ -258,7 +261,8 @@ class KinematicModel:
             raise ConfigurationError(f"{self.name}: the model has a frame '{name}' already")
         fid = self.frame_id(parent)
         base = self.model.frames[fid]
-        placement = base.placement * pin.SE3(np.eye(3), np.asarray(offset, dtype=float))
+        turn = np.eye(3) if rotation is None else np.asarray(rotation, dtype=float)
+        placement = base.placement * pin.SE3(turn, np.asarray(offset, dtype=float))
         self.model.addFrame(
             pin.Frame(name, base.parentJoint, fid, placement, pin.FrameType.OP_FRAME)
         )

@@ -9,12 +9,15 @@ neutral pose (root at the origin, its z up), not from names or conventions. The 
   leg with a horizontal axis and a one-sided range: bending it swings the foot backwards), so a
   root facing -x is recognised; **left** is up x forward;
 * a **foot** is, among the bodies on the leg's last joint, the lowest whose z axis points up (a
-  sole; a force-sensor frame with z down is none); a **hip** the highest joint above the knee in
-  line with it (where the leg hangs);
+  sole; a force-sensor frame with z down is none); where none does (a CAD export's ankle link with
+  z horizontal), the best-named body turned to stand level: z up, x forward
+  (``Detection.foot_rotations``); a **hip** the highest joint above the knee in line with it
+  (where the leg hangs);
 * **arms** are the longest mirror pair of the other segments (shoulder joints on the mid-plane
   count as mirrored), each cut at the body locked fingers hang from (a thumb joint left free after
   the mimic groups are locked is no arm); no pair: a legs-only robot, without hands;
-* a **hand** is a body on the arm's last joint; where its origin is an elbow (its geometry, or
+* a **hand** is a body on the arm's last joint, not one a locked finger joint carries (a
+  fingertip link named "gripper" is no palm); where its origin is an elbow (its geometry, or
   without readable geometry its inertia's equivalent box, reaches farther than
   ``ELBOW_REACH_RATIO`` of the shoulder distance) the hand point is the far end of that geometry
   (``Detection.hand_points``);
@@ -75,6 +78,10 @@ SOLE_HEIGHT_TIE: Final = 0.005
 #: A hand frame's origin is an elbow when its geometry reaches farther than this times its
 #: distance to the shoulder.
 ELBOW_REACH_RATIO: Final = 0.5
+#: Hand geometry reaching farther than this times the shoulder distance is none: a placeholder
+#: inertia (Gepetto's simple humanoid: 1 kg m² on a 0.4 kg wrist, an equivalent box 3.4 m long)
+#: or a misplaced shape.
+HAND_REACH_LIMIT: Final = 2.0
 #: A second arm-like pair at least this fraction of the best pair's length makes the arms ambiguous.
 ARM_AMBIGUITY_RATIO: Final = 0.8
 
@@ -97,12 +104,15 @@ class Detection:
         forward: (3,) the robot's forward direction in the pelvis frame (unit).
         hand_points: hand body -> (3,) offset of the hand point in its frame [m], where the
             frame's origin is not at the hand (an elbow).
+        foot_rotations: foot body -> (3, 3) axes, in its frame, of a level frame at its origin
+            (z up, x forward in the neutral pose), where no frame on the foot has z up.
     """
 
     frames: dict[str, str]
     notes: tuple[str, ...]
     forward: FloatArray = field(default_factory=lambda: np.array([1.0, 0.0, 0.0]))
     hand_points: dict[str, FloatArray] = field(default_factory=dict)
+    foot_rotations: dict[str, FloatArray] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -398,11 +408,13 @@ def _find_head(tree: _Tree, torso: int, arms: tuple[_Segment, _Segment]) -> int 
     return found[0] if len(found) == 1 else None
 
 
-def _sole_frame(tree: _Tree, joint: int) -> tuple[str, str]:
+def _sole_frame(tree: _Tree, joint: int, forward: FloatArray) -> tuple[str, str, FloatArray | None]:
     """The frame of a foot: among the bodies on the leg's last joint, those whose z axis points
     up in the neutral pose (a sole's normal; a force-sensor frame with z down is not one) and,
     where some are, within ``SOLE_UNDER_ANKLE`` of the ankle horizontally (not a toe or heel),
-    the lowest of them (within ``SOLE_HEIGHT_TIE``), then the best-named; and why."""
+    the lowest of them (within ``SOLE_HEIGHT_TIE``), then the best-named; why; and where none is
+    upright, the axes in the best-named frame of a level frame (z up, x along the horizontal
+    ``forward``) to put at its origin, else None."""
     frames = tree.body_frames(joint)
     up = {i: float(tree.frame_rotations[i][2, 2]) for i in frames}
     upright = [i for i in frames if up[i] > UPRIGHT_COSINE]
@@ -413,7 +425,14 @@ def _sole_frame(tree: _Tree, joint: int) -> tuple[str, str]:
     ]
     if not upright:
         name = tree.pick_frame(joint, _FOOT_WORDS)
-        return name, f"{name}: no frame on the foot has z up; took the best-named"
+        up_axis = np.array([0.0, 0.0, 1.0])
+        level = np.column_stack([forward, np.cross(up_axis, forward), up_axis])
+        rotation = tree.frame_rotations[tree.model.getFrameId(name)].T @ level
+        why = (
+            f"{name}: no frame on the foot has z up ({', '.join(rejected)}); took the best-named, "
+            "turned level (z up, x forward)"
+        )
+        return name, why, np.asarray(rotation, dtype=float)
     ankle = tree.position(joint)
     under = [
         i
@@ -427,7 +446,7 @@ def _sole_frame(tree: _Tree, joint: int) -> tuple[str, str]:
     why = f"{name}: z up, the lowest of {len(upright)} upright frames on the foot"
     if rejected:
         why += "; not " + ", ".join(rejected)
-    return name, why
+    return name, why, None
 
 
 def _hand_point(tree: _Tree, frame: str, shoulder: FloatArray) -> tuple[FloatArray | None, str]:
@@ -438,6 +457,7 @@ def _hand_point(tree: _Tree, frame: str, shoulder: FloatArray) -> tuple[FloatArr
 
     origin = tree.frame_positions[tree.model.getFrameId(frame)]
     span = float(np.linalg.norm(origin - shoulder))
+    ignored = []
     for kind in ("visual", "collision", "inertial"):  # inertial: meshes missing
         points, _ = link_points(tree.kin, frame, kind=kind)  # type: ignore[arg-type]
         if points.shape[0] < 3:
@@ -445,6 +465,9 @@ def _hand_point(tree: _Tree, frame: str, shoulder: FloatArray) -> tuple[FloatArr
         reach = np.linalg.norm(points, axis=1)
         far = float(reach.max())
         what = "inertia's equivalent box" if kind == "inertial" else f"{kind} geometry"
+        if far > HAND_REACH_LIMIT * span:
+            ignored.append(f"its {what} reaches {far:.3f} m, no hand's")
+            continue
         if far <= ELBOW_REACH_RATIO * span:
             return None, f"{frame}: its {what} reaches {far:.3f} m (a hand)"
         tip = points[reach >= 0.9 * far].mean(axis=0)
@@ -453,7 +476,8 @@ def _hand_point(tree: _Tree, frame: str, shoulder: FloatArray) -> tuple[FloatArr
             f"reaches {far:.3f} m beyond): the hand point is the geometry's far end "
             f"({tip[0]:+.3f}, {tip[1]:+.3f}, {tip[2]:+.3f}) in the frame"
         )
-    return None, f"{frame}: no readable geometry or inertia (the frame origin is the hand)"
+    why = "; ".join(ignored) if ignored else "no readable geometry or inertia"
+    return None, f"{frame}: {why} (the frame origin is the hand)"
 
 
 def joint_axis_local(joint: pin.JointModel) -> tuple[float, ...] | None:
@@ -465,27 +489,38 @@ def joint_axis_local(joint: pin.JointModel) -> tuple[float, ...] | None:
     return None if axis is None else tuple(float(a) for a in np.asarray(axis).ravel())
 
 
-def finger_bases(urdf_path: Path, joints: set[str]) -> set[str]:
-    """The parent links of ``joints`` in a URDF (the bodies locked fingers hang from).
+def finger_bases(urdf_path: Path, joints: set[str]) -> tuple[set[str], set[str]]:
+    """The parent links of ``joints`` in a URDF (the bodies locked fingers hang from) and their
+    child links (the fingers themselves).
 
     Raises:
         RobotModelError: the URDF does not parse.
     """
     root = read_urdf_root(urdf_path)
-    found = set()
+    bases: set[str] = set()
+    fingers: set[str] = set()
     for joint in root.findall("joint"):
-        parent = joint.find("parent")
-        if joint.get("name") in joints and parent is not None and parent.get("link"):
-            found.add(str(parent.get("link")))
-    return found
+        if joint.get("name") not in joints:
+            continue
+        for tag, found in (("parent", bases), ("child", fingers)):
+            element = joint.find(tag)
+            if element is not None and element.get("link"):
+                found.add(str(element.get("link")))
+    return bases, fingers
 
 
-def detect_frames(model: KinematicModel, *, hand_links: set[str] | None = None) -> Detection:
+def detect_frames(
+    model: KinematicModel,
+    *,
+    hand_links: set[str] | None = None,
+    finger_links: set[str] | None = None,
+) -> Detection:
     """Choose the frames of the semantic bodies from the kinematic tree of ``model``.
 
     Args:
         model: the robot model (neutral pose: root at the origin).
         hand_links: links that locked finger joints hang from (the hands: an arm ends there).
+        finger_links: the links those joints carry (fingers: never a hand frame).
 
     Raises:
         RobotModelError: feet are ambiguous or missing, or arms are ambiguous; the message lists
@@ -509,8 +544,11 @@ def detect_frames(model: KinematicModel, *, hand_links: set[str] | None = None) 
         )
     frames = {PELVIS: str(tree.model.frames[body[0]].name)}
     notes.append(f"pelvis: {frames[PELVIS]} (the body both legs hang from)")
+    foot_rotations: dict[str, FloatArray] = {}
     for side, leg in ((LEFT_FOOT, left_leg), (RIGHT_FOOT, right_leg)):
-        frames[side], why = _sole_frame(tree, leg.end)
+        frames[side], why, rotation = _sole_frame(tree, leg.end, forward)
+        if rotation is not None:
+            foot_rotations[side] = rotation
         notes.append(f"{side}: {why}")
     for hip_body, leg in ((LEFT_HIP, left_leg), (RIGHT_HIP, right_leg)):
         joint, why = _hip(tree, leg)
@@ -537,7 +575,12 @@ def detect_frames(model: KinematicModel, *, hand_links: set[str] | None = None) 
             (RIGHT_HAND, RIGHT_SHOULDER, right_arm),
         ):
             frames[shoulder] = tree.pick_frame(arm.start)
-            frames[side] = tree.pick_frame(arm.end, _HAND_WORDS, prefer=hand_links)
+            palm = [
+                i
+                for i in tree.body_frames(arm.end)
+                if str(tree.model.frames[i].name) not in (finger_links or set())
+            ]
+            frames[side] = tree.pick_frame(arm.end, _HAND_WORDS, among=palm, prefer=hand_links)
             point, why = _hand_point(tree, frames[side], tree.position(arm.start))
             if point is not None:
                 hand_points[side] = point
@@ -560,6 +603,7 @@ def detect_frames(model: KinematicModel, *, hand_links: set[str] | None = None) 
         notes=tuple(notes),
         forward=np.asarray(forward_in_pelvis, dtype=float),
         hand_points=hand_points,
+        foot_rotations=foot_rotations,
     )
 
 

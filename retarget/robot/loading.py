@@ -212,11 +212,14 @@ def _complete_frames(
     detection = None
     if missing:
         hand_links: set[str] = set()
+        finger_links: set[str] = set()
         if settings.source is None:
             fingers = mimic_joints(settings.urdf)
-            hand_links = finger_bases(settings.urdf, set(fingers) | set(fingers.values()))
+            hand_links, finger_links = finger_bases(
+                settings.urdf, set(fingers) | set(fingers.values())
+            )
         try:
-            detection = detect_frames(model, hand_links=hand_links)
+            detection = detect_frames(model, hand_links=hand_links, finger_links=finger_links)
         except RobotModelError as e:
             if settings.source is None:
                 raise
@@ -403,6 +406,15 @@ def load_robot(
         if sum(f.name == frame for f in model.model.frames) > 1 and body not in own:
             frames[body] = model.add_point_frame(f"retarget_{body}", frame, np.zeros(3))
             notes(f"{body}: {frame} names a link and a joint; the link's frame is '{frames[body]}'")
+    for body, rotation in (detection.foot_rotations if detection else {}).items():
+        if body not in own:
+            level = model.add_point_frame(
+                f"retarget_{body}_level", frames[body], np.zeros(3), rotation
+            )
+            notes(
+                f"{body}: no frame on the foot has z up; a level frame '{level}' on {frames[body]}"
+            )
+            frames[body] = level
     for body, point in (detection.hand_points if detection else {}).items():
         if frames.get(body) == detection.frames[body] and body not in own:  # type: ignore[union-attr]
             frames[body] = model.add_point_frame(f"retarget_{body}", frames[body], point)
@@ -446,6 +458,7 @@ def load_robot(
     for branch in narrowed:
         if settings.source is None:  # reported like every choice made without a settings file
             notes(f"robot '{settings.name}': {branch.note()}")
+
     return loaded
 
 

@@ -66,6 +66,9 @@ def humanoid_urdf(
     bare_feet: bool = False,
     straight_elbow_stop: bool = False,
     twisting_upper_arm: bool = False,
+    sideways_foot_frames: bool = False,
+    mimic_gripper: bool = False,
+    placeholder_hand_inertia: bool = False,
 ) -> Path:
     """Write the humanoid (module docstring) to ``path`` with the features asked for; ``path``.
 
@@ -83,6 +86,12 @@ def humanoid_urdf(
     ``twisting_upper_arm``: an upper-arm twist joint (z, [-3, 3] rad) half-way down each upper arm
     and elbows that bend up to 1.5 rad past straight (``[-0.2, 3.1]`` rad; with ``bent_elbows``
     straight at pi/2, as H1-2's): with the arm straight the twist is free.
+    ``sideways_foot_frames``: each foot link's frame turned a quarter turn about y (its z
+    forward, its x down, as AgiBot X1's ankle links), the same foot: no frame on it has z up.
+    ``mimic_gripper``: on each hand a gripper joint and a fingertip link (``*_gripper_fingertip``)
+    fixed to the hand by a joint that carries a ``<mimic>`` of it (as TALOS's reduced model).
+    ``placeholder_hand_inertia`` (with ``meshes_missing``): the hands' inertia a placeholder,
+    1 kg m² about every axis on 0.4 kg (Gepetto's simple humanoid: an equivalent box 3.9 m long).
     """
     parts = []
     visual = ""
@@ -133,16 +142,19 @@ def humanoid_urdf(
                 f"{side}_ankle_p",
                 f"{side}_foot",
                 "0 0 0",
-                "1 0 0",
+                "0 0 1" if sideways_foot_frames else "1 0 0",
                 lower=-0.5,
                 upper=0.5,
+                rpy=f"0 {math.pi / 2} 0" if sideways_foot_frames else "0 0 0",
             ),
             _link(
                 f"{side}_foot",
                 ""
                 if feet_without_geometry or sole_frames_only or bare_feet
+                else '<box size="0.02 0.1 0.2"/>'
+                if sideways_foot_frames
                 else '<box size="0.2 0.1 0.02"/>',
-                "0.03 0 -0.04",
+                "0.04 0 0.03" if sideways_foot_frames else "0.03 0 -0.04",
             ),
         ]
         if feet_without_geometry:
@@ -314,6 +326,22 @@ def humanoid_urdf(
                     ),
                     _link(f"{side}_{finger}_b"),
                 ]
+        if mimic_gripper:
+            parts += [
+                _joint(
+                    f"{side}_gripper_joint", f"{side}_hand", f"{side}_gripper_motor", "0 0 -0.06"
+                ),
+                _link(f"{side}_gripper_motor"),
+                _joint(
+                    f"{side}_gripper_tip_joint",
+                    f"{side}_hand",
+                    f"{side}_gripper_fingertip",
+                    "0 0 -0.1",
+                    kind="fixed",
+                    extra=f'<mimic joint="{side}_gripper_joint" multiplier="-1"/>',
+                ),
+                _link(f"{side}_gripper_fingertip", '<box size="0.02 0.02 0.04"/>', "0 0 -0.02"),
+            ]
         if free_thumb:
             # fingers: a mimic group (locked by the loader) and a thumb joint that stays free
             parts += [
@@ -351,7 +379,7 @@ def humanoid_urdf(
         )
     text = '<robot name="tiny">\n' + "".join(parts) + "</robot>\n"
     if meshes_missing:
-        text = _meshes_missing(text)
+        text = _meshes_missing(text, placeholder_hand_inertia)
     path.write_text(text, encoding="utf-8")
     return path
 
@@ -369,8 +397,9 @@ def _inertia(shape: ET.Element) -> tuple[float, float, float]:
     return (0.4 * r * r,) * 3
 
 
-def _meshes_missing(text: str) -> str:
-    """``text`` with every collision shape a missing mesh and its inertia given instead."""
+def _meshes_missing(text: str, placeholder_hand_inertia: bool = False) -> str:
+    """``text`` with every collision shape a missing mesh and its inertia given instead (the
+    hands' a placeholder: 1 kg m² on 0.4 kg)."""
     root = ET.fromstring(text)
     for link in root.iter("link"):
         collision = link.find("collision")
@@ -384,7 +413,10 @@ def _meshes_missing(text: str) -> str:
         xyz = origin.get("xyz", "0 0 0") if origin is not None else "0 0 0"
         inertial = ET.SubElement(link, "inertial")
         ET.SubElement(inertial, "origin", {"xyz": xyz})
-        ET.SubElement(inertial, "mass", {"value": "1"})
+        placeholder = placeholder_hand_inertia and link.get("name", "").endswith("_hand")
+        if placeholder:
+            xx = yy = zz = 1.0
+        ET.SubElement(inertial, "mass", {"value": "0.4" if placeholder else "1"})
         values = {"ixx": xx, "iyy": yy, "izz": zz, "ixy": 0.0, "ixz": 0.0, "iyz": 0.0}
         ET.SubElement(inertial, "inertia", {k: repr(v) for k, v in values.items()})
         geometry.remove(shape)

@@ -105,6 +105,27 @@ def test_a_sole_frame_with_z_up_is_chosen_over_a_sensor_frame_with_z_down(tmp_pa
     assert _position(robot, "head")[2] > _position(robot, "pelvis")[2] > 0.5
 
 
+def test_a_foot_whose_frames_are_all_tilted_gets_a_level_frame(tmp_path: Path) -> None:
+    """No frame on the foot has z up (AgiBot X1): the foot is a level frame on the foot link
+    (z up, x forward), the sole under it as on the plain robot, the robot standing upright
+    (it lay on its side: the foot frame's horizontal z taken as up)."""
+    robot, notes = _load(tmp_path, sideways_foot_frames=True)
+    (tmp_path / "plain").mkdir()
+    plain, _ = _load(tmp_path / "plain")
+    assert robot.frames[LEFT_FOOT] == "retarget_left_foot_level"
+    assert any("l_foot: no frame on the foot has z up" in n for n in notes)
+    for foot in FEET:
+        np.testing.assert_allclose(robot.soles[foot].offset, plain.soles[foot].offset, atol=1e-9)
+        assert robot.soles[foot].length == pytest.approx(plain.soles[foot].length)
+    model = robot.model
+    model.update_placements(robot.reference_configuration)
+    foot = model.frame_pose(model.frame_id(robot.frames[LEFT_FOOT]))
+    np.testing.assert_allclose(foot.rotation[:, 2], [0.0, 0.0, 1.0], atol=1e-6)
+    np.testing.assert_allclose(foot.rotation[:, 0], [1.0, 0.0, 0.0], atol=1e-6)
+    assert _position(robot, "head")[2] > _position(robot, "pelvis")[2] > 0.7
+    np.testing.assert_allclose(_position(robot, "pelvis"), _position(plain, "pelvis"), atol=1e-6)
+
+
 def test_a_foot_without_geometry_gets_its_sole_from_the_frames_below_it(tmp_path: Path) -> None:
     """Meshes missing: the sole is not assumed at the ankle but at the toe and heel frames."""
     robot, notes = _load(tmp_path, feet_without_geometry=True)
@@ -204,11 +225,30 @@ def test_a_hand_link_at_the_elbow_without_meshes_gets_its_hand_point_from_its_in
     assert float(np.linalg.norm(hand - elbow)) == pytest.approx(0.33, abs=0.01)
 
 
+def test_a_placeholder_hand_inertia_puts_no_hand_point_metres_away(tmp_path: Path) -> None:
+    """A hand whose inertia is a placeholder (an equivalent box 3.9 m long, Gepetto's simple
+    humanoid): no hand geometry, the hand frame's origin (at the wrist) is the hand (the hand
+    point was put 1.9 m off, the left and right hands on the same side)."""
+    robot, notes = _load(tmp_path, meshes_missing=True, placeholder_hand_inertia=True)
+    assert robot.frames[LEFT_HAND] == "l_hand" and robot.frames[RIGHT_HAND] == "r_hand"
+    assert any("no hand's (the frame origin is the hand)" in n for n in notes)
+    left, right = _position(robot, LEFT_HAND), _position(robot, RIGHT_HAND)
+    assert left[1] > 0.15 and right[1] < -0.15
+
+
 def test_a_free_thumb_joint_is_not_part_of_the_arm(tmp_path: Path) -> None:
     robot, notes = _load(tmp_path, free_thumb=True)
     assert robot.frames[LEFT_HAND] == "l_hand" and robot.frames[RIGHT_HAND] == "r_hand"
     assert "l_thumb_yaw" in robot.model.joint_names  # still a joint, just not the arm's end
     assert any("where the fingers hang" in n for n in notes)
+
+
+def test_a_fingertip_named_gripper_is_not_the_hand(tmp_path: Path) -> None:
+    """A fingertip fixed to the hand by a joint with a ``<mimic>`` (TALOS reduced): a finger, not
+    the hand, although it is a leaf named like one (the hand was put on it)."""
+    robot, notes = _load(tmp_path, mimic_gripper=True)
+    assert robot.frames[LEFT_HAND] == "l_hand" and robot.frames[RIGHT_HAND] == "r_hand"
+    assert any("l_gripper_joint" in n and "locked" in n for n in notes)
 
 
 def test_bent_elbows_at_zero_give_a_reference_with_the_arms_down(tmp_path: Path) -> None:
