@@ -6,7 +6,8 @@ turned about the vertical once so both face the same way at the first sample (th
 hips' left-to-right line); the angle between the world direction of each robot segment and the
 performer's (thighs, shins, upper arms, forearms, trunk; :mod:`retarget.quality.segments`). A sample is
 *unlike* where some limb is more than :data:`UNLIKE_LIMB` off or the trunk more than
-:data:`UNLIKE_TRUNK`. Directions are scale-free, so any robot compares.
+:data:`UNLIKE_TRUNK`. Directions are scale-free, so any robot compares; a robot without arms
+(fixed-joint arms: legs, pelvis and torso retargeted) is compared on its thighs and shins.
 
 The pelvis: the root link's fastest speed between consecutive output rows against the performer's
 fastest hip (skeleton root) speed between frames scaled by the leg-length ratio robot / performer
@@ -104,9 +105,11 @@ class PoseMeasure:
         hip_path_length: the robot's hip-centre path over the samples [m].
         performer_hip_path_length: the performer's, scaled by leg length [m].
         leg_scale: robot leg length / performer leg length [-].
-        angles: (samples, segments) the angles [deg], in :data:`SEGMENTS` order.
+        angles: (samples, segments) the angles [deg], in ``names`` order.
         source_times: (samples,) the samples' source times [s].
         robot_times: (samples,) the samples' robot (output) times [s].
+        names: the segments compared, in :data:`SEGMENTS` order (a robot without arms: its
+            thighs and shins).
     """
 
     sample_count: int
@@ -123,6 +126,7 @@ class PoseMeasure:
     angles: FloatArray
     source_times: FloatArray
     robot_times: FloatArray
+    names: tuple[str, ...] = SEGMENTS
 
     @property
     def root_speed_ratio(self) -> float:
@@ -221,7 +225,7 @@ def sample_points(robot: Robot, motion: Motion, trajectory: Trajectory) -> Sampl
 
     points = robot_points(robot)
     missing = sorted({f"{side}_{p}" for side in SIDES for p in POINTS} - set(points), key=str)
-    if missing:
+    if missing and (robot.hands or any(p in m for m in missing for p in ("hip", "knee", "ankle"))):
         lacking = "arms" if any("shoulder" in m for m in missing) else "legs"
         raise ConfigurationError(
             f"{robot.name}: a robot without {lacking} (no {', '.join(missing[:3])}...): its "
@@ -265,10 +269,12 @@ def measure_pose(robot: Robot, motion: Motion, trajectory: Trajectory) -> PoseMe
     yaw = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     robot_dirs = _directions(robot_at)
     performer_dirs = {n: d @ yaw.T for n, d in _directions(performer_at).items()}
-    angles = np.stack([_angle(robot_dirs[name], performer_dirs[name]) for name in SEGMENTS], axis=1)
-    trunk = SEGMENTS.index(TRUNK)
-    limbs = [i for i, name in enumerate(SEGMENTS) if name != TRUNK]
-    unlike = (angles[:, limbs] > UNLIKE_LIMB).any(axis=1) | (angles[:, trunk] > UNLIKE_TRUNK)
+    names = tuple(name for name in SEGMENTS if name in robot_dirs)
+    angles = np.stack([_angle(robot_dirs[name], performer_dirs[name]) for name in names], axis=1)
+    limbs = [i for i, name in enumerate(names) if name != TRUNK]
+    unlike = (angles[:, limbs] > UNLIKE_LIMB).any(axis=1)
+    if TRUNK in names:
+        unlike |= angles[:, names.index(TRUNK)] > UNLIKE_TRUNK
 
     leg_scale = body_dimensions(robot).leg_length / motion.leg_length()
     root_speed = _fastest(trajectory.base_positions, trajectory.times)
@@ -277,7 +283,7 @@ def measure_pose(robot: Robot, motion: Motion, trajectory: Trajectory) -> PoseMe
     performer_path = _path_length(_mid(performer_at, "hip")) * leg_scale
 
     stats = {}
-    for i, name in enumerate(SEGMENTS):
+    for i, name in enumerate(names):
         a = angles[:, i]
         worst_row = int(np.argmax(a))
         stats[name] = SegmentStatistics(
@@ -292,7 +298,7 @@ def measure_pose(robot: Robot, motion: Motion, trajectory: Trajectory) -> PoseMe
         mean=float(angles.mean()),
         p95=float(np.percentile(angles.mean(axis=1), 95)),
         unlike_share=float(unlike.mean()),
-        worst=_worst_instants(angles, source, trajectory.times[rows]),
+        worst=_worst_instants(angles, source, trajectory.times[rows], names),
         root_speed_max=root_speed,
         performer_hip_speed_max=hip_speed,
         hip_path_length=robot_path,
@@ -301,6 +307,7 @@ def measure_pose(robot: Robot, motion: Motion, trajectory: Trajectory) -> PoseMe
         angles=angles,
         source_times=source,
         robot_times=np.asarray(trajectory.times, dtype=float)[rows],
+        names=names,
     )
 
 
@@ -327,12 +334,15 @@ def heading(points: dict[str, FloatArray]) -> FloatArray:
 
 
 def _directions(points: dict[str, FloatArray]) -> dict[str, FloatArray]:
-    """Segment name -> (samples, 3) unit directions (zero where the segment has no length)."""
+    """Segment name -> (samples, 3) unit directions (zero where the segment has no length), for
+    the segments whose end points ``points`` has."""
     vectors = {}
     for side in SIDES:
         for limb, (upper, lower) in LIMB_SEGMENTS.items():
-            vectors[f"{side}_{limb}"] = points[f"{side}_{lower}"] - points[f"{side}_{upper}"]
-    vectors[TRUNK] = _mid(points, "shoulder") - _mid(points, "hip")
+            if f"{side}_{lower}" in points and f"{side}_{upper}" in points:
+                vectors[f"{side}_{limb}"] = points[f"{side}_{lower}"] - points[f"{side}_{upper}"]
+    if all(f"{side}_shoulder" in points for side in SIDES):
+        vectors[TRUNK] = _mid(points, "shoulder") - _mid(points, "hip")
     result = {}
     for name, v in vectors.items():
         norm = np.linalg.norm(v, axis=1, keepdims=True)
@@ -362,7 +372,10 @@ def _path_length(positions: FloatArray) -> float:
 
 
 def _worst_instants(
-    angles: FloatArray, source: FloatArray, robot_times: FloatArray
+    angles: FloatArray,
+    source: FloatArray,
+    robot_times: FloatArray,
+    names: tuple[str, ...],
 ) -> tuple[WorstInstant, ...]:
     """The samples with the largest angle, at least ``WORST_SEPARATION`` of source time apart."""
     per_sample = angles.max(axis=1)
@@ -375,6 +388,6 @@ def _worst_instants(
             continue
         segment = int(np.argmax(angles[row]))
         chosen.append(
-            WorstInstant(t, float(robot_times[row]), SEGMENTS[segment], float(angles[row, segment]))
+            WorstInstant(t, float(robot_times[row]), names[segment], float(angles[row, segment]))
         )
     return tuple(chosen)

@@ -2,12 +2,13 @@
 
 Used for a URDF that has no ``retarget.toml`` beside it; every choice comes from the geometry in the
 neutral pose (root at the origin, its z up), not from names or conventions. The tree is cut into
-*segments*: maximal chains of joints in which every joint but the last has exactly one child joint.
+*segments*: maximal chains of joints in which every joint but the last has exactly one child joint
+(a stub beside it aside: a leaf joint within ``STUB_REACH``, such as a drive gear).
 
-* **legs** are the segments that end at the two lowest leaf joints (mirror images in y, clearly
-  below every other leaf); **forward** comes from their knees (a joint in the middle third of the
-  leg with a horizontal axis and a one-sided range: bending it swings the foot backwards), so a
-  root facing -x is recognised; **left** is up x forward;
+* **legs** are the chains down to the two lowest leaf joints (mirror images in y, clearly below
+  every other leaf) from where they part; **forward** comes from their knees (a joint in the
+  middle third of the leg with a horizontal axis and a one-sided range: bending it swings the
+  foot backwards), so a root facing -x is recognised; **left** is up x forward;
 * a **foot** is, among the bodies on the leg's last joint, the lowest whose z axis points up (a
   sole; a force-sensor frame with z down is none); where none does (a CAD export's ankle link with
   z horizontal), the best-named body turned to stand level: z up, x forward
@@ -82,6 +83,9 @@ ELBOW_REACH_RATIO: Final = 0.5
 #: inertia (Gepetto's simple humanoid: 1 kg m² on a 0.4 kg wrist, an equivalent box 3.4 m long)
 #: or a misplaced shape.
 HAND_REACH_LIMIT: Final = 2.0
+#: A leaf joint whose bodies stay this near the joint it branches from is a stub (a drive gear
+#: beside the joint it drives): a segment goes on past it [m].
+STUB_REACH: Final = 0.05
 #: A second arm-like pair at least this fraction of the best pair's length makes the arms ambiguous.
 ARM_AMBIGUITY_RATIO: Final = 0.8
 
@@ -156,11 +160,33 @@ class _Tree:
         while starts:
             joint = starts.pop(0)
             chain = [joint]
-            while len(self.children[chain[-1]]) == 1:
-                chain.append(self.children[chain[-1]][0])
+            while (onward := self._onward(chain[-1])) is not None:
+                chain.append(onward)
             segments.append(_Segment(tuple(chain)))
             starts.extend(self.children[chain[-1]])
         return segments
+
+    def _onward(self, joint: int) -> int | None:
+        """The child joint a segment goes on to: the only child, or the only one that is no
+        *stub* (a subtree whose joints and bodies all stay within ``STUB_REACH`` of ``joint``: a
+        drive gear or a linkage's crank beside the joint it drives, as ToddlerBot's); None where
+        the segment ends."""
+        children = self.children[joint]
+        if len(children) == 1:
+            return children[0]
+        onward = [c for c in children if not self._stub(c, joint)]
+        return onward[0] if len(onward) == 1 else None
+
+    def _stub(self, child: int, joint: int) -> bool:
+        at = self.position(joint)
+        pending = [child]
+        while pending:
+            j = pending.pop()
+            points = [self.position(j), *(self.frame_positions[i] for i in self.body_frames(j))]
+            if max(float(np.linalg.norm(p - at)) for p in points) > STUB_REACH:
+                return False
+            pending.extend(self.children[j])
+        return True
 
     def position(self, joint: int) -> FloatArray:
         return np.asarray(self.joint_positions[joint])
@@ -253,7 +279,14 @@ def _find_legs(tree: _Tree, urdf: Path | str) -> tuple[_Segment, _Segment]:
         )
     if len(leaves) > 2 and tree.position(leaves[2].end)[2] < max(pa[2], pb[2]) + FOOT_CLEARANCE:
         raise _ambiguous(urdf, "feet: more than two chain ends at the lowest level", names)
-    return a, b
+    return _path(tree, a.end, b.end), _path(tree, b.end, a.end)
+
+
+def _path(tree: _Tree, end: int, other: int) -> _Segment:
+    """The joints down to ``end`` that ``other``'s chain does not share (a whole leg, past any
+    branch on the way: ToddlerBot's knee linkage)."""
+    shared = set(tree.ancestors(other))
+    return _Segment(tuple(reversed([j for j in tree.ancestors(end) if j not in shared])))
 
 
 def _knee(tree: _Tree, leg: _Segment, *, one_way: bool = True) -> int | None:
@@ -376,7 +409,8 @@ def _find_arms(
     tree: _Tree, segments: list[_Segment], legs: tuple[_Segment, ...], urdf: Path | str
 ) -> tuple[_Segment, _Segment] | None:
     """The longest mirror pair of chains that are not legs; None when there is none (no arms)."""
-    rest = [s for s in segments if s.start not in {leg.start for leg in legs}]
+    on_legs = {j for leg in legs for j in leg.joints}
+    rest = [s for s in segments if not on_legs & set(s.joints)]
     rest = [s for s in rest if len(s.joints) >= 2]
     pairs = []
     for i, a in enumerate(rest):
@@ -560,7 +594,7 @@ def detect_frames(
         spine = [
             seg
             for seg in tree.segments
-            if seg not in legs
+            if seg.start not in {leg.start for leg in legs}
             and int(tree.model.parents[seg.start]) == hips
             and abs(float(tree.position(seg.start)[1])) < MIRROR_TOLERANCE / 2
             and tree.position(seg.start)[2] > tree.position(hips)[2]

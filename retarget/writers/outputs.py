@@ -246,9 +246,7 @@ def _pose_errors(result: Any) -> tuple[Any, dict[str, Any]] | None:
     pose = getattr(result, "pose", None)
     if pose is None or isinstance(pose, str):
         return None
-    from retarget.quality.segments import SEGMENTS
-
-    return pose.robot_times, {name: pose.angles[:, i] for i, name in enumerate(SEGMENTS)}
+    return pose.robot_times, {name: pose.angles[:, i] for i, name in enumerate(pose.names)}
 
 
 def _write_recording(

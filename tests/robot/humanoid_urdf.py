@@ -69,6 +69,7 @@ def humanoid_urdf(
     sideways_foot_frames: bool = False,
     mimic_gripper: bool = False,
     placeholder_hand_inertia: bool = False,
+    linkage_branches: bool = False,
 ) -> Path:
     """Write the humanoid (module docstring) to ``path`` with the features asked for; ``path``.
 
@@ -92,6 +93,9 @@ def humanoid_urdf(
     fixed to the hand by a joint that carries a ``<mimic>`` of it (as TALOS's reduced model).
     ``placeholder_hand_inertia`` (with ``meshes_missing``): the hands' inertia a placeholder,
     1 kg m² about every axis on 0.4 kg (Gepetto's simple humanoid: an equivalent box 3.9 m long).
+    ``linkage_branches``: side branches as ToddlerBot's: beside each shoulder roll a
+    drive gear (a leaf joint 0.03 m off), and on each thigh a knee linkage (a crank joint at the
+    hip pitch, a rod joint 0.2 m below it).
     """
     parts = []
     visual = ""
@@ -157,6 +161,13 @@ def humanoid_urdf(
                 "0.04 0 0.03" if sideways_foot_frames else "0.03 0 -0.04",
             ),
         ]
+        if linkage_branches:
+            parts += [
+                _joint(f"{side}_knee_act", f"{side}_thigh", f"{side}_crank", "0.03 0 0"),
+                _link(f"{side}_crank", '<box size="0.02 0.02 0.02"/>'),
+                _joint(f"{side}_knee_rod", f"{side}_crank", f"{side}_rod", "0 0 -0.2"),
+                _link(f"{side}_rod", '<cylinder radius="0.005" length="0.2"/>', "0 0 0.1"),
+            ]
         if feet_without_geometry:
             # no geometry (meshes missing), but toe and heel contact links on the sole
             for name, x in (("toe", 0.13), ("heel", -0.07)):
@@ -261,6 +272,11 @@ def humanoid_urdf(
             ),
             _link(f"{side}_upper_arm", '<cylinder radius="0.03" length="0.25"/>', "0 0 -0.125"),
         ]
+        if linkage_branches:  # drive gears beside the shoulder roll and the elbow
+            parts += [
+                _joint(f"{side}_shoulder_drive", f"{side}_upper_arm", f"{side}_gear_1", "0.03 0 0"),
+                _link(f"{side}_gear_1", '<cylinder radius="0.01" length="0.01"/>'),
+            ]
         above_elbow = f"{side}_upper_arm"
         if twisting_upper_arm:
             # an upper-arm twist joint half-way down, and an elbow that bends 1.5 rad past

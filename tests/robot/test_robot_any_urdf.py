@@ -236,6 +236,20 @@ def test_a_placeholder_hand_inertia_puts_no_hand_point_metres_away(tmp_path: Pat
     assert left[1] > 0.15 and right[1] < -0.15
 
 
+def test_drive_gears_and_a_knee_linkage_beside_the_limbs_leave_them_whole(
+    tmp_path: Path,
+) -> None:
+    """Drive gears (leaf joints 0.03 m beside a shoulder joint) and a knee linkage on the thigh
+    (ToddlerBot): the arms and legs are found whole, as on the plain robot (the arm chains were
+    cut at the gears, "cannot tell the hands"; the legs at the linkage)."""
+    robot, _ = _load(tmp_path, linkage_branches=True)
+    (tmp_path / "plain").mkdir()
+    plain, _ = _load(tmp_path / "plain")
+    assert robot.frames == plain.frames
+    assert body_dimensions(robot).leg_length == pytest.approx(body_dimensions(plain).leg_length)
+    assert body_dimensions(robot).arm_length == pytest.approx(body_dimensions(plain).arm_length)
+
+
 def test_a_free_thumb_joint_is_not_part_of_the_arm(tmp_path: Path) -> None:
     robot, notes = _load(tmp_path, free_thumb=True)
     assert robot.frames[LEFT_HAND] == "l_hand" and robot.frames[RIGHT_HAND] == "r_hand"
@@ -417,7 +431,8 @@ def _walk(robot: Robot, path: Path) -> RetargetResult:
 def test_a_legs_only_robot_and_a_robot_facing_minus_x_walk_like_the_plain_one(
     tmp_path: Path,
 ) -> None:
-    """Retargeted end to end (a Bandai walk): the legs-only robot has no hand tasks; the robot
+    """Retargeted end to end (a Bandai walk): the legs-only robot has no hand tasks and its pose
+    is measured on its legs (it was not measured: "a robot without arms"); the robot
     whose root faces -x walks the same path as the plain one (its pelvis within 1 cm); all meet
     the bars of issue 19."""
     runs = {}
@@ -435,7 +450,11 @@ def test_a_legs_only_robot_and_a_robot_facing_minus_x_walk_like_the_plain_one(
         assert quality["position_violations"] == 0 and quality["velocity_violations"] == 0
         assert quality["ground_penetration"] <= 0.005
     assert not any("hand" in task for task in runs["legs_only"].trajectory.task_errors)
-    assert "without arms" in runs["legs_only"].report["pose"]["not_measured"]
+    legs_pose = runs["legs_only"].report["pose"]  # compared on what it has: thighs and shins
+    assert set(legs_pose["segments"]) == {
+        f"{side}_{limb}" for side in ("left", "right") for limb in ("thigh", "shin")
+    }
+    assert 0.0 < legs_pose["mean_deg"] < 15.0 and legs_pose["unlike_share"] <= 0.1
     assert runs["plain"].report["pose"]["mean_deg"] > 0.0
     assert any("hand" in task for task in runs["plain"].trajectory.task_errors)
     plain, turned = runs["plain"].trajectory, runs["minus_x"].trajectory
