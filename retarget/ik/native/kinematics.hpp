@@ -68,6 +68,13 @@ inline void mat_mul(const double* A, const double* B, double* C) {
           row_sum3(i, A[3 * i] * B[j], A[3 * i + 1] * B[3 + j], A[3 * i + 2] * B[6 + j]);
 }
 
+/// A is the 3x3 identity exactly.
+inline bool is_identity(const double* A) {
+  for (int i = 0; i < 9; ++i)
+    if (A[i] != (i % 4 == 0 ? 1.0 : 0.0)) return false;
+  return true;
+}
+
 /// y = A x (3x3 row-major).
 inline void mat_vec(const double* A, const double* x, double* y) {
   for (int i = 0; i < 3; ++i)
@@ -219,6 +226,15 @@ class Kinematics {
     // other joint's placement or Jacobian column is ever read
     for (int k = 0; k < n; ++k)
       if (supports[k]) active_.push_back(k);
+    // placements without a rotation (most URDF joints and frames): their products are copies
+    unit_joint_.assign(n, 0);
+    for (int k = 0; k < n; ++k) unit_joint_[k] = detail::is_identity(&jR_[9 * k]);
+    unit_frame_.assign(nf, 0);
+    zero_offset_.assign(nf, 0);
+    for (int f = 0; f < nf; ++f) {
+      unit_frame_[f] = detail::is_identity(&fR_[9 * f]);
+      zero_offset_[f] = fp_[3 * f] == 0.0 && fp_[3 * f + 1] == 0.0 && fp_[3 * f + 2] == 0.0;
+    }
     prec2_ = detail::taylor_precision(2);
     prec3_ = detail::taylor_precision(3);
     // a valid configuration until the first forward(): identity everywhere
@@ -239,6 +255,7 @@ class Kinematics {
   void forward(const double* q, bool jacobians) {
     double lR[9], lp[3], M[9], tmp[3];
     for (const int k : active_) {
+      bool placed = false;  // oMi's rotation written by the joint's case below
       const double* R0 = &jR_[9 * k];
       const double* p0 = &jp_[3 * k];
       const double* a = &axis_[3 * k];
@@ -258,6 +275,21 @@ class Kinematics {
           const double s = std::sin(th), c = std::cos(th);
           // columns: axis column kept, the other two rotated (product with the exact 0/1 entries)
           const int ax = axis_index_[k], i1 = (ax + 1) % 3, i2 = (ax + 2) % 3;
+          if (unit_joint_[k]) {
+            // no placement rotation: oR = oR[parent] Rot(axis, th) directly, each entry the two
+            // terms of mat_mul's sum with a nonzero factor (the third adds a zero: the same sum)
+            const double* Rp = &oR_[9 * parent_[k]];  // the universe's: identity
+            double* R = &oR_[9 * (k + 1)];
+            for (int r = 0; r < 3; ++r) {
+              const double c1 = Rp[3 * r + i1], c2 = Rp[3 * r + i2];
+              R[3 * r + ax] = Rp[3 * r + ax];
+              R[3 * r + i1] = c1 * c + c2 * s;
+              R[3 * r + i2] = c1 * -s + c2 * c;
+            }
+            for (int i = 0; i < 3; ++i) lp[i] = p0[i];
+            placed = true;
+            break;
+          }
           for (int r = 0; r < 3; ++r) {
             const double c1 = R0[3 * r + i1], c2 = R0[3 * r + i2];
             lR[3 * r + ax] = R0[3 * r + ax];
@@ -290,18 +322,19 @@ class Kinematics {
           break;
         }
       }
-      // oMi = oMi[parent] * liMi
+      // oMi = oMi[parent] * liMi (its rotation already placed if `placed`)
       double* R = &oR_[9 * (k + 1)];
       double* p = &op_[3 * (k + 1)];
       const int par = parent_[k];
       if (par > 0) {
         const double* Rp = &oR_[9 * par];
         const double* pp = &op_[3 * par];
-        detail::mat_mul(Rp, lR, R);
+        if (!placed) detail::mat_mul(Rp, lR, R);
         detail::mat_vec(Rp, lp, tmp);
         for (int i = 0; i < 3; ++i) p[i] = pp[i] + tmp[i];
       } else {
-        for (int i = 0; i < 9; ++i) R[i] = lR[i];
+        if (!placed)
+          for (int i = 0; i < 9; ++i) R[i] = lR[i];
         for (int i = 0; i < 3; ++i) p[i] = lp[i];
       }
       if (!jacobians) continue;
@@ -357,9 +390,17 @@ class Kinematics {
       const int par = fparent_[f];
       const double* Rp = &oR_[9 * par];
       const double* pp = &op_[3 * par];
-      detail::mat_mul(Rp, &fR_[9 * f], &ofR_[9 * f]);
-      detail::mat_vec(Rp, &fp_[3 * f], tmp);
-      for (int i = 0; i < 3; ++i) ofp_[3 * f + i] = pp[i] + tmp[i];
+      // (a product with the identity or with a zero offset: a copy, the same values)
+      if (unit_frame_[f])
+        for (int i = 0; i < 9; ++i) ofR_[9 * f + i] = Rp[i];
+      else
+        detail::mat_mul(Rp, &fR_[9 * f], &ofR_[9 * f]);
+      if (zero_offset_[f]) {
+        for (int i = 0; i < 3; ++i) ofp_[3 * f + i] = pp[i];
+      } else {
+        detail::mat_vec(Rp, &fp_[3 * f], tmp);
+        for (int i = 0; i < 3; ++i) ofp_[3 * f + i] = pp[i] + tmp[i];
+      }
     }
   }
 
@@ -544,6 +585,7 @@ class Kinematics {
   std::vector<int> fparent_, support_, support_start_;
   /// joints (0-based entries) supporting a registered frame, in increasing order (parents first)
   std::vector<int> active_;
+  std::vector<char> unit_joint_, unit_frame_, zero_offset_;  // identity / zero placements
   std::vector<double> fR_, fp_, ofR_, ofp_;
   double prec2_ = 0.0, prec3_ = 0.0;
 };

@@ -63,6 +63,8 @@ static int daqp_form_R(DAQPWorkspace *work, const c_float *H, int is_factored,
             for(k = 0, disp2 = i; k < i; k++, disp2 += n-k){
                 const c_float *restrict Rk = R+disp2; // Rk[j]: entry (k,i+j)
                 const c_float c = Rk[0];
+                // (retarget: a zero R[k,i] (a sparse H, e.g. two limbs' joints) subtracts zeros)
+                if(c == 0) continue;
                 for(j = 0; j < end; j++) Ri[j] -= c*Rk[j];
             }
         c_float pivot = Ri[0];
@@ -91,6 +93,8 @@ static void daqp_invert_R(DAQPWorkspace *work){
         for(i = k+1; i < n1; i++){
             const c_float *restrict Ri = R+DAQP_R_OFFSET(i,n);
             Rk[i] *= Ri[i];
+            // (retarget: a zero Rinv[k,i] (a sparse R) subtracts zeros)
+            if(Rk[i] == 0) continue;
             for(j = i+1; j < n1; j++) Rk[j] -= Ri[j]*Rk[i];
         }
     }
@@ -589,86 +593,84 @@ c_float daqp_get_proximal_regularization(const DAQPWorkspace *work){
     return eps;
 }
 
-// A blocked implementation of M <-- A*Rinv
-// (retarget: the sums skip the columns j where all four rows of A are zero, listed in nz with
-// their rows' offsets in Rinv in offs, and a column after the leading block of Rinv (size n1,
-// see daqp_leading_block) takes its diagonal term only: the other terms are zeros, those left
-// are added in the same order, so M is the same)
-static void daqp_rinv_product_block(const c_float* Rinv, const c_float** a,
-        c_float** m, const int n, const int n1, int* nz, int* offs){
-    int i0, j, t, top = 0;
-    const c_float *a0 = a[0], *a1 = a[1], *a2 = a[2], *a3 = a[3];
-    const c_float* r;
-    for(j = 0; j < n1; j++)
-        if(a0[j] != 0 || a1[j] != 0 || a2[j] != 0 || a3[j] != 0){
-            nz[top] = j;
-            offs[top++] = DAQP_R_OFFSET(j,n);
+// (retarget) The runs of nonzeros of each row of the packed upper triangle Rinv (n x n): row j's
+// runs are runs[start[j]..start[j+1]) as pairs [first, end) of columns. Two runs apart by fewer
+// than DAQP_RUN_GAP zeros are one (adding a product with a zero factor changes no sum).
+#define DAQP_RUN_GAP 4
+static void daqp_rinv_runs(const c_float* Rinv, const int n, int* start, int* runs){
+    int j, c, top = 0;
+    for(j = 0; j < n; j++){
+        const c_float* Rj = Rinv+DAQP_R_OFFSET(j,n); // Rj[c]: entry (j,c)
+        start[j] = top;
+        for(c = j; c < n;){
+            while(c < n && Rj[c] == 0) c++;
+            if(c == n) break;
+            const int first = c;
+            int last = c; // the run's last nonzero
+            for(; c < n && c - last <= DAQP_RUN_GAP; c++)
+                if(Rj[c] != 0) last = c;
+            if(top > start[j] && first - runs[top-1] < DAQP_RUN_GAP) runs[top-1] = last+1;
+            else{ runs[top++] = first; runs[top++] = last+1; }
+            c = last+1;
         }
-    for(i0 = n-2; i0 >= 0; i0 -= 2){
-        // Row i0+1 of Rinv only reaches the second column of the tile
-        r = Rinv+DAQP_R_OFFSET((i0+1),n)+i0;
-        c_float s01 = a0[i0+1]*r[1], s11 = a1[i0+1]*r[1];
-        c_float s21 = a2[i0+1]*r[1], s31 = a3[i0+1]*r[1];
-        c_float s00 = 0, s10 = 0, s20 = 0, s30 = 0;
-        if(i0 >= n1){ // both columns after the leading block: R[i0,i0] the one term left
-            const c_float r0 = Rinv[DAQP_R_OFFSET(i0,n)+i0];
-            s00 += a0[i0]*r0; s10 += a1[i0]*r0; s20 += a2[i0]*r0; s30 += a3[i0]*r0;
-        }
-        else{
-            while(top > 0 && nz[top-1] > i0) top--;
-            for(t = top-1; t >= 0; t--){
-                j = nz[t];
-                r = Rinv+offs[t]+i0;
-                const c_float r0 = r[0], r1 = r[1];
-                const c_float x0 = a0[j], x1 = a1[j], x2 = a2[j], x3 = a3[j];
-                s00 += x0*r0; s01 += x0*r1;
-                s10 += x1*r0; s11 += x1*r1;
-                s20 += x2*r0; s21 += x2*r1;
-                s30 += x3*r0; s31 += x3*r1;
-            }
-        }
-        m[0][i0] = s00; m[0][i0+1] = s01;
-        m[1][i0] = s10; m[1][i0+1] = s11;
-        m[2][i0] = s20; m[2][i0+1] = s21;
-        m[3][i0] = s30; m[3][i0+1] = s31;
     }
-    if(n%2){ // The first column is left over, and only has a single term
-        const c_float s0 = a0[0]*Rinv[0], s1 = a1[0]*Rinv[0];
-        const c_float s2 = a2[0]*Rinv[0], s3 = a3[0]*Rinv[0];
-        m[0][0] = s0; m[1][0] = s1; m[2][0] = s2; m[3][0] = s3;
-    }
+    start[n] = top;
 }
 
+// M <-- A*Rinv
+// (retarget: row by row, M's row the sum over the nonzero a_j, j from n-1 down to 0, of a_j times
+// Rinv's row j over its runs of nonzeros: each entry (i) of M the terms a_j Rinv[j,i] of DAQP's
+// blocked product in its order (j descending), without the terms with a zero factor, so M is the
+// same)
 int daqp_update_M(DAQPWorkspace *work, c_float *A){
-    int i,j,k,disp;
+    int i,j,k,r,q,t,disp;
     const int n = work->n;
     const int mA = work->m-work->ms;
     // The rows of Rinv of the simple bounds are scaled if Rinv is normalized
     const int ns = (work->state & DAQP_STATE_RINV_NORMALIZED) ? work->ms : 0;
     if(work->Rinv != NULL){
-        // (retarget: the nonzero columns of a block of rows of A, their offsets in Rinv)
-        int* nz = malloc(2*sizeof(int)*(n > 0 ? n : 1));
-        if(nz == NULL) return DAQP_EXIT_NONCONVEX; // (out of memory)
-        const int n1 = daqp_leading_block(work->Rinv, n);
-        for(k = 0; k < mA; k += 4){
+        // runs: at most one per two columns of a row, (n+1)/2+1 pairs a row
+        int* start = malloc(sizeof(int)*((size_t)n+1 + (size_t)n*((size_t)n+3)));
+        if(start == NULL) return DAQP_EXIT_NONCONVEX;
+        int* runs = start+n+1;
+        int* nz = malloc(sizeof(int)*(n > 0 ? n : 1));
+        c_float* unscaled = ns > 0 ? malloc(sizeof(c_float)*4*(size_t)n) : NULL;
+        if(nz == NULL || (ns > 0 && unscaled == NULL)){
+            free(start); free(nz); free(unscaled); return DAQP_EXIT_NONCONVEX;
+        }
+        daqp_rinv_runs(work->Rinv, n, start, runs);
+        for(k = 0; k < mA; k += 4){ // a block of 4 rows (fewer at the end)
+            const int rows = mA-k < 4 ? mA-k : 4;
             const c_float* a[4];
-            c_float* m[4];
-            for(i = 0; i < 4; i++){ // The last row fills an incomplete block
-                const int row = (k+i < mA) ? k+i : mA-1;
-                a[i] = A+(size_t)row*n;
-                m[i] = work->M+(size_t)row*n;
-            }
-            if(ns > 0){ // Undo the scaling in Rinv, in place in M
-                for(i = 0; i < 4 && k+i < mA; i++){
-                    for(j = 0; j < ns; j++) m[i][j] = a[i][j]/work->scaling[j];
-                    for(; j < n; j++) m[i][j] = a[i][j];
-                    a[i] = m[i];
+            for(r = 0; r < rows; r++){
+                a[r] = A+(size_t)(k+r)*n;
+                if(ns > 0){ // Undo the scaling in Rinv
+                    c_float* u = unscaled+(size_t)r*n;
+                    for(j = 0; j < ns; j++) u[j] = a[r][j]/work->scaling[j];
+                    for(; j < n; j++) u[j] = a[r][j];
+                    a[r] = u;
                 }
-                for(; i < 4; i++) a[i] = a[i-1];
+                for(i = 0; i < n; i++) work->M[(size_t)(k+r)*n+i] = 0;
             }
-            daqp_rinv_product_block(work->Rinv,a,m,n,n1,nz,nz+n);
+            int top = 0; // the columns where a row of the block is nonzero, last first
+            for(r = rows; r < 4; r++) a[r] = a[rows-1]; // (the last row fills the block)
+            for(j = n-1; j >= 0; j--)
+                if(a[0][j] != 0 || a[1][j] != 0 || a[2][j] != 0 || a[3][j] != 0) nz[top++] = j;
+            for(t = 0; t < top; t++){
+                j = nz[t];
+                const c_float* restrict Rj = work->Rinv+DAQP_R_OFFSET(j,n);
+                for(r = 0; r < rows; r++){
+                    const c_float x = a[r][j];
+                    if(x == 0) continue;
+                    c_float* restrict m = work->M+(size_t)(k+r)*n;
+                    for(q = start[j]; q < start[j+1]; q += 2)
+                        for(i = runs[q]; i < runs[q+1]; i++) m[i] += x*Rj[i];
+                }
+            }
         }
         free(nz);
+        free(unscaled);
+        free(start);
     }
     else{
         if(work->RinvD == NULL){ // Copy A to M
