@@ -8,6 +8,9 @@ bitwise equal).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from typing import Any
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -47,6 +50,20 @@ def _random_tangent(model: KinematicModel, rng: np.random.Generator, size: float
     return v
 
 
+def _compared_poses(
+    model: KinematicModel, kin: Any, ids: list[int], seed: int, count: int
+) -> Iterator[tuple[int, int, tuple[np.ndarray, np.ndarray], Any]]:
+    """(k, frame id, the compiled (R, p), pinocchio's pose) of every registered frame, at `count`
+    random configurations (``kin`` placed by ``forward`` at each)."""
+    rng = np.random.default_rng(seed)
+    for _ in range(count):
+        q = _random_configuration(model, rng)
+        model.update(q)
+        kin.forward(q)
+        for k, fid in enumerate(ids):
+            yield k, fid, kin.frame_pose(k), model.frame_pose(fid)
+
+
 @pytest.fixture(scope="module", params=ROBOTS)
 def robot_frames(request: pytest.FixtureRequest) -> tuple[KinematicModel, list[int]]:
     """A shipped robot and the frames to register: the body frames, a few others, the universe."""
@@ -71,25 +88,18 @@ def test_frame_poses_and_jacobians_match_pinocchio(
     model, ids = robot_frames
     kin = native_kinematics(model, ids)
     assert (kin.nq, kin.nv, kin.nframes) == (model.nq, model.nv, len(ids))
-    rng = np.random.default_rng(7)
     worst = 0.0
-    for _ in range(N_CONFIGURATIONS):
-        q = _random_configuration(model, rng)
-        model.update(q)
-        kin.forward(q)
-        for k, fid in enumerate(ids):
-            R, p = kin.frame_pose(k)
-            pose = model.frame_pose(fid)
-            J = kin.frame_jacobian(k)
-            worst = max(
-                worst,
-                np.abs(R - pose.rotation).max(),
-                np.abs(p - pose.translation).max(),
-                np.abs(J - model.frame_jacobian(fid)).max(),
-            )
-            rows = kin.frame_jacobian_rows(k, 2, 5)
-            assert rows.shape == (3, model.nv)
-            np.testing.assert_array_equal(rows, J[2:5])
+    for k, fid, (R, p), pose in _compared_poses(model, kin, ids, 7, N_CONFIGURATIONS):
+        J = kin.frame_jacobian(k)
+        worst = max(
+            worst,
+            np.abs(R - pose.rotation).max(),
+            np.abs(p - pose.translation).max(),
+            np.abs(J - model.frame_jacobian(fid)).max(),
+        )
+        rows = kin.frame_jacobian_rows(k, 2, 5)
+        assert rows.shape == (3, model.nv)
+        np.testing.assert_array_equal(rows, J[2:5])
     assert worst <= TOL
 
 
@@ -111,6 +121,24 @@ def test_a_kinematics_of_one_leg_places_it_as_pinocchio_does(name: str) -> None:
         np.testing.assert_array_equal(R, pose.rotation)
         np.testing.assert_array_equal(p, pose.translation)
         np.testing.assert_array_equal(kin.frame_jacobian(0), model.frame_jacobian(foot))
+
+
+def test_placements_with_and_without_rotation_are_bitwise_pinocchio() -> None:
+    """Joints and frames whose placement has no rotation (or no offset) are placed by copies and
+    by the two nonzero terms of each product: every frame of G1 (both kinds of joint placement,
+    both kinds of frame) bitwise as pinocchio, as where the placement is rotated."""
+    model = load_robot("g1").model
+    pm = model.model
+    identity = [
+        np.array_equal(pm.jointPlacements[j].rotation, np.eye(3)) for j in range(1, pm.njoints)
+    ]
+    frames = [np.array_equal(f.placement.rotation, np.eye(3)) for f in pm.frames]
+    assert any(identity) and not all(identity) and any(frames) and not all(frames)
+    ids = list(range(pm.nframes))
+    kin = native_kinematics(model, ids)
+    for _, _, (R, p), pose in _compared_poses(model, kin, ids, 11, 5):
+        np.testing.assert_array_equal(R, pose.rotation)
+        np.testing.assert_array_equal(p, pose.translation)
 
 
 def test_integrate_and_difference_match_pinocchio(

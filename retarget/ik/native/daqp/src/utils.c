@@ -628,7 +628,7 @@ int daqp_update_M(DAQPWorkspace *work, c_float *A){
     const int mA = work->m-work->ms;
     // The rows of Rinv of the simple bounds are scaled if Rinv is normalized
     const int ns = (work->state & DAQP_STATE_RINV_NORMALIZED) ? work->ms : 0;
-    if(work->Rinv != NULL){
+    if(work->Rinv != NULL && mA > 0){
         // runs: at most one per two columns of a row, (n+1)/2+1 pairs a row
         int* start = malloc(sizeof(int)*((size_t)n+1 + (size_t)n*((size_t)n+3)));
         if(start == NULL) return DAQP_EXIT_NONCONVEX;
@@ -672,7 +672,7 @@ int daqp_update_M(DAQPWorkspace *work, c_float *A){
         free(unscaled);
         free(start);
     }
-    else{
+    else if(work->Rinv == NULL){
         if(work->RinvD == NULL){ // Copy A to M
             for(k = 0,disp=0;k<mA;k++){
                 for(i=0;i<n;i++,disp++)
