@@ -55,10 +55,11 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-from retarget.mapping.contacts import moving_average
+from retarget.mapping.contacts import intervals, moving_average
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
+BoolArray = npt.NDArray[np.bool_]
 
 #: ``stance_check(left_pose, right_pose)``: whether the robot's legs reach both (4, 4) poses.
 StanceCheck = Callable[[FloatArray, FloatArray], bool]
@@ -334,6 +335,162 @@ def _performer_turn(landing: FootLocks, standing: FootLocks, i: int, j: int) -> 
     stop = max(stop, start + 1)  # a foot landing as the other lifts: the landing frame
     turn = landing.frame_yaws[start:stop] - standing.frame_yaws[start:stop]
     return float(np.arctan2(np.sin(turn).sum(), np.cos(turn).sum()))
+
+
+#: A standing foot re-steps where its lock lags the performer's foot yaw by more than this [rad]
+#: (``restep_lagging_contacts``).
+RESTEP_LAG = 0.5
+#: ... and only where the re-stepped lock, turned as far towards the performer's foot as the
+#: robot's feet's relative yaw range allows from the other foot's lock, lags by this less [rad].
+RESTEP_GAIN = 0.2
+#: The swing of a re-step [s].
+RESTEP_TIME = 0.1
+#: Two-feet stances this short or shorter are released (``release_short_overlaps``) [s].
+RELEASE_TIME = 0.1
+#: Rounds of re-steps (each piece of a cut contact may lag again) [-].
+RESTEP_ROUNDS = 4
+
+
+def relative_yaw_range(
+    foot_yaw_range: tuple[float, float] | None, margin: float
+) -> tuple[float, float] | None:
+    """``(low, high)`` left foot yaw minus right foot yaw [rad] the robot's feet keep on the ground
+    together: the robot's range ``margin`` inside (at most a quarter of it), spanning 0; None for
+    None (as ``legs.reachable_foot_locks`` bounds the landings)."""
+    if foot_yaw_range is None:
+        return None
+    low, high = foot_yaw_range
+    margin = min(margin, 0.25 * (high - low))
+    return (min(low + margin, 0.0), max(high - margin, 0.0))
+
+
+def restep_lagging_contacts(
+    contacts: tuple[BoolArray, BoolArray],
+    lock_yaws: tuple[FloatArray, FloatArray],
+    frame_yaws: tuple[FloatArray, FloatArray],
+    yaw_range: tuple[float, float] | None,
+    step_frames: int,
+    min_frames: int,
+) -> tuple[BoolArray, BoolArray]:
+    """Contacts of the left and right foot with a short step cut into each whose lock lags.
+
+    Each lock is one constant pose for its contact, turned no further from the other foot's lock
+    than the robot's feet can stand (``reachable_locks``). A performer pivoting on a standing foot
+    turns it on the ground; the robot's lock stays, and the pelvis, whose yaw each standing lock
+    bounds by its hip yaw range (``trunk._pelvis_turn``), stays turned away from the performer's
+    for as long (H1, LAFAN1: the locks 50-75 deg behind the performer's feet for seconds). Here a
+    contact is cut at the first frame where its lock lags the performer's foot yaw by more than
+    ``RESTEP_LAG`` and the other foot stands from the frame before the cut to the frame after the
+    step: the robot lifts the foot for ``step_frames`` and puts it down again, on a lock of its
+    own that can follow the performer's foot. A cut is made only where that new lock can turn at
+    least ``RESTEP_GAIN`` nearer the performer's foot: turned as far as ``yaw_range`` allows from
+    the other foot's lock at the cut. Both pieces keep ``min_frames``. At most one cut per
+    contact: the locks are then decided again, and the caller repeats for the pieces that still lag.
+
+    Args:
+        contacts: (N,) contact flags of the left and the right foot.
+        lock_yaws: (R,) lock yaws of each foot's contacts (``contacts.intervals`` order) [rad].
+        frame_yaws: (N,) the performer's foot yaws on every frame [rad] (as ``lock_yaws``).
+        yaw_range: ``(low, high)`` allowed left yaw minus right yaw [rad]; None: not bounded.
+        step_frames: frames of a re-step's swing (at least 1).
+        min_frames: frames each piece of a cut contact keeps (at least 1).
+
+    Returns:
+        The left and right contact flags.
+    """
+    out = [np.array(contacts[0], dtype=bool), np.array(contacts[1], dtype=bool)]
+    step = max(1, step_frames)
+    piece = max(1, min_frames)
+    for side in (0, 1):
+        other = 1 - side
+        # the other foot's contact at each frame: as it stands now (cut already this round, for
+        # the right foot), and as its locks were decided
+        standing_run = _run_of(out[other])
+        lock_run = _run_of(np.asarray(contacts[other], dtype=bool))
+        low, high = (-np.pi, np.pi) if yaw_range is None else yaw_range
+        if side == 1:
+            low, high = -high, -low
+        count = out[side].size
+        for i, (start, stop) in enumerate(intervals(np.asarray(contacts[side], dtype=bool))):
+            yaw = float(lock_yaws[side][i])
+            for cut in range(start + piece, stop - piece - step + 1):
+                lag = abs(float(wrap_angle(frame_yaws[side][cut] - yaw)))
+                if lag <= RESTEP_LAG:
+                    continue
+                before, after = max(cut - 1, 0), min(cut + step, count - 1)
+                if standing_run[before] < 0 or standing_run[after] != standing_run[before]:
+                    continue
+                stand = float(lock_yaws[other][lock_run[cut]])
+                best = stand + float(
+                    np.clip(wrap_angle(frame_yaws[side][cut] - stand), low, high)
+                )
+                if abs(float(wrap_angle(frame_yaws[side][cut] - best))) > lag - RESTEP_GAIN:
+                    continue
+                out[side][cut : cut + step] = False
+                break
+    return out[0], out[1]
+
+
+def release_short_overlaps(
+    contacts: tuple[BoolArray, BoolArray],
+    lock_yaws: tuple[FloatArray, FloatArray],
+    frame_yaws: tuple[FloatArray, FloatArray],
+    yaw_range: tuple[float, float] | None,
+    overlap_frames: int,
+    min_frames: int,
+) -> tuple[BoolArray, BoolArray]:
+    """Contacts with the standing foot lifted a frame before the other lands where both would
+    stand together only ``overlap_frames`` or fewer and the landing would be turned back.
+
+    A landing that begins while the other foot stands is turned no further from that foot's lock
+    than the robot's feet can stand together (``reachable_locks``): a performer turning as they
+    run or skip (LAFAN1: 40-140 deg between the feet, both down for 1-3 frames) leaves the
+    robot's locks further behind at every step. Where the other foot's contact ends within
+    ``overlap_frames`` of the landing, it ends on the frame before instead (the robot takes a
+    short flight), when the landing lock, the performer's mean yaw over the landing's frames,
+    is more than ``yaw_range`` from the standing lock and the shortened contact keeps
+    ``min_frames``.
+
+    Args:
+        contacts: (N,) contact flags of the left and the right foot.
+        lock_yaws: (R,) lock yaws of each foot's contacts (``contacts.intervals`` order) [rad].
+        frame_yaws: (N,) the performer's foot yaws on every frame [rad].
+        yaw_range: ``(low, high)`` allowed left yaw minus right yaw [rad]; None: not bounded.
+        overlap_frames: longest overlap released [frames].
+        min_frames: frames a shortened contact keeps.
+
+    Returns:
+        The left and right contact flags.
+    """
+    out = [np.array(contacts[0], dtype=bool), np.array(contacts[1], dtype=bool)]
+    if yaw_range is None:
+        return out[0], out[1]
+    for side in (0, 1):
+        other = 1 - side
+        low, high = yaw_range if side == 0 else (-yaw_range[1], -yaw_range[0])
+        other_runs = intervals(out[other])
+        lock_run = _run_of(np.asarray(contacts[other], dtype=bool))
+        for start, stop in intervals(np.asarray(contacts[side], dtype=bool)):
+            for a, b in other_runs:
+                if not a < start < b or b - start > overlap_frames or start - 1 - a < min_frames:
+                    continue
+                if not out[side][start] or not out[other][start - 1]:
+                    continue
+                performer = np.angle(np.mean(np.exp(1j * frame_yaws[side][start:stop])))
+                stand = float(lock_yaws[other][lock_run[start]])
+                turn = float(wrap_angle(performer - stand))
+                if low <= turn <= high:
+                    continue
+                out[other][start - 1 : b] = False
+    return out[0], out[1]
+
+
+def _run_of(contact: BoolArray) -> IntArray:
+    """(N,) the index of the contact (``contacts.intervals`` order) each frame is in; -1 off it."""
+    run = np.full(contact.size, -1, dtype=np.int64)
+    for k, (start, stop) in enumerate(intervals(contact)):
+        run[start:stop] = k
+    return run
 
 
 @runtime_checkable

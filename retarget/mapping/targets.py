@@ -37,12 +37,22 @@ from retarget.mapping.legs import (
     swing_feet_held,
     swing_feet_within_legs,
 )
+from retarget.mapping.feet import foot_yaws
 from retarget.mapping.rest import hip_rest, rest_pose
 from retarget.mapping.settings import MappingSettings
+from retarget.mapping.stance import (
+    RESTEP_ROUNDS,
+    RESTEP_TIME,
+    RELEASE_TIME,
+    relative_yaw_range,
+    release_short_overlaps,
+    restep_lagging_contacts,
+)
 from retarget.mapping.trunk import hip_centre_targets, pelvis_turned_to_feet, trunk_targets
 from retarget.mocap.motion import Motion
 
 FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
 
 
 def compute_targets(
@@ -108,7 +118,7 @@ def targets_from_calibration(
     free_targets, ankle_ground = free_foot_targets(
         motion, robot, calibration, rotations, pelvis_heading, rest_hip, settings
     )
-    locks = reachable_foot_locks(free_targets, contacts, robot, settings)
+    contacts, locks = _restepped_locks(free_targets, contacts, robot, settings, motion.frame_period)
     if settings.pelvis_yaw_from_feet and robot.leg_yaw_ranges:
         rotations = dict(rotations)
         standing = {
@@ -175,6 +185,55 @@ def targets_from_calibration(
         arm_scale=calibration.arm_scale,
         source_positions=_displayed_joints(motion),
     )
+
+
+def _restepped_locks(
+    free_targets: dict[str, tuple[FloatArray, FloatArray]],
+    contacts: dict[str, BoolArray],
+    robot: RobotBodyDimensions,
+    settings: MappingSettings,
+    frame_period: float,
+) -> tuple[dict[str, BoolArray], dict[str, tuple[FloatArray, FloatArray]]]:
+    """The contacts with re-steps cut into those whose locks lag the performer's feet, and the
+    locks (``legs.reachable_foot_locks``) decided on them (``stance.restep_lagging_contacts``,
+    up to ``RESTEP_ROUNDS`` rounds: a piece may lag again).
+
+    Returns:
+        foot -> (N,) contact flags, and foot -> ((R, 3) lock positions [m], (R,) yaws [rad]).
+    """
+    locks = reachable_foot_locks(free_targets, contacts, robot, settings)
+    feet = (body.LEFT_FOOT, body.RIGHT_FOOT)
+    if not all(foot in locks for foot in feet) or not settings.reachable_stances:
+        return contacts, locks
+    frame_yaws = tuple(
+        foot_yaws(free_targets[foot][1], rest_pose(robot, foot)[1]) for foot in feet
+    )
+    yaw_range = relative_yaw_range(robot.foot_yaw_range, settings.foot_yaw_margin)
+    step = int(round(RESTEP_TIME / frame_period))
+    piece = int(round(settings.contacts.min_contact_time / frame_period))
+    steps = [(restep_lagging_contacts, step)]
+    release = int(round(RELEASE_TIME / frame_period))
+    if release > 0:
+        steps.append((release_short_overlaps, release))
+    for _ in range(RESTEP_ROUNDS):
+        changed = False
+        for change, frames in steps:
+            cut = change(
+                (contacts[feet[0]], contacts[feet[1]]),
+                (locks[feet[0]][1], locks[feet[1]][1]),
+                (frame_yaws[0], frame_yaws[1]),
+                yaw_range,
+                frames,
+                piece,
+            )
+            if all(np.array_equal(c, contacts[f]) for c, f in zip(cut, feet)):
+                continue
+            changed = True
+            contacts = {**contacts, feet[0]: cut[0], feet[1]: cut[1]}
+            locks = reachable_foot_locks(free_targets, contacts, robot, settings)
+        if not changed:
+            break
+    return contacts, locks
 
 
 def _displayed_joints(motion: Motion) -> dict[str, FloatArray]:

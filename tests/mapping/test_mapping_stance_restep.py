@@ -1,0 +1,87 @@
+"""Re-steps: a standing foot whose lock lags the performer's pivoting foot is lifted and put down
+again while the other foot stands (``stance.restep_lagging_contacts``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from retarget.mapping.contacts import intervals
+from retarget.mapping.stance import (
+    RESTEP_LAG,
+    relative_yaw_range,
+    restep_lagging_contacts,
+)
+
+RANGE = (np.radians(-40.0), np.radians(40.0))
+
+
+def _pivot(turn_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """60 frames, both feet down; the performer's left foot pivots from 0 to ``turn_deg`` over
+    frames 10-30 and stays; the right foot stands at 0. Locks: left at 0 (as a lock held back),
+    right at 0."""
+    count = 60
+    left = np.ones(count, dtype=bool)
+    right = np.ones(count, dtype=bool)
+    yaw_left = np.radians(np.clip((np.arange(count) - 10) / 20.0, 0.0, 1.0) * turn_deg)
+    return left, right, yaw_left, np.zeros(count)
+
+
+def test_lagging_lock_is_restepped_where_the_other_foot_stands() -> None:
+    left, right, yaw_left, yaw_right = _pivot(60.0)
+    cut_left, cut_right = restep_lagging_contacts(
+        (left, right), (np.zeros(1), np.zeros(1)), (yaw_left, yaw_right), RANGE, 3, 2
+    )
+    assert np.array_equal(cut_right, right)  # the standing foot is never lifted
+    runs = intervals(cut_left)
+    assert len(runs) == 2
+    gap = runs[0][1]
+    assert runs[1][0] - gap == 3
+    # cut at the first frame the lag exceeds RESTEP_LAG
+    lag = np.abs(yaw_left)
+    assert lag[gap] > RESTEP_LAG >= lag[gap - 1]
+
+
+def test_no_restep_without_lag_or_gain() -> None:
+    left, right, yaw_left, yaw_right = _pivot(20.0)  # lags 20 deg at most: under RESTEP_LAG
+    out = restep_lagging_contacts(
+        (left, right), (np.zeros(1), np.zeros(1)), (yaw_left, yaw_right), RANGE, 3, 2
+    )
+    assert np.array_equal(out[0], left) and np.array_equal(out[1], right)
+    # lagging 60 deg, but the robot's feet stand at most 5 deg apart: a new lock gains 5 deg only
+    left, right, yaw_left, yaw_right = _pivot(60.0)
+    narrow = (np.radians(-5.0), np.radians(5.0))
+    out = restep_lagging_contacts(
+        (left, right), (np.zeros(1), np.zeros(1)), (yaw_left, yaw_right), narrow, 3, 2
+    )
+    assert np.array_equal(out[0], left)
+
+
+def test_no_restep_while_the_other_foot_swings() -> None:
+    left, right, yaw_left, yaw_right = _pivot(60.0)
+    right[15:] = False  # the right foot lifts as the left one pivots: single support
+    out = restep_lagging_contacts(
+        (left, right), (np.zeros(1), np.zeros(1)), (yaw_left, yaw_right), RANGE, 3, 2
+    )
+    assert np.array_equal(out[0], left)
+
+
+def test_feet_never_both_lifted() -> None:
+    """Both feet lag (both pivot together): the right foot's re-step is taken only where the left
+    foot, re-stepped first, is down again."""
+    left, right, yaw_left, _ = _pivot(60.0)
+    cut_left, cut_right = restep_lagging_contacts(
+        (left, right), (np.zeros(1), np.zeros(1)), (yaw_left, yaw_left.copy()), RANGE, 3, 2
+    )
+    assert len(intervals(cut_left)) == 2 and len(intervals(cut_right)) == 2
+    assert not np.any(~cut_left & ~cut_right)
+    # the right foot's swing starts at least a frame after the left one has landed
+    assert intervals(cut_right)[0][1] >= intervals(cut_left)[1][0] + 1
+
+
+def test_relative_yaw_range() -> None:
+    assert relative_yaw_range(None, 0.1) is None
+    low, high = relative_yaw_range((-0.8, 0.6), 0.1) or (0.0, 0.0)
+    assert np.isclose(low, -0.7) and np.isclose(high, 0.5)
+    # the margin is at most a quarter of the range, and the range keeps 0
+    assert np.allclose(relative_yaw_range((-0.2, 0.2), 1.0) or (0.0, 0.0), (-0.1, 0.1))
+    assert np.allclose(relative_yaw_range((0.1, 0.5), 0.05) or (1.0, 1.0), (0.0, 0.45))
