@@ -44,6 +44,20 @@ Every lock stays one constant pose for its whole contact, the foot already on th
 moved, and the swing that leads to the landing joins the corrected lock (``feet.foot_track`` spreads
 the correction over the swing). A turn the robot cannot take in one step is caught up over the next
 steps: each landing may turn as far as the range allows relative to the foot that stands.
+
+Where the performer turns faster than that, the locks fall behind the performer's feet, and the
+pelvis, whose yaw each standing lock bounds, faces away from the performer's for seconds (H1,
+LAFAN1: the robot's locks 50-170 deg behind). Two changes of the contacts give the robot more
+steps to catch up (``targets._restepped_locks``, the locks decided again after each):
+
+- *re-steps* (``restep_lagging_contacts``): a standing foot whose lock lags the performer's
+  pivoting foot by more than ``RESTEP_LAG`` is lifted for ``RESTEP_TIME`` while the other foot
+  stands, and put down on a lock of its own;
+- *released stances* (``release_short_overlaps``): where a landing that would be turned back
+  shares only ``RELEASE_TIME`` or less with the other foot's contact (a run, a skip), the other
+  foot lifts the frame before; the landing after such a short flight keeps its yaw within the
+  yaw range of the lock just left (``reachable_locks``'s ``flight_frames``), not the (narrower)
+  stances the stance check finds.
 """
 
 from __future__ import annotations
@@ -347,6 +361,13 @@ RESTEP_GAIN = 0.2
 RESTEP_TIME = 0.1
 #: Two-feet stances this short or shorter are released (``release_short_overlaps``) [s].
 RELEASE_TIME = 0.1
+#: The flight before a released landing [s] (at least a frame): the pelvis turns from the
+#: lifting foot's hip yaw range to the landing one's while neither stands. With one frame (LAFAN1's
+#: 33 ms) H1 fell back on 10 steps (source frames 778, 792: the landing foot 77 deg from the
+#: lifting one, the pelvis between their ranges, the landing leg out of reach), with 0.1 s none.
+RELEASE_FLIGHT_TIME = 0.1
+#: A released landing's contact lasts this long at least [s].
+RELEASE_LANDING_TIME = 0.2
 #: Rounds of re-steps (each piece of a cut contact may lag again) [-].
 RESTEP_ROUNDS = 4
 
@@ -421,9 +442,7 @@ def restep_lagging_contacts(
                 if standing_run[before] < 0 or standing_run[after] != standing_run[before]:
                     continue
                 stand = float(lock_yaws[other][lock_run[cut]])
-                best = stand + float(
-                    np.clip(wrap_angle(frame_yaws[side][cut] - stand), low, high)
-                )
+                best = stand + float(np.clip(wrap_angle(frame_yaws[side][cut] - stand), low, high))
                 if abs(float(wrap_angle(frame_yaws[side][cut] - best))) > lag - RESTEP_GAIN:
                     continue
                 out[side][cut : cut + step] = False
@@ -438,17 +457,22 @@ def release_short_overlaps(
     yaw_range: tuple[float, float] | None,
     overlap_frames: int,
     min_frames: int,
+    flight_frames: int,
+    landing_frames: int,
 ) -> tuple[BoolArray, BoolArray]:
-    """Contacts with the standing foot lifted a frame before the other lands where both would
-    stand together only ``overlap_frames`` or fewer and the landing would be turned back.
+    """Contacts with the standing foot lifted ``flight_frames`` before the other lands where both
+    would stand together only ``overlap_frames`` or fewer and the landing would be turned back.
 
     A landing that begins while the other foot stands is turned no further from that foot's lock
     than the robot's feet can stand together (``reachable_locks``): a performer turning as they
     run or skip (LAFAN1: 40-140 deg between the feet, both down for 1-3 frames) leaves the
     robot's locks further behind at every step. Where the other foot's contact ends within
-    ``overlap_frames`` of the landing, it ends on the frame before instead (the robot takes a
-    short flight), when the landing lock, the performer's mean yaw over the landing's frames,
-    is more than ``yaw_range`` from the standing lock and the shortened contact keeps
+    ``overlap_frames`` of the landing, it ends ``flight_frames`` before the landing instead (the
+    robot takes a short flight, and lands as the performer's foot, its lock then decided alone),
+    when the landing lock, the performer's mean yaw over the landing's frames, is more than
+    ``yaw_range`` from the standing lock and lasts ``landing_frames`` at least (H1, LAFAN1 2723:
+    released for a 2-frame touch of the right foot, the left foot swung 7 frames, turning near
+    the ground: 1.7 mm/s of the clip's 2.0 mm/s skating); the shortened contact keeps
     ``min_frames``.
 
     Args:
@@ -458,6 +482,8 @@ def release_short_overlaps(
         yaw_range: ``(low, high)`` allowed left yaw minus right yaw [rad]; None: not bounded.
         overlap_frames: longest overlap released [frames].
         min_frames: frames a shortened contact keeps.
+        flight_frames: frames of the flight before a released landing (at least 1).
+        landing_frames: frames a released landing's contact lasts at least.
 
     Returns:
         The left and right contact flags.
@@ -474,6 +500,8 @@ def release_short_overlaps(
             for a, b in other_runs:
                 if not a < start < b or b - start > overlap_frames or start - 1 - a < min_frames:
                     continue
+                if stop - start < landing_frames:
+                    continue  # a touch, not a step the robot could stand on alone
                 if not out[side][start] or not out[other][start - 1]:
                     continue
                 performer = np.angle(np.mean(np.exp(1j * frame_yaws[side][start:stop])))
@@ -481,7 +509,7 @@ def release_short_overlaps(
                 turn = float(wrap_angle(performer - stand))
                 if low <= turn <= high:
                     continue
-                out[other][start - 1 : b] = False
+                out[other][max(a + min_frames, start - max(flight_frames, 1)) : b] = False
     return out[0], out[1]
 
 

@@ -28,6 +28,7 @@ from retarget import body
 from retarget.body import BodyTargets, RobotBodyDimensions
 from retarget.mapping.arms import hand_targets
 from retarget.mapping.calibration import Calibration, body_rotations, calibrate, heading_rotations
+from retarget.mapping.feet import foot_yaws
 from retarget.mapping.legs import (
     foot_contacts,
     foot_tracks,
@@ -37,13 +38,14 @@ from retarget.mapping.legs import (
     swing_feet_held,
     swing_feet_within_legs,
 )
-from retarget.mapping.feet import foot_yaws
 from retarget.mapping.rest import hip_rest, rest_pose
 from retarget.mapping.settings import MappingSettings
 from retarget.mapping.stance import (
+    RELEASE_FLIGHT_TIME,
+    RELEASE_LANDING_TIME,
+    RELEASE_TIME,
     RESTEP_ROUNDS,
     RESTEP_TIME,
-    RELEASE_TIME,
     relative_yaw_range,
     release_short_overlaps,
     restep_lagging_contacts,
@@ -194,9 +196,10 @@ def _restepped_locks(
     settings: MappingSettings,
     frame_period: float,
 ) -> tuple[dict[str, BoolArray], dict[str, tuple[FloatArray, FloatArray]]]:
-    """The contacts with re-steps cut into those whose locks lag the performer's feet, and the
-    locks (``legs.reachable_foot_locks``) decided on them (``stance.restep_lagging_contacts``,
-    up to ``RESTEP_ROUNDS`` rounds: a piece may lag again).
+    """The contacts with re-steps cut into those whose locks lag the performer's feet and short
+    two-feet stances released (``stance.restep_lagging_contacts``, ``release_short_overlaps``),
+    the locks (``legs.reachable_foot_locks``) decided again after each change, for up to
+    ``RESTEP_ROUNDS`` rounds (a new lock may lag in turn).
 
     Returns:
         foot -> (N,) contact flags, and foot -> ((R, 3) lock positions [m], (R,) yaws [rad]).
@@ -205,28 +208,38 @@ def _restepped_locks(
     feet = (body.LEFT_FOOT, body.RIGHT_FOOT)
     if not all(foot in locks for foot in feet) or not settings.reachable_stances:
         return contacts, locks
-    frame_yaws = tuple(
-        foot_yaws(free_targets[foot][1], rest_pose(robot, foot)[1]) for foot in feet
+    frame_yaws = (
+        foot_yaws(free_targets[feet[0]][1], rest_pose(robot, feet[0])[1]),
+        foot_yaws(free_targets[feet[1]][1], rest_pose(robot, feet[1])[1]),
     )
     yaw_range = relative_yaw_range(robot.foot_yaw_range, settings.foot_yaw_margin)
-    step = int(round(RESTEP_TIME / frame_period))
     piece = int(round(settings.contacts.min_contact_time / frame_period))
-    steps = [(restep_lagging_contacts, step)]
-    release = int(round(RELEASE_TIME / frame_period))
-    if release > 0:
-        steps.append((release_short_overlaps, release))
+    step = int(round(RESTEP_TIME / frame_period))
+    overlap = int(round(RELEASE_TIME / frame_period))
+    flight = int(round(RELEASE_FLIGHT_TIME / frame_period))
+    landing = int(round(RELEASE_LANDING_TIME / frame_period))
+
+    def restep(
+        flags: tuple[BoolArray, BoolArray], yaws: tuple[FloatArray, FloatArray]
+    ) -> tuple[BoolArray, BoolArray]:
+        return restep_lagging_contacts(flags, yaws, frame_yaws, yaw_range, step, piece)
+
+    def release(
+        flags: tuple[BoolArray, BoolArray], yaws: tuple[FloatArray, FloatArray]
+    ) -> tuple[BoolArray, BoolArray]:
+        return release_short_overlaps(
+            flags, yaws, frame_yaws, yaw_range, overlap, piece, flight, landing
+        )
+
     for _ in range(RESTEP_ROUNDS):
         changed = False
-        for change, frames in steps:
+        for change in (restep, release):
             cut = change(
-                (contacts[feet[0]], contacts[feet[1]]),
-                (locks[feet[0]][1], locks[feet[1]][1]),
-                (frame_yaws[0], frame_yaws[1]),
-                yaw_range,
-                frames,
-                piece,
+                (contacts[feet[0]], contacts[feet[1]]), (locks[feet[0]][1], locks[feet[1]][1])
             )
-            if all(np.array_equal(c, contacts[f]) for c, f in zip(cut, feet)):
+            if np.array_equal(cut[0], contacts[feet[0]]) and np.array_equal(
+                cut[1], contacts[feet[1]]
+            ):
                 continue
             changed = True
             contacts = {**contacts, feet[0]: cut[0], feet[1]: cut[1]}

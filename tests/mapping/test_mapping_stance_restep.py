@@ -9,6 +9,7 @@ from retarget.mapping.contacts import intervals
 from retarget.mapping.stance import (
     RESTEP_LAG,
     relative_yaw_range,
+    release_short_overlaps,
     restep_lagging_contacts,
 )
 
@@ -85,3 +86,78 @@ def test_relative_yaw_range() -> None:
     # the margin is at most a quarter of the range, and the range keeps 0
     assert np.allclose(relative_yaw_range((-0.2, 0.2), 1.0) or (0.0, 0.0), (-0.1, 0.1))
     assert np.allclose(relative_yaw_range((0.1, 0.5), 0.05) or (1.0, 1.0), (0.0, 0.45))
+
+
+def _landing_on_a_short_overlap(landing_deg: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The right foot stands 0-22, the left one lands at 20 (both down for 2 frames) turned
+    ``landing_deg`` from it; the performer's yaws."""
+    count = 40
+    right = np.zeros(count, dtype=bool)
+    right[0:22] = True
+    left = np.zeros(count, dtype=bool)
+    left[20:40] = True
+    yaw_left = np.full(count, np.radians(landing_deg))
+    return left, right, yaw_left
+
+
+def test_short_overlap_released_where_the_landing_would_be_turned_back() -> None:
+    left, right, yaw_left = _landing_on_a_short_overlap(70.0)
+    out_left, out_right = release_short_overlaps(
+        (left, right),
+        (np.radians([70.0]), np.zeros(1)),
+        (yaw_left, np.zeros(40)),
+        RANGE,
+        3,
+        2,
+        1,
+        5,
+    )
+    assert np.array_equal(out_left, left)  # the landing foot lands as the performer's
+    assert intervals(out_right) == [(0, 19)]  # the standing foot lifts the frame before
+    # within the range, or a longer overlap: kept
+    left, right, yaw_left = _landing_on_a_short_overlap(30.0)
+    out = release_short_overlaps(
+        (left, right),
+        (np.radians([30.0]), np.zeros(1)),
+        (yaw_left, np.zeros(40)),
+        RANGE,
+        3,
+        2,
+        1,
+        5,
+    )
+    assert np.array_equal(out[1], right)
+    left, right, yaw_left = _landing_on_a_short_overlap(70.0)
+    out = release_short_overlaps(
+        (left, right),
+        (np.radians([70.0]), np.zeros(1)),
+        (yaw_left, np.zeros(40)),
+        RANGE,
+        1,
+        2,
+        1,
+        5,
+    )
+    assert np.array_equal(out[1], right)
+
+
+def test_released_flight_keeps_the_shortened_contact() -> None:
+    """A 3-frame flight before the landing; never shorter than ``min_frames`` of contact."""
+    left, right, yaw_left = _landing_on_a_short_overlap(70.0)
+    yaws = (np.radians([70.0]), np.zeros(1))
+    _, out_right = release_short_overlaps(
+        (left, right), yaws, (yaw_left, np.zeros(40)), RANGE, 3, 2, 3, 5
+    )
+    assert intervals(out_right) == [(0, 17)]
+    _, out_right = release_short_overlaps(
+        (left, right), yaws, (yaw_left, np.zeros(40)), RANGE, 3, 18, 3, 5
+    )
+    assert intervals(out_right) == [(0, 18)]
+
+
+def test_no_release_for_a_touch() -> None:
+    """The landing foot's contact lasts 20 frames: not released when it must last 21."""
+    left, right, yaw_left = _landing_on_a_short_overlap(70.0)
+    yaws = (np.radians([70.0]), np.zeros(1))
+    out = release_short_overlaps((left, right), yaws, (yaw_left, np.zeros(40)), RANGE, 3, 2, 1, 21)
+    assert np.array_equal(out[1], right)
