@@ -368,6 +368,10 @@ RELEASE_TIME = 0.1
 RELEASE_FLIGHT_TIME = 0.1
 #: A released landing's contact lasts this long at least [s].
 RELEASE_LANDING_TIME = 0.2
+#: Each piece of a re-stepped contact lasts this long at least [s]: a shorter one is a touch the
+#: robot makes in a crouch between two swings (H1, LAFAN1 2158: a 2-frame piece, then both feet
+#: in the air with the legs folded beyond the knees' range).
+RESTEP_PIECE_TIME = 0.2
 #: Rounds of re-steps (each piece of a cut contact may lag again) [-].
 RESTEP_ROUNDS = 4
 

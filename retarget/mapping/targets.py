@@ -44,6 +44,7 @@ from retarget.mapping.stance import (
     RELEASE_FLIGHT_TIME,
     RELEASE_LANDING_TIME,
     RELEASE_TIME,
+    RESTEP_PIECE_TIME,
     RESTEP_ROUNDS,
     RESTEP_TIME,
     relative_yaw_range,
@@ -215,6 +216,7 @@ def _restepped_locks(
     yaw_range = relative_yaw_range(robot.foot_yaw_range, settings.foot_yaw_margin)
     piece = int(round(settings.contacts.min_contact_time / frame_period))
     step = int(round(RESTEP_TIME / frame_period))
+    restep_piece = int(round(RESTEP_PIECE_TIME / frame_period))
     overlap = int(round(RELEASE_TIME / frame_period))
     flight = int(round(RELEASE_FLIGHT_TIME / frame_period))
     landing = int(round(RELEASE_LANDING_TIME / frame_period))
@@ -222,7 +224,7 @@ def _restepped_locks(
     def restep(
         flags: tuple[BoolArray, BoolArray], yaws: tuple[FloatArray, FloatArray]
     ) -> tuple[BoolArray, BoolArray]:
-        return restep_lagging_contacts(flags, yaws, frame_yaws, yaw_range, step, piece)
+        return restep_lagging_contacts(flags, yaws, frame_yaws, yaw_range, step, restep_piece)
 
     def release(
         flags: tuple[BoolArray, BoolArray], yaws: tuple[FloatArray, FloatArray]
