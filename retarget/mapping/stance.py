@@ -364,8 +364,10 @@ RELEASE_TIME = 0.1
 #: The flight before a released landing [s] (at least a frame): the pelvis turns from the
 #: lifting foot's hip yaw range to the landing one's while neither stands. With one frame (LAFAN1's
 #: 33 ms) H1 fell back on 10 steps (source frames 778, 792: the landing foot 77 deg from the
-#: lifting one, the pelvis between their ranges, the landing leg out of reach), with 0.1 s none.
-RELEASE_FLIGHT_TIME = 0.1
+#: lifting one, the pelvis between their ranges, the landing leg out of reach), with 0.1 s none;
+#: but on CMU 131_01 (source frames 343-355) the lifted foot then spun with the pelvis within
+#: 5 mm of the floor: 4.6 mm/s skating over the clip at 0.1 s, 1.0 mm/s at 0.2 s.
+RELEASE_FLIGHT_TIME = 0.2
 #: A released landing's contact lasts this long at least [s].
 RELEASE_LANDING_TIME = 0.2
 #: Each piece of a re-stepped contact lasts this long at least [s]: a shorter one is a touch the
@@ -506,6 +508,9 @@ def release_short_overlaps(
                     continue
                 if stop - start < landing_frames:
                     continue  # a touch, not a step the robot could stand on alone
+                flight = max(flight_frames, 1)
+                if out[side][max(start - flight - 1, 0) : start].any():
+                    continue  # the landing foot touches down in the flight (H1, LAFAN1 3768)
                 if not out[side][start] or not out[other][start - 1]:
                     continue
                 performer = np.angle(np.mean(np.exp(1j * frame_yaws[side][start:stop])))
@@ -513,7 +518,7 @@ def release_short_overlaps(
                 turn = float(wrap_angle(performer - stand))
                 if low <= turn <= high:
                     continue
-                out[other][max(a + min_frames, start - max(flight_frames, 1)) : b] = False
+                out[other][max(a + min_frames, start - flight) : b] = False
     return out[0], out[1]
 
 

@@ -3,14 +3,32 @@ again while the other foot stands (``stance.restep_lagging_contacts``)."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
+from retarget import body
+from retarget.mapping.calibration import body_rotations, calibrate
 from retarget.mapping.contacts import intervals
+from retarget.mapping.legs import foot_contacts
+from retarget.mapping.rest import rest_pose
+from retarget.mapping.settings import MappingSettings
 from retarget.mapping.stance import (
     RESTEP_LAG,
     relative_yaw_range,
     release_short_overlaps,
     restep_lagging_contacts,
+    wrap_angle,
+)
+from retarget.mapping.targets import targets_from_calibration
+from retarget.mocap.motion import load_motion
+from retarget.robot import body_dimensions, load_robot
+
+LAFAN = (
+    Path(__file__).resolve().parents[2]
+    / "data"
+    / "lafan1"
+    / "lafan1_clip_3945f__bvhtools_test2.bvh"
 )
 
 RANGE = (np.radians(-40.0), np.radians(40.0))
@@ -161,3 +179,33 @@ def test_no_release_for_a_touch() -> None:
     yaws = (np.radians([70.0]), np.zeros(1))
     out = release_short_overlaps((left, right), yaws, (yaw_left, np.zeros(40)), RANGE, 3, 2, 1, 21)
     assert np.array_equal(out[1], right)
+
+
+def test_pelvis_target_turns_with_the_performer_on_h1() -> None:
+    """LAFAN1 -> H1 (hip yaw +-0.43 rad, no ankle roll): the pelvis target faces more than 30 deg
+    away from the performer's pelvis on 10 % of the frames (30 % without re-steps and released
+    stances, main d3f981f)."""
+    motion = load_motion(LAFAN)
+    dims = body_dimensions(load_robot("h1"))
+    settings = MappingSettings()
+    calibration = calibrate(
+        motion,
+        dims,
+        reference_frame=settings.reference_frame,
+        max_arm_correction=settings.max_arm_correction,
+        foot_contacts=foot_contacts(motion, settings),
+    )
+    performer = body_rotations(motion, calibration)[body.PELVIS] @ rest_pose(dims, body.PELVIS)[1]
+    targets = targets_from_calibration(motion, dims, calibration, settings)
+    target = targets.rotations[body.PELVIS]
+    off = np.abs(
+        wrap_angle(
+            np.arctan2(target[:, 1, 0], target[:, 0, 0])
+            - np.arctan2(performer[:, 1, 0], performer[:, 0, 0])
+        )
+    )
+    assert np.mean(off > np.radians(30.0)) < 0.15
+    # the released stances' flights: both feet in the air on 8.4 % of the frames (3.0 % as
+    # detected), no more
+    both_up = ~targets.contacts[body.LEFT_FOOT] & ~targets.contacts[body.RIGHT_FOOT]
+    assert both_up.mean() < 0.1
