@@ -368,11 +368,6 @@ RELEASE_TIME = 0.1
 #: but on CMU 131_01 (source frames 343-355) the lifted foot then spun with the pelvis within
 #: 5 mm of the floor: 4.6 mm/s skating over the clip at 0.1 s, 1.0 mm/s at 0.2 s.
 RELEASE_FLIGHT_TIME = 0.2
-#: A released flight begins no earlier than the landing foot comes down below this [m]: a kick
-#: coming down (H1, LAFAN1 3199-3207: the left foot 0.37 m up, both feet in the air for 0.2 s with
-#: the kicking leg folded beyond the knee's range, no standing leg to raise the hips; the hip to
-#: foot distance 0.32 m at 0.25, 0.33 at 0.15, within the knee's range at 0.1).
-RELEASE_KICK_HEIGHT = 0.1
 #: A released landing's contact lasts this long at least [s].
 RELEASE_LANDING_TIME = 0.2
 #: Each piece of a re-stepped contact lasts this long at least [s]: a shorter one is a touch the
@@ -470,7 +465,6 @@ def release_short_overlaps(
     min_frames: int,
     flight_frames: int,
     landing_frames: int,
-    heights: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[BoolArray, BoolArray]:
     """Contacts with the standing foot lifted ``flight_frames`` before the other lands where both
     would stand together only ``overlap_frames`` or fewer and the landing would be turned back.
@@ -496,9 +490,6 @@ def release_short_overlaps(
         min_frames: frames a shortened contact keeps.
         flight_frames: frames of the flight before a released landing (at least 1).
         landing_frames: frames a released landing's contact lasts at least.
-        heights: (N,) the performer's left and right foot heights above their ground, scaled
-            [m]: a flight begins no earlier than the landing foot comes down below
-            ``RELEASE_KICK_HEIGHT``; None: not checked.
 
     Returns:
         The left and right contact flags.
@@ -520,14 +511,6 @@ def release_short_overlaps(
                 flight = max(flight_frames, 1)
                 if out[side][max(start - flight - 1, 0) : start].any():
                     continue  # the landing foot touches down in the flight (H1, LAFAN1 3768)
-                lift = start - flight
-                if heights is not None:  # a kick coming down: the flight begins below the height
-                    above = np.flatnonzero(
-                        heights[side][max(lift, 0) : start] > RELEASE_KICK_HEIGHT
-                    )
-                    lift = lift if above.size == 0 else max(lift, 0) + int(above[-1]) + 1
-                    if lift >= start:
-                        continue
                 if not out[side][start] or not out[other][start - 1]:
                     continue
                 performer = np.angle(np.mean(np.exp(1j * frame_yaws[side][start:stop])))
@@ -535,7 +518,7 @@ def release_short_overlaps(
                 turn = float(wrap_angle(performer - stand))
                 if low <= turn <= high:
                     continue
-                out[other][max(a + min_frames, lift) : b] = False
+                out[other][max(a + min_frames, start - flight) : b] = False
     return out[0], out[1]
 
 

@@ -213,10 +213,6 @@ def _restepped_locks(
         foot_yaws(free_targets[feet[0]][1], rest_pose(robot, feet[0])[1]),
         foot_yaws(free_targets[feet[1]][1], rest_pose(robot, feet[1])[1]),
     )
-    heights = (
-        free_targets[feet[0]][0][:, 2] - robot.ankle_height[feet[0]],
-        free_targets[feet[1]][0][:, 2] - robot.ankle_height[feet[1]],
-    )
     yaw_range = relative_yaw_range(robot.foot_yaw_range, settings.foot_yaw_margin)
     piece = int(round(settings.contacts.min_contact_time / frame_period))
     step = int(round(RESTEP_TIME / frame_period))
@@ -234,7 +230,7 @@ def _restepped_locks(
         flags: tuple[BoolArray, BoolArray], yaws: tuple[FloatArray, FloatArray]
     ) -> tuple[BoolArray, BoolArray]:
         return release_short_overlaps(
-            flags, yaws, frame_yaws, yaw_range, overlap, piece, flight, landing, heights
+            flags, yaws, frame_yaws, yaw_range, overlap, piece, flight, landing
         )
 
     for _ in range(RESTEP_ROUNDS):
