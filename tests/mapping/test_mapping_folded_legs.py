@@ -61,7 +61,9 @@ def test_crouches_and_high_knees_stay_within_the_knee_range(h1: RobotBodyDimensi
         # on 2 more of the kick and crouch at frames 3240 and 3319-3320, where a landing's
         # leg-plane move ramped in before the touch-down leaves the other leg stretched)
         assert before[~contact].min() < 0.25
-        assert lengths[~contact].min() > 0.33
+        # (0.32 m: at the kick landing at 3208 both feet are in the air for 0.2 s, a released
+        # stance, mapping.stance.release_short_overlaps: no standing leg raises the hips; 0.321 m)
+        assert lengths[~contact].min() > 0.32
         assert np.count_nonzero(before[contact] < shortest) > np.count_nonzero(
             lengths[contact] < shortest
         )
