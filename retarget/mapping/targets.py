@@ -28,6 +28,7 @@ from retarget import body
 from retarget.body import BodyTargets, RobotBodyDimensions
 from retarget.mapping.arms import hand_targets
 from retarget.mapping.calibration import Calibration, body_rotations, calibrate, heading_rotations
+from retarget.mapping.feet import foot_yaws
 from retarget.mapping.legs import (
     foot_contacts,
     foot_tracks,
@@ -39,10 +40,22 @@ from retarget.mapping.legs import (
 )
 from retarget.mapping.rest import hip_rest, rest_pose
 from retarget.mapping.settings import MappingSettings
+from retarget.mapping.stance import (
+    RELEASE_FLIGHT_TIME,
+    RELEASE_LANDING_TIME,
+    RELEASE_TIME,
+    RESTEP_PIECE_TIME,
+    RESTEP_ROUNDS,
+    RESTEP_TIME,
+    relative_yaw_range,
+    release_short_overlaps,
+    restep_lagging_contacts,
+)
 from retarget.mapping.trunk import hip_centre_targets, pelvis_turned_to_feet, trunk_targets
 from retarget.mocap.motion import Motion
 
 FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
 
 
 def compute_targets(
@@ -108,7 +121,7 @@ def targets_from_calibration(
     free_targets, ankle_ground = free_foot_targets(
         motion, robot, calibration, rotations, pelvis_heading, rest_hip, settings
     )
-    locks = reachable_foot_locks(free_targets, contacts, robot, settings)
+    contacts, locks = _restepped_locks(free_targets, contacts, robot, settings, motion.frame_period)
     if settings.pelvis_yaw_from_feet and robot.leg_yaw_ranges:
         rotations = dict(rotations)
         standing = {
@@ -175,6 +188,67 @@ def targets_from_calibration(
         arm_scale=calibration.arm_scale,
         source_positions=_displayed_joints(motion),
     )
+
+
+def _restepped_locks(
+    free_targets: dict[str, tuple[FloatArray, FloatArray]],
+    contacts: dict[str, BoolArray],
+    robot: RobotBodyDimensions,
+    settings: MappingSettings,
+    frame_period: float,
+) -> tuple[dict[str, BoolArray], dict[str, tuple[FloatArray, FloatArray]]]:
+    """The contacts with re-steps cut into those whose locks lag the performer's feet and short
+    two-feet stances released (``stance.restep_lagging_contacts``, ``release_short_overlaps``),
+    the locks (``legs.reachable_foot_locks``) decided again after each change, for up to
+    ``RESTEP_ROUNDS`` rounds (a new lock may lag in turn).
+
+    Returns:
+        foot -> (N,) contact flags, and foot -> ((R, 3) lock positions [m], (R,) yaws [rad]).
+    """
+    locks = reachable_foot_locks(free_targets, contacts, robot, settings)
+    feet = (body.LEFT_FOOT, body.RIGHT_FOOT)
+    if not all(foot in locks for foot in feet) or not settings.reachable_stances:
+        return contacts, locks
+    frame_yaws = (
+        foot_yaws(free_targets[feet[0]][1], rest_pose(robot, feet[0])[1]),
+        foot_yaws(free_targets[feet[1]][1], rest_pose(robot, feet[1])[1]),
+    )
+    yaw_range = relative_yaw_range(robot.foot_yaw_range, settings.foot_yaw_margin)
+    piece = int(round(settings.contacts.min_contact_time / frame_period))
+    step = int(round(RESTEP_TIME / frame_period))
+    restep_piece = int(round(RESTEP_PIECE_TIME / frame_period))
+    overlap = int(round(RELEASE_TIME / frame_period))
+    flight = int(round(RELEASE_FLIGHT_TIME / frame_period))
+    landing = int(round(RELEASE_LANDING_TIME / frame_period))
+
+    def restep(
+        flags: tuple[BoolArray, BoolArray], yaws: tuple[FloatArray, FloatArray]
+    ) -> tuple[BoolArray, BoolArray]:
+        return restep_lagging_contacts(flags, yaws, frame_yaws, yaw_range, step, restep_piece)
+
+    def release(
+        flags: tuple[BoolArray, BoolArray], yaws: tuple[FloatArray, FloatArray]
+    ) -> tuple[BoolArray, BoolArray]:
+        return release_short_overlaps(
+            flags, yaws, frame_yaws, yaw_range, overlap, piece, flight, landing
+        )
+
+    for _ in range(RESTEP_ROUNDS):
+        changed = False
+        for change in (restep, release):
+            cut = change(
+                (contacts[feet[0]], contacts[feet[1]]), (locks[feet[0]][1], locks[feet[1]][1])
+            )
+            if np.array_equal(cut[0], contacts[feet[0]]) and np.array_equal(
+                cut[1], contacts[feet[1]]
+            ):
+                continue
+            changed = True
+            contacts = {**contacts, feet[0]: cut[0], feet[1]: cut[1]}
+            locks = reachable_foot_locks(free_targets, contacts, robot, settings)
+        if not changed:
+            break
+    return contacts, locks
 
 
 def _displayed_joints(motion: Motion) -> dict[str, FloatArray]:
