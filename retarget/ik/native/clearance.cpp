@@ -160,7 +160,7 @@ py::tuple capsule_clearances(rt::Kinematics& kin, const DArray& q, const IArray&
     std::vector<double> centre(3 * n_links), axis(3 * n_links);
     const double* qs = q.data();
     for (py::ssize_t k = 0; k < n_rows; ++k) {
-      kin.forward(qs + k * kin.nq());
+      kin.forward(qs + k * kin.nq(), false);  // placements only: no Jacobian columns
       for (py::ssize_t l = 0; l < n_links; ++l) {
         const double* R = kin.frame_rotation(static_cast<int>(frame[l]));
         const double* p = kin.frame_translation(static_cast<int>(frame[l]));
