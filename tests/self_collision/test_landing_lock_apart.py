@@ -37,12 +37,27 @@ def _sideways_gap(dims: RobotBodyDimensions, positions: dict[str, np.ndarray], f
     return float(edges[body.LEFT_FOOT][:, 1].min() - edges[body.RIGHT_FOOT][:, 1].max())
 
 
+def _stepping_right(
+    dims: RobotBodyDimensions, right: np.ndarray, right_contact: np.ndarray
+) -> tuple[dict[str, np.ndarray], ...]:
+    """Positions (ankle heights added), rotations, contacts and sole corners of the left foot
+    standing at the origin throughout and the right foot at ``right`` ((n, 3), soles' heights),
+    on the ground where ``right_contact``."""
+    n = right.shape[0]
+    positions = {body.LEFT_FOOT: np.zeros((n, 3)), body.RIGHT_FOOT: right.copy()}
+    for foot in body.FEET:
+        positions[foot][:, 2] += dims.ankle_height[foot]
+    rotations = {foot: np.tile(rest_pose(dims, foot)[1], (n, 1, 1)) for foot in body.FEET}
+    contacts = {body.LEFT_FOOT: np.ones(n, bool), body.RIGHT_FOOT: right_contact}
+    corners = {foot: _sole_corners(dims, foot) for foot in body.FEET}
+    return positions, rotations, contacts, corners
+
+
 def test_a_landing_lock_moves_clear_and_stays_a_lock(jvrc1: RobotBodyDimensions) -> None:
     # the left foot stands throughout at the origin; the right foot stands 0.3 m behind, swings
     # and lands 0.1 m ahead and 75 mm to the right of the left foot (its sole 9 mm from the left
     # sole), stands, swings again and lands far to the right
     n = 60
-    left = np.zeros((n, 3))
     right = np.zeros((n, 3))
     right[:10] = [-0.3, -0.2, 0.0]
     right[10:20] = np.linspace([-0.3, -0.2, 0.0], [0.1, -0.075, 0.0], 10)
@@ -50,14 +65,11 @@ def test_a_landing_lock_moves_clear_and_stays_a_lock(jvrc1: RobotBodyDimensions)
     right[40:50] = np.linspace([0.1, -0.075, 0.0], [0.4, -0.2, 0.0], 10)
     right[50:] = [0.4, -0.2, 0.0]
     right[10:20, 2] = right[40:50, 2] = _lift(10)
-    positions = {body.LEFT_FOOT: left, body.RIGHT_FOOT: right}
-    for foot in body.FEET:
-        positions[foot][:, 2] += jvrc1.ankle_height[foot]
-    rotations = {foot: np.tile(rest_pose(jvrc1, foot)[1], (n, 1, 1)) for foot in body.FEET}
-    contacts = {body.LEFT_FOOT: np.ones(n, bool), body.RIGHT_FOOT: np.zeros(n, bool)}
-    contacts[body.RIGHT_FOOT][:10] = contacts[body.RIGHT_FOOT][20:40] = True
-    contacts[body.RIGHT_FOOT][50:] = True
-    corners = {foot: _sole_corners(jvrc1, foot) for foot in body.FEET}
+    contact = np.zeros(n, bool)
+    contact[:10] = contact[20:40] = contact[50:] = True
+    positions, rotations, contacts, corners = _stepping_right(jvrc1, right, contact)
+    right = positions[body.RIGHT_FOOT].copy()
+    left = positions[body.LEFT_FOOT].copy()
     assert _sideways_gap(jvrc1, positions, 30) < 0.01
 
     out = stances_apart(
@@ -95,19 +107,14 @@ def test_a_gliding_foot_lands_where_it_was_going(jvrc1: RobotBodyDimensions) -> 
     # stumbles): moving its lock sideways would drag the sole sideways on the ground (skating),
     # so the lock stays where the performer put it
     n = 40
-    left = np.zeros((n, 3))
     right = np.zeros((n, 3))
     right[:10] = [-0.3, -0.2, 0.0]
     right[10:20] = np.linspace([-0.3, -0.2, 0.0], [0.1, -0.075, 0.0], 10)
     right[10:20, 2] = 0.5 * BLEND_HEIGHT
     right[20:] = [0.1, -0.075, 0.0]
-    positions = {body.LEFT_FOOT: left, body.RIGHT_FOOT: right}
-    for foot in body.FEET:
-        positions[foot][:, 2] += jvrc1.ankle_height[foot]
-    rotations = {foot: np.tile(rest_pose(jvrc1, foot)[1], (n, 1, 1)) for foot in body.FEET}
-    contacts = {body.LEFT_FOOT: np.ones(n, bool), body.RIGHT_FOOT: np.zeros(n, bool)}
-    contacts[body.RIGHT_FOOT][:10] = contacts[body.RIGHT_FOOT][20:] = True
-    corners = {foot: _sole_corners(jvrc1, foot) for foot in body.FEET}
+    contact = np.zeros(n, bool)
+    contact[:10] = contact[20:] = True
+    positions, rotations, contacts, corners = _stepping_right(jvrc1, right, contact)
     assert _sideways_gap(jvrc1, positions, 30) < 0.01
     out = stances_apart(
         positions, rotations, contacts, corners, body.LEFT_FOOT, body.RIGHT_FOOT, GAP
