@@ -22,13 +22,12 @@ putting the ankles 43 mm into each other), has its whole lock moved sideways awa
 missing, blended in over the swing before and out over the swing after (:func:`stances_apart`):
 the lock stays a lock. Half the swing's gap: with the whole of it, a 5 mm move of one of H1's
 LAFAN1 locks ended in six level-1 fallbacks; on LAFAN1 -> JVRC-1 the frames whose ankle targets
-overlap (convex pieces) went 111 -> 61 (36 with the whole gap). The blend advances only while the
-swing's sole is above ``BLEND_HEIGHT`` (a sole sliding on the ground that is moved sideways
-skates), and a swing that never lifts its sole that high (a shuffle: LAFAN1's stumbles) leaves
-its landing lock where it is. The move is not bounded: with the blend off the ground a crossed
-landing (a cross-over step) is moved as far as it needs (LAFAN1 -> JVRC-1, bounded at the gap and
-the sole's width, blended over the whole swing: 2.4 % of the output rows with links in contact,
-skating 0.97 mm/s; as now: 0.7 %, 0.36 mm/s).
+overlap (convex pieces) went 111 -> 61 (36 with the whole gap). The move is not bounded: a foot
+landing crossed over the standing one (a cross-over step, LAFAN1's stumbles at 113-114 s and
+125 s) is moved as far as it takes to stand beside it, or the hard feet targets put the knees
+and ankles through each other (LAFAN1 -> JVRC-1, moves bounded at ``gap`` and the sole's width:
+2.4 % of the output rows with two links in contact, skating 0.97 mm/s; unbounded: 0.7 %,
+0.37 mm/s). The swing frames' own moves (below) keep their bound.
 """
 
 from __future__ import annotations
@@ -51,9 +50,6 @@ LOCK_GAP_SHARE = 0.5
 #: The moves fade in over this many frames after a lift-off and out before a touch-down, none on
 #: the first and last swing frames [frames].
 FADE_FRAMES = 3
-#: A lock's sideways move advances over a swing only where the sole is above this height [m]
-#: (the skating measure's contact height, 5 mm: a sole below it that moves sideways skates).
-BLEND_HEIGHT = 0.005
 
 
 def swing_feet_apart(
@@ -119,9 +115,8 @@ def stances_apart(
 
     The contacts are taken in the order they begin; a contact that begins while the other foot
     stands is the one moved (it stepped into the other's place), by the largest move any of its
-    frames standing on both feet needs (:func:`_sideways_moves`, unbounded), unless a swing next
-    to it never lifts its sole above ``BLEND_HEIGHT`` (:func:`_lock_shift`). Arguments and result
-    as :func:`swing_feet_apart`.
+    frames standing on both feet needs (:func:`_sideways_moves`, unbounded: module docstring).
+    Arguments and result as :func:`swing_feet_apart`.
     """
     out = {foot: np.asarray(p, dtype=float).copy() for foot, p in positions.items()}
     if left_foot not in positions or right_foot not in positions:
@@ -158,13 +153,7 @@ def stances_apart(
         size = np.linalg.norm(move, axis=1)
         if size.max() <= 0.0:
             continue
-        shift = _lock_shift(
-            move[int(np.argmax(size))],
-            contacts[foot],
-            start,
-            stop,
-            _sole_heights(out[foot], rotations[foot], sole_corners[foot]),
-        )
+        shift = _lock_shift(move[int(np.argmax(size))], contacts[foot], start, stop)
         if shift is None:
             continue
         out[foot] += shift
@@ -178,58 +167,24 @@ def _run_start(contact: BoolArray, frame: int) -> int:
     return int(before[-1]) + 1 if before.size else 0
 
 
-def _sole_heights(position: FloatArray, rotation: FloatArray, corners: FloatArray) -> FloatArray:
-    """(N,) the height of a foot's lowest sole corner [m], from its (N, 3) positions, (N, 3, 3)
-    rotations and (C, 3) sole corners in the foot frame."""
-    return np.asarray(
-        (position[:, None, 2] + np.einsum("nj,cj->nc", rotation[:, 2, :], corners)).min(axis=1)
-    )
-
-
-def _lock_shift(
-    shift: FloatArray,
-    contact: BoolArray,
-    start: int,
-    stop: int,
-    heights: FloatArray | None = None,
-) -> FloatArray | None:
+def _lock_shift(shift: FloatArray, contact: BoolArray, start: int, stop: int) -> FloatArray | None:
     """(N, 3) ``shift`` on the contact ``[start, stop)`` and on the swing frames next to it,
     blended from nothing over the swing before it and back over the swing after it, the first
     and last frame of each swing at its neighbouring lock (lift-off and touch-down stay vertical);
-    held to the clip's ends where there is no contact beyond. ``heights`` (N,): the foot's
-    lowest sole corner [m]; with them the blend advances only while the sole is above
-    :data:`BLEND_HEIGHT` (a foot gliding low moves sideways no more than the performer's: the
-    move would skate it). None: a swing of a single frame next to the contact (it cannot stand
-    above both locks), or one that never lifts the sole above that height."""
+    held to the clip's ends where there is no contact beyond. None: a swing of a single frame
+    next to the contact (it cannot stand above both locks)."""
     n = contact.size
     weight = np.zeros(n)
     weight[start:stop] = 1.0
-
-    def blend(first: int, last: int, rising: bool) -> FloatArray | None:
-        frames = np.arange(first, last + 1)
-        if heights is None:
-            u = (frames - first) / (last - first)
-        else:
-            lifted = np.clip(heights[frames] / BLEND_HEIGHT - 1.0, 0.0, 1.0)
-            lifted[0] = lifted[-1] = 0.0
-            if not rising:
-                lifted = lifted[::-1]
-            total = float(lifted.sum())
-            if total <= 0.0:
-                return None
-            u = np.cumsum(lifted) / total
-        return smoothstep(u) if rising else smoothstep(u)[::-1]
-
     before = np.flatnonzero(contact[:start])
     if before.size:
         first, last = int(before[-1]) + 1, start - 1  # the swing's frames
         if last == first:
             return None
         if last > first:
-            ramp = blend(first, last, True)
-            if ramp is None:
-                return None
-            weight[first : last + 1] = ramp
+            weight[first : last + 1] = smoothstep(
+                (np.arange(first, last + 1) - first) / (last - first)
+            )
     else:
         weight[:start] = 1.0
     after = np.flatnonzero(contact[stop:])
@@ -238,10 +193,9 @@ def _lock_shift(
         if last == first:
             return None
         if last > first:
-            ramp = blend(first, last, False)
-            if ramp is None:
-                return None
-            weight[first : last + 1] = ramp
+            weight[first : last + 1] = smoothstep(
+                (last - np.arange(first, last + 1)) / (last - first)
+            )
     else:
         weight[stop:] = 1.0
     return weight[:, None] * np.asarray(shift, dtype=float)[None, :]

@@ -11,12 +11,7 @@ from retarget import body
 from retarget.body import RobotBodyDimensions
 from retarget.mapping.legs import _sole_corners
 from retarget.mapping.rest import rest_pose
-from retarget.mapping.swing_clearance import (
-    BLEND_HEIGHT,
-    LOCK_GAP_SHARE,
-    stances_apart,
-    swing_feet_apart,
-)
+from retarget.mapping.swing_clearance import LOCK_GAP_SHARE, stances_apart, swing_feet_apart
 from retarget.robot import body_dimensions, load_robot
 
 GAP = 0.04
@@ -37,39 +32,26 @@ def _sideways_gap(dims: RobotBodyDimensions, positions: dict[str, np.ndarray], f
     return float(edges[body.LEFT_FOOT][:, 1].min() - edges[body.RIGHT_FOOT][:, 1].max())
 
 
-def _stepping_right(
-    dims: RobotBodyDimensions, right: np.ndarray, right_contact: np.ndarray
-) -> tuple[dict[str, np.ndarray], ...]:
-    """Positions (ankle heights added), rotations, contacts and sole corners of the left foot
-    standing at the origin throughout and the right foot at ``right`` ((n, 3), soles' heights),
-    on the ground where ``right_contact``."""
-    n = right.shape[0]
-    positions = {body.LEFT_FOOT: np.zeros((n, 3)), body.RIGHT_FOOT: right.copy()}
-    for foot in body.FEET:
-        positions[foot][:, 2] += dims.ankle_height[foot]
-    rotations = {foot: np.tile(rest_pose(dims, foot)[1], (n, 1, 1)) for foot in body.FEET}
-    contacts = {body.LEFT_FOOT: np.ones(n, bool), body.RIGHT_FOOT: right_contact}
-    corners = {foot: _sole_corners(dims, foot) for foot in body.FEET}
-    return positions, rotations, contacts, corners
-
-
 def test_a_landing_lock_moves_clear_and_stays_a_lock(jvrc1: RobotBodyDimensions) -> None:
     # the left foot stands throughout at the origin; the right foot stands 0.3 m behind, swings
     # and lands 0.1 m ahead and 75 mm to the right of the left foot (its sole 9 mm from the left
     # sole), stands, swings again and lands far to the right
     n = 60
+    left = np.zeros((n, 3))
     right = np.zeros((n, 3))
     right[:10] = [-0.3, -0.2, 0.0]
     right[10:20] = np.linspace([-0.3, -0.2, 0.0], [0.1, -0.075, 0.0], 10)
     right[20:40] = [0.1, -0.075, 0.0]
     right[40:50] = np.linspace([0.1, -0.075, 0.0], [0.4, -0.2, 0.0], 10)
     right[50:] = [0.4, -0.2, 0.0]
-    right[10:20, 2] = right[40:50, 2] = _lift(10)
-    contact = np.zeros(n, bool)
-    contact[:10] = contact[20:40] = contact[50:] = True
-    positions, rotations, contacts, corners = _stepping_right(jvrc1, right, contact)
-    right = positions[body.RIGHT_FOOT].copy()
-    left = positions[body.LEFT_FOOT].copy()
+    positions = {body.LEFT_FOOT: left, body.RIGHT_FOOT: right}
+    for foot in body.FEET:
+        positions[foot][:, 2] += jvrc1.ankle_height[foot]
+    rotations = {foot: np.tile(rest_pose(jvrc1, foot)[1], (n, 1, 1)) for foot in body.FEET}
+    contacts = {body.LEFT_FOOT: np.ones(n, bool), body.RIGHT_FOOT: np.zeros(n, bool)}
+    contacts[body.RIGHT_FOOT][:10] = contacts[body.RIGHT_FOOT][20:40] = True
+    contacts[body.RIGHT_FOOT][50:] = True
+    corners = {foot: _sole_corners(jvrc1, foot) for foot in body.FEET}
     assert _sideways_gap(jvrc1, positions, 30) < 0.01
 
     out = stances_apart(
@@ -83,10 +65,6 @@ def test_a_landing_lock_moves_clear_and_stays_a_lock(jvrc1: RobotBodyDimensions)
     # the other locks unchanged, the swings blending the move in and out smoothly
     assert np.all(moved[:10] == 0.0) and np.all(moved[50:] == 0.0)
     assert np.abs(np.diff(moved[:, 1])).max() < 0.5 * np.abs(moved[30, 1]) + 1e-12
-    # ... and only while the sole is off the ground: a foot below BLEND_HEIGHT does not slide
-    sole = out[body.RIGHT_FOOT][:, 2] - jvrc1.ankle_height[body.RIGHT_FOOT]
-    low = sole < BLEND_HEIGHT
-    assert np.all(np.abs(np.diff(moved[:, 1]))[low[:-1] & low[1:]] == 0.0)
     assert out[body.LEFT_FOOT] is positions[body.LEFT_FOOT] or np.array_equal(
         out[body.LEFT_FOOT], left
     )
@@ -97,35 +75,29 @@ def test_a_landing_lock_moves_clear_and_stays_a_lock(jvrc1: RobotBodyDimensions)
     np.testing.assert_array_equal(both[body.RIGHT_FOOT][20:40], out[body.RIGHT_FOOT][20:40])
 
 
-def _lift(frames: int, height: float = 0.08) -> np.ndarray:
-    """(frames,) a swing's sole height: a sine arch, on the ground at both ends [m]."""
-    return height * np.sin(np.linspace(0.0, np.pi, frames))
-
-
-def test_a_gliding_foot_lands_where_it_was_going(jvrc1: RobotBodyDimensions) -> None:
-    # as above, but the right foot slides along the floor into its landing (a shuffle, LAFAN1's
-    # stumbles): moving its lock sideways would drag the sole sideways on the ground (skating),
-    # so the lock stays where the performer put it
+def test_a_crossed_landing_is_moved_all_the_way_beside(jvrc1: RobotBodyDimensions) -> None:
+    # the right foot lands 0.1 m ahead of the standing left foot and crossed over it, its centre
+    # 50 mm to the left of the left foot's (a cross-over step): 154 mm to move, more than the
+    # gap and a sole's width (124 mm), and the hard feet targets would otherwise cross the legs
     n = 40
     right = np.zeros((n, 3))
     right[:10] = [-0.3, -0.2, 0.0]
-    right[10:20] = np.linspace([-0.3, -0.2, 0.0], [0.1, -0.075, 0.0], 10)
-    right[10:20, 2] = 0.5 * BLEND_HEIGHT
-    right[20:] = [0.1, -0.075, 0.0]
-    contact = np.zeros(n, bool)
-    contact[:10] = contact[20:] = True
-    positions, rotations, contacts, corners = _stepping_right(jvrc1, right, contact)
-    assert _sideways_gap(jvrc1, positions, 30) < 0.01
+    right[10:20] = np.linspace([-0.3, -0.2, 0.0], [0.1, 0.05, 0.0], 10)
+    right[20:] = [0.1, 0.05, 0.0]
+    positions = {body.LEFT_FOOT: np.zeros((n, 3)), body.RIGHT_FOOT: right}
+    for foot in body.FEET:
+        positions[foot][:, 2] += jvrc1.ankle_height[foot]
+    rotations = {foot: np.tile(rest_pose(jvrc1, foot)[1], (n, 1, 1)) for foot in body.FEET}
+    contacts = {body.LEFT_FOOT: np.ones(n, bool), body.RIGHT_FOOT: np.ones(n, bool)}
+    contacts[body.RIGHT_FOOT][10:20] = False
+    corners = {foot: _sole_corners(jvrc1, foot) for foot in body.FEET}
+    assert _sideways_gap(jvrc1, positions, 30) < -0.1
     out = stances_apart(
         positions, rotations, contacts, corners, body.LEFT_FOOT, body.RIGHT_FOOT, GAP
     )
-    np.testing.assert_array_equal(out[body.RIGHT_FOOT], positions[body.RIGHT_FOOT])
-    # lifted the same swing moves the lock
-    positions[body.RIGHT_FOOT][10:20, 2] += _lift(10)
-    out = stances_apart(
-        positions, rotations, contacts, corners, body.LEFT_FOOT, body.RIGHT_FOOT, GAP
-    )
-    assert _sideways_gap(jvrc1, out, 30) >= LOCK_GAP_SHARE * GAP - 1e-9
+    assert _sideways_gap(jvrc1, out, 30) == pytest.approx(LOCK_GAP_SHARE * GAP, abs=1e-9)
+    moved = out[body.RIGHT_FOOT] - positions[body.RIGHT_FOOT]
+    assert np.ptp(moved[20:], axis=0).max() == 0.0 and np.all(moved[:10] == 0.0)
 
 
 def test_feet_landing_apart_are_left_alone(jvrc1: RobotBodyDimensions) -> None:
