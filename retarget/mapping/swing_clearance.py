@@ -19,10 +19,15 @@ touch-down stay vertical.
 First, a foot landing while the other stands, its sole nearer the standing sole sideways than
 ``LOCK_GAP_SHARE * gap`` (LAFAN1 -> JVRC-1: 75 mm between the ankles, the hard feet targets
 putting the ankles 43 mm into each other), has its whole lock moved sideways away by what is
-missing (at most ``gap`` and its sole's width), blended in over the swing before and out over the
-swing after (:func:`stances_apart`): the lock stays a lock. Half the swing's gap: with the whole
-of it, a 5 mm move of one of H1's LAFAN1 locks ended in six level-1 fallbacks; on LAFAN1 -> JVRC-1
-the frames whose ankle targets overlap (convex pieces) went 111 -> 61 (36 with the whole gap).
+missing, blended in over the swing before and out over the swing after (:func:`stances_apart`):
+the lock stays a lock. Half the swing's gap: with the whole of it, a 5 mm move of one of H1's
+LAFAN1 locks ended in six level-1 fallbacks; on LAFAN1 -> JVRC-1 the frames whose ankle targets
+overlap (convex pieces) went 111 -> 61 (36 with the whole gap). The move is not bounded: a foot
+landing crossed over the standing one (a cross-over step, LAFAN1's stumbles at 113-114 s and
+125 s) is moved as far as it takes to stand beside it, or the hard feet targets put the knees
+and ankles through each other (LAFAN1 -> JVRC-1, moves bounded at ``gap`` and the sole's width:
+2.4 % of the output rows with two links in contact, skating 0.97 mm/s; unbounded: 0.7 %,
+0.37 mm/s). The swing frames' own moves (below) keep their bound.
 """
 
 from __future__ import annotations
@@ -110,8 +115,8 @@ def stances_apart(
 
     The contacts are taken in the order they begin; a contact that begins while the other foot
     stands is the one moved (it stepped into the other's place), by the largest move any of its
-    frames standing on both feet needs (:func:`_sideways_moves`, at most ``gap`` and the sole's
-    width). Arguments and result as :func:`swing_feet_apart`.
+    frames standing on both feet needs (:func:`_sideways_moves`, unbounded: module docstring).
+    Arguments and result as :func:`swing_feet_apart`.
     """
     out = {foot: np.asarray(p, dtype=float).copy() for foot, p in positions.items()}
     if left_foot not in positions or right_foot not in positions:
@@ -143,7 +148,7 @@ def stances_apart(
             sole_corners[other],
             side,
             LOCK_GAP_SHARE * gap,
-            bound=gap + _sole_width(sole_corners[foot]),
+            bound=np.inf,
         )
         size = np.linalg.norm(move, axis=1)
         if size.max() <= 0.0:
@@ -160,11 +165,6 @@ def _run_start(contact: BoolArray, frame: int) -> int:
     """The first frame of the contact run holding ``frame`` (``contact[frame]`` True)."""
     before = np.flatnonzero(~contact[:frame])
     return int(before[-1]) + 1 if before.size else 0
-
-
-def _sole_width(corners: FloatArray) -> float:
-    """A sole's width: the spread of its corners across the foot (the foot frame's Y) [m]."""
-    return float(np.ptp(np.asarray(corners, dtype=float)[:, 1]))
 
 
 def _lock_shift(shift: FloatArray, contact: BoolArray, start: int, stop: int) -> FloatArray | None:

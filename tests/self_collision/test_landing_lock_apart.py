@@ -75,6 +75,31 @@ def test_a_landing_lock_moves_clear_and_stays_a_lock(jvrc1: RobotBodyDimensions)
     np.testing.assert_array_equal(both[body.RIGHT_FOOT][20:40], out[body.RIGHT_FOOT][20:40])
 
 
+def test_a_crossed_landing_is_moved_all_the_way_beside(jvrc1: RobotBodyDimensions) -> None:
+    # the right foot lands 0.1 m ahead of the standing left foot and crossed over it, its centre
+    # 50 mm to the left of the left foot's (a cross-over step): 154 mm to move, more than the
+    # gap and a sole's width (124 mm), and the hard feet targets would otherwise cross the legs
+    n = 40
+    right = np.zeros((n, 3))
+    right[:10] = [-0.3, -0.2, 0.0]
+    right[10:20] = np.linspace([-0.3, -0.2, 0.0], [0.1, 0.05, 0.0], 10)
+    right[20:] = [0.1, 0.05, 0.0]
+    positions = {body.LEFT_FOOT: np.zeros((n, 3)), body.RIGHT_FOOT: right}
+    for foot in body.FEET:
+        positions[foot][:, 2] += jvrc1.ankle_height[foot]
+    rotations = {foot: np.tile(rest_pose(jvrc1, foot)[1], (n, 1, 1)) for foot in body.FEET}
+    contacts = {body.LEFT_FOOT: np.ones(n, bool), body.RIGHT_FOOT: np.ones(n, bool)}
+    contacts[body.RIGHT_FOOT][10:20] = False
+    corners = {foot: _sole_corners(jvrc1, foot) for foot in body.FEET}
+    assert _sideways_gap(jvrc1, positions, 30) < -0.1
+    out = stances_apart(
+        positions, rotations, contacts, corners, body.LEFT_FOOT, body.RIGHT_FOOT, GAP
+    )
+    assert _sideways_gap(jvrc1, out, 30) == pytest.approx(LOCK_GAP_SHARE * GAP, abs=1e-9)
+    moved = out[body.RIGHT_FOOT] - positions[body.RIGHT_FOOT]
+    assert np.ptp(moved[20:], axis=0).max() == 0.0 and np.all(moved[:10] == 0.0)
+
+
 def test_feet_landing_apart_are_left_alone(jvrc1: RobotBodyDimensions) -> None:
     n = 30
     positions = {
