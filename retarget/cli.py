@@ -175,7 +175,7 @@ def _run_options(func: F) -> F:
             help="Comma-separated outputs: csv, mcap, rrd (the report is always written). The "
             "CSV has a row every 20 ms (the multiple of the control period nearest 50 Hz; "
             "csv:HZ for another rate, csv:all for every control period), the MCAP every "
-            "control period. The recording shows the robot, performer and targets at 15 Hz and "
+            "control period. The recording shows the robot, performer and targets at 25 Hz and "
             "the plots at 5 Hz (each 0.2 s at its peak); rrd:HZ for both at HZ, rrd:all for "
             "every sample.",
         ),

@@ -22,12 +22,15 @@ putting the ankles 43 mm into each other), has its whole lock moved sideways awa
 missing, blended in over the swing before and out over the swing after (:func:`stances_apart`):
 the lock stays a lock. Half the swing's gap: with the whole of it, a 5 mm move of one of H1's
 LAFAN1 locks ended in six level-1 fallbacks; on LAFAN1 -> JVRC-1 the frames whose ankle targets
-overlap (convex pieces) went 111 -> 61 (36 with the whole gap). The move is not bounded: a foot
-landing crossed over the standing one (a cross-over step, LAFAN1's stumbles at 113-114 s and
-125 s) is moved as far as it takes to stand beside it, or the hard feet targets put the knees
-and ankles through each other (LAFAN1 -> JVRC-1, moves bounded at ``gap`` and the sole's width:
-2.4 % of the output rows with two links in contact, skating 0.97 mm/s; unbounded: 0.7 %,
-0.37 mm/s). The swing frames' own moves (below) keep their bound.
+overlap (convex pieces) went 111 -> 61 (36 with the whole gap). The move is bounded at
+``LOCK_MOVE_BOUNDS`` times ``gap`` and the sole's width: a foot landing crossed over the standing
+one (a cross-over step, LAFAN1's stumbles at 113-114 s and 125 s) is moved far enough to stand
+beside it, or the hard feet targets put the knees and ankles through each other (LAFAN1 ->
+JVRC-1, bound 1: 2.4 % of the output rows with two links in contact, skating 0.97 mm/s; bound 2:
+0.8 %). Not unbounded: the largest moves asked for on LAFAN1 are 0.3-0.6 m, out of a short leg's
+reach (iCub, with the re-stepped locks of ``mapping.stance``: 28-39 level-1 fallbacks at source
+frames 1345-1355 unbounded or at bound 3, none at 2). The swing frames' own moves (below) keep
+their bound.
 """
 
 from __future__ import annotations
@@ -47,6 +50,8 @@ SPREAD_FRAMES = 3
 #: A landing foot's lock is moved where its sole comes within this share of ``gap`` of the
 #: standing sole [-].
 LOCK_GAP_SHARE = 0.5
+#: A landing lock moves at most this many times ``gap`` and its sole's width (module docstring) [-].
+LOCK_MOVE_BOUNDS = 2.0
 #: The moves fade in over this many frames after a lift-off and out before a touch-down, none on
 #: the first and last swing frames [frames].
 FADE_FRAMES = 3
@@ -115,7 +120,7 @@ def stances_apart(
 
     The contacts are taken in the order they begin; a contact that begins while the other foot
     stands is the one moved (it stepped into the other's place), by the largest move any of its
-    frames standing on both feet needs (:func:`_sideways_moves`, unbounded: module docstring).
+    frames standing on both feet needs (:func:`_sideways_moves`, bounded: module docstring).
     Arguments and result as :func:`swing_feet_apart`.
     """
     out = {foot: np.asarray(p, dtype=float).copy() for foot, p in positions.items()}
@@ -148,7 +153,7 @@ def stances_apart(
             sole_corners[other],
             side,
             LOCK_GAP_SHARE * gap,
-            bound=np.inf,
+            bound=LOCK_MOVE_BOUNDS * (gap + _sole_width(sole_corners[foot])),
         )
         size = np.linalg.norm(move, axis=1)
         if size.max() <= 0.0:
@@ -165,6 +170,11 @@ def _run_start(contact: BoolArray, frame: int) -> int:
     """The first frame of the contact run holding ``frame`` (``contact[frame]`` True)."""
     before = np.flatnonzero(~contact[:frame])
     return int(before[-1]) + 1 if before.size else 0
+
+
+def _sole_width(corners: FloatArray) -> float:
+    """A sole's width: the spread of its corners across the foot (the foot frame's Y) [m]."""
+    return float(np.ptp(np.asarray(corners, dtype=float)[:, 1]))
 
 
 def _lock_shift(shift: FloatArray, contact: BoolArray, start: int, stop: int) -> FloatArray | None:

@@ -40,11 +40,12 @@ from retarget.writers.atomic import OutputSet
 #: The formats of a run by default (what ``retarget run`` and ``retarget batch`` write).
 DEFAULT_FORMATS: Final = ("csv", "mcap", "rrd")
 FORMAT_NAMES: Final = ("csv", "mcap", "rrd")
-#: Rate of the robot, performer and targets in the default recording [Hz]: an animation preview's
-#: rate (30 fps "on twos"), enough to step through and judge a retargeting; a robot row costs
-#: ~19 bytes a joint (its angle, rerun's row id and time). The shipped clips' recordings onto
-#: JVRC-1, plots at 10 Hz: 25.4 MB at 25 Hz, 21.8 MB at 15 Hz (``rrd:25``: both at 25 Hz).
-DISPLAY_RATE: Final = 15.0
+#: Rate of the robot, performer and targets in the default recording [Hz]: smooth enough to judge
+#: a foot's contact or a fast arm by eye when stepping through; a robot row costs ~19 bytes a
+#: joint (its angle, rerun's row id and time). The shipped clips' recordings onto JVRC-1, plots at
+#: 10 Hz: 25.4 MB at 25 Hz, 21.8 MB at 15 Hz (``rrd:15`` for the lighter one; kept at 25 Hz by the
+#: lead: the 3.6 MB do not meet the 40 MB bar either way, and 15 Hz visibly stutters on a run).
+DISPLAY_RATE: Final = 25.0
 #: Rate of the plots in the default recording [Hz]: each 0.2 s drawn at its peak (its least
 #: clearance), so a plot of a minute of motion has 300 points and hides no peak; at 10 Hz the
 #: shipped clips' recordings are 1.2 MB larger.

@@ -10,8 +10,6 @@ import numpy as np
 import pytest
 
 from retarget.capsules import robot_capsules
-from retarget.mocap.motion import load_motion
-from retarget.pipeline import RunOptions, retarget_motion
 from retarget.quality.capsule_check import (
     CONTACT_TOLERANCE,
     SEPARATION_TOLERANCE,
@@ -23,11 +21,6 @@ from retarget.robot import Robot, load_robot
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "quality"))
 from quality_cases import trajectory_of  # noqa: E402
-
-BYEBYE = (
-    Path(__file__).resolve().parents[2]
-    / "data/bandai_namco/dataset-1/dataset-1_byebye_normal_001.bvh"
-)
 
 
 @pytest.fixture(scope="module")
@@ -75,17 +68,22 @@ def test_the_stored_tables_bound_every_links_geometry(jvrc1: Robot) -> None:
 
 
 def test_feet_standing_close_overlap_as_capsules_and_are_apart(jvrc1: Robot) -> None:
-    """Bandai 1 "byebye" on JVRC-1: its feet (flat boxes in 75 mm capsules) stand so close that
-    their capsules overlap by more than the contact tolerance on every row (before the proof, the
-    check found every row in contact); the boxes are apart, on the exact meshes as here."""
-    motion = load_motion(BYEBYE, end=40)
-    trajectory = retarget_motion(motion, jvrc1, RunOptions(robot="jvrc1")).trajectory
+    """JVRC-1 with its legs rolled inward up to 0.05 rad: its feet (flat boxes in 75 mm capsules)
+    stand so close that their capsules overlap by more than the contact tolerance (before the
+    proof, the check found such rows in contact, as on Bandai's "byebye" before the feet were kept
+    apart); the boxes are apart, on the exact meshes as here."""
+    names = list(jvrc1.model.joint_names)
+    rows = np.tile(jvrc1.reference_configuration, (20, 1))
+    for joint, sign in (("L_HIP_R", -1.0), ("R_HIP_R", 1.0)):
+        column = jvrc1.model.joint_q_index[names.index(joint)]
+        rows[:, column] += sign * np.linspace(0.0, 0.05, rows.shape[0])
+    trajectory = trajectory_of(jvrc1, rows)
     check = check_capsule_contacts(jvrc1, trajectory)
     feet = check.pairs[("L_ANKLE_P_S", "R_ANKLE_P_S")]
     assert feet.min_distance < -CONTACT_TOLERANCE
     assert feet.rows_in_contact == 0 and feet.margin > 0.0
     assert not check.contact_rows.any()
-    assert not measure_self_collision(jvrc1, motion, trajectory).contact_rows.any()
+    assert not measure_self_collision(jvrc1, None, trajectory).contact_rows.any()
     reference = check_capsule_contacts(jvrc1, trajectory, compiled=False)
     np.testing.assert_allclose(check.margins, reference.margins, rtol=0, atol=1e-9)
 
