@@ -18,6 +18,7 @@ from retarget.quality.capsule_check import (
 from retarget.quality.self_collision import measure_self_collision
 from retarget.quality.support_bounds import support_bounds, support_table
 from retarget.robot import Robot, load_robot
+from retarget.trajectory import Trajectory
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "quality"))
 from quality_cases import trajectory_of  # noqa: E402
@@ -67,17 +68,23 @@ def test_the_stored_tables_bound_every_links_geometry(jvrc1: Robot) -> None:
         assert (bound >= exact - SEPARATION_TOLERANCE).all(), name
 
 
+def _legs_rolled_inward(robot: Robot, rows: int, roll: float) -> Trajectory:
+    """``rows`` output rows of JVRC-1's reference with both hip rolls turned inward from 0 to
+    ``roll`` [rad]."""
+    names = list(robot.model.joint_names)
+    configurations = np.tile(robot.reference_configuration, (rows, 1))
+    for joint, sign in (("L_HIP_R", -1.0), ("R_HIP_R", 1.0)):
+        column = robot.model.joint_q_index[names.index(joint)]
+        configurations[:, column] += sign * np.linspace(0.0, roll, rows)
+    return trajectory_of(robot, configurations)
+
+
 def test_feet_standing_close_overlap_as_capsules_and_are_apart(jvrc1: Robot) -> None:
     """JVRC-1 with its legs rolled inward up to 0.05 rad: its feet (flat boxes in 75 mm capsules)
     stand so close that their capsules overlap by more than the contact tolerance (before the
     proof, the check found such rows in contact, as on Bandai's "byebye" before the feet were kept
     apart); the boxes are apart, on the exact meshes as here."""
-    names = list(jvrc1.model.joint_names)
-    rows = np.tile(jvrc1.reference_configuration, (20, 1))
-    for joint, sign in (("L_HIP_R", -1.0), ("R_HIP_R", 1.0)):
-        column = jvrc1.model.joint_q_index[names.index(joint)]
-        rows[:, column] += sign * np.linspace(0.0, 0.05, rows.shape[0])
-    trajectory = trajectory_of(jvrc1, rows)
+    trajectory = _legs_rolled_inward(jvrc1, rows=20, roll=0.05)
     check = check_capsule_contacts(jvrc1, trajectory)
     feet = check.pairs[("L_ANKLE_P_S", "R_ANKLE_P_S")]
     assert feet.min_distance < -CONTACT_TOLERANCE
@@ -91,12 +98,7 @@ def test_feet_standing_close_overlap_as_capsules_and_are_apart(jvrc1: Robot) -> 
 def test_an_exact_contact_is_a_contact_of_the_check(jvrc1: Robot) -> None:
     """The legs rolled inward through each other: every row where the exact shapes meet is in
     contact for the check, on the compiled and the numpy path alike."""
-    names = list(jvrc1.model.joint_names)
-    rows = np.tile(jvrc1.reference_configuration, (60, 1))
-    for joint, sign in (("L_HIP_R", -1.0), ("R_HIP_R", 1.0)):
-        column = jvrc1.model.joint_q_index[names.index(joint)]
-        rows[:, column] += sign * np.linspace(0.0, 0.35, rows.shape[0])
-    trajectory = trajectory_of(jvrc1, rows)
+    trajectory = _legs_rolled_inward(jvrc1, rows=60, roll=0.35)
     check = check_capsule_contacts(jvrc1, trajectory)
     exact = measure_self_collision(jvrc1, None, trajectory)
     assert exact.contact_rows.any() and not exact.contact_rows.all()
