@@ -384,8 +384,10 @@ def reachable_foot_locks(
     contacts: dict[str, BoolArray],
     robot: RobotBodyDimensions,
     settings: MappingSettings,
+    decided: dict[bytes, tuple[FloatArray, float]] | None = None,
 ) -> dict[str, tuple[FloatArray, FloatArray]]:
-    """Each foot's contact locks, two-feet stances kept where the robot can stand (``stance``)."""
+    """Each foot's contact locks, two-feet stances kept where the robot can stand (``stance``;
+    ``decided``: the landings already decided, ``stance.reachable_locks``)."""
     locks = {}
     for foot, (free, free_rotation) in free_targets.items():
         rest_position, rest_rotation = rest_pose(robot, foot)
@@ -403,7 +405,7 @@ def reachable_foot_locks(
         margin = min(settings.foot_yaw_margin, 0.25 * (high - low))
         yaw_range = (min(low + margin, 0.0), max(high - margin, 0.0))
     left, right = reachable_locks(
-        locks[body.LEFT_FOOT], locks[body.RIGHT_FOOT], yaw_range, robot.stance_check
+        locks[body.LEFT_FOOT], locks[body.RIGHT_FOOT], yaw_range, robot.stance_check, decided
     )
     return {
         body.LEFT_FOOT: (left.positions, left.yaws),

@@ -150,6 +150,7 @@ def reachable_locks(
     right: FootLocks,
     yaw_range: tuple[float, float] | None,
     stance_check: StanceCheck | None,
+    decided: dict[bytes, tuple[FloatArray, float]] | None = None,
 ) -> tuple[FootLocks, FootLocks]:
     """The locks with every two-feet stance made one the robot can stand in (module docstring).
 
@@ -161,6 +162,10 @@ def reachable_locks(
         yaw_range: ``(low, high)`` allowed left yaw minus right yaw [rad] (``low <= 0 <= high``);
             None: not bounded.
         stance_check: whether the legs reach two foot poses; None: only the yaw range is kept.
+        decided: landings already decided, by their inputs (``landing_key``), read and filled:
+            calls for the same robot (rest poses, ``yaw_range``, ``stance_check``) with other
+            contacts (``targets._restepped_locks``) decide again only the landings whose inputs
+            changed. None: every landing decided.
 
     Returns:
         The left and right locks, corrected.
@@ -179,17 +184,27 @@ def reachable_locks(
         j = int(np.searchsorted(runs[:, 0], start, side="right")) - 1
         if j < 0 or runs[j, 1] < start or (runs[j, 0] == start and side == 0):
             continue  # the other foot has left the ground before the step onto this contact
-        positions[side][i], yaws[side][i] = _landing(
-            feet[side],
-            feet[other],
-            (positions[side][i], float(yaws[side][i])),
-            (positions[other][j], float(yaws[other][j])),
-            (feet[other].positions[j], float(feet[other].yaws[j])),
-            _performer_turn(feet[side], feet[other], i, j),
-            side,
-            yaw_range,
-            stance_check,
-        )
+        lock = (positions[side][i], float(yaws[side][i]))
+        stand = (positions[other][j], float(yaws[other][j]))
+        performer_stand = (feet[other].positions[j], float(feet[other].yaws[j]))
+        turn = _performer_turn(feet[side], feet[other], i, j)
+        key = b"" if decided is None else landing_key(side, lock, stand, performer_stand, turn)
+        found = None if decided is None else decided.get(key)
+        if found is None:
+            found = _landing(
+                feet[side],
+                feet[other],
+                lock,
+                stand,
+                performer_stand,
+                turn,
+                side,
+                yaw_range,
+                stance_check,
+            )
+            if decided is not None:
+                decided[key] = found
+        positions[side][i], yaws[side][i] = found
     return (
         FootLocks(
             left.runs,
@@ -208,6 +223,23 @@ def reachable_locks(
             right.frame_yaws,
         ),
     )
+
+
+def landing_key(
+    side: int,
+    lock: tuple[FloatArray, float],
+    stand: tuple[FloatArray, float],
+    performer_stand: tuple[FloatArray, float],
+    performer_turn: float | None,
+) -> bytes:
+    """The inputs of ``_landing`` that vary between contacts, as bytes (exact: a signed zero or
+    the last bit of a yaw tells two keys apart): its result is a function of them for one robot
+    (rest poses, yaw range, stance check)."""
+    turn = np.nan if performer_turn is None else performer_turn
+    values = np.concatenate(
+        [lock[0], [lock[1]], stand[0], [stand[1]], performer_stand[0], [performer_stand[1], turn]]
+    )
+    return bytes([side, performer_turn is None]) + np.asarray(values, dtype=float).tobytes()
 
 
 def _landing(

@@ -85,14 +85,16 @@ def compute_targets(
     """
     settings = settings or MappingSettings()
     source = motion if calibration_motion is None else calibration_motion
+    source_contacts = foot_contacts(source, settings)
     calibration = calibrate(
         source,
         robot,
         reference_frame=settings.reference_frame,
         max_arm_correction=settings.max_arm_correction,
-        foot_contacts=foot_contacts(source, settings),
+        foot_contacts=source_contacts,
     )
-    return targets_from_calibration(motion, robot, calibration, settings)
+    contacts = source_contacts if calibration_motion is None else None
+    return targets_from_calibration(motion, robot, calibration, settings, contacts=contacts)
 
 
 def targets_from_calibration(
@@ -100,6 +102,8 @@ def targets_from_calibration(
     robot: RobotBodyDimensions,
     calibration: Calibration,
     settings: MappingSettings,
+    *,
+    contacts: dict[str, BoolArray] | None = None,
 ) -> BodyTargets:
     """``compute_targets`` with a given calibration (e.g. one shared by several clips).
 
@@ -108,6 +112,7 @@ def targets_from_calibration(
         robot: the robot's dimensions and rest frames.
         calibration: performer-to-robot calibration.
         settings: mapping settings.
+        contacts: ``legs.foot_contacts(motion, settings)`` when already found (None: found here).
 
     Returns:
         The targets.
@@ -116,7 +121,8 @@ def targets_from_calibration(
     rotations = body_rotations(motion, calibration)
     pelvis_heading = heading_rotations(rotations[body.PELVIS])
     rest_hip, rest_centre = hip_rest(robot)
-    contacts = foot_contacts(motion, settings)
+    if contacts is None:
+        contacts = foot_contacts(motion, settings)
 
     free_targets, ankle_ground = free_foot_targets(
         motion, robot, calibration, rotations, pelvis_heading, rest_hip, settings
@@ -205,7 +211,11 @@ def _restepped_locks(
     Returns:
         foot -> (N,) contact flags, and foot -> ((R, 3) lock positions [m], (R,) yaws [rad]).
     """
-    locks = reachable_foot_locks(free_targets, contacts, robot, settings)
+    # the landings decided so far, by their inputs: a round decides again only those a change
+    # of the contacts reaches (the landings are decided in the order the contacts begin, each
+    # from its own lock and the standing foot's decided one)
+    decided: dict[bytes, tuple[FloatArray, float]] = {}
+    locks = reachable_foot_locks(free_targets, contacts, robot, settings, decided)
     feet = (body.LEFT_FOOT, body.RIGHT_FOOT)
     if not all(foot in locks for foot in feet) or not settings.reachable_stances:
         return contacts, locks
@@ -245,7 +255,7 @@ def _restepped_locks(
                 continue
             changed = True
             contacts = {**contacts, feet[0]: cut[0], feet[1]: cut[1]}
-            locks = reachable_foot_locks(free_targets, contacts, robot, settings)
+            locks = reachable_foot_locks(free_targets, contacts, robot, settings, decided)
         if not changed:
             break
     return contacts, locks
