@@ -471,20 +471,24 @@ def restep_lagging_contacts(
             low, high = -high, -low
         count = out[side].size
         for i, (start, stop) in enumerate(intervals(np.asarray(contacts[side], dtype=bool))):
-            yaw = float(lock_yaws[side][i])
-            for cut in range(start + piece, stop - piece - step + 1):
-                lag = abs(float(wrap_angle(frame_yaws[side][cut] - yaw)))
-                if lag <= RESTEP_LAG:
-                    continue
-                before, after = max(cut - 1, 0), min(cut + step, count - 1)
-                if standing_run[before] < 0 or standing_run[after] != standing_run[before]:
-                    continue
-                stand = float(lock_yaws[other][lock_run[cut]])
-                best = stand + float(np.clip(wrap_angle(frame_yaws[side][cut] - stand), low, high))
-                if abs(float(wrap_angle(frame_yaws[side][cut] - best))) > lag - RESTEP_GAIN:
-                    continue
+            # every frame a cut may start at, at once; the first that passes is cut
+            cuts = np.arange(start + piece, stop - piece - step + 1)
+            turned = np.asarray(frame_yaws[side], dtype=float)[cuts]
+            lag = np.abs(wrap_angle(turned - float(lock_yaws[side][i])))
+            before, after = np.maximum(cuts - 1, 0), np.minimum(cuts + step, count - 1)
+            held = standing_run[before]
+            candidates = np.flatnonzero(
+                ~(lag <= RESTEP_LAG) & (held >= 0) & (standing_run[after] == held)
+            )
+            if candidates.size == 0:
+                continue
+            turned, lag = turned[candidates], lag[candidates]
+            stand = np.asarray(lock_yaws[other], dtype=float)[lock_run[cuts[candidates]]]
+            best = stand + np.clip(wrap_angle(turned - stand), low, high)
+            gained = np.flatnonzero(~(np.abs(wrap_angle(turned - best)) > lag - RESTEP_GAIN))
+            if gained.size:
+                cut = int(cuts[candidates[gained[0]]])
                 out[side][cut : cut + step] = False
-                break
     return out[0], out[1]
 
 
@@ -533,9 +537,13 @@ def release_short_overlaps(
         other = 1 - side
         low, high = yaw_range if side == 0 else (-yaw_range[1], -yaw_range[0])
         other_runs = intervals(out[other])
+        other_starts = np.array([a for a, _ in other_runs], dtype=np.int64)
         lock_run = _run_of(np.asarray(contacts[other], dtype=bool))
         for start, stop in intervals(np.asarray(contacts[side], dtype=bool)):
-            for a, b in other_runs:
+            # the other foot's run that holds ``start`` inside it, if any: the last one begun
+            # before it (the runs are apart, so no earlier one reaches ``start``)
+            k = int(np.searchsorted(other_starts, start, side="left")) - 1
+            for a, b in other_runs[k : k + 1] if k >= 0 else ():
                 if not a < start < b or b - start > overlap_frames or start - 1 - a < min_frames:
                     continue
                 if stop - start < landing_frames:
