@@ -593,9 +593,9 @@ def _refine(
     fraction: FloatArray,
 ) -> tuple[FloatArray, FloatArray]:
     """Targets at every step boundary (S + 1 of them), interpolated along each frame's increment."""
-    from retarget.ik.integration import so3_exp
+    from retarget.ik.integration import so3_exp_times
 
     inc = increments[frame_of_step]
     p = positions[frame_of_step] + fraction[:, None] * inc[:, :3]
-    R = so3_exp(fraction[:, None] * inc[:, 3:]) @ rotations[frame_of_step]
+    R = so3_exp_times(fraction[:, None] * inc[:, 3:], rotations[frame_of_step])
     return np.vstack([p, positions[-1:]]), np.concatenate([R, rotations[-1:]], axis=0)

@@ -12,6 +12,8 @@ of base poses (vectorised over rows) for the output grid.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
@@ -34,7 +36,34 @@ def skew(v: FloatArray) -> FloatArray:
 
 
 def so3_exp(omega: FloatArray) -> FloatArray:
-    """Rodrigues' formula over a batch: (..., 3) rotation vectors [rad] -> (..., 3, 3)."""
+    """Rodrigues' formula over a batch: (..., 3) rotation vectors [rad] -> (..., 3, 3).
+
+    Compiled (``_native.so3_exp_rows``): the arithmetic of :func:`so3_exp_numpy`, bit for bit,
+    without its temporaries and one BLAS call per 3x3 product (a problem's target tables
+    exponentiate every step of every body: 15 x 7,000 rotations on LAFAN1).
+    """
+    omega = np.asarray(omega, dtype=float)
+    rows = np.ascontiguousarray(omega.reshape(-1, 3))
+    return np.asarray(_native().so3_exp_rows(rows)).reshape(omega.shape[:-1] + (3, 3))
+
+
+def so3_exp_times(omega: FloatArray, rotations: FloatArray) -> FloatArray:
+    """``so3_exp(omega) @ rotations`` for (N, 3) rotation vectors [rad] and (N, 3, 3) rotations,
+    bit for bit, compiled (``_native.so3_exp_times_rows``)."""
+    rows = np.ascontiguousarray(np.asarray(omega, dtype=float).reshape(-1, 3))
+    turned = np.ascontiguousarray(np.asarray(rotations, dtype=float))
+    return np.asarray(_native().so3_exp_times_rows(rows, turned))
+
+
+def _native() -> Any:
+    """The compiled module (imported here: ``retarget.ik.model`` users need not load it)."""
+    from retarget.ik import _native as compiled  # type: ignore[attr-defined]  # compiled
+
+    return compiled
+
+
+def so3_exp_numpy(omega: FloatArray) -> FloatArray:
+    """:func:`so3_exp` in numpy (the formula the compiled one follows; tests compare the two)."""
     omega = np.asarray(omega, dtype=float)
     theta = np.linalg.norm(omega, axis=-1)[..., None, None]
     K = skew(omega)

@@ -62,6 +62,7 @@ steps to catch up (``targets._restepped_locks``, the locks decided again after e
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
@@ -187,8 +188,8 @@ def reachable_locks(
         lock = (positions[side][i], float(yaws[side][i]))
         stand = (positions[other][j], float(yaws[other][j]))
         performer_stand = (feet[other].positions[j], float(feet[other].yaws[j]))
-        turn = _performer_turn(feet[side], feet[other], i, j)
-        key = b"" if decided is None else landing_key(side, lock, stand, performer_stand, turn)
+        shared = _shared_frames(feet[side], feet[other], i, j)
+        key = b"" if decided is None else landing_key(side, lock, stand, performer_stand, shared)
         found = None if decided is None else decided.get(key)
         if found is None:
             found = _landing(
@@ -197,7 +198,7 @@ def reachable_locks(
                 lock,
                 stand,
                 performer_stand,
-                turn,
+                _performer_turn(feet[side], feet[other], shared),
                 side,
                 yaw_range,
                 stance_check,
@@ -230,16 +231,20 @@ def landing_key(
     lock: tuple[FloatArray, float],
     stand: tuple[FloatArray, float],
     performer_stand: tuple[FloatArray, float],
-    performer_turn: float | None,
+    shared: tuple[int, int] | None,
 ) -> bytes:
     """The inputs of ``_landing`` that vary between contacts, as bytes (exact: a signed zero or
-    the last bit of a yaw tells two keys apart): its result is a function of them for one robot
-    (rest poses, yaw range, stance check)."""
-    turn = np.nan if performer_turn is None else performer_turn
-    values = np.concatenate(
-        [lock[0], [lock[1]], stand[0], [stand[1]], performer_stand[0], [performer_stand[1], turn]]
+    the last bit of a yaw tells two keys apart; ``shared``: the frames the performer's turn is
+    taken over, ``_shared_frames``): its result is a function of them for one robot (rest
+    poses, yaw range, stance check) and one performer (foot yaws)."""
+    frames = (-1, -1) if shared is None else shared
+    return (
+        bytes([side])
+        + lock[0].tobytes()
+        + stand[0].tobytes()
+        + performer_stand[0].tobytes()
+        + struct.pack("<3d2q", lock[1], stand[1], performer_stand[1], *frames)
     )
-    return bytes([side, performer_turn is None]) + np.asarray(values, dtype=float).tobytes()
 
 
 def _landing(
@@ -368,17 +373,29 @@ def _roomy(
     return bool(roomy(*(poses if side == 0 else poses[::-1])))
 
 
-def _performer_turn(landing: FootLocks, standing: FootLocks, i: int, j: int) -> float | None:
-    """The performer's landing foot's yaw minus the standing foot's, their circular mean over the
-    frames contact ``i`` of ``landing`` and ``j`` of ``standing`` share (a foot landing as the
-    other lifts: on the landing frame; iCub, LAFAN1 2178: the left foot landed 142 deg from the
-    right lock, both hip yaws at their stops, level 1 fell back on 2 steps) [rad]; None without
-    ``frame_yaws``."""
+def _shared_frames(
+    landing: FootLocks, standing: FootLocks, i: int, j: int
+) -> tuple[int, int] | None:
+    """``[start, stop)``: the frames contact ``i`` of ``landing`` and ``j`` of ``standing``
+    share (a foot landing as the other lifts: the landing frame); None without ``frame_yaws``."""
     if landing.frame_yaws is None or standing.frame_yaws is None:
         return None
     start = int(landing.runs[i, 0])
     stop = int(min(landing.runs[i, 1], standing.runs[j, 1]))
-    stop = max(stop, start + 1)  # a foot landing as the other lifts: the landing frame
+    return start, max(stop, start + 1)
+
+
+def _performer_turn(
+    landing: FootLocks, standing: FootLocks, shared: tuple[int, int] | None
+) -> float | None:
+    """The performer's landing foot's yaw minus the standing foot's, their circular mean over the
+    ``shared`` frames of the two contacts (``_shared_frames``; a foot landing as the other lifts:
+    on the landing frame; iCub, LAFAN1 2178: the left foot landed 142 deg from the right lock,
+    both hip yaws at their stops, level 1 fell back on 2 steps) [rad]; None without
+    ``frame_yaws``."""
+    if shared is None or landing.frame_yaws is None or standing.frame_yaws is None:
+        return None
+    start, stop = shared
     turn = landing.frame_yaws[start:stop] - standing.frame_yaws[start:stop]
     return float(np.arctan2(np.sin(turn).sum(), np.cos(turn).sum()))
 
@@ -470,25 +487,28 @@ def restep_lagging_contacts(
         if side == 1:
             low, high = -high, -low
         count = out[side].size
-        for i, (start, stop) in enumerate(intervals(np.asarray(contacts[side], dtype=bool))):
-            # every frame a cut may start at, at once; the first that passes is cut
-            cuts = np.arange(start + piece, stop - piece - step + 1)
-            turned = np.asarray(frame_yaws[side], dtype=float)[cuts]
-            lag = np.abs(wrap_angle(turned - float(lock_yaws[side][i])))
-            before, after = np.maximum(cuts - 1, 0), np.minimum(cuts + step, count - 1)
-            held = standing_run[before]
-            candidates = np.flatnonzero(
-                ~(lag <= RESTEP_LAG) & (held >= 0) & (standing_run[after] == held)
-            )
-            if candidates.size == 0:
-                continue
-            turned, lag = turned[candidates], lag[candidates]
-            stand = np.asarray(lock_yaws[other], dtype=float)[lock_run[cuts[candidates]]]
-            best = stand + np.clip(wrap_angle(turned - stand), low, high)
-            gained = np.flatnonzero(~(np.abs(wrap_angle(turned - best)) > lag - RESTEP_GAIN))
-            if gained.size:
-                cut = int(cuts[candidates[gained[0]]])
-                out[side][cut : cut + step] = False
+        own = np.asarray(contacts[side], dtype=bool)
+        run = _run_of(own)
+        bounds = np.array(intervals(own), dtype=np.int64).reshape(-1, 2)
+        # every frame a cut may start at, the whole clip at once: ``piece`` frames into its
+        # contact, and the step and another piece before the contact ends
+        cuts = np.flatnonzero(own)
+        first, last = bounds[run[cuts], 0] + piece, bounds[run[cuts], 1] - piece - step
+        cuts = cuts[(cuts >= first) & (cuts <= last)]
+        turned = np.asarray(frame_yaws[side], dtype=float)[cuts]
+        lag = np.abs(wrap_angle(turned - np.asarray(lock_yaws[side], dtype=float)[run[cuts]]))
+        before, after = np.maximum(cuts - 1, 0), np.minimum(cuts + step, count - 1)
+        held = standing_run[before]
+        keep = ~(lag <= RESTEP_LAG) & (held >= 0) & (standing_run[after] == held)
+        cuts, turned, lag = cuts[keep], turned[keep], lag[keep]
+        stand = np.asarray(lock_yaws[other], dtype=float)[lock_run[cuts]]
+        best = stand + np.clip(wrap_angle(turned - stand), low, high)
+        cuts = cuts[~(np.abs(wrap_angle(turned - best)) > lag - RESTEP_GAIN)]
+        # the first cut of each contact (the checks read the other foot only: the cuts of this
+        # foot's earlier contacts change none)
+        firsts = cuts[np.concatenate(([True], run[cuts[1:]] != run[cuts[:-1]]))[: cuts.size]]
+        for cut in firsts.tolist():
+            out[side][cut : cut + step] = False
     return out[0], out[1]
 
 

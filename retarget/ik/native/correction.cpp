@@ -159,9 +159,16 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
             ineq_upper[r] = l1.c[r];
         }
     }
-    // the cost: δᵀQδ, with the soft tasks α‖J₂δ − e₂‖² (include_soft)
-    std::vector<double> H(static_cast<size_t>(nv) * nv, 0.0), f(nv, 0.0);
-    for (int i = 0; i < nv; ++i) H[static_cast<size_t>(i) * nv + i] = o->Q[i];
+    // the cost: δᵀQδ, with the soft tasks α‖J₂δ − e₂‖² (include_soft); formed where it is
+    // used (the KKT system, the QP), not for the bounded least-norm closed form that mostly
+    // settles the step
+    static thread_local std::vector<double> H, f;
+    auto form_cost = [&]() {
+        H.assign(static_cast<size_t>(nv) * nv, 0.0);
+        f.assign(nv, 0.0);
+        for (int i = 0; i < nv; ++i) H[static_cast<size_t>(i) * nv + i] = o->Q[i];
+    };
+    if (include_soft) form_cost();
     if (include_soft && !l2spec.tasks.empty()) {
         static thread_local Rows l2;
         stack(l2spec, fraction, l2, nullptr, Inequalities::none);
@@ -218,6 +225,7 @@ bool ModeSolver::correct(const double* q, const std::vector<double>& applied, do
         }
     }
     // the QP: min δᵀHδ/2 + fᵀδ s.t. J₁δ = e₁, A₁δ ≤ ineq_upper, joints within bounds
+    if (!include_soft) form_cost();
     std::vector<double> xl(nv, -INF), xu(nv, INF);
     for (int j = 0; j < nj; ++j) {
         xl[o->vi[j]] = jl[j];
