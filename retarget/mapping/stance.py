@@ -359,15 +359,21 @@ RESTEP_LAG = 0.5
 RESTEP_GAIN = 0.2
 #: The swing of a re-step [s].
 RESTEP_TIME = 0.1
-#: Two-feet stances this short or shorter are released (``release_short_overlaps``) [s].
-RELEASE_TIME = 0.1
+#: Two-feet stances this short or shorter are released (``release_short_overlaps``) [s]. H1 on
+#: LAFAN1: the landings turned back that left the pelvis target facing > 30 deg away shared
+#: 4-8 frames (0.13-0.27 s) with the foot that then lifted, which 0.1 s released none of
+#: (``benchmarks/results/stance8.md``): 0.1 -> 0.25 s, LAFAN1 unlike H1 15.7 -> 13.0 %, JVRC-1
+#: 3.1 -> 1.7 %; 0.3-0.5 s release no more (the other rules hold the rest).
+RELEASE_TIME = 0.25
 #: The flight before a released landing [s] (at least a frame): the pelvis turns from the
 #: lifting foot's hip yaw range to the landing one's while neither stands. With one frame (LAFAN1's
 #: 33 ms) H1 fell back on 10 steps (source frames 778, 792: the landing foot 77 deg from the
 #: lifting one, the pelvis between their ranges, the landing leg out of reach), with 0.1 s none;
 #: but on CMU 131_01 (source frames 343-355) the lifted foot then spun with the pelvis within
-#: 5 mm of the floor: 4.6 mm/s skating over the clip at 0.1 s, 1.0 mm/s at 0.2 s.
-RELEASE_FLIGHT_TIME = 0.2
+#: 5 mm of the floor: 4.6 mm/s skating over the clip at 0.1 s, 1.0 mm/s at 0.2 s. With the
+#: stances of 0.25 s released (``RELEASE_TIME``), H1's LAFAN1 skating was 1.005 mm/s at 0.2 s
+#: (bar 1), 0.95 at 0.25 s, 0.89 at 0.3 s (CMU 131_01 0.75, 1.35, 0.68 mm/s).
+RELEASE_FLIGHT_TIME = 0.3
 #: A released landing's contact lasts this long at least [s].
 RELEASE_LANDING_TIME = 0.2
 #: Each piece of a re-stepped contact lasts this long at least [s]: a shorter one is a touch the

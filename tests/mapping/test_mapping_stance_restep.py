@@ -14,6 +14,9 @@ from retarget.mapping.legs import foot_contacts
 from retarget.mapping.rest import rest_pose
 from retarget.mapping.settings import MappingSettings
 from retarget.mapping.stance import (
+    RELEASE_FLIGHT_TIME,
+    RELEASE_LANDING_TIME,
+    RELEASE_TIME,
     RESTEP_LAG,
     relative_yaw_range,
     release_short_overlaps,
@@ -173,6 +176,31 @@ def test_released_flight_keeps_the_shortened_contact() -> None:
     assert intervals(out_right) == [(0, 18)]
 
 
+def test_a_fifth_of_a_second_together_is_released_at_the_module_settings() -> None:
+    """At 30 Hz (LAFAN1) with ``RELEASE_TIME`` and ``RELEASE_FLIGHT_TIME`` as
+    ``targets._restepped_locks`` converts them: a landing that shares 6 frames (0.2 s) with the
+    standing foot is released (H1, LAFAN1: landings turned back shared 4-8 frames with the
+    foot that lifts; 0.1 s released none of them), the standing foot lifting
+    ``RELEASE_FLIGHT_TIME`` before the landing; one sharing 0.4 s is kept."""
+    period = 1.0 / 30.0
+    overlap = int(round(RELEASE_TIME / period))
+    flight = int(round(RELEASE_FLIGHT_TIME / period))
+    landing = int(round(RELEASE_LANDING_TIME / period))
+    count = 80
+    yaws = (np.radians([70.0]), np.zeros(1))
+    yaw_left = np.full(count, np.radians(70.0))
+    for shared, released in ((6, True), (12, False)):
+        right = np.zeros(count, dtype=bool)
+        right[0 : 40 + shared] = True
+        left = np.zeros(count, dtype=bool)
+        left[40:] = True
+        _, out_right = release_short_overlaps(
+            (left, right), yaws, (yaw_left, np.zeros(count)), RANGE, overlap, 2, flight, landing
+        )
+        expected = [(0, 40 - flight)] if released else [(0, 40 + shared)]
+        assert intervals(out_right) == expected
+
+
 def test_no_release_for_a_touch() -> None:
     """The landing foot's contact lasts 20 frames: not released when it must last 21."""
     left, right, yaw_left = _landing_on_a_short_overlap(70.0)
@@ -183,8 +211,8 @@ def test_no_release_for_a_touch() -> None:
 
 def test_pelvis_target_turns_with_the_performer_on_h1() -> None:
     """LAFAN1 -> H1 (hip yaw +-0.43 rad, no ankle roll): the pelvis target faces more than 30 deg
-    away from the performer's pelvis on 10 % of the frames (30 % without re-steps and released
-    stances, main d3f981f)."""
+    away from the performer's pelvis on 8.2 % of the frames (30 % without re-steps and released
+    stances, main d3f981f; 11.5 % with stances of 0.1 s or less released, main 71ba6ac)."""
     motion = load_motion(LAFAN)
     dims = body_dimensions(load_robot("h1"))
     settings = MappingSettings()
@@ -204,8 +232,8 @@ def test_pelvis_target_turns_with_the_performer_on_h1() -> None:
             - np.arctan2(performer[:, 1, 0], performer[:, 0, 0])
         )
     )
-    assert np.mean(off > np.radians(30.0)) < 0.15
-    # the released stances' flights: both feet in the air on 8.4 % of the frames (3.0 % as
-    # detected), no more
+    assert np.mean(off > np.radians(30.0)) < 0.09
+    # the released stances' flights: both feet in the air on 14.8 % of the frames (3.0 % as
+    # detected; 9.5 % with stances of 0.1 s released and 0.2 s flights, main 71ba6ac), no more
     both_up = ~targets.contacts[body.LEFT_FOOT] & ~targets.contacts[body.RIGHT_FOOT]
-    assert both_up.mean() < 0.1
+    assert both_up.mean() < 0.16
