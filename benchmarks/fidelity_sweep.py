@@ -1,19 +1,21 @@
 """Sweep of the segment-direction weight: pose fidelity against hand error and time dilation.
 
     python benchmarks/fidelity_sweep.py [--weights 0,0.01,0.03,0.1]
-        [--key segments|leg_segments|leg_reach] [--set leg_segments=3] [--robots jvrc1,g1,h1]
+        [--key segments|leg_segments|leg_reach|foot_yaw_margin] [--set leg_segments=3] [--robots jvrc1,g1,h1]
         [--clips lafan1,byebye] [-o benchmarks/results/fidelity_sweep.md]
 
 For each weight (``[weights] segments`` of the robot settings, the arms' directions, or with
 ``--key leg_segments`` the thighs' and shins', ``retarget.mapping.segments.segment_weight``; 0: no
 such direction tasks; with ``--key leg_reach`` the share of the legs' direction targets joining
-the robot's hip and ankle targets, ``retarget.mapping.segments.target_directions``; ``--set``:
+the robot's hip and ankle targets, ``retarget.mapping.segments.target_directions``; with ``--key
+foot_yaw_margin`` the margin [rad] standing feet keep inside the hip yaw range,
+``retarget.mapping.settings.MappingSettings``; ``--set``:
 other ``[weights]`` held fixed) retargets every shipped clip (or those whose name contains one of
 ``--clips``) onto each robot and measures pose fidelity (``retarget.quality.pose.measure_pose``:
 mean / p95 segment angle, unlike share, root speed ratio, hip path ratio), the pelvis's and the
 hands' mean error (report ``task_errors``), the time dilation, limit violations and level-1
-fallbacks. Writes a markdown table (one row per weight x robot x clip, then per weight x robot
-the means over clips).
+fallbacks, the feet's skate and ground penetration. Writes a markdown table (one row per weight x
+robot x clip, then per weight x robot the means over clips).
 """
 
 from __future__ import annotations
@@ -78,6 +80,8 @@ def evaluate(
         "pelvis_mm": 1e3 * errors["pelvis.position"]["mean"]
         if "pelvis.position" in errors
         else 0.0,
+        "skate_mm_s": float(report["quality"]["foot_skating_mean"]),
+        "ground_mm": 1e3 * float(report["quality"]["ground_penetration"]),
         "seconds": seconds,
     }
 
@@ -86,7 +90,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--weights", default="0,0.01,0.03,0.1")
     parser.add_argument(
-        "--key", default="segments", choices=("segments", "leg_segments", "leg_reach")
+        "--key",
+        default="segments",
+        choices=("segments", "leg_segments", "leg_reach", "foot_yaw_margin"),
     )
     parser.add_argument("--robots", default="jvrc1,g1,h1")
     parser.add_argument(
@@ -111,7 +117,8 @@ def main() -> None:
                     f"hip path {row['hip_path']:.2f}x, pelvis {row['pelvis_mm']:.0f} mm, "
                     f"hands {row['hands_mm']:.1f} mm, dilation {row['dilation']:.3f}, "
                     f"root {row['root_speed']:.1f}x, viol {row['violations']}, "
-                    f"fallbacks {row['fallbacks']}",
+                    f"fallbacks {row['fallbacks']}, skate {row['skate_mm_s']:.2f} mm/s, "
+                    f"ground {row['ground_mm']:.2f} mm",
                     flush=True,
                 )
     lines = [
@@ -151,15 +158,15 @@ def main() -> None:
     lines += [
         "",
         "| weight | robot | clip | pose mean / p95 [deg] | unlike | hands [mm] | dilation | "
-        "root speed | hip path | pelvis mean [mm] |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "root speed | hip path | pelvis mean [mm] | skate [mm/s] | ground [mm] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['weight']:g} | {r['robot']} | {r['clip']} | {r['pose_mean']:.1f} / "
             f"{r['pose_p95']:.1f} | {100 * float(r['unlike']):.1f} % | {r['hands_mm']:.1f} | "  # type: ignore[arg-type]
             f"{r['dilation']:.3f} | {r['root_speed']:.1f}x | {r['hip_path']:.2f}x | "
-            f"{r['pelvis_mm']:.0f} |"
+            f"{r['pelvis_mm']:.0f} | {r['skate_mm_s']:.2f} | {r['ground_mm']:.2f} |"
         )
     args.output.parent.mkdir(parents=True, exist_ok=True)
     args.output.write_text("\n".join(lines) + "\n")

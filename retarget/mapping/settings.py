@@ -71,8 +71,11 @@ class MappingSettings:
             unlike samples on JVRC-1 and H1 (``benchmarks/unlike_classes.py``). 0 instead of
             10 deg (``benchmarks/quality.py``): LAFAN1 pose mean / unlike JVRC-1 6.0 deg / 3.9 % ->
             5.9 / 3.2 %, H1 18.6 / 34 % -> 17.8 / 29 %, G1 unchanged, but JVRC-1 on CMU 131_01
-            then has its links in contact on 3.3 % of the rows instead of 0 (exact meshes): kept
-            at 10 deg until the feet's capsules keep such stances apart.
+            then had its links in contact on 3.3 % of the rows instead of 0 (exact meshes): kept
+            at 10 deg by default. A robot's ``[weights] foot_yaw_margin``
+            (:func:`robot_mapping_settings`) sets its own: since the feet's capsules keep such
+            stances apart (round 7), JVRC-1 takes 5 deg (robots/jvrc1/retarget.toml); H1 gains
+            nothing below 10 (LAFAN1 unlike 15.7 -> 15.8 %, skate 1.10 -> 1.19 mm/s at 5 deg).
         hip_yaw_margin: the pelvis yaw above standing feet (``trunk._pelvis_turn``) and a swing
             foot's yaw and roll below the pelvis (``legs._swing_reach``) keep this far inside the
             hip yaw (and roll) ranges [rad]: the smoothed turn and the pelvis's tilt take the
@@ -124,6 +127,10 @@ class MappingSettings:
 
 def robot_mapping_settings(weights: Mapping[str, float]) -> MappingSettings:
     """The mapping settings of a robot: the defaults, with the mapping keys of its
-    ``[weights]`` (``foot_inward`` [m])."""
+    ``[weights]`` (``foot_inward`` [m], ``foot_yaw_margin`` [rad])."""
     inward = weights.get("foot_inward")
-    return MappingSettings(foot_inward=None if inward is None else float(inward))
+    default = MappingSettings()
+    return MappingSettings(
+        foot_inward=None if inward is None else float(inward),
+        foot_yaw_margin=float(weights.get("foot_yaw_margin", default.foot_yaw_margin)),
+    )

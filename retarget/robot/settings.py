@@ -64,7 +64,7 @@ DEFAULT_WEIGHTS: Final = {"pelvis": 1.0, "hands": 1.0, "torso": 0.3, "head": 0.3
 #: ``foot_inward`` [m], ``retarget.mapping.settings.robot_mapping_settings``).
 WEIGHT_KEYS: Final = frozenset(
     {*TASK_BODIES, "feet", "hands", "posture", "segments", "leg_segments", "leg_reach"}
-    | {"foot_inward"}
+    | {"foot_inward", "foot_yaw_margin"}
 )
 #: Keys allowed in ``[frames]``.
 FRAME_KEYS: Final = (*TASK_BODIES, *LANDMARKS)

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from retarget import body
-from retarget.mapping.settings import MappingSettings
+from retarget.mapping.settings import MappingSettings, robot_mapping_settings
 from retarget.mapping.targets import compute_targets
 from retarget.mocap.motion import load_motion
 from retarget.pipeline import RunOptions, load_run_robot
@@ -45,3 +45,17 @@ def test_standing_feet_turn_as_far_as_the_margin_lets_them() -> None:
     held, _ = _relative_yaws(dataclasses.replace(default, foot_yaw_margin=margin))
     assert held.min() >= low + margin - 1e-9 and held.max() <= high - margin + 1e-9
     assert relative.min() < low + margin - 0.05 or relative.max() > high - margin + 0.05
+
+
+def test_a_robots_weights_set_its_foot_yaw_margin() -> None:
+    # [weights] foot_yaw_margin [rad] overrides the default (JVRC-1 ships 5 deg)
+    assert robot_mapping_settings({"foot_yaw_margin": 0.05}).foot_yaw_margin == 0.05
+    default = MappingSettings().foot_yaw_margin
+    assert robot_mapping_settings({"pelvis": 1.0}).foot_yaw_margin == default
+    robot = load_run_robot(RunOptions(robot="jvrc1"))
+    shipped = robot_mapping_settings(robot.settings.weights).foot_yaw_margin
+    assert shipped < default - 0.05
+    held, (low, high) = _relative_yaws(
+        dataclasses.replace(MappingSettings(), foot_yaw_margin=shipped)
+    )
+    assert held.min() >= low + shipped - 1e-9 and held.max() <= high - shipped + 1e-9
