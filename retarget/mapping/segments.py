@@ -55,7 +55,7 @@ LEG_LIMBS: Final = frozenset({"thigh", "shin"})
 #: :func:`target_directions`) [-]. 0 (the performer's alone) for a bare URDF: G1 sets 0.5
 #: (benchmarks/fidelity_sweep.py --key leg_reach: LAFAN1 hip path 1.36 -> 1.29x, pelvis 49 -> 40
 #: mm, unlike 1.5 -> 1.8 %; benchmarks/results/fid.md) and JVRC-1 0.5 (LAFAN1 1.36 -> 1.28x,
-#: pelvis 58 -> 43 mm, unlike 2.6 %; benchmarks/results/fid8.md; in round 5, at 0.5 with
+#: pelvis 58 -> 43 mm, unlike 2.6 %; benchmarks/results/fid8.md; in session 6, at 0.5 with
 #: leg_segments 3, it skated 0.97 -> 1.34 mm/s on LAFAN1, over its 1 mm/s);
 #: H1 at 0.5 took its pelvis closer (CMU 131_01 107 -> 87 mm) but its pose further (unlike 17.7
 #: -> 19.9 %). Not measured on bare URDFs.

@@ -73,8 +73,8 @@ class MappingSettings:
             5.9 / 3.2 %, H1 18.6 / 34 % -> 17.8 / 29 %, G1 unchanged, but JVRC-1 on CMU 131_01
             then had its links in contact on 3.3 % of the rows instead of 0 (exact meshes): kept
             at 10 deg by default. A robot's ``[weights] foot_yaw_margin``
-            (:func:`robot_mapping_settings`) sets its own: since the feet's capsules keep such
-            stances apart (round 7), JVRC-1 takes 5 deg (robots/jvrc1/retarget.toml); H1 gains
+            (:func:`robot_mapping_settings`) sets its own: with the self-collision dampers now
+            131_01 has no contact at 0 either; JVRC-1 takes 5 deg (robots/jvrc1/retarget.toml); H1 gains
             nothing below 10 (LAFAN1 unlike 15.7 -> 15.8 %, skate 1.10 -> 1.19 mm/s at 5 deg).
         hip_yaw_margin: the pelvis yaw above standing feet (``trunk._pelvis_turn``) and a swing
             foot's yaw and roll below the pelvis (``legs._swing_reach``) keep this far inside the
