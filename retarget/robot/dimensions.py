@@ -169,12 +169,18 @@ def _folded_leg_length(
     model: KinematicModel, q: FloatArray, frames: Mapping[str, str]
 ) -> float | None:
     """Shorter hip-to-ankle distance [m] of the two legs with the knee (the second joint up from
-    the foot whose world axis is within ~25° of y, after ``update_placements`` at ``q``)
-    ``KNEE_FOLD_MARGIN`` inside its upper limit, the other joints as in ``q``; None when a leg has
-    fewer than two such joints."""
+    the foot whose world axis is within ~25° of y, after ``update_placements`` at ``q``) folded
+    ``KNEE_FOLD_MARGIN`` inside the stop it bends towards, the other joints as in ``q``; None
+    when a leg has fewer than two such joints.
+
+    The knee folds towards whichever stop brings the foot nearer the hip: the upper one for
+    most robots, the lower one where the knee's axis points the other way (IIT's iCub and
+    ergoCub: ranges [-1.92, 0.09] and [-1.22, 0.09] rad; measured at the upper stop their legs
+    came out longer folded than straight, 0.474 against 0.469 m and 0.773 against 0.765 m, and
+    every swing foot was pushed out to a straight leg)."""
     first_actuated = 2 if model.floating_base else 1
     names = model.joint_names
-    folded = np.array(q, dtype=float)
+    knees = []
     for foot in FEET:
         joint = int(model.model.frames[model.frame_id(frames[foot])].parentJoint)
         pitches = []
@@ -187,19 +193,26 @@ def _folded_leg_length(
         if len(pitches) < 2:
             model.update_placements(q)
             return None
-        knee = pitches[1]
-        low, high = float(model.limits.lower[knee]), float(model.limits.upper[knee])
-        folded[model.joint_q_index[knee]] = max(low, high - KNEE_FOLD_MARGIN)
-    model.update_placements(folded)
-    lengths = [
-        float(
+        knees.append(pitches[1])
+
+    def leg_length(foot: str, hip: str, knee: int, angle: float) -> float:
+        folded = np.array(q, dtype=float)
+        folded[model.joint_q_index[knee]] = angle
+        model.update_placements(folded)
+        return float(
             np.linalg.norm(
                 model.frame_pose(model.frame_id(frames[foot])).translation
                 - model.frame_pose(model.frame_id(frames[hip])).translation
             )
         )
-        for foot, hip in ((LEFT_FOOT, LEFT_HIP), (RIGHT_FOOT, RIGHT_HIP))
-    ]
+
+    lengths = []
+    for (foot, hip), knee in zip(
+        ((LEFT_FOOT, LEFT_HIP), (RIGHT_FOOT, RIGHT_HIP)), knees, strict=True
+    ):
+        low, high = float(model.limits.lower[knee]), float(model.limits.upper[knee])
+        ends = (max(low, high - KNEE_FOLD_MARGIN), min(high, low + KNEE_FOLD_MARGIN))
+        lengths.append(min(leg_length(foot, hip, knee, angle) for angle in ends))
     model.update_placements(q)
     return min(lengths)
 

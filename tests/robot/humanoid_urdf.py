@@ -70,6 +70,7 @@ def humanoid_urdf(
     mimic_gripper: bool = False,
     placeholder_hand_inertia: bool = False,
     linkage_branches: bool = False,
+    reversed_knees: bool = False,
 ) -> Path:
     """Write the humanoid (module docstring) to ``path`` with the features asked for; ``path``.
 
@@ -96,6 +97,8 @@ def humanoid_urdf(
     ``linkage_branches``: side branches as ToddlerBot's: beside each shoulder roll a
     drive gear (a leaf joint 0.03 m off), and on each thigh a knee linkage (a crank joint at the
     hip pitch, a rod joint 0.2 m below it).
+    ``reversed_knees``: the knees' axis points to the right (``0 -1 0``), their range
+    ``[-2.2, 0]`` rad: the same knees, bending towards their lower stop (as iCub's and ergoCub's).
     """
     parts = []
     visual = ""
@@ -129,7 +132,13 @@ def humanoid_urdf(
             _joint(f"{side}_hip_pitch", f"{side}_hip_r", f"{side}_thigh", "0 0 0", lower=-2.0),
             _link(f"{side}_thigh", '<cylinder radius="0.04" length="0.4"/>', "0 0 -0.2"),
             _joint(
-                f"{side}_knee", f"{side}_thigh", f"{side}_shank", "0 0 -0.4", lower=0.0, upper=2.2
+                f"{side}_knee",
+                f"{side}_thigh",
+                f"{side}_shank",
+                "0 0 -0.4",
+                "0 -1 0" if reversed_knees else "0 1 0",
+                lower=-2.2 if reversed_knees else 0.0,
+                upper=0.0 if reversed_knees else 2.2,
             ),
             _link(f"{side}_shank", '<cylinder radius="0.04" length="0.4"/>', "0 0 -0.2"),
             _joint(

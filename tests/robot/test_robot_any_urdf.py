@@ -352,6 +352,20 @@ def test_the_knees_the_reference_bends_stay_bent_off_straight(tmp_path: Path) ->
     assert any("knees kept bent off straight" in n and "l_knee [+0.20, +2.20]" in n for n in notes)
 
 
+def test_knees_that_bend_towards_their_lower_stop_fold_the_leg(tmp_path: Path) -> None:
+    """A leg whose knee axis points the other way (range [-2.2, 0] rad, as iCub's and ergoCub's)
+    folds as short as the plain one: measured at the upper stop it came out longer folded than
+    straight, and every swing foot was pushed out to a straight leg."""
+    for name in ("plain", "reversed"):
+        (tmp_path / name).mkdir()
+    plain = body_dimensions(_load(tmp_path / "plain")[0])
+    reversed_knees = body_dimensions(_load(tmp_path / "reversed", reversed_knees=True)[0])
+    assert plain.folded_leg_length is not None and reversed_knees.folded_leg_length is not None
+    assert reversed_knees.leg_length == pytest.approx(plain.leg_length, abs=1e-6)
+    assert reversed_knees.folded_leg_length == pytest.approx(plain.folded_leg_length, abs=1e-6)
+    assert reversed_knees.folded_leg_length < 0.6 * reversed_knees.leg_length
+
+
 def test_inspect_shows_each_choice_and_why(tmp_path: Path) -> None:
     path = humanoid_urdf(tmp_path / "tiny.urdf", sensor_frames_under_feet=True, bent_elbows=True)
     text = describe_robot(path)
