@@ -34,6 +34,7 @@ import pinocchio as pin
 
 from retarget.errors import ConfigurationError
 from retarget.quality.link_kinematics import body_frame_trajectories
+from retarget.robot.geometry import z_up_vertices
 from retarget.robot.kinematics import FramePoses
 from retarget.robot.loading import Robot
 from retarget.urdf_paths import resolve_mesh_path
@@ -230,7 +231,7 @@ def _load_mesh(element: ET.Element, urdf: Path) -> tuple[FloatArray, IntArray] |
         import trimesh
 
         mesh = trimesh.load(str(path), force="mesh")
-        vertices = np.asarray(mesh.vertices, dtype=np.float64)  # type: ignore[attr-defined]
+        vertices = z_up_vertices(mesh.vertices, path)  # type: ignore[attr-defined]
         faces = np.asarray(mesh.faces, dtype=np.int64)  # type: ignore[attr-defined]
     except Exception:  # noqa: BLE001 - an unreadable mesh is skipped like a missing one
         return None

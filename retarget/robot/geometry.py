@@ -177,6 +177,14 @@ def _collada_y_up(path: Path) -> bool:
     return b"<up_axis>Y_UP</up_axis>" in head.replace(b" ", b"")
 
 
+def z_up_vertices(vertices: FloatArray, path: Path) -> FloatArray:
+    """(M, 3) vertices of the mesh file ``path`` as trimesh read them, in z-up axes: a COLLADA
+    file that declares ``Y_UP`` turned z-up (trimesh keeps a COLLADA file's own axes; the URDF's
+    mesh origins assume z-up: iCub's feet are long forward only so), any other as it is."""
+    vertices = np.asarray(vertices, dtype=np.float64)
+    return vertices @ _Y_UP_TO_Z_UP.T if _collada_y_up(path) else vertices
+
+
 def _shape_points(
     geometry: ET.Element, urdf_path: Path, package_dirs: Sequence[Path]
 ) -> tuple[FloatArray, str] | None:
@@ -209,8 +217,7 @@ def _shape_points(
             return None
         if vertices.size == 0:
             return None
-        if _collada_y_up(path):  # trimesh keeps a COLLADA file's own axes: made z-up here
-            vertices = vertices @ _Y_UP_TO_Z_UP.T
+        vertices = z_up_vertices(vertices, path)
         scale = np.array([float(v) for v in shape.get("scale", "1 1 1").split()])
         return vertices * scale, path.name
     return None

@@ -71,6 +71,7 @@ def humanoid_urdf(
     placeholder_hand_inertia: bool = False,
     linkage_branches: bool = False,
     reversed_knees: bool = False,
+    y_up_meshes: bool = False,
 ) -> Path:
     """Write the humanoid (module docstring) to ``path`` with the features asked for; ``path``.
 
@@ -99,6 +100,9 @@ def humanoid_urdf(
     hip pitch, a rod joint 0.2 m below it).
     ``reversed_knees``: the knees' axis points to the right (``0 -1 0``), their range
     ``[-2.2, 0]`` rad: the same knees, bending towards their lower stop (as iCub's and ergoCub's).
+    ``y_up_meshes``: each collision box a COLLADA mesh file (``meshes/<link>.dae`` beside the
+    URDF) that declares ``Y_UP``, its vertices in those axes: the same box once turned z-up (as
+    iCub's meshes).
     """
     parts = []
     visual = ""
@@ -405,6 +409,8 @@ def humanoid_urdf(
     text = '<robot name="tiny">\n' + "".join(parts) + "</robot>\n"
     if meshes_missing:
         text = _meshes_missing(text, placeholder_hand_inertia)
+    if y_up_meshes:
+        text = _y_up_meshes(text, path.parent / "meshes")
     path.write_text(text, encoding="utf-8")
     return path
 
@@ -447,4 +453,51 @@ def _meshes_missing(text: str, placeholder_hand_inertia: bool = False) -> str:
         geometry.remove(shape)
         name = link.get("name", "")
         ET.SubElement(geometry, "mesh", {"filename": f"package://tiny/meshes/{name}.stl"})
+    return ET.tostring(root, encoding="unicode")
+
+
+#: A box's 12 triangles over its corners numbered ``4 * (x > 0) + 2 * (y > 0) + (z > 0)``.
+_BOX_TRIANGLES = (
+    (0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1),
+    (2, 3, 7), (2, 7, 6), (0, 2, 6), (0, 6, 4), (1, 5, 7), (1, 7, 3),
+)  # fmt: skip
+
+
+def _y_up_meshes(text: str, folder: Path) -> str:
+    """``text`` with every collision box a Y_UP COLLADA file in ``folder`` holding the same box
+    (z-up ``(x, y, z)`` written as the file's ``(x, z, -y)``)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    root = ET.fromstring(text)
+    for link in root.iter("link"):
+        geometry = link.find("collision/geometry")
+        if geometry is None or geometry[0].tag != "box":
+            continue
+        size = [float(v) for v in geometry[0].get("size", "0 0 0").split()]
+        corners = [
+            (sx * size[0] / 2, sy * size[1] / 2, sz * size[2] / 2)
+            for sx in (-1, 1)
+            for sy in (-1, 1)
+            for sz in (-1, 1)
+        ]
+        floats = " ".join(f"{x!r} {z!r} {-y!r}" for x, y, z in corners)
+        triangles = " ".join(str(i) for t in _BOX_TRIANGLES for i in t)
+        name = link.get("name", "")
+        (folder / f"{name}.dae").write_text(
+            '<?xml version="1.0" encoding="utf-8"?>\n'
+            '<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema" version="1.4.1">'
+            '<asset><unit name="meter" meter="1"/><up_axis>Y_UP</up_axis></asset>'
+            '<library_geometries><geometry id="box"><mesh><source id="p">'
+            f'<float_array id="pa" count="24">{floats}</float_array><technique_common>'
+            '<accessor source="#pa" count="8" stride="3"><param name="X" type="float"/>'
+            '<param name="Y" type="float"/><param name="Z" type="float"/></accessor>'
+            '</technique_common></source><vertices id="v"><input semantic="POSITION" '
+            'source="#p"/></vertices><triangles count="12"><input semantic="VERTEX" '
+            f'source="#v" offset="0"/><p>{triangles}</p></triangles></mesh></geometry>'
+            '</library_geometries><library_visual_scenes><visual_scene id="s"><node id="n">'
+            '<instance_geometry url="#box"/></node></visual_scene></library_visual_scenes>'
+            '<scene><instance_visual_scene url="#s"/></scene></COLLADA>\n',
+            encoding="utf-8",
+        )
+        geometry.remove(geometry[0])
+        ET.SubElement(geometry, "mesh", {"filename": f"meshes/{name}.dae"})
     return ET.tostring(root, encoding="unicode")

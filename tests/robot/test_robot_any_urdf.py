@@ -366,6 +366,25 @@ def test_knees_that_bend_towards_their_lower_stop_fold_the_leg(tmp_path: Path) -
     assert reversed_knees.folded_leg_length < 0.6 * reversed_knees.leg_length
 
 
+def test_y_up_collada_meshes_are_turned_z_up_for_the_soles_and_the_collision_model(
+    tmp_path: Path,
+) -> None:
+    """A COLLADA mesh that declares ``Y_UP`` (iCub's) is turned z-up by the sole measure and by
+    the self-collision geometry alike: read in the file's own axes, iCub's foot, thigh and
+    pelvis capsules lay sideways and forwards (thighs horizontal, a foot across the other's
+    ankle), the dampers held its legs and arms (LAFAN1 pose 18 deg, 37 % unlike; without
+    dampers 9.6 deg)."""
+    from retarget.quality.collision_model import collision_model
+
+    robot, _ = _load(tmp_path, y_up_meshes=True)
+    assert robot.soles[LEFT_FOOT].length == pytest.approx(0.2, abs=1e-6)
+    assert robot.soles[LEFT_FOOT].width == pytest.approx(0.1, abs=1e-6)
+    foot = collision_model(robot).links["l_foot"]
+    assert foot.source == "collision"
+    points = np.vstack([shape.points() for shape in foot.shapes])
+    np.testing.assert_allclose(np.ptp(points, axis=0), [0.2, 0.1, 0.02], atol=1e-6)
+
+
 def test_inspect_shows_each_choice_and_why(tmp_path: Path) -> None:
     path = humanoid_urdf(tmp_path / "tiny.urdf", sensor_frames_under_feet=True, bent_elbows=True)
     text = describe_robot(path)
