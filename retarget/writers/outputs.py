@@ -46,6 +46,11 @@ FORMAT_NAMES: Final = ("csv", "mcap", "rrd")
 #: 10 Hz: 25.4 MB at 25 Hz, 21.8 MB at 15 Hz (``rrd:15`` for the lighter one; kept at 25 Hz by the
 #: lead: the 3.6 MB do not meet the 40 MB bar either way, and 15 Hz visibly stutters on a run).
 DISPLAY_RATE: Final = 25.0
+#: How far a joint of the recording's robot may lag its shown position [rad, or m for a prismatic
+#: joint]: a joint's row is left out while it stays in its cell of a grid this fine (the viewer
+#: shows its last row): 1 mrad moves a hand ~1 mm; 22 % fewer robot rows on the shipped clips
+#: (``rrd:all`` keeps every row).
+JOINT_TOLERANCE: Final = 1e-3
 #: Rate of the plots in the default recording [Hz]: each 0.2 s drawn at its peak (its least
 #: clearance), so a plot of a minute of motion has 300 points and hides no peak; at 10 Hz the
 #: shipped clips' recordings are 1.2 MB larger.
@@ -278,6 +283,7 @@ def _write_recording(
         pose_errors=pose_errors,
         self_collision=self_collision,
         plot_rate=plot_rate,
+        joint_tolerance=None if rate is None else JOINT_TOLERANCE,
     )
 
 
@@ -372,6 +378,7 @@ __all__ = [
     "CONCURRENT",
     "CSV_RATE",
     "DISPLAY_RATE",
+    "JOINT_TOLERANCE",
     "PLOT_RATE",
     "FORMAT_NAMES",
     "OutputFormat",

@@ -69,7 +69,7 @@ from retarget.trajectory import FloatArray, Trajectory
 from retarget.urdf_paths import resolve_mesh_path
 from retarget.writers.mcap import time_dilation
 from retarget.writers.meshes import compact_mesh_chunk, merge_static_chunks
-from retarget.writers.quaternions import matrix_quaternions, rpy_quaternion
+from retarget.writers.quaternions import rpy_quaternion
 
 if TYPE_CHECKING:
     from retarget.quality.capsule_check import CapsuleContacts
@@ -79,7 +79,10 @@ WORLD_FRAME: Final = "world"
 ROOT_FRAME: Final = "tf#/"
 #: Where the performer is drawn relative to the world [m] (beside the robot, to its left).
 PERFORMER_OFFSET: Final = (0.0, 1.0, 0.0)
-TARGET_AXIS_LENGTH: Final = 0.08  # [m]
+#: The base pose's entity (``world`` -> root link, through static frames: ``_FrameRows``).
+BASE_ENTITY: Final = "/robot_motion/base"
+#: The task targets' entity: one point per body.
+TARGETS_ENTITY: Final = "/targets"
 
 _ROBOT: Final = "robot"
 _BLUE: Final = (70, 130, 230)
@@ -391,6 +394,7 @@ def write_recording(
     pose_errors: tuple[FloatArray, dict[str, FloatArray]] | None = None,
     self_collision: CapsuleContacts | None = None,
     plot_rate: float | None = None,
+    joint_tolerance: float | None = None,
 ) -> None:
     """Write the rerun recording of a retargeted motion (layout in the module docstring).
 
@@ -415,6 +419,9 @@ def write_recording(
             ``min_distance_mm``), each pair in contact as a 0/1 step series ``<link>__<link>``
             of ``/plots/self_collision/contact``; None: not plotted.
         plot_rate: rate of the plots [Hz], each interval at its peak (None: ``display_rate``).
+        joint_tolerance: a joint's shown sample is left out while the joint stays within this
+            grid cell [rad or m] (:func:`moved_samples`; the runs' default is
+            ``retarget.writers.outputs.JOINT_TOLERANCE``); None logs every shown sample.
 
     Raises:
         InputFileError: the URDF cannot be read.
@@ -427,30 +434,23 @@ def write_recording(
         ),
     )
     _log_static(recording, "/", ("z-up",), lambda: rr.ViewCoordinates.RIGHT_HAND_Z_UP)
-    _log_static(
-        recording,
-        "/world_frame",
-        (ROOT_FRAME, WORLD_FRAME),
-        lambda: rr.Transform3D(parent_frame=ROOT_FRAME, child_frame=WORLD_FRAME),
-    )
     shown = display_indices(trajectory.times, display_rate)
-    times = rr.TimeColumn(TIMELINE, duration=np.asarray(trajectory.times, dtype=np.float64)[shown])
-    root_link = WORLD_FRAME + "_base"
+    shown_times = np.asarray(trajectory.times, dtype=np.float64)[shown]
     if urdf_path is not None:
-        root_link = _log_robot(recording, trajectory, Path(urdf_path), times, shown, package_dirs)
-    recording.send_columns(
-        "/robot_motion/base",
-        indexes=[times],
+        _log_robot(recording, trajectory, Path(urdf_path), shown, package_dirs, joint_tolerance)
+    else:
+        root_link = WORLD_FRAME + "_base"
+        recording.send_chunks(_frames_chunk(_FrameRows.fixed_frames(root_link)))
+        recording.log("/robot_motion/base_axes", rr.CoordinateFrame(root_link), static=True)
+        recording.log("/robot_motion/base_axes", rr.TransformAxes3D(0.2), static=True)
+    recording.send_columns(  # implicit frames: BASE_ENTITY's own, below the world's origin
+        BASE_ENTITY,
+        indexes=[rr.TimeColumn(TIMELINE, duration=shown_times)],
         columns=rr.Transform3D.columns(
             translation=np.asarray(trajectory.base_positions)[shown],
             quaternion=np.asarray(trajectory.base_quaternions)[shown],
-            parent_frame=_repeat(WORLD_FRAME, len(shown)),
-            child_frame=_repeat(root_link, len(shown)),
         ),
     )
-    if urdf_path is None:
-        recording.log("/robot_motion/base_axes", rr.CoordinateFrame(root_link), static=True)
-        recording.log("/robot_motion/base_axes", rr.TransformAxes3D(0.2), static=True)
     if targets is not None:
         _log_targets(recording, trajectory, targets, display_rate)
     for name, polyline in (extra_paths or {}).items():
@@ -530,12 +530,12 @@ def _log_robot(
     recording: rr.RecordingStream,
     trajectory: Trajectory,
     urdf_path: Path,
-    times: rr.TimeColumn,
     shown: npt.NDArray[np.int64],
     package_dirs: Sequence[Path],
-) -> str:
-    """Log the URDF (static) and one transform column per moving joint, at the samples ``shown``;
-    returns the root link."""
+    joint_tolerance: float | None,
+) -> None:
+    """Log the URDF (static), its frames, and one transform column per moving joint at the
+    samples ``shown`` where the joint moved (see :func:`moved_samples`)."""
     try:
         stamp = urdf_path.stat().st_mtime_ns
     except OSError:
@@ -564,16 +564,36 @@ def _log_robot(
     moving = _moving_joints(tree, tuple(trajectory.joint_names))
     recording.send_chunks(_joint_frames_chunk(tree, tuple(joint.name for joint, _ in moving)))
     joint_positions = np.asarray(trajectory.joint_positions)[shown]
+    shown_times = np.asarray(trajectory.times, dtype=np.float64)[shown]
     for joint, column in moving:
-        values = joint_positions[:, column]
+        kept = moved_samples(joint_positions[:, column], joint_tolerance)
+        values = joint_positions[kept, column]
         norm = float(np.linalg.norm(joint.axis))
         axis = np.asarray(joint.axis, dtype=np.float32) / norm if norm > 0 else _X_AXIS
         if joint.joint_type == "prismatic":
             columns = rr.Transform3D.columns(translation=np.outer(values, axis).astype(np.float32))
         else:
             columns = rr.Transform3D.columns(rotation_axis_angle=_axis_angles(axis, values))
-        recording.send_columns(motion_entity(joint.name), indexes=[times], columns=columns)
-    return tree.root_link().name
+        index = rr.TimeColumn(TIMELINE, duration=shown_times[kept])
+        recording.send_columns(motion_entity(joint.name), indexes=[index], columns=columns)
+
+
+def moved_samples(values: FloatArray, tolerance: float | None) -> npt.NDArray[np.int64]:
+    """The samples of a joint's positions ``values`` (K,) that a recording shows: the first, and
+    each one that lies in another cell of a grid of ``tolerance`` than the one before.
+
+    The viewer shows a component's latest value, so between two kept samples the joint is drawn
+    at the first one, less than ``tolerance`` away from where it is [rad or m]. None (or not
+    positive) keeps every sample.
+
+    Returns:
+        Strictly increasing indices into ``values``.
+    """
+    values = np.asarray(values, dtype=np.float64)
+    if tolerance is None or tolerance <= 0 or values.size == 0:
+        return np.arange(values.size, dtype=np.int64)
+    cells = np.floor(values / tolerance)
+    return np.flatnonzero(np.r_[True, cells[1:] != cells[:-1]]).astype(np.int64)
 
 
 #: The joints' transforms. Each moving joint ``j`` is three transform frames: its parent link
@@ -623,37 +643,69 @@ def _axis_angles(axis: npt.NDArray[np.float32], angles: FloatArray) -> pa.Array:
 _JOINT_FRAMES: dict[tuple[int, tuple[str, ...]], tuple[rr.urdf.UrdfTree, rr.chunk.Chunk]] = {}
 
 
+@dataclass
+class _FrameRows:
+    """Rows of a static chunk of transform frames: each maps its child frame into its parent
+    frame at a fixed pose (translation [m], quaternion x, y, z, w)."""
+
+    parents: list[str]
+    children: list[str]
+    translations: list[tuple[float, ...]]
+    rotations: list[FloatArray]
+
+    @classmethod
+    def fixed_frames(cls, root_link: str) -> _FrameRows:
+        """The world at the recording's origin, and the robot's root link on ``BASE_ENTITY``
+        (whose implicit frame the base pose moves): the base's rows then name no frame."""
+        identity = np.array([0.0, 0.0, 0.0, 1.0])
+        return cls(
+            [ROOT_FRAME, "tf#" + BASE_ENTITY],
+            [WORLD_FRAME, root_link],
+            [(0.0, 0.0, 0.0)] * 2,
+            [identity, identity],
+        )
+
+    def add(
+        self, parent: str, child: str, translation: tuple[float, ...], rotation: FloatArray
+    ) -> None:
+        """One more row: ``child`` at ``translation`` and ``rotation`` in ``parent``."""
+        self.parents.append(parent)
+        self.children.append(child)
+        self.translations.append(translation)
+        self.rotations.append(rotation)
+
+
+def _frames_chunk(rows: _FrameRows) -> rr.chunk.Chunk:
+    """The static chunk of ``rows`` on ``JOINT_FRAMES_ENTITY`` (one chunk: a chunk costs ~3 kB
+    of the file, its schema and its entry in the file's footer)."""
+    columns = rr.Transform3D.columns(
+        translation=np.array(rows.translations, dtype=np.float32).reshape(-1, 3),
+        quaternion=np.array(rows.rotations, dtype=np.float32).reshape(-1, 4),
+        parent_frame=rows.parents,
+        child_frame=rows.children,
+    )
+    return rr.chunk.Chunk.from_columns(JOINT_FRAMES_ENTITY, [], columns)
+
+
 def _joint_frames_chunk(tree: rr.urdf.UrdfTree, moving: tuple[str, ...]) -> rr.chunk.Chunk:
-    """The static chunk of the joints' frames (see ``JOINTS_ENTITY``): a row per fixed (or not
-    moved) joint, parent link -> child link at its origin, and two rows per moving joint."""
+    """The static chunk of the frames (see ``JOINTS_ENTITY``): the world and the root link
+    (:meth:`_FrameRows.fixed_frames`), a row per fixed (or not moved) joint, parent link -> child
+    link at its origin, and two rows per moving joint."""
     key = (id(tree), moving)
     if key in _JOINT_FRAMES:
         return _JOINT_FRAMES[key][1]
     moves = set(moving)
-    parents: list[str] = []
-    children: list[str] = []
-    translations: list[tuple[float, ...]] = []
-    rotations: list[FloatArray] = []
+    rows = _FrameRows.fixed_frames(tree.root_link().name)
+    identity = np.array([0.0, 0.0, 0.0, 1.0])
     for joint in tree.joints():
         origin = _origin_rotation(tuple(joint.origin_rpy))
         if joint.name not in moves:
-            parents.append(joint.parent_link)
-            children.append(joint.child_link)
-            translations.append(tuple(joint.origin_xyz))
-            rotations.append(origin)
+            rows.add(joint.parent_link, joint.child_link, tuple(joint.origin_xyz), origin)
             continue
         frame = "tf#" + motion_entity(joint.name).removesuffix("/motion")
-        parents += [joint.parent_link, frame + "/motion"]
-        children += [frame, joint.child_link]
-        translations += [tuple(joint.origin_xyz), (0.0, 0.0, 0.0)]
-        rotations += [origin, np.array([0.0, 0.0, 0.0, 1.0])]
-    columns = rr.Transform3D.columns(
-        translation=np.array(translations, dtype=np.float32).reshape(-1, 3),
-        quaternion=np.array(rotations, dtype=np.float32).reshape(-1, 4),
-        parent_frame=parents,
-        child_frame=children,
-    )
-    chunk = rr.chunk.Chunk.from_columns(JOINT_FRAMES_ENTITY, [], columns)
+        rows.add(joint.parent_link, frame, tuple(joint.origin_xyz), origin)
+        rows.add(frame + "/motion", joint.child_link, (0.0, 0.0, 0.0), identity)
+    chunk = _frames_chunk(rows)
     if len(_JOINT_FRAMES) < _STATIC_CHUNKS_MAX:
         _JOINT_FRAMES[key] = (tree, chunk)
     return chunk
@@ -689,45 +741,42 @@ def _log_targets(
     targets: BodyTargets,
     display_rate: float | None,
 ) -> None:
-    """Log the performer, the task targets and the contacts per shown source frame."""
+    """Log the performer and the task targets per shown source frame: every body's target
+    position as one point of ``TARGETS_ENTITY`` (orange; a foot in contact green and large).
+
+    One entity, one row per frame for all bodies: as an entity per body with its orientation
+    axes (a transform row per body and frame, ~44 bytes each) and one for the contacts, the
+    targets were 3.1 of the 24.1 MB of the shipped clips' recordings onto JVRC-1. The orientation
+    errors are plotted (``/plots/task_error``).
+    """
     frames, frame_times = source_frame_times(trajectory)
     kept = display_indices(frame_times, display_rate)
     frames, frame_times = frames[kept], frame_times[kept]
     frames = np.clip(frames, 0, targets.frame_count - 1)
     index = [rr.TimeColumn(TIMELINE, duration=frame_times)]
-    shown = len(frames)
-    for body in targets.bodies:
-        positions = targets.positions[body][frames]
-        quaternions = matrix_quaternions(targets.rotations[body][frames])
-        entity = f"/targets/{body}"
-        recording.send_columns(
-            entity,
-            indexes=index,
-            columns=rr.Transform3D.columns(translation=positions, quaternion=quaternions),
-        )
-        _log_static(  # one static chunk for both (a chunk costs ~3 kB of the file)
-            recording,
-            entity,
-            ("axes", "point"),
-            lambda: (
-                rr.TransformAxes3D(TARGET_AXIS_LENGTH),
-                rr.Points3D([(0.0, 0.0, 0.0)], radii=0.015, colors=[_ORANGE]),
-            ),
-        )
-    feet = [foot for foot in targets.contacts if foot in targets.positions]
-    if feet:
-        positions = np.stack([targets.positions[foot][frames] for foot in feet], axis=1)
-        touching = np.stack([targets.contacts[foot][frames] for foot in feet], axis=1)
-        colors = np.where(touching[..., None], np.array(_GREEN), np.array(_GREY)).astype(np.uint8)
+    bodies = list(targets.bodies)
+    if bodies:
+        positions = np.stack([targets.positions[body][frames] for body in bodies], axis=1)
+        touching = np.zeros(positions.shape[:2], dtype=bool)
+        for column, body in enumerate(bodies):
+            if body in targets.contacts:
+                touching[:, column] = targets.contacts[body][frames]
+        colors = np.where(touching[..., None], np.array(_GREEN), np.array(_ORANGE))
         radii = np.where(touching, 0.04, 0.015).astype(np.float32)
         recording.send_columns(
-            "/targets/contacts",
+            TARGETS_ENTITY,
             indexes=index,
             columns=rr.Points3D.columns(
                 positions=positions.reshape(-1, 3),
-                colors=colors.reshape(-1, 3),
+                colors=colors.astype(np.uint8).reshape(-1, 3),
                 radii=radii.reshape(-1),
-            ).partition([len(feet)] * shown),
+            ).partition([len(bodies)] * len(frames)),
+        )
+        _log_static(  # the bodies' names, shown on hover
+            recording,
+            TARGETS_ENTITY,
+            ("labels", *bodies),
+            lambda: rr.Points3D.from_fields(labels=bodies, show_labels=False),
         )
     if targets.source_positions:
         _log_performer(recording, targets, frames, index)
@@ -815,11 +864,6 @@ def _log_static(
         if len(_STATIC_CHUNKS) < _STATIC_CHUNKS_MAX:
             _STATIC_CHUNKS[(entity, key)] = chunk
     recording.send_chunks(chunk)
-
-
-def _repeat(text: str, count: int) -> pa.Array:
-    """``count`` copies of ``text`` as an arrow string array (rerun takes it as is)."""
-    return pa.repeat(pa.scalar(text, pa.utf8()), count)
 
 
 def _strips_array(points: FloatArray, lengths: npt.NDArray[np.int64]) -> pa.Array:
@@ -956,15 +1000,17 @@ def _log_plots(recording: rr.RecordingStream, trajectory: Trajectory, rate: floa
         indexes=[rr.TimeColumn(TIMELINE, duration=ratio_times)],
         columns=rr.Scalars.columns(scalars=ratio),
     )
-    for sign, label in ((1.0, "upper"), (-1.0, "lower")):
-        _send_series(
-            recording,
-            f"/plots/joint_velocity/{label}_limit",
-            span,
-            np.full(2, sign),
-            f"{label} limit",
-            color=_RED,
-        )
+    _log_static(
+        recording,
+        "/plots/joint_velocity/limits",
+        ("limits",),
+        lambda: rr.SeriesLines(names=["upper limit", "lower limit"], colors=[_RED, _RED]),
+    )
+    recording.send_columns(  # both limits in one entity: one chunk
+        "/plots/joint_velocity/limits",
+        indexes=[rr.TimeColumn(TIMELINE, duration=span)],
+        columns=rr.Scalars.columns(scalars=np.array([[1.0, -1.0], [1.0, -1.0]])),
+    )
     groups: dict[str, dict[str, FloatArray]] = {}
     for task, errors in trajectory.task_errors.items():
         unit = "rad" if task.endswith("orientation") or task == "posture" else "m"
@@ -1050,7 +1096,7 @@ def _blueprint(
                 eye_controls=rrb.EyeControls3D(
                     position=(3.0, -3.0, 1.8),
                     look_target=(0.0, 0.0, 0.8),
-                    tracking_entity="/robot_motion/base",
+                    tracking_entity=BASE_ENTITY,
                 ),
             ),
             rrb.Vertical(*plots),

@@ -176,7 +176,9 @@ def test_recording_holds_the_entities_at_display_and_step_rates(
     assert sorted(joints) == sorted(
         f"/robot_motion/joints/{n}/motion" for n in trajectory.joint_names
     )
-    assert all(recording.rows[e] == shown for e in joints)
+    # a joint's rows where it moved by its tolerance (all of them for the moving ones)
+    assert all(0 < recording.rows[e] <= shown for e in joints)
+    assert max(recording.rows[e] for e in joints) == shown
     assert any(
         any(m in c for m in ("Asset3D:blob", "Mesh3D:vertex_positions"))
         for e, c in recording.static.items()
@@ -184,7 +186,7 @@ def test_recording_holds_the_entities_at_display_and_step_rates(
     )
     assert recording.rows["/performer/bones"] > 0  # its joints are the strips' vertices
     assert "/performer/joints" not in recording.rows
-    assert recording.rows["/targets/left_foot"] > 0 and recording.rows["/targets/contacts"] > 0
+    assert recording.rows["/targets"] > 0
     # the plots at the plot rate, each interval at its peak: none hidden
     steps = len(trajectory.step_durations)
     span = trajectory.step_start_times[-1] - trajectory.step_start_times[0]

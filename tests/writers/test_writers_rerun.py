@@ -21,6 +21,7 @@ from retarget.writers.rerun import (
     PERFORMER_OFFSET,
     bone_chains,
     infer_bones,
+    moved_samples,
     resolve_mesh_path,
     resolve_urdf,
     source_frame_times,
@@ -94,10 +95,11 @@ def test_recording_has_robot_targets_plots_and_a_blueprint(
         assert recording.rows[f"/robot_motion/joints/{name}/motion"] == trajectory.sample_count
     assert recording.rows["/robot_motion/base"] == trajectory.sample_count
     shown_frames = len(source_frame_times(trajectory)[0])
-    for body in jvrc1_targets.bodies:
-        assert recording.rows[f"/targets/{body}"] == shown_frames
-    for entity in ("/targets/contacts", "/performer/bones"):
+    for entity in ("/targets", "/performer/bones"):  # all bodies' targets in one entity
         assert recording.rows[entity] == shown_frames
+    positions = recording.batches["/targets"][0].column("Points3D:positions")
+    assert len(positions[0]) == len(jvrc1_targets.bodies)  # a point per body and frame
+    assert not [e for e in recording.rows if e.startswith("/targets/")]
     assert "/performer/joints" not in recording.rows  # the joints are the bones' vertices
     assert recording.rows["/plots/joint_velocity/ratio"] == trajectory.sample_count
     assert recording.rows["/plots/step_duration/qp"] == trajectory.step_count
@@ -348,3 +350,16 @@ def test_self_collision_plots_the_reports_clearance_and_every_contact_in_one_ent
     np.testing.assert_allclose(seconds, times[[2, 5, 7, 9, 12]], atol=1e-9)
     np.testing.assert_array_equal(contact, [[1, 0], [0, 1], [0, 0], [1, 0], [0, 0]])
     assert not [e for e in recording.rows if e.startswith("/plots/self_collision/contact/")]
+
+
+def test_a_joint_is_shown_within_its_tolerance_of_where_it_is() -> None:
+    """Rows left out while a joint stays in its grid cell: the viewer's latest row is less than
+    the tolerance away from every left-out sample; without a tolerance every row is kept."""
+    times = np.linspace(0.0, 4.0, 101)
+    angles = np.concatenate((np.full(40, 0.3), 0.3 + 0.5 * np.sin(times[40:] - times[40])))
+    kept = moved_samples(angles, 1e-3)
+    assert kept[0] == 0 and np.all(np.diff(kept) > 0)
+    assert len(kept) < len(angles) - 39  # the still part is one row
+    latest = kept[np.searchsorted(kept, np.arange(len(angles)), side="right") - 1]
+    assert np.abs(angles - angles[latest]).max() < 1e-3
+    np.testing.assert_array_equal(moved_samples(angles, None), np.arange(len(angles)))
