@@ -8,31 +8,36 @@ Layout of the recording (timeline ``time``, a duration in seconds on the output 
   ``package://NAME/...`` mesh paths resolve to a folder
   ``NAME`` above the URDF (SPEC section 3) or in ``package_dirs``; collision geometry is left out.
   The joints' origins are static named transforms (``/robot_motion/joint_frames``, one row per
-  joint); each actuated joint moves by its angle (or slide) alone per shown sample, on
-  ``/robot_motion/joints/<joint>/motion`` (see ``JOINTS_ENTITY``); the root link by
-  ``/robot_motion/base`` (``world`` -> root link). Missing meshes: every link is
-  drawn as lines from its origin to its child joints (one line on stderr says so).
+  joint, with ``world`` and the root link); each actuated joint moves by its angle (or slide)
+  alone, on ``/robot_motion/joints/<joint>/motion`` (see ``JOINTS_ENTITY``), at the shown samples
+  where it moved (``joint_tolerance``, :func:`moved_samples`); the root link by the base pose on
+  ``/robot_motion/base`` (its implicit frame, below the world's origin). Missing meshes: every
+  link is drawn as lines from its origin to its child joints (one line on stderr says so).
 - ``/performer``: the performer's bones (unscaled, as captured; one line strip per chain of bones,
   through every joint), offset sideways by
   ``PERFORMER_OFFSET`` (a static transform on ``/performer``, editable in the viewer).
-- ``/targets/<body>``: the task targets (position + orientation axes) and ``/targets/contacts``: the
-  feet, green and large while in contact. Source frame ``f`` is shown from the end of the step that
+- ``/targets``: the task targets' positions, a point per body (labelled on hover; orange, a foot
+  green and large while in contact). Source frame ``f`` is shown from the end of the step that
   reaches it (``Trajectory.step_frames``), so targets and robot meet where the solver met them.
 - ``/paths/<name>`` (static polylines, e.g. the paper's desired path), ``/obstacles`` (spheres).
 - ``/plots/step_duration/{qp,grid,source_frame_period}`` [s] (the paper's Figs. 6, 8, 10),
-  ``/plots/time_dilation`` [-], ``/plots/joint_velocity`` (joint velocity / its limit, one series
-  per joint, limits at +-1; Fig. 5), ``/plots/task_error/level_<L>_<kind>`` and
-  ``/plots/task_error/posture`` [m or rad] (one series per task; Fig. 3), ``/plots/pose`` [deg]
+  ``/plots/time_dilation`` [-], ``/plots/joint_velocity/ratio`` (joint velocity / its limit, one
+  series per joint; ``/plots/joint_velocity/limits`` at +-1; Fig. 5),
+  ``/plots/task_error/level_<L>_<kind>`` and ``/plots/task_error/posture`` [m or rad] (one series
+  per task; Fig. 3), ``/plots/pose`` [deg]
   (one series per segment), ``/plots/self_collision`` [m], ``/plots/fallback`` (1 where level 1
   needed its slack fallback). Series drawn together share one entity: one time column, one
-  chunk (a chunk costs ~2 kB of the file whatever it holds).
+  chunk (a chunk costs ~3 kB of the file whatever it holds: its schema and its entry in the
+  file's footer, the manifest of every chunk).
 
 What is logged at which rate (``write_recording``'s ``display_rate`` and ``plot_rate``;
-``retarget run --format rrd:HZ`` or ``rrd:all``): the robot, the performer, the targets and the
-contacts at the display rate (``retarget.writers.outputs.DISPLAY_RATE`` by default: the output
-grid sample or source frame at or after each display tick, the last one always included), enough
-to watch the motion; the plots at the plot rate (``retarget.writers.outputs.PLOT_RATE`` by
-default), each plot interval drawn at its peak (the value of largest magnitude of the steps or
+``retarget run --format rrd:HZ`` or ``rrd:all``): the robot, the performer and the targets at
+the display rate (``retarget.writers.outputs.DISPLAY_RATE`` by default: the output grid sample
+or source frame at or after each display tick, the last one always included), enough to watch
+the motion (a joint's rows only where it moved by ``joint_tolerance``: the runs'
+``retarget.writers.outputs.JOINT_TOLERANCE``, 1 mrad, none for ``rrd:all``); the plots at the
+plot rate (``retarget.writers.outputs.PLOT_RATE`` by default), each plot interval drawn at its
+peak (the value of largest magnitude of the steps or
 samples in it: ``T``, time dilation, fallbacks, task errors, pose errors, and the joint velocities
 over every grid sample; the least clearance beyond contact of the rows in it), so that no slow-down,
 error, limit touch or near contact is hidden. Without a display rate every step, grid sample and
@@ -1042,7 +1047,9 @@ def _blueprint(
     """3-D view on the left, the plots stacked on the right (``pose``: with the pose errors;
     ``self_collision``: with the self-collision check)."""
     groups = sorted({_error_group(trajectory, t) for t in trajectory.task_errors})
-    legend = rrb.PlotLegend(corner=rrb.Corner2D.LeftTop)
+    # the legends where rerun puts them: a legend's placement is a blueprint chunk of each view
+    # (~3 kB of every recording with its entry in the footer)
+    legend = None
     plots: list[rrb.View] = [
         rrb.TimeSeriesView(
             origin="/plots/step_duration", name="step duration T [s]", plot_legend=legend
