@@ -13,6 +13,9 @@ from pathlib import Path
 import pytest
 from batch_library import GENO, LAFAN, truncated_copy
 
+#: Limit of each wait of the test [s] (start-up, then the shut-down after the signal).
+LOADED_MACHINE_TIMEOUT = 300.0
+
 
 @pytest.mark.parametrize(("signum", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_a_signal_stops_the_batch_without_partial_files(
@@ -28,17 +31,18 @@ def test_a_signal_stops_the_batch_without_partial_files(
     process = subprocess.Popen(
         command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
     )
-    deadline = time.monotonic() + 60.0
+    # generous limits: on a loaded machine (load ~10 on 2 cores) the start-up alone took ~60 s
+    deadline = time.monotonic() + LOADED_MACHINE_TIMEOUT
     while not (out / "geno.report.json").exists():
         assert process.poll() is None, process.communicate()
         assert time.monotonic() < deadline, "the short clip never finished"
         time.sleep(0.05)
     # the report is published before the worker hands the clip's outcome to the coordinator: give
     # that hand-over time (a loaded machine took longer than the 50 ms poll), the long clip has
-    # seconds of work left
-    time.sleep(0.5)
+    # many seconds of work left (~10 s idle with the Python step)
+    time.sleep(2.0)
     process.send_signal(signum)
-    _, err = process.communicate(timeout=60)
+    _, err = process.communicate(timeout=LOADED_MACHINE_TIMEOUT)
     assert process.returncode == status, err
     assert not [p for p in out.rglob("*") if ".partial-" in p.name]
     assert not (out / "long").exists() or not any((out / "long").iterdir())
