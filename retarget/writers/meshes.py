@@ -23,12 +23,15 @@ from __future__ import annotations
 
 import io
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
 import numpy.typing as npt
 import pyarrow as pa
 import rerun as rr
+
+from retarget.writers.quaternions import multiply, rotate
 
 #: Mesh files above this size [bytes] are simplified (below: logged as they are).
 HEAVY_MESH_BYTES: Final = 100_000
@@ -290,11 +293,13 @@ def vertex_normals(
     return (normals / np.where(length > 0, length, 1.0)).astype(np.float32)
 
 
-def _static_chunk(entity: str, archetype: rr.AsComponents) -> rr.chunk.Chunk:
+def _static_chunk(entity: str, *archetypes: rr.AsComponents) -> rr.chunk.Chunk:
+    """One static chunk of ``archetypes`` at ``entity``."""
     columns = []
-    for batch in archetype.as_component_batches():
-        count = len(batch.as_arrow_array())
-        columns.append(rr.ComponentColumn(batch.component_descriptor(), batch, lengths=[count]))
+    for archetype in archetypes:
+        for batch in archetype.as_component_batches():
+            count = len(batch.as_arrow_array())
+            columns.append(rr.ComponentColumn(batch.component_descriptor(), batch, lengths=[count]))
     return rr.chunk.Chunk.from_columns(entity, [], columns)
 
 
@@ -375,3 +380,132 @@ def merge_static_chunks(chunks: list[rr.chunk.Chunk]) -> list[rr.chunk.Chunk]:
         )
         merged.extend(rr.chunk.Chunk.from_record_batch(record))
     return merged
+
+
+#: A rigid pose: ((4,) unit quaternion x, y, z, w; (3,) translation [m]), child in parent.
+Pose = tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]
+#: The components of a visual that :func:`fold_rigid_visuals` merges (an uncoloured ``Mesh3D``
+#: placed on its link's frame by one instance pose, as ``compact_mesh_chunk`` leaves it).
+_FOLDABLE: Final = frozenset(
+    {
+        "CoordinateFrame:frame",
+        "InstancePoses3D:quaternions",
+        "InstancePoses3D:translations",
+        "Mesh3D:triangle_indices",
+        "Mesh3D:vertex_normals",
+        "Mesh3D:vertex_positions",
+    }
+)
+
+
+def compose(outer: Pose, inner: Pose) -> Pose:
+    """The pose ``inner`` (in the frame of ``outer``'s child) in ``outer``'s parent frame."""
+    rotation, translation = outer
+    return (
+        multiply(rotation, inner[0]),
+        translation + rotate(rotation, np.asarray(inner[1], dtype=np.float64)[None, :])[0],
+    )
+
+
+def _values(batch: pa.RecordBatch, name: str) -> npt.NDArray[np.generic]:
+    """The flat values of component ``name`` of a one-row chunk's record batch."""
+    values = batch.column(name)[0].values
+    while isinstance(values, (pa.FixedSizeListArray, pa.ListArray)):
+        values = values.flatten()
+    return np.asarray(values.to_numpy(zero_copy_only=False))
+
+
+def fold_rigid_visuals(
+    chunks: list[rr.chunk.Chunk], anchors: dict[str, tuple[str, Pose]]
+) -> list[rr.chunk.Chunk]:
+    """``chunks`` with the meshes of the links that move with an ancestor merged into one mesh
+    of that ancestor.
+
+    A visual costs ~3 kB of every recording whatever its size (its chunk's schema and its entry
+    in the file's footer); a link that no logged joint moves relative to its parent (a fixed
+    joint, or a joint the trajectory leaves at zero: JVRC-1's 12 finger links) is drawn the same
+    as part of the nearest ancestor that moves. The merged mesh holds every vertex in the
+    ancestor's frame (exact up to float32 rounding); visuals of another kind (an ``Asset3D``
+    file, a coloured mesh, several instances) are left as they are.
+
+    Args:
+        chunks: the static geometry chunks of the robot.
+        anchors: link -> (the ancestor it moves with, its pose in that ancestor); a link that
+            is not a key moves on its own.
+
+    Returns:
+        The chunks, each merged mesh where its group's first visual was.
+    """
+    groups: dict[str, list[tuple[rr.chunk.Chunk, str, _Triangles]]] = {}
+    order: list[str | rr.chunk.Chunk] = []
+    for chunk in chunks:
+        visual = _placed_visual(chunk, anchors)
+        if visual is None:
+            order.append(chunk)
+            continue
+        link, anchor, triangles = visual
+        if anchor not in groups:
+            groups[anchor] = []
+            order.append(anchor)
+        groups[anchor].append((chunk, link, triangles))
+    folded: list[rr.chunk.Chunk] = []
+    for item in order:
+        if not isinstance(item, str):
+            folded.append(item)
+            continue
+        visuals = groups[item]
+        if len(visuals) == 1 and visuals[0][1] == item:
+            folded.append(visuals[0][0])  # nothing folded into it: as it was
+            continue
+        counts = np.cumsum([0] + [len(triangles.positions) for _, _, triangles in visuals])
+        mesh = rr.Mesh3D(
+            vertex_positions=np.concatenate([t.positions for _, _, t in visuals]),
+            vertex_normals=np.concatenate([t.normals for _, _, t in visuals]),
+            triangle_indices=np.concatenate(
+                [t.faces + np.uint32(n) for (_, _, t), n in zip(visuals, counts, strict=False)]
+            ),
+        )
+        folded.append(_static_chunk(visuals[0][0].entity_path, mesh, rr.CoordinateFrame(item)))
+    return folded
+
+
+@dataclass(frozen=True)
+class _Triangles:
+    """A mesh in some frame: (V, 3) vertices [m], (V, 3) unit normals, (F, 3) triangles."""
+
+    positions: npt.NDArray[np.float32]
+    normals: npt.NDArray[np.float32]
+    faces: npt.NDArray[np.uint32]
+
+
+def _placed_visual(
+    chunk: rr.chunk.Chunk, anchors: dict[str, tuple[str, Pose]]
+) -> tuple[str, str, _Triangles] | None:
+    """(its link, the link it moves with, its mesh in that link's frame) of a foldable visual
+    chunk (see :func:`fold_rigid_visuals`), None for any other chunk."""
+    batch = chunk.to_record_batch()
+    if not chunk.is_static or chunk.num_rows != 1:
+        return None
+    if {name for name in batch.schema.names if ":" in name} != _FOLDABLE:
+        return None
+    quaternions = _values(batch, "InstancePoses3D:quaternions").reshape(-1, 4)
+    translations = _values(batch, "InstancePoses3D:translations").reshape(-1, 3)
+    if quaternions.shape[0] != 1 or translations.shape[0] != 1:
+        return None
+    link = str(batch.column("CoordinateFrame:frame")[0].values[0].as_py())
+    identity: Pose = (np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3))
+    anchor, link_pose = anchors.get(link, (link, identity))
+    rotation, translation = compose(
+        link_pose, (quaternions[0].astype(np.float64), translations[0].astype(np.float64))
+    )
+    positions = _values(batch, "Mesh3D:vertex_positions").reshape(-1, 3).astype(np.float64)
+    normals = _values(batch, "Mesh3D:vertex_normals").reshape(-1, 3).astype(np.float64)
+    return (
+        link,
+        anchor,
+        _Triangles(
+            (rotate(rotation, positions) + translation).astype(np.float32),
+            rotate(rotation, normals).astype(np.float32),
+            _values(batch, "Mesh3D:triangle_indices").reshape(-1, 3).astype(np.uint32),
+        ),
+    )

@@ -73,7 +73,13 @@ from retarget.errors import InputFileError, OutputError
 from retarget.trajectory import FloatArray, Trajectory
 from retarget.urdf_paths import resolve_mesh_path
 from retarget.writers.mcap import time_dilation
-from retarget.writers.meshes import compact_mesh_chunk, merge_static_chunks
+from retarget.writers.meshes import (
+    Pose,
+    compact_mesh_chunk,
+    compose,
+    fold_rigid_visuals,
+    merge_static_chunks,
+)
 from retarget.writers.quaternions import rpy_quaternion
 
 if TYPE_CHECKING:
@@ -548,7 +554,13 @@ def _log_robot(
     resolved, tree, geometry = _urdf_geometry(
         urdf_path, tuple(Path(p) for p in package_dirs), stamp
     )
-    recording.send_chunks(geometry)
+    known = {joint.name for joint in tree.joints()}
+    unknown = [name for name in trajectory.joint_names if name not in known]
+    if unknown:
+        raise InputFileError(urdf_path, f"has no joint '{unknown[0]}' of the trajectory")
+    moving = _moving_joints(tree, tuple(trajectory.joint_names))
+    moved = tuple(joint.name for joint, _ in moving)
+    recording.send_chunks(_folded_geometry(tree, geometry, moved))
     if resolved.repairs:
         print(
             f"{urdf_path}: off-spec visual details ignored in the recording "
@@ -562,12 +574,7 @@ def _log_robot(
             file=sys.stderr,
         )
         _log_link_sticks(recording, tree)
-    known = {joint.name for joint in tree.joints()}
-    unknown = [name for name in trajectory.joint_names if name not in known]
-    if unknown:
-        raise InputFileError(urdf_path, f"has no joint '{unknown[0]}' of the trajectory")
-    moving = _moving_joints(tree, tuple(trajectory.joint_names))
-    recording.send_chunks(_joint_frames_chunk(tree, tuple(joint.name for joint, _ in moving)))
+    recording.send_chunks(_joint_frames_chunk(tree, moved))
     joint_positions = np.asarray(trajectory.joint_positions)[shown]
     shown_times = np.asarray(trajectory.times, dtype=np.float64)[shown]
     for joint, column in moving:
@@ -646,6 +653,48 @@ def _axis_angles(axis: npt.NDArray[np.float32], angles: FloatArray) -> pa.Array:
 #: Static chunks of the joints' frames, by (URDF tree, moving joints): a batch worker writes one
 #: recording per clip of the same robot. The tree is kept with its chunk: its id stays its own.
 _JOINT_FRAMES: dict[tuple[int, tuple[str, ...]], tuple[rr.urdf.UrdfTree, rr.chunk.Chunk]] = {}
+
+
+#: The robot's geometry with the visuals of rigidly attached links folded into the link they move
+#: with, by (URDF tree, moving joints); the tree is kept with its chunks: its id stays its own.
+_FOLDED: dict[tuple[int, tuple[str, ...]], tuple[rr.urdf.UrdfTree, list[rr.chunk.Chunk]]] = {}
+
+
+def _folded_geometry(
+    tree: rr.urdf.UrdfTree, geometry: list[rr.chunk.Chunk], moving: tuple[str, ...]
+) -> list[rr.chunk.Chunk]:
+    """``geometry`` with each link that no joint of ``moving`` moves relative to its parent
+    drawn as part of the nearest ancestor that moves (``meshes.fold_rigid_visuals``); kept per
+    process."""
+    key = (id(tree), moving)
+    if key not in _FOLDED:
+        folded = fold_rigid_visuals(geometry, _rigid_anchors(tree, set(moving)))
+        if len(_FOLDED) >= _STATIC_CHUNKS_MAX:
+            return folded
+        _FOLDED[key] = (tree, folded)
+    return _FOLDED[key][1]
+
+
+def _rigid_anchors(tree: rr.urdf.UrdfTree, moving: set[str]) -> dict[str, tuple[str, Pose]]:
+    """Link -> (the nearest ancestor link that a joint of ``moving`` moves, or the root; the
+    link's pose in it through the origins of the joints between, at zero as the recording's
+    frames hold them), for the links that do not move on their own."""
+    parent_joint = {joint.child_link: joint for joint in tree.joints()}
+    anchors: dict[str, tuple[str, Pose]] = {}
+    for link in parent_joint:
+        chain = []
+        top = link
+        while top in parent_joint and parent_joint[top].name not in moving:
+            chain.append(parent_joint[top])
+            top = parent_joint[top].parent_link
+        if not chain:
+            continue
+        pose: Pose = (np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3))
+        for joint in reversed(chain):  # from the anchor down to the link
+            origin = (_origin_rotation(tuple(joint.origin_rpy)), np.asarray(joint.origin_xyz))
+            pose = compose(pose, origin)
+        anchors[link] = (top, pose)
+    return anchors
 
 
 @dataclass

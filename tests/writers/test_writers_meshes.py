@@ -14,6 +14,7 @@ from retarget.writers.meshes import (
     CLUSTER_CELLS,
     HEAVY_MESH_BYTES,
     cluster_vertices,
+    fold_rigid_visuals,
     read_binary_stl,
     read_collada,
     vertex_normals,
@@ -107,3 +108,46 @@ def test_simplified_meshes_load_back_from_a_recording(tmp_path: Path) -> None:
             assert "Mesh3D:vertex_normals" in batch.schema.names
             meshes += 1
     assert meshes > 0
+
+
+def _visual(entity: str, link: str, vertices: np.ndarray, pose: tuple) -> rr.chunk.Chunk:
+    """A static visual chunk as rerun's URDF loader and ``compact_mesh_chunk`` leave it."""
+    archetypes = (
+        rr.Mesh3D(
+            vertex_positions=vertices,
+            vertex_normals=np.tile([0.0, 0.0, 1.0], (len(vertices), 1)),
+            triangle_indices=[[0, 1, 2]],
+        ),
+        rr.InstancePoses3D(quaternions=[pose[0]], translations=[pose[1]]),
+        rr.CoordinateFrame(link),
+    )
+    columns = [
+        rr.ComponentColumn(b.component_descriptor(), b, lengths=[len(b.as_arrow_array())])
+        for archetype in archetypes
+        for b in archetype.as_component_batches()
+    ]
+    return rr.chunk.Chunk.from_columns(entity, [], columns)
+
+
+def test_a_rigidly_attached_link_is_folded_into_the_link_it_moves_with() -> None:
+    """The child's triangle lands where the frames put it (child at x + 1 m in the parent,
+    turned a quarter about z; its visual 0.1 m up in it), in one mesh with the parent's."""
+    triangle = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]], dtype=np.float32)
+    identity = (np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3))
+    quarter = np.array([0.0, 0.0, np.sqrt(0.5), np.sqrt(0.5)])
+    chunks = [
+        _visual("/robot/parent", "parent", triangle, identity),
+        _visual("/robot/child", "child", triangle, (np.array([0, 0, 0, 1.0]), [0, 0, 0.1])),
+        _visual("/robot/free", "free", triangle, identity),
+    ]
+    folded = fold_rigid_visuals(chunks, {"child": ("parent", (quarter, np.array([1.0, 0, 0])))})
+    assert [c.entity_path for c in folded] == ["/robot/parent", "/robot/free"]
+    assert folded[1] is chunks[2]  # a link moving on its own: its chunk as it was
+    batch = folded[0].to_record_batch()
+    assert batch.column("CoordinateFrame:frame").to_pylist() == [["parent"]]
+    assert "InstancePoses3D:translations" not in batch.schema.names
+    vertices = np.array(batch.column("Mesh3D:vertex_positions").to_pylist()[0])
+    child = [[1.0, 0.0, 0.1], [1.0, 1.0, 0.1], [0.0, 0.0, 0.1]]  # x -> y, y -> -x, then + (1, 0)
+    np.testing.assert_allclose(vertices, np.vstack([triangle, child]), atol=1e-6)
+    faces = batch.column("Mesh3D:triangle_indices").to_pylist()[0]
+    assert faces == [[0, 1, 2], [3, 4, 5]]

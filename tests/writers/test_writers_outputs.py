@@ -4,6 +4,7 @@ display rate, and what a failing writer leaves (the others written, one line, ex
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
@@ -179,11 +180,12 @@ def test_recording_holds_the_entities_at_display_and_step_rates(
     # a joint's rows where it moved by its tolerance (all of them for the moving ones)
     assert all(0 < recording.rows[e] <= shown for e in joints)
     assert max(recording.rows[e] for e in joints) == shown
-    assert any(
-        any(m in c for m in ("Asset3D:blob", "Mesh3D:vertex_positions"))
-        for e, c in recording.static.items()
-        if e.startswith("/robot")
-    )
+    meshes = [e for e, c in recording.static.items() if "Mesh3D:vertex_positions" in c]
+    # JVRC-1's 35 visuals; the 12 finger links, moved by no joint of the run, drawn with their
+    # wrists (meshes.fold_rigid_visuals)
+    assert len(meshes) == 35 - 12 and all(e.startswith("/robot/jvrc1/") for e in meshes)
+    assert not [e for e in meshes if re.search("(INDEX|LITTLE|THUMB)", e)]
+    assert not set(trajectory.joint_names) & {"L_UINDEX", "R_LTHUMB"}
     assert recording.rows["/performer/bones"] > 0  # its joints are the strips' vertices
     assert "/performer/joints" not in recording.rows
     assert recording.rows["/targets"] > 0

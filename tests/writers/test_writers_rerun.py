@@ -89,7 +89,9 @@ def test_recording_has_robot_targets_plots_and_a_blueprint(
     recording = jvrc1_recording
     trajectory = jvrc1_trajectory
     meshes = [e for e, c in recording.static.items() if "Mesh3D:vertex_positions" in c]
-    assert len(meshes) == 35  # every visual mesh of JVRC-1 (COLLADA, as triangles), static
+    # every visual mesh of JVRC-1 (COLLADA, as triangles), static; this trajectory moves the
+    # fingers too (a run's does not: test_writers_outputs)
+    assert len(meshes) == 35
     assert all(e.startswith("/robot/jvrc1/visual_geometries/") for e in meshes)
     for name in trajectory.joint_names:
         assert recording.rows[f"/robot_motion/joints/{name}/motion"] == trajectory.sample_count
