@@ -73,7 +73,7 @@ from retarget.quality.collision_model import (
     mesh_sources,
     pair_distance,
 )
-from retarget.quality.support_bounds import support_table
+from retarget.quality.support_bounds import support_bounds, support_table
 from retarget.robot.loading import Robot
 
 FloatArray = npt.NDArray[np.float64]
@@ -631,6 +631,56 @@ def self_collision_dampers(robot: Robot) -> list[CapsulePairDamper]:
         security=settings.self_collision_security,
         capsules=fitted,
     )
+
+
+#: The six axis directions of a foot frame whose support bounds give its footprint box [-].
+_AXES: Final = np.vstack([np.eye(3), -np.eye(3)])
+
+
+def foot_footprints(robot: Robot) -> dict[str, FloatArray]:
+    """Per foot body (:data:`retarget.body.FEET`), (8, 3) the corners of the box bounding its
+    sole and the geometry of every link rigidly attached to it (the self-collision measure's, by
+    the links' support tables: :func:`link_support`, exact along the link's axes and an upper
+    bound along others), in the foot frame [m]. JVRC-1's ankle links stand 8 mm beyond its soles
+    on each side and 20 mm at the heel: kept apart by their soles, the ankles still met.
+
+    A foot without a support table on its body is left out (its sole stands in).
+    """
+    fitted = robot_capsules(robot)
+    model = robot.model.model
+    out: dict[str, FloatArray] = {}
+    for foot in FEET:
+        if foot not in robot.frames or foot not in robot.soles:
+            continue
+        frame = model.frames[robot.model.frame_id(robot.frames[foot])]
+        corners = robot.soles[foot].corners()
+        high, low = corners.max(axis=0), corners.min(axis=0)
+        found = False
+        for link, table in fitted.supports.items():
+            if not model.existFrame(link, pin.FrameType.BODY):
+                continue
+            body = model.frames[model.getFrameId(link, pin.FrameType.BODY)]
+            if body.parentJoint != frame.parentJoint:
+                continue
+            foot_in_link = body.placement.inverse() * frame.placement
+            rotation, origin = foot_in_link.rotation, foot_in_link.translation
+            directions = _AXES @ rotation.T  # the foot frame's axes in the link frame
+            centre = fitted.capsules[link].segment.mean(axis=0)
+            # h_foot(u) = h_link(R u) + (R u) . (c - o): the support about the foot frame origin
+            support = support_bounds(table, directions) + directions @ (centre - origin)
+            high = np.maximum(high, support[:3])
+            low = np.minimum(low, -support[3:])
+            found = True
+        if found:
+            out[foot] = np.array(
+                [
+                    [x, y, z]
+                    for x in (low[0], high[0])
+                    for y in (low[1], high[1])
+                    for z in (low[2], high[2])
+                ]
+            )
+    return out
 
 
 def main(argv: list[str]) -> int:

@@ -178,7 +178,7 @@ def foot_tracks(
 ) -> tuple[dict[str, FloatArray], dict[str, FloatArray]]:
     """Each foot held at its locks in contact, lifted clear and kept within its leg's reach in
     the air (``feet.foot_track``), sideways clear of the standing foot
-    (``swing_clearance.swing_feet_apart``).
+    (``swing_clearance.swing_feet_apart``, by the feet's footprints where known, else their soles).
 
     Args:
         free_targets: foot -> (free positions, rotations) (:func:`free_foot_targets`).
@@ -215,7 +215,11 @@ def foot_tracks(
         positions[foot] = track.positions
         target_rotations[foot] = track.rotations
     if settings.swing_foot_gap is not None:
-        corners = {foot: _sole_corners(robot, foot) for foot in positions if foot in body.FEET}
+        corners = {
+            foot: robot.foot_footprints.get(foot, _sole_corners(robot, foot))
+            for foot in positions
+            if foot in body.FEET
+        }
         positions = swing_feet_apart(
             positions,
             target_rotations,

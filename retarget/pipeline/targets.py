@@ -12,6 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from retarget.body import HEAD, PELVIS, TORSO, BodyTargets
+from retarget.capsules import foot_footprints
 from retarget.errors import ConfigurationError, RetargetError
 from retarget.ik.model import KinematicModel
 from retarget.mapping.segments import target_directions
@@ -40,9 +41,10 @@ def body_targets(motion: Motion, robot: Robot, options: RunOptions) -> BodyTarge
     Raises:
         ConfigurationError: the clip has fewer than 2 frames.
     """
+    dimensions = dataclasses.replace(body_dimensions(robot), foot_footprints=foot_footprints(robot))
     targets = compute_targets(
         motion,
-        body_dimensions(robot),
+        dimensions,
         settings=robot_mapping_settings(robot.settings.weights),
         calibration_motion=whole_clip(motion, options),
     )
