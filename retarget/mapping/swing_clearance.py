@@ -29,8 +29,15 @@ beside it, or the hard feet targets put the knees and ankles through each other 
 JVRC-1, bound 1: 2.4 % of the output rows with two links in contact, skating 0.97 mm/s; bound 2:
 0.8 %). Not unbounded: the largest moves asked for on LAFAN1 are 0.3-0.6 m, out of a short leg's
 reach (iCub, with the re-stepped locks of ``mapping.stance``: 28-39 level-1 fallbacks at source
-frames 1345-1355 unbounded or at bound 3, none at 2). The swing frames' own moves (below) keep
-their bound.
+frames 1345-1355 unbounded or at bound 3, none at 2). A landing crossed further than the bound
+is moved along the standing foot's heading instead, ahead of it (behind it, for a foot landing
+behind), where that clears it within the bound (:func:`_lengthwise_moves`; LAFAN1 -> JVRC-1 at
+44 s, 106 s and 125 s: the right foot landing turned 40-80 deg, 0.2-0.4 m across the left one
+and 0.06-0.14 m ahead of it). The swing frames' own moves (below) keep their bound.
+
+The feet are seen by their footprints where the robot's dimensions have them (the box bounding
+each foot's links: JVRC-1's ankle links stand 8 mm beyond its soles on each side), else by
+their soles (``legs.foot_tracks``).
 """
 
 from __future__ import annotations
@@ -143,7 +150,7 @@ def stances_apart(
         standing = np.zeros(contacts[foot].size, dtype=bool)
         end = began + int(np.argmin(np.append(contacts[other][began:], False)))
         standing[start : min(stop, end)] = True
-        move = _sideways_moves(
+        feet = (
             out[foot],
             rotations[foot],
             out[other],
@@ -151,10 +158,14 @@ def stances_apart(
             standing,
             sole_corners[foot],
             sole_corners[other],
-            side,
-            LOCK_GAP_SHARE * gap,
-            bound=LOCK_MOVE_BOUNDS * (gap + _sole_width(sole_corners[foot])),
         )
+        bound = LOCK_MOVE_BOUNDS * (gap + _sole_width(sole_corners[foot]))
+        move = _sideways_moves(*feet, side, LOCK_GAP_SHARE * gap, bound=bound)
+        lengthwise = _lengthwise_moves(*feet, side, LOCK_GAP_SHARE * gap)
+        across = _sideways_moves(*feet, side, LOCK_GAP_SHARE * gap, bound=np.inf)
+        along = float(np.linalg.norm(lengthwise, axis=1).max())
+        if float(np.linalg.norm(across, axis=1).max()) > bound and 0.0 < along <= bound:
+            move = lengthwise  # crossed beyond the bound, ahead of or behind the standing foot
         size = np.linalg.norm(move, axis=1)
         if size.max() <= 0.0:
             continue
@@ -211,6 +222,41 @@ def _lock_shift(shift: FloatArray, contact: BoolArray, start: int, stop: int) ->
     return weight[:, None] * np.asarray(shift, dtype=float)[None, :]
 
 
+def _in_heading(
+    swing_position: FloatArray,
+    swing_rotation: FloatArray,
+    stand_position: FloatArray,
+    stand_rotation: FloatArray,
+    frames: npt.NDArray[np.int64],
+    swing_corners: FloatArray,
+    stand_corners: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Both feet's corners on ``frames`` in the standing foot's heading, (M, C, 2) each: forward,
+    left [m]; and that heading's (M, 3) horizontal forward and left unit axes."""
+    forward = stand_rotation[frames][:, :, 0].copy()
+    forward[:, 2] = 0.0
+    # A standing foot's forward axis is never vertical; its heading is the horizontal part.
+    forward /= np.maximum(np.linalg.norm(forward, axis=1, keepdims=True), 1e-9)
+    left = np.column_stack([-forward[:, 1], forward[:, 0], np.zeros(frames.size)])
+    origin = stand_position[frames]
+
+    def extents(position: FloatArray, rotation: FloatArray, corners: FloatArray) -> FloatArray:
+        """(M, C, 2) corners in the standing foot's heading: forward, left [m]."""
+        world = position[frames][:, None, :] + np.einsum("nij,cj->nci", rotation[frames], corners)
+        relative = world - origin[:, None, :]
+        return np.stack(
+            [
+                np.einsum("nci,ni->nc", relative, forward),
+                np.einsum("nci,ni->nc", relative, left),
+            ],
+            axis=-1,
+        )
+
+    moving = extents(swing_position, swing_rotation, swing_corners)
+    standing = extents(stand_position, stand_rotation, stand_corners)
+    return moving, standing, forward, left
+
+
 def _sideways_moves(
     swing_position: FloatArray,
     swing_rotation: FloatArray,
@@ -234,27 +280,15 @@ def _sideways_moves(
     frames = np.flatnonzero(active)
     if frames.size == 0:
         return move
-    forward = stand_rotation[frames][:, :, 0].copy()
-    forward[:, 2] = 0.0
-    # A standing foot's forward axis is never vertical; its heading is the horizontal part.
-    forward /= np.maximum(np.linalg.norm(forward, axis=1, keepdims=True), 1e-9)
-    left = np.column_stack([-forward[:, 1], forward[:, 0], np.zeros(frames.size)])
-    origin = stand_position[frames]
-
-    def extents(position: FloatArray, rotation: FloatArray, corners: FloatArray) -> FloatArray:
-        """(M, C, 2) sole corners in the standing foot's heading: forward, left [m]."""
-        world = position[frames][:, None, :] + np.einsum("nij,cj->nci", rotation[frames], corners)
-        relative = world - origin[:, None, :]
-        return np.stack(
-            [
-                np.einsum("nci,ni->nc", relative, forward),
-                np.einsum("nci,ni->nc", relative, left),
-            ],
-            axis=-1,
-        )
-
-    moving = extents(swing_position, swing_rotation, swing_corners)
-    standing = extents(stand_position, stand_rotation, stand_corners)
+    moving, standing, _, left = _in_heading(
+        swing_position,
+        swing_rotation,
+        stand_position,
+        stand_rotation,
+        frames,
+        swing_corners,
+        stand_corners,
+    )
     inner_swing = (side * moving[..., 1]).min(axis=1)
     inner_stand = (side * standing[..., 1]).max(axis=1)
     separation = np.maximum(
@@ -268,6 +302,45 @@ def _sideways_moves(
     largest = gap + 0.5 * width if bound is None else bound
     missing = np.clip(gap - (inner_swing - inner_stand), 0.0, largest) * overlap
     move[frames] = (side * missing)[:, None] * left
+    return move
+
+
+def _lengthwise_moves(
+    swing_position: FloatArray,
+    swing_rotation: FloatArray,
+    stand_position: FloatArray,
+    stand_rotation: FloatArray,
+    active: BoolArray,
+    swing_corners: FloatArray,
+    stand_corners: FloatArray,
+    side: float,
+    gap: float,
+) -> FloatArray:
+    """(N, 3) horizontal moves along the standing foot's heading ending what
+    :func:`_sideways_moves` asks for (same arguments, unbounded) the other way: the swing sole
+    put ``gap`` ahead of the standing one, or behind it where its middle is behind the standing
+    sole's. Zero where ``active`` is False or no sideways move is needed."""
+    move = np.zeros_like(swing_position)
+    frames = np.flatnonzero(active)
+    if frames.size == 0:
+        return move
+    moving, standing, forward, _ = _in_heading(
+        swing_position,
+        swing_rotation,
+        stand_position,
+        stand_rotation,
+        frames,
+        swing_corners,
+        stand_corners,
+    )
+    inner_swing = (side * moving[..., 1]).min(axis=1)
+    inner_stand = (side * standing[..., 1]).max(axis=1)
+    needed = gap - (inner_swing - inner_stand) > 0.0
+    ahead = moving[..., 0].mean(axis=1) >= standing[..., 0].mean(axis=1)
+    onwards = gap - (moving[..., 0].min(axis=1) - standing[..., 0].max(axis=1))
+    back = gap - (standing[..., 0].min(axis=1) - moving[..., 0].max(axis=1))
+    missing = np.where(ahead, np.maximum(onwards, 0.0), -np.maximum(back, 0.0))
+    move[frames] = np.where(needed, missing, 0.0)[:, None] * forward
     return move
 
 

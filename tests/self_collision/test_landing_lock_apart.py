@@ -115,3 +115,30 @@ def test_feet_landing_apart_are_left_alone(jvrc1: RobotBodyDimensions) -> None:
     )
     for foot in body.FEET:
         np.testing.assert_array_equal(out[foot], positions[foot])
+
+
+def test_a_landing_crossed_beyond_the_bound_is_moved_ahead(jvrc1: RobotBodyDimensions) -> None:
+    # the right foot lands 0.12 m ahead of the standing left foot and 0.25 m to its left (a
+    # cross-over step further than the sideways bound, 2 x (gap + sole width) = 248 mm, can
+    # undo): moved ahead along the left foot's heading until its heel is clear of the left toe
+    n = 40
+    right = np.zeros((n, 3))
+    right[:10] = [-0.3, -0.2, 0.0]
+    right[10:20] = np.linspace([-0.3, -0.2, 0.0], [0.12, 0.25, 0.0], 10)
+    right[20:] = [0.12, 0.25, 0.0]
+    positions = {body.LEFT_FOOT: np.zeros((n, 3)), body.RIGHT_FOOT: right}
+    for foot in body.FEET:
+        positions[foot][:, 2] += jvrc1.ankle_height[foot]
+    rotations = {foot: np.tile(rest_pose(jvrc1, foot)[1], (n, 1, 1)) for foot in body.FEET}
+    contacts = {body.LEFT_FOOT: np.ones(n, bool), body.RIGHT_FOOT: np.ones(n, bool)}
+    contacts[body.RIGHT_FOOT][10:20] = False
+    corners = {foot: _sole_corners(jvrc1, foot) for foot in body.FEET}
+    out = stances_apart(
+        positions, rotations, contacts, corners, body.LEFT_FOOT, body.RIGHT_FOOT, GAP
+    )
+    moved = out[body.RIGHT_FOOT] - positions[body.RIGHT_FOOT]
+    assert np.all(moved[20:, 0] > 0.0) and np.all(moved[:, 1:] == 0.0)
+    assert np.ptp(moved[20:], axis=0).max() == 0.0 and np.all(moved[:10] == 0.0)
+    heel = out[body.RIGHT_FOOT][30, 0] + corners[body.RIGHT_FOOT][:, 0].min()
+    toe = out[body.LEFT_FOOT][30, 0] + corners[body.LEFT_FOOT][:, 0].max()
+    assert heel - toe == pytest.approx(LOCK_GAP_SHARE * GAP, abs=1e-9)

@@ -4,7 +4,9 @@
 // Each capsule is a segment fixed on a link (a registered frame of the Kinematics) plus a radius.
 // Per row: the placements once (Kinematics::forward), each capsule's axis as a world centre and
 // half axis (c = p + R m, h = R (e1 − e0) / 2), then for every pair
-//   1. broad phase: the bounding spheres (radius |h| + r) stand `within` apart -> not evaluated;
+//   1. broad phase: the bounding spheres (radius |h| + r) stand `within` apart -> not evaluated,
+//      and not tested again on the rows after until the two centres could have closed that gap
+//      (each link's centre's path length over the rows, summed for the pair);
 //   2. narrow phase: the closest points of the two axes c ± h (Ericson, Real-Time Collision
 //      Detection 5.1.9, on s, t in [−1, 1], in the operation order of the numpy reference
 //      capsule_axis_distances), less both radii.
@@ -38,6 +40,9 @@ inline double dot3(const double* a, const double* b) {
 }
 
 inline double clip1(double x) { return std::min(1.0, std::max(-1.0, x)); }
+
+/// Rounding allowance of the broad phase's skip of far pairs (the path lengths' sums) [m].
+constexpr double TRAVEL_MARGIN = 1e-9;
 
 /// Distance between the segments ca ± ha and cb ± hb (the numpy reference's closed form); `w`
 /// (optional): the vector between the closest points, from b's to a's.
@@ -158,6 +163,12 @@ py::tuple capsule_clearances(rt::Kinematics& kin, const DArray& q, const IArray&
   {
     py::gil_scoped_release release;
     std::vector<double> centre(3 * n_links), axis(3 * n_links);
+    // per link: the path length of its centre over the rows so far [m]; per pair: the sum of its
+    // two links' path lengths below which their spheres are still apart (the broad phase's gap
+    // when last tested, less a rounding margin): a far pair is not tested again until its links
+    // could have closed that gap
+    std::vector<double> travel(n_links, 0.0);
+    std::vector<double> apart_until(n_pairs, -1.0);
     const double* qs = q.data();
     for (py::ssize_t k = 0; k < n_rows; ++k) {
       kin.forward(qs + k * kin.nq(), false);  // placements only: no Jacobian columns
@@ -166,19 +177,30 @@ py::tuple capsule_clearances(rt::Kinematics& kin, const DArray& q, const IArray&
         const double* p = kin.frame_translation(static_cast<int>(frame[l]));
         const double* m = &middle[3 * l];
         const double* h = &half[3 * l];
+        double moved2 = 0.0;
         for (int i = 0; i < 3; ++i) {
           const double* row = R + 3 * i;
-          centre[3 * l + i] = p[i] + row[0] * m[0] + row[1] * m[1] + row[2] * m[2];
+          const double c = p[i] + row[0] * m[0] + row[1] * m[1] + row[2] * m[2];
+          moved2 += (c - centre[3 * l + i]) * (c - centre[3 * l + i]);
+          centre[3 * l + i] = c;
           axis[3 * l + i] = row[0] * h[0] + row[1] * h[1] + row[2] * h[2];
         }
+        if (k > 0) travel[l] += std::sqrt(moved2);
       }
       for (py::ssize_t j = 0; j < n_pairs; ++j) {
         const std::int64_t a = pair[2 * j], b = pair[2 * j + 1];
+        const double travelled = travel[a] + travel[b];
+        if (travelled < apart_until[j]) continue;  // still apart (the bound above)
         const double* ca = &centre[3 * a];
         const double* cb = &centre[3 * b];
         const double g[3] = {ca[0] - cb[0], ca[1] - cb[1], ca[2] - cb[2]};
         const double reach = sphere[a] + sphere[b] + within;
-        if (reach <= 0.0 || dot3(g, g) >= reach * reach) continue;  // reach <= 0: never within
+        if (reach <= 0.0) continue;  // never within
+        const double gap2 = dot3(g, g);
+        if (gap2 >= reach * reach) {
+          apart_until[j] = travelled + (std::sqrt(gap2) - reach) - TRAVEL_MARGIN;
+          continue;
+        }
         double w[3];
         const double d =
             axis_distance(ca, &axis[3 * a], cb, &axis[3 * b], w) - (radius[a] + radius[b]);

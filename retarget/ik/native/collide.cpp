@@ -5,7 +5,8 @@
 // each row scaled by d.scale (√weight: a soft damper's slack costs `weight` times more),
 // p_a, p_b the closest points of the two segments (closed form), n = (p_b − p_a)/|p_b − p_a|.
 // A bounding-sphere test comes first (the broad phase, on each capsule's axis placed once per
-// kinematics pass): a far pair costs no Jacobian and no row.
+// kinematics pass; inline in step.hpp, where the rows of every pair are asked for): a far pair
+// costs no call, no Jacobian and no row.
 #include <algorithm>
 #include <cmath>
 
@@ -71,36 +72,25 @@ void segment_closest(const double* p0, const double* p1, const double* q0, const
     }
 }
 
-const double* Native::capsule_world(int c) {
+void Native::place_capsule(int c) {
     double* w = &capsule_cache[10 * static_cast<size_t>(c)];
-    if (capsule_stamp[c] != stamp) {
-        const Capsule& k = capsules[c];
-        const double* R = kin->frame_rotation(k.frame);
-        const double* t = kin->frame_translation(k.frame);
-        place(R, t, &k.ends[0], w);
-        place(R, t, &k.ends[3], w + 3);
-        double length2 = 0.0;
-        for (int i = 0; i < 3; ++i) {
-            w[6 + i] = 0.5 * (w[i] + w[3 + i]);
-            length2 += (w[3 + i] - w[i]) * (w[3 + i] - w[i]);
-        }
-        w[9] = 0.5 * std::sqrt(length2);
-        capsule_stamp[c] = stamp;
+    const Capsule& k = capsules[c];
+    const double* R = kin->frame_rotation(k.frame);
+    const double* t = kin->frame_translation(k.frame);
+    place(R, t, &k.ends[0], w);
+    place(R, t, &k.ends[3], w + 3);
+    double length2 = 0.0;
+    for (int i = 0; i < 3; ++i) {
+        w[6 + i] = 0.5 * (w[i] + w[3 + i]);
+        length2 += (w[3 + i] - w[i]) * (w[3 + i] - w[i]);
     }
-    return w;
+    w[9] = 0.5 * std::sqrt(length2);
+    capsule_stamp[c] = stamp;
 }
 
-bool capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out, bool rows) {
-    // d.points: the segment ends in their frames, [a0, a1] in d.frame, [b0, b1] in d.frame_end
-    // (o.capsules[d.capsule_a], [d.capsule_b], placed once per kinematics pass);
-    // d.radius: the two radii's sum [m]
-    const double* wa = o.capsule_world(d.capsule_a);
-    const double* wb = o.capsule_world(d.capsule_b);
-    // broad phase: the spheres around the two segments
-    double gap2 = 0.0;
-    for (int i = 0; i < 3; ++i) gap2 += (wa[6 + i] - wb[6 + i]) * (wa[6 + i] - wb[6 + i]);
-    const double reach = wa[9] + wb[9] + d.radius + d.influence;
-    if (gap2 >= reach * reach) return false;
+bool capsule_pair_near(Native& o, const DamperSpec& d, const double* wa, const double* wb,
+                       Rows& out, bool rows) {
+    // past the broad phase (capsule_pair_rows, step.hpp): the closest points of the two axes
     const double* a0 = wa;
     const double* a1 = wa + 3;
     const double* b0 = wb;

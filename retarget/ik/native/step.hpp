@@ -173,8 +173,12 @@ struct RunOut {
 class Native;
 
 /// Kind 2's rows, if the capsules are within the influence distance (collide.cpp); with
-/// `rows` false none are added. True: within the influence distance.
-bool capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out, bool rows = true);
+/// `rows` false none are added. True: within the influence distance. Inline (below Native): the
+/// broad phase, which most pairs end in; capsule_pair_near the rest.
+inline bool capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out, bool rows = true);
+/// capsule_pair_rows past the broad phase, `wa`, `wb` the two capsules' Native::capsule_world.
+bool capsule_pair_near(Native& o, const DamperSpec& d, const double* wa, const double* wb,
+                       Rows& out, bool rows);
 /// Closest points p0 + s (p1 − p0), q0 + t (q1 − q0) of two segments, s, t in [0, 1].
 void segment_closest(const double* p0, const double* p1, const double* q0, const double* q1,
                      double& s, double& t);
@@ -277,8 +281,11 @@ public:
     /// pairs); returns its index.
     int add_damper(DamperSpec d);
     /// Capsule c's world axis at the current kinematics pass: [a0 (3), a1 (3), centre (3),
-    /// half length] [m] (collide.cpp).
-    const double* capsule_world(int c);
+    /// half length] [m] (placed by place_capsule, collide.cpp, once per pass).
+    const double* capsule_world(int c) {
+        if (capsule_stamp[c] != stamp) place_capsule(c);
+        return &capsule_cache[10 * static_cast<size_t>(c)];
+    }
     // per body: (S+1, 3), (S+1, 3, 3), (S, 6); with body_pair 2: (S, 2, 3), (S, 2, 3, 3), (S, 6),
     // each step's own pair of targets (k, k + 1)
     std::vector<const double*> body_p, body_R, body_inc;
@@ -322,6 +329,21 @@ private:
     std::vector<double> capsule_cache;  // per capsule: capsule_world's 10 values
     std::vector<int> capsule_stamp;
     int stamp = 0;
+    void place_capsule(int c);
 };
+
+inline bool capsule_pair_rows(Native& o, const DamperSpec& d, Rows& out, bool rows) {
+    // d.points: the segment ends in their frames, [a0, a1] in d.frame, [b0, b1] in d.frame_end
+    // (o.capsules[d.capsule_a], [d.capsule_b], placed once per kinematics pass);
+    // d.radius: the two radii's sum [m]
+    const double* wa = o.capsule_world(d.capsule_a);
+    const double* wb = o.capsule_world(d.capsule_b);
+    // broad phase: the spheres around the two segments
+    double gap2 = 0.0;
+    for (int i = 0; i < 3; ++i) gap2 += (wa[6 + i] - wb[6 + i]) * (wa[6 + i] - wb[6 + i]);
+    const double reach = wa[9] + wb[9] + d.radius + d.influence;
+    if (gap2 >= reach * reach) return false;
+    return capsule_pair_near(o, d, wa, wb, out, rows);
+}
 
 }  // namespace rt
