@@ -87,10 +87,11 @@ class RobotBodyDimensions:
             (front-left, front-right, back-right, back-left); swing targets keep the lowest corner
             above the ground. Empty when unknown: then a point ``ankle_height`` under the foot
             frame and the two ends of a ``foot_length`` sole stand in.
-        foot_footprints: foot body -> (C, 3) corners of a box bounding the foot's links and
-            sole in the foot frame [m] (``retarget.capsules.foot_footprints``): what the swing
-            clearance keeps apart (JVRC-1's ankle links are wider than its soles). Empty when
-            unknown: the sole corners stand in.
+        foot_footprints: foot body -> (4, 3) corners of the rectangle bounding the foot's links
+            and sole seen from above, at the sole's height, in the foot frame [m]
+            (``retarget.capsules.foot_footprints``): what the swing clearance keeps apart
+            (JVRC-1's ankle links are wider than its soles). Empty when unknown: the sole
+            corners stand in.
         ankle_roll_range: how far [rad] each leg can lean sideways with its foot flat: the smaller
             end of the ankle roll joint's range (0 without an ankle roll, e.g. H1; None: unknown, no
             limit). A flat foot then stands at most ``hip offset + leg · sin(range)`` sideways from

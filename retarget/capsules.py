@@ -638,11 +638,13 @@ _AXES: Final = np.vstack([np.eye(3), -np.eye(3)])
 
 
 def foot_footprints(robot: Robot) -> dict[str, FloatArray]:
-    """Per foot body (:data:`retarget.body.FEET`), (8, 3) the corners of the box bounding its
-    sole and the geometry of every link rigidly attached to it (the self-collision measure's, by
-    the links' support tables: :func:`link_support`, exact along the link's axes and an upper
-    bound along others), in the foot frame [m]. JVRC-1's ankle links stand 8 mm beyond its soles
-    on each side and 20 mm at the heel: kept apart by their soles, the ankles still met.
+    """Per foot body (:data:`retarget.body.FEET`), its footprint: (4, 3) the corners of the
+    rectangle bounding, seen from above (the foot frame's x-y), its sole and the geometry of
+    every link rigidly attached to it (the self-collision measure's, by the links' support
+    tables: :func:`link_support`, exact along the link's axes and an upper bound along others),
+    at the sole's height, in the foot frame [m], ordered as ``Sole.corners``. JVRC-1's ankle
+    links stand 8 mm beyond its soles on each side and 20 mm at the heel: kept apart by their
+    soles, the ankles still met.
 
     A foot without a support table on its body is left out (its sole stands in).
     """
@@ -672,12 +674,13 @@ def foot_footprints(robot: Robot) -> dict[str, FloatArray]:
             low = np.minimum(low, -support[3:])
             found = True
         if found:
+            z = float(corners[:, 2].mean())
             out[foot] = np.array(
                 [
-                    [x, y, z]
-                    for x in (low[0], high[0])
-                    for y in (low[1], high[1])
-                    for z in (low[2], high[2])
+                    [high[0], high[1], z],
+                    [high[0], low[1], z],
+                    [low[0], low[1], z],
+                    [low[0], high[1], z],
                 ]
             )
     return out

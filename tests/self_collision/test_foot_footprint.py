@@ -27,7 +27,8 @@ def jvrc1() -> Robot:
 
 def test_the_footprint_bounds_the_foot_links_geometry(jvrc1: Robot) -> None:
     """Every vertex of the foot body's geometry (the exact check's shapes), placed in the foot
-    frame, is inside its footprint box, and so is the sole; JVRC-1's is wider than its sole."""
+    frame and seen from above, is inside its footprint, and so is the sole, at whose height the
+    footprint lies; JVRC-1's is wider than its sole."""
     from retarget.quality.collision_model import collision_model
 
     footprints = foot_footprints(jvrc1)
@@ -49,12 +50,14 @@ def test_the_footprint_bounds_the_foot_links_geometry(jvrc1: Robot) -> None:
             link_in_foot = frame.placement.inverse() * link.placement
             points = np.vstack([s.points() for s in links[name].shapes])
             placed = points @ link_in_foot.rotation.T + link_in_foot.translation
-            assert np.all(placed >= low - 1e-9) and np.all(placed <= high + 1e-9), name
-            # tight: each face of the box touches the geometry or the sole (tables' 10 um rounding)
+            flat = placed[:, :2]  # seen from above
+            assert np.all(flat >= low[:2] - 1e-9) and np.all(flat <= high[:2] + 1e-9), name
+            # tight: each side touches the geometry or the sole (the tables' 10 um rounding)
             sole = jvrc1.soles[foot].corners()
-            both = np.vstack([placed, sole])
-            np.testing.assert_allclose(both.min(axis=0), low, atol=2e-5)
-            np.testing.assert_allclose(both.max(axis=0), high, atol=2e-5)
+            both = np.vstack([flat, sole[:, :2]])
+            np.testing.assert_allclose(both.min(axis=0), low[:2], atol=2e-5)
+            np.testing.assert_allclose(both.max(axis=0), high[:2], atol=2e-5)
+        np.testing.assert_array_equal(box[:, 2], jvrc1.soles[foot].corners()[:, 2])
         sole = jvrc1.soles[foot].corners()
         assert np.ptp(box[:, 1]) > np.ptp(sole[:, 1]) + 0.01  # 100 mm against 84 mm
         assert box[:, 0].min() < sole[:, 0].min() - 0.01  # the heel
