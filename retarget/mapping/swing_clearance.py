@@ -42,6 +42,8 @@ their soles (``legs.foot_tracks``).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import numpy.typing as npt
 
@@ -95,7 +97,7 @@ def swing_feet_apart(
     for swing, stand, side in pairs:
         if swing not in positions or stand not in positions:
             continue
-        move = _sideways_moves(
+        feet = _in_heading(
             moved_locks[swing],
             rotations[swing],
             moved_locks[stand],
@@ -103,9 +105,8 @@ def swing_feet_apart(
             ~contacts[swing] & contacts[stand],
             sole_corners[swing],
             sole_corners[stand],
-            side,
-            gap,
         )
+        move = _sideways_moves(feet, side, gap)
         spread = _spread(move, contacts[swing])
         if np.any(spread):
             out[swing] = moved_locks[swing] + spread
@@ -150,7 +151,7 @@ def stances_apart(
         standing = np.zeros(contacts[foot].size, dtype=bool)
         end = began + int(np.argmin(np.append(contacts[other][began:], False)))
         standing[start : min(stop, end)] = True
-        feet = (
+        feet = _in_heading(
             out[foot],
             rotations[foot],
             out[other],
@@ -160,9 +161,9 @@ def stances_apart(
             sole_corners[other],
         )
         bound = LOCK_MOVE_BOUNDS * (gap + _sole_width(sole_corners[foot]))
-        move = _sideways_moves(*feet, side, LOCK_GAP_SHARE * gap, bound=bound)
-        lengthwise = _lengthwise_moves(*feet, side, LOCK_GAP_SHARE * gap)
-        across = _sideways_moves(*feet, side, LOCK_GAP_SHARE * gap, bound=np.inf)
+        move = _sideways_moves(feet, side, LOCK_GAP_SHARE * gap, bound=bound)
+        lengthwise = _lengthwise_moves(feet, side, LOCK_GAP_SHARE * gap)
+        across = _sideways_moves(feet, side, LOCK_GAP_SHARE * gap, bound=np.inf)
         along = float(np.linalg.norm(lengthwise, axis=1).max())
         if float(np.linalg.norm(across, axis=1).max()) > bound and 0.0 < along <= bound:
             move = lengthwise  # crossed beyond the bound, ahead of or behind the standing foot
@@ -222,17 +223,35 @@ def _lock_shift(shift: FloatArray, contact: BoolArray, start: int, stop: int) ->
     return weight[:, None] * np.asarray(shift, dtype=float)[None, :]
 
 
+class _Heading(NamedTuple):
+    """Two feet on some of N frames seen in the standing foot's heading."""
+
+    frame_count: int  # N
+    frames: npt.NDArray[np.int64]  # (M,) the frames
+    moving: FloatArray  # (M, C, 2) the swing foot's corners: forward, left [m]
+    standing: FloatArray  # (M, C, 2) the standing foot's corners [m]
+    forward: FloatArray  # (M, 3) the heading's horizontal forward unit axis
+    left: FloatArray  # (M, 3) its horizontal left unit axis
+
+    def shortfall(self, side: float, gap: float) -> FloatArray:
+        """(M,) how much nearer sideways than ``gap`` the swing corners are to the standing
+        ones, the swing foot on the standing foot's ``side`` (+1: left) [m] (< 0: apart)."""
+        inner_swing = (side * self.moving[..., 1]).min(axis=1)
+        inner_stand = (side * self.standing[..., 1]).max(axis=1)
+        return np.asarray(gap - (inner_swing - inner_stand), dtype=float)
+
+
 def _in_heading(
     swing_position: FloatArray,
     swing_rotation: FloatArray,
     stand_position: FloatArray,
     stand_rotation: FloatArray,
-    frames: npt.NDArray[np.int64],
+    active: BoolArray,
     swing_corners: FloatArray,
     stand_corners: FloatArray,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Both feet's corners on ``frames`` in the standing foot's heading, (M, C, 2) each: forward,
-    left [m]; and that heading's (M, 3) horizontal forward and left unit axes."""
+) -> _Heading:
+    """Both feet's corners on the ``active`` frames ((N,) flags) in the standing foot's heading."""
+    frames = np.flatnonzero(active)
     forward = stand_rotation[frames][:, :, 0].copy()
     forward[:, 2] = 0.0
     # A standing foot's forward axis is never vertical; its heading is the horizontal part.
@@ -254,43 +273,22 @@ def _in_heading(
 
     moving = extents(swing_position, swing_rotation, swing_corners)
     standing = extents(stand_position, stand_rotation, stand_corners)
-    return moving, standing, forward, left
+    return _Heading(int(active.size), frames, moving, standing, forward, left)
 
 
 def _sideways_moves(
-    swing_position: FloatArray,
-    swing_rotation: FloatArray,
-    stand_position: FloatArray,
-    stand_rotation: FloatArray,
-    active: BoolArray,
-    swing_corners: FloatArray,
-    stand_corners: FloatArray,
-    side: float,
-    gap: float,
-    *,
-    bound: float | None = None,
+    feet: _Heading, side: float, gap: float, *, bound: float | None = None
 ) -> FloatArray:
     """(N, 3) horizontal moves putting the swing sole ``gap`` beside the standing one where needed.
 
     ``side`` is +1 for a swing foot on the standing foot's left (+Y of its heading), -1 on its
-    right. Zero where ``active`` is False. ``bound``: the largest move [m]; None: ``gap`` and half
-    the swing sole's width.
+    right. Zero on the frames ``feet`` leaves out. ``bound``: the largest move [m]; None: ``gap``
+    and half the swing sole's width.
     """
-    move = np.zeros_like(swing_position)
-    frames = np.flatnonzero(active)
-    if frames.size == 0:
+    move = np.zeros((feet.frame_count, 3))
+    if feet.frames.size == 0:
         return move
-    moving, standing, _, left = _in_heading(
-        swing_position,
-        swing_rotation,
-        stand_position,
-        stand_rotation,
-        frames,
-        swing_corners,
-        stand_corners,
-    )
-    inner_swing = (side * moving[..., 1]).min(axis=1)
-    inner_stand = (side * standing[..., 1]).max(axis=1)
+    moving, standing = feet.moving, feet.standing
     separation = np.maximum(
         moving[..., 0].min(axis=1) - standing[..., 0].max(axis=1),
         standing[..., 0].min(axis=1) - moving[..., 0].max(axis=1),
@@ -300,47 +298,26 @@ def _sideways_moves(
     # than a foot that half overlaps it: ``gap`` and half the swing sole's width.
     width = np.ptp(moving[..., 1], axis=1)
     largest = gap + 0.5 * width if bound is None else bound
-    missing = np.clip(gap - (inner_swing - inner_stand), 0.0, largest) * overlap
-    move[frames] = (side * missing)[:, None] * left
+    missing = np.clip(feet.shortfall(side, gap), 0.0, largest) * overlap
+    move[feet.frames] = (side * missing)[:, None] * feet.left
     return move
 
 
-def _lengthwise_moves(
-    swing_position: FloatArray,
-    swing_rotation: FloatArray,
-    stand_position: FloatArray,
-    stand_rotation: FloatArray,
-    active: BoolArray,
-    swing_corners: FloatArray,
-    stand_corners: FloatArray,
-    side: float,
-    gap: float,
-) -> FloatArray:
+def _lengthwise_moves(feet: _Heading, side: float, gap: float) -> FloatArray:
     """(N, 3) horizontal moves along the standing foot's heading ending what
     :func:`_sideways_moves` asks for (same arguments, unbounded) the other way: the swing sole
     put ``gap`` ahead of the standing one, or behind it where its middle is behind the standing
-    sole's. Zero where ``active`` is False or no sideways move is needed."""
-    move = np.zeros_like(swing_position)
-    frames = np.flatnonzero(active)
-    if frames.size == 0:
+    sole's. Zero on the frames ``feet`` leaves out or where no sideways move is needed."""
+    move = np.zeros((feet.frame_count, 3))
+    if feet.frames.size == 0:
         return move
-    moving, standing, forward, _ = _in_heading(
-        swing_position,
-        swing_rotation,
-        stand_position,
-        stand_rotation,
-        frames,
-        swing_corners,
-        stand_corners,
-    )
-    inner_swing = (side * moving[..., 1]).min(axis=1)
-    inner_stand = (side * standing[..., 1]).max(axis=1)
-    needed = gap - (inner_swing - inner_stand) > 0.0
+    moving, standing = feet.moving, feet.standing
     ahead = moving[..., 0].mean(axis=1) >= standing[..., 0].mean(axis=1)
     onwards = gap - (moving[..., 0].min(axis=1) - standing[..., 0].max(axis=1))
     back = gap - (standing[..., 0].min(axis=1) - moving[..., 0].max(axis=1))
     missing = np.where(ahead, np.maximum(onwards, 0.0), -np.maximum(back, 0.0))
-    move[frames] = np.where(needed, missing, 0.0)[:, None] * forward
+    needed = feet.shortfall(side, gap) > 0.0
+    move[feet.frames] = np.where(needed, missing, 0.0)[:, None] * feet.forward
     return move
 
 

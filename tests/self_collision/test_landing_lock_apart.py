@@ -79,18 +79,7 @@ def test_a_crossed_landing_is_moved_all_the_way_beside(jvrc1: RobotBodyDimension
     # the right foot lands 0.1 m ahead of the standing left foot and crossed over it, its centre
     # 50 mm to the left of the left foot's (a cross-over step): 154 mm to move, more than the
     # gap and a sole's width (124 mm), and the hard feet targets would otherwise cross the legs
-    n = 40
-    right = np.zeros((n, 3))
-    right[:10] = [-0.3, -0.2, 0.0]
-    right[10:20] = np.linspace([-0.3, -0.2, 0.0], [0.1, 0.05, 0.0], 10)
-    right[20:] = [0.1, 0.05, 0.0]
-    positions = {body.LEFT_FOOT: np.zeros((n, 3)), body.RIGHT_FOOT: right}
-    for foot in body.FEET:
-        positions[foot][:, 2] += jvrc1.ankle_height[foot]
-    rotations = {foot: np.tile(rest_pose(jvrc1, foot)[1], (n, 1, 1)) for foot in body.FEET}
-    contacts = {body.LEFT_FOOT: np.ones(n, bool), body.RIGHT_FOOT: np.ones(n, bool)}
-    contacts[body.RIGHT_FOOT][10:20] = False
-    corners = {foot: _sole_corners(jvrc1, foot) for foot in body.FEET}
+    positions, rotations, contacts, corners = _landing_beside(jvrc1, 0.1, 0.05)
     assert _sideways_gap(jvrc1, positions, 30) < -0.1
     out = stances_apart(
         positions, rotations, contacts, corners, body.LEFT_FOOT, body.RIGHT_FOOT, GAP
@@ -121,18 +110,7 @@ def test_a_landing_crossed_beyond_the_bound_is_moved_ahead(jvrc1: RobotBodyDimen
     # the right foot lands 0.12 m ahead of the standing left foot and 0.25 m to its left (a
     # cross-over step further than the sideways bound, 2 x (gap + sole width) = 248 mm, can
     # undo): moved ahead along the left foot's heading until its heel is clear of the left toe
-    n = 40
-    right = np.zeros((n, 3))
-    right[:10] = [-0.3, -0.2, 0.0]
-    right[10:20] = np.linspace([-0.3, -0.2, 0.0], [0.12, 0.25, 0.0], 10)
-    right[20:] = [0.12, 0.25, 0.0]
-    positions = {body.LEFT_FOOT: np.zeros((n, 3)), body.RIGHT_FOOT: right}
-    for foot in body.FEET:
-        positions[foot][:, 2] += jvrc1.ankle_height[foot]
-    rotations = {foot: np.tile(rest_pose(jvrc1, foot)[1], (n, 1, 1)) for foot in body.FEET}
-    contacts = {body.LEFT_FOOT: np.ones(n, bool), body.RIGHT_FOOT: np.ones(n, bool)}
-    contacts[body.RIGHT_FOOT][10:20] = False
-    corners = {foot: _sole_corners(jvrc1, foot) for foot in body.FEET}
+    positions, rotations, contacts, corners = _landing_beside(jvrc1, 0.12, 0.25)
     out = stances_apart(
         positions, rotations, contacts, corners, body.LEFT_FOOT, body.RIGHT_FOOT, GAP
     )
@@ -142,3 +120,24 @@ def test_a_landing_crossed_beyond_the_bound_is_moved_ahead(jvrc1: RobotBodyDimen
     heel = out[body.RIGHT_FOOT][30, 0] + corners[body.RIGHT_FOOT][:, 0].min()
     toe = out[body.LEFT_FOOT][30, 0] + corners[body.LEFT_FOOT][:, 0].max()
     assert heel - toe == pytest.approx(LOCK_GAP_SHARE * GAP, abs=1e-9)
+
+
+def _landing_beside(
+    dims: RobotBodyDimensions, ahead: float, across: float
+) -> tuple[dict, dict, dict, dict]:
+    """The left foot standing at the origin throughout; the right one standing 0.3 m behind it,
+    swinging over frames 10-19 and landing ``ahead`` [m] ahead and ``across`` [m] to the left of
+    it (40 frames): positions, rotations, contacts, sole corners."""
+    n = 40
+    right = np.zeros((n, 3))
+    right[:10] = [-0.3, -0.2, 0.0]
+    right[10:20] = np.linspace([-0.3, -0.2, 0.0], [ahead, across, 0.0], 10)
+    right[20:] = [ahead, across, 0.0]
+    positions = {body.LEFT_FOOT: np.zeros((n, 3)), body.RIGHT_FOOT: right}
+    for foot in body.FEET:
+        positions[foot][:, 2] += dims.ankle_height[foot]
+    rotations = {foot: np.tile(rest_pose(dims, foot)[1], (n, 1, 1)) for foot in body.FEET}
+    contacts = {body.LEFT_FOOT: np.ones(n, bool), body.RIGHT_FOOT: np.ones(n, bool)}
+    contacts[body.RIGHT_FOOT][10:20] = False
+    corners = {foot: _sole_corners(dims, foot) for foot in body.FEET}
+    return positions, rotations, contacts, corners
