@@ -633,6 +633,8 @@ def self_collision_dampers(robot: Robot) -> list[CapsulePairDamper]:
     )
 
 
+#: A footprint's side this close to its sole's is the sole's [m] (:func:`foot_footprints`).
+FOOTPRINT_ROUNDING: Final = 5e-4
 #: The six axis directions of a foot frame whose support bounds give its footprint box [-].
 _AXES: Final = np.vstack([np.eye(3), -np.eye(3)])
 
@@ -674,15 +676,15 @@ def foot_footprints(robot: Robot) -> dict[str, FloatArray]:
             low = np.minimum(low, -support[3:])
             found = True
         if found:
-            z = float(corners[:, 2].mean())
-            out[foot] = np.array(
-                [
-                    [high[0], high[1], z],
-                    [high[0], low[1], z],
-                    [low[0], low[1], z],
-                    [low[0], high[1], z],
-                ]
-            )
+            # a side within the rounding of the sole's (the settings' soles to 0.1 mm, the
+            # tables' to 10 um) is the sole's: G1's and H1's feet are no wider than their soles
+            sole_high, sole_low = corners.max(axis=0), corners.min(axis=0)
+            high = np.where(high - sole_high > FOOTPRINT_ROUNDING, high, sole_high)
+            low = np.where(sole_low - low > FOOTPRINT_ROUNDING, low, sole_low)
+            footprint = np.array(corners, dtype=float)  # Sole.corners' order, its heights
+            footprint[:, 0] = [high[0], high[0], low[0], low[0]]
+            footprint[:, 1] = [high[1], low[1], low[1], high[1]]
+            out[foot] = footprint
     return out
 
 
