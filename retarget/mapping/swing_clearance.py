@@ -29,11 +29,20 @@ beside it, or the hard feet targets put the knees and ankles through each other 
 JVRC-1, bound 1: 2.4 % of the output rows with two links in contact, skating 0.97 mm/s; bound 2:
 0.8 %). Not unbounded: the largest moves asked for on LAFAN1 are 0.3-0.6 m, out of a short leg's
 reach (iCub, with the re-stepped locks of ``mapping.stance``: 28-39 level-1 fallbacks at source
-frames 1345-1355 unbounded or at bound 3, none at 2). The swing frames' own moves (below) keep
-their bound.
+frames 1345-1355 unbounded or at bound 3, none at 2). A landing crossed further than the bound
+is moved along the standing foot's heading instead, ahead of it (behind it, for a foot landing
+behind), where that clears it within the bound (:func:`_lengthwise_moves`; LAFAN1 -> JVRC-1 at
+44 s, 106 s and 125 s: the right foot landing turned 40-80 deg, 0.2-0.4 m across the left one
+and 0.06-0.14 m ahead of it). The swing frames' own moves (below) keep their bound.
+
+The feet are seen by their footprints where the robot's dimensions have them (the box bounding
+each foot's links: JVRC-1's ankle links stand 8 mm beyond its soles on each side), else by
+their soles (``legs.foot_tracks``).
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -88,7 +97,7 @@ def swing_feet_apart(
     for swing, stand, side in pairs:
         if swing not in positions or stand not in positions:
             continue
-        move = _sideways_moves(
+        feet = _in_heading(
             moved_locks[swing],
             rotations[swing],
             moved_locks[stand],
@@ -96,9 +105,8 @@ def swing_feet_apart(
             ~contacts[swing] & contacts[stand],
             sole_corners[swing],
             sole_corners[stand],
-            side,
-            gap,
         )
+        move = _sideways_moves(feet, side, gap)
         spread = _spread(move, contacts[swing])
         if np.any(spread):
             out[swing] = moved_locks[swing] + spread
@@ -143,7 +151,7 @@ def stances_apart(
         standing = np.zeros(contacts[foot].size, dtype=bool)
         end = began + int(np.argmin(np.append(contacts[other][began:], False)))
         standing[start : min(stop, end)] = True
-        move = _sideways_moves(
+        feet = _in_heading(
             out[foot],
             rotations[foot],
             out[other],
@@ -151,10 +159,14 @@ def stances_apart(
             standing,
             sole_corners[foot],
             sole_corners[other],
-            side,
-            LOCK_GAP_SHARE * gap,
-            bound=LOCK_MOVE_BOUNDS * (gap + _sole_width(sole_corners[foot])),
         )
+        bound = LOCK_MOVE_BOUNDS * (gap + _sole_width(sole_corners[foot]))
+        move = _sideways_moves(feet, side, LOCK_GAP_SHARE * gap, bound=bound)
+        lengthwise = _lengthwise_moves(feet, side, LOCK_GAP_SHARE * gap)
+        across = _sideways_moves(feet, side, LOCK_GAP_SHARE * gap, bound=np.inf)
+        along = float(np.linalg.norm(lengthwise, axis=1).max())
+        if float(np.linalg.norm(across, axis=1).max()) > bound and 0.0 < along <= bound:
+            move = lengthwise  # crossed beyond the bound, ahead of or behind the standing foot
         size = np.linalg.norm(move, axis=1)
         if size.max() <= 0.0:
             continue
@@ -211,7 +223,25 @@ def _lock_shift(shift: FloatArray, contact: BoolArray, start: int, stop: int) ->
     return weight[:, None] * np.asarray(shift, dtype=float)[None, :]
 
 
-def _sideways_moves(
+class _Heading(NamedTuple):
+    """Two feet on some of N frames seen in the standing foot's heading."""
+
+    frame_count: int  # N
+    frames: npt.NDArray[np.int64]  # (M,) the frames
+    moving: FloatArray  # (M, C, 2) the swing foot's corners: forward, left [m]
+    standing: FloatArray  # (M, C, 2) the standing foot's corners [m]
+    forward: FloatArray  # (M, 3) the heading's horizontal forward unit axis
+    left: FloatArray  # (M, 3) its horizontal left unit axis
+
+    def shortfall(self, side: float, gap: float) -> FloatArray:
+        """(M,) how much nearer sideways than ``gap`` the swing corners are to the standing
+        ones, the swing foot on the standing foot's ``side`` (+1: left) [m] (< 0: apart)."""
+        inner_swing = (side * self.moving[..., 1]).min(axis=1)
+        inner_stand = (side * self.standing[..., 1]).max(axis=1)
+        return np.asarray(gap - (inner_swing - inner_stand), dtype=float)
+
+
+def _in_heading(
     swing_position: FloatArray,
     swing_rotation: FloatArray,
     stand_position: FloatArray,
@@ -219,21 +249,9 @@ def _sideways_moves(
     active: BoolArray,
     swing_corners: FloatArray,
     stand_corners: FloatArray,
-    side: float,
-    gap: float,
-    *,
-    bound: float | None = None,
-) -> FloatArray:
-    """(N, 3) horizontal moves putting the swing sole ``gap`` beside the standing one where needed.
-
-    ``side`` is +1 for a swing foot on the standing foot's left (+Y of its heading), -1 on its
-    right. Zero where ``active`` is False. ``bound``: the largest move [m]; None: ``gap`` and half
-    the swing sole's width.
-    """
-    move = np.zeros_like(swing_position)
+) -> _Heading:
+    """Both feet's corners on the ``active`` frames ((N,) flags) in the standing foot's heading."""
     frames = np.flatnonzero(active)
-    if frames.size == 0:
-        return move
     forward = stand_rotation[frames][:, :, 0].copy()
     forward[:, 2] = 0.0
     # A standing foot's forward axis is never vertical; its heading is the horizontal part.
@@ -242,7 +260,7 @@ def _sideways_moves(
     origin = stand_position[frames]
 
     def extents(position: FloatArray, rotation: FloatArray, corners: FloatArray) -> FloatArray:
-        """(M, C, 2) sole corners in the standing foot's heading: forward, left [m]."""
+        """(M, C, 2) corners in the standing foot's heading: forward, left [m]."""
         world = position[frames][:, None, :] + np.einsum("nij,cj->nci", rotation[frames], corners)
         relative = world - origin[:, None, :]
         return np.stack(
@@ -255,8 +273,22 @@ def _sideways_moves(
 
     moving = extents(swing_position, swing_rotation, swing_corners)
     standing = extents(stand_position, stand_rotation, stand_corners)
-    inner_swing = (side * moving[..., 1]).min(axis=1)
-    inner_stand = (side * standing[..., 1]).max(axis=1)
+    return _Heading(int(active.size), frames, moving, standing, forward, left)
+
+
+def _sideways_moves(
+    feet: _Heading, side: float, gap: float, *, bound: float | None = None
+) -> FloatArray:
+    """(N, 3) horizontal moves putting the swing sole ``gap`` beside the standing one where needed.
+
+    ``side`` is +1 for a swing foot on the standing foot's left (+Y of its heading), -1 on its
+    right. Zero on the frames ``feet`` leaves out. ``bound``: the largest move [m]; None: ``gap``
+    and half the swing sole's width.
+    """
+    move = np.zeros((feet.frame_count, 3))
+    if feet.frames.size == 0:
+        return move
+    moving, standing = feet.moving, feet.standing
     separation = np.maximum(
         moving[..., 0].min(axis=1) - standing[..., 0].max(axis=1),
         standing[..., 0].min(axis=1) - moving[..., 0].max(axis=1),
@@ -266,8 +298,26 @@ def _sideways_moves(
     # than a foot that half overlaps it: ``gap`` and half the swing sole's width.
     width = np.ptp(moving[..., 1], axis=1)
     largest = gap + 0.5 * width if bound is None else bound
-    missing = np.clip(gap - (inner_swing - inner_stand), 0.0, largest) * overlap
-    move[frames] = (side * missing)[:, None] * left
+    missing = np.clip(feet.shortfall(side, gap), 0.0, largest) * overlap
+    move[feet.frames] = (side * missing)[:, None] * feet.left
+    return move
+
+
+def _lengthwise_moves(feet: _Heading, side: float, gap: float) -> FloatArray:
+    """(N, 3) horizontal moves along the standing foot's heading ending what
+    :func:`_sideways_moves` asks for (same arguments, unbounded) the other way: the swing sole
+    put ``gap`` ahead of the standing one, or behind it where its middle is behind the standing
+    sole's. Zero on the frames ``feet`` leaves out or where no sideways move is needed."""
+    move = np.zeros((feet.frame_count, 3))
+    if feet.frames.size == 0:
+        return move
+    moving, standing = feet.moving, feet.standing
+    ahead = moving[..., 0].mean(axis=1) >= standing[..., 0].mean(axis=1)
+    onwards = gap - (moving[..., 0].min(axis=1) - standing[..., 0].max(axis=1))
+    back = gap - (standing[..., 0].min(axis=1) - moving[..., 0].max(axis=1))
+    missing = np.where(ahead, np.maximum(onwards, 0.0), -np.maximum(back, 0.0))
+    needed = feet.shortfall(side, gap) > 0.0
+    move[feet.frames] = np.where(needed, missing, 0.0)[:, None] * feet.forward
     return move
 
 
