@@ -164,13 +164,17 @@ def stances_apart(
         move = _sideways_moves(feet, side, LOCK_GAP_SHARE * gap, bound=bound)
         lengthwise = _lengthwise_moves(feet, side, LOCK_GAP_SHARE * gap)
         across = _sideways_moves(feet, side, LOCK_GAP_SHARE * gap, bound=np.inf)
-        along = float(np.linalg.norm(lengthwise, axis=1).max())
-        if float(np.linalg.norm(across, axis=1).max()) > bound and 0.0 < along <= bound:
+        rows = feet.frames  # the moves are zero on every other frame: measure these only
+        along = float(np.linalg.norm(lengthwise[rows], axis=1).max(initial=0.0))
+        if (
+            float(np.linalg.norm(across[rows], axis=1).max(initial=0.0)) > bound
+            and 0.0 < along <= bound
+        ):
             move = lengthwise  # crossed beyond the bound, ahead of or behind the standing foot
-        size = np.linalg.norm(move, axis=1)
-        if size.max() <= 0.0:
+        size = np.linalg.norm(move[rows], axis=1)
+        if size.max(initial=0.0) <= 0.0:
             continue
-        shift = _lock_shift(move[int(np.argmax(size))], contacts[foot], start, stop)
+        shift = _lock_shift(move[rows[int(np.argmax(size))]], contacts[foot], start, stop)
         if shift is None:
             continue
         out[foot] += shift
